@@ -1,0 +1,10 @@
+//! The immutable model: parameters, frames, the motor law and the shared state type.
+
+pub mod frames;
+pub mod motor;
+pub mod params;
+pub mod state;
+
+pub use motor::MotorOutput;
+pub use params::{Model, Params};
+pub use state::CubeState;

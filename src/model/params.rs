@@ -1,0 +1,120 @@
+//! Physical parameters (the paper's Table 1) and the constants derived from them once.
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::frames;
+
+/// Physical parameters in SI units. Defaults are the paper's Table 1 with Kb = Kt.
+///
+/// `ix`, `iy`, `iz` are the inertia about the pivot corner O, in the body frame, of the
+/// whole system with the wheels locked (shell, motors and rotors with their full inertia).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    /// Total mass, kg.
+    pub m: f64,
+    /// Distance from the corner O to the centre of mass, m.
+    pub l: f64,
+    /// Locked inertia about O along x_B, kg m^2.
+    pub ix: f64,
+    /// Locked inertia about O along y_B, kg m^2.
+    pub iy: f64,
+    /// Locked inertia about O along z_B (the main diagonal), kg m^2.
+    pub iz: f64,
+    /// Axial inertia of one rotor, kg m^2.
+    pub iw: f64,
+    /// Motor torque constant, N m/A.
+    pub kt: f64,
+    /// Motor back-EMF constant, V s/rad.
+    pub kb: f64,
+    /// Armature resistance, ohm.
+    pub rm: f64,
+    /// Gravitational acceleration, m/s^2.
+    pub g: f64,
+    /// Supply voltage limit, V: commands are clipped to [-v_max, v_max].
+    pub v_max: f64,
+    /// Optional driver current limit, A: the armature current is clipped to [-i_max, i_max].
+    pub i_max: Option<f64>,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            m: 1.4,
+            l: 0.135,
+            ix: 0.0347,
+            iy: 0.0347,
+            iz: 0.0116,
+            iw: 0.00155,
+            kt: 0.0251,
+            kb: 0.0251,
+            rm: 0.464,
+            g: 9.81,
+            v_max: 24.0,
+            i_max: None,
+        }
+    }
+}
+
+/// Immutable model: parameters plus the constants every plant and controller shares.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub params: Params,
+    /// Locked inertia about O in B, diag(Ix, Iy, Iz), kg m^2.
+    pub j: Matrix3<f64>,
+    /// Wheel axes as columns (Tbf).
+    pub a: Matrix3<f64>,
+    /// Centre of mass in B, (0, 0, l), m.
+    pub r_c: Vector3<f64>,
+    /// Inverse of J - Iw A A^T, the effective inertia of the cube with free wheels.
+    pub m_eff_inv: Matrix3<f64>,
+    /// Cube side s = 2 l / sqrt 3, m.
+    pub side: f64,
+}
+
+impl Model {
+    /// Derives the constants. Call only with validated parameters (see `scene`).
+    pub fn new(params: Params) -> Self {
+        let j = Matrix3::from_diagonal(&Vector3::new(params.ix, params.iy, params.iz));
+        let a = frames::tbf();
+        let m_eff = j - params.iw * a * a.transpose();
+        let m_eff_inv = m_eff
+            .try_inverse()
+            .expect("validated parameters keep J - Iw A A^T invertible");
+        Self {
+            params,
+            j,
+            a,
+            r_c: Vector3::new(0.0, 0.0, params.l),
+            m_eff_inv,
+            side: 2.0 * params.l / 3f64.sqrt(),
+        }
+    }
+
+    /// Gravity in world coordinates, m/s^2.
+    pub fn gravity_world(&self) -> Vector3<f64> {
+        Vector3::new(0.0, 0.0, -self.params.g)
+    }
+
+    /// The cube's eight vertices in B, m. The pivot corner O is the first.
+    pub fn vertices_body(&self) -> [Vector3<f64>; 8] {
+        let centre = self.r_c;
+        let h = self.side / 2.0;
+        let mut out = [Vector3::zeros(); 8];
+        for (k, v) in out.iter_mut().enumerate() {
+            let sign = |bit: usize| if k & (1 << bit) == 0 { -1.0 } else { 1.0 };
+            *v = centre
+                + h * (sign(0) * self.a.column(0)
+                    + sign(1) * self.a.column(1)
+                    + sign(2) * self.a.column(2));
+        }
+        out
+    }
+}
+
+impl Default for Model {
+    fn default() -> Self {
+        Self::new(Params::default())
+    }
+}

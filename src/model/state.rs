@@ -1,0 +1,75 @@
+//! The state every plant reports, and the invariants computed from it.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::frames;
+use super::params::Model;
+
+/// The shared state that crosses the plant boundary, so that controllers and observers never
+/// know which plant runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CubeState {
+    /// Time, s.
+    pub t: f64,
+    /// Orientation body to world (r_W = R(q) r_B); upright is the identity.
+    pub q: UnitQuaternion<f64>,
+    /// Angular velocity of the cube in B, rad/s.
+    pub omega: Vector3<f64>,
+    /// Wheel speeds relative to the cube (what the encoders see), rad/s.
+    pub wheel_speed: Vector3<f64>,
+    /// Wheel angles relative to the cube, rad.
+    pub wheel_angle: Vector3<f64>,
+}
+
+impl CubeState {
+    /// Attitude angles (alpha, beta, gamma), rad.
+    pub fn angles(&self) -> Vector3<f64> {
+        frames::angles_from_quat(&self.q)
+    }
+
+    /// Tilt of the main diagonal from the vertical, rad.
+    pub fn tilt(&self) -> f64 {
+        frames::tilt(&self.q)
+    }
+
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.t.is_finite()
+            && self.q.coords.iter().all(|c| c.is_finite())
+            && self.omega.iter().all(|c| c.is_finite())
+            && self.wheel_speed.iter().all(|c| c.is_finite())
+            && self.wheel_angle.iter().all(|c| c.is_finite())
+    }
+
+    /// Height of the lowest vertex other than the pivot, m. Negative means the cube went
+    /// through the floor.
+    pub fn lowest_vertex_height(&self, model: &Model) -> f64 {
+        model.vertices_body()[1..]
+            .iter()
+            .map(|v| (self.q * v).z)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Total angular momentum about O in B, H = J omega + Iw A Omega, N m s.
+    pub fn angular_momentum_body(&self, model: &Model) -> Vector3<f64> {
+        model.j * self.omega + model.params.iw * model.a * self.wheel_speed
+    }
+
+    /// Vertical component of the total angular momentum, (R H)_z, N m s. Conserved for any
+    /// motor input.
+    pub fn vertical_momentum(&self, model: &Model) -> f64 {
+        (self.q * self.angular_momentum_body(model)).z
+    }
+
+    /// Total mechanical energy, J:
+    /// 1/2 w.J w + Iw w.A Omega + 1/2 Iw |Omega|^2 + m g (R r_c)_z.
+    pub fn energy(&self, model: &Model) -> f64 {
+        let p = &model.params;
+        let w = &self.omega;
+        let kinetic = 0.5 * w.dot(&(model.j * w))
+            + p.iw * w.dot(&(model.a * self.wheel_speed))
+            + 0.5 * p.iw * self.wheel_speed.norm_squared();
+        let potential = p.m * p.g * (self.q * model.r_c).z;
+        kinetic + potential
+    }
+}

@@ -1,0 +1,96 @@
+//! Plants: the physics behind one small trait.
+//!
+//! A plant takes motor volts and advances by one fixed step; it reports the shared
+//! [`CubeState`]. Three plants run any scene:
+//! - [`rapier::RapierPlant`]: the cube and its wheels as a Rapier multibody (the default);
+//! - [`exact::ExactPlant`]: the exact rigid-body equations, RK4;
+//! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
+
+pub mod exact;
+pub mod paper;
+pub mod rapier;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::model::{CubeState, Model, MotorOutput};
+
+/// Which plant runs a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum PlantKind {
+    #[default]
+    Rapier,
+    Exact,
+    Paper,
+}
+
+impl PlantKind {
+    pub const ALL: [PlantKind; 3] = [PlantKind::Rapier, PlantKind::Exact, PlantKind::Paper];
+
+    /// Lower-case name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Rapier => "rapier",
+            PlantKind::Exact => "exact",
+            PlantKind::Paper => "paper",
+        }
+    }
+}
+
+/// A simulated cube. Advances in fixed steps of `dt` with the voltage held over the step.
+pub trait Plant {
+    /// Which plant this is.
+    fn kind(&self) -> PlantKind;
+    /// The current state.
+    fn state(&self) -> CubeState;
+    /// Applies `volts` (V, clipped here to the supply limit) for one step and advances time.
+    /// Returns what the motors did at the start of the step.
+    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput;
+    /// Mechanical work the motors have done on the rotors since the start, J
+    /// (the integral of tau . Omega, integrated as consistently as the plant allows).
+    fn motor_work(&self) -> f64;
+}
+
+/// Everything needed to build any plant.
+#[derive(Debug, Clone)]
+pub struct PlantConfig {
+    pub model: Model,
+    pub initial: CubeState,
+    /// Physics step, s.
+    pub dt: f64,
+    /// Rapier substeps per step (ignored by the analytic plants).
+    pub substeps: usize,
+}
+
+/// Builds the plant of the given kind.
+pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, rapier::BuildError> {
+    Ok(match kind {
+        PlantKind::Rapier => Box::new(rapier::RapierPlant::new(config)?),
+        PlantKind::Exact => Box::new(exact::ExactPlant::new(config)),
+        PlantKind::Paper => Box::new(paper::PaperPlant::new(config)),
+    })
+}
+
+/// One classic RK4 step of `x' = f(x)` over `dt` for a state held in a fixed-size array.
+pub(crate) fn rk4<const N: usize>(
+    x: &[f64; N],
+    dt: f64,
+    f: impl Fn(&[f64; N]) -> [f64; N],
+) -> [f64; N] {
+    let add = |a: &[f64; N], k: &[f64; N], h: f64| {
+        let mut out = *a;
+        for i in 0..N {
+            out[i] += h * k[i];
+        }
+        out
+    };
+    let k1 = f(x);
+    let k2 = f(&add(x, &k1, dt / 2.0));
+    let k3 = f(&add(x, &k2, dt / 2.0));
+    let k4 = f(&add(x, &k3, dt));
+    let mut out = *x;
+    for i in 0..N {
+        out[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    out
+}

@@ -1,0 +1,111 @@
+//! The paper's Lagrangian model (eq. 11) in its corrected form (conventions: "The paper's
+//! model"), in coordinates (alpha, beta, gamma, theta_A, theta_B, theta_C), RK4:
+//!
+//! ```text
+//!     (diag(Iy, Ix, Iz) - Iw 1) q'' = -Tbf tau + (m g l sin a cos b, m g l cos a sin b, 0)
+//!     theta'' = tau / Iw - Tbf^T q''
+//! ```
+//!
+//! The model reads (alpha', beta', gamma') as the body rates and drops w x H, so this plant
+//! reports `omega = q'`. Its linearisation about upright equals the exact model's.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{Plant, PlantConfig, PlantKind, rk4};
+use crate::model::{CubeState, Model, MotorOutput, frames, motor};
+
+/// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work.
+const N: usize = 13;
+
+pub struct PaperPlant {
+    model: Model,
+    dt: f64,
+    t: f64,
+    x: [f64; N],
+    /// Inverse of diag(Iy - Iw, Ix - Iw, Iz - Iw).
+    inertia_inv: Matrix3<f64>,
+}
+
+impl PaperPlant {
+    pub fn new(config: &PlantConfig) -> Self {
+        let s = &config.initial;
+        let angles = s.angles();
+        let p = &config.model.params;
+        let inertia_inv = Matrix3::from_diagonal(&Vector3::new(
+            1.0 / (p.iy - p.iw),
+            1.0 / (p.ix - p.iw),
+            1.0 / (p.iz - p.iw),
+        ));
+        let mut x = [0.0; N];
+        x[0..3].copy_from_slice(angles.as_slice());
+        x[3..6].copy_from_slice(s.omega.as_slice());
+        x[6..9].copy_from_slice(s.wheel_angle.as_slice());
+        x[9..12].copy_from_slice(s.wheel_speed.as_slice());
+        Self {
+            model: config.model.clone(),
+            dt: config.dt,
+            t: s.t,
+            x,
+            inertia_inv,
+        }
+    }
+
+    /// Angle and wheel accelerations (q'', theta'') of eq. (11) for rotor torques `tau`, N m.
+    pub fn accelerations(
+        &self,
+        angles: &Vector3<f64>,
+        tau: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let p = &self.model.params;
+        let (a, b) = (angles.x, angles.y);
+        let mgl = p.m * p.g * p.l;
+        let gravity = Vector3::new(mgl * a.sin() * b.cos(), mgl * a.cos() * b.sin(), 0.0);
+        let q_dd = self.inertia_inv * (gravity - self.model.a * tau);
+        let theta_dd = tau / p.iw - self.model.a.transpose() * q_dd;
+        (q_dd, theta_dd)
+    }
+
+    fn derivative(&self, volts: &Vector3<f64>, x: &[f64; N]) -> [f64; N] {
+        let angles = Vector3::new(x[0], x[1], x[2]);
+        let wheel_speed = Vector3::new(x[9], x[10], x[11]);
+        let tau = motor::drive(&self.model.params, volts, &wheel_speed).torque;
+        let (q_dd, theta_dd) = self.accelerations(&angles, &tau);
+        let mut d = [0.0; N];
+        d[0..3].copy_from_slice(&x[3..6]);
+        d[3..6].copy_from_slice(q_dd.as_slice());
+        d[6..9].copy_from_slice(&x[9..12]);
+        d[9..12].copy_from_slice(theta_dd.as_slice());
+        d[12] = tau.dot(&wheel_speed);
+        d
+    }
+}
+
+impl Plant for PaperPlant {
+    fn kind(&self) -> PlantKind {
+        PlantKind::Paper
+    }
+
+    fn state(&self) -> CubeState {
+        let x = &self.x;
+        CubeState {
+            t: self.t,
+            q: frames::quat_from_angles(&Vector3::new(x[0], x[1], x[2])),
+            omega: Vector3::new(x[3], x[4], x[5]),
+            wheel_angle: Vector3::new(x[6], x[7], x[8]),
+            wheel_speed: Vector3::new(x[9], x[10], x[11]),
+        }
+    }
+
+    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput {
+        let volts = motor::clip_volts(&self.model.params, volts);
+        let wheel_speed = Vector3::new(self.x[9], self.x[10], self.x[11]);
+        let out = motor::drive(&self.model.params, &volts, &wheel_speed);
+        self.x = rk4(&self.x, self.dt, |x| self.derivative(&volts, x));
+        self.t += self.dt;
+        out
+    }
+
+    fn motor_work(&self) -> f64 {
+        self.x[12]
+    }
+}
