@@ -1,6 +1,16 @@
 //! cubli: a simulator of a cubic robot balancing on one corner with three reaction wheels.
 //!
 //! Data flows one way: [`scene`] -> [`sim`] (plant, sensor, controller) -> [`record`].
+//! - [`model`] holds the immutable parameters, frames, the motor law and the shared state;
+//! - [`plant`] holds the physics behind one trait (Rapier multibody, exact, paper model);
+//! - [`control`] holds the controllers;
+//! - [`experiment`] assembles runs from the above (single runs, cross-validation).
 
+pub mod control;
+pub mod error;
+pub mod experiment;
 pub mod model;
 pub mod plant;
+pub mod record;
+pub mod scene;
+pub mod sim;

@@ -1,0 +1,52 @@
+//! The errors a command can end with, and the exit code of each.
+
+use std::path::PathBuf;
+
+use crate::plant::rapier::BuildError;
+use crate::scene::SceneError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scene cannot be read or breaks a rule.
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// A command-line value is out of range or inconsistent.
+    #[error("{0}")]
+    Usage(String),
+    /// The parameters cannot be built into a plant.
+    #[error("{0}")]
+    Build(#[from] BuildError),
+    /// An output file cannot be created (checked before the run starts).
+    #[error("cannot create {}: {source}", path.display())]
+    CreateOutput {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// Writing an output failed during or at the end of the run; the partial file was removed.
+    #[error("writing {} failed: {source} (no file was left under that name)", path.display())]
+    WriteOutput {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The simulated state became NaN or infinite.
+    #[error(
+        "the state became non-finite at t = {t} s (step {step}); the step is too large for \
+         these parameters or a command is unbounded{}",
+        kept.as_ref().map(|p| format!("; rows up to the last finite state are in {}", p.display())).unwrap_or_default()
+    )]
+    NonFinite {
+        t: f64,
+        step: u64,
+        kept: Option<PathBuf>,
+    },
+}
+
+impl Error {
+    /// 2 for bad input (scene, command line, unusable output path), 1 for a run that failed.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Scene(_) | Error::Usage(_) | Error::Build(_) | Error::CreateOutput { .. } => 2,
+            Error::WriteOutput { .. } | Error::NonFinite { .. } => 1,
+        }
+    }
+}

@@ -1,0 +1,335 @@
+//! Cross-validation of the engine: the scene runs on the Rapier plant, and the exact voltage
+//! sequence it received is replayed open loop into the exact and paper plants from the same
+//! initial state. The exact model is the reference.
+
+use std::fmt;
+use std::io::Write;
+use std::path::Path;
+
+use nalgebra::Vector3;
+
+use crate::control::Replay;
+use crate::error::Error;
+use crate::model::{CubeState, Model, frames};
+use crate::plant::{self, PlantKind};
+use crate::record::file::AtomicFile;
+use crate::scene::Scene;
+use crate::sim::{self, Ending, Ideal, RunOptions, StepRecord, Trajectory};
+
+/// How far one plant's state is from the reference at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Difference {
+    /// Rotation between the two attitudes, deg.
+    pub attitude_deg: f64,
+    /// Largest difference of alpha, beta, gamma, deg.
+    pub angles_deg: f64,
+    /// Difference of tilt, deg.
+    pub tilt_deg: f64,
+    /// Largest difference of a body rate, rad/s.
+    pub body_rates: f64,
+    /// Largest difference of a wheel speed, rad/s.
+    pub wheel_speeds: f64,
+}
+
+impl Difference {
+    pub fn between(a: &CubeState, b: &CubeState) -> Self {
+        let da = a.angles() - b.angles();
+        let wrap = |x: f64| {
+            (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        };
+        Self {
+            attitude_deg: frames::to_deg(a.q.angle_to(&b.q)),
+            angles_deg: frames::to_deg(da.map(wrap).amax()),
+            tilt_deg: frames::to_deg((a.tilt() - b.tilt()).abs()),
+            body_rates: (a.omega - b.omega).amax(),
+            wheel_speeds: (a.wheel_speed - b.wheel_speed).amax(),
+        }
+    }
+
+    fn max(self, o: Self) -> Self {
+        Self {
+            attitude_deg: self.attitude_deg.max(o.attitude_deg),
+            angles_deg: self.angles_deg.max(o.angles_deg),
+            tilt_deg: self.tilt_deg.max(o.tilt_deg),
+            body_rates: self.body_rates.max(o.body_rates),
+            wheel_speeds: self.wheel_speeds.max(o.wheel_speeds),
+        }
+    }
+}
+
+/// Invariant drifts of one plant over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Drift {
+    /// Largest |E - E0 - W|: energy not accounted for by motor work, J.
+    pub energy: f64,
+    /// Largest |Lz - Lz0|, N m s.
+    pub vertical_momentum: f64,
+}
+
+impl Drift {
+    pub fn of(model: &Model, records: &[StepRecord]) -> Self {
+        let Some(first) = records.first() else {
+            return Self::default();
+        };
+        let e0 = first.state.energy(model);
+        let l0 = first.state.vertical_momentum(model);
+        records.iter().fold(Self::default(), |d, r| Self {
+            energy: d
+                .energy
+                .max((r.state.energy(model) - e0 - r.motor_work).abs()),
+            vertical_momentum: d
+                .vertical_momentum
+                .max((r.state.vertical_momentum(model) - l0).abs()),
+        })
+    }
+}
+
+/// The three trajectories and their comparison.
+pub struct Crosscheck {
+    pub model: Model,
+    pub rapier: Trajectory,
+    pub exact: Trajectory,
+    pub paper: Trajectory,
+    /// How the Rapier run ended (the replays run the same number of steps).
+    pub ending: Ending,
+    /// Times of the snapshot columns, s.
+    pub times: Vec<f64>,
+}
+
+impl Crosscheck {
+    /// Largest difference of `plant` from the exact model over the whole run.
+    pub fn max_difference(&self, plant: &Trajectory) -> Difference {
+        self.exact
+            .states()
+            .zip(plant.states())
+            .map(|(e, p)| Difference::between(p, e))
+            .fold(Difference::default(), Difference::max)
+    }
+
+    /// Difference of `plant` from the exact model at the record nearest to `t`.
+    pub fn difference_at(&self, plant: &Trajectory, t: f64) -> Difference {
+        let dt = self.model_dt();
+        let k = ((t / dt).round() as usize).min(self.exact.records.len() - 1);
+        Difference::between(&plant.records[k].state, &self.exact.records[k].state)
+    }
+
+    fn model_dt(&self) -> f64 {
+        let r = &self.exact.records;
+        if r.len() > 1 {
+            r[1].state.t - r[0].state.t
+        } else {
+            1.0
+        }
+    }
+
+    pub fn drift(&self, plant: &Trajectory) -> Drift {
+        Drift::of(&self.model, &plant.records)
+    }
+
+    /// Writes one row per step with the three plants side by side (SI units).
+    pub fn write_csv(&self, path: &Path) -> Result<(), Error> {
+        let mut file = AtomicFile::create(path).map_err(|source| Error::CreateOutput {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let write = |file: &mut AtomicFile| -> std::io::Result<()> {
+            let w = file.writer();
+            write!(w, "t")?;
+            for name in ["rapier", "exact", "paper"] {
+                for col in [
+                    "alpha",
+                    "beta",
+                    "gamma",
+                    "tilt",
+                    "wx",
+                    "wy",
+                    "wz",
+                    "OmA",
+                    "OmB",
+                    "OmC",
+                    "E_minus_W",
+                    "Lz",
+                ] {
+                    write!(w, ",{name}_{col}")?;
+                }
+            }
+            writeln!(w)?;
+            let m = &self.model;
+            for k in 0..self.exact.records.len() {
+                write!(w, "{}", self.exact.records[k].state.t)?;
+                for traj in [&self.rapier, &self.exact, &self.paper] {
+                    let r = &traj.records[k];
+                    let s = &r.state;
+                    let a = s.angles();
+                    let vals = [
+                        a.x,
+                        a.y,
+                        a.z,
+                        s.tilt(),
+                        s.omega.x,
+                        s.omega.y,
+                        s.omega.z,
+                        s.wheel_speed.x,
+                        s.wheel_speed.y,
+                        s.wheel_speed.z,
+                        s.energy(m) - r.motor_work,
+                        s.vertical_momentum(m),
+                    ];
+                    for v in vals {
+                        write!(w, ",{v}")?;
+                    }
+                }
+                writeln!(w)?;
+            }
+            file.commit()
+        };
+        write(&mut file).map_err(|source| Error::WriteOutput {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+/// Runs the cross-check of a scene (see the module documentation).
+pub fn crosscheck(scene: &Scene, stop_on_floor: bool) -> Result<Crosscheck, Error> {
+    let config = scene.plant_config();
+    let mut options = RunOptions {
+        steps: scene.steps(),
+        dt: scene.spec.dt,
+        stop_on_floor,
+    };
+    let mut rapier = Trajectory::default();
+    let mut plant = plant::build(PlantKind::Rapier, &config)?;
+    let mut controller = scene.spec.controller.build();
+    let outcome = sim::run(
+        &scene.model,
+        plant.as_mut(),
+        &mut Ideal,
+        controller.as_mut(),
+        &options,
+        &mut [&mut rapier],
+    )
+    .expect("in-memory trajectories cannot fail");
+    if let Ending::NonFinite { t, step } = outcome.ending {
+        return Err(Error::NonFinite {
+            t,
+            step,
+            kept: None,
+        });
+    }
+    let volts: Vec<Vector3<f64>> = rapier.applied_volts();
+    options.steps = outcome.steps;
+    options.stop_on_floor = false;
+    let replay = |kind: PlantKind| -> Result<Trajectory, Error> {
+        let mut traj = Trajectory::default();
+        let mut plant = plant::build(kind, &config)?;
+        let outcome = sim::run(
+            &scene.model,
+            plant.as_mut(),
+            &mut Ideal,
+            &mut Replay::new(volts.clone()),
+            &options,
+            &mut [&mut traj],
+        )
+        .expect("in-memory trajectories cannot fail");
+        match outcome.ending {
+            Ending::NonFinite { t, step } => Err(Error::NonFinite {
+                t,
+                step,
+                kept: None,
+            }),
+            _ => Ok(traj),
+        }
+    };
+    let exact = replay(PlantKind::Exact)?;
+    let paper = replay(PlantKind::Paper)?;
+    let end = outcome.final_state.t;
+    let times = (1..=5).map(|k| end * k as f64 / 5.0).collect();
+    Ok(Crosscheck {
+        model: scene.model.clone(),
+        rapier,
+        exact,
+        paper,
+        ending: outcome.ending,
+        times,
+    })
+}
+
+impl fmt::Display for Crosscheck {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let end = self.exact.records.last().map(|r| r.state.t).unwrap_or(0.0);
+        match self.ending {
+            Ending::Fell { t } => writeln!(
+                f,
+                "Rapier run: a vertex reached the floor at t = {t:.4} s; compared up to there.\n"
+            )?,
+            _ => writeln!(
+                f,
+                "Rapier run: {end:.4} s, {} steps.\n",
+                self.exact.records.len() - 1
+            )?,
+        }
+        for (name, traj) in [("rapier", &self.rapier), ("paper", &self.paper)] {
+            writeln!(f, "## {name} vs exact (largest absolute difference)\n")?;
+            write!(f, "| quantity | whole run |")?;
+            for t in &self.times {
+                write!(f, " t = {t:.3} s |")?;
+            }
+            writeln!(f)?;
+            write!(f, "|---|---:|")?;
+            for _ in &self.times {
+                write!(f, "---:|")?;
+            }
+            writeln!(f)?;
+            let max = self.max_difference(traj);
+            let at: Vec<Difference> = self
+                .times
+                .iter()
+                .map(|t| self.difference_at(traj, *t))
+                .collect();
+            type Row = (&'static str, fn(&Difference) -> f64);
+            let rows: [Row; 5] = [
+                ("attitude (deg)", |d| d.attitude_deg),
+                ("alpha, beta, gamma (deg)", |d| d.angles_deg),
+                ("tilt (deg)", |d| d.tilt_deg),
+                ("body rates (rad/s)", |d| d.body_rates),
+                ("wheel speeds (rad/s)", |d| d.wheel_speeds),
+            ];
+            for (label, get) in rows {
+                write!(f, "| {label} | {:.3e} |", get(&max))?;
+                for d in &at {
+                    write!(f, " {:.3e} |", get(d))?;
+                }
+                writeln!(f)?;
+            }
+            writeln!(f)?;
+        }
+        writeln!(f, "## invariant drifts\n")?;
+        writeln!(
+            f,
+            "| plant | max abs(E - E0 - W) (J) | max abs(Lz - Lz0) (N m s) |"
+        )?;
+        writeln!(f, "|---|---:|---:|")?;
+        for (name, traj) in [
+            ("rapier", &self.rapier),
+            ("exact", &self.exact),
+            ("paper", &self.paper),
+        ] {
+            let d = self.drift(traj);
+            writeln!(
+                f,
+                "| {name} | {:.3e} | {:.3e} |",
+                d.energy, d.vertical_momentum
+            )?;
+        }
+        if let Some(first) = self.exact.records.first() {
+            writeln!(
+                f,
+                "\nscale: E0 = {:.4} J (potential from the pivot), Lz0 = {:.4e} N m s",
+                first.state.energy(&self.model),
+                first.state.vertical_momentum(&self.model)
+            )?;
+        }
+        Ok(())
+    }
+}

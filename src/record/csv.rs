@@ -1,0 +1,91 @@
+//! The trajectory CSV of the conventions: one row per recorded step, SI units.
+//!
+//! Columns: t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,
+//! then tilt (rad), currents iA..iC (A), rotor torques tauA..tauC (N m), energy E (J),
+//! vertical angular momentum Lz (N m s) and motor work W (J). The volts of a row are those
+//! applied over the step that starts at that row's state.
+
+use std::io::Write;
+use std::path::Path;
+
+use super::file::AtomicFile;
+use crate::model::Model;
+use crate::sim::{Observer, Outcome, StepRecord};
+
+pub const HEADER: &str = "t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,\
+tilt,iA,iB,iC,tauA,tauB,tauC,E,Lz,W";
+
+pub struct CsvRecorder {
+    file: AtomicFile,
+    row: String,
+}
+
+impl CsvRecorder {
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let mut file = AtomicFile::create(path)?;
+        writeln!(file.writer(), "{HEADER}")?;
+        Ok(Self {
+            file,
+            row: String::with_capacity(512),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        self.file.path()
+    }
+}
+
+impl Observer for CsvRecorder {
+    fn observe(&mut self, model: &Model, r: &StepRecord) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        let s = &r.state;
+        let q = s.q.coords;
+        let a = s.angles();
+        let m = &r.motor;
+        self.row.clear();
+        let values = [
+            s.t,
+            q.w,
+            q.x,
+            q.y,
+            q.z,
+            s.omega.x,
+            s.omega.y,
+            s.omega.z,
+            s.wheel_speed.x,
+            s.wheel_speed.y,
+            s.wheel_speed.z,
+            s.wheel_angle.x,
+            s.wheel_angle.y,
+            s.wheel_angle.z,
+            a.x,
+            a.y,
+            a.z,
+            m.volts.x,
+            m.volts.y,
+            m.volts.z,
+            s.tilt(),
+            m.current.x,
+            m.current.y,
+            m.current.z,
+            m.torque.x,
+            m.torque.y,
+            m.torque.z,
+            s.energy(model),
+            s.vertical_momentum(model),
+            r.motor_work,
+        ];
+        for (k, v) in values.iter().enumerate() {
+            if k > 0 {
+                self.row.push(',');
+            }
+            let _ = write!(self.row, "{v}");
+        }
+        self.row.push('\n');
+        self.file.writer().write_all(self.row.as_bytes())
+    }
+
+    fn finish(&mut self, _model: &Model, _outcome: &Outcome) -> std::io::Result<()> {
+        self.file.commit()
+    }
+}

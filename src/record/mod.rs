@@ -1,0 +1,8 @@
+//! Observers of a run: files and summaries. They see each step's record and never steer.
+
+pub mod csv;
+pub mod file;
+pub mod summary;
+
+pub use csv::CsvRecorder;
+pub use summary::Summary;

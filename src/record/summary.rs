@@ -1,0 +1,105 @@
+//! A short account of a run: final attitude, largest tilt, floor contact.
+
+use std::fmt;
+
+use crate::model::{CubeState, Model, frames};
+use crate::sim::{Ending, Observer, Outcome, StepRecord};
+
+/// Running extremes of a run.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    /// Largest tilt, rad, and when, s.
+    pub max_tilt: f64,
+    pub max_tilt_at: f64,
+    /// Largest wheel speed magnitude, rad/s.
+    pub max_wheel_speed: f64,
+    /// Largest |applied volts|, V.
+    pub max_volts: f64,
+    pub initial: Option<CubeState>,
+    pub initial_energy: f64,
+    pub initial_momentum: f64,
+    /// Largest |E - E0 - W|, J.
+    pub max_energy_residual: f64,
+    /// Largest |Lz - Lz0|, N m s.
+    pub max_momentum_drift: f64,
+    pub outcome: Option<Outcome>,
+}
+
+impl Observer for Summary {
+    fn observe(&mut self, model: &Model, r: &StepRecord) -> std::io::Result<()> {
+        let s = &r.state;
+        let energy = s.energy(model);
+        let momentum = s.vertical_momentum(model);
+        if self.initial.is_none() {
+            self.initial = Some(*s);
+            self.initial_energy = energy;
+            self.initial_momentum = momentum;
+        }
+        let tilt = s.tilt();
+        if tilt > self.max_tilt {
+            self.max_tilt = tilt;
+            self.max_tilt_at = s.t;
+        }
+        self.max_wheel_speed = self.max_wheel_speed.max(s.wheel_speed.amax());
+        self.max_volts = self.max_volts.max(r.motor.volts.amax());
+        let residual = (energy - self.initial_energy - r.motor_work).abs();
+        self.max_energy_residual = self.max_energy_residual.max(residual);
+        self.max_momentum_drift = self
+            .max_momentum_drift
+            .max((momentum - self.initial_momentum).abs());
+        Ok(())
+    }
+
+    fn finish(&mut self, _model: &Model, outcome: &Outcome) -> std::io::Result<()> {
+        self.outcome = Some(*outcome);
+        Ok(())
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let Some(outcome) = &self.outcome else {
+            return writeln!(f, "run did not finish");
+        };
+        let s = &outcome.final_state;
+        let a = s.angles().map(frames::to_deg);
+        match outcome.ending {
+            Ending::Completed => {
+                writeln!(f, "completed:      {:.4} s, {} steps", s.t, outcome.steps)?
+            }
+            Ending::Fell { t } => writeln!(
+                f,
+                "fell:           a vertex reached the floor at t = {t:.4} s (step {}); run stopped",
+                outcome.steps
+            )?,
+            Ending::NonFinite { t, step } => writeln!(
+                f,
+                "stopped:        the state became non-finite at t = {t:.6} s (step {step})"
+            )?,
+        }
+        writeln!(
+            f,
+            "final attitude: alpha {:.4} deg, beta {:.4} deg, gamma {:.4} deg; tilt {:.4} deg",
+            a.x,
+            a.y,
+            a.z,
+            frames::to_deg(s.tilt())
+        )?;
+        writeln!(
+            f,
+            "max tilt:       {:.4} deg at t = {:.4} s",
+            frames::to_deg(self.max_tilt),
+            self.max_tilt_at
+        )?;
+        writeln!(
+            f,
+            "wheels:         final ({:.2}, {:.2}, {:.2}) rad/s, peak |Omega| {:.2} rad/s; peak |v| {:.2} V",
+            s.wheel_speed.x, s.wheel_speed.y, s.wheel_speed.z, self.max_wheel_speed, self.max_volts
+        )?;
+        writeln!(
+            f,
+            "invariants:     max |E - E0 - W| {:.3e} J, max |Lz - Lz0| {:.3e} N m s",
+            self.max_energy_residual, self.max_momentum_drift
+        )
+    }
+}
