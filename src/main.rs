@@ -54,7 +54,7 @@ enum Command {
         #[arg(long, value_enum)]
         plant: Option<PlantArg>,
         /// Simulated time in seconds instead of the scene's own.
-        #[arg(long, value_name = "S")]
+        #[arg(long, value_name = "S", allow_negative_numbers = true)]
         duration: Option<f64>,
         /// Write the trajectory, one row per step, to this CSV file.
         #[arg(long, value_name = "FILE")]

@@ -184,6 +184,12 @@ impl RapierPlant {
                     .additional_mass_properties(mass_properties(&local)),
             )
         });
+        // Rapier folds additional mass properties in at the first step; the forward kinematics
+        // below already needs them.
+        for h in std::iter::once(&cube).chain(wheels.iter()) {
+            let colliders = &world.colliders;
+            world.bodies[*h].recompute_mass_properties_from_colliders(colliders);
+        }
         let ball = SphericalJointBuilder::new()
             .local_anchor1(Vector::ZERO)
             .local_anchor2(Vector::ZERO);

@@ -1,0 +1,246 @@
+//! The command line as a user meets it: scenes, bad input, exit codes, output files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn cubli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cubli"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A fresh scratch folder under the target directory.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn write_scene(dir: &Path, name: &str, body: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, body).unwrap();
+    path.display().to_string()
+}
+
+fn assert_bad_input(o: &Output, needles: &[&str]) {
+    let (out, err) = text(o);
+    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err:?}");
+    }
+}
+
+#[test]
+fn every_shipped_scene_is_valid() {
+    for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            let o = cubli(&["check", path.to_str().unwrap()]);
+            assert!(o.status.success(), "{}: {:?}", path.display(), text(&o));
+        }
+    }
+}
+
+#[test]
+fn check_prints_resolved_defaults() {
+    let o = cubli(&["check", "scenes/passive-fall.ron"]);
+    let (out, _) = text(&o);
+    assert!(o.status.success());
+    for field in ["iw: 0.00155", "kb: 0.0251", "v_max: 24.0", "dt: 0.001"] {
+        assert!(out.contains(field), "{field} missing in {out}");
+    }
+}
+
+#[test]
+fn syntax_error_names_file_line_and_column() {
+    let dir = scratch("syntax");
+    let scene = write_scene(
+        &dir,
+        "bad.ron",
+        "(\n  dt: 0.001,\n  duration: 1.0\n  plant: Rapier,\n)",
+    );
+    let o = cubli(&["run", &scene]);
+    assert_bad_input(&o, &["bad.ron:4:"]);
+}
+
+#[test]
+fn unknown_field_is_rejected_with_its_name() {
+    let dir = scratch("unknown");
+    let scene = write_scene(
+        &dir,
+        "typo.ron",
+        "(\n  params: (\n    massss: 1.0,\n  ),\n)",
+    );
+    let o = cubli(&["check", &scene]);
+    assert_bad_input(&o, &["typo.ron:3:", "massss"]);
+}
+
+#[test]
+fn impossible_physics_names_field_rule_and_line() {
+    let dir = scratch("physics");
+    let cases = [
+        (
+            "iw.ron",
+            "(\n  params: (\n    iw: 0.02,\n  ),\n)",
+            vec!["iw.ron:3", "params.iw", "below"],
+        ),
+        (
+            "mass.ron",
+            "(\n  params: (m: -1.0),\n)",
+            vec!["mass.ron:2", "params.m", "positive"],
+        ),
+        (
+            "triangle.ron",
+            "(\n  params: (ix: 0.03, iy: 0.03, iz: 0.07),\n)",
+            vec!["params.iz", "triangle"],
+        ),
+        (
+            "dt.ron",
+            "(\n  dt: 0.0,\n)",
+            vec!["dt.ron:2", "`dt`", "positive"],
+        ),
+        (
+            "duration.ron",
+            "(\n  duration: inf,\n)",
+            vec!["duration", "finite"],
+        ),
+        (
+            "nan.ron",
+            "(\n  initial: (attitude_deg: (1.0, NaN, 0.0)),\n)",
+            vec!["initial.attitude_deg[1]", "finite"],
+        ),
+        (
+            "schedule.ron",
+            "(\n  controller: OpenLoop(volts: (0.0, 0.0, 0.0), schedule: [(from: 0.2, volts: (1.0, 0.0, 0.0)), (from: 0.1, volts: (0.0, 0.0, 0.0))]),\n)",
+            vec!["controller.schedule[1].from", "increasing"],
+        ),
+    ];
+    for (name, body, needles) in cases {
+        let scene = write_scene(&dir, name, body);
+        let o = cubli(&["run", &scene]);
+        assert_bad_input(&o, &needles);
+    }
+}
+
+#[test]
+fn missing_scene_and_bad_values_exit_2() {
+    assert_bad_input(
+        &cubli(&["run", "scenes/no-such-scene.ron"]),
+        &["no-such-scene.ron"],
+    );
+    assert_bad_input(
+        &cubli(&["run", "scenes/passive-fall.ron", "--duration", "-1"]),
+        &["--duration"],
+    );
+    assert_bad_input(
+        &cubli(&["run", "scenes/passive-fall.ron", "--plant", "nope"]),
+        &["nope"],
+    );
+    assert_bad_input(
+        &cubli(&[
+            "run",
+            "scenes/passive-fall.ron",
+            "--csv",
+            "/no/such/dir/x.csv",
+        ]),
+        &["/no/such/dir/x.csv"],
+    );
+}
+
+#[test]
+fn run_writes_the_conventions_csv_and_reports_the_fall() {
+    let dir = scratch("csv");
+    let csv = dir.join("fall.csv");
+    let o = cubli(&[
+        "run",
+        "scenes/passive-fall.ron",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out} {err}");
+    assert!(out.contains("fell"), "{out}");
+    let body = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = body.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with(
+        "t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC"
+    ));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() > 100);
+    let first = &rows[0];
+    assert_eq!(first[0], 0.0);
+    // alpha, beta, gamma of the scene, in radians.
+    assert!((first[14] - 5f64.to_radians()).abs() < 1e-12);
+    assert!((first[15] + 5f64.to_radians()).abs() < 1e-12);
+    assert!((first[16] - 10f64.to_radians()).abs() < 1e-12);
+    assert!(!dir.join("fall.csv.partial").exists());
+}
+
+#[test]
+fn non_finite_state_stops_with_time_and_step_and_keeps_the_rows() {
+    let dir = scratch("nonfinite");
+    let scene = write_scene(
+        &dir,
+        "blowup.ron",
+        "(\n  duration: 1.0,\n  plant: Exact,\n  params: (v_max: 1e308),\n  controller: OpenLoop(volts: (1e308, 0.0, 0.0)),\n)",
+    );
+    let csv = dir.join("blowup.csv");
+    let o = cubli(&["run", &scene, "--csv", csv.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("non-finite") && err.contains("step"), "{err}");
+    assert!(!err.contains("panicked"));
+    let body = std::fs::read_to_string(&csv).expect("rows written before the failure are kept");
+    assert!(body.lines().count() >= 2, "{body}");
+}
+
+#[test]
+fn crosscheck_prints_tables_and_writes_csv() {
+    let dir = scratch("crosscheck");
+    let csv = dir.join("cc.csv");
+    let o = cubli(&[
+        "crosscheck",
+        "scenes/passive-fall.ron",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    for needle in [
+        "rapier vs exact",
+        "paper vs exact",
+        "invariant drifts",
+        "wheel speeds",
+    ] {
+        assert!(out.contains(needle), "{needle} missing in {out}");
+    }
+    let body = std::fs::read_to_string(&csv).unwrap();
+    assert!(body.starts_with("t,rapier_alpha"));
+}
+
+#[test]
+fn embedded_default_scene_runs_on_every_plant() {
+    for plant in ["rapier", "exact", "paper"] {
+        let o = cubli(&["run", "--plant", plant, "--duration", "0.05"]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{plant}: {err}");
+        assert!(out.contains("completed"), "{out}");
+    }
+}
