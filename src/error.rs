@@ -16,6 +16,9 @@ pub enum Error {
     /// The parameters cannot be built into a plant.
     #[error("{0}")]
     Build(#[from] BuildError),
+    /// The controller cannot be designed from its settings.
+    #[error("controller design failed: {0}")]
+    Controller(#[from] crate::control::lqr::LqrError),
     /// An output file cannot be created (checked before the run starts).
     #[error("cannot create {}: {source}", path.display())]
     CreateOutput {
@@ -45,7 +48,11 @@ impl Error {
     /// 2 for bad input (scene, command line, unusable output path), 1 for a run that failed.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Scene(_) | Error::Usage(_) | Error::Build(_) | Error::CreateOutput { .. } => 2,
+            Error::Scene(_)
+            | Error::Usage(_)
+            | Error::Build(_)
+            | Error::Controller(_)
+            | Error::CreateOutput { .. } => 2,
             Error::WriteOutput { .. } | Error::NonFinite { .. } => 1,
         }
     }

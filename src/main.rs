@@ -6,8 +6,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+use cubli::control::ControllerKind;
 use cubli::error::Error;
-use cubli::experiment::{self, RunRequest};
+use cubli::control::Defuzz;
+use cubli::experiment::{self, RunRequest, compare, surface, tune};
 use cubli::plant::PlantKind;
 use cubli::scene;
 
@@ -42,6 +44,43 @@ impl From<PlantArg> for PlantKind {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum ControllerArg {
+    /// The paper's fuzzy self-tuning PID.
+    FuzzyPid,
+    /// A PID per attitude axis.
+    Pid,
+    /// Discrete LQR on the linearised exact model, with wheel-speed feedback.
+    Lqr,
+    /// The scene's open-loop voltages.
+    OpenLoop,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::FuzzyPid => ControllerKind::FuzzyPid,
+            ControllerArg::Pid => ControllerKind::Pid,
+            ControllerArg::Lqr => ControllerKind::Lqr,
+            ControllerArg::OpenLoop => ControllerKind::OpenLoop,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SurfaceOutput {
+    Kp,
+    Ki,
+    Kd,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DefuzzArg {
+    Centroid,
+    Sampled,
+    WeightedAverage,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene and print a summary (final attitude, largest tilt, floor contact).
@@ -56,6 +95,10 @@ enum Command {
         /// Simulated time in seconds instead of the scene's own.
         #[arg(long, value_name = "S", allow_negative_numbers = true)]
         duration: Option<f64>,
+        /// Controller to use instead of the scene's own (settings from the scene if it has
+        /// them, else the built-in tuned defaults).
+        #[arg(long, value_enum)]
+        controller: Option<ControllerArg>,
         /// Write the trajectory, one row per step, to this CSV file.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
@@ -71,6 +114,54 @@ enum Command {
         /// Keep going after a vertex reaches the floor (no plant models the floor).
         #[arg(long)]
         through_floor: bool,
+    },
+    /// Run a scene once per controller and print a markdown table of measures for each:
+    /// settling, overshoot, steady-state error, IAE, ITAE, wheel speeds, voltage, energy.
+    Compare {
+        /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+        scene: Option<PathBuf>,
+        /// Controllers to compare, comma-separated.
+        #[arg(long, value_enum, value_delimiter = ',', default_values = ["fuzzy-pid", "pid", "lqr"])]
+        controllers: Vec<ControllerArg>,
+        /// Plant to use instead of the scene's own.
+        #[arg(long, value_enum)]
+        plant: Option<PlantArg>,
+    },
+    /// Tune a controller's gains on a scene with Nelder-Mead (objective: ITAE of the attitude
+    /// errors plus penalties on overshoot, voltage saturation and falls; see README) and
+    /// print the best settings as RON to paste into the scene.
+    Tune {
+        /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+        scene: Option<PathBuf>,
+        /// Controller to tune (starting from the scene's settings for it).
+        #[arg(long, value_enum)]
+        controller: ControllerArg,
+        /// Number of runs of the scene the search may spend.
+        #[arg(long, default_value_t = 400)]
+        budget: usize,
+        /// Plant to use instead of the scene's own.
+        #[arg(long, value_enum)]
+        plant: Option<PlantArg>,
+    },
+    /// The control surface of one fuzzy output over (e, ec) in [-6, 6] x [-6, 6], like
+    /// MATLAB's gensurf.
+    Surface {
+        /// Which correction: kp, ki or kd.
+        #[arg(long, value_enum)]
+        output: SurfaceOutput,
+        /// Defuzzifier: centroid (exact), sampled (MATLAB's 101-point sum) or weighted-average
+        /// (the paper's eq. 12).
+        #[arg(long, value_enum, default_value = "centroid")]
+        defuzz: DefuzzArg,
+        /// Grid spacing on both inputs.
+        #[arg(long, default_value_t = 0.5)]
+        step: f64,
+        /// A rule file instead of the paper's embedded assets/fuzzy-pid.ron.
+        #[arg(long, value_name = "FILE")]
+        rules: Option<PathBuf>,
+        /// Write columns e, ec, value to this CSV file instead of printing a coarse table.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
     },
     /// Validate a scene and print it with every parameter resolved.
     Check {
@@ -90,6 +181,15 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes to standard output; a closed pipe (e.g. `| head`) ends the output quietly.
+fn emit(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if out.write_all(text.as_bytes()).and_then(|_| out.flush()).is_err() {
+        std::process::exit(0);
+    }
+}
+
 fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
     Ok(scene::load_or_default(path)?)
 }
@@ -100,20 +200,22 @@ fn dispatch(command: Command) -> Result<(), Error> {
             scene,
             plant,
             duration,
+            controller,
             csv,
         } => {
             let scene = load(scene.as_deref())?;
             let request = RunRequest {
                 plant: plant.map(Into::into),
                 duration,
+                controller: controller.map(Into::into),
                 csv: csv.clone(),
             };
             let kind = request.plant.unwrap_or(scene.spec.plant);
-            println!("scene {} on the {} plant", scene.source, kind.name());
+            emit(&format!("scene {} on the {} plant\n", scene.source, kind.name()));
             let summary = experiment::run_scene(&scene, &request)?;
-            print!("{summary}");
+            emit(&summary.to_string());
             if let Some(path) = csv {
-                println!("trajectory:     {}", path.display());
+                emit(&format!("trajectory:     {}\n", path.display()));
             }
             Ok(())
         }
@@ -132,21 +234,100 @@ fn dispatch(command: Command) -> Result<(), Error> {
                     }
                 })?;
             }
-            println!("# crosscheck of {}\n", scene.source);
+            emit(&format!("# crosscheck of {}\n\n", scene.source));
             let check = experiment::crosscheck(&scene, !through_floor)?;
-            print!("{check}");
+            emit(&check.to_string());
             if let Some(path) = csv {
                 check.write_csv(&path)?;
-                println!("\ntrajectories: {}", path.display());
+                emit(&format!("\ntrajectories: {}\n", path.display()));
+            }
+            Ok(())
+        }
+        Command::Compare {
+            scene,
+            controllers,
+            plant,
+        } => {
+            let scene = load(scene.as_deref())?;
+            let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+            let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
+            let results = compare::compare(&scene, kind, &kinds)?;
+            let mut text = format!("# {} on the {} plant\n\n", scene.source, kind.name());
+            text += &compare::Overview(&results).to_string();
+            for r in &results {
+                text += "\n";
+                text += &compare::Table(r).to_string();
+            }
+            emit(&text);
+            Ok(())
+        }
+        Command::Tune {
+            scene,
+            controller,
+            budget,
+            plant,
+        } => {
+            let scene = load(scene.as_deref())?;
+            let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+            let bar = indicatif::ProgressBar::new(budget as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs, best cost {msg} ({elapsed})",
+                )
+                .expect("a valid template"),
+            );
+            let result = tune::tune(&scene, controller.into(), kind, budget, &|n, best| {
+                bar.set_position(n as u64);
+                bar.set_message(format!("{best:.5}"));
+            })?;
+            bar.finish_and_clear();
+            let best = scene::to_ron(&result.spec);
+            let eval = compare::evaluate(&scene, kind, &result.spec)?;
+            emit(&format!(
+                "# tuned {} on {} ({} plant): cost {:.5} from {:.5} in {} runs\n\n{best}\n\n{}",
+                ControllerKind::from(controller).name(),
+                scene.source,
+                kind.name(),
+                result.cost,
+                result.initial_cost,
+                result.evaluations,
+                compare::Table(&eval)
+            ));
+            Ok(())
+        }
+        Command::Surface {
+            output,
+            defuzz,
+            step,
+            rules,
+            csv,
+        } => {
+            let engine = match &rules {
+                Some(p) => scene::load_rules(p)?,
+                None => cubli::control::FuzzyEngine::paper(),
+            };
+            let defuzz = match defuzz {
+                DefuzzArg::Centroid => Defuzz::Centroid,
+                DefuzzArg::Sampled => Defuzz::Sampled(101),
+                DefuzzArg::WeightedAverage => Defuzz::WeightedAverage,
+            };
+            let k = output as usize;
+            let grid = surface::Surface::compute(&engine, k, defuzz, step)
+                .map_err(Error::Usage)?;
+            match csv {
+                Some(path) => {
+                    grid.write_csv(&path)?;
+                    emit(&format!("surface: {}\n", path.display()));
+                }
+                None => emit(&grid.table(2.0)),
             }
             Ok(())
         }
         Command::Check { scene } => {
             let scene = load(scene.as_deref())?;
-            println!("# {} is valid; resolved:", scene.source);
-            let text = ron::ser::to_string_pretty(&scene.spec, ron::ser::PrettyConfig::default())
-                .expect("plain data serialises");
-            println!("{text}");
+            emit(&format!("# {} is valid; resolved:\n", scene.source));
+            let text = scene::to_ron(&scene.spec);
+            emit(&format!("{text}\n"));
             Ok(())
         }
     }

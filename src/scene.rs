@@ -11,7 +11,8 @@ use nalgebra::Vector3;
 use ron::extensions::Extensions;
 use serde::{Deserialize, Serialize};
 
-use crate::control::ControllerSpec;
+use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
+use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
 use crate::model::{CubeState, Model, Params, frames};
 use crate::plant::{PlantConfig, PlantKind};
 
@@ -47,7 +48,12 @@ pub struct SceneSpec {
     pub initial: InitialSpec,
     /// Overrides of the paper's Table 1.
     pub params: Params,
+    /// The controller the scene runs by default.
     pub controller: ControllerSpec,
+    /// Settings of other controllers, used by `--controller` and `compare`.
+    pub alternatives: Vec<ControllerSpec>,
+    /// Attitude references (upright by default).
+    pub reference: Reference,
 }
 
 impl Default for SceneSpec {
@@ -60,6 +66,8 @@ impl Default for SceneSpec {
             initial: InitialSpec::default(),
             params: Params::default(),
             controller: ControllerSpec::default(),
+            alternatives: Vec::new(),
+            reference: Reference::default(),
         }
     }
 }
@@ -72,6 +80,8 @@ pub struct Scene {
     pub spec: SceneSpec,
     pub model: Model,
     pub initial: CubeState,
+    /// Compiled rule bases of the scene's fuzzy PIDs, by their `rules` path.
+    engines: Vec<(Option<String>, FuzzyEngine)>,
 }
 
 impl Scene {
@@ -86,6 +96,41 @@ impl Scene {
     /// Number of physics steps in the run.
     pub fn steps(&self) -> u64 {
         (self.spec.duration / self.spec.dt).round() as u64
+    }
+
+    /// The settings for controller `kind`: the scene's own controller if it is of that kind,
+    /// else the first alternative of that kind, else the built-in defaults. `None` picks the
+    /// scene's own controller.
+    pub fn controller_spec(&self, kind: Option<ControllerKind>) -> ControllerSpec {
+        let Some(kind) = kind else {
+            return self.spec.controller.clone();
+        };
+        std::iter::once(&self.spec.controller)
+            .chain(&self.spec.alternatives)
+            .find(|c| c.kind() == kind)
+            .cloned()
+            .unwrap_or_else(|| kind.default_spec())
+    }
+
+    /// Builds a controller for this scene's model, step and reference.
+    pub fn build_controller(
+        &self,
+        spec: &ControllerSpec,
+    ) -> Result<Box<dyn Controller>, crate::control::lqr::LqrError> {
+        let engine = || match spec {
+            ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
+            _ => FuzzyEngine::paper(),
+        };
+        spec.build(&self.model, self.spec.reference, self.spec.dt, engine)
+    }
+
+    /// The compiled rule base for a `rules` path of this scene (the paper's when absent).
+    pub fn engine(&self, rules: &Option<String>) -> FuzzyEngine {
+        self.engines
+            .iter()
+            .find(|(p, _)| p == rules)
+            .map(|(_, e)| e.clone())
+            .unwrap_or_else(FuzzyEngine::paper)
     }
 
     pub fn plant_config(&self) -> PlantConfig {
@@ -168,6 +213,18 @@ fn ron_options() -> ron::Options {
         .with_default_extension(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES)
 }
 
+/// Writes a value as scene text (implicit `Some`, newtype variants unwrapped), the way
+/// scenes are read, so that it can be pasted into a scene.
+pub fn to_ron<T: Serialize>(value: &T) -> String {
+    let pretty = ron::ser::PrettyConfig::default()
+        .extensions(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES);
+    let text = ron::ser::to_string_pretty(value, pretty).expect("plain data serialises");
+    text.lines()
+        .filter(|l| !l.starts_with("#!["))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// Parses and validates scene text; `source` names it in messages.
 pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
     let spec: SceneSpec = ron_options()
@@ -195,11 +252,63 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         wheel_speed: Vector3::from(init.wheel_speeds),
         wheel_angle: Vector3::zeros(),
     };
+    let mut engines = Vec::new();
+    for c in std::iter::once(&spec.controller).chain(&spec.alternatives) {
+        if let ControllerSpec::FuzzyPid(f) = c
+            && !engines.iter().any(|(p, _)| p == &f.rules)
+        {
+            let engine = match &f.rules {
+                None => FuzzyEngine::paper(),
+                Some(path) => load_rules(&resolve_relative(source, path))?,
+            };
+            engines.push((f.rules.clone(), engine));
+        }
+    }
     Ok(Scene {
         source: source.to_string(),
         spec,
         model,
         initial,
+        engines,
+    })
+}
+
+/// `path` relative to the folder of the scene `source` (absolute paths stay as they are).
+fn resolve_relative(source: &str, path: &str) -> PathBuf {
+    let p = Path::new(path);
+    if p.is_absolute() {
+        return p.to_path_buf();
+    }
+    Path::new(source)
+        .parent()
+        .map(|dir| dir.join(p))
+        .unwrap_or_else(|| p.to_path_buf())
+}
+
+/// Reads, parses and compiles a fuzzy rule file; errors name the file, line and field.
+pub fn load_rules(path: &Path) -> Result<FuzzyEngine, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_rules(&text, &path.display().to_string())
+}
+
+/// Parses and compiles rule-file text; `source` names it in messages.
+pub fn parse_rules(text: &str, source: &str) -> Result<FuzzyEngine, SceneError> {
+    let spec: RuleBase = ron_options()
+        .from_str(text)
+        .map_err(|e| SceneError::Syntax {
+            source: source.to_string(),
+            line: e.position.line,
+            col: e.position.col,
+            message: e.code.to_string(),
+        })?;
+    FuzzyEngine::new(&spec).map_err(|e: fuzzy::RuleError| SceneError::Invalid {
+        source: source.to_string(),
+        line: locate_field(text, e.field.split('[').next().unwrap_or(&e.field)),
+        field: e.field,
+        rule: e.message,
     })
 }
 
@@ -265,21 +374,81 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     finite3("initial.attitude_deg", &init.attitude_deg)?;
     finite3("initial.body_rates", &init.body_rates)?;
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
-    match &spec.controller {
+    validate_controller("controller", &spec.controller)?;
+    for (k, c) in spec.alternatives.iter().enumerate() {
+        validate_controller(&format!("alternatives[{k}]"), c)?;
+        if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
+            return Err((
+                format!("alternatives[{k}]"),
+                format!("a second {} entry; give each kind once", c.kind().name()),
+            ));
+        }
+    }
+    for (name, signal) in spec.reference.signals() {
+        for (field, v) in signal.numbers() {
+            finite(&format!("reference.{name}.{field}"), v)?;
+        }
+        if let Some(period) = signal.period() {
+            positive(&format!("reference.{name}.period"), period)?;
+        }
+    }
+    Ok(())
+}
+
+fn non_negative3(field: &str, v: &[f64; 3]) -> Result<(), Violation> {
+    for (i, x) in v.iter().enumerate() {
+        non_negative(&format!("{field}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+fn validate_pid(field: &str, s: &crate::control::PidSettings) -> Result<(), Violation> {
+    non_negative3(&format!("{field}.kp"), &s.kp)?;
+    non_negative3(&format!("{field}.ki"), &s.ki)?;
+    non_negative3(&format!("{field}.kd"), &s.kd)?;
+    non_negative(&format!("{field}.tf"), s.tf)?;
+    non_negative(&format!("{field}.i_limit"), s.i_limit)
+}
+
+fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
+    match spec {
         ControllerSpec::OpenLoop(s) => {
-            finite3("controller.volts", &s.volts)?;
+            finite3(&format!("{field}.volts"), &s.volts)?;
             let mut last = 0.0;
             for (k, seg) in s.schedule.iter().enumerate() {
-                non_negative(&format!("controller.schedule[{k}].from"), seg.from)?;
+                non_negative(&format!("{field}.schedule[{k}].from"), seg.from)?;
                 if seg.from < last {
                     return Err((
-                        format!("controller.schedule[{k}].from"),
+                        format!("{field}.schedule[{k}].from"),
                         "segments must be in increasing time order".into(),
                     ));
                 }
                 last = seg.from;
-                finite3(&format!("controller.schedule[{k}].volts"), &seg.volts)?;
+                finite3(&format!("{field}.schedule[{k}].volts"), &seg.volts)?;
             }
+        }
+        ControllerSpec::Pid(s) => validate_pid(field, s)?,
+        ControllerSpec::FuzzyPid(s) => {
+            validate_pid(&format!("{field}.base"), &s.base)?;
+            non_negative3(&format!("{field}.ke"), &s.ke)?;
+            non_negative3(&format!("{field}.kec"), &s.kec)?;
+            non_negative3(&format!("{field}.ku_p"), &s.ku_p)?;
+            non_negative3(&format!("{field}.ku_i"), &s.ku_i)?;
+            non_negative3(&format!("{field}.ku_d"), &s.ku_d)?;
+            if let Defuzz::Sampled(n) = s.defuzz
+                && n < 2
+            {
+                return Err((
+                    format!("{field}.defuzz"),
+                    format!("Sampled needs at least 2 points, got {n}"),
+                ));
+            }
+        }
+        ControllerSpec::Lqr(s) => {
+            non_negative3(&format!("{field}.q_angle"), &s.q_angle)?;
+            non_negative3(&format!("{field}.q_rate"), &s.q_rate)?;
+            non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
+            positive(&format!("{field}.r"), s.r)?;
         }
     }
     Ok(())

@@ -1,19 +1,46 @@
 //! Controllers: each maps a measured state to a command, every physics step.
+//!
+//! Feedback controllers ask for a body torque about x_B, y_B, z_B; one shared
+//! [`allocation`] turns it into wheel voltages. Open-loop commands are voltages.
 
+pub mod allocation;
+pub mod fuzzy;
+pub mod fuzzy_pid;
+pub mod lqr;
 pub mod open_loop;
+pub mod pid;
+pub mod reference;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::model::CubeState;
+use crate::model::{CubeState, Model};
 
+pub use fuzzy::{Defuzz, FuzzyEngine};
+pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
+pub use lqr::{Lqr, LqrSettings};
 pub use open_loop::{OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
+pub use pid::{Pid, PidSettings};
+pub use reference::{Reference, Signal};
 
 /// What a controller asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
     /// Wheel voltages, V (clipped by the plant to the supply limit).
     Volts(Vector3<f64>),
+    /// Torque on the cube about x_B, y_B, z_B, N m, realised by [`allocation`].
+    BodyTorque(Vector3<f64>),
+}
+
+/// What a feedback controller reports about its last update, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Telemetry {
+    /// Attitude errors e (reference - angle) per axis, rad.
+    pub error: Vector3<f64>,
+    /// Error rates ec per axis, rad/s.
+    pub error_rate: Vector3<f64>,
+    /// (kp, ki, kd) per axis in force at this step.
+    pub gains: [[f64; 3]; 3],
 }
 
 /// A discrete-time controller acting once per physics step.
@@ -23,13 +50,63 @@ pub trait Controller {
     /// The command for the step that starts at the measured state `measured`; `dt` is the
     /// step, s.
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command;
+    /// The internals of the last update, where the controller has any.
+    fn telemetry(&self) -> Option<&Telemetry> {
+        None
+    }
 }
 
-/// The controller a scene asks for, with its settings.
+/// The kinds of controller, as named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ControllerKind {
+    OpenLoop,
+    Pid,
+    FuzzyPid,
+    Lqr,
+}
+
+impl ControllerKind {
+    pub const FEEDBACK: [ControllerKind; 3] =
+        [ControllerKind::FuzzyPid, ControllerKind::Pid, ControllerKind::Lqr];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::OpenLoop => "open-loop",
+            ControllerKind::Pid => "pid",
+            ControllerKind::FuzzyPid => "fuzzy-pid",
+            ControllerKind::Lqr => "lqr",
+        }
+    }
+
+    /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`).
+    pub fn parse(name: &str) -> Option<Self> {
+        [Self::OpenLoop, Self::Pid, Self::FuzzyPid, Self::Lqr]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
+
+    /// The settings this kind uses when a scene carries none.
+    pub fn default_spec(self) -> ControllerSpec {
+        match self {
+            ControllerKind::OpenLoop => ControllerSpec::OpenLoop(OpenLoopSettings::default()),
+            ControllerKind::Pid => ControllerSpec::Pid(PidSettings::default()),
+            ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
+            ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
+        }
+    }
+}
+
+/// A controller with its settings, as a scene names it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ControllerSpec {
     /// Constant volts, optionally changed at given times.
     OpenLoop(OpenLoopSettings),
+    /// A PID per attitude axis.
+    Pid(PidSettings),
+    /// The paper's fuzzy self-tuning PID.
+    FuzzyPid(FuzzyPidSettings),
+    /// Discrete LQR on the linearised exact model.
+    Lqr(LqrSettings),
 }
 
 impl Default for ControllerSpec {
@@ -39,10 +116,29 @@ impl Default for ControllerSpec {
 }
 
 impl ControllerSpec {
-    /// Builds the controller.
-    pub fn build(&self) -> Box<dyn Controller> {
+    pub fn kind(&self) -> ControllerKind {
         match self {
-            ControllerSpec::OpenLoop(s) => Box::new(OpenLoop::new(s.clone())),
+            ControllerSpec::OpenLoop(_) => ControllerKind::OpenLoop,
+            ControllerSpec::Pid(_) => ControllerKind::Pid,
+            ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
+            ControllerSpec::Lqr(_) => ControllerKind::Lqr,
         }
+    }
+
+    /// Builds the controller for `model` at step `dt` (s) tracking `reference`; `engine` is
+    /// the compiled rule base of a fuzzy PID.
+    pub fn build(
+        &self,
+        model: &Model,
+        reference: Reference,
+        dt: f64,
+        engine: impl FnOnce() -> FuzzyEngine,
+    ) -> Result<Box<dyn Controller>, lqr::LqrError> {
+        Ok(match self {
+            ControllerSpec::OpenLoop(s) => Box::new(OpenLoop::new(s.clone())),
+            ControllerSpec::Pid(s) => Box::new(Pid::new(*s, reference)),
+            ControllerSpec::FuzzyPid(s) => Box::new(FuzzyPid::new(s.clone(), engine(), reference)),
+            ControllerSpec::Lqr(s) => Box::new(Lqr::new(s, model, reference, dt)?),
+        })
     }
 }

@@ -200,7 +200,7 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool) -> Result<Crosscheck, Erro
     };
     let mut rapier = Trajectory::default();
     let mut plant = plant::build(PlantKind::Rapier, &config)?;
-    let mut controller = scene.spec.controller.build();
+    let mut controller = scene.build_controller(&scene.spec.controller)?;
     let outcome = sim::run(
         &scene.model,
         plant.as_mut(),

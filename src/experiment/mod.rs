@@ -1,7 +1,10 @@
 //! Runs assembled from scenes, plants, controllers and recorders.
 
+pub mod compare;
 pub mod crosscheck;
 pub mod single;
+pub mod surface;
+pub mod tune;
 
 pub use crosscheck::{Crosscheck, crosscheck};
 pub use single::{RunRequest, run_scene};

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::plant::{self, PlantKind};
 use crate::record::{CsvRecorder, Summary};
@@ -15,6 +16,8 @@ pub struct RunRequest {
     pub plant: Option<PlantKind>,
     /// Duration to use instead of the scene's own, s.
     pub duration: Option<f64>,
+    /// Controller to use instead of the scene's own.
+    pub controller: Option<ControllerKind>,
     /// Trajectory CSV to write.
     pub csv: Option<PathBuf>,
 }
@@ -43,7 +46,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> 
         None => None,
     };
     let mut plant = plant::build(kind, &scene.plant_config())?;
-    let mut controller = scene.spec.controller.build();
+    let mut controller = scene.build_controller(&scene.controller_spec(request.controller))?;
     let mut summary = Summary::default();
     let options = RunOptions {
         steps: scene.steps(),

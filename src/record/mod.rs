@@ -2,6 +2,7 @@
 
 pub mod csv;
 pub mod file;
+pub mod metrics;
 pub mod summary;
 
 pub use csv::CsvRecorder;

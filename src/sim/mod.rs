@@ -8,7 +8,7 @@ pub mod sensor;
 
 use nalgebra::Vector3;
 
-use crate::control::{Command, Controller};
+use crate::control::{Command, Controller, Telemetry, allocation};
 use crate::model::{CubeState, Model, MotorOutput};
 use crate::plant::Plant;
 pub use sensor::{Ideal, Sensor};
@@ -21,6 +21,10 @@ pub struct StepRecord {
     pub state: CubeState,
     /// The controller's command before the supply limit, V.
     pub commanded_volts: Vector3<f64>,
+    /// The body torque a feedback controller asked for, N m (None for volt commands).
+    pub body_torque: Option<Vector3<f64>>,
+    /// The controller's internals at this step, where it has any.
+    pub telemetry: Option<Telemetry>,
     /// What the motors did over the step (volts after the limit, currents, torques).
     pub motor: MotorOutput,
     /// Motor work done on the rotors up to this state, J.
@@ -89,7 +93,13 @@ pub fn run(
             break Ending::NonFinite { t: state.t, step };
         }
         let measured = sensor.measure(&state);
-        let Command::Volts(commanded) = controller.update(&measured, options.dt);
+        let (commanded, body_torque) = match controller.update(&measured, options.dt) {
+            Command::Volts(v) => (v, None),
+            Command::BodyTorque(t) => (
+                allocation::volts_for_body_torque(model, &t, &measured.wheel_speed),
+                Some(t),
+            ),
+        };
         let done = step >= options.steps;
         let fell = options.stop_on_floor && state.lowest_vertex_height(model) < 0.0;
         let motor = if done || fell {
@@ -102,6 +112,8 @@ pub fn run(
             step,
             state,
             commanded_volts: commanded,
+            body_torque,
+            telemetry: controller.telemetry().copied(),
             motor,
             motor_work: plant.motor_work(),
         };

@@ -1,0 +1,154 @@
+//! The same scene under several controllers, measured with the same yardstick.
+
+use std::fmt::{self, Write as _};
+
+use crate::control::{ControllerKind, ControllerSpec};
+use crate::error::Error;
+use crate::model::frames;
+use crate::plant::PlantKind;
+use crate::record::metrics::{self, RunMetrics};
+use crate::scene::Scene;
+use crate::sim::{self, Ending, Ideal, RunOptions, Trajectory};
+
+/// One controller's run of a scene.
+pub struct Evaluation {
+    pub kind: ControllerKind,
+    pub metrics: RunMetrics,
+    pub trajectory: Trajectory,
+}
+
+/// Runs `spec` on `plant` for the scene, stopping at floor contact, and measures it.
+pub fn evaluate(scene: &Scene, plant: PlantKind, spec: &ControllerSpec) -> Result<Evaluation, Error> {
+    let mut p = crate::plant::build(plant, &scene.plant_config())?;
+    let mut controller = scene.build_controller(spec)?;
+    let mut trajectory = Trajectory::default();
+    let options = RunOptions {
+        steps: scene.steps(),
+        dt: scene.spec.dt,
+        stop_on_floor: true,
+    };
+    let outcome = sim::run(
+        &scene.model,
+        p.as_mut(),
+        &mut Ideal,
+        controller.as_mut(),
+        &options,
+        &mut [&mut trajectory],
+    )
+    .expect("in-memory trajectories cannot fail");
+    let fell_at = match outcome.ending {
+        Ending::Fell { t } => Some(t),
+        Ending::NonFinite { t, step } => return Err(Error::NonFinite { t, step, kept: None }),
+        Ending::Completed => None,
+    };
+    let metrics = metrics::measure(&scene.model, &scene.spec.reference, &trajectory.records, fell_at);
+    Ok(Evaluation {
+        kind: spec.kind(),
+        metrics,
+        trajectory,
+    })
+}
+
+/// Runs each controller kind with the scene's settings for it.
+pub fn compare(scene: &Scene, plant: PlantKind, kinds: &[ControllerKind]) -> Result<Vec<Evaluation>, Error> {
+    kinds
+        .iter()
+        .map(|k| evaluate(scene, plant, &scene.controller_spec(Some(*k))))
+        .collect()
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}")).unwrap_or_else(|| "–".into())
+}
+
+/// A markdown table of one controller's measures.
+pub struct Table<'a>(pub &'a Evaluation);
+
+impl fmt::Display for Table<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let m = &self.0.metrics;
+        writeln!(f, "### {}\n", self.0.kind.name())?;
+        if let Some(t) = m.fell_at {
+            writeln!(f, "**fell**: a vertex reached the floor at t = {t:.3} s\n")?;
+        }
+        writeln!(f, "| measure | alpha | beta | gamma | tilt |")?;
+        writeln!(f, "|---|---:|---:|---:|---:|")?;
+        let row = |f: &mut fmt::Formatter<'_>, name: &str, cell: &dyn Fn(usize) -> String| {
+            let mut line = format!("| {name} |");
+            for k in 0..4 {
+                let _ = write!(line, " {} |", cell(k));
+            }
+            writeln!(f, "{line}")
+        };
+        row(f, "initial error (deg)", &|k| format!("{:.3}", m.axes[k].initial_deg))?;
+        row(f, "2 % settling time (s)", &|k| opt(m.axes[k].settling, 3))?;
+        row(f, "overshoot (%)", &|k| {
+            if k == 3 { "–".into() } else { opt(m.axes[k].overshoot_pct, 2) }
+        })?;
+        row(f, "steady-state error (deg)", &|k| format!("{:.4}", m.axes[k].steady_state_deg))?;
+        row(f, "IAE (deg s)", &|k| format!("{:.4}", m.axes[k].iae))?;
+        row(f, "ITAE (deg s^2)", &|k| format!("{:.5}", m.axes[k].itae))?;
+        row(f, "RMS error (deg)", &|k| format!("{:.4}", m.axes[k].rms_deg))?;
+        writeln!(f)?;
+        writeln!(f, "| actuators | value |")?;
+        writeln!(f, "|---|---:|")?;
+        let rpm = |w: f64| w * 60.0 / std::f64::consts::TAU;
+        writeln!(
+            f,
+            "| peak wheel speed | {:.1} rad/s ({:.0} rpm) |",
+            m.peak_wheel_speed,
+            rpm(m.peak_wheel_speed)
+        )?;
+        writeln!(
+            f,
+            "| final wheel speed | {:.1} rad/s ({:.0} rpm) |",
+            m.final_wheel_speed,
+            rpm(m.final_wheel_speed)
+        )?;
+        writeln!(f, "| peak voltage | {:.2} V |", m.peak_volts)?;
+        writeln!(f, "| time at the voltage limit | {:.3} s |", m.time_at_limit)?;
+        writeln!(f, "| peak current | {:.2} A |", m.peak_current)?;
+        writeln!(f, "| energy drawn | {:.3} J |", m.energy)
+    }
+}
+
+/// A markdown table of the headline measures of several runs, one row per controller.
+pub struct Overview<'a>(pub &'a [Evaluation]);
+
+impl fmt::Display for Overview<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "| controller | settling, all angles (s) | tilt settling (s) | max overshoot (%) | ITAE sum (deg s^2) | final tilt (deg) | peak / final wheel speed (rad/s) | peak V | at limit (s) | peak A | energy (J) |"
+        )?;
+        writeln!(f, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
+        for e in self.0 {
+            let m = &e.metrics;
+            let final_tilt = e
+                .trajectory
+                .records
+                .last()
+                .map(|r| frames::to_deg(r.state.tilt()))
+                .unwrap_or(f64::NAN);
+            let fell = m.fell_at.map(|t| format!(" (fell at {t:.3} s)")).unwrap_or_default();
+            writeln!(
+                f,
+                "| {}{} | {} | {} | {:.2} | {:.5} | {:.4} | {:.1} / {:.1} | {:.2} | {:.3} | {:.2} | {:.3} |",
+                e.kind.name(),
+                fell,
+                opt(m.settling_all(), 3),
+                opt(m.axes[3].settling, 3),
+                m.overshoot_all(),
+                m.itae_sum(),
+                final_tilt,
+                m.peak_wheel_speed,
+                m.final_wheel_speed,
+                m.peak_volts,
+                m.time_at_limit,
+                m.peak_current,
+                m.energy
+            )?;
+        }
+        Ok(())
+    }
+}
