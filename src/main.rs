@@ -142,6 +142,9 @@ enum Command {
         /// Plant to use instead of the scene's own.
         #[arg(long, value_enum)]
         plant: Option<PlantArg>,
+        /// Start from the built-in hand-set settings instead of the scene's.
+        #[arg(long)]
+        from_defaults: bool,
     },
     /// The control surface of one fuzzy output over (e, ec) in [-6, 6] x [-6, 6], like
     /// MATLAB's gensurf.
@@ -266,6 +269,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             controller,
             budget,
             plant,
+            from_defaults,
         } => {
             let scene = load(scene.as_deref())?;
             let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
@@ -276,7 +280,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 )
                 .expect("a valid template"),
             );
-            let result = tune::tune(&scene, controller.into(), kind, budget, &|n, best| {
+            let result = tune::tune(&scene, controller.into(), kind, budget, from_defaults, &|n, best| {
                 bar.set_position(n as u64);
                 bar.set_message(format!("{best:.5}"));
             })?;

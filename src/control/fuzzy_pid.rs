@@ -32,7 +32,8 @@ pub struct FuzzyPidSettings {
 }
 
 impl Default for FuzzyPidSettings {
-    /// Gains tuned by `cubli tune scenes/paper-balance.ron --controller fuzzy-pid` (README).
+    /// Hand-set: the PID defaults as base gains; ke and kec map 5 deg (10 deg in yaw) and
+    /// 1 rad/s (2 rad/s) onto the end of the universe; moderate corrections.
     fn default() -> Self {
         Self {
             base: PidSettings::default(),

@@ -42,7 +42,8 @@ pub struct LqrSettings {
 }
 
 impl Default for LqrSettings {
-    /// Weights tuned for the paper's balance experiment (see README).
+    /// Hand-set weights by Bryson's rule, 1 / (acceptable value)^2: about 1 deg of attitude
+    /// (2 in yaw), 20 deg/s of rate (40 in yaw), 100 rad/s of wheel speed, 1 N m of torque.
     fn default() -> Self {
         Self {
             q_angle: [4000.0, 4000.0, 1000.0],

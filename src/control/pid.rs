@@ -28,7 +28,9 @@ pub struct PidSettings {
 }
 
 impl Default for PidSettings {
-    /// Gains tuned by `cubli tune scenes/paper-balance.ron --controller pid` (see README).
+    /// Hand-set gains: a critically damped PD about each axis (natural frequency about
+    /// 20 rad/s) with a small integral. Moderate, so they suit any scene; the shipped scenes
+    /// carry gains tuned from these with `cubli tune --from-defaults`.
     fn default() -> Self {
         Self {
             kp: [16.0, 16.0, 4.0],

@@ -152,13 +152,15 @@ impl CostFunction for &Problem<'_> {
     }
 }
 
-/// Tunes controller `kind` on `scene` running on `plant` with at most `budget` runs.
+/// Tunes controller `kind` on `scene` running on `plant` with at most `budget` runs, from the
+/// scene's settings for it or, with `from_defaults`, from the built-in hand-set ones.
 /// `on_eval(evaluations, best cost)` is called after each run (for a progress bar).
 pub fn tune(
     scene: &Scene,
     kind: ControllerKind,
     plant: PlantKind,
     budget: usize,
+    from_defaults: bool,
     on_eval: &dyn Fn(usize, f64),
 ) -> Result<TuneResult, Error> {
     if kind == ControllerKind::OpenLoop {
@@ -167,7 +169,11 @@ pub fn tune(
     if budget < 2 {
         return Err(Error::Usage(format!("--budget must be at least 2 runs, got {budget}")));
     }
-    let template = scene.controller_spec(Some(kind));
+    let template = if from_defaults {
+        kind.default_spec()
+    } else {
+        scene.controller_spec(Some(kind))
+    };
     let x0 = to_vector(&template);
     let initial_cost = objective(&evaluate(scene, plant, &template)?.metrics);
     let problem = Problem {

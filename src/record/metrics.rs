@@ -55,11 +55,16 @@ pub struct RunMetrics {
     pub fell_at: Option<f64>,
     /// Simulated time, s.
     pub duration: f64,
+    /// True for a constant reference, where step-response measures apply.
+    pub step_response: bool,
 }
 
 impl RunMetrics {
     /// The latest settling time of alpha, beta and gamma, s (`None` if any does not settle).
     pub fn settling_all(&self) -> Option<f64> {
+        if !self.step_response {
+            return None;
+        }
         self.axes[..3].iter().try_fold(0.0f64, |acc, a| {
             if a.initial_deg.abs() < 1e-9 {
                 Some(acc)
@@ -104,6 +109,7 @@ pub fn measure(
     };
     m.duration = last.state.t;
     let constant = reference.is_constant();
+    m.step_response = constant;
     let errors: Vec<[f64; 4]> = records
         .iter()
         .map(|r| {
