@@ -117,16 +117,8 @@ struct Progress {
     best: (f64, Vec<f64>),
 }
 
-#[derive(Debug)]
-struct BudgetSpent;
-
-impl std::fmt::Display for BudgetSpent {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "evaluation budget spent")
-    }
-}
-
-impl std::error::Error for BudgetSpent {}
+/// The cost reported once the budget is spent.
+const SPENT: f64 = 1e12;
 
 impl CostFunction for &Problem<'_> {
     type Param = Vec<f64>;
@@ -134,7 +126,9 @@ impl CostFunction for &Problem<'_> {
 
     fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
         if self.state.borrow().evaluations >= self.budget {
-            return Err(BudgetSpent.into());
+            // The solver cannot be stopped from here without a panic inside it; a flat high
+            // cost costs nothing to compute, and the search ends at its iteration limit.
+            return Ok(SPENT);
         }
         let spec = from_vector(&self.template, x);
         let cost = match evaluate(self.scene, self.plant, &spec) {

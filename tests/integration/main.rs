@@ -1,5 +1,7 @@
 //! Integration tests: one binary, one module per concern.
 
+mod alloc_count;
 mod cli;
 mod common;
+mod control;
 mod physics;

@@ -1,0 +1,68 @@
+//! Cost of one control update and of one physics step.
+//!
+//! `cargo bench --bench step` (the release profile; criterion reports per-call times).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use cubli::control::fuzzy::{Defuzz, FuzzyEngine};
+use cubli::control::ControllerKind;
+use cubli::model::frames;
+use cubli::plant::{self, PlantKind};
+use cubli::scene;
+use nalgebra::Vector3;
+
+fn scene() -> scene::Scene {
+    scene::load_or_default(None).expect("the embedded scene is valid")
+}
+
+fn control(c: &mut Criterion) {
+    let scene = scene();
+    let mut state = scene.initial;
+    for kind in ControllerKind::FEEDBACK {
+        let mut ctrl = scene
+            .build_controller(&scene.controller_spec(Some(kind)))
+            .expect("the scene's controllers build");
+        let mut k = 0u64;
+        c.bench_function(&format!("{} update (3 axes)", kind.name()), |b| {
+            b.iter(|| {
+                k += 1;
+                state.t = k as f64 * 1e-3;
+                state.q = frames::quat_from_angles(&Vector3::new(
+                    0.05 * (k as f64 * 0.01).sin(),
+                    -0.04,
+                    0.1,
+                ));
+                black_box(ctrl.update(black_box(&state), 1e-3))
+            })
+        });
+    }
+    let engine = FuzzyEngine::paper();
+    for (name, d) in [
+        ("centroid", Defuzz::Centroid),
+        ("sampled(101)", Defuzz::Sampled(101)),
+        ("weighted-average", Defuzz::WeightedAverage),
+    ] {
+        let mut x = 0.0f64;
+        c.bench_function(&format!("fuzzy inference, 3 outputs, {name}"), |b| {
+            b.iter(|| {
+                x = (x + 0.37) % 12.0;
+                black_box(engine.infer(black_box(x - 6.0), black_box(2.5 - x / 3.0), d))
+            })
+        });
+    }
+}
+
+fn physics(c: &mut Criterion) {
+    let scene = scene();
+    for kind in PlantKind::ALL {
+        let mut p = plant::build(kind, &scene.plant_config()).expect("the plants build");
+        let v = Vector3::new(0.5, -0.5, 0.2);
+        c.bench_function(&format!("{} plant step (dt 1 ms)", kind.name()), |b| {
+            b.iter(|| black_box(p.step(black_box(&v))))
+        });
+    }
+}
+
+criterion_group!(benches, control, physics);
+criterion_main!(benches);
