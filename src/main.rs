@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use cubli::control::ControllerKind;
-use cubli::error::Error;
 use cubli::control::Defuzz;
+use cubli::error::Error;
 use cubli::experiment::{self, RunRequest, compare, surface, tune};
 use cubli::plant::PlantKind;
 use cubli::scene;
@@ -188,7 +188,11 @@ fn main() -> ExitCode {
 fn emit(text: &str) {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
-    if out.write_all(text.as_bytes()).and_then(|_| out.flush()).is_err() {
+    if out
+        .write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .is_err()
+    {
         std::process::exit(0);
     }
 }
@@ -214,7 +218,11 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 csv: csv.clone(),
             };
             let kind = request.plant.unwrap_or(scene.spec.plant);
-            emit(&format!("scene {} on the {} plant\n", scene.source, kind.name()));
+            emit(&format!(
+                "scene {} on the {} plant\n",
+                scene.source,
+                kind.name()
+            ));
             let summary = experiment::run_scene(&scene, &request)?;
             emit(&summary.to_string());
             if let Some(path) = csv {
@@ -280,10 +288,17 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 )
                 .expect("a valid template"),
             );
-            let result = tune::tune(&scene, controller.into(), kind, budget, from_defaults, &|n, best| {
-                bar.set_position(n as u64);
-                bar.set_message(format!("{best:.5}"));
-            })?;
+            let result = tune::tune(
+                &scene,
+                controller.into(),
+                kind,
+                budget,
+                from_defaults,
+                &|n, best| {
+                    bar.set_position(n as u64);
+                    bar.set_message(format!("{best:.5}"));
+                },
+            )?;
             bar.finish_and_clear();
             let best = scene::to_ron(&result.spec);
             let eval = compare::evaluate(&scene, kind, &result.spec)?;
@@ -316,8 +331,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 DefuzzArg::WeightedAverage => Defuzz::WeightedAverage,
             };
             let k = output as usize;
-            let grid = surface::Surface::compute(&engine, k, defuzz, step)
-                .map_err(Error::Usage)?;
+            let grid = surface::Surface::compute(&engine, k, defuzz, step).map_err(Error::Usage)?;
             match csv {
                 Some(path) => {
                     grid.write_csv(&path)?;

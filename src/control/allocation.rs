@@ -28,7 +28,11 @@ pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f
         }
         let emf = p.kb * wheel_speed[j];
         // v = s drive + emf must stay within [-v_max, v_max].
-        let bound = if drive > 0.0 { p.v_max - emf } else { -p.v_max - emf };
+        let bound = if drive > 0.0 {
+            p.v_max - emf
+        } else {
+            -p.v_max - emf
+        };
         s = s.min((bound / drive).max(0.0));
         if let Some(i_max) = p.i_max {
             s = s.min(p.kt * i_max / tau[j].abs());

@@ -191,7 +191,10 @@ fn compile_variable(spec: &VariableSpec, field: &str) -> Result<Variable, RuleEr
     let mut names: Vec<String> = Vec::with_capacity(spec.terms.len());
     for (k, t) in spec.terms.iter().enumerate() {
         if names.contains(&t.name) {
-            return Err(err(&format!(".terms[{k}].name"), format!("duplicate term {:?}", t.name)));
+            return Err(err(
+                &format!(".terms[{k}].name"),
+                format!("duplicate term {:?}", t.name),
+            ));
         }
         let inf = f64::INFINITY;
         let (a, b, c, d, centre) = match t.shape {
@@ -204,7 +207,10 @@ fn compile_variable(spec: &VariableSpec, field: &str) -> Result<Variable, RuleEr
         if corners.iter().any(|x| x.is_nan()) || !(a <= b && b <= c && c <= d) {
             return Err(err(
                 &format!(".terms[{k}].shape"),
-                format!("corners must be numbers in increasing order, got {:?}", t.shape),
+                format!(
+                    "corners must be numbers in increasing order, got {:?}",
+                    t.shape
+                ),
             ));
         }
         terms.push(Term { a, b, c, d, centre });
@@ -259,15 +265,17 @@ impl FuzzyEngine {
                     });
                 }
                 for (j, label) in row.iter().enumerate() {
-                    let k = variable.names.iter().position(|n| n == label).ok_or_else(|| {
-                        RuleError {
+                    let k = variable
+                        .names
+                        .iter()
+                        .position(|n| n == label)
+                        .ok_or_else(|| RuleError {
                             field: format!("{field}.rules[{i}][{j}]"),
                             message: format!(
                                 "unknown label {label:?}; the terms are {}",
                                 variable.names.join(", ")
                             ),
-                        }
-                    })?;
+                        })?;
                     rules.push(k);
                 }
             }
@@ -406,7 +414,14 @@ fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
             continue;
         }
         let l = levels[k];
-        for x in [t.a, t.b, t.c, t.d, t.a + l * (t.b - t.a), t.d - l * (t.d - t.c)] {
+        for x in [
+            t.a,
+            t.b,
+            t.c,
+            t.d,
+            t.a + l * (t.b - t.a),
+            t.d - l * (t.d - t.c),
+        ] {
             bp.push(x);
         }
         for (m, u) in var.terms.iter().enumerate().skip(k + 1) {

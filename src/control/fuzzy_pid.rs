@@ -70,9 +70,7 @@ impl FuzzyPid {
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
         let s = &self.settings;
-        let d = self
-            .engine
-            .infer(s.ke[k] * e, s.kec[k] * ec, s.defuzz);
+        let d = self.engine.infer(s.ke[k] * e, s.kec[k] * ec, s.defuzz);
         [
             (s.base.kp[k] + s.ku_p[k] * d[0]).max(0.0),
             (s.base.ki[k] + s.ku_i[k] * d[1]).max(0.0),

@@ -75,7 +75,8 @@ pub fn linearisation(model: &Model) -> (MatX, MatXU) {
     let g = Matrix3::from_diagonal(&Vector3::new(mgl, mgl, 0.0));
     let mut a = MatX::zeros();
     let mut b = MatXU::zeros();
-    a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+    a.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&Matrix3::identity());
     let w_theta = m_inv * g;
     a.fixed_view_mut::<3, 3>(3, 0).copy_from(&w_theta);
     b.fixed_view_mut::<3, 3>(3, 0).copy_from(&m_inv);
@@ -157,7 +158,8 @@ impl Lqr {
             .chain([&s.q_wheel])
             .copied()
             .collect();
-        if !(s.r > 0.0 && s.r.is_finite()) || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+        if !(s.r > 0.0 && s.r.is_finite()) || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0))
+        {
             return Err(LqrError::Weights(format!("{s:?}")));
         }
         let (a, b) = linearisation(model);

@@ -66,8 +66,11 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const FEEDBACK: [ControllerKind; 3] =
-        [ControllerKind::FuzzyPid, ControllerKind::Pid, ControllerKind::Lqr];
+    pub const FEEDBACK: [ControllerKind; 3] = [
+        ControllerKind::FuzzyPid,
+        ControllerKind::Pid,
+        ControllerKind::Lqr,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -48,7 +48,12 @@ impl Signal {
                 offset_deg,
             } => {
                 let phase = (t / period).rem_euclid(1.0);
-                offset_deg + if phase < 0.5 { amplitude_deg } else { -amplitude_deg }
+                offset_deg
+                    + if phase < 0.5 {
+                        amplitude_deg
+                    } else {
+                        -amplitude_deg
+                    }
             }
         };
         frames::to_rad(deg)
@@ -105,7 +110,11 @@ impl Reference {
     }
 
     pub fn signals(&self) -> [(&'static str, &Signal); 3] {
-        [("alpha", &self.alpha), ("beta", &self.beta), ("gamma", &self.gamma)]
+        [
+            ("alpha", &self.alpha),
+            ("beta", &self.beta),
+            ("gamma", &self.gamma),
+        ]
     }
 
     /// True when all three references are constant.

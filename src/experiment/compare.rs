@@ -18,7 +18,11 @@ pub struct Evaluation {
 }
 
 /// Runs `spec` on `plant` for the scene, stopping at floor contact, and measures it.
-pub fn evaluate(scene: &Scene, plant: PlantKind, spec: &ControllerSpec) -> Result<Evaluation, Error> {
+pub fn evaluate(
+    scene: &Scene,
+    plant: PlantKind,
+    spec: &ControllerSpec,
+) -> Result<Evaluation, Error> {
     let mut p = crate::plant::build(plant, &scene.plant_config())?;
     let mut controller = scene.build_controller(spec)?;
     let mut trajectory = Trajectory::default();
@@ -38,10 +42,21 @@ pub fn evaluate(scene: &Scene, plant: PlantKind, spec: &ControllerSpec) -> Resul
     .expect("in-memory trajectories cannot fail");
     let fell_at = match outcome.ending {
         Ending::Fell { t } => Some(t),
-        Ending::NonFinite { t, step } => return Err(Error::NonFinite { t, step, kept: None }),
+        Ending::NonFinite { t, step } => {
+            return Err(Error::NonFinite {
+                t,
+                step,
+                kept: None,
+            });
+        }
         Ending::Completed => None,
     };
-    let metrics = metrics::measure(&scene.model, &scene.spec.reference, &trajectory.records, fell_at);
+    let metrics = metrics::measure(
+        &scene.model,
+        &scene.spec.reference,
+        &trajectory.records,
+        fell_at,
+    );
     Ok(Evaluation {
         kind: spec.kind(),
         metrics,
@@ -50,7 +65,11 @@ pub fn evaluate(scene: &Scene, plant: PlantKind, spec: &ControllerSpec) -> Resul
 }
 
 /// Runs each controller kind with the scene's settings for it.
-pub fn compare(scene: &Scene, plant: PlantKind, kinds: &[ControllerKind]) -> Result<Vec<Evaluation>, Error> {
+pub fn compare(
+    scene: &Scene,
+    plant: PlantKind,
+    kinds: &[ControllerKind],
+) -> Result<Vec<Evaluation>, Error> {
     kinds
         .iter()
         .map(|k| evaluate(scene, plant, &scene.controller_spec(Some(*k))))
@@ -58,7 +77,8 @@ pub fn compare(scene: &Scene, plant: PlantKind, kinds: &[ControllerKind]) -> Res
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
-    v.map(|x| format!("{x:.digits$}")).unwrap_or_else(|| "–".into())
+    v.map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "–".into())
 }
 
 /// A markdown table of one controller's measures.
@@ -80,15 +100,25 @@ impl fmt::Display for Table<'_> {
             }
             writeln!(f, "{line}")
         };
-        row(f, "initial error (deg)", &|k| format!("{:.3}", m.axes[k].initial_deg))?;
+        row(f, "initial error (deg)", &|k| {
+            format!("{:.3}", m.axes[k].initial_deg)
+        })?;
         row(f, "2 % settling time (s)", &|k| opt(m.axes[k].settling, 3))?;
         row(f, "overshoot (%)", &|k| {
-            if k == 3 { "–".into() } else { opt(m.axes[k].overshoot_pct, 2) }
+            if k == 3 {
+                "–".into()
+            } else {
+                opt(m.axes[k].overshoot_pct, 2)
+            }
         })?;
-        row(f, "steady-state error (deg)", &|k| format!("{:.4}", m.axes[k].steady_state_deg))?;
+        row(f, "steady-state error (deg)", &|k| {
+            format!("{:.4}", m.axes[k].steady_state_deg)
+        })?;
         row(f, "IAE (deg s)", &|k| format!("{:.4}", m.axes[k].iae))?;
         row(f, "ITAE (deg s^2)", &|k| format!("{:.5}", m.axes[k].itae))?;
-        row(f, "RMS error (deg)", &|k| format!("{:.4}", m.axes[k].rms_deg))?;
+        row(f, "RMS error (deg)", &|k| {
+            format!("{:.4}", m.axes[k].rms_deg)
+        })?;
         writeln!(f)?;
         writeln!(f, "| actuators | value |")?;
         writeln!(f, "|---|---:|")?;
@@ -106,7 +136,11 @@ impl fmt::Display for Table<'_> {
             rpm(m.final_wheel_speed)
         )?;
         writeln!(f, "| peak voltage | {:.2} V |", m.peak_volts)?;
-        writeln!(f, "| time at the voltage limit | {:.3} s |", m.time_at_limit)?;
+        writeln!(
+            f,
+            "| time at the voltage limit | {:.3} s |",
+            m.time_at_limit
+        )?;
         writeln!(f, "| peak current | {:.2} A |", m.peak_current)?;
         writeln!(f, "| energy drawn | {:.3} J |", m.energy)
     }
@@ -130,15 +164,18 @@ impl fmt::Display for Overview<'_> {
                 .last()
                 .map(|r| frames::to_deg(r.state.tilt()))
                 .unwrap_or(f64::NAN);
-            let fell = m.fell_at.map(|t| format!(" (fell at {t:.3} s)")).unwrap_or_default();
+            let fell = m
+                .fell_at
+                .map(|t| format!(" (fell at {t:.3} s)"))
+                .unwrap_or_default();
             writeln!(
                 f,
-                "| {}{} | {} | {} | {:.2} | {:.5} | {:.4} | {:.1} / {:.1} | {:.2} | {:.3} | {:.2} | {:.3} |",
+                "| {}{} | {} | {} | {} | {:.5} | {:.4} | {:.1} / {:.1} | {:.2} | {:.3} | {:.2} | {:.3} |",
                 e.kind.name(),
                 fell,
                 opt(m.settling_all(), 3),
                 opt(m.axes[3].settling, 3),
-                m.overshoot_all(),
+                opt(m.overshoot_all(), 2),
                 m.itae_sum(),
                 final_tilt,
                 m.peak_wheel_speed,

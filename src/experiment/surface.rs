@@ -19,7 +19,12 @@ pub struct Surface {
 
 impl Surface {
     /// Evaluates output `output` on a square grid of spacing `step` over the e universe.
-    pub fn compute(engine: &FuzzyEngine, output: usize, defuzz: Defuzz, step: f64) -> Result<Self, String> {
+    pub fn compute(
+        engine: &FuzzyEngine,
+        output: usize,
+        defuzz: Defuzz,
+        step: f64,
+    ) -> Result<Self, String> {
         let (lo, hi) = engine.input_universe();
         if !(step.is_finite() && step > 0.0 && (hi - lo) / step <= 10_000.0) {
             return Err(format!(
@@ -30,9 +35,17 @@ impl Surface {
         let grid: Vec<f64> = (0..n).map(|i| lo + step * i as f64).collect();
         let values = grid
             .iter()
-            .map(|&e| grid.iter().map(|&ec| engine.infer(e, ec, defuzz)[output]).collect())
+            .map(|&e| {
+                grid.iter()
+                    .map(|&ec| engine.infer(e, ec, defuzz)[output])
+                    .collect()
+            })
             .collect();
-        Ok(Self { output, grid, values })
+        Ok(Self {
+            output,
+            grid,
+            values,
+        })
     }
 
     /// Columns e, ec, value.
@@ -62,7 +75,10 @@ impl Surface {
         let step = self.grid.get(1).map(|g| g - self.grid[0]).unwrap_or(1.0);
         let every = ((spacing / step).round() as usize).max(1);
         let idx: Vec<usize> = (0..self.grid.len()).step_by(every).collect();
-        let mut s = format!("d{} (rows e, columns ec)\n{:>7}", OUTPUT_NAMES[self.output], "e\\ec");
+        let mut s = format!(
+            "d{} (rows e, columns ec)\n{:>7}",
+            OUTPUT_NAMES[self.output], "e\\ec"
+        );
         for &j in &idx {
             let _ = write!(s, " {:>8.2}", self.grid[j]);
         }

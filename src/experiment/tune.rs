@@ -34,7 +34,10 @@ use crate::scene::Scene;
 /// The objective of the module documentation.
 pub fn objective(m: &RunMetrics) -> f64 {
     let overshoot: f64 = m.axes[..3].iter().filter_map(|a| a.overshoot_pct).sum();
-    let fall = m.fell_at.map(|t| 10.0 + (m.duration - t).max(0.0)).unwrap_or(0.0);
+    let fall = m
+        .fell_at
+        .map(|t| 10.0 + (m.duration - t).max(0.0))
+        .unwrap_or(0.0);
     m.itae_sum() + 0.002 * overshoot + 0.05 * m.time_at_limit + fall
 }
 
@@ -158,10 +161,14 @@ pub fn tune(
     on_eval: &dyn Fn(usize, f64),
 ) -> Result<TuneResult, Error> {
     if kind == ControllerKind::OpenLoop {
-        return Err(Error::Usage("tune needs a feedback controller: pid, fuzzy-pid or lqr".into()));
+        return Err(Error::Usage(
+            "tune needs a feedback controller: pid, fuzzy-pid or lqr".into(),
+        ));
     }
     if budget < 2 {
-        return Err(Error::Usage(format!("--budget must be at least 2 runs, got {budget}")));
+        return Err(Error::Usage(format!(
+            "--budget must be at least 2 runs, got {budget}"
+        )));
     }
     let template = if from_defaults {
         kind.default_spec()

@@ -74,12 +74,12 @@ impl RunMetrics {
         })
     }
 
-    /// The largest overshoot of alpha, beta and gamma, %.
-    pub fn overshoot_all(&self) -> f64 {
+    /// The largest overshoot of alpha, beta and gamma, % (`None` without a step response).
+    pub fn overshoot_all(&self) -> Option<f64> {
         self.axes[..3]
             .iter()
             .filter_map(|a| a.overshoot_pct)
-            .fold(0.0, f64::max)
+            .reduce(f64::max)
     }
 
     /// Sum of the ITAE of alpha, beta and gamma, deg s^2.

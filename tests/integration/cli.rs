@@ -248,19 +248,30 @@ fn embedded_default_scene_runs_on_every_plant() {
 #[test]
 fn bad_rule_files_name_the_file_and_the_cell() {
     let dir = scratch("rules");
-    let good = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/fuzzy-pid.ron"),
-    )
-    .unwrap();
+    let good =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/fuzzy-pid.ron"))
+            .unwrap();
     let cases = [
         (
             "label.ron",
-            good.replacen("[\"PB\", \"PB\", \"PM\", \"PM\", \"PS\"", "[\"XX\", \"PB\", \"PM\", \"PM\", \"PS\"", 1),
-            vec!["label.ron", "outputs.kp.rules[0][0]", "unknown label \"XX\""],
+            good.replacen(
+                "[\"PB\", \"PB\", \"PM\", \"PM\", \"PS\"",
+                "[\"XX\", \"PB\", \"PM\", \"PM\", \"PS\"",
+                1,
+            ),
+            vec![
+                "label.ron",
+                "outputs.kp.rules[0][0]",
+                "unknown label \"XX\"",
+            ],
         ),
         (
             "size.ron",
-            good.replacen("[\"PB\", \"PB\", \"PM\", \"PM\", \"PS\", ", "[\"PB\", \"PM\", \"PM\", \"PS\", ", 1),
+            good.replacen(
+                "[\"PB\", \"PB\", \"PM\", \"PM\", \"PS\", ",
+                "[\"PB\", \"PM\", \"PM\", \"PS\", ",
+                1,
+            ),
             vec!["size.ron", "outputs.kp.rules[0]", "one entry per ec term"],
         ),
         (
@@ -268,13 +279,23 @@ fn bad_rule_files_name_the_file_and_the_cell() {
             good.replacen("universe: (-6, 6)", "universe: (6, 6)", 1),
             vec!["universe.ron", "inputs.e.universe", "min < max"],
         ),
-        ("syntax.ron", good.replacen("inputs:", "inputs", 1), vec!["syntax.ron:"]),
+        (
+            "syntax.ron",
+            good.replacen("inputs:", "inputs", 1),
+            vec!["syntax.ron:"],
+        ),
     ];
     for (name, text, needles) in cases {
         let rules = dir.join(name);
         std::fs::write(&rules, &text).unwrap();
         // Through the surface command...
-        let o = cubli(&["surface", "--output", "kp", "--rules", rules.to_str().unwrap()]);
+        let o = cubli(&[
+            "surface",
+            "--output",
+            "kp",
+            "--rules",
+            rules.to_str().unwrap(),
+        ]);
         assert_bad_input(&o, &needles);
         // ...and through a scene that names the rule file.
         let scene = write_scene(
@@ -291,9 +312,21 @@ fn bad_rule_files_name_the_file_and_the_cell() {
 fn negative_gains_and_bad_references_are_rejected() {
     let dir = scratch("gains");
     let cases = [
-        ("kp.ron", "(\n  controller: Pid(\n    kp: (-1.0, 1.0, 1.0),\n  ),\n)", vec!["kp.ron:3", "controller.kp[0]", "negative"]),
-        ("ke.ron", "(\n  controller: FuzzyPid(ke: (1.0, -2.0, 1.0)),\n)", vec!["controller.ke[1]", "negative"]),
-        ("r.ron", "(\n  alternatives: [Lqr(r: 0.0)],\n)", vec!["alternatives[0].r", "positive"]),
+        (
+            "kp.ron",
+            "(\n  controller: Pid(\n    kp: (-1.0, 1.0, 1.0),\n  ),\n)",
+            vec!["kp.ron:3", "controller.kp[0]", "negative"],
+        ),
+        (
+            "ke.ron",
+            "(\n  controller: FuzzyPid(ke: (1.0, -2.0, 1.0)),\n)",
+            vec!["controller.ke[1]", "negative"],
+        ),
+        (
+            "r.ron",
+            "(\n  alternatives: [Lqr(r: 0.0)],\n)",
+            vec!["alternatives[0].r", "positive"],
+        ),
         (
             "ref.ron",
             "(\n  reference: (alpha: Sine(amplitude_deg: NaN, period: 2.0)),\n)",
@@ -304,7 +337,11 @@ fn negative_gains_and_bad_references_are_rejected() {
             "(\n  reference: (beta: Square(amplitude_deg: 5.0, period: 0.0)),\n)",
             vec!["reference.beta.period", "positive"],
         ),
-        ("defuzz.ron", "(\n  controller: FuzzyPid(defuzz: Sampled(1)),\n)", vec!["controller.defuzz", "at least 2"]),
+        (
+            "defuzz.ron",
+            "(\n  controller: FuzzyPid(defuzz: Sampled(1)),\n)",
+            vec!["controller.defuzz", "at least 2"],
+        ),
     ];
     for (name, body, needles) in cases {
         let scene = write_scene(&dir, name, body);
@@ -317,10 +354,25 @@ fn compare_tune_and_surface_run_from_the_command_line() {
     let o = cubli(&["compare", "scenes/paper-balance.ron", "--plant", "exact"]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
-    for needle in ["| fuzzy-pid |", "| pid |", "| lqr |", "2 % settling time", "energy drawn"] {
+    for needle in [
+        "| fuzzy-pid |",
+        "| pid |",
+        "| lqr |",
+        "2 % settling time",
+        "energy drawn",
+    ] {
         assert!(out.contains(needle), "{needle} missing in {out}");
     }
-    let o = cubli(&["tune", "scenes/paper-balance.ron", "--controller", "pid", "--budget", "6", "--plant", "exact"]);
+    let o = cubli(&[
+        "tune",
+        "scenes/paper-balance.ron",
+        "--controller",
+        "pid",
+        "--budget",
+        "6",
+        "--plant",
+        "exact",
+    ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(out.contains("Pid(") && out.contains("in 6 runs"), "{out}");
@@ -332,17 +384,35 @@ fn compare_tune_and_surface_run_from_the_command_line() {
         .collect::<Vec<_>>()
         .join("\n");
     let dir = scratch("tuned");
-    let scene = write_scene(&dir, "tuned.ron", &format!("(\n  controller: {settings},\n)"));
+    let scene = write_scene(
+        &dir,
+        "tuned.ron",
+        &format!("(\n  controller: {settings},\n)"),
+    );
     assert!(cubli(&["check", &scene]).status.success());
-    assert_bad_input(&cubli(&["tune", "--controller", "pid", "--budget", "1"]), &["--budget"]);
+    assert_bad_input(
+        &cubli(&["tune", "--controller", "pid", "--budget", "1"]),
+        &["--budget"],
+    );
 
     let csv = dir.join("surface.csv");
-    let o = cubli(&["surface", "--output", "kd", "--step", "1", "--csv", csv.to_str().unwrap()]);
+    let o = cubli(&[
+        "surface",
+        "--output",
+        "kd",
+        "--step",
+        "1",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     assert!(o.status.success());
     let body = std::fs::read_to_string(&csv).unwrap();
     assert!(body.starts_with("e,ec,dkd\n"));
     assert_eq!(body.lines().count(), 1 + 13 * 13);
-    assert_bad_input(&cubli(&["surface", "--output", "kp", "--step", "0"]), &["--step"]);
+    assert_bad_input(
+        &cubli(&["surface", "--output", "kp", "--step", "0"]),
+        &["--step"],
+    );
 }
 
 #[test]
@@ -355,5 +425,8 @@ fn check_output_parses_back_as_the_same_scene() {
     let again = cubli(&["check", &scene]);
     let (out2, err2) = text(&again);
     assert!(again.status.success(), "{err2}");
-    assert_eq!(out.lines().skip(1).collect::<Vec<_>>(), out2.lines().skip(1).collect::<Vec<_>>());
+    assert_eq!(
+        out.lines().skip(1).collect::<Vec<_>>(),
+        out2.lines().skip(1).collect::<Vec<_>>()
+    );
 }

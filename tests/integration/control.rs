@@ -79,7 +79,10 @@ fn exact_centroid_agrees_with_dense_sampling() {
     let mut k = 0;
     for i in 0..=24 {
         for j in 0..=24 {
-            let (e, ec) = (-6.0 + 0.5 * i as f64 + 0.13 * (k % 3) as f64, -6.0 + 0.5 * j as f64);
+            let (e, ec) = (
+                -6.0 + 0.5 * i as f64 + 0.13 * (k % 3) as f64,
+                -6.0 + 0.5 * j as f64,
+            );
             k += 1;
             let exact = eng.infer(e, ec, Defuzz::Centroid);
             let dense = eng.infer(e, ec, Defuzz::Sampled(200_001));
@@ -119,10 +122,17 @@ fn fuzzy_surfaces_are_odd_where_the_tables_are() {
                 for (fe, fc) in [(0.3, 0.7), (0.5, 0.5), (0.9, 0.1)] {
                     let e = -6.0 + 2.0 * (i as f64 + fe);
                     let ec = -6.0 + 2.0 * (j as f64 + fc);
-                    for d in [Defuzz::Centroid, Defuzz::WeightedAverage, Defuzz::Sampled(101)] {
+                    for d in [
+                        Defuzz::Centroid,
+                        Defuzz::WeightedAverage,
+                        Defuzz::Sampled(101),
+                    ] {
                         let a = eng.infer(e, ec, d)[o];
                         let b = eng.infer(-e, -ec, d)[o];
-                        assert!((a + b).abs() < 1e-12, "output {o} at ({e}, {ec}) {d:?}: {a} {b}");
+                        assert!(
+                            (a + b).abs() < 1e-12,
+                            "output {o} at ({e}, {ec}) {d:?}: {a} {b}"
+                        );
                     }
                     checked += 1;
                 }
@@ -137,8 +147,14 @@ fn fuzzy_surfaces_are_odd_where_the_tables_are() {
 fn allocation_inverts_the_motor_law() {
     let model = Model::default();
     for (tb, w) in [
-        (Vector3::new(0.3, -0.2, 0.1), Vector3::new(10.0, -50.0, 120.0)),
-        (Vector3::new(-0.05, 0.4, -0.3), Vector3::new(-200.0, 0.0, 30.0)),
+        (
+            Vector3::new(0.3, -0.2, 0.1),
+            Vector3::new(10.0, -50.0, 120.0),
+        ),
+        (
+            Vector3::new(-0.05, 0.4, -0.3),
+            Vector3::new(-200.0, 0.0, 30.0),
+        ),
     ] {
         let v = allocation::volts_for_body_torque(&model, &tb, &w);
         assert!(v.amax() < model.params.v_max, "case within the limit");
@@ -151,7 +167,10 @@ fn allocation_inverts_the_motor_law() {
     let w = Vector3::new(30.0, -20.0, 10.0);
     let v = allocation::volts_for_body_torque(&model, &tb, &w);
     assert!(v.amax() <= model.params.v_max * (1.0 + 1e-12));
-    assert!((v.amax() - model.params.v_max).abs() < 1e-9, "uses the whole supply");
+    assert!(
+        (v.amax() - model.params.v_max).abs() < 1e-9,
+        "uses the whole supply"
+    );
     let felt = -(model.a * motor::drive(&model.params, &v, &w).torque);
     assert!((felt.normalize() - tb.normalize()).norm() < 1e-12);
     // And within the driver current limit when there is one.
@@ -215,19 +234,43 @@ fn every_controller_balances_the_paper_experiment_on_every_plant() {
     for kind in ControllerKind::FEEDBACK {
         for plant in PlantKind::ALL {
             let mut p = cubli::plant::build(plant, &scene.plant_config()).unwrap();
-            let mut c = scene.build_controller(&scene.controller_spec(Some(kind))).unwrap();
+            let mut c = scene
+                .build_controller(&scene.controller_spec(Some(kind)))
+                .unwrap();
             let mut traj = Trajectory::default();
             let options = RunOptions {
                 steps: scene.steps(),
                 dt: scene.spec.dt,
                 stop_on_floor: true,
             };
-            let out = sim::run(&scene.model, p.as_mut(), &mut Ideal, c.as_mut(), &options, &mut [&mut traj])
-                .unwrap();
+            let out = sim::run(
+                &scene.model,
+                p.as_mut(),
+                &mut Ideal,
+                c.as_mut(),
+                &options,
+                &mut [&mut traj],
+            )
+            .unwrap();
             let tilt = frames::to_deg(out.final_state.tilt());
-            eprintln!("{} on {}: final tilt {tilt:.5} deg", kind.name(), plant.name());
-            assert_eq!(out.ending, sim::Ending::Completed, "{} on {}", kind.name(), plant.name());
-            assert!(tilt < 0.1, "{} on {}: final tilt {tilt} deg", kind.name(), plant.name());
+            eprintln!(
+                "{} on {}: final tilt {tilt:.5} deg",
+                kind.name(),
+                plant.name()
+            );
+            assert_eq!(
+                out.ending,
+                sim::Ending::Completed,
+                "{} on {}",
+                kind.name(),
+                plant.name()
+            );
+            assert!(
+                tilt < 0.1,
+                "{} on {}: final tilt {tilt} deg",
+                kind.name(),
+                plant.name()
+            );
         }
     }
 }
@@ -240,8 +283,9 @@ fn control_updates_do_not_allocate() {
     )))
     .unwrap();
     for kind in ControllerKind::FEEDBACK {
-        let mut c: Box<dyn Controller> =
-            scene.build_controller(&scene.controller_spec(Some(kind))).unwrap();
+        let mut c: Box<dyn Controller> = scene
+            .build_controller(&scene.controller_spec(Some(kind)))
+            .unwrap();
         let mut s = scene.initial;
         c.update(&s, 1e-3);
         let before = crate::alloc_count::allocations();
