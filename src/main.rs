@@ -9,8 +9,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use cubli::control::ControllerKind;
 use cubli::control::Defuzz;
 use cubli::error::Error;
-use cubli::experiment::{self, RunRequest, compare, surface, tune};
+use cubli::experiment::{self, RecordingRequest, RunRequest, compare, surface, tune};
 use cubli::plant::PlantKind;
+use cubli::record::viewer::{DEFAULT_URL, Live};
 use cubli::scene;
 
 /// Simulator of a cube that balances on one corner with three reaction wheels.
@@ -67,6 +68,79 @@ impl From<ControllerArg> for ControllerKind {
     }
 }
 
+/// Where the Rerun recording goes. By default every run is recorded to
+/// runs/<scene>-<UTC time>.rrd; `rerun FILE` opens it.
+#[derive(clap::Args)]
+struct RerunArgs {
+    /// Write the recording here instead of runs/<scene>-<UTC time>.rrd.
+    #[arg(long, value_name = "FILE")]
+    save: Option<PathBuf>,
+    /// Start a Rerun viewer (`rerun` on PATH) and stream the run to it as well.
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Stream to a Rerun viewer already running (default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_URL)]
+    connect: Option<String>,
+    /// Record nothing.
+    #[arg(long, conflicts_with_all = ["save", "spawn", "connect"])]
+    no_rerun: bool,
+    /// Record every N-th step only.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    log_every: u64,
+}
+
+impl RerunArgs {
+    /// The recording request, or `None` with --no-rerun. The default folder runs/ is created.
+    fn request(&self, scene_name: &str, suffix: &str) -> Result<Option<RecordingRequest>, Error> {
+        if self.no_rerun {
+            return Ok(None);
+        }
+        if self.log_every == 0 {
+            return Err(Error::Usage("--log-every must be at least 1".into()));
+        }
+        let save = match &self.save {
+            Some(p) => p.clone(),
+            None => {
+                let dir = PathBuf::from("runs");
+                std::fs::create_dir_all(&dir).map_err(|source| Error::CreateOutput {
+                    path: dir.clone(),
+                    source,
+                })?;
+                dir.join(format!(
+                    "{scene_name}{suffix}-{}.rrd",
+                    experiment::utc_stamp()
+                ))
+            }
+        };
+        let live = if self.spawn {
+            Live::Spawn
+        } else if let Some(url) = &self.connect {
+            Live::Connect(url.clone())
+        } else {
+            Live::None
+        };
+        Ok(Some(RecordingRequest {
+            save,
+            live,
+            log_every: self.log_every,
+            ghost: None,
+            realtime: false,
+        }))
+    }
+}
+
+/// `dir/stem.rrd`, or `dir/stem-2.rrd` and so on when that name (or its partial file) is taken:
+/// two runs started in the same second must not write to one file.
+fn unused_name(dir: &Path, stem: &str) -> PathBuf {
+    (1..)
+        .map(|k| match k {
+            1 => dir.join(format!("{stem}.rrd")),
+            k => dir.join(format!("{stem}-{k}.rrd")),
+        })
+        .find(|p| !p.exists() && !cubli::record::viewer::sinks::partial_path(p).exists())
+        .expect("an unused name exists")
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum SurfaceOutput {
     Kp,
@@ -102,6 +176,14 @@ enum Command {
         /// Write the trajectory, one row per step, to this CSV file.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
+        #[command(flatten)]
+        rerun: RerunArgs,
+        /// Also run this plant with the same voltages and draw it as a translucent ghost.
+        #[arg(long, value_enum, value_name = "PLANT")]
+        ghost: Option<PlantArg>,
+        /// Pace the run to the wall clock (for watching it live).
+        #[arg(long)]
+        realtime: bool,
     },
     /// Run a scene on the Rapier plant, replay its voltages into the exact and paper models,
     /// and print their largest differences and the invariant drifts of each plant.
@@ -114,6 +196,16 @@ enum Command {
         /// Keep going after a vertex reaches the floor (no plant models the floor).
         #[arg(long)]
         through_floor: bool,
+        #[command(flatten)]
+        rerun: RerunArgs,
+    },
+    /// Time a scene with and without the Rerun recording (every step logged).
+    Bench {
+        /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+        scene: Option<PathBuf>,
+        /// Simulated time in seconds instead of the scene's own.
+        #[arg(long, value_name = "S", default_value_t = 10.0)]
+        duration: f64,
     },
     /// Run a scene once per controller and print a markdown table of measures for each:
     /// settling, overshoot, steady-state error, IAE, ITAE, wheel speeds, voltage, energy.
@@ -209,13 +301,22 @@ fn dispatch(command: Command) -> Result<(), Error> {
             duration,
             controller,
             csv,
+            rerun,
+            ghost,
+            realtime,
         } => {
             let scene = load(scene.as_deref())?;
+            let mut recording = rerun.request(&scene.name(), "")?;
+            if let Some(r) = recording.as_mut() {
+                r.ghost = ghost.map(Into::into);
+                r.realtime = realtime;
+            }
             let request = RunRequest {
                 plant: plant.map(Into::into),
                 duration,
                 controller: controller.map(Into::into),
                 csv: csv.clone(),
+                recording,
             };
             let kind = request.plant.unwrap_or(scene.spec.plant);
             emit(&format!(
@@ -223,10 +324,19 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 scene.source,
                 kind.name()
             ));
-            let summary = experiment::run_scene(&scene, &request)?;
-            emit(&summary.to_string());
+            let report = experiment::run_scene(&scene, &request)?;
+            for n in &report.notices {
+                eprintln!("note: {n}");
+            }
+            emit(&report.summary.to_string());
             if let Some(path) = csv {
                 emit(&format!("trajectory:     {}\n", path.display()));
+            }
+            if let Some(path) = report.recording {
+                emit(&format!(
+                    "recording:      {0}\nopen it with:   rerun {0}\n",
+                    path.display()
+                ));
             }
             Ok(())
         }
@@ -234,6 +344,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             scene,
             csv,
             through_floor,
+            rerun,
         } => {
             let scene = load(scene.as_deref())?;
             if let Some(path) = &csv {
@@ -252,6 +363,21 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 check.write_csv(&path)?;
                 emit(&format!("\ntrajectories: {}\n", path.display()));
             }
+            if let Some(r) = rerun.request(&scene.name(), "-crosscheck")? {
+                let (saved, notices) = check.record(&r)?;
+                for n in &notices {
+                    eprintln!("note: {n}");
+                }
+                emit(&format!(
+                    "recording:    {0}\nopen it with: rerun {0}\n",
+                    saved.display()
+                ));
+            }
+            Ok(())
+        }
+        Command::Bench { scene, duration } => {
+            let scene = load(scene.as_deref())?;
+            emit(&experiment::bench::bench(&scene, duration)?.to_string());
             Ok(())
         }
         Command::Compare {

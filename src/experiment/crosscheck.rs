@@ -4,17 +4,20 @@
 
 use std::fmt;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
-use crate::control::Replay;
+use crate::control::{Reference, Replay};
 use crate::error::Error;
+use crate::experiment::RecordingRequest;
 use crate::model::{CubeState, Model, frames};
 use crate::plant::{self, PlantKind};
 use crate::record::file::AtomicFile;
+use crate::record::viewer::{Ghost, GhostSource, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
 use crate::sim::{self, Ending, Ideal, RunOptions, StepRecord, Trajectory};
+use crate::sim::{Observer, Outcome};
 
 /// How far one plant's state is from the reference at one instant.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -94,6 +97,8 @@ pub struct Crosscheck {
     pub ending: Ending,
     /// Times of the snapshot columns, s.
     pub times: Vec<f64>,
+    /// The scene's attitude reference (for the recording).
+    pub reference: Reference,
 }
 
 impl Crosscheck {
@@ -124,6 +129,59 @@ impl Crosscheck {
 
     pub fn drift(&self, plant: &Trajectory) -> Drift {
         Drift::of(&self.model, &plant.records)
+    }
+
+    /// Records the Rapier run to Rerun with the exact and paper plants as ghosts and their
+    /// differences as series. Returns the file and the notices for the user.
+    pub fn record(&self, request: &RecordingRequest) -> Result<(PathBuf, Vec<String>), Error> {
+        let create = |source| Error::CreateOutput {
+            path: request.save.clone(),
+            source,
+        };
+        let ghost = |kind, traj: &Trajectory| Ghost {
+            kind,
+            source: GhostSource::Recorded(traj.states().copied().collect()),
+        };
+        let options = RecorderOptions {
+            log_every: request.log_every,
+            realtime: false,
+            with_controller: self.rapier.records.iter().any(|r| r.telemetry.is_some()),
+        };
+        let mut recorder = RerunRecorder::new(
+            &self.model,
+            self.reference,
+            options,
+            Some(&request.save),
+            &request.live,
+            vec![
+                ghost(PlantKind::Exact, &self.exact),
+                ghost(PlantKind::Paper, &self.paper),
+            ],
+        )
+        .map_err(create)?;
+        let write = |source| Error::WriteOutput {
+            path: request.save.clone(),
+            source,
+        };
+        for r in &self.rapier.records {
+            recorder.observe(&self.model, r).map_err(write)?;
+        }
+        let last = self
+            .rapier
+            .records
+            .last()
+            .expect("a run has its initial record");
+        let outcome = Outcome {
+            ending: self.ending,
+            steps: last.step,
+            final_state: last.state,
+        };
+        recorder.finish(&self.model, &outcome).map_err(write)?;
+        let saved = recorder
+            .saved
+            .clone()
+            .unwrap_or_else(|| request.save.clone());
+        Ok((saved, recorder.notices))
     }
 
     /// Writes one row per step with the three plants side by side (SI units).
@@ -252,6 +310,7 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool) -> Result<Crosscheck, Erro
         paper,
         ending: outcome.ending,
         times,
+        reference: scene.spec.reference,
     })
 }
 

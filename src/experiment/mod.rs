@@ -1,5 +1,6 @@
 //! Runs assembled from scenes, plants, controllers and recorders.
 
+pub mod bench;
 pub mod compare;
 pub mod crosscheck;
 pub mod single;
@@ -7,4 +8,4 @@ pub mod surface;
 pub mod tune;
 
 pub use crosscheck::{Crosscheck, crosscheck};
-pub use single::{RunRequest, run_scene};
+pub use single::{RecordingRequest, RunReport, RunRequest, run_scene, utc_stamp};

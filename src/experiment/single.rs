@@ -5,9 +5,25 @@ use std::path::PathBuf;
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::plant::{self, PlantKind};
+use crate::record::viewer::{Ghost, GhostSource, Live, RecorderOptions, RerunRecorder};
 use crate::record::{CsvRecorder, Summary};
 use crate::scene::Scene;
 use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
+
+/// Where a run's Rerun recording goes.
+#[derive(Debug, Clone)]
+pub struct RecordingRequest {
+    /// The .rrd file to write.
+    pub save: PathBuf,
+    /// A live viewer to stream to as well.
+    pub live: Live,
+    /// Record every n-th step.
+    pub log_every: u64,
+    /// Draw this plant, driven by the same voltages, as a translucent ghost.
+    pub ghost: Option<PlantKind>,
+    /// Pace the run to the wall clock.
+    pub realtime: bool,
+}
 
 /// What to run and where to write it.
 #[derive(Debug, Clone, Default)]
@@ -20,11 +36,22 @@ pub struct RunRequest {
     pub controller: Option<ControllerKind>,
     /// Trajectory CSV to write.
     pub csv: Option<PathBuf>,
+    /// Rerun recording; `None` records nothing.
+    pub recording: Option<RecordingRequest>,
+}
+
+/// What a run produced.
+pub struct RunReport {
+    pub summary: Summary,
+    /// The finished Rerun recording.
+    pub recording: Option<PathBuf>,
+    /// What the user should be told about the live view.
+    pub notices: Vec<String>,
 }
 
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
 /// state is an error, and the CSV keeps the rows written before it.
-pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> {
+pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error> {
     let mut scene = scene.clone();
     if let Some(d) = request.duration {
         if !(d.is_finite() && d >= scene.spec.dt) {
@@ -46,7 +73,39 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> 
         None => None,
     };
     let mut plant = plant::build(kind, &scene.plant_config())?;
-    let mut controller = scene.build_controller(&scene.controller_spec(request.controller))?;
+    let spec = scene.controller_spec(request.controller);
+    let mut controller = scene.build_controller(&spec)?;
+    let mut recorder = match &request.recording {
+        Some(r) => {
+            let ghosts = match r.ghost {
+                Some(g) => vec![Ghost {
+                    kind: g,
+                    source: GhostSource::Plant(plant::build(g, &scene.plant_config())?),
+                }],
+                None => vec![],
+            };
+            let options = RecorderOptions {
+                log_every: r.log_every,
+                realtime: r.realtime,
+                with_controller: spec.kind() != ControllerKind::OpenLoop,
+            };
+            Some(
+                RerunRecorder::new(
+                    &scene.model,
+                    scene.spec.reference,
+                    options,
+                    Some(&r.save),
+                    &r.live,
+                    ghosts,
+                )
+                .map_err(|source| Error::CreateOutput {
+                    path: r.save.clone(),
+                    source,
+                })?,
+            )
+        }
+        None => None,
+    };
     let mut summary = Summary::default();
     let options = RunOptions {
         steps: scene.steps(),
@@ -58,6 +117,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> 
         if let Some(c) = csv.as_mut() {
             observers.push(c);
         }
+        if let Some(r) = recorder.as_mut() {
+            observers.push(r);
+        }
         sim::run(
             &scene.model,
             plant.as_mut(),
@@ -68,9 +130,17 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> 
         )
     };
     let outcome = result.map_err(|source| Error::WriteOutput {
-        path: request.csv.clone().unwrap_or_default(),
+        path: request
+            .csv
+            .clone()
+            .or_else(|| request.recording.as_ref().map(|r| r.save.clone()))
+            .unwrap_or_default(),
         source,
     })?;
+    let (recording, notices) = match recorder {
+        Some(r) => (r.saved, r.notices),
+        None => (None, vec![]),
+    };
     if let Ending::NonFinite { t, step } = outcome.ending {
         return Err(Error::NonFinite {
             t,
@@ -78,5 +148,34 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<Summary, Error> 
             kept: request.csv.clone(),
         });
     }
-    Ok(summary)
+    Ok(RunReport {
+        summary,
+        recording,
+        notices,
+    })
+}
+
+/// A file name stamp of the current UTC time, `YYYYMMDDTHHMMSSZ`.
+pub fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }

@@ -57,6 +57,11 @@ impl Default for Params {
     }
 }
 
+/// Distance of each wheel centre from the cube centre along +a_j, as a fraction of the side.
+/// Only the Rapier mass split and the drawings use it: once J is fixed, where an axisymmetric
+/// rotor sits on its axis does not change the dynamics.
+pub const WHEEL_OFFSET_FRACTION: f64 = 0.3;
+
 /// Immutable model: parameters plus the constants every plant and controller shares.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -95,6 +100,11 @@ impl Model {
     /// Gravity in world coordinates, m/s^2.
     pub fn gravity_world(&self) -> Vector3<f64> {
         Vector3::new(0.0, 0.0, -self.params.g)
+    }
+
+    /// Centre of wheel `j` in B, m.
+    pub fn wheel_centre(&self, j: usize) -> Vector3<f64> {
+        self.r_c + WHEEL_OFFSET_FRACTION * self.side * self.a.column(j)
     }
 
     /// The cube's eight vertices in B, m. The pivot corner O is the first.

@@ -23,8 +23,6 @@ use crate::model::{CubeState, Model, MotorOutput, motor};
 const WHEEL_MASS_FRACTION: f64 = 0.1;
 /// Wheel transverse inertia about its centre as a fraction of Iw (a thin disc: 1/2).
 const WHEEL_TRANSVERSE_FRACTION: f64 = 0.5;
-/// Distance of each wheel centre from the cube centre along +a_j, as a fraction of the side.
-pub const WHEEL_OFFSET_FRACTION: f64 = 0.3;
 
 /// Why the multibody cannot be built from the parameters.
 #[derive(Debug, thiserror::Error)]
@@ -68,12 +66,11 @@ impl MassSplit {
         let p = &model.params;
         let wheel_mass = WHEEL_MASS_FRACTION * p.m;
         let transverse = WHEEL_TRANSVERSE_FRACTION * p.iw;
-        let offset = WHEEL_OFFSET_FRACTION * model.side;
         let wheels: [BodyMass; 3] = std::array::from_fn(|j| {
             let a = model.a.column(j).into_owned();
             BodyMass {
                 mass: wheel_mass,
-                com: model.r_c + offset * a,
+                com: model.wheel_centre(j),
                 inertia: transverse * Matrix3::identity() + (p.iw - transverse) * a * a.transpose(),
             }
         });

@@ -4,6 +4,7 @@ pub mod csv;
 pub mod file;
 pub mod metrics;
 pub mod summary;
+pub mod viewer;
 
 pub use csv::CsvRecorder;
 pub use summary::Summary;

@@ -168,6 +168,7 @@ fn run_writes_the_conventions_csv_and_reports_the_fall() {
     let o = cubli(&[
         "run",
         "scenes/passive-fall.ron",
+        "--no-rerun",
         "--csv",
         csv.to_str().unwrap(),
     ]);
@@ -202,7 +203,7 @@ fn non_finite_state_stops_with_time_and_step_and_keeps_the_rows() {
         "(\n  duration: 1.0,\n  plant: Exact,\n  params: (v_max: 1e308),\n  controller: OpenLoop(volts: (1e308, 0.0, 0.0)),\n)",
     );
     let csv = dir.join("blowup.csv");
-    let o = cubli(&["run", &scene, "--csv", csv.to_str().unwrap()]);
+    let o = cubli(&["run", &scene, "--no-rerun", "--csv", csv.to_str().unwrap()]);
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("non-finite") && err.contains("step"), "{err}");
@@ -218,6 +219,7 @@ fn crosscheck_prints_tables_and_writes_csv() {
     let o = cubli(&[
         "crosscheck",
         "scenes/passive-fall.ron",
+        "--no-rerun",
         "--csv",
         csv.to_str().unwrap(),
     ]);
@@ -238,7 +240,7 @@ fn crosscheck_prints_tables_and_writes_csv() {
 #[test]
 fn embedded_default_scene_runs_on_every_plant() {
     for plant in ["rapier", "exact", "paper"] {
-        let o = cubli(&["run", "--plant", plant, "--duration", "0.05"]);
+        let o = cubli(&["run", "--plant", plant, "--duration", "0.05", "--no-rerun"]);
         let (out, err) = text(&o);
         assert!(o.status.success(), "{plant}: {err}");
         assert!(out.contains("completed"), "{out}");
@@ -429,4 +431,90 @@ fn check_output_parses_back_as_the_same_scene() {
         out.lines().skip(1).collect::<Vec<_>>(),
         out2.lines().skip(1).collect::<Vec<_>>()
     );
+}
+
+#[test]
+fn run_records_by_default_and_tells_how_to_open_it() {
+    let dir = scratch("default-recording");
+    let save = dir.join("run.rrd");
+    let o = cubli(&[
+        "run",
+        "scenes/paper-balance.ron",
+        "--duration",
+        "0.05",
+        "--save",
+        save.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains(&format!("rerun {}", save.display())), "{out}");
+    assert!(save.exists() && !dir.join("run.rrd.partial").exists());
+    // Without --save the file goes under runs/, named after the scene and the UTC time.
+    let o = cubli(&["run", "scenes/passive-fall.ron", "--duration", "0.02"]);
+    let (out, _) = text(&o);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("recording:"))
+        .expect("a recording line");
+    let path = line.trim_start_matches("recording:").trim();
+    assert!(
+        path.starts_with("runs/passive-fall-") && path.ends_with(".rrd") && path.contains("Z"),
+        "{path}"
+    );
+    let full = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    assert!(full.exists());
+    std::fs::remove_file(full).unwrap();
+}
+
+#[test]
+fn a_save_path_that_cannot_be_written_fails_before_the_run() {
+    let o = cubli(&[
+        "run",
+        "scenes/paper-balance.ron",
+        "--save",
+        "/no/such/folder/run.rrd",
+    ]);
+    assert_bad_input(&o, &["/no/such/folder/run.rrd"]);
+    let (out, _) = text(&o);
+    assert!(!out.contains("completed"), "the run must not start: {out}");
+}
+
+#[test]
+fn a_missing_viewer_is_reported_once_and_the_file_is_still_complete() {
+    let dir = scratch("no-viewer");
+    let save = dir.join("run.rrd");
+    // Nothing listens on port 9 of the loopback interface.
+    let start = std::time::Instant::now();
+    let o = cubli(&[
+        "run",
+        "scenes/paper-balance.ron",
+        "--duration",
+        "0.3",
+        "--connect",
+        "rerun+http://127.0.0.1:9/proxy",
+        "--save",
+        save.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("live view off").count(), 1, "{err}");
+    assert!(out.contains("completed"));
+    assert!(cubli::record::viewer::sinks::verify_rrd(&save).is_ok());
+    assert!(start.elapsed().as_secs() < 60, "no hang");
+}
+
+#[test]
+fn crosscheck_records_the_three_plants() {
+    let dir = scratch("crosscheck-rrd");
+    let save = dir.join("cc.rrd");
+    let o = cubli(&[
+        "crosscheck",
+        "scenes/passive-fall.ron",
+        "--save",
+        save.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("rerun "), "{out}");
+    assert!(cubli::record::viewer::sinks::verify_rrd(&save).unwrap() > 10);
 }

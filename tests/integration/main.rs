@@ -5,3 +5,4 @@ mod cli;
 mod common;
 mod control;
 mod physics;
+mod recording;

@@ -1,0 +1,112 @@
+//! What recording costs: the same scene timed without and with the Rerun recording of every
+//! step (to a temporary file).
+
+use std::fmt;
+use std::time::Instant;
+
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::plant;
+use crate::record::viewer::{Live, RecorderOptions, RerunRecorder};
+use crate::scene::Scene;
+use crate::sim::{self, Ideal, Observer, RunOptions};
+
+pub struct BenchReport {
+    pub steps: u64,
+    /// Wall time without recording, s.
+    pub plain: f64,
+    /// Wall time recording every step to a file, s.
+    pub recorded: f64,
+    /// Size of the recording, bytes.
+    pub file_bytes: u64,
+}
+
+impl fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "| run | wall time (s) | per step (us) |")?;
+        writeln!(f, "|---|---:|---:|")?;
+        let per = |t: f64| 1e6 * t / self.steps as f64;
+        writeln!(
+            f,
+            "| no recording | {:.3} | {:.1} |",
+            self.plain,
+            per(self.plain)
+        )?;
+        writeln!(
+            f,
+            "| every step to Rerun | {:.3} | {:.1} |",
+            self.recorded,
+            per(self.recorded)
+        )?;
+        writeln!(
+            f,
+            "\n{} steps; recording costs {:.2}x the plain run; file {:.1} MB",
+            self.steps,
+            self.recorded / self.plain,
+            self.file_bytes as f64 / 1e6
+        )
+    }
+}
+
+fn timed_run(scene: &Scene, observers: &mut [&mut dyn Observer]) -> Result<f64, Error> {
+    let mut p = plant::build(scene.spec.plant, &scene.plant_config())?;
+    let mut c = scene.build_controller(&scene.spec.controller)?;
+    let options = RunOptions {
+        steps: scene.steps(),
+        dt: scene.spec.dt,
+        stop_on_floor: false,
+    };
+    let start = Instant::now();
+    sim::run(
+        &scene.model,
+        p.as_mut(),
+        &mut Ideal,
+        c.as_mut(),
+        &options,
+        observers,
+    )
+    .map_err(|source| Error::WriteOutput {
+        path: "recording".into(),
+        source,
+    })?;
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Times `scene` over `duration` seconds without and with recording.
+pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
+    if !(duration.is_finite() && duration >= scene.spec.dt) {
+        return Err(Error::Usage(format!(
+            "--duration must be at least one step, got {duration}"
+        )));
+    }
+    let mut scene = scene.clone();
+    scene.spec.duration = duration;
+    let plain = timed_run(&scene, &mut [])?;
+    let path = std::env::temp_dir().join(format!("cubli-bench-{}.rrd", std::process::id()));
+    let options = RecorderOptions {
+        log_every: 1,
+        realtime: false,
+        with_controller: scene.spec.controller.kind() != ControllerKind::OpenLoop,
+    };
+    let mut recorder = RerunRecorder::new(
+        &scene.model,
+        scene.spec.reference,
+        options,
+        Some(&path),
+        &Live::None,
+        vec![],
+    )
+    .map_err(|source| Error::CreateOutput {
+        path: path.clone(),
+        source,
+    })?;
+    let recorded = timed_run(&scene, &mut [&mut recorder])?;
+    let file_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&path);
+    Ok(BenchReport {
+        steps: scene.steps(),
+        plain,
+        recorded,
+        file_bytes,
+    })
+}

@@ -1,0 +1,249 @@
+//! What the viewer shows before any data: the layout (blueprint), the scene's fixed geometry,
+//! and the names, units and colours of every time series.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rerun::blueprint::{
+    Blueprint, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+};
+use rerun::{RecordingStream, RecordingStreamResult};
+
+use crate::model::Model;
+
+/// Wheel colours A, B, C (red, green, blue), RGBA.
+pub const WHEEL_COLOURS: [u32; 3] = [0xE0_40_40_FF, 0x40_B0_40_FF, 0x40_70_E0_FF];
+/// Drawn wheel radius as a fraction of the side (the dynamics use only Iw).
+pub const WHEEL_RADIUS_FRACTION: f64 = 0.28;
+/// Drawn wheel thickness as a fraction of the side.
+pub const WHEEL_THICKNESS_FRACTION: f64 = 0.06;
+/// Length of a torque arrow per N m, m.
+pub const TORQUE_ARROW_SCALE: f64 = 0.1;
+/// Length of the gravity arrow, m.
+pub const GRAVITY_ARROW_LENGTH: f64 = 0.1;
+
+/// Root of the 3D scene; the cube and a ghost hang below it.
+pub const WORLD: &str = "world";
+
+pub fn f32x3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// A rerun quaternion (x, y, z, w) from ours.
+pub fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
+    let c = q.coords;
+    rerun::Quaternion::from_xyzw([c.x as f32, c.y as f32, c.z as f32, c.w as f32])
+}
+
+/// The rotation taking z onto `axis`.
+fn z_onto(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::z(), axis).unwrap_or_else(UnitQuaternion::identity)
+}
+
+/// A time series group: entity path, one name per instance (with its unit) and colours.
+pub struct SeriesSpec {
+    pub path: &'static str,
+    pub names: Vec<String>,
+    pub colours: Vec<u32>,
+}
+
+const AXES: [&str; 3] = ["alpha", "beta", "gamma"];
+const AXIS_COLOURS: [u32; 3] = [0xE0_40_40_FF, 0x40_B0_40_FF, 0x40_70_E0_FF];
+
+fn three(path: &'static str, labels: [&str; 3], unit: &str, colours: [u32; 3]) -> SeriesSpec {
+    SeriesSpec {
+        path,
+        names: labels.iter().map(|l| format!("{l} ({unit})")).collect(),
+        colours: colours.to_vec(),
+    }
+}
+
+/// Every time series a run records, in the order of [`super::Row`]'s values.
+pub fn series(with_controller: bool) -> Vec<SeriesSpec> {
+    let wheels = ["A", "B", "C"];
+    let mut s = vec![
+        three("plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
+        three(
+            "plots/attitude/reference",
+            ["alpha ref", "beta ref", "gamma ref"],
+            "deg",
+            [0xF0_A0_A0_FF, 0xA0_D8_A0_FF, 0xA0_B8_F0_FF],
+        ),
+        SeriesSpec {
+            path: "plots/attitude/tilt",
+            names: vec!["tilt (deg)".into()],
+            colours: vec![0x30_30_30_FF],
+        },
+        three("plots/body_rate", ["wx", "wy", "wz"], "rad/s", AXIS_COLOURS),
+        three("plots/wheels/speed", wheels, "rpm", WHEEL_COLOURS),
+        three("plots/motors/voltage", wheels, "V", WHEEL_COLOURS),
+        SeriesSpec {
+            path: "plots/motors/voltage_limit",
+            names: vec!["+limit (V)".into(), "-limit (V)".into()],
+            colours: vec![0x90_90_90_FF, 0x90_90_90_FF],
+        },
+        three("plots/motors/current", wheels, "A", WHEEL_COLOURS),
+        three("plots/motors/torque", wheels, "N m", WHEEL_COLOURS),
+        SeriesSpec {
+            path: "plots/invariants/energy",
+            names: vec!["E (J)".into(), "E0 + motor work (J)".into()],
+            colours: vec![0x80_40_C0_FF, 0xC0_A0_E0_FF],
+        },
+        SeriesSpec {
+            path: "plots/invariants/vertical_momentum",
+            names: vec!["Lz (N m s)".into()],
+            colours: vec![0x20_80_80_FF],
+        },
+    ];
+    if with_controller {
+        s.push(three("plots/controller/error", AXES, "deg", AXIS_COLOURS));
+        s.push(three(
+            "plots/controller/error_rate",
+            AXES,
+            "deg/s",
+            AXIS_COLOURS,
+        ));
+        s.push(three("plots/controller/kp", AXES, "N m/rad", AXIS_COLOURS));
+        s.push(three(
+            "plots/controller/ki",
+            AXES,
+            "N m/(rad s)",
+            AXIS_COLOURS,
+        ));
+        s.push(three(
+            "plots/controller/kd",
+            AXES,
+            "N m s/rad",
+            AXIS_COLOURS,
+        ));
+    }
+    s
+}
+
+/// The layout: a large 3D view on the left, time series grouped by meaning on the right.
+pub fn blueprint(with_ghost: bool, extra_tabs: &[(&str, &str)]) -> Blueprint {
+    let name_3d = if with_ghost {
+        "cube (ghost: analytic model)"
+    } else {
+        "cube"
+    };
+    let mut tabs = vec![
+        TimeSeriesView::new("motors: voltage")
+            .with_origin("plots/motors/voltage")
+            .into(),
+        TimeSeriesView::new("motors: current")
+            .with_origin("plots/motors/current")
+            .into(),
+        TimeSeriesView::new("motors: torque")
+            .with_origin("plots/motors/torque")
+            .into(),
+        TimeSeriesView::new("controller")
+            .with_origin("plots/controller")
+            .into(),
+        TimeSeriesView::new("invariants")
+            .with_origin("plots/invariants")
+            .into(),
+    ];
+    for (name, origin) in extra_tabs {
+        tabs.push(TimeSeriesView::new(*name).with_origin(*origin).into());
+    }
+    let right = Vertical::new([
+        TimeSeriesView::new("attitude (deg)")
+            .with_origin("plots/attitude")
+            .into(),
+        TimeSeriesView::new("wheel speed (rpm)")
+            .with_origin("plots/wheels")
+            .into(),
+        TimeSeriesView::new("body rate (rad/s)")
+            .with_origin("plots/body_rate")
+            .into(),
+        Tabs::new(tabs).into(),
+    ]);
+    Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new(name_3d).with_origin(WORLD).into(),
+            right.into(),
+        ])
+        .with_column_shares([0.55, 0.45]),
+    )
+    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
+}
+
+/// Logs the fixed geometry of a cube under `root` (e.g. `world/cube`): the box, the wheels on
+/// their face normals with a rim marker, in the cube's frame B. `alpha` is the opacity.
+pub fn log_cube(
+    rec: &RecordingStream,
+    model: &Model,
+    root: &str,
+    alpha: u8,
+) -> RecordingStreamResult<()> {
+    let s = model.side;
+    let with_alpha = |rgba: u32| (rgba & 0xFFFF_FF00) | alpha as u32;
+    // The box's own axes are the wheel axes (its face normals).
+    let box_rotation = UnitQuaternion::from_matrix(&model.a);
+    rec.log_static(
+        format!("{root}/body"),
+        &rerun::Boxes3D::from_centers_and_half_sizes([f32x3(&model.r_c)], [[(s / 2.0) as f32; 3]])
+            .with_quaternions([quat(&box_rotation)])
+            .with_colors([with_alpha(0xD8_C8_A0_FF)])
+            .with_fill_mode(rerun::FillMode::Solid),
+    )?;
+    let radius = (WHEEL_RADIUS_FRACTION * s) as f32;
+    let thickness = (WHEEL_THICKNESS_FRACTION * s) as f32;
+    for (j, name) in ["A", "B", "C"].iter().enumerate() {
+        let axis = model.a.column(j).into_owned();
+        let mount = format!("{root}/wheel_{name}");
+        rec.log_static(
+            mount.as_str(),
+            &rerun::Transform3D::from_translation_rotation(
+                f32x3(&model.wheel_centre(j)),
+                quat(&z_onto(&axis)),
+            ),
+        )?;
+        rec.log_static(
+            format!("{mount}/rotor/disc"),
+            &rerun::Cylinders3D::from_lengths_and_radii([thickness], [radius])
+                .with_colors([with_alpha(WHEEL_COLOURS[j])]),
+        )?;
+        rec.log_static(
+            format!("{mount}/rotor/marker"),
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [[0.8 * radius, 0.0, 0.0]],
+                [[0.12 * radius, 0.06 * radius, 0.7 * thickness]],
+            )
+            .with_colors([with_alpha(0xFF_FF_FF_FF)])
+            .with_fill_mode(rerun::FillMode::Solid),
+        )?;
+    }
+    Ok(())
+}
+
+/// Logs the floor, the pivot and the axes convention.
+pub fn log_world(rec: &RecordingStream, model: &Model) -> RecordingStreamResult<()> {
+    rec.log_static(WORLD, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    let half = (2.0 * model.side) as f32;
+    rec.log_static(
+        format!("{WORLD}/floor"),
+        &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, 0.0, -0.001]], [[half, half, 0.001]])
+            .with_colors([0x70_78_80_FF])
+            .with_fill_mode(rerun::FillMode::Solid),
+    )?;
+    rec.log_static(
+        format!("{WORLD}/pivot"),
+        &rerun::Points3D::new([[0.0f32, 0.0, 0.0]])
+            .with_radii([0.004])
+            .with_colors([0x20_20_20_FF]),
+    )?;
+    Ok(())
+}
+
+/// Logs the names, units and colours of the series.
+pub fn log_series_styles(rec: &RecordingStream, specs: &[SeriesSpec]) -> RecordingStreamResult<()> {
+    for s in specs {
+        rec.log_static(
+            s.path,
+            &rerun::SeriesLines::new()
+                .with_names(s.names.iter().map(String::as_str))
+                .with_colors(s.colours.iter().copied()),
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,476 @@
+//! Every run streamed to the Rerun viewer: a 3D cube pivoting on its corner with turning
+//! wheels, torque and gravity arrows, optional translucent ghosts (the same voltages on an
+//! analytic plant), and time series grouped by meaning, with events as text.
+//!
+//! Rows are buffered and sent with `send_columns` in chunks, so recording costs little next to
+//! the physics; a live viewer gets each chunk as it is made.
+
+pub mod layout;
+pub mod sinks;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rerun::{RecordingStream, TimeColumn};
+
+use crate::control::Reference;
+use crate::model::{CubeState, Model, frames};
+use crate::plant::{Plant, PlantKind};
+use crate::sim::{Ending, Observer, Outcome, StepRecord};
+use layout::{SeriesSpec, f32x3, quat};
+pub use sinks::{DEFAULT_URL, Live};
+
+/// Rows buffered before they are sent.
+const CHUNK_ROWS: usize = 200;
+/// Where the cube and its ghosts are drawn.
+const CUBE: &str = "world/cube";
+
+/// Where a ghost's states come from.
+pub enum GhostSource {
+    /// A plant stepped here with the voltages the main plant received.
+    Plant(Box<dyn Plant>),
+    /// States recorded beforehand, one per record.
+    Recorded(Vec<CubeState>),
+}
+
+/// A second cube drawn translucent beside the main one.
+pub struct Ghost {
+    pub kind: PlantKind,
+    pub source: GhostSource,
+}
+
+impl Ghost {
+    fn root(&self) -> String {
+        format!("world/ghost_{}", self.kind.name())
+    }
+
+    fn difference_path(&self) -> &'static str {
+        match self.kind {
+            PlantKind::Rapier => "plots/difference/rapier",
+            PlantKind::Exact => "plots/difference/exact",
+            PlantKind::Paper => "plots/difference/paper",
+        }
+    }
+
+    fn state(&self, k: usize) -> Option<CubeState> {
+        match &self.source {
+            GhostSource::Plant(p) => Some(p.state()),
+            GhostSource::Recorded(v) => v.get(k).copied(),
+        }
+    }
+}
+
+/// How to record.
+pub struct RecorderOptions {
+    /// Record every n-th step (1: all).
+    pub log_every: u64,
+    /// Pace the run to the wall clock (for watching live).
+    pub realtime: bool,
+    /// Log the controller's internals (e, ec, gains).
+    pub with_controller: bool,
+}
+
+#[derive(Default)]
+struct Buffers {
+    steps: Vec<i64>,
+    secs: Vec<f64>,
+    /// One flat vector per series (instances per row times rows).
+    values: Vec<Vec<f64>>,
+    cube: Vec<rerun::Quaternion>,
+    rotors: [Vec<rerun::Quaternion>; 3],
+    torque_vectors: Vec<[f32; 3]>,
+    gravity_origins: Vec<[f32; 3]>,
+    ghosts: Vec<(Vec<rerun::Quaternion>, [Vec<rerun::Quaternion>; 3])>,
+}
+
+/// The Rerun observer of a run.
+pub struct RerunRecorder {
+    model: Model,
+    reference: Reference,
+    options: RecorderOptions,
+    file: Option<sinks::FileOut>,
+    live: Option<sinks::LiveOut>,
+    ghosts: Vec<Ghost>,
+    specs: Vec<SeriesSpec>,
+    buffers: Buffers,
+    records_seen: usize,
+    energy0: Option<f64>,
+    saturated: bool,
+    started: Instant,
+    /// Things the user should be told once (viewer missing, viewer gone).
+    pub notices: Vec<String>,
+    /// The finished file, after [`Observer::finish`].
+    pub saved: Option<PathBuf>,
+}
+
+fn rotor_quat(angle: f64) -> rerun::Quaternion {
+    quat(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle))
+}
+
+impl RerunRecorder {
+    /// A recorder writing to `file` (if any) and streaming to `live` (if any). Fails only when
+    /// the file cannot be created; a missing viewer becomes a notice.
+    pub fn new(
+        model: &Model,
+        reference: Reference,
+        options: RecorderOptions,
+        file: Option<&std::path::Path>,
+        live: &Live,
+        ghosts: Vec<Ghost>,
+    ) -> Result<Self, std::io::Error> {
+        let recording_id = format!(
+            "cubli-{}",
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos())
+                .unwrap_or(0)
+        );
+        let mut specs = layout::series(options.with_controller);
+        for g in &ghosts {
+            specs.push(SeriesSpec {
+                path: g.difference_path(),
+                names: vec![
+                    format!("attitude vs {} (deg)", g.kind.name()),
+                    format!("tilt vs {} (deg)", g.kind.name()),
+                    format!("wheel speed vs {} (rad/s)", g.kind.name()),
+                ],
+                colours: vec![0xC0_40_40_FF, 0x40_40_C0_FF, 0x40_A0_40_FF],
+            });
+        }
+        let extra: Vec<(&str, &str)> = if ghosts.is_empty() {
+            vec![]
+        } else {
+            vec![("difference from the ghosts", "plots/difference")]
+        };
+        let has_ghost = !ghosts.is_empty();
+        let blueprint = || layout::blueprint(has_ghost, &extra);
+        let file = match file {
+            Some(path) => Some(sinks::open_file(path, &recording_id, blueprint())?),
+            None => None,
+        };
+        let mut notices = Vec::new();
+        let live = match sinks::open_live(live, &recording_id, blueprint) {
+            Ok(l) => l,
+            Err(why) => {
+                notices.push(format!("live view off: {why}; the run is still recorded"));
+                None
+            }
+        };
+        let mut buffers = Buffers {
+            values: specs.iter().map(|_| Vec::new()).collect(),
+            ..Buffers::default()
+        };
+        buffers.ghosts = ghosts.iter().map(|_| Default::default()).collect();
+        let recorder = Self {
+            model: model.clone(),
+            reference,
+            options,
+            file,
+            live,
+            ghosts,
+            specs,
+            buffers,
+            records_seen: 0,
+            energy0: None,
+            saturated: false,
+            started: Instant::now(),
+            notices,
+            saved: None,
+        };
+        recorder.for_each_stream(|rec| recorder.log_static(rec));
+        Ok(recorder)
+    }
+
+    fn streams(&self) -> impl Iterator<Item = &RecordingStream> {
+        self.file
+            .iter()
+            .map(|f| &f.stream)
+            .chain(self.live.iter().map(|l| &l.stream))
+    }
+
+    fn for_each_stream(&self, f: impl Fn(&RecordingStream) -> rerun::RecordingStreamResult<()>) {
+        for rec in self.streams() {
+            if let Err(e) = f(rec) {
+                eprintln!("warning: recording: {e}");
+            }
+        }
+    }
+
+    fn log_static(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
+        layout::log_world(rec, &self.model)?;
+        layout::log_cube(rec, &self.model, CUBE, 0xFF)?;
+        for g in &self.ghosts {
+            layout::log_cube(rec, &self.model, &g.root(), 0x50)?;
+        }
+        layout::log_series_styles(rec, &self.specs)?;
+        rec.log_static(
+            format!("{CUBE}/motor_torque"),
+            &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 3])
+                .with_origins((0..3).map(|j| f32x3(&self.model.wheel_centre(j))))
+                .with_colors(layout::WHEEL_COLOURS),
+        )?;
+        rec.log_static(
+            "world/gravity",
+            &rerun::Arrows3D::from_vectors([[0.0f32, 0.0, -(layout::GRAVITY_ARROW_LENGTH as f32)]])
+                .with_colors([0x30_30_30_FF])
+                .with_labels(["g"]),
+        )?;
+        Ok(())
+    }
+
+    fn event(&self, r: &StepRecord, level: &str, text: String) {
+        self.for_each_stream(|rec| {
+            rec.set_time_sequence("step", r.step as i64);
+            rec.set_duration_secs("sim_time", r.state.t);
+            rec.log(
+                "events",
+                &rerun::TextLog::new(text.as_str()).with_level(level),
+            )
+        });
+    }
+
+    fn push_row(&mut self, r: &StepRecord) {
+        let s = &r.state;
+        let m = &r.motor;
+        let model = &self.model;
+        let energy = s.energy(model);
+        let e0 = *self.energy0.get_or_insert(energy);
+        let rpm = 60.0 / std::f64::consts::TAU;
+        let deg = frames::to_deg;
+        let angles = s.angles().map(deg);
+        let reference = self.reference.at(s.t).map(deg);
+        let v_max = model.params.v_max;
+        let mut rows: Vec<Vec<f64>> = vec![
+            angles.as_slice().to_vec(),
+            reference.as_slice().to_vec(),
+            vec![deg(s.tilt())],
+            s.omega.as_slice().to_vec(),
+            (s.wheel_speed * rpm).as_slice().to_vec(),
+            m.volts.as_slice().to_vec(),
+            vec![v_max, -v_max],
+            m.current.as_slice().to_vec(),
+            m.torque.as_slice().to_vec(),
+            vec![energy, e0 + r.motor_work],
+            vec![s.vertical_momentum(model)],
+        ];
+        if self.options.with_controller {
+            let t = r.telemetry.unwrap_or_default();
+            rows.push(t.error.map(deg).as_slice().to_vec());
+            rows.push(t.error_rate.map(deg).as_slice().to_vec());
+            for g in 0..3 {
+                rows.push((0..3).map(|k| t.gains[k][g]).collect());
+            }
+        }
+        let k = self.records_seen;
+        for g in &self.ghosts {
+            let gs = g.state(k).unwrap_or(*s);
+            rows.push(vec![
+                deg(s.q.angle_to(&gs.q)),
+                deg((s.tilt() - gs.tilt()).abs()),
+                (s.wheel_speed - gs.wheel_speed).amax(),
+            ]);
+        }
+        for (buf, row) in self.buffers.values.iter_mut().zip(rows) {
+            buf.extend(row);
+        }
+        let b = &mut self.buffers;
+        b.steps.push(r.step as i64);
+        b.secs.push(s.t);
+        b.cube.push(quat(&s.q));
+        for j in 0..3 {
+            b.rotors[j].push(rotor_quat(s.wheel_angle[j]));
+            let felt = -m.torque[j] * model.a.column(j) * layout::TORQUE_ARROW_SCALE;
+            b.torque_vectors.push(f32x3(&felt));
+        }
+        b.gravity_origins.push(f32x3(&(s.q * model.r_c)));
+        for (g, gb) in self.ghosts.iter().zip(b.ghosts.iter_mut()) {
+            let gs = g.state(k).unwrap_or(*s);
+            gb.0.push(quat(&gs.q));
+            for j in 0..3 {
+                gb.1[j].push(rotor_quat(gs.wheel_angle[j]));
+            }
+        }
+    }
+
+    /// Sends the buffered rows to every stream and empties the buffers.
+    fn flush(&mut self) {
+        if self.buffers.steps.is_empty() {
+            return;
+        }
+        let b = std::mem::take(&mut self.buffers);
+        let n = b.steps.len();
+        let times = [
+            TimeColumn::new_sequence("step", b.steps.iter().copied()),
+            TimeColumn::new_duration_secs("sim_time", b.secs.iter().copied()),
+        ];
+        self.for_each_stream(|rec| {
+            for (spec, values) in self.specs.iter().zip(&b.values) {
+                let width = spec.names.len();
+                rec.send_columns(
+                    spec.path,
+                    times.clone(),
+                    rerun::Scalars::new(values.iter().copied())
+                        .columns(std::iter::repeat_n(width, n))?,
+                )?;
+            }
+            let rotation = |q: &[rerun::Quaternion]| {
+                rerun::Transform3D::update_fields()
+                    .with_many_quaternion(q.iter().copied())
+                    .columns_of_unit_batches()
+            };
+            rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
+            for (j, name) in ["A", "B", "C"].iter().enumerate() {
+                rec.send_columns(
+                    format!("{CUBE}/wheel_{name}/rotor"),
+                    times.clone(),
+                    rotation(&b.rotors[j])?,
+                )?;
+            }
+            rec.send_columns(
+                format!("{CUBE}/motor_torque"),
+                times.clone(),
+                rerun::Arrows3D::update_fields()
+                    .with_vectors(b.torque_vectors.iter().copied())
+                    .columns(std::iter::repeat_n(3, n))?,
+            )?;
+            rec.send_columns(
+                "world/gravity",
+                times.clone(),
+                rerun::Arrows3D::update_fields()
+                    .with_origins(b.gravity_origins.iter().copied())
+                    .columns_of_unit_batches()?,
+            )?;
+            for (g, gb) in self.ghosts.iter().zip(&b.ghosts) {
+                let root = g.root();
+                rec.send_columns(root.as_str(), times.clone(), rotation(&gb.0)?)?;
+                for (j, name) in ["A", "B", "C"].iter().enumerate() {
+                    rec.send_columns(
+                        format!("{root}/wheel_{name}/rotor"),
+                        times.clone(),
+                        rotation(&gb.1[j])?,
+                    )?;
+                }
+            }
+            Ok(())
+        });
+        self.buffers = Buffers {
+            values: self
+                .specs
+                .iter()
+                .map(|_| Vec::with_capacity(n * 3))
+                .collect(),
+            ghosts: self.ghosts.iter().map(|_| Default::default()).collect(),
+            ..Buffers::default()
+        };
+        if let Some(live) = &self.live
+            && !live.alive()
+        {
+            let live = self.live.take().expect("checked above");
+            self.notices.push(format!(
+                "the viewer at {} went away; the run goes on, recorded to file",
+                live.url
+            ));
+            live.abandon();
+        }
+    }
+
+    fn watch_saturation(&mut self, r: &StepRecord) {
+        let p = &self.model.params;
+        let at_volts = r.motor.volts.amax() >= p.v_max * (1.0 - 1e-9);
+        let at_current = p
+            .i_max
+            .is_some_and(|i| r.motor.current.amax() >= i * (1.0 - 1e-9));
+        let now = at_volts || at_current;
+        if now != self.saturated {
+            let what = if at_current {
+                "driver current limit"
+            } else {
+                "supply voltage limit"
+            };
+            let text = if now {
+                format!("t = {:.3} s: a motor is at the {what}", r.state.t)
+            } else {
+                format!("t = {:.3} s: motors back within their limits", r.state.t)
+            };
+            self.event(r, if now { "WARN" } else { "INFO" }, text);
+            self.saturated = now;
+        }
+    }
+}
+
+impl Observer for RerunRecorder {
+    fn observe(&mut self, _model: &Model, r: &StepRecord) -> std::io::Result<()> {
+        if r.step.is_multiple_of(self.options.log_every.max(1)) {
+            self.push_row(r);
+        }
+        self.watch_saturation(r);
+        let k = self.records_seen;
+        for g in &mut self.ghosts {
+            if let GhostSource::Plant(p) = &mut g.source {
+                p.step(&r.motor.volts);
+            }
+        }
+        self.records_seen = k + 1;
+        if self.buffers.steps.len() >= CHUNK_ROWS {
+            self.flush();
+        }
+        if self.options.realtime {
+            let ahead = r.state.t - self.started.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, model: &Model, outcome: &Outcome) -> std::io::Result<()> {
+        self.flush();
+        let last = StepRecord {
+            step: outcome.steps,
+            state: outcome.final_state,
+            commanded_volts: Vector3::zeros(),
+            body_torque: None,
+            telemetry: None,
+            motor: Default::default(),
+            motor_work: 0.0,
+        };
+        let (level, text) = match outcome.ending {
+            Ending::Completed => (
+                "INFO",
+                format!("run completed at t = {:.3} s", outcome.final_state.t),
+            ),
+            Ending::Fell { t } => (
+                "WARN",
+                format!(
+                    "floor contact at t = {t:.3} s (lowest vertex {:.1} mm below): run stopped",
+                    -1e3 * outcome.final_state.lowest_vertex_height(model)
+                ),
+            ),
+            Ending::NonFinite { t, step } => (
+                "ERROR",
+                format!("state became non-finite at t = {t:.6} s (step {step}): run stopped"),
+            ),
+        };
+        self.event(&last, level, text);
+        if let Some(live) = self.live.take()
+            && !live.close()
+        {
+            self.notices
+                .push("the viewer did not take the last data".into());
+        }
+        if let Some(file) = self.file.take() {
+            let path = file.path.clone();
+            match file.finish() {
+                Ok(p) => self.saved = Some(p),
+                Err(e) => {
+                    return Err(std::io::Error::other(format!(
+                        "the recording {} could not be completed: {e}",
+                        path.display()
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,205 @@
+//! The Rerun recording, read back as a user's viewer would read it.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use cubli::experiment::{RecordingRequest, RunRequest, run_scene};
+use cubli::model::frames;
+use cubli::plant::PlantKind;
+use cubli::record::viewer::Live;
+use cubli::record::viewer::sinks::verify_rrd;
+use cubli::scene;
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::external::re_log_types::LogMsg;
+use rerun::log::Chunk;
+
+/// Per entity of the recording store (not the layout): temporal rows and the chunks.
+fn read_back(path: &Path) -> BTreeMap<String, Vec<Chunk>> {
+    let mut out: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
+    let reader = BufReader::new(File::open(path).unwrap());
+    for msg in DecoderApp::decode_lazy(reader) {
+        if let LogMsg::ArrowMsg(store, arrow) = msg.expect("the file decodes") {
+            if !store.is_recording() {
+                continue;
+            }
+            let chunk = Chunk::from_arrow_msg(&arrow).expect("a valid chunk");
+            let path = chunk
+                .entity_path()
+                .to_string()
+                .trim_start_matches('/')
+                .to_string();
+            out.entry(path).or_default().push(chunk);
+        }
+    }
+    out
+}
+
+fn temporal_rows(chunks: &[Chunk]) -> usize {
+    chunks
+        .iter()
+        .filter(|c| !c.is_static())
+        .map(|c| c.num_rows())
+        .sum()
+}
+
+/// Scalars of an entity in row order of the `step` timeline: (step, values).
+fn scalars(chunks: &[Chunk]) -> Vec<(i64, Vec<f64>)> {
+    let component = rerun::Scalars::descriptor_scalars().component;
+    let mut rows = Vec::new();
+    for c in chunks.iter().filter(|c| !c.is_static()) {
+        let steps = c
+            .timelines()
+            .get(&rerun::TimelineName::from("step"))
+            .expect("rows carry the step timeline")
+            .times_raw()
+            .to_vec();
+        for (step, values) in steps.into_iter().zip(c.iter_slices::<f64>(component)) {
+            rows.push((step, values.to_vec()));
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    rows
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
+    let dir = scratch("rrd");
+    let save = dir.join("balance.rrd");
+    let csv = dir.join("balance.csv");
+    let scene =
+        scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper-balance.ron"))
+            .unwrap();
+    let request = RunRequest {
+        duration: Some(0.25),
+        csv: Some(csv.clone()),
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            live: Live::None,
+            log_every: 1,
+            ghost: Some(PlantKind::Exact),
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    let report = run_scene(&scene, &request).unwrap();
+    assert_eq!(report.recording.as_deref(), Some(save.as_path()));
+    assert!(!dir.join("balance.rrd.partial").exists());
+    let entities = read_back(&save);
+    for path in [
+        "world/cube",
+        "world/cube/body",
+        "world/cube/wheel_A/rotor",
+        "world/cube/wheel_C/rotor/marker",
+        "world/cube/motor_torque",
+        "world/gravity",
+        "world/floor",
+        "world/ghost_exact",
+        "plots/attitude/angle",
+        "plots/attitude/tilt",
+        "plots/wheels/speed",
+        "plots/motors/voltage",
+        "plots/motors/current",
+        "plots/controller/kp",
+        "plots/invariants/energy",
+        "plots/difference/exact",
+        "events",
+    ] {
+        assert!(
+            entities.contains_key(path),
+            "{path} missing; have {:?}",
+            entities.keys()
+        );
+    }
+    // 250 steps and the final state: 251 rows per series and per transform.
+    for path in [
+        "plots/attitude/angle",
+        "plots/wheels/speed",
+        "world/cube",
+        "world/cube/wheel_B/rotor",
+    ] {
+        assert_eq!(temporal_rows(&entities[path]), 251, "{path}");
+    }
+    // Values against the simulation's own trajectory (the CSV of the same run).
+    let body = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<f64>> = body
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let angles = scalars(&entities["plots/attitude/angle"]);
+    let wheels = scalars(&entities["plots/wheels/speed"]);
+    let volts = scalars(&entities["plots/motors/voltage"]);
+    assert_eq!(angles.len(), rows.len());
+    for k in [0, 1, 100, 250] {
+        assert_eq!(angles[k].0, k as i64);
+        for i in 0..3 {
+            assert!((angles[k].1[i] - frames::to_deg(rows[k][14 + i])).abs() < 1e-9);
+            let rpm = rows[k][8 + i] * 60.0 / std::f64::consts::TAU;
+            assert!((wheels[k].1[i] - rpm).abs() < 1e-9);
+            assert!((volts[k].1[i] - rows[k][17 + i]).abs() < 1e-12);
+        }
+    }
+    // The ghost runs the same voltages on the exact model: it stays close to the engine.
+    let diff = scalars(&entities["plots/difference/exact"]);
+    let worst = diff.iter().map(|r| r.1[0]).fold(0.0, f64::max);
+    assert!(
+        worst > 0.0 && worst < 0.1,
+        "attitude difference from the ghost {worst} deg"
+    );
+    assert!(verify_rrd(&save).unwrap() > 10);
+}
+
+#[test]
+fn log_every_thins_the_rows() {
+    let dir = scratch("thin");
+    let save = dir.join("thin.rrd");
+    let scene = scene::load_or_default(None).unwrap();
+    let request = RunRequest {
+        duration: Some(0.1),
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            live: Live::None,
+            log_every: 10,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(&scene, &request).unwrap();
+    let entities = read_back(&save);
+    assert_eq!(temporal_rows(&entities["plots/attitude/tilt"]), 11);
+    assert!(!entities.contains_key("world/ghost_exact"));
+}
+
+#[test]
+fn a_truncated_recording_fails_verification() {
+    let dir = scratch("truncated");
+    let save = dir.join("full.rrd");
+    let scene = scene::load_or_default(None).unwrap();
+    let request = RunRequest {
+        duration: Some(0.05),
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(&scene, &request).unwrap();
+    let bytes = std::fs::read(&save).unwrap();
+    let cut = dir.join("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    assert!(verify_rrd(&save).is_ok());
+    assert!(verify_rrd(&cut).is_err());
+}
