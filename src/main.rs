@@ -106,10 +106,10 @@ impl RerunArgs {
                     path: dir.clone(),
                     source,
                 })?;
-                dir.join(format!(
-                    "{scene_name}{suffix}-{}.rrd",
-                    experiment::utc_stamp()
-                ))
+                unused_name(
+                    &dir,
+                    &format!("{scene_name}{suffix}-{}", experiment::utc_stamp()),
+                )
             }
         };
         let live = if self.spawn {
