@@ -2,8 +2,10 @@
 //! and the names, units and colours of every time series.
 
 use nalgebra::{UnitQuaternion, Vector3};
+use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, Tabs, TimePanel,
+    TimeSeriesView, Vertical,
 };
 use rerun::{RecordingStream, RecordingStreamResult};
 
@@ -165,16 +167,20 @@ pub fn blueprint(with_ghost: bool, extra_tabs: &[(&str, &str)]) -> Blueprint {
         .with_column_shares([0.55, 0.45]),
     )
     .with_time_panel(TimePanel::new().with_timeline("sim_time"))
+    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
 }
 
 /// Logs the fixed geometry of a cube under `root` (e.g. `world/cube`): the box, the wheels on
-/// their face normals with a rim marker, in the cube's frame B. `alpha` is the opacity.
+/// their face normals with a rim marker, in the cube's frame B. The shell is translucent so
+/// the wheels show through; a ghost is fainter and blue.
 pub fn log_cube(
     rec: &RecordingStream,
     model: &Model,
     root: &str,
-    alpha: u8,
+    ghost: bool,
 ) -> RecordingStreamResult<()> {
+    let alpha: u8 = if ghost { 0x40 } else { 0xFF };
     let s = model.side;
     let with_alpha = |rgba: u32| (rgba & 0xFFFF_FF00) | alpha as u32;
     // The box's own axes are the wheel axes (its face normals).
@@ -183,7 +189,7 @@ pub fn log_cube(
         format!("{root}/body"),
         &rerun::Boxes3D::from_centers_and_half_sizes([f32x3(&model.r_c)], [[(s / 2.0) as f32; 3]])
             .with_quaternions([quat(&box_rotation)])
-            .with_colors([with_alpha(0xD8_C8_A0_FF)])
+            .with_colors([if ghost { 0x60_90_E0_30 } else { 0xD8_C8_A0_70 }])
             .with_fill_mode(rerun::FillMode::Solid),
     )?;
     let radius = (WHEEL_RADIUS_FRACTION * s) as f32;

@@ -199,9 +199,9 @@ impl RerunRecorder {
 
     fn log_static(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
         layout::log_world(rec, &self.model)?;
-        layout::log_cube(rec, &self.model, CUBE, 0xFF)?;
+        layout::log_cube(rec, &self.model, CUBE, false)?;
         for g in &self.ghosts {
-            layout::log_cube(rec, &self.model, &g.root(), 0x50)?;
+            layout::log_cube(rec, &self.model, &g.root(), true)?;
         }
         layout::log_series_styles(rec, &self.specs)?;
         rec.log_static(
