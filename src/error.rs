@@ -31,6 +31,9 @@ pub enum Error {
         path: PathBuf,
         source: std::io::Error,
     },
+    /// The Rerun recording could not be finished (disk full, say); the partial file was removed.
+    #[error("{0}")]
+    Recording(String),
     /// The simulated state became NaN or infinite.
     #[error(
         "the state became non-finite at t = {t} s (step {step}); the step is too large for \
@@ -53,7 +56,7 @@ impl Error {
             | Error::Build(_)
             | Error::Controller(_)
             | Error::CreateOutput { .. } => 2,
-            Error::WriteOutput { .. } | Error::NonFinite { .. } => 1,
+            Error::WriteOutput { .. } | Error::Recording(_) | Error::NonFinite { .. } => 1,
         }
     }
 }

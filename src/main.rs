@@ -338,7 +338,10 @@ fn dispatch(command: Command) -> Result<(), Error> {
                     path.display()
                 ));
             }
-            Ok(())
+            match report.recording_failure {
+                Some(why) => Err(Error::Recording(why)),
+                None => Ok(()),
+            }
         }
         Command::Crosscheck {
             scene,

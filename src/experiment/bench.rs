@@ -101,6 +101,9 @@ pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
         source,
     })?;
     let recorded = timed_run(&scene, &mut [&mut recorder])?;
+    if let Some(why) = recorder.failure {
+        return Err(Error::Recording(why));
+    }
     let file_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&path);
     Ok(BenchReport {

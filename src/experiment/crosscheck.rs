@@ -177,6 +177,9 @@ impl Crosscheck {
             final_state: last.state,
         };
         recorder.finish(&self.model, &outcome).map_err(write)?;
+        if let Some(why) = recorder.failure {
+            return Err(Error::Recording(why));
+        }
         let saved = recorder
             .saved
             .clone()

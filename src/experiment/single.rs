@@ -47,6 +47,8 @@ pub struct RunReport {
     pub recording: Option<PathBuf>,
     /// What the user should be told about the live view.
     pub notices: Vec<String>,
+    /// Why the recording could not be finished, if it could not.
+    pub recording_failure: Option<String>,
 }
 
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
@@ -137,9 +139,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             .unwrap_or_default(),
         source,
     })?;
-    let (recording, notices) = match recorder {
-        Some(r) => (r.saved, r.notices),
-        None => (None, vec![]),
+    let (recording, notices, recording_failure) = match recorder {
+        Some(r) => (r.saved, r.notices, r.failure),
+        None => (None, vec![], None),
     };
     if let Ending::NonFinite { t, step } = outcome.ending {
         return Err(Error::NonFinite {
@@ -152,6 +154,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         summary,
         recording,
         notices,
+        recording_failure,
     })
 }
 

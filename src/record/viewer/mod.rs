@@ -102,6 +102,9 @@ pub struct RerunRecorder {
     pub notices: Vec<String>,
     /// The finished file, after [`Observer::finish`].
     pub saved: Option<PathBuf>,
+    /// Why the file could not be finished (it was removed), after [`Observer::finish`]. The
+    /// run itself is not failed by this, so its other results are still reported.
+    pub failure: Option<String>,
 }
 
 fn rotor_quat(angle: f64) -> rerun::Quaternion {
@@ -177,6 +180,7 @@ impl RerunRecorder {
             started: Instant::now(),
             notices,
             saved: None,
+            failure: None,
         };
         recorder.for_each_stream(|rec| recorder.log_static(rec));
         Ok(recorder)
@@ -464,10 +468,11 @@ impl Observer for RerunRecorder {
             match file.finish() {
                 Ok(p) => self.saved = Some(p),
                 Err(e) => {
-                    return Err(std::io::Error::other(format!(
-                        "the recording {} could not be completed: {e}",
+                    self.failure = Some(format!(
+                        "the recording {} could not be completed ({e}); no file was left \
+                         under that name",
                         path.display()
-                    )));
+                    ));
                 }
             }
         }
