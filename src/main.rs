@@ -196,6 +196,10 @@ enum Command {
         /// Keep going after a vertex reaches the floor (no plant models the floor).
         #[arg(long)]
         through_floor: bool,
+        /// Run the scene's controller on every plant instead of replaying the Rapier plant's
+        /// voltages (open-loop replay of a balancing run diverges: upright is unstable).
+        #[arg(long)]
+        closed_loop: bool,
         #[command(flatten)]
         rerun: RerunArgs,
     },
@@ -347,6 +351,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             scene,
             csv,
             through_floor,
+            closed_loop,
             rerun,
         } => {
             let scene = load(scene.as_deref())?;
@@ -359,8 +364,13 @@ fn dispatch(command: Command) -> Result<(), Error> {
                     }
                 })?;
             }
+            let drive = if closed_loop {
+                experiment::Drive::ClosedLoop
+            } else {
+                experiment::Drive::Replay
+            };
             emit(&format!("# crosscheck of {}\n\n", scene.source));
-            let check = experiment::crosscheck(&scene, !through_floor)?;
+            let check = experiment::crosscheck(&scene, !through_floor, drive)?;
             emit(&check.to_string());
             if let Some(path) = csv {
                 check.write_csv(&path)?;

@@ -225,16 +225,21 @@ pub fn to_ron<T: Serialize>(value: &T) -> String {
         .join("\n")
 }
 
-/// Parses and validates scene text; `source` names it in messages.
-pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
-    let spec: SceneSpec = ron_options()
+/// Deserialises RON text read as scenes are; syntax errors carry `source`, line and column.
+fn read_ron<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T, SceneError> {
+    ron_options()
         .from_str(text)
         .map_err(|e| SceneError::Syntax {
             source: source.to_string(),
             line: e.position.line,
             col: e.position.col,
             message: e.code.to_string(),
-        })?;
+        })
+}
+
+/// Parses and validates scene text; `source` names it in messages.
+pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
+    let spec: SceneSpec = read_ron(text, source)?;
     let invalid = |field: &str, rule: String| SceneError::Invalid {
         source: source.to_string(),
         field: field.to_string(),
@@ -296,14 +301,7 @@ pub fn load_rules(path: &Path) -> Result<FuzzyEngine, SceneError> {
 
 /// Parses and compiles rule-file text; `source` names it in messages.
 pub fn parse_rules(text: &str, source: &str) -> Result<FuzzyEngine, SceneError> {
-    let spec: RuleBase = ron_options()
-        .from_str(text)
-        .map_err(|e| SceneError::Syntax {
-            source: source.to_string(),
-            line: e.position.line,
-            col: e.position.col,
-            message: e.code.to_string(),
-        })?;
+    let spec: RuleBase = read_ron(text, source)?;
     FuzzyEngine::new(&spec).map_err(|e: fuzzy::RuleError| SceneError::Invalid {
         source: source.to_string(),
         line: locate_field(text, e.field.split('[').next().unwrap_or(&e.field)),

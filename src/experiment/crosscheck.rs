@@ -1,6 +1,7 @@
 //! Cross-validation of the engine: the scene runs on the Rapier plant, and the exact voltage
 //! sequence it received is replayed open loop into the exact and paper plants from the same
-//! initial state. The exact model is the reference.
+//! initial state (or, with [`Drive::ClosedLoop`], each plant runs the scene's controller).
+//! The exact model is the reference.
 
 use std::fmt;
 use std::io::Write;
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
-use crate::control::{Reference, Replay};
+use crate::control::{Controller, Reference, Replay};
 use crate::error::Error;
 use crate::experiment::RecordingRequest;
 use crate::model::{CubeState, Model, frames};
@@ -251,8 +252,20 @@ impl Crosscheck {
     }
 }
 
+/// How the analytic plants are driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Drive {
+    /// Replay the voltages the Rapier plant received, open loop. Exact for open-loop scenes;
+    /// for a balancing scene the replay runs an unstable plant, so differences grow about
+    /// e-fold every 0.13 s and only the first few tenths of a second compare the engines.
+    #[default]
+    Replay,
+    /// Run the scene's controller on each plant: compares the closed loops.
+    ClosedLoop,
+}
+
 /// Runs the cross-check of a scene (see the module documentation).
-pub fn crosscheck(scene: &Scene, stop_on_floor: bool) -> Result<Crosscheck, Error> {
+pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Crosscheck, Error> {
     let config = scene.plant_config();
     let mut options = RunOptions {
         steps: scene.steps(),
@@ -284,11 +297,15 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool) -> Result<Crosscheck, Erro
     let replay = |kind: PlantKind| -> Result<Trajectory, Error> {
         let mut traj = Trajectory::default();
         let mut plant = plant::build(kind, &config)?;
+        let mut controller: Box<dyn Controller> = match drive {
+            Drive::Replay => Box::new(Replay::new(volts.clone())),
+            Drive::ClosedLoop => scene.build_controller(&scene.spec.controller)?,
+        };
         let outcome = sim::run(
             &scene.model,
             plant.as_mut(),
             &mut Ideal,
-            &mut Replay::new(volts.clone()),
+            controller.as_mut(),
             &options,
             &mut [&mut traj],
         )

@@ -7,5 +7,5 @@ pub mod single;
 pub mod surface;
 pub mod tune;
 
-pub use crosscheck::{Crosscheck, crosscheck};
+pub use crosscheck::{Crosscheck, Drive, crosscheck};
 pub use single::{RecordingRequest, RunReport, RunRequest, run_scene, utc_stamp};

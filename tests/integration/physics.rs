@@ -313,3 +313,26 @@ fn paper_model_linearisation_equals_the_exact_one() {
         assert!(a.norm() / h < 1e-5 && b.norm() / h < 1e-5);
     }
 }
+
+#[test]
+fn closed_loop_balance_agrees_between_engine_and_exact_model() {
+    use cubli::experiment::{Drive, crosscheck};
+    let scene = cubli::scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/paper-balance.ron"
+    )))
+    .unwrap();
+    let check = crosscheck(&scene, true, Drive::ClosedLoop).unwrap();
+    let rapier = check.max_difference(&check.rapier);
+    let paper = check.max_difference(&check.paper);
+    eprintln!(
+        "closed-loop balance: rapier vs exact {:.4} deg, paper vs exact {:.4} deg",
+        rapier.attitude_deg, paper.attitude_deg
+    );
+    assert!(rapier.attitude_deg < 0.1, "{rapier:?}");
+    // The paper's model is a small-angle model: further off, but it balances the same way.
+    assert!(paper.attitude_deg > rapier.attitude_deg && paper.attitude_deg < 2.0);
+    // The replay of the same run diverges: upright is unstable in the open loop.
+    let replay = crosscheck(&scene, true, Drive::Replay).unwrap();
+    assert!(replay.max_difference(&replay.rapier).attitude_deg > rapier.attitude_deg);
+}
