@@ -1,4 +1,4 @@
-//! Frames, wheel axes and attitude angles (conventions: "Frames").
+//! Frames, wheel axes and attitude angles (README: Conventions).
 //!
 //! This is the one place where degrees become radians and back.
 

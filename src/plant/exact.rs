@@ -1,4 +1,4 @@
-//! The exact rigid-body model (conventions: "Exact equations of motion"), RK4.
+//! The exact rigid-body model, RK4.
 //!
 //! ```text
 //!     (J - Iw A A^T) w' = r_c x (m R^T g_W) - w x H - A tau,   H = J w + Iw A Omega

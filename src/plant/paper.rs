@@ -1,5 +1,6 @@
-//! The paper's Lagrangian model (eq. 11) in its corrected form (conventions: "The paper's
-//! model"), in coordinates (alpha, beta, gamma, theta_A, theta_B, theta_C), RK4:
+//! The paper's Lagrangian model (eq. 11) in the form derived from its own T, V and eqs. (5),
+//! (6), (8) (the printed equation has misprints), in coordinates (alpha, beta, gamma,
+//! theta_A, theta_B, theta_C), RK4:
 //!
 //! ```text
 //!     (diag(Iy, Ix, Iz) - Iw 1) q'' = -Tbf tau + (m g l sin a cos b, m g l cos a sin b, 0)

@@ -1,4 +1,4 @@
-//! The trajectory CSV of the conventions: one row per recorded step, SI units.
+//! The trajectory CSV: one row per recorded step, SI units.
 //!
 //! Columns: t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,
 //! then tilt (rad), currents iA..iC (A), rotor torques tauA..tauC (N m), energy E (J),

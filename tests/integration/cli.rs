@@ -162,7 +162,7 @@ fn missing_scene_and_bad_values_exit_2() {
 }
 
 #[test]
-fn run_writes_the_conventions_csv_and_reports_the_fall() {
+fn run_writes_the_trajectory_csv_and_reports_the_fall() {
     let dir = scratch("csv");
     let csv = dir.join("fall.csv");
     let o = cubli(&[
