@@ -245,38 +245,41 @@ impl RerunRecorder {
         let angles = s.angles().map(deg);
         let reference = self.reference.at(s.t).map(deg);
         let v_max = model.params.v_max;
-        let mut rows: Vec<Vec<f64>> = vec![
-            angles.as_slice().to_vec(),
-            reference.as_slice().to_vec(),
-            vec![deg(s.tilt())],
-            s.omega.as_slice().to_vec(),
-            (s.wheel_speed * rpm).as_slice().to_vec(),
-            m.volts.as_slice().to_vec(),
-            vec![v_max, -v_max],
-            m.current.as_slice().to_vec(),
-            m.torque.as_slice().to_vec(),
-            vec![energy, e0 + r.motor_work],
-            vec![s.vertical_momentum(model)],
-        ];
+        // Each series in the order of `layout::series`, written straight into its buffer.
+        let mut series = self.buffers.values.iter_mut();
+        let mut put = |values: &[f64]| {
+            series
+                .next()
+                .expect("one buffer per series")
+                .extend_from_slice(values)
+        };
+        put(angles.as_slice());
+        put(reference.as_slice());
+        put(&[deg(s.tilt())]);
+        put(s.omega.as_slice());
+        put((s.wheel_speed * rpm).as_slice());
+        put(m.volts.as_slice());
+        put(&[v_max, -v_max]);
+        put(m.current.as_slice());
+        put(m.torque.as_slice());
+        put(&[energy, e0 + r.motor_work]);
+        put(&[s.vertical_momentum(model)]);
         if self.options.with_controller {
             let t = r.telemetry.unwrap_or_default();
-            rows.push(t.error.map(deg).as_slice().to_vec());
-            rows.push(t.error_rate.map(deg).as_slice().to_vec());
+            put(t.error.map(deg).as_slice());
+            put(t.error_rate.map(deg).as_slice());
             for g in 0..3 {
-                rows.push((0..3).map(|k| t.gains[k][g]).collect());
+                put(&[t.gains[0][g], t.gains[1][g], t.gains[2][g]]);
             }
         }
         let k = self.records_seen;
         for g in &self.ghosts {
             let gs = g.state(k).unwrap_or(*s);
-            rows.push(vec![
+            put(&[
                 deg(s.q.angle_to(&gs.q)),
                 deg((s.tilt() - gs.tilt()).abs()),
                 (s.wheel_speed - gs.wheel_speed).amax(),
             ]);
-        }
-        for (buf, row) in self.buffers.values.iter_mut().zip(rows) {
-            buf.extend(row);
         }
         let b = &mut self.buffers;
         b.steps.push(r.step as i64);
