@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
+use crate::control::reference::wrap_angle;
 use crate::control::{Controller, Reference, Replay};
 use crate::error::Error;
 use crate::experiment::RecordingRequest;
@@ -38,12 +39,9 @@ pub struct Difference {
 impl Difference {
     pub fn between(a: &CubeState, b: &CubeState) -> Self {
         let da = a.angles() - b.angles();
-        let wrap = |x: f64| {
-            (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-        };
         Self {
             attitude_deg: frames::to_deg(a.q.angle_to(&b.q)),
-            angles_deg: frames::to_deg(da.map(wrap).amax()),
+            angles_deg: frames::to_deg(da.map(wrap_angle).amax()),
             tilt_deg: frames::to_deg((a.tilt() - b.tilt()).abs()),
             body_rates: (a.omega - b.omega).amax(),
             wheel_speeds: (a.wheel_speed - b.wheel_speed).amax(),

@@ -147,6 +147,8 @@ pub struct RapierPlant {
     wheels: [RigidBodyHandle; 3],
     /// The multibody's joint handle of the cube (any link handle finds the multibody).
     cube_joint: MultibodyJointHandle,
+    /// Link indices of the wheels in the multibody (fixed once built).
+    wheel_links: [usize; 3],
     state: CubeState,
     work: f64,
     dt: f64,
@@ -205,12 +207,20 @@ impl RapierPlant {
                 .expect("each wheel joins the cube's multibody once");
         }
 
+        let wheel_links = wheels.map(|w| {
+            world
+                .multibody_joints
+                .rigid_body_link(w)
+                .expect("each wheel is a link")
+                .id
+        });
         let mut plant = Self {
             model,
             world,
             cube,
             wheels,
             cube_joint,
+            wheel_links,
             state: config.initial,
             work: 0.0,
             dt: config.dt,
@@ -266,14 +276,8 @@ impl RapierPlant {
         let omega = q.inverse_transform_vector(&Vector3::new(w[0], w[1], w[2]));
         let mut wheel_speed = Vector3::zeros();
         let mut wheel_angle = Vector3::zeros();
-        for (j, wheel) in self.wheels.iter().enumerate() {
-            let id = self
-                .world
-                .multibody_joints
-                .rigid_body_link(*wheel)
-                .expect("each wheel is a link")
-                .id;
-            let wl = mb.link(id).expect("the wheel link exists");
+        for (j, id) in self.wheel_links.iter().enumerate() {
+            let wl = mb.link(*id).expect("the wheel link exists");
             wheel_speed[j] = mb.joint_velocity(wl)[0];
             wheel_angle[j] = wl.joint().coords()[3];
         }
