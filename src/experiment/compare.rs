@@ -2,13 +2,14 @@
 
 use std::fmt::{self, Write as _};
 
+use super::simulate;
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
 use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::metrics::{self, RunMetrics};
 use crate::scene::Scene;
-use crate::sim::{self, Ending, Ideal, RunOptions, Trajectory};
+use crate::sim::{Ending, RunOptions, Trajectory};
 
 /// One controller's run of a scene.
 pub struct Evaluation {
@@ -25,31 +26,15 @@ pub fn evaluate(
 ) -> Result<Evaluation, Error> {
     let mut p = crate::plant::build(plant, &scene.plant_config())?;
     let mut controller = scene.build_controller(spec)?;
-    let mut trajectory = Trajectory::default();
     let options = RunOptions {
         steps: scene.steps(),
         dt: scene.spec.dt,
         stop_on_floor: true,
     };
-    let outcome = sim::run(
-        &scene.model,
-        p.as_mut(),
-        &mut Ideal,
-        controller.as_mut(),
-        &options,
-        &mut [&mut trajectory],
-    )
-    .expect("in-memory trajectories cannot fail");
+    let (trajectory, outcome) = simulate(&scene.model, p.as_mut(), controller.as_mut(), &options)?;
     let fell_at = match outcome.ending {
         Ending::Fell { t } => Some(t),
-        Ending::NonFinite { t, step } => {
-            return Err(Error::NonFinite {
-                t,
-                step,
-                kept: None,
-            });
-        }
-        Ending::Completed => None,
+        _ => None,
     };
     let metrics = metrics::measure(
         &scene.model,

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
+use super::simulate;
 use crate::control::reference::wrap_angle;
 use crate::control::{Controller, Reference, Replay};
 use crate::error::Error;
@@ -18,7 +19,7 @@ use crate::plant::{self, PlantKind};
 use crate::record::file::AtomicFile;
 use crate::record::viewer::{Ghost, GhostSource, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
-use crate::sim::{self, Ending, Ideal, RunOptions, StepRecord, Trajectory};
+use crate::sim::{Ending, RunOptions, StepRecord, Trajectory};
 use crate::sim::{Observer, Outcome};
 
 /// How far one plant's state is from the reference at one instant.
@@ -270,52 +271,19 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
         dt: scene.spec.dt,
         stop_on_floor,
     };
-    let mut rapier = Trajectory::default();
     let mut plant = plant::build(PlantKind::Rapier, &config)?;
     let mut controller = scene.build_controller(&scene.spec.controller)?;
-    let outcome = sim::run(
-        &scene.model,
-        plant.as_mut(),
-        &mut Ideal,
-        controller.as_mut(),
-        &options,
-        &mut [&mut rapier],
-    )
-    .expect("in-memory trajectories cannot fail");
-    if let Ending::NonFinite { t, step } = outcome.ending {
-        return Err(Error::NonFinite {
-            t,
-            step,
-            kept: None,
-        });
-    }
+    let (rapier, outcome) = simulate(&scene.model, plant.as_mut(), controller.as_mut(), &options)?;
     let volts: Vec<Vector3<f64>> = rapier.applied_volts();
     options.steps = outcome.steps;
     options.stop_on_floor = false;
     let replay = |kind: PlantKind| -> Result<Trajectory, Error> {
-        let mut traj = Trajectory::default();
         let mut plant = plant::build(kind, &config)?;
         let mut controller: Box<dyn Controller> = match drive {
             Drive::Replay => Box::new(Replay::new(volts.clone())),
             Drive::ClosedLoop => scene.build_controller(&scene.spec.controller)?,
         };
-        let outcome = sim::run(
-            &scene.model,
-            plant.as_mut(),
-            &mut Ideal,
-            controller.as_mut(),
-            &options,
-            &mut [&mut traj],
-        )
-        .expect("in-memory trajectories cannot fail");
-        match outcome.ending {
-            Ending::NonFinite { t, step } => Err(Error::NonFinite {
-                t,
-                step,
-                kept: None,
-            }),
-            _ => Ok(traj),
-        }
+        Ok(simulate(&scene.model, plant.as_mut(), controller.as_mut(), &options)?.0)
     };
     let exact = replay(PlantKind::Exact)?;
     let paper = replay(PlantKind::Paper)?;
