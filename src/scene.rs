@@ -93,6 +93,17 @@ impl Scene {
             .unwrap_or_else(|| "scene".into())
     }
 
+    /// The same scene with another duration (s), checked by the scene's own rules; the error
+    /// names the command-line option.
+    pub fn with_duration(&self, duration: f64) -> Result<Scene, String> {
+        let mut scene = self.clone();
+        scene.spec.duration = duration;
+        match validate(&scene.spec) {
+            Err((field, rule)) if field == "duration" => Err(format!("--duration {rule}")),
+            _ => Ok(scene),
+        }
+    }
+
     /// Number of physics steps in the run.
     pub fn steps(&self) -> u64 {
         (self.spec.duration / self.spec.dt).round() as u64

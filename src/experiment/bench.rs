@@ -74,13 +74,7 @@ fn timed_run(scene: &Scene, observers: &mut [&mut dyn Observer]) -> Result<f64, 
 
 /// Times `scene` over `duration` seconds without and with recording.
 pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
-    if !(duration.is_finite() && duration >= scene.spec.dt) {
-        return Err(Error::Usage(format!(
-            "--duration must be at least one step, got {duration}"
-        )));
-    }
-    let mut scene = scene.clone();
-    scene.spec.duration = duration;
+    let scene = scene.with_duration(duration).map_err(Error::Usage)?;
     let plain = timed_run(&scene, &mut [])?;
     let path = std::env::temp_dir().join(format!("cubli-bench-{}.rrd", std::process::id()));
     let options = RecorderOptions {

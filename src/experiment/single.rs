@@ -54,16 +54,10 @@ pub struct RunReport {
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
 /// state is an error, and the CSV keeps the rows written before it.
 pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error> {
-    let mut scene = scene.clone();
-    if let Some(d) = request.duration {
-        if !(d.is_finite() && d >= scene.spec.dt) {
-            return Err(Error::Usage(format!(
-                "--duration must be a finite number of seconds of at least one step ({} s), got {d}",
-                scene.spec.dt
-            )));
-        }
-        scene.spec.duration = d;
-    }
+    let scene = match request.duration {
+        Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
+        None => scene.clone(),
+    };
     let kind = request.plant.unwrap_or(scene.spec.plant);
     let mut csv = match &request.csv {
         Some(path) => Some(
