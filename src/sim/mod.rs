@@ -9,7 +9,7 @@ pub mod sensor;
 use nalgebra::Vector3;
 
 use crate::control::{Command, Controller, Telemetry, allocation};
-use crate::model::{CubeState, Model, MotorOutput};
+use crate::model::{CubeState, Model, MotorOutput, motor};
 use crate::plant::Plant;
 pub use sensor::{Ideal, Sensor};
 
@@ -100,36 +100,38 @@ pub fn run(
                 Some(t),
             ),
         };
-        let done = step >= options.steps;
         let fell = options.stop_on_floor && state.lowest_vertex_height(model) < 0.0;
-        let motor = if done || fell {
-            let applied = crate::model::motor::clip_volts(&model.params, &commanded);
-            crate::model::motor::drive(&model.params, &applied, &state.wheel_speed)
+        let end = if fell {
+            Some(Ending::Fell { t: state.t })
+        } else if step >= options.steps {
+            Some(Ending::Completed)
         } else {
-            MotorOutput::default()
+            None
         };
-        let mut record = StepRecord {
+        let motor_work = plant.motor_work();
+        // The last record is the final state: no step is taken from it, and its motor columns
+        // say what the command would do there.
+        let motor = match end {
+            Some(_) => {
+                let applied = motor::clip_volts(&model.params, &commanded);
+                motor::drive(&model.params, &applied, &state.wheel_speed)
+            }
+            None => plant.step(&commanded),
+        };
+        let record = StepRecord {
             step,
             state,
             commanded_volts: commanded,
             body_torque,
             telemetry: controller.telemetry().copied(),
             motor,
-            motor_work: plant.motor_work(),
+            motor_work,
         };
-        if done || fell {
-            for o in observers.iter_mut() {
-                o.observe(model, &record)?;
-            }
-            break if fell {
-                Ending::Fell { t: state.t }
-            } else {
-                Ending::Completed
-            };
-        }
-        record.motor = plant.step(&commanded);
         for o in observers.iter_mut() {
             o.observe(model, &record)?;
+        }
+        if let Some(ending) = end {
+            break ending;
         }
         step += 1;
     };
