@@ -336,3 +336,33 @@ fn closed_loop_balance_agrees_between_engine_and_exact_model() {
     let replay = crosscheck(&scene, true, Drive::Replay).unwrap();
     assert!(replay.max_difference(&replay.rapier).attitude_deg > rapier.attitude_deg);
 }
+
+#[test]
+fn rapier_matches_exact_for_an_asymmetric_cube() {
+    // Ix != Iy: the cube link's principal axes and the paper's pairing of alpha with Iy matter.
+    let p = Params {
+        ix: 0.040,
+        iy: 0.035,
+        iz: 0.012,
+        ..Params::default()
+    };
+    let model = Model::new(p);
+    let init = initial([4.0, 3.0, -20.0], [0.3, -0.2, 1.0], [40.0, -60.0, 20.0]);
+    let c = config(&model, init, 1e-3, 4);
+    let plant = RapierPlant::new(&c).expect("these parameters split");
+    let err = (plant.locked_inertia_about_pivot() - model.j).abs().max();
+    assert!(err < 1e-12, "locked inertia off by {err}");
+    let exact = run(
+        build(PlantKind::Exact, &c).as_mut(),
+        300,
+        Vector3::new(3.0, -2.0, 1.0),
+    );
+    let rapier = run(
+        build(PlantKind::Rapier, &c).as_mut(),
+        300,
+        Vector3::new(3.0, -2.0, 1.0),
+    );
+    let diff = max_attitude_difference_deg(&exact, &rapier);
+    eprintln!("asymmetric cube, driven 0.3 s: max attitude difference {diff:.5} deg");
+    assert!(diff < 0.1, "attitude difference {diff} deg");
+}
