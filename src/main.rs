@@ -324,9 +324,10 @@ fn dispatch(command: Command) -> Result<(), Error> {
             };
             let kind = request.plant.unwrap_or(scene.spec.plant);
             emit(&format!(
-                "scene {} on the {} plant\n",
+                "scene {} on the {} plant under {}\n",
                 scene.source,
-                kind.name()
+                kind.name(),
+                scene.controller_spec(request.controller).kind().name()
             ));
             let report = experiment::run_scene(&scene, &request)?;
             for n in &report.notices {
