@@ -1,6 +1,6 @@
 //! The state every plant reports, and the invariants computed from it.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::frames;
 use super::params::Model;
@@ -21,7 +21,31 @@ pub struct CubeState {
     pub wheel_angle: Vector3<f64>,
 }
 
+/// Length of [`CubeState::to_array`].
+pub const STATE_LEN: usize = 13;
+
 impl CubeState {
+    /// (qw, qx, qy, qz, wx, wy, wz, OmA, OmB, OmC, phiA, phiB, phiC): the order of the
+    /// trajectory CSV, and the exact plant's integration state.
+    pub fn to_array(&self) -> [f64; STATE_LEN] {
+        let q = self.q.coords;
+        let (w, om, phi) = (&self.omega, &self.wheel_speed, &self.wheel_angle);
+        [
+            q.w, q.x, q.y, q.z, w.x, w.y, w.z, om.x, om.y, om.z, phi.x, phi.y, phi.z,
+        ]
+    }
+
+    /// The inverse of [`CubeState::to_array`] at time `t` (s); the quaternion is normalised.
+    pub fn from_array(t: f64, x: &[f64]) -> Self {
+        Self {
+            t,
+            q: UnitQuaternion::new_normalize(Quaternion::new(x[0], x[1], x[2], x[3])),
+            omega: Vector3::new(x[4], x[5], x[6]),
+            wheel_speed: Vector3::new(x[7], x[8], x[9]),
+            wheel_angle: Vector3::new(x[10], x[11], x[12]),
+        }
+    }
+
     /// Attitude angles (alpha, beta, gamma), rad.
     pub fn angles(&self) -> Vector3<f64> {
         frames::angles_from_quat(&self.q)

@@ -10,10 +10,11 @@
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::{Plant, PlantConfig, PlantKind, rk4};
+use crate::model::state::STATE_LEN;
 use crate::model::{CubeState, Model, MotorOutput, motor};
 
-/// State vector layout: q (w, x, y, z), omega (3), Omega (3), phi (3), motor work.
-const N: usize = 14;
+/// Integration state: [`CubeState::to_array`], then the motor work.
+const N: usize = STATE_LEN + 1;
 
 pub struct ExactPlant {
     model: Model,
@@ -91,33 +92,13 @@ impl Plant for ExactPlant {
         let volts = motor::clip_volts(&self.model.params, volts);
         let s = &self.state;
         let out = motor::drive(&self.model.params, &volts, &s.wheel_speed);
-        let c = s.q.coords;
-        let x = [
-            c.w,
-            c.x,
-            c.y,
-            c.z,
-            s.omega.x,
-            s.omega.y,
-            s.omega.z,
-            s.wheel_speed.x,
-            s.wheel_speed.y,
-            s.wheel_speed.z,
-            s.wheel_angle.x,
-            s.wheel_angle.y,
-            s.wheel_angle.z,
-            self.work,
-        ];
+        let mut x = [0.0; N];
+        x[..STATE_LEN].copy_from_slice(&s.to_array());
+        x[STATE_LEN] = self.work;
         let model = &self.model;
         let y = rk4(&x, self.dt, |x| derivative(model, &volts, x));
-        self.state = CubeState {
-            t: s.t + self.dt,
-            q: UnitQuaternion::new_normalize(Quaternion::new(y[0], y[1], y[2], y[3])),
-            omega: Vector3::new(y[4], y[5], y[6]),
-            wheel_speed: Vector3::new(y[7], y[8], y[9]),
-            wheel_angle: Vector3::new(y[10], y[11], y[12]),
-        };
-        self.work = y[13];
+        self.state = CubeState::from_array(s.t + self.dt, &y);
+        self.work = y[STATE_LEN];
         out
     }
 

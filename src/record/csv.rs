@@ -39,25 +39,13 @@ impl Observer for CsvRecorder {
     fn observe(&mut self, model: &Model, r: &StepRecord) -> std::io::Result<()> {
         use std::fmt::Write as _;
         let s = &r.state;
-        let q = s.q.coords;
         let a = s.angles();
         let m = &r.motor;
         self.row.clear();
-        let values = [
-            s.t,
-            q.w,
-            q.x,
-            q.y,
-            q.z,
-            s.omega.x,
-            s.omega.y,
-            s.omega.z,
-            s.wheel_speed.x,
-            s.wheel_speed.y,
-            s.wheel_speed.z,
-            s.wheel_angle.x,
-            s.wheel_angle.y,
-            s.wheel_angle.z,
+        let mut values = [0.0; 30];
+        values[0] = s.t;
+        values[1..14].copy_from_slice(&s.to_array());
+        let rest = [
             a.x,
             a.y,
             a.z,
@@ -75,6 +63,7 @@ impl Observer for CsvRecorder {
             s.vertical_momentum(model),
             r.motor_work,
         ];
+        values[14..].copy_from_slice(&rest);
         for (k, v) in values.iter().enumerate() {
             if k > 0 {
                 self.row.push(',');
