@@ -366,3 +366,34 @@ fn rapier_matches_exact_for_an_asymmetric_cube() {
     eprintln!("asymmetric cube, driven 0.3 s: max attitude difference {diff:.5} deg");
     assert!(diff < 0.1, "attitude difference {diff} deg");
 }
+
+#[test]
+fn exact_model_converges_at_fourth_order() {
+    // The reference must be far more accurate than the engine it judges: halving the RK4 step
+    // divides the error by about 16.
+    let model = Model::default();
+    let init = initial([5.0, -5.0, 10.0], [0.2, 0.1, -0.3], [30.0, 0.0, -20.0]);
+    let fall = |dt: f64| {
+        let c = config(&model, init, dt, 1);
+        let steps = (0.3 / dt).round() as usize;
+        *run(
+            build(PlantKind::Exact, &c).as_mut(),
+            steps,
+            Vector3::new(1.0, 0.0, -1.0),
+        )
+        .last()
+        .unwrap()
+    };
+    let reference = fall(2.5e-4);
+    let err = |dt: f64| frames::to_deg(fall(dt).q.angle_to(&reference.q));
+    let (e1, e2) = (err(4e-3), err(2e-3));
+    eprintln!(
+        "exact RK4 attitude error at 0.3 s: dt 4 ms {e1:.3e} deg, 2 ms {e2:.3e} deg, ratio {:.1}",
+        e1 / e2
+    );
+    assert!((12.0..20.0).contains(&(e1 / e2)), "ratio {}", e1 / e2);
+    assert!(
+        err(1e-3) < 1e-6,
+        "at the default step the reference is within 1e-6 deg"
+    );
+}
