@@ -518,3 +518,22 @@ fn crosscheck_records_the_three_plants() {
     assert!(out.contains("rerun "), "{out}");
     assert!(cubli::record::viewer::sinks::verify_rrd(&save).unwrap() > 10);
 }
+
+#[test]
+fn the_readme_scene_example_is_a_valid_scene() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let start = readme
+        .find("    (\n        plant: Rapier,")
+        .expect("the example block");
+    let end = start + readme[start..].find("\n    )\n").expect("its end") + 6;
+    let body: String = readme[start..end]
+        .lines()
+        .map(|l| l.strip_prefix("    ").unwrap_or(l))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let dir = scratch("readme");
+    let scene = write_scene(&dir, "example.ron", &body);
+    let o = cubli(&["check", &scene]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
