@@ -179,7 +179,7 @@ impl fmt::Display for SceneError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             SceneError::Io { path, source } => {
-                write!(f, "cannot read scene {}: {source}", path.display())
+                write!(f, "cannot read {}: {source}", path.display())
             }
             SceneError::Syntax {
                 source,

@@ -532,8 +532,16 @@ fn the_readme_scene_example_is_a_valid_scene() {
         .map(|l| l.strip_prefix("    ").unwrap_or(l))
         .collect::<Vec<_>>()
         .join("\n");
+    // The example names its rule file relative to a scene in scenes/.
     let dir = scratch("readme");
-    let scene = write_scene(&dir, "example.ron", &body);
+    std::fs::create_dir_all(dir.join("scenes")).unwrap();
+    std::fs::create_dir_all(dir.join("assets")).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/fuzzy-pid.ron"),
+        dir.join("assets/fuzzy-pid.ron"),
+    )
+    .unwrap();
+    let scene = write_scene(&dir.join("scenes"), "example.ron", &body);
     let o = cubli(&["check", &scene]);
     assert!(o.status.success(), "{:?}", text(&o));
 }
