@@ -204,11 +204,15 @@ impl std::error::Error for SceneError {}
 
 /// Reads and validates a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+    parse(&read_text(path)?, &path.display().to_string())
+}
+
+/// The text of a scene or rule file.
+fn read_text(path: &Path) -> Result<String, SceneError> {
+    std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    parse(&text, &path.display().to_string())
+    })
 }
 
 /// Reads the scene in `path`, or the embedded default scene when `path` is `None`.
@@ -303,11 +307,7 @@ fn resolve_relative(source: &str, path: &str) -> PathBuf {
 
 /// Reads, parses and compiles a fuzzy rule file; errors name the file, line and field.
 pub fn load_rules(path: &Path) -> Result<FuzzyEngine, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse_rules(&text, &path.display().to_string())
+    parse_rules(&read_text(path)?, &path.display().to_string())
 }
 
 /// Parses and compiles rule-file text; `source` names it in messages.

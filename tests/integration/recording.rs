@@ -158,23 +158,28 @@ fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
     assert!(verify_rrd(&save).unwrap() > 10);
 }
 
-#[test]
-fn log_every_thins_the_rows() {
-    let dir = scratch("thin");
-    let save = dir.join("thin.rrd");
+/// Records the embedded default scene for `duration` s, every `log_every`-th step, to `save`.
+fn record_default_scene(save: &Path, duration: f64, log_every: u64) {
     let scene = scene::load_or_default(None).unwrap();
     let request = RunRequest {
-        duration: Some(0.1),
+        duration: Some(duration),
         recording: Some(RecordingRequest {
-            save: save.clone(),
+            save: save.to_path_buf(),
             live: Live::None,
-            log_every: 10,
+            log_every,
             ghost: None,
             realtime: false,
         }),
         ..RunRequest::default()
     };
     run_scene(&scene, &request).unwrap();
+}
+
+#[test]
+fn log_every_thins_the_rows() {
+    let dir = scratch("thin");
+    let save = dir.join("thin.rrd");
+    record_default_scene(&save, 0.1, 10);
     let entities = read_back(&save);
     assert_eq!(temporal_rows(&entities["plots/attitude/tilt"]), 11);
     assert!(!entities.contains_key("world/ghost_exact"));
@@ -184,19 +189,7 @@ fn log_every_thins_the_rows() {
 fn a_truncated_recording_fails_verification() {
     let dir = scratch("truncated");
     let save = dir.join("full.rrd");
-    let scene = scene::load_or_default(None).unwrap();
-    let request = RunRequest {
-        duration: Some(0.05),
-        recording: Some(RecordingRequest {
-            save: save.clone(),
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
-        ..RunRequest::default()
-    };
-    run_scene(&scene, &request).unwrap();
+    record_default_scene(&save, 0.05, 1);
     let bytes = std::fs::read(&save).unwrap();
     let cut = dir.join("cut.rrd");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
