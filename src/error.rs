@@ -16,9 +16,9 @@ pub enum Error {
     /// The parameters cannot be built into a plant.
     #[error("{0}")]
     Build(#[from] BuildError),
-    /// The controller cannot be designed from its settings.
-    #[error("controller design failed: {0}")]
-    Controller(#[from] crate::control::lqr::LqrError),
+    /// An output path is refused before the run (an input, a directory, a missing folder...).
+    #[error("{0}")]
+    Output(#[from] crate::record::file::OutputError),
     /// An output file cannot be created (checked before the run starts).
     #[error("cannot create {}: {source}", path.display())]
     CreateOutput {
@@ -34,17 +34,22 @@ pub enum Error {
     /// The Rerun recording could not be finished (disk full, say); the partial file was removed.
     #[error("{0}")]
     Recording(String),
-    /// The simulated state became NaN or infinite.
+    /// The simulated state or a command became NaN or infinite.
     #[error(
-        "the state became non-finite at t = {t} s (step {step}); the step is too large for \
+        "{culprit} became non-finite at t = {} s (step {step}); the step is too large for \
          these parameters or a command is unbounded{}",
+        crate::scene::num(*t),
         kept.as_ref().map(|p| format!("; rows up to the last finite state are in {}", p.display())).unwrap_or_default()
     )]
     NonFinite {
         t: f64,
         step: u64,
+        culprit: crate::sim::Culprit,
         kept: Option<PathBuf>,
     },
+    /// The work asked for is estimated to be too large, and was not allowed.
+    #[error("{0}")]
+    TooLarge(String),
 }
 
 impl Error {
@@ -54,7 +59,8 @@ impl Error {
             Error::Scene(_)
             | Error::Usage(_)
             | Error::Build(_)
-            | Error::Controller(_)
+            | Error::Output(_)
+            | Error::TooLarge(_)
             | Error::CreateOutput { .. } => 2,
             Error::WriteOutput { .. } | Error::Recording(_) | Error::NonFinite { .. } => 1,
         }

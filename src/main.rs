@@ -9,8 +9,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use cubli::control::ControllerKind;
 use cubli::control::Defuzz;
 use cubli::error::Error;
-use cubli::experiment::{self, RecordingRequest, RunRequest, compare, surface, tune};
+use cubli::experiment::{self, RecordingRequest, RunRequest, budget, compare, surface, tune};
 use cubli::plant::PlantKind;
+use cubli::record::file::{self, Naming};
 use cubli::record::viewer::{DEFAULT_URL, Live};
 use cubli::scene;
 
@@ -79,13 +80,15 @@ struct RerunArgs {
     #[arg(long, conflicts_with = "connect")]
     spawn: bool,
     /// Stream to a Rerun viewer already running (default rerun+http://127.0.0.1:9876/proxy).
-    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_URL)]
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_URL,
+          value_parser = viewer_url)]
     connect: Option<String>,
     /// Record nothing.
     #[arg(long, conflicts_with_all = ["save", "spawn", "connect"])]
     no_rerun: bool,
     /// Record every N-th step only.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = 1, allow_negative_numbers = true,
+          value_parser = at_least_one)]
     log_every: u64,
 }
 
@@ -95,21 +98,16 @@ impl RerunArgs {
         if self.no_rerun {
             return Ok(None);
         }
-        if self.log_every == 0 {
-            return Err(Error::Usage("--log-every must be at least 1".into()));
-        }
-        let save = match &self.save {
-            Some(p) => p.clone(),
+        let (save, naming) = match &self.save {
+            Some(p) => (p.clone(), Naming::Replace),
             None => {
                 let dir = PathBuf::from("runs");
                 std::fs::create_dir_all(&dir).map_err(|source| Error::CreateOutput {
                     path: dir.clone(),
                     source,
                 })?;
-                unused_name(
-                    &dir,
-                    &format!("{scene_name}{suffix}-{}", experiment::utc_stamp()),
-                )
+                let stem = format!("{scene_name}{suffix}-{}", experiment::utc_stamp());
+                (dir.join(format!("{stem}.rrd")), Naming::Fresh)
             }
         };
         let live = if self.spawn {
@@ -121,24 +119,50 @@ impl RerunArgs {
         };
         Ok(Some(RecordingRequest {
             save,
+            naming,
             live,
             log_every: self.log_every,
             ghost: None,
             realtime: false,
         }))
     }
+
+    /// The --save option as an output to check, when given.
+    fn output(&self) -> Option<(&'static str, &Path)> {
+        self.save.as_deref().map(|p| ("--save", p))
+    }
 }
 
-/// `dir/stem.rrd`, or `dir/stem-2.rrd` and so on when that name (or its partial file) is taken:
-/// two runs started in the same second must not write to one file.
-fn unused_name(dir: &Path, stem: &str) -> PathBuf {
-    (1..)
-        .map(|k| match k {
-            1 => dir.join(format!("{stem}.rrd")),
-            k => dir.join(format!("{stem}-{k}.rrd")),
-        })
-        .find(|p| !p.exists() && !cubli::record::viewer::sinks::partial_path(p).exists())
-        .expect("an unused name exists")
+/// A whole number of at least 1 (a count of steps).
+fn at_least_one(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if n >= 1 && n <= u64::MAX as i128 => Ok(n as u64),
+        Ok(n) => Err(format!("must be at least 1, got {n}")),
+        Err(_) => Err(format!("must be a whole number of at least 1, got {s:?}")),
+    }
+}
+
+/// A whole number of at least 2 (a budget of runs).
+fn at_least_two(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if n >= 2 && n <= usize::MAX as i128 => Ok(n as usize),
+        Ok(n) => Err(format!("must be at least 2 runs, got {n}")),
+        Err(_) => Err(format!("must be a whole number of at least 2, got {s:?}")),
+    }
+}
+
+/// A finite positive number.
+fn positive_number(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!("must be a finite number above 0, got {x}")),
+        Err(_) => Err(format!("must be a number above 0, got {s:?}")),
+    }
+}
+
+/// A viewer URL with a host and port.
+fn viewer_url(s: &str) -> Result<String, String> {
+    cubli::record::viewer::sinks::viewer_address(s).map(|_| s.to_string())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -153,6 +177,15 @@ enum DefuzzArg {
     Centroid,
     Sampled,
     WeightedAverage,
+}
+
+/// Work that would take long or write much.
+#[derive(clap::Args)]
+struct LargeArgs {
+    /// Go ahead with work estimated to take over 30 minutes, to write over 10 GB or to hold
+    /// over 8 GB in memory (refused otherwise, with the estimate).
+    #[arg(long)]
+    allow_large: bool,
 }
 
 #[derive(Subcommand)]
@@ -184,6 +217,8 @@ enum Command {
         /// Pace the run to the wall clock (for watching it live).
         #[arg(long)]
         realtime: bool,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// Run a scene on the Rapier plant, replay its voltages into the exact and paper models,
     /// and print their largest differences and the invariant drifts of each plant.
@@ -202,14 +237,23 @@ enum Command {
         closed_loop: bool,
         #[command(flatten)]
         rerun: RerunArgs,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// Time a scene with and without the Rerun recording (every step logged).
     Bench {
         /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
         scene: Option<PathBuf>,
         /// Simulated time in seconds instead of the scene's own.
-        #[arg(long, value_name = "S", default_value_t = 10.0)]
+        #[arg(
+            long,
+            value_name = "S",
+            default_value_t = 10.0,
+            allow_negative_numbers = true
+        )]
         duration: f64,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// Run a scene once per controller and print a markdown table of measures for each:
     /// settling, overshoot, steady-state error, IAE, ITAE, wheel speeds, voltage, energy.
@@ -222,6 +266,8 @@ enum Command {
         /// Plant to use instead of the scene's own.
         #[arg(long, value_enum)]
         plant: Option<PlantArg>,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// Tune a controller's gains on a scene with Nelder-Mead (objective: ITAE of the attitude
     /// errors plus penalties on overshoot, voltage saturation and falls; see README) and
@@ -232,8 +278,9 @@ enum Command {
         /// Controller to tune (starting from the scene's settings for it).
         #[arg(long, value_enum)]
         controller: ControllerArg,
-        /// Number of runs of the scene the search may spend.
-        #[arg(long, default_value_t = 400)]
+        /// Number of runs of the scene the search may spend (at least 2).
+        #[arg(long, default_value_t = 400, allow_negative_numbers = true,
+              value_parser = at_least_two)]
         budget: usize,
         /// Plant to use instead of the scene's own.
         #[arg(long, value_enum)]
@@ -241,6 +288,8 @@ enum Command {
         /// Start from the built-in hand-set settings instead of the scene's.
         #[arg(long)]
         from_defaults: bool,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// The control surface of one fuzzy output over (e, ec) in [-6, 6] x [-6, 6], like
     /// MATLAB's gensurf.
@@ -252,8 +301,9 @@ enum Command {
         /// (the paper's eq. 12).
         #[arg(long, value_enum, default_value = "centroid")]
         defuzz: DefuzzArg,
-        /// Grid spacing on both inputs.
-        #[arg(long, default_value_t = 0.5)]
+        /// Grid spacing on both inputs (positive).
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true,
+              value_parser = positive_number)]
         step: f64,
         /// A rule file instead of the paper's embedded assets/fuzzy-pid.ron.
         #[arg(long, value_name = "FILE")]
@@ -261,6 +311,8 @@ enum Command {
         /// Write columns e, ec, value to this CSV file instead of printing a coarse table.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
+        #[command(flatten)]
+        large: LargeArgs,
     },
     /// Validate a scene and print it with every parameter resolved.
     Check {
@@ -270,6 +322,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    remove_temporaries_on_signal();
     let cli = Cli::parse();
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
@@ -278,6 +331,25 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code() as u8)
         }
     }
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: removes this process's temporary files and exits with
+/// 128 + the signal. Finished outputs, and files of earlier runs, are untouched.
+fn remove_temporaries_on_signal() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let (n, _held) = file::remove_temporaries();
+            eprintln!(
+                "\ninterrupted: {n} unfinished output file{} removed; finished files are untouched",
+                if n == 1 { "" } else { "s" }
+            );
+            std::process::exit(128 + signal);
+        }
+    });
 }
 
 /// Writes to standard output; a closed pipe (e.g. `| head`) ends the output quietly.
@@ -293,8 +365,37 @@ fn emit(text: &str) {
     }
 }
 
+fn note(text: &str) {
+    eprintln!("note: {text}");
+}
+
+/// Reads the scene (or the embedded default) and prints its warnings.
 fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
-    Ok(scene::load_or_default(path)?)
+    let scene = scene::load_or_default(path)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+/// Refuses the work up front when it is too large (unless allowed), else notes a long one.
+fn admit(work: &budget::Work, large: &LargeArgs) -> Result<(), Error> {
+    if let Some(text) = work.admit(large.allow_large)? {
+        note(&text);
+    }
+    Ok(())
+}
+
+/// The disk a recording will take, for the estimate.
+fn recording_work(request: &Option<RecordingRequest>, rows: u64) -> budget::Work {
+    match request {
+        Some(r) => budget::Work::default().writing(
+            "the recording",
+            &r.save,
+            budget::recording_bytes(rows.div_ceil(r.log_every)),
+        ),
+        None => budget::Work::default(),
+    }
 }
 
 fn dispatch(command: Command) -> Result<(), Error> {
@@ -308,30 +409,64 @@ fn dispatch(command: Command) -> Result<(), Error> {
             rerun,
             ghost,
             realtime,
+            large,
         } => {
             let scene = load(scene.as_deref())?;
+            let scene = match duration {
+                Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
+                None => scene,
+            };
+            let outputs: Vec<(&str, &Path)> = csv
+                .iter()
+                .map(|p| ("--csv", p.as_path()))
+                .chain(rerun.output())
+                .collect();
+            file::check_outputs(&scene.files, &outputs)?;
+            if rerun.no_rerun && ghost.is_some() {
+                note(
+                    "--ghost is ignored with --no-rerun: the ghost is drawn only in the recording",
+                );
+            }
+            if rerun.no_rerun && realtime {
+                note("--realtime is ignored with --no-rerun: it paces the recording's live view");
+            }
             let mut recording = rerun.request(&scene.name(), "")?;
             if let Some(r) = recording.as_mut() {
                 r.ghost = ghost.map(Into::into);
                 r.realtime = realtime;
             }
+            let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+            let spec = scene.controller_spec(controller.map(Into::into));
+            let rows = scene.steps() + 1;
+            let mut work = budget::Work::runs(&scene, kind, &spec, 1);
+            if let Some(g) = ghost {
+                work = work.and(budget::Work::runs(
+                    &scene,
+                    g.into(),
+                    &cubli::control::ControllerSpec::default(),
+                    1,
+                ));
+            }
+            if let Some(path) = &csv {
+                work = work.writing("the CSV", path, budget::csv_bytes(rows));
+            }
+            admit(&work.and(recording_work(&recording, rows)), &large)?;
             let request = RunRequest {
-                plant: plant.map(Into::into),
-                duration,
+                plant: Some(kind),
+                duration: None,
                 controller: controller.map(Into::into),
                 csv: csv.clone(),
                 recording,
             };
-            let kind = request.plant.unwrap_or(scene.spec.plant);
             emit(&format!(
                 "scene {} on the {} plant under {}\n",
                 scene.source,
                 kind.name(),
-                scene.controller_spec(request.controller).kind().name()
+                spec.kind().name()
             ));
             let report = experiment::run_scene(&scene, &request)?;
             for n in &report.notices {
-                eprintln!("note: {n}");
+                note(n);
             }
             emit(&report.summary.to_string());
             if let Some(path) = csv {
@@ -342,6 +477,9 @@ fn dispatch(command: Command) -> Result<(), Error> {
                     "recording:      {0}\nopen it with:   rerun {0}\n",
                     path.display()
                 ));
+            }
+            if let Some(e) = report.non_finite {
+                return Err(e);
             }
             match report.recording_failure {
                 Some(why) => Err(Error::Recording(why)),
@@ -354,16 +492,40 @@ fn dispatch(command: Command) -> Result<(), Error> {
             through_floor,
             closed_loop,
             rerun,
+            large,
         } => {
             let scene = load(scene.as_deref())?;
+            let outputs: Vec<(&str, &Path)> = csv
+                .iter()
+                .map(|p| ("--csv", p.as_path()))
+                .chain(rerun.output())
+                .collect();
+            file::check_outputs(&scene.files, &outputs)?;
+            let rows = scene.steps() + 1;
+            let spec = scene.controller_spec(None);
+            let mut work = PlantKind::ALL
+                .iter()
+                .map(|k| budget::Work::runs(&scene, *k, &spec, 1))
+                .fold(budget::Work::default(), budget::Work::and)
+                .holding(
+                    "the three trajectories",
+                    3 * rows * std::mem::size_of::<cubli::sim::StepRecord>() as u64,
+                );
+            if let Some(path) = &csv {
+                work = work.writing("the CSV", path, budget::csv_bytes(rows) * 3);
+            }
+            let recording = rerun.request(&scene.name(), "-crosscheck")?;
+            admit(&work.and(recording_work(&recording, rows)), &large)?;
             if let Some(path) = &csv {
                 // Fail on an unusable path before the run, not after it.
-                cubli::record::file::AtomicFile::create(path).map_err(|source| {
-                    Error::CreateOutput {
-                        path: path.clone(),
-                        source,
-                    }
-                })?;
+                drop(
+                    file::Pending::create(path, Naming::Replace).map_err(|source| {
+                        Error::CreateOutput {
+                            path: path.clone(),
+                            source,
+                        }
+                    })?,
+                );
             }
             let drive = if closed_loop {
                 experiment::Drive::ClosedLoop
@@ -373,35 +535,56 @@ fn dispatch(command: Command) -> Result<(), Error> {
             emit(&format!("# crosscheck of {}\n\n", scene.source));
             let check = experiment::crosscheck(&scene, !through_floor, drive)?;
             emit(&check.to_string());
-            if let Some(path) = csv {
-                check.write_csv(&path)?;
+            if let Some(path) = &csv {
+                check.write_csv(path)?;
                 emit(&format!("\ntrajectories: {}\n", path.display()));
             }
-            if let Some(r) = rerun.request(&scene.name(), "-crosscheck")? {
+            if let Some(r) = recording {
                 let (saved, notices) = check.record(&r)?;
                 for n in &notices {
-                    eprintln!("note: {n}");
+                    note(n);
                 }
                 emit(&format!(
                     "recording:    {0}\nopen it with: rerun {0}\n",
                     saved.display()
                 ));
             }
-            Ok(())
+            match check.non_finite() {
+                Some(e) => Err(e),
+                None => Ok(()),
+            }
         }
-        Command::Bench { scene, duration } => {
+        Command::Bench {
+            scene,
+            duration,
+            large,
+        } => {
             let scene = load(scene.as_deref())?;
-            emit(&experiment::bench::bench(&scene, duration)?.to_string());
+            let scene = scene.with_duration(duration).map_err(Error::Usage)?;
+            let spec = scene.controller_spec(None);
+            let work = budget::Work::runs(&scene, scene.spec.plant, &spec, 2).writing(
+                "the timed recording",
+                &std::env::temp_dir().join("bench.rrd"),
+                budget::recording_bytes(scene.steps() + 1),
+            );
+            admit(&work, &large)?;
+            emit(&experiment::bench::bench(&scene)?.to_string());
             Ok(())
         }
         Command::Compare {
             scene,
             controllers,
             plant,
+            large,
         } => {
             let scene = load(scene.as_deref())?;
             let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
             let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
+            let work = kinds
+                .iter()
+                .map(|k| budget::Work::runs(&scene, kind, &scene.controller_spec(Some(*k)), 1))
+                .fold(budget::Work::default(), budget::Work::and);
+            admit(&work, &large)?;
             let results = compare::compare(&scene, kind, &kinds)?;
             let mut text = format!("# {} on the {} plant\n\n", scene.source, kind.name());
             text += &compare::Overview(&results).to_string();
@@ -410,29 +593,37 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 text += &compare::Table(r).to_string();
             }
             emit(&text);
-            Ok(())
+            match results.iter().find_map(|r| r.non_finite()) {
+                Some(e) => Err(e),
+                None => Ok(()),
+            }
         }
         Command::Tune {
             scene,
             controller,
-            budget,
+            budget: runs,
             plant,
             from_defaults,
+            large,
         } => {
             let scene = load(scene.as_deref())?;
             let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
-            let bar = indicatif::ProgressBar::new(budget as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} runs, best cost {msg} ({elapsed})",
-                )
-                .expect("a valid template"),
-            );
+            let spec = scene.controller_spec(Some(controller.into()));
+            admit(
+                &budget::Work::runs(&scene, kind, &spec, runs as u64 + 1),
+                &large,
+            )?;
+            let bar = indicatif::ProgressBar::new(runs as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, best cost {msg} ({elapsed})",
+            ) {
+                bar.set_style(style);
+            }
             let result = tune::tune(
                 &scene,
                 controller.into(),
                 kind,
-                budget,
+                runs,
                 from_defaults,
                 &|n, best| {
                     bar.set_position(n as u64);
@@ -460,7 +651,11 @@ fn dispatch(command: Command) -> Result<(), Error> {
             step,
             rules,
             csv,
+            large,
         } => {
+            let inputs: Vec<PathBuf> = rules.iter().cloned().collect();
+            let outputs: Vec<(&str, &Path)> = csv.iter().map(|p| ("--csv", p.as_path())).collect();
+            file::check_outputs(&inputs, &outputs)?;
             let engine = match &rules {
                 Some(p) => scene::load_rules(p)?,
                 None => cubli::control::FuzzyEngine::paper(),
@@ -470,6 +665,12 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 DefuzzArg::Sampled => Defuzz::Sampled(101),
                 DefuzzArg::WeightedAverage => Defuzz::WeightedAverage,
             };
+            let cells = surface::Surface::cells(&engine, step).map_err(Error::Usage)?;
+            let mut work = budget::Work::inferences(cells, defuzz);
+            if let Some(path) = &csv {
+                work = work.writing("the CSV", path, cells * 40);
+            }
+            admit(&work, &large)?;
             let k = output as usize;
             let grid = surface::Surface::compute(&engine, k, defuzz, step).map_err(Error::Usage)?;
             match csv {
@@ -483,6 +684,11 @@ fn dispatch(command: Command) -> Result<(), Error> {
         }
         Command::Check { scene } => {
             let scene = load(scene.as_deref())?;
+            // The plant and every controller the scene names must be buildable.
+            cubli::plant::build(scene.spec.plant, &scene.plant_config())?;
+            for spec in std::iter::once(&scene.spec.controller).chain(&scene.spec.alternatives) {
+                scene.build_controller(spec)?;
+            }
             emit(&format!("# {} is valid; resolved:\n", scene.source));
             let text = scene::to_ron(&scene.spec);
             emit(&format!("{text}\n"));

@@ -82,6 +82,13 @@ pub struct Scene {
     pub initial: CubeState,
     /// Compiled rule bases of the scene's fuzzy PIDs, by their `rules` path.
     engines: Vec<(Option<String>, FuzzyEngine)>,
+    /// The files the scene was read from: the scene itself and its rule files.
+    pub files: Vec<PathBuf>,
+    /// Settings that are valid but outside the range where the results mean much, each
+    /// naming the file, line, field and rule.
+    pub warnings: Vec<String>,
+    /// The scene text, for locating fields in later messages.
+    text: String,
 }
 
 impl Scene {
@@ -123,16 +130,40 @@ impl Scene {
             .unwrap_or_else(|| kind.default_spec())
     }
 
-    /// Builds a controller for this scene's model, step and reference.
+    /// Builds a controller for this scene's model, step and reference. A design that fails
+    /// (an LQR whose Riccati iteration does not converge) names the scene and the field.
     pub fn build_controller(
         &self,
         spec: &ControllerSpec,
-    ) -> Result<Box<dyn Controller>, crate::control::lqr::LqrError> {
+    ) -> Result<Box<dyn Controller>, SceneError> {
         let engine = || match spec {
             ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
             _ => FuzzyEngine::paper(),
         };
         spec.build(&self.model, self.spec.reference, self.spec.dt, engine)
+            .map_err(|e| {
+                let field = self.field_of(spec);
+                SceneError::Invalid {
+                    source: self.source.clone(),
+                    line: field.as_deref().and_then(|f| locate_field(&self.text, f)),
+                    field: field
+                        .unwrap_or_else(|| format!("({} built-in settings)", spec.kind().name())),
+                    rule: format!("the controller design failed: {e}"),
+                }
+            })
+    }
+
+    /// Where the scene holds `spec`: `controller` or `alternatives[k]`; `None` for settings
+    /// that are not in the scene (built-in defaults).
+    fn field_of(&self, spec: &ControllerSpec) -> Option<String> {
+        if &self.spec.controller == spec {
+            return Some("controller".into());
+        }
+        self.spec
+            .alternatives
+            .iter()
+            .position(|a| a == spec)
+            .map(|k| format!("alternatives[{k}]"))
     }
 
     /// The compiled rule base for a `rules` path of this scene (the paper's when absent).
@@ -204,14 +235,20 @@ impl std::error::Error for SceneError {}
 
 /// Reads and validates a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    parse(&read_text(path)?, &path.display().to_string())
+    let mut scene = parse(&read_text(path)?, &path.display().to_string())?;
+    scene.files.insert(0, path.to_path_buf());
+    Ok(scene)
 }
 
-/// The text of a scene or rule file.
+/// The text of a scene or rule file; a UTF-8 byte-order mark at its start is skipped.
 fn read_text(path: &Path) -> Result<String, SceneError> {
-    std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
         source,
+    })?;
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
     })
 }
 
@@ -254,6 +291,7 @@ fn read_ron<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<
 
 /// Parses and validates scene text; `source` names it in messages.
 pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let spec: SceneSpec = read_ron(text, source)?;
     let invalid = |field: &str, rule: String| SceneError::Invalid {
         source: source.to_string(),
@@ -262,7 +300,8 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         rule,
     };
     validate(&spec).map_err(|(field, rule)| invalid(&field, rule))?;
-    let model = Model::new(spec.params);
+    let model =
+        Model::new(spec.params).map_err(|e| invalid(&format!("params.{}", e.field), e.rule))?;
     let init = &spec.initial;
     let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
     let initial = CubeState {
@@ -273,23 +312,52 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         wheel_angle: Vector3::zeros(),
     };
     let mut engines = Vec::new();
-    for c in std::iter::once(&spec.controller).chain(&spec.alternatives) {
+    let mut files = Vec::new();
+    let fields = std::iter::once("controller".to_string())
+        .chain((0..spec.alternatives.len()).map(|k| format!("alternatives[{k}]")));
+    for (c, field) in std::iter::once(&spec.controller)
+        .chain(&spec.alternatives)
+        .zip(fields)
+    {
         if let ControllerSpec::FuzzyPid(f) = c
             && !engines.iter().any(|(p, _)| p == &f.rules)
         {
             let engine = match &f.rules {
                 None => FuzzyEngine::paper(),
-                Some(path) => load_rules(&resolve_relative(source, path))?,
+                Some(path) => {
+                    let file = resolve_relative(source, path);
+                    let engine = match load_rules(&file) {
+                        Err(SceneError::Io { path, source: e }) => {
+                            return Err(invalid(
+                                &format!("{field}.rules"),
+                                format!("cannot read the rule file {}: {e}", path.display()),
+                            ));
+                        }
+                        other => other?,
+                    };
+                    files.push(file);
+                    engine
+                }
             };
             engines.push((f.rules.clone(), engine));
         }
     }
+    let warnings = warnings(&spec, &model)
+        .into_iter()
+        .map(|(field, rule)| match locate_field(text, &field) {
+            Some(line) => format!("{source}:{line}: field `{field}`: {rule}"),
+            None => format!("{source}: field `{field}` (default value): {rule}"),
+        })
+        .collect();
     Ok(Scene {
         source: source.to_string(),
         spec,
         model,
         initial,
         engines,
+        files,
+        warnings,
+        text: text.to_string(),
     })
 }
 
@@ -315,7 +383,7 @@ pub fn parse_rules(text: &str, source: &str) -> Result<FuzzyEngine, SceneError> 
     let spec: RuleBase = read_ron(text, source)?;
     FuzzyEngine::new(&spec).map_err(|e: fuzzy::RuleError| SceneError::Invalid {
         source: source.to_string(),
-        line: locate_field(text, e.field.split('[').next().unwrap_or(&e.field)),
+        line: locate_field(text, &e.field),
         field: e.field,
         rule: e.message,
     })
@@ -517,40 +585,233 @@ fn validate_params(p: &Params) -> Result<(), Violation> {
     Ok(())
 }
 
-/// Line (1-based) on which the last segment of a dotted field path is written, searching for
-/// each segment in turn after the previous one. `None` when the field is not in the text
-/// (it kept its default).
-pub fn locate_field(text: &str, field: &str) -> Option<usize> {
-    let mut from = 0;
-    for segment in field.split('.') {
-        let name = segment.split('[').next().unwrap_or(segment);
-        let pos = find_key(&text[from..], name)?;
-        from += pos;
+/// Valid settings outside the range where a step means much, as (field, rule).
+fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
+    let p = &spec.params;
+    let mut out = Vec::new();
+    if p.kb > 0.0 {
+        let tau = p.iw * p.rm / (p.kt * p.kb);
+        if spec.dt > tau {
+            out.push((
+                "dt".into(),
+                format!(
+                    "{} s is longer than the motor's electrical-mechanical time constant \
+                     Iw Rm / (Kt Kb) = {} s, so the step does not resolve the back-EMF \
+                     braking and the results mean little; use dt below {}",
+                    spec.dt,
+                    num(tau),
+                    num(tau / 10.0)
+                ),
+            ));
+        }
     }
-    Some(text[..from].matches('\n').count() + 1)
+    if spec.plant == PlantKind::Rapier {
+        out.extend(crate::plant::rapier::fidelity(
+            model,
+            spec.dt,
+            spec.substeps,
+        ));
+    }
+    out
 }
 
-/// Byte offset of `name` used as a key (`name:` with optional spaces) outside comments.
-fn find_key(text: &str, name: &str) -> Option<usize> {
-    let mut offset = 0;
-    for line in text.split_inclusive('\n') {
-        let code = line.split("//").next().unwrap_or("");
-        let mut search = 0;
-        while let Some(i) = code[search..].find(name) {
-            let start = search + i;
-            let end = start + name.len();
-            let before_ok = start == 0
-                || !code[..start]
-                    .chars()
-                    .next_back()
-                    .is_some_and(|c| c.is_alphanumeric() || c == '_');
-            let after = code[end..].trim_start();
-            if before_ok && after.starts_with(':') {
-                return Some(offset + start);
+/// A derived number to six significant digits, in plain or scientific notation.
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    if v.abs() < 1e-3 || v.abs() >= 1e6 {
+        return format!("{v:.5e}");
+    }
+    let digits = (5 - v.abs().log10().floor() as i32).max(0) as usize;
+    let text = format!("{v:.digits$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
+/// A token of RON text, by what locating a field needs: comments, strings and spaces are
+/// skipped, so a key inside them is never matched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Token<'a> {
+    Open,
+    Close,
+    Comma,
+    Colon,
+    Word(&'a str),
+    Text,
+}
+
+/// The tokens of `text` with their byte offsets.
+fn tokens(text: &str) -> Vec<(usize, Token<'_>)> {
+    let bytes = text.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    let delimiter = |b: u8| b"()[]{},:\"'".contains(&b) || b.is_ascii_whitespace();
+    while i < bytes.len() {
+        let b = bytes[i];
+        let next = bytes.get(i + 1).copied();
+        if b.is_ascii_whitespace() {
+            i += 1;
+        } else if b == b'/' && next == Some(b'/') {
+            while i < bytes.len() && bytes[i] != b'\n' {
+                i += 1;
             }
-            search = end;
+        } else if b == b'/' && next == Some(b'*') {
+            // Block comments nest in RON.
+            let mut depth = 0;
+            while i < bytes.len() {
+                if bytes[i..].starts_with(b"/*") {
+                    depth += 1;
+                    i += 2;
+                } else if bytes[i..].starts_with(b"*/") {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        } else if b == b'"' || b == b'\'' {
+            let start = i;
+            i += 1;
+            while i < bytes.len() && bytes[i] != b {
+                i += if bytes[i] == b'\\' { 2 } else { 1 };
+            }
+            i += 1;
+            out.push((start, Token::Text));
+        } else if b == b'r' && matches!(next, Some(b'"') | Some(b'#')) {
+            let start = i;
+            let hashes = bytes[i + 1..].iter().take_while(|c| **c == b'#').count();
+            i += 1 + hashes;
+            if bytes.get(i) == Some(&b'"') {
+                let mut close = vec![b'"'];
+                close.extend(std::iter::repeat_n(b'#', hashes));
+                i += 1;
+                while i < bytes.len() && !bytes[i..].starts_with(&close) {
+                    i += 1;
+                }
+                i += close.len();
+                out.push((start, Token::Text));
+            } else {
+                out.push((start, Token::Word(&text[start..i])));
+            }
+        } else if b"([{".contains(&b) {
+            out.push((i, Token::Open));
+            i += 1;
+        } else if b")]}".contains(&b) {
+            out.push((i, Token::Close));
+            i += 1;
+        } else if b == b',' {
+            out.push((i, Token::Comma));
+            i += 1;
+        } else if b == b':' {
+            out.push((i, Token::Colon));
+            i += 1;
+        } else {
+            let start = i;
+            while i < bytes.len()
+                && !delimiter(bytes[i])
+                && !bytes[i..].starts_with(b"//")
+                && !bytes[i..].starts_with(b"/*")
+            {
+                i += 1;
+            }
+            out.push((start, Token::Word(&text[start..i])));
         }
-        offset += line.len();
+    }
+    out
+}
+
+/// Index of the opening bracket of the value that starts at token `i` (`(..)`, `[..]`,
+/// `Name(..)`), if it is a compound value.
+fn body_of(tokens: &[(usize, Token)], i: usize) -> Option<usize> {
+    match tokens.get(i)?.1 {
+        Token::Open => Some(i),
+        Token::Word(_) if tokens.get(i + 1)?.1 == Token::Open => Some(i + 1),
+        _ => None,
+    }
+}
+
+/// The entries at the top level of the compound whose opening bracket is token `open`:
+/// the token index where each comma-separated entry starts.
+fn entries(tokens: &[(usize, Token)], open: usize) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut depth = 0;
+    let mut start = Some(open + 1);
+    for (k, (_, t)) in tokens.iter().enumerate().skip(open + 1) {
+        if depth == 0
+            && let Some(s) = start.take()
+            && *t != Token::Close
+        {
+            out.push(s);
+        }
+        match t {
+            Token::Open => depth += 1,
+            Token::Close if depth == 0 => break,
+            Token::Close => depth -= 1,
+            Token::Comma if depth == 0 => start = Some(k + 1),
+            _ => {}
+        }
+    }
+    out
+}
+
+/// Line (1-based) on which a field path such as `alternatives[1].kp[0]` is written: the
+/// line of its key, or of the list or tuple element it indexes. `None` when the field is not
+/// in the text (it kept its default).
+pub fn locate_field(text: &str, field: &str) -> Option<usize> {
+    let tokens = tokens(text);
+    // Skip inner attributes such as `#![enable(implicit_some)]`.
+    let mut value = 0;
+    while let Some((_, Token::Word(w))) = tokens.get(value)
+        && w.starts_with('#')
+    {
+        value = close_of(&tokens, body_of(&tokens, value)?)? + 1;
+    }
+    let mut written = value;
+    for segment in field.split('.') {
+        let (name, indices) = match segment.find('[') {
+            Some(b) => (&segment[..b], &segment[b..]),
+            None => (segment, ""),
+        };
+        if !name.is_empty() {
+            let open = body_of(&tokens, value)?;
+            written = entries(&tokens, open).into_iter().find(|&e| {
+                tokens.get(e).map(|t| t.1) == Some(Token::Word(name))
+                    && tokens.get(e + 1).map(|t| t.1) == Some(Token::Colon)
+            })?;
+            value = written + 2;
+        }
+        for index in indices.split(['[', ']']).filter(|x| !x.is_empty()) {
+            let k: usize = index.parse().ok()?;
+            let open = body_of(&tokens, value)?;
+            written = *entries(&tokens, open).get(k)?;
+            value = written;
+        }
+    }
+    let offset = tokens.get(written)?.0;
+    Some(text[..offset].matches('\n').count() + 1)
+}
+
+/// Index of the bracket that closes the one at token `open`.
+fn close_of(tokens: &[(usize, Token)], open: usize) -> Option<usize> {
+    let mut depth = 0;
+    for (k, (_, t)) in tokens.iter().enumerate().skip(open) {
+        match t {
+            Token::Open => depth += 1,
+            Token::Close => {
+                depth -= 1;
+                if depth == 0 {
+                    return Some(k);
+                }
+            }
+            _ => {}
+        }
     }
     None
 }
@@ -566,5 +827,29 @@ mod tests {
         assert_eq!(locate_field(text, "params.iw"), Some(5));
         assert_eq!(locate_field(text, "dt"), Some(2));
         assert_eq!(locate_field(text, "params.kt"), None);
+    }
+
+    #[test]
+    fn locate_follows_list_and_tuple_indices() {
+        let text = "#![enable(implicit_some)]\n(\n  alternatives: [\n    Pid(kp: (1.0, 1.0, 1.0)),\n    Lqr(\n      r: 0.0,\n    ),\n  ],\n  initial: (attitude_deg: (\n    1.0,\n    NaN,\n    0.0)),\n)";
+        assert_eq!(locate_field(text, "alternatives[1].r"), Some(6));
+        assert_eq!(locate_field(text, "alternatives[1]"), Some(5));
+        assert_eq!(locate_field(text, "alternatives[0].kp[0]"), Some(4));
+        assert_eq!(locate_field(text, "initial.attitude_deg[1]"), Some(11));
+        assert_eq!(locate_field(text, "alternatives[2]"), None);
+    }
+
+    #[test]
+    fn locate_ignores_keys_in_comments_and_strings() {
+        let text = "(\n  /* dt: 1.0,\n  /* nested */ dt: 2.0 */\n  name: \"dt: 3\",\n  // dt: 4\n  dt: 0.001,\n)";
+        assert_eq!(locate_field(text, "dt"), Some(6));
+    }
+
+    #[test]
+    fn derived_numbers_print_to_six_digits() {
+        assert_eq!(num(0.1 + 0.2), "0.3");
+        assert_eq!(num(1.1367), "1.1367");
+        assert_eq!(num(123.456789), "123.457");
+        assert_eq!(num(2.5e-7), "2.50000e-7");
     }
 }

@@ -7,9 +7,10 @@ use std::time::Instant;
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::plant;
-use crate::record::viewer::{Live, RecorderOptions, RerunRecorder};
+use crate::record::file::Naming;
+use crate::record::viewer::{FileRequest, Live, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
-use crate::sim::{self, Ideal, Observer, RunOptions};
+use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
 
 pub struct BenchReport {
     pub steps: u64,
@@ -57,7 +58,7 @@ fn timed_run(scene: &Scene, observers: &mut [&mut dyn Observer]) -> Result<f64, 
         stop_on_floor: false,
     };
     let start = Instant::now();
-    sim::run(
+    let outcome = sim::run(
         &scene.model,
         p.as_mut(),
         &mut Ideal,
@@ -69,13 +70,21 @@ fn timed_run(scene: &Scene, observers: &mut [&mut dyn Observer]) -> Result<f64, 
         path: "recording".into(),
         source,
     })?;
+    // A run that went non-finite timed something other than the scene.
+    if let Ending::NonFinite { t, step, culprit } = outcome.ending {
+        return Err(Error::NonFinite {
+            t,
+            step,
+            culprit,
+            kept: None,
+        });
+    }
     Ok(start.elapsed().as_secs_f64())
 }
 
-/// Times `scene` over `duration` seconds without and with recording.
-pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
-    let scene = scene.with_duration(duration).map_err(Error::Usage)?;
-    let plain = timed_run(&scene, &mut [])?;
+/// Times `scene` without and with recording.
+pub fn bench(scene: &Scene) -> Result<BenchReport, Error> {
+    let plain = timed_run(scene, &mut [])?;
     let path = std::env::temp_dir().join(format!("cubli-bench-{}.rrd", std::process::id()));
     let options = RecorderOptions {
         log_every: 1,
@@ -86,7 +95,10 @@ pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
         &scene.model,
         scene.spec.reference,
         options,
-        Some(&path),
+        Some(FileRequest {
+            path: &path,
+            naming: Naming::Replace,
+        }),
         &Live::None,
         vec![],
     )
@@ -94,7 +106,7 @@ pub fn bench(scene: &Scene, duration: f64) -> Result<BenchReport, Error> {
         path: path.clone(),
         source,
     })?;
-    let recorded = timed_run(&scene, &mut [&mut recorder])?;
+    let recorded = timed_run(scene, &mut [&mut recorder])?;
     if let Some(why) = recorder.failure {
         return Err(Error::Recording(why));
     }

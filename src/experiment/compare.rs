@@ -2,23 +2,38 @@
 
 use std::fmt::{self, Write as _};
 
-use super::simulate;
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
-use crate::model::frames;
 use crate::plant::PlantKind;
-use crate::record::metrics::{self, RunMetrics};
+use crate::record::metrics::{MetricsObserver, RunMetrics};
 use crate::scene::Scene;
-use crate::sim::{Ending, RunOptions, Trajectory};
+use crate::sim::{self, Ending, Ideal, RunOptions};
 
 /// One controller's run of a scene.
 pub struct Evaluation {
     pub kind: ControllerKind,
     pub metrics: RunMetrics,
-    pub trajectory: Trajectory,
+    /// How the run ended; a non-finite run is measured up to its last finite state.
+    pub ending: Ending,
 }
 
-/// Runs `spec` on `plant` for the scene, stopping at floor contact, and measures it.
+impl Evaluation {
+    /// The error to end the command with when this run went non-finite.
+    pub fn non_finite(&self) -> Option<Error> {
+        match self.ending {
+            Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
+                t,
+                step,
+                culprit,
+                kept: None,
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// Runs `spec` on `plant` for the scene, stopping at floor contact, and measures it as it
+/// goes (nothing of the run is kept but its measures).
 pub fn evaluate(
     scene: &Scene,
     plant: PlantKind,
@@ -31,21 +46,32 @@ pub fn evaluate(
         dt: scene.spec.dt,
         stop_on_floor: true,
     };
-    let (trajectory, outcome) = simulate(&scene.model, p.as_mut(), controller.as_mut(), &options)?;
+    let mut observer = MetricsObserver::new(
+        &scene.model,
+        &scene.spec.reference,
+        options.steps,
+        options.dt,
+    );
+    let outcome = sim::run(
+        &scene.model,
+        p.as_mut(),
+        &mut Ideal,
+        controller.as_mut(),
+        &options,
+        &mut [&mut observer],
+    )
+    .map_err(|source| Error::WriteOutput {
+        path: "metrics".into(),
+        source,
+    })?;
     let fell_at = match outcome.ending {
         Ending::Fell { t } => Some(t),
         _ => None,
     };
-    let metrics = metrics::measure(
-        &scene.model,
-        &scene.spec.reference,
-        &trajectory.records,
-        fell_at,
-    );
     Ok(Evaluation {
         kind: spec.kind(),
-        metrics,
-        trajectory,
+        metrics: observer.metrics(fell_at),
+        ending: outcome.ending,
     })
 }
 
@@ -75,6 +101,13 @@ impl fmt::Display for Table<'_> {
         writeln!(f, "### {}\n", self.0.kind.name())?;
         if let Some(t) = m.fell_at {
             writeln!(f, "**fell**: a vertex reached the floor at t = {t:.3} s\n")?;
+        }
+        if let Ending::NonFinite { t, step, culprit } = self.0.ending {
+            writeln!(
+                f,
+                "**non-finite**: {culprit} became non-finite at t = {t:.6} s (step {step}); \
+                 the measures cover the run up to there\n"
+            )?;
         }
         writeln!(f, "| measure | alpha | beta | gamma | tilt |")?;
         writeln!(f, "|---|---:|---:|---:|---:|")?;
@@ -143,16 +176,12 @@ impl fmt::Display for Overview<'_> {
         writeln!(f, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")?;
         for e in self.0 {
             let m = &e.metrics;
-            let final_tilt = e
-                .trajectory
-                .records
-                .last()
-                .map(|r| frames::to_deg(r.state.tilt()))
-                .unwrap_or(f64::NAN);
-            let fell = m
-                .fell_at
-                .map(|t| format!(" (fell at {t:.3} s)"))
-                .unwrap_or_default();
+            let final_tilt = m.final_tilt_deg;
+            let fell = match (m.fell_at, e.ending) {
+                (Some(t), _) => format!(" (fell at {t:.3} s)"),
+                (_, Ending::NonFinite { t, .. }) => format!(" (non-finite at {t:.6} s)"),
+                _ => String::new(),
+            };
             writeln!(
                 f,
                 "| {}{} | {} | {} | {} | {:.5} | {:.4} | {:.1} / {:.1} | {:.2} | {:.3} | {:.2} | {:.3} |",

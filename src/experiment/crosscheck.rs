@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
-use super::simulate;
+use super::simulate_to_the_end;
 use crate::control::reference::wrap_angle;
 use crate::control::{Controller, Reference, Replay};
 use crate::error::Error;
@@ -17,7 +17,8 @@ use crate::experiment::RecordingRequest;
 use crate::model::{CubeState, Model, frames};
 use crate::plant::{self, PlantKind};
 use crate::record::file::AtomicFile;
-use crate::record::viewer::{Ghost, GhostSource, RecorderOptions, RerunRecorder};
+use crate::record::summary::max_or_nan;
+use crate::record::viewer::{FileRequest, Ghost, GhostSource, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
 use crate::sim::{Ending, RunOptions, StepRecord, Trajectory};
 use crate::sim::{Observer, Outcome};
@@ -77,12 +78,11 @@ impl Drift {
         let e0 = first.state.energy(model);
         let l0 = first.state.vertical_momentum(model);
         records.iter().fold(Self::default(), |d, r| Self {
-            energy: d
-                .energy
-                .max((r.state.energy(model) - e0 - r.motor_work).abs()),
-            vertical_momentum: d
-                .vertical_momentum
-                .max((r.state.vertical_momentum(model) - l0).abs()),
+            energy: max_or_nan(d.energy, (r.state.energy(model) - e0 - r.motor_work).abs()),
+            vertical_momentum: max_or_nan(
+                d.vertical_momentum,
+                (r.state.vertical_momentum(model) - l0).abs(),
+            ),
         })
     }
 }
@@ -95,6 +95,8 @@ pub struct Crosscheck {
     pub paper: Trajectory,
     /// How the Rapier run ended (the replays run the same number of steps).
     pub ending: Ending,
+    /// How each run ended (rapier, exact, paper): a non-finite run stops early.
+    pub endings: [Ending; 3],
     /// Times of the snapshot columns, s.
     pub times: Vec<f64>,
     /// The scene's attitude reference (for the recording).
@@ -102,6 +104,28 @@ pub struct Crosscheck {
 }
 
 impl Crosscheck {
+    /// Records that every plant has (all of them unless a run went non-finite).
+    pub fn common_records(&self) -> usize {
+        [&self.rapier, &self.exact, &self.paper]
+            .iter()
+            .map(|t| t.records.len())
+            .min()
+            .unwrap_or(0)
+    }
+
+    /// The error to end the command with when a run went non-finite (the first of them).
+    pub fn non_finite(&self) -> Option<Error> {
+        self.endings.iter().find_map(|e| match *e {
+            Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
+                t,
+                step,
+                culprit,
+                kept: None,
+            }),
+            _ => None,
+        })
+    }
+
     /// Largest difference of `plant` from the exact model over the whole run.
     pub fn max_difference(&self, plant: &Trajectory) -> Difference {
         self.exact
@@ -114,7 +138,7 @@ impl Crosscheck {
     /// Difference of `plant` from the exact model at the record nearest to `t`.
     pub fn difference_at(&self, plant: &Trajectory, t: f64) -> Difference {
         let dt = self.model_dt();
-        let k = ((t / dt).round() as usize).min(self.exact.records.len() - 1);
+        let k = ((t / dt).round() as usize).min(self.common_records().saturating_sub(1));
         Difference::between(&plant.records[k].state, &self.exact.records[k].state)
     }
 
@@ -151,7 +175,10 @@ impl Crosscheck {
             &self.model,
             self.reference,
             options,
-            Some(&request.save),
+            Some(FileRequest {
+                path: &request.save,
+                naming: request.naming,
+            }),
             &request.live,
             vec![
                 ghost(PlantKind::Exact, &self.exact),
@@ -166,11 +193,11 @@ impl Crosscheck {
         for r in &self.rapier.records {
             recorder.observe(&self.model, r).map_err(write)?;
         }
-        let last = self
-            .rapier
-            .records
-            .last()
-            .expect("a run has its initial record");
+        let Some(last) = self.rapier.records.last() else {
+            return Err(Error::Recording(
+                "the rapier run has no finite state to record".into(),
+            ));
+        };
         let outcome = Outcome {
             ending: self.ending,
             steps: last.step,
@@ -194,7 +221,7 @@ impl Crosscheck {
             source,
         })?;
         let write = |file: &mut AtomicFile| -> std::io::Result<()> {
-            let w = file.writer();
+            let w = file.writer()?;
             write!(w, "t")?;
             for name in ["rapier", "exact", "paper"] {
                 for col in [
@@ -216,7 +243,7 @@ impl Crosscheck {
             }
             writeln!(w)?;
             let m = &self.model;
-            for k in 0..self.exact.records.len() {
+            for k in 0..self.common_records() {
                 write!(w, "{}", self.exact.records[k].state.t)?;
                 for traj in [&self.rapier, &self.exact, &self.paper] {
                     let r = &traj.records[k];
@@ -273,21 +300,27 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
     };
     let mut plant = plant::build(PlantKind::Rapier, &config)?;
     let mut controller = scene.build_controller(&scene.spec.controller)?;
-    let (rapier, outcome) = simulate(&scene.model, plant.as_mut(), controller.as_mut(), &options)?;
+    let (rapier, outcome) =
+        simulate_to_the_end(&scene.model, plant.as_mut(), controller.as_mut(), &options);
     let volts: Vec<Vector3<f64>> = rapier.applied_volts();
     options.steps = outcome.steps;
     options.stop_on_floor = false;
-    let replay = |kind: PlantKind| -> Result<Trajectory, Error> {
+    let replay = |kind: PlantKind| -> Result<(Trajectory, Outcome), Error> {
         let mut plant = plant::build(kind, &config)?;
         let mut controller: Box<dyn Controller> = match drive {
             Drive::Replay => Box::new(Replay::new(volts.clone())),
             Drive::ClosedLoop => scene.build_controller(&scene.spec.controller)?,
         };
-        Ok(simulate(&scene.model, plant.as_mut(), controller.as_mut(), &options)?.0)
+        Ok(simulate_to_the_end(
+            &scene.model,
+            plant.as_mut(),
+            controller.as_mut(),
+            &options,
+        ))
     };
-    let exact = replay(PlantKind::Exact)?;
-    let paper = replay(PlantKind::Paper)?;
-    let end = outcome.final_state.t;
+    let (exact, exact_outcome) = replay(PlantKind::Exact)?;
+    let (paper, paper_outcome) = replay(PlantKind::Paper)?;
+    let end = rapier.records.last().map(|r| r.state.t).unwrap_or(0.0);
     let times = (1..=5).map(|k| end * k as f64 / 5.0).collect();
     Ok(Crosscheck {
         model: scene.model.clone(),
@@ -295,6 +328,7 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
         exact,
         paper,
         ending: outcome.ending,
+        endings: [outcome.ending, exact_outcome.ending, paper_outcome.ending],
         times,
         reference: scene.spec.reference,
     })
@@ -302,7 +336,20 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
 
 impl fmt::Display for Crosscheck {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let end = self.exact.records.last().map(|r| r.state.t).unwrap_or(0.0);
+        let common = self.common_records();
+        let end = common
+            .checked_sub(1)
+            .map(|k| self.exact.records[k].state.t)
+            .unwrap_or(0.0);
+        for e in &self.endings {
+            if let Ending::NonFinite { t, step, culprit } = e {
+                writeln!(
+                    f,
+                    "**non-finite**: {culprit} became non-finite at t = {t:.6} s (step {step}); \
+                     the plants are compared up to there.\n"
+                )?;
+            }
+        }
         match self.ending {
             Ending::Fell { t } => writeln!(
                 f,
@@ -311,7 +358,7 @@ impl fmt::Display for Crosscheck {
             _ => writeln!(
                 f,
                 "Rapier run: {end:.4} s, {} steps.\n",
-                self.exact.records.len() - 1
+                common.saturating_sub(1)
             )?,
         }
         for (name, traj) in [("rapier", &self.rapier), ("paper", &self.paper)] {

@@ -1,6 +1,7 @@
 //! Runs assembled from scenes, plants, controllers and recorders.
 
 pub mod bench;
+pub mod budget;
 pub mod compare;
 pub mod crosscheck;
 pub mod single;
@@ -13,15 +14,16 @@ use crate::model::Model;
 use crate::plant::Plant;
 use crate::sim::{self, Ending, Ideal, Outcome, RunOptions, Trajectory};
 
-/// Runs `plant` under `controller` with a perfect sensor, keeping every record in memory.
-/// A state that turns non-finite is an error.
-pub fn simulate(
+/// Runs `plant` under `controller` with a perfect sensor, keeping every record in memory; a
+/// run that turns non-finite ends there, its records kept.
+pub fn simulate_to_the_end(
     model: &Model,
     plant: &mut dyn Plant,
     controller: &mut dyn Controller,
     options: &RunOptions,
-) -> Result<(Trajectory, Outcome), Error> {
+) -> (Trajectory, Outcome) {
     let mut trajectory = Trajectory::default();
+    // An in-memory trajectory cannot fail to record.
     let outcome = sim::run(
         model,
         plant,
@@ -30,11 +32,28 @@ pub fn simulate(
         options,
         &mut [&mut trajectory],
     )
-    .expect("in-memory trajectories cannot fail");
+    .unwrap_or(Outcome {
+        ending: Ending::Completed,
+        steps: 0,
+        final_state: plant.state(),
+    });
+    (trajectory, outcome)
+}
+
+/// Runs `plant` under `controller` with a perfect sensor, keeping every record in memory.
+/// A state that turns non-finite is an error.
+pub fn simulate(
+    model: &Model,
+    plant: &mut dyn Plant,
+    controller: &mut dyn Controller,
+    options: &RunOptions,
+) -> Result<(Trajectory, Outcome), Error> {
+    let (trajectory, outcome) = simulate_to_the_end(model, plant, controller, options);
     match outcome.ending {
-        Ending::NonFinite { t, step } => Err(Error::NonFinite {
+        Ending::NonFinite { t, step, culprit } => Err(Error::NonFinite {
             t,
             step,
+            culprit,
             kept: None,
         }),
         _ => Ok((trajectory, outcome)),

@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::plant::{self, PlantKind};
-use crate::record::viewer::{Ghost, GhostSource, Live, RecorderOptions, RerunRecorder};
+use crate::record::file::Naming;
+use crate::record::viewer::{
+    FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
+};
 use crate::record::{CsvRecorder, Summary};
 use crate::scene::Scene;
 use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
@@ -15,6 +18,9 @@ use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
 pub struct RecordingRequest {
     /// The .rrd file to write.
     pub save: PathBuf,
+    /// Whether `save` may replace a file (a name the user gave) or takes a free variant of it
+    /// (a name the program chose).
+    pub naming: Naming,
     /// A live viewer to stream to as well.
     pub live: Live,
     /// Record every n-th step.
@@ -49,10 +55,13 @@ pub struct RunReport {
     pub notices: Vec<String>,
     /// Why the recording could not be finished, if it could not.
     pub recording_failure: Option<String>,
+    /// The run went non-finite: the error to end with, after the summary (of the run up to
+    /// its last finite state) is shown.
+    pub non_finite: Option<Error>,
 }
 
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
-/// state is an error, and the CSV keeps the rows written before it.
+/// state is reported in [`RunReport::non_finite`], and the CSV keeps the rows written before it.
 pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error> {
     let scene = match request.duration {
         Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
@@ -90,7 +99,10 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
                     &scene.model,
                     scene.spec.reference,
                     options,
-                    Some(&r.save),
+                    Some(FileRequest {
+                        path: &r.save,
+                        naming: r.naming,
+                    }),
                     &r.live,
                     ghosts,
                 )
@@ -137,18 +149,21 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         Some(r) => (r.saved, r.notices, r.failure),
         None => (None, vec![], None),
     };
-    if let Ending::NonFinite { t, step } = outcome.ending {
-        return Err(Error::NonFinite {
+    let non_finite = match outcome.ending {
+        Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
             t,
             step,
+            culprit,
             kept: request.csv.clone(),
-        });
-    }
+        }),
+        _ => None,
+    };
     Ok(RunReport {
         summary,
         recording,
         notices,
         recording_failure,
+        non_finite,
     })
 }
 

@@ -18,6 +18,18 @@ pub struct Surface {
 }
 
 impl Surface {
+    /// The number of grid cells at spacing `step`, or why the spacing is refused.
+    pub fn cells(engine: &FuzzyEngine, step: f64) -> Result<u64, String> {
+        let (lo, hi) = engine.input_universe();
+        if !(step.is_finite() && step > 0.0 && (hi - lo) / step <= 10_000.0) {
+            return Err(format!(
+                "--step must be positive and give at most 10000 points per side, got {step}"
+            ));
+        }
+        let n = ((hi - lo) / step + 1e-9).floor() as u64 + 1;
+        Ok(n * n)
+    }
+
     /// Evaluates output `output` on a square grid of spacing `step` over the e universe.
     pub fn compute(
         engine: &FuzzyEngine,
@@ -55,7 +67,7 @@ impl Surface {
             source,
         })?;
         let mut write = || -> std::io::Result<()> {
-            let w = file.writer();
+            let w = file.writer()?;
             writeln!(w, "e,ec,d{}", OUTPUT_NAMES[self.output])?;
             for (i, e) in self.grid.iter().enumerate() {
                 for (j, ec) in self.grid.iter().enumerate() {

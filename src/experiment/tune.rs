@@ -135,9 +135,9 @@ impl CostFunction for &Problem<'_> {
         }
         let spec = from_vector(&self.template, x);
         let cost = match evaluate(self.scene, self.plant, &spec) {
-            Ok(e) => objective(&e.metrics),
+            Ok(e) if e.non_finite().is_none() => objective(&e.metrics),
             // A design that fails or blows up is as bad as a fall.
-            Err(_) => 1e3,
+            _ => 1e3,
         };
         let mut st = self.state.borrow_mut();
         st.evaluations += 1;

@@ -78,23 +78,42 @@ pub struct Model {
     pub side: f64,
 }
 
+/// Parameters from which no model can be derived.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("field `params.{field}`: {rule}")]
+pub struct ModelError {
+    /// The parameter at fault, as named in a scene's `params`.
+    pub field: &'static str,
+    pub rule: String,
+}
+
 impl Model {
-    /// Derives the constants. Call only with validated parameters (see `scene`).
-    pub fn new(params: Params) -> Self {
+    /// Derives the constants, or says which parameter makes that impossible in floating point
+    /// (inertias so small that the effective inertia cannot be inverted, say).
+    pub fn new(params: Params) -> Result<Self, ModelError> {
         let j = Matrix3::from_diagonal(&Vector3::new(params.ix, params.iy, params.iz));
         let a = frames::tbf();
         let m_eff = j - params.iw * a * a.transpose();
         let m_eff_inv = m_eff
             .try_inverse()
-            .expect("validated parameters keep J - Iw A A^T invertible");
-        Self {
+            .filter(|m| m.iter().all(|x| x.is_finite()))
+            .ok_or_else(|| ModelError {
+                field: "ix",
+                rule: format!(
+                    "the effective inertia J - Iw A A^T (ix {:e}, iy {:e}, iz {:e}, iw {:e} \
+                     kg m^2) cannot be inverted in double precision; use inertias above \
+                     about 1e-100 kg m^2",
+                    params.ix, params.iy, params.iz, params.iw
+                ),
+            })?;
+        Ok(Self {
             params,
             j,
             a,
             r_c: Vector3::new(0.0, 0.0, params.l),
             m_eff_inv,
             side: 2.0 * params.l / 3f64.sqrt(),
-        }
+        })
     }
 
     /// Gravity in world coordinates, m/s^2.
@@ -125,6 +144,6 @@ impl Model {
 
 impl Default for Model {
     fn default() -> Self {
-        Self::new(Params::default())
+        Self::new(Params::default()).unwrap_or_else(|e| unreachable!("Table 1 builds: {e}"))
     }
 }

@@ -25,6 +25,17 @@ pub struct CubeState {
 pub const STATE_LEN: usize = 13;
 
 impl CubeState {
+    /// Upright and at rest at t = 0.
+    pub fn upright() -> Self {
+        Self {
+            t: 0.0,
+            q: UnitQuaternion::identity(),
+            omega: Vector3::zeros(),
+            wheel_speed: Vector3::zeros(),
+            wheel_angle: Vector3::zeros(),
+        }
+    }
+
     /// (qw, qx, qy, qz, wx, wy, wz, OmA, OmB, OmC, phiA, phiB, phiC): the order of the
     /// trajectory CSV, and the exact plant's integration state.
     pub fn to_array(&self) -> [f64; STATE_LEN] {

@@ -23,7 +23,7 @@ pub struct CsvRecorder {
 impl CsvRecorder {
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let mut file = AtomicFile::create(path)?;
-        writeln!(file.writer(), "{HEADER}")?;
+        writeln!(file.writer()?, "{HEADER}")?;
         Ok(Self {
             file,
             row: String::with_capacity(512),
@@ -71,7 +71,7 @@ impl Observer for CsvRecorder {
             let _ = write!(self.row, "{v}");
         }
         self.row.push('\n');
-        self.file.writer().write_all(self.row.as_bytes())
+        self.file.writer()?.write_all(self.row.as_bytes())
     }
 
     fn finish(&mut self, _model: &Model, _outcome: &Outcome) -> std::io::Result<()> {

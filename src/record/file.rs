@@ -1,58 +1,401 @@
-//! Output files that appear under their final name only when complete.
+//! Output files: checked before a run, written where no one else writes, and given their final
+//! name only when complete.
+//!
+//! - A regular file is written to a temporary file of its own beside the final name (created
+//!   exclusively, named `<name>.<pid>-<n>.partial`) and renamed over the final name when
+//!   complete, so concurrent writers never mix and the last to finish wins whole.
+//! - A symbolic link is followed: the file it points to is replaced and the link stays.
+//! - An existing character device (such as /dev/null) is written straight through; a named pipe
+//!   too, if a reader has it open; sockets and block devices are refused.
+//! - Temporary files are registered here and removed on every exit path: on drop, and by
+//!   [`remove_temporaries`] from the signal handler (SIGINT, SIGTERM, SIGHUP).
+//!
+//! [`check_outputs`] refuses, before any work, an output that is an input of the run or
+//! another of its outputs, a directory, or a path whose folder is missing or read-only.
 
-use std::fs::File;
-use std::io::BufWriter;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, ErrorKind};
+use std::os::unix::fs::{FileTypeExt, MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// A file written under `<name>.partial` and renamed to its final name by [`AtomicFile::commit`].
-/// Dropped without a commit, the partial file is removed.
-pub struct AtomicFile {
+/// Temporary files alive in this process, removed by [`remove_temporaries`].
+static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+static SEQUENCE: AtomicU64 = AtomicU64::new(0);
+
+fn registry() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Removes every temporary file of this process and returns how many there were. The lock is
+/// kept, so no new temporary file appears afterwards: call it only to end the process.
+pub fn remove_temporaries() -> (usize, std::sync::MutexGuard<'static, Vec<PathBuf>>) {
+    let mut list = registry();
+    let n = list.len();
+    for p in list.drain(..) {
+        let _ = std::fs::remove_file(p);
+    }
+    (n, list)
+}
+
+/// How the final name is taken at the end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Naming {
+    /// Replace whatever file has the name (the user named it).
+    Replace,
+    /// Never replace: if the name is taken, use `<stem>-2.<ext>`, `<stem>-3.<ext>`, ...
+    /// (names the program chose itself).
+    Fresh,
+}
+
+/// Where an output's bytes go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Target {
+    /// A regular file, existing or new, at this path (symbolic links resolved).
+    Regular(PathBuf),
+    /// An existing special file written through.
+    Special(PathBuf),
+}
+
+fn refuse(why: String) -> std::io::Error {
+    std::io::Error::new(ErrorKind::InvalidInput, why)
+}
+
+/// Where the bytes of `path` go, or why they cannot.
+fn resolve(path: &Path) -> std::io::Result<Target> {
+    if path.as_os_str().is_empty() {
+        return Err(refuse("an empty path".into()));
+    }
+    match std::fs::symlink_metadata(path) {
+        Ok(link) => {
+            let is_link = link.file_type().is_symlink();
+            let meta = if is_link {
+                std::fs::metadata(path).map_err(|_| {
+                    refuse("is a symbolic link to a missing file; refusing to replace it".into())
+                })?
+            } else {
+                link
+            };
+            let real = if is_link {
+                std::fs::canonicalize(path)?
+            } else {
+                path.to_path_buf()
+            };
+            let ft = meta.file_type();
+            if ft.is_dir() {
+                Err(refuse("is a directory".into()))
+            } else if ft.is_file() {
+                check_folder(&real)?;
+                Ok(Target::Regular(real))
+            } else if ft.is_char_device() || ft.is_fifo() {
+                Ok(Target::Special(real))
+            } else if ft.is_block_device() {
+                Err(refuse("is a block device; refusing to write to it".into()))
+            } else {
+                Err(refuse(
+                    "is a socket or other special file; refusing to write to it".into(),
+                ))
+            }
+        }
+        Err(e) if e.kind() == ErrorKind::NotFound => {
+            check_folder(path)?;
+            Ok(Target::Regular(path.to_path_buf()))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// The folder of `path`, which must exist and be writable.
+fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+fn check_folder(path: &Path) -> std::io::Result<()> {
+    let dir = folder_of(path);
+    match std::fs::metadata(&dir) {
+        Ok(m) if !m.is_dir() => Err(refuse(format!("{} is not a folder", dir.display()))),
+        // No write bit for anyone: read-only by intent, even for a user who could override it.
+        Ok(m) if m.permissions().readonly() => {
+            Err(refuse(format!("the folder {} is read-only", dir.display())))
+        }
+        Ok(_) => Ok(()),
+        Err(_) => Err(refuse(format!(
+            "the folder {} does not exist",
+            dir.display()
+        ))),
+    }
+}
+
+/// What identifies a file: device and inode when it exists, else its absolute path.
+#[derive(Debug, PartialEq, Eq)]
+enum Identity {
+    Inode(u64, u64),
+    Path(PathBuf),
+}
+
+fn identity(path: &Path) -> Identity {
+    if let Ok(m) = std::fs::metadata(path) {
+        return Identity::Inode(m.dev(), m.ino());
+    }
+    let dir = std::fs::canonicalize(folder_of(path)).unwrap_or_else(|_| folder_of(path));
+    Identity::Path(dir.join(path.file_name().unwrap_or_default()))
+}
+
+/// Checks a command's outputs before any work: each is checked by the rules of the module
+/// documentation and must be none of `inputs` and no other output of the same command.
+/// `outputs` pairs the option that names each output (for messages) with its path.
+pub fn check_outputs(inputs: &[PathBuf], outputs: &[(&str, &Path)]) -> Result<(), OutputError> {
+    let error = |option: &str, path: &Path, why: String| OutputError {
+        option: option.to_string(),
+        path: path.to_path_buf(),
+        why,
+    };
+    for (k, (option, path)) in outputs.iter().enumerate() {
+        let target = resolve(path).map_err(|e| error(option, path, e.to_string()))?;
+        if matches!(target, Target::Special(_)) {
+            continue;
+        }
+        let id = identity(path);
+        if let Some(input) = inputs.iter().find(|i| identity(i) == id) {
+            return Err(error(
+                option,
+                path,
+                format!(
+                    "is {}, an input of this run; refusing to overwrite it",
+                    input.display()
+                ),
+            ));
+        }
+        if let Some((other, _)) = outputs[..k].iter().find(|(_, p)| identity(p) == id) {
+            return Err(error(
+                option,
+                path,
+                format!("is also the file of {other}; give each output its own file"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// An output path refused before the run.
+#[derive(Debug, thiserror::Error)]
+#[error("{option} {}: {why}", path.display())]
+pub struct OutputError {
+    pub option: String,
+    pub path: PathBuf,
+    pub why: String,
+}
+
+/// A file being written: a registered temporary file beside its final name, or a special file
+/// written through. Dropped without [`Pending::commit`], its temporary file is removed.
+#[derive(Debug)]
+pub struct Pending {
+    /// The name the user gave.
     path: PathBuf,
-    partial: PathBuf,
+    target: Target,
+    /// The temporary file of a regular target.
+    temporary: Option<PathBuf>,
+    naming: Naming,
+}
+
+impl Pending {
+    /// Creates the file that receives the bytes of `path` and opens it for writing.
+    pub fn create(path: &Path, naming: Naming) -> std::io::Result<(Self, File)> {
+        let target = resolve(path)?;
+        match &target {
+            Target::Special(real) => {
+                // A pipe without a reader is refused rather than waited on.
+                let file = OpenOptions::new()
+                    .write(true)
+                    .custom_flags(libc::O_NONBLOCK)
+                    .open(real)
+                    .map_err(|e| match e.raw_os_error() {
+                        Some(libc::ENXIO) => refuse("is a named pipe that no one reads".into()),
+                        _ => e,
+                    })?;
+                let file = blocking(file)?;
+                Ok((
+                    Self {
+                        path: path.to_path_buf(),
+                        target,
+                        temporary: None,
+                        naming,
+                    },
+                    file,
+                ))
+            }
+            Target::Regular(real) => {
+                let dir = folder_of(real);
+                let name = real.file_name().unwrap_or_default().to_string_lossy();
+                let mut list = registry();
+                loop {
+                    let n = SEQUENCE.fetch_add(1, Ordering::Relaxed);
+                    let temporary = dir.join(format!("{name}.{}-{n}.partial", std::process::id()));
+                    match OpenOptions::new()
+                        .write(true)
+                        .create_new(true)
+                        .open(&temporary)
+                    {
+                        Ok(file) => {
+                            list.push(temporary.clone());
+                            return Ok((
+                                Self {
+                                    path: path.to_path_buf(),
+                                    target,
+                                    temporary: Some(temporary),
+                                    naming,
+                                },
+                                file,
+                            ));
+                        }
+                        Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
+                        Err(e) => return Err(e),
+                    }
+                }
+            }
+        }
+    }
+
+    /// The path the bytes are written to now (the temporary file, or the special file).
+    pub fn write_path(&self) -> &Path {
+        match (&self.temporary, &self.target) {
+            (Some(t), _) => t,
+            (None, Target::Special(p) | Target::Regular(p)) => p,
+        }
+    }
+
+    /// The name the user gave.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// True when the file can be read back after writing (a regular file).
+    pub fn is_regular(&self) -> bool {
+        matches!(self.target, Target::Regular(_))
+    }
+
+    /// Gives the complete file its final name and returns that name (with [`Naming::Fresh`],
+    /// possibly a numbered variant of the one asked for).
+    pub fn commit(mut self) -> std::io::Result<PathBuf> {
+        let Some(temporary) = self.temporary.take() else {
+            return Ok(self.path.clone());
+        };
+        let Target::Regular(real) = &self.target else {
+            unreachable!("only regular targets have temporary files");
+        };
+        // Holding the registry lock, a signal cannot remove the file between the two steps.
+        let mut list = registry();
+        let result = match self.naming {
+            Naming::Replace => std::fs::rename(&temporary, real).map(|_| self.path.clone()),
+            Naming::Fresh => claim_fresh(&temporary, real),
+        };
+        if result.is_err() {
+            let _ = std::fs::remove_file(&temporary);
+        }
+        list.retain(|p| p != &temporary);
+        result
+    }
+}
+
+/// Links `temporary` under the first free name of `path`, `path-2`, ... (a hard link fails
+/// if the name exists, so two processes never take the same one), then removes it.
+fn claim_fresh(temporary: &Path, path: &Path) -> std::io::Result<PathBuf> {
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    for k in 1..10_000 {
+        let candidate = match k {
+            1 => path.to_path_buf(),
+            k => path.with_file_name(format!("{stem}-{k}{ext}")),
+        };
+        match std::fs::hard_link(temporary, &candidate) {
+            Ok(()) => {
+                std::fs::remove_file(temporary)?;
+                return Ok(candidate);
+            }
+            Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(refuse(format!(
+        "no free name like {} is left",
+        path.display()
+    )))
+}
+
+/// Clears O_NONBLOCK again so that writes wait for a slow reader instead of failing.
+fn blocking(file: File) -> std::io::Result<File> {
+    use std::os::fd::AsRawFd;
+    let fd = file.as_raw_fd();
+    // SAFETY: fcntl on a descriptor we own, with flags read from it.
+    let ok = unsafe {
+        let flags = libc::fcntl(fd, libc::F_GETFL);
+        flags >= 0 && libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK) >= 0
+    };
+    if ok {
+        Ok(file)
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        if let Some(t) = self.temporary.take() {
+            let mut list = registry();
+            let _ = std::fs::remove_file(&t);
+            list.retain(|p| p != &t);
+        }
+    }
+}
+
+/// A buffered output file that appears under its final name only by [`AtomicFile::commit`].
+pub struct AtomicFile {
+    pending: Option<Pending>,
     writer: Option<BufWriter<File>>,
 }
 
 impl AtomicFile {
-    /// Creates the partial file next to `path`, failing early if the folder is missing or not
-    /// writable.
+    /// Opens the output for `path` (a file the user named: replaced when complete).
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        let mut name = path.file_name().unwrap_or_default().to_os_string();
-        name.push(".partial");
-        let partial = path.with_file_name(name);
-        let file = File::create(&partial)?;
+        let (pending, file) = Pending::create(path, Naming::Replace)?;
         Ok(Self {
-            path: path.to_path_buf(),
-            partial,
+            pending: Some(pending),
             writer: Some(BufWriter::new(file)),
         })
     }
 
     /// The final path.
     pub fn path(&self) -> &Path {
-        &self.path
+        self.pending
+            .as_ref()
+            .map(Pending::path)
+            .unwrap_or(Path::new(""))
     }
 
-    pub fn writer(&mut self) -> &mut BufWriter<File> {
+    /// The writer; after a commit, writes fail.
+    pub fn writer(&mut self) -> std::io::Result<&mut BufWriter<File>> {
         self.writer
             .as_mut()
-            .expect("an uncommitted file has a writer")
+            .ok_or_else(|| std::io::Error::other("the file is already complete"))
     }
 
-    /// Flushes, syncs and renames the file to its final name.
+    /// Flushes, syncs and gives the file its final name.
     pub fn commit(&mut self) -> std::io::Result<()> {
-        if let Some(w) = self.writer.take() {
+        if let (Some(w), Some(pending)) = (self.writer.take(), self.pending.take()) {
             let file = w.into_inner().map_err(|e| e.into_error())?;
-            file.sync_all()?;
-            std::fs::rename(&self.partial, &self.path)?;
+            if pending.is_regular() {
+                file.sync_all()?;
+            }
+            drop(file);
+            pending.commit()?;
         }
         Ok(())
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.partial);
-        }
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use crate::control::Reference;
 use crate::control::reference::wrap_angle;
 use crate::model::{Model, frames};
-use crate::sim::StepRecord;
+use crate::sim::{Observer, StepRecord};
 
 /// Band of the settling time, as a fraction of the initial error.
 pub const SETTLING_BAND: f64 = 0.02;
@@ -43,6 +43,8 @@ pub struct RunMetrics {
     pub peak_wheel_speed: f64,
     /// Largest |Omega_j| at the end, rad/s.
     pub final_wheel_speed: f64,
+    /// Tilt at the end, deg.
+    pub final_tilt_deg: f64,
     /// Largest |v_j| applied, V.
     pub peak_volts: f64,
     /// Time with at least one motor at the supply limit, s.
@@ -88,6 +90,174 @@ impl RunMetrics {
     }
 }
 
+/// Stride of the prefix-sum checkpoints, so a run keeps at most about this many.
+const CHECKPOINTS: u64 = 1024;
+
+/// Running sums of one error signal.
+#[derive(Debug, Clone, Copy, Default)]
+struct AxisSums {
+    e0: f64,
+    iae: f64,
+    itae: f64,
+    sq: f64,
+    /// Sum of |e| over every record so far, and over the planned tail.
+    total: f64,
+    tail: f64,
+    /// Largest excursion past the reference, deg.
+    past: f64,
+    /// Last record outside the settling band, and the time of the record after it.
+    last_out: Option<u64>,
+    after_last_out: Option<f64>,
+}
+
+/// Computes [`RunMetrics`] as a run goes, in memory that does not grow with its length:
+/// running sums, extremes and a bounded set of checkpoints.
+///
+/// The steady-state error averages the last 10 % of the records. For a run that ends when
+/// planned this window is exact; for one that ends early (a fall) it starts at the last
+/// checkpoint before 10 % from the end, at most 0.1 % of the planned run earlier.
+pub struct MetricsObserver {
+    m: RunMetrics,
+    reference: Reference,
+    dt: f64,
+    v_max: f64,
+    records: u64,
+    planned: u64,
+    tail_start: u64,
+    stride: u64,
+    checkpoints: Vec<(u64, [f64; 4])>,
+    axes: [AxisSums; 4],
+    /// Motor figures of the last record, counted once a later record shows it was a step.
+    pending: Option<(f64, f64, bool, f64)>,
+    last_t: f64,
+}
+
+impl MetricsObserver {
+    /// For a run of `steps` steps of `dt` seconds (`steps + 1` records when it completes).
+    pub fn new(model: &Model, reference: &Reference, steps: u64, dt: f64) -> Self {
+        let planned = steps + 1;
+        let tail = ((planned as f64 * STEADY_FRACTION).ceil() as u64).clamp(1, planned);
+        Self {
+            m: RunMetrics {
+                step_response: reference.is_constant(),
+                ..RunMetrics::default()
+            },
+            reference: *reference,
+            dt,
+            v_max: model.params.v_max,
+            records: 0,
+            planned,
+            tail_start: planned - tail,
+            stride: planned.div_ceil(CHECKPOINTS).max(1),
+            checkpoints: Vec::with_capacity(CHECKPOINTS as usize + 1),
+            axes: [AxisSums::default(); 4],
+            pending: None,
+            last_t: 0.0,
+        }
+    }
+
+    /// The measures, after the run's last record; `fell_at` is the time of floor contact.
+    pub fn metrics(&self, fell_at: Option<f64>) -> RunMetrics {
+        let mut m = self.m.clone();
+        m.fell_at = fell_at;
+        let n = self.records;
+        if n == 0 {
+            return m;
+        }
+        m.duration = self.last_t;
+        let tail = ((n as f64 * STEADY_FRACTION).ceil() as u64).clamp(1, n);
+        let start = n - tail;
+        let checkpoint = self
+            .checkpoints
+            .iter()
+            .rev()
+            .find(|(i, _)| *i <= start)
+            .copied()
+            .unwrap_or((0, [0.0; 4]));
+        for (k, a) in self.axes.iter().enumerate() {
+            let out = &mut m.axes[k];
+            out.initial_deg = a.e0;
+            // A single record spans no time.
+            let span = if n > 1 { 1.0 } else { 0.0 };
+            out.iae = a.iae * span;
+            out.itae = a.itae * span;
+            out.rms_deg = (a.sq / n as f64).sqrt();
+            out.steady_state_deg = if n == self.planned {
+                a.tail / tail as f64
+            } else {
+                (a.total - checkpoint.1[k]) / (n - checkpoint.0) as f64
+            };
+            if m.step_response && a.e0.abs() > 1e-9 {
+                out.settling = match a.last_out {
+                    None => Some(0.0),
+                    Some(_) => a.after_last_out,
+                };
+                out.overshoot_pct = Some(100.0 * a.past / a.e0.abs());
+            }
+        }
+        m
+    }
+}
+
+impl Observer for MetricsObserver {
+    fn observe(&mut self, _model: &Model, r: &StepRecord) -> std::io::Result<()> {
+        let i = self.records;
+        let t = r.state.t;
+        let reference = self.reference.at(t);
+        let e: Vector3<f64> = (reference - r.state.angles()).map(wrap_angle);
+        let tilt_ref = frames::tilt(&frames::quat_from_angles(&reference));
+        let errors = [e.x, e.y, e.z, tilt_ref - r.state.tilt()].map(frames::to_deg);
+        if i.is_multiple_of(self.stride) {
+            self.checkpoints
+                .push((i, std::array::from_fn(|k| self.axes[k].total)));
+        }
+        for (a, e) in self.axes.iter_mut().zip(errors) {
+            let x = e.abs();
+            if i == 0 {
+                a.e0 = e;
+            }
+            a.iae += x * self.dt;
+            a.itae += t * x * self.dt;
+            a.sq += x * x;
+            a.total += x;
+            if i >= self.tail_start {
+                a.tail += x;
+            }
+            a.past = a.past.max(-e * a.e0.signum());
+            if x > SETTLING_BAND * a.e0.abs() {
+                a.last_out = Some(i);
+                a.after_last_out = None;
+            } else if i > 0 && a.last_out == Some(i - 1) {
+                a.after_last_out = Some(t);
+            }
+        }
+        // The last record is the final state: no step is taken from it, so its motor figures
+        // count only once another record follows.
+        if let Some((volts, current, at_limit, power)) = self.pending.take() {
+            let m = &mut self.m;
+            m.peak_volts = m.peak_volts.max(volts);
+            m.peak_current = m.peak_current.max(current);
+            if at_limit {
+                m.time_at_limit += self.dt;
+            }
+            m.energy += power * self.dt;
+        }
+        let volts = r.motor.volts.amax();
+        self.pending = Some((
+            volts,
+            r.motor.current.amax(),
+            volts >= self.v_max * (1.0 - 1e-12),
+            r.motor.volts.dot(&r.motor.current),
+        ));
+        self.m.peak_wheel_speed = self.m.peak_wheel_speed.max(r.state.wheel_speed.amax());
+        self.m.final_wheel_speed = r.state.wheel_speed.amax();
+        self.m.final_tilt_deg = frames::to_deg(r.state.tilt());
+        self.last_t = t;
+        self.records += 1;
+        Ok(())
+    }
+}
+
 /// Computes the measures of a run from its records (the last record is the final state).
 pub fn measure(
     model: &Model,
@@ -95,89 +265,14 @@ pub fn measure(
     records: &[StepRecord],
     fell_at: Option<f64>,
 ) -> RunMetrics {
-    let mut m = RunMetrics {
-        fell_at,
-        ..RunMetrics::default()
+    let dt = match records {
+        [a, b, ..] => b.state.t - a.state.t,
+        _ => 0.0,
     };
-    let Some(last) = records.last() else {
-        return m;
-    };
-    let dt = if records.len() > 1 {
-        records[1].state.t - records[0].state.t
-    } else {
-        0.0
-    };
-    m.duration = last.state.t;
-    let constant = reference.is_constant();
-    m.step_response = constant;
-    let errors: Vec<[f64; 4]> = records
-        .iter()
-        .map(|r| {
-            let e: Vector3<f64> = (reference.at(r.state.t) - r.state.angles()).map(wrap_angle);
-            let tilt_ref = {
-                let q = frames::quat_from_angles(&reference.at(r.state.t));
-                frames::tilt(&q)
-            };
-            let tilt_err = tilt_ref - r.state.tilt();
-            [e.x, e.y, e.z, tilt_err].map(frames::to_deg)
-        })
-        .collect();
-    for k in 0..4 {
-        m.axes[k] = axis_metrics(&errors, records, k, dt, constant);
+    let steps = records.len().saturating_sub(1) as u64;
+    let mut observer = MetricsObserver::new(model, reference, steps, dt);
+    for r in records {
+        let _ = observer.observe(model, r);
     }
-    let v_max = model.params.v_max;
-    for (i, r) in records.iter().enumerate() {
-        m.peak_wheel_speed = m.peak_wheel_speed.max(r.state.wheel_speed.amax());
-        // The last record is the final state: no step is taken from it.
-        if i + 1 < records.len() {
-            m.peak_volts = m.peak_volts.max(r.motor.volts.amax());
-            m.peak_current = m.peak_current.max(r.motor.current.amax());
-            if r.motor.volts.amax() >= v_max * (1.0 - 1e-12) {
-                m.time_at_limit += dt;
-            }
-            m.energy += r.motor.volts.dot(&r.motor.current) * dt;
-        }
-    }
-    m.final_wheel_speed = last.state.wheel_speed.amax();
-    m
-}
-
-fn axis_metrics(
-    errors: &[[f64; 4]],
-    records: &[StepRecord],
-    k: usize,
-    dt: f64,
-    constant: bool,
-) -> AxisMetrics {
-    let e0 = errors[0][k];
-    let mut a = AxisMetrics {
-        initial_deg: e0,
-        ..AxisMetrics::default()
-    };
-    let n = errors.len();
-    let mut sq = 0.0;
-    for (e, r) in errors.iter().zip(records) {
-        let x = e[k].abs();
-        a.iae += x * dt;
-        a.itae += r.state.t * x * dt;
-        sq += x * x;
-    }
-    a.rms_deg = (sq / n as f64).sqrt();
-    let tail = ((n as f64 * STEADY_FRACTION).ceil() as usize).clamp(1, n);
-    a.steady_state_deg = errors[n - tail..].iter().map(|e| e[k].abs()).sum::<f64>() / tail as f64;
-    if constant && e0.abs() > 1e-9 {
-        let band = SETTLING_BAND * e0.abs();
-        let last_out = errors.iter().rposition(|e| e[k].abs() > band);
-        a.settling = match last_out {
-            None => Some(0.0),
-            Some(i) if i + 1 < n => Some(records[i + 1].state.t),
-            Some(_) => None,
-        };
-        let past = errors
-            .iter()
-            .map(|e| -e[k] * e0.signum())
-            .fold(0.0f64, f64::max);
-        a.overshoot_pct = Some(100.0 * past / e0.abs());
-    }
-    a
+    observer.metrics(fell_at)
 }

@@ -23,6 +23,26 @@ pub struct Summary {
     /// Largest |Lz - Lz0|, N m s.
     pub max_momentum_drift: f64,
     pub outcome: Option<Outcome>,
+    /// The last state recorded (the last finite one if the run went non-finite).
+    pub last: Option<CubeState>,
+}
+
+/// The larger of two numbers, NaN if either is: a drift that became NaN must not read as 0.
+pub fn max_or_nan(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// A drift in scientific notation, or "non-finite".
+fn drift(v: f64, unit: &str) -> String {
+    if v.is_finite() {
+        format!("{v:.3e} {unit}")
+    } else {
+        format!("non-finite ({v})")
+    }
 }
 
 impl Observer for Summary {
@@ -43,10 +63,12 @@ impl Observer for Summary {
         self.max_wheel_speed = self.max_wheel_speed.max(s.wheel_speed.amax());
         self.max_volts = self.max_volts.max(r.motor.volts.amax());
         let residual = (energy - self.initial_energy - r.motor_work).abs();
-        self.max_energy_residual = self.max_energy_residual.max(residual);
-        self.max_momentum_drift = self
-            .max_momentum_drift
-            .max((momentum - self.initial_momentum).abs());
+        self.max_energy_residual = max_or_nan(self.max_energy_residual, residual);
+        self.max_momentum_drift = max_or_nan(
+            self.max_momentum_drift,
+            (momentum - self.initial_momentum).abs(),
+        );
+        self.last = Some(*s);
         Ok(())
     }
 
@@ -61,7 +83,10 @@ impl fmt::Display for Summary {
         let Some(outcome) = &self.outcome else {
             return writeln!(f, "run did not finish");
         };
-        let s = &outcome.final_state;
+        let s = match outcome.ending {
+            Ending::NonFinite { .. } => self.last.as_ref().unwrap_or(&outcome.final_state),
+            _ => &outcome.final_state,
+        };
         let a = s.angles().map(frames::to_deg);
         match outcome.ending {
             Ending::Completed => {
@@ -72,9 +97,11 @@ impl fmt::Display for Summary {
                 "fell:           a vertex reached the floor at t = {t:.4} s (step {}); run stopped",
                 outcome.steps
             )?,
-            Ending::NonFinite { t, step } => writeln!(
+            Ending::NonFinite { t, step, culprit } => writeln!(
                 f,
-                "stopped:        the state became non-finite at t = {t:.6} s (step {step})"
+                "stopped:        {culprit} became non-finite at t = {t:.6} s (step {step}); \
+                 the values below are of the last finite state, t = {:.6} s",
+                s.t
             )?,
         }
         writeln!(
@@ -98,8 +125,9 @@ impl fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "invariants:     max |E - E0 - W| {:.3e} J, max |Lz - Lz0| {:.3e} N m s",
-            self.max_energy_residual, self.max_momentum_drift
+            "invariants:     max |E - E0 - W| {}, max |Lz - Lz0| {}",
+            drift(self.max_energy_residual, "J"),
+            drift(self.max_momentum_drift, "N m s")
         )
     }
 }

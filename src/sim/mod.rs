@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use crate::control::{Command, Controller, Telemetry, allocation};
 use crate::model::{CubeState, Model, MotorOutput, motor};
-use crate::plant::Plant;
+use crate::plant::{Plant, PlantKind};
 pub use sensor::{Ideal, Sensor};
 
 /// What happened at one step: the state at its start and what the motors did over it.
@@ -39,8 +39,27 @@ pub enum Ending {
     /// A vertex of the cube reached the floor at time `t`, s; the plants do not model the
     /// floor, so the run stops there.
     Fell { t: f64 },
-    /// The state became NaN or infinite after step `step`, at time `t`.
-    NonFinite { t: f64, step: u64 },
+    /// The plant's state or the controller's command became NaN or infinite at step `step`,
+    /// time `t`; the run stops before that step is recorded.
+    NonFinite { t: f64, step: u64, culprit: Culprit },
+}
+
+/// What produced a non-finite value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Culprit {
+    /// The plant's state.
+    Plant(PlantKind),
+    /// The controller's command (its name).
+    Controller(&'static str),
+}
+
+impl std::fmt::Display for Culprit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Culprit::Plant(k) => write!(f, "the state of the {} plant", k.name()),
+            Culprit::Controller(name) => write!(f, "the command of the {name} controller"),
+        }
+    }
 }
 
 /// The outcome of a run.
@@ -90,7 +109,11 @@ pub fn run(
     let ending = loop {
         let state = plant.state();
         if !state.is_finite() {
-            break Ending::NonFinite { t: state.t, step };
+            break Ending::NonFinite {
+                t: state.t,
+                step,
+                culprit: Culprit::Plant(plant.kind()),
+            };
         }
         let measured = sensor.measure(&state);
         let (commanded, body_torque) = match controller.update(&measured, options.dt) {
@@ -100,6 +123,17 @@ pub fn run(
                 Some(t),
             ),
         };
+        if !commanded
+            .iter()
+            .chain(body_torque.iter().flatten())
+            .all(|x| x.is_finite())
+        {
+            break Ending::NonFinite {
+                t: state.t,
+                step,
+                culprit: Culprit::Controller(controller.name()),
+            };
+        }
         let fell = options.stop_on_floor && state.lowest_vertex_height(model) < 0.0;
         let end = if fell {
             Some(Ending::Fell { t: state.t })

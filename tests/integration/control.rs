@@ -177,7 +177,8 @@ fn allocation_inverts_the_motor_law() {
     let limited = Model::new(Params {
         i_max: Some(5.0),
         ..Params::default()
-    });
+    })
+    .unwrap();
     let v = allocation::volts_for_body_torque(&limited, &tb, &w);
     let out = motor::drive(&limited.params, &v, &w);
     assert!(out.current.amax() <= 5.0 + 1e-9);

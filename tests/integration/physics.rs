@@ -165,7 +165,7 @@ fn rapier_rejects_parameters_it_cannot_split() {
         iz: 0.003,
         ..Params::default()
     };
-    let model = Model::new(p);
+    let model = Model::new(p).unwrap();
     let c = config(&model, initial([0.0; 3], [0.0; 3], [0.0; 3]), 1e-3, 4);
     assert!(RapierPlant::new(&c).is_err());
 }
@@ -178,7 +178,7 @@ fn exact_model_conserves_energy_and_vertical_momentum() {
         kb: 0.0,
         ..Params::default()
     };
-    let model = Model::new(p);
+    let model = Model::new(p).unwrap();
     let init = initial([30.0, -20.0, 0.0], [1.0, -2.0, 3.0], [50.0, -30.0, 20.0]);
     let c = config(&model, init, 1e-4, 1);
     let mut plant = build(PlantKind::Exact, &c);
@@ -346,7 +346,7 @@ fn rapier_matches_exact_for_an_asymmetric_cube() {
         iz: 0.012,
         ..Params::default()
     };
-    let model = Model::new(p);
+    let model = Model::new(p).unwrap();
     let init = initial([4.0, 3.0, -20.0], [0.3, -0.2, 1.0], [40.0, -60.0, 20.0]);
     let c = config(&model, init, 1e-3, 4);
     let plant = RapierPlant::new(&c).expect("these parameters split");

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use cubli::experiment::{RecordingRequest, RunRequest, run_scene};
 use cubli::model::frames;
 use cubli::plant::PlantKind;
+use cubli::record::file::Naming;
 use cubli::record::viewer::Live;
 use cubli::record::viewer::sinks::verify_rrd;
 use cubli::scene;
@@ -83,6 +84,7 @@ fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
         csv: Some(csv.clone()),
         recording: Some(RecordingRequest {
             save: save.clone(),
+            naming: Naming::Replace,
             live: Live::None,
             log_every: 1,
             ghost: Some(PlantKind::Exact),
@@ -165,6 +167,7 @@ fn record_default_scene(save: &Path, duration: f64, log_every: u64) {
         duration: Some(duration),
         recording: Some(RecordingRequest {
             save: save.to_path_buf(),
+            naming: Naming::Replace,
             live: Live::None,
             log_every,
             ghost: None,

@@ -9,6 +9,7 @@ pub mod layout;
 pub mod sinks;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -17,6 +18,7 @@ use rerun::{RecordingStream, TimeColumn};
 use crate::control::Reference;
 use crate::model::{CubeState, Model, frames};
 use crate::plant::{Plant, PlantKind};
+use crate::record::file::Naming;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 use layout::{SeriesSpec, f32x3, quat};
 pub use sinks::{DEFAULT_URL, Live};
@@ -71,6 +73,7 @@ pub struct RecorderOptions {
     pub with_controller: bool,
 }
 
+/// Rows of one chunk, column by column.
 #[derive(Default)]
 struct Buffers {
     steps: Vec<i64>,
@@ -84,15 +87,55 @@ struct Buffers {
     ghosts: Vec<(Vec<rerun::Quaternion>, [Vec<rerun::Quaternion>; 3])>,
 }
 
+impl Buffers {
+    fn new(layout: &Layout) -> Self {
+        Self {
+            values: layout
+                .specs
+                .iter()
+                .map(|s| Vec::with_capacity(CHUNK_ROWS * s.names.len()))
+                .collect(),
+            ghosts: layout
+                .ghost_roots
+                .iter()
+                .map(|_| Default::default())
+                .collect(),
+            ..Self::default()
+        }
+    }
+}
+
+/// What every stream is sent: the fixed layout, shared with the live stream's thread.
+struct Layout {
+    model: Model,
+    specs: Vec<SeriesSpec>,
+    /// Entity roots of the ghosts.
+    ghost_roots: Vec<String>,
+}
+
+/// One thing to log, built once and sent to the file and the live viewer alike.
+enum Message {
+    /// The fixed geometry and series styles.
+    Static,
+    /// A text event at a step.
+    Event {
+        step: u64,
+        t: f64,
+        level: &'static str,
+        text: String,
+    },
+    /// A chunk of rows.
+    Rows(Buffers),
+}
+
 /// The Rerun observer of a run.
 pub struct RerunRecorder {
-    model: Model,
     reference: Reference,
     options: RecorderOptions,
     file: Option<sinks::FileOut>,
     live: Option<sinks::LiveOut>,
     ghosts: Vec<Ghost>,
-    specs: Vec<SeriesSpec>,
+    layout: Arc<Layout>,
     buffers: Buffers,
     records_seen: usize,
     energy0: Option<f64>,
@@ -111,6 +154,112 @@ fn rotor_quat(angle: f64) -> rerun::Quaternion {
     quat(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle))
 }
 
+impl Layout {
+    /// Logs `message` to one stream.
+    fn send(&self, rec: &RecordingStream, message: &Message) -> rerun::RecordingStreamResult<()> {
+        match message {
+            Message::Static => self.log_static(rec),
+            Message::Event {
+                step,
+                t,
+                level,
+                text,
+            } => {
+                rec.set_time_sequence("step", *step as i64);
+                rec.set_duration_secs("sim_time", *t);
+                rec.log(
+                    "events",
+                    &rerun::TextLog::new(text.as_str()).with_level(*level),
+                )
+            }
+            Message::Rows(b) => self.send_rows(rec, b),
+        }
+    }
+
+    fn log_static(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
+        layout::log_world(rec, &self.model)?;
+        layout::log_cube(rec, &self.model, CUBE, false)?;
+        for root in &self.ghost_roots {
+            layout::log_cube(rec, &self.model, root, true)?;
+        }
+        layout::log_series_styles(rec, &self.specs)?;
+        rec.log_static(
+            format!("{CUBE}/motor_torque"),
+            &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 3])
+                .with_origins((0..3).map(|j| f32x3(&self.model.wheel_centre(j))))
+                .with_colors(layout::WHEEL_COLOURS),
+        )?;
+        rec.log_static(
+            "world/gravity",
+            &rerun::Arrows3D::from_vectors([[0.0f32, 0.0, -(layout::GRAVITY_ARROW_LENGTH as f32)]])
+                .with_colors([0x30_30_30_FF])
+                .with_labels(["g"]),
+        )?;
+        Ok(())
+    }
+
+    fn send_rows(&self, rec: &RecordingStream, b: &Buffers) -> rerun::RecordingStreamResult<()> {
+        let n = b.steps.len();
+        let times = [
+            TimeColumn::new_sequence("step", b.steps.iter().copied()),
+            TimeColumn::new_duration_secs("sim_time", b.secs.iter().copied()),
+        ];
+        for (spec, values) in self.specs.iter().zip(&b.values) {
+            let width = spec.names.len();
+            rec.send_columns(
+                spec.path,
+                times.clone(),
+                rerun::Scalars::new(values.iter().copied())
+                    .columns(std::iter::repeat_n(width, n))?,
+            )?;
+        }
+        let rotation = |q: &[rerun::Quaternion]| {
+            rerun::Transform3D::update_fields()
+                .with_many_quaternion(q.iter().copied())
+                .columns_of_unit_batches()
+        };
+        rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
+        for (j, name) in ["A", "B", "C"].iter().enumerate() {
+            rec.send_columns(
+                format!("{CUBE}/wheel_{name}/rotor"),
+                times.clone(),
+                rotation(&b.rotors[j])?,
+            )?;
+        }
+        rec.send_columns(
+            format!("{CUBE}/motor_torque"),
+            times.clone(),
+            rerun::Arrows3D::update_fields()
+                .with_vectors(b.torque_vectors.iter().copied())
+                .columns(std::iter::repeat_n(3, n))?,
+        )?;
+        rec.send_columns(
+            "world/gravity",
+            times.clone(),
+            rerun::Arrows3D::update_fields()
+                .with_origins(b.gravity_origins.iter().copied())
+                .columns_of_unit_batches()?,
+        )?;
+        for (root, gb) in self.ghost_roots.iter().zip(&b.ghosts) {
+            rec.send_columns(root.as_str(), times.clone(), rotation(&gb.0)?)?;
+            for (j, name) in ["A", "B", "C"].iter().enumerate() {
+                rec.send_columns(
+                    format!("{root}/wheel_{name}/rotor"),
+                    times.clone(),
+                    rotation(&gb.1[j])?,
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where the recording file goes.
+pub struct FileRequest<'a> {
+    pub path: &'a std::path::Path,
+    pub naming: Naming,
+}
+
 impl RerunRecorder {
     /// A recorder writing to `file` (if any) and streaming to `live` (if any). Fails only when
     /// the file cannot be created; a missing viewer becomes a notice.
@@ -118,7 +267,7 @@ impl RerunRecorder {
         model: &Model,
         reference: Reference,
         options: RecorderOptions,
-        file: Option<&std::path::Path>,
+        file: Option<FileRequest>,
         live: &Live,
         ghosts: Vec<Ghost>,
     ) -> Result<Self, std::io::Error> {
@@ -149,7 +298,12 @@ impl RerunRecorder {
         let has_ghost = !ghosts.is_empty();
         let blueprint = || layout::blueprint(has_ghost, &extra);
         let file = match file {
-            Some(path) => Some(sinks::open_file(path, &recording_id, blueprint())?),
+            Some(f) => Some(sinks::open_file(
+                f.path,
+                f.naming,
+                &recording_id,
+                blueprint(),
+            )?),
             None => None,
         };
         let mut notices = Vec::new();
@@ -160,19 +314,19 @@ impl RerunRecorder {
                 None
             }
         };
-        let mut buffers = Buffers {
-            values: specs.iter().map(|_| Vec::new()).collect(),
-            ..Buffers::default()
-        };
-        buffers.ghosts = ghosts.iter().map(|_| Default::default()).collect();
-        let recorder = Self {
+        let layout = Arc::new(Layout {
             model: model.clone(),
+            ghost_roots: ghosts.iter().map(Ghost::root).collect(),
+            specs,
+        });
+        let buffers = Buffers::new(&layout);
+        let mut recorder = Self {
             reference,
             options,
             file,
             live,
             ghosts,
-            specs,
+            layout,
             buffers,
             records_seen: 0,
             energy0: None,
@@ -182,62 +336,40 @@ impl RerunRecorder {
             saved: None,
             failure: None,
         };
-        recorder.for_each_stream(|rec| recorder.log_static(rec));
+        recorder.emit(Message::Static);
         Ok(recorder)
     }
 
-    fn streams(&self) -> impl Iterator<Item = &RecordingStream> {
-        self.file
-            .iter()
-            .map(|f| &f.stream)
-            .chain(self.live.iter().map(|l| &l.stream))
-    }
-
-    fn for_each_stream(&self, f: impl Fn(&RecordingStream) -> rerun::RecordingStreamResult<()>) {
-        for rec in self.streams() {
-            if let Err(e) = f(rec) {
-                eprintln!("warning: recording: {e}");
+    /// Logs `message` to the file here and queues it for the live viewer.
+    fn emit(&mut self, message: Message) {
+        let message = Arc::new(message);
+        if let Some(f) = &self.file
+            && let Err(e) = self.layout.send(&f.stream, &message)
+        {
+            eprintln!("warning: recording: {e}");
+        }
+        if let Some(live) = &mut self.live {
+            let layout = self.layout.clone();
+            let m = message.clone();
+            if let Some(notice) = live.send(Box::new(move |rec| layout.send(rec, &m))) {
+                self.notices.push(notice);
             }
         }
     }
 
-    fn log_static(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
-        layout::log_world(rec, &self.model)?;
-        layout::log_cube(rec, &self.model, CUBE, false)?;
-        for g in &self.ghosts {
-            layout::log_cube(rec, &self.model, &g.root(), true)?;
-        }
-        layout::log_series_styles(rec, &self.specs)?;
-        rec.log_static(
-            format!("{CUBE}/motor_torque"),
-            &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 3])
-                .with_origins((0..3).map(|j| f32x3(&self.model.wheel_centre(j))))
-                .with_colors(layout::WHEEL_COLOURS),
-        )?;
-        rec.log_static(
-            "world/gravity",
-            &rerun::Arrows3D::from_vectors([[0.0f32, 0.0, -(layout::GRAVITY_ARROW_LENGTH as f32)]])
-                .with_colors([0x30_30_30_FF])
-                .with_labels(["g"]),
-        )?;
-        Ok(())
-    }
-
-    fn event(&self, r: &StepRecord, level: &str, text: String) {
-        self.for_each_stream(|rec| {
-            rec.set_time_sequence("step", r.step as i64);
-            rec.set_duration_secs("sim_time", r.state.t);
-            rec.log(
-                "events",
-                &rerun::TextLog::new(text.as_str()).with_level(level),
-            )
+    fn event(&mut self, r: &StepRecord, level: &'static str, text: String) {
+        self.emit(Message::Event {
+            step: r.step,
+            t: r.state.t,
+            level,
+            text,
         });
     }
 
     fn push_row(&mut self, r: &StepRecord) {
         let s = &r.state;
         let m = &r.motor;
-        let model = &self.model;
+        let model = &self.layout.model;
         let energy = s.energy(model);
         let e0 = *self.energy0.get_or_insert(energy);
         let rpm = 60.0 / std::f64::consts::TAU;
@@ -248,10 +380,9 @@ impl RerunRecorder {
         // Each series in the order of `layout::series`, written straight into its buffer.
         let mut series = self.buffers.values.iter_mut();
         let mut put = |values: &[f64]| {
-            series
-                .next()
-                .expect("one buffer per series")
-                .extend_from_slice(values)
+            if let Some(buffer) = series.next() {
+                buffer.extend_from_slice(values);
+            }
         };
         put(angles.as_slice());
         put(reference.as_slice());
@@ -305,85 +436,13 @@ impl RerunRecorder {
         if self.buffers.steps.is_empty() {
             return;
         }
-        let b = std::mem::take(&mut self.buffers);
-        let n = b.steps.len();
-        let times = [
-            TimeColumn::new_sequence("step", b.steps.iter().copied()),
-            TimeColumn::new_duration_secs("sim_time", b.secs.iter().copied()),
-        ];
-        self.for_each_stream(|rec| {
-            for (spec, values) in self.specs.iter().zip(&b.values) {
-                let width = spec.names.len();
-                rec.send_columns(
-                    spec.path,
-                    times.clone(),
-                    rerun::Scalars::new(values.iter().copied())
-                        .columns(std::iter::repeat_n(width, n))?,
-                )?;
-            }
-            let rotation = |q: &[rerun::Quaternion]| {
-                rerun::Transform3D::update_fields()
-                    .with_many_quaternion(q.iter().copied())
-                    .columns_of_unit_batches()
-            };
-            rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
-            for (j, name) in ["A", "B", "C"].iter().enumerate() {
-                rec.send_columns(
-                    format!("{CUBE}/wheel_{name}/rotor"),
-                    times.clone(),
-                    rotation(&b.rotors[j])?,
-                )?;
-            }
-            rec.send_columns(
-                format!("{CUBE}/motor_torque"),
-                times.clone(),
-                rerun::Arrows3D::update_fields()
-                    .with_vectors(b.torque_vectors.iter().copied())
-                    .columns(std::iter::repeat_n(3, n))?,
-            )?;
-            rec.send_columns(
-                "world/gravity",
-                times.clone(),
-                rerun::Arrows3D::update_fields()
-                    .with_origins(b.gravity_origins.iter().copied())
-                    .columns_of_unit_batches()?,
-            )?;
-            for (g, gb) in self.ghosts.iter().zip(&b.ghosts) {
-                let root = g.root();
-                rec.send_columns(root.as_str(), times.clone(), rotation(&gb.0)?)?;
-                for (j, name) in ["A", "B", "C"].iter().enumerate() {
-                    rec.send_columns(
-                        format!("{root}/wheel_{name}/rotor"),
-                        times.clone(),
-                        rotation(&gb.1[j])?,
-                    )?;
-                }
-            }
-            Ok(())
-        });
-        self.buffers = Buffers {
-            values: self
-                .specs
-                .iter()
-                .map(|_| Vec::with_capacity(n * 3))
-                .collect(),
-            ghosts: self.ghosts.iter().map(|_| Default::default()).collect(),
-            ..Buffers::default()
-        };
-        if let Some(live) = &self.live
-            && !live.alive()
-        {
-            let live = self.live.take().expect("checked above");
-            self.notices.push(format!(
-                "the viewer at {} went away; the run goes on, recorded to file",
-                live.url
-            ));
-            live.abandon();
-        }
+        let fresh = Buffers::new(&self.layout);
+        let rows = std::mem::replace(&mut self.buffers, fresh);
+        self.emit(Message::Rows(rows));
     }
 
     fn watch_saturation(&mut self, r: &StepRecord) {
-        let p = &self.model.params;
+        let p = &self.layout.model.params;
         let at_volts = r.motor.volts.amax() >= p.v_max * (1.0 - 1e-9);
         let at_current = p
             .i_max
@@ -454,20 +513,21 @@ impl Observer for RerunRecorder {
                     -1e3 * outcome.final_state.lowest_vertex_height(model)
                 ),
             ),
-            Ending::NonFinite { t, step } => (
+            Ending::NonFinite { t, step, culprit } => (
                 "ERROR",
-                format!("state became non-finite at t = {t:.6} s (step {step}): run stopped"),
+                format!("{culprit} became non-finite at t = {t:.6} s (step {step}): run stopped"),
             ),
         };
         self.event(&last, level, text);
         if let Some(live) = self.live.take()
+            && live.is_on()
             && !live.close()
         {
             self.notices
                 .push("the viewer did not take the last data".into());
         }
         if let Some(file) = self.file.take() {
-            let path = file.path.clone();
+            let path = file.path().to_path_buf();
             match file.finish() {
                 Ok(p) => self.saved = Some(p),
                 Err(e) => {

@@ -1,0 +1,235 @@
+//! Up-front estimates of what a command will cost in time, disk and memory, so that work that
+//! would take hours, fill the disk or exhaust memory is refused before it starts, with the
+//! estimate, unless the user asks to go ahead (`--allow-large`).
+//!
+//! The costs per step are measured on the reference machine (2 cores; `cubli bench` and the
+//! criterion benchmark `step`) and rounded up: an estimate errs long.
+
+use std::path::{Path, PathBuf};
+
+use crate::control::{ControllerSpec, Defuzz};
+use crate::error::Error;
+use crate::plant::PlantKind;
+use crate::scene::Scene;
+
+/// Work estimated to take longer than this is refused, s.
+pub const MAX_SECONDS: f64 = 30.0 * 60.0;
+/// Work estimated to take longer than this is announced, s.
+pub const NOTE_SECONDS: f64 = 60.0;
+/// Output larger than this is refused, bytes.
+pub const MAX_DISK_BYTES: u64 = 10_000_000_000;
+/// Memory held larger than this is refused, bytes.
+pub const MAX_MEMORY_BYTES: u64 = 8_000_000_000;
+
+/// Bytes of one recorded step in a Rerun recording (every series, the cube, wheels, arrows).
+pub const RECORDING_BYTES_PER_ROW: u64 = 900;
+/// Bytes of one CSV row (30 columns of shortest round-trip decimals).
+pub const CSV_BYTES_PER_ROW: u64 = 600;
+
+/// Cost of one step of a plant, s.
+fn plant_step_seconds(kind: PlantKind, substeps: usize) -> f64 {
+    match kind {
+        PlantKind::Rapier => 3.0e-6 + 1.5e-6 * substeps as f64,
+        PlantKind::Exact => 0.5e-6,
+        PlantKind::Paper => 0.5e-6,
+    }
+}
+
+/// Cost of one fuzzy inference of the three corrections for one axis, s.
+fn inference_seconds(defuzz: Defuzz) -> f64 {
+    match defuzz {
+        Defuzz::Centroid => 1.5e-6,
+        Defuzz::WeightedAverage => 0.3e-6,
+        // Each sample evaluates the clipped output sets of three outputs.
+        Defuzz::Sampled(n) => 0.2e-6 + 3.0 * 12e-9 * n as f64,
+    }
+}
+
+/// Cost of one controller update, s.
+fn controller_step_seconds(spec: &ControllerSpec) -> f64 {
+    match spec {
+        ControllerSpec::FuzzyPid(s) => 0.3e-6 + 3.0 * inference_seconds(s.defuzz),
+        ControllerSpec::Lqr(_) => 0.2e-6,
+        ControllerSpec::Pid(_) | ControllerSpec::OpenLoop(_) => 0.1e-6,
+    }
+}
+
+/// Bytes of a recording of `rows` rows.
+pub fn recording_bytes(rows: u64) -> u64 {
+    rows.saturating_mul(RECORDING_BYTES_PER_ROW)
+}
+
+/// Bytes of a trajectory CSV of `rows` rows.
+pub fn csv_bytes(rows: u64) -> u64 {
+    rows.saturating_mul(CSV_BYTES_PER_ROW)
+}
+
+/// What a command is estimated to cost.
+#[derive(Debug, Clone, Default)]
+pub struct Work {
+    seconds: f64,
+    /// What takes the time, for the message.
+    doing: Vec<String>,
+    /// (what, folder, bytes) of each output.
+    writes: Vec<(String, PathBuf, u64)>,
+    /// (what, bytes) held in memory.
+    holds: Vec<(String, u64)>,
+}
+
+impl Work {
+    /// `runs` runs of the scene on `plant` under `spec`.
+    pub fn runs(scene: &Scene, plant: PlantKind, spec: &ControllerSpec, runs: u64) -> Self {
+        let steps = scene.steps() as f64 * runs as f64;
+        let per_step =
+            plant_step_seconds(plant, scene.spec.substeps) + controller_step_seconds(spec);
+        let substeps = match plant {
+            PlantKind::Rapier => format!(" x {} substeps", scene.spec.substeps),
+            _ => String::new(),
+        };
+        let runs_text = if runs == 1 {
+            String::new()
+        } else {
+            format!("{runs} runs of ")
+        };
+        Self {
+            seconds: steps * per_step,
+            doing: vec![format!(
+                "{runs_text}{} steps{substeps} on the {} plant under {} (~{:.1} us a step)",
+                scene.steps(),
+                plant.name(),
+                spec.kind().name(),
+                per_step * 1e6
+            )],
+            ..Self::default()
+        }
+    }
+
+    /// `cells` fuzzy inferences of one output.
+    pub fn inferences(cells: u64, defuzz: Defuzz) -> Self {
+        Self {
+            seconds: cells as f64 * inference_seconds(defuzz),
+            doing: vec![format!("{cells} fuzzy inferences")],
+            ..Self::default()
+        }
+    }
+
+    /// Both pieces of work.
+    pub fn and(mut self, other: Work) -> Self {
+        self.seconds += other.seconds;
+        self.doing.extend(other.doing);
+        self.writes.extend(other.writes);
+        self.holds.extend(other.holds);
+        self
+    }
+
+    /// Adds an output of `bytes` written to `path`.
+    pub fn writing(mut self, what: &str, path: &Path, bytes: u64) -> Self {
+        let folder = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        self.writes.push((what.to_string(), folder, bytes));
+        self
+    }
+
+    /// Adds `bytes` held in memory.
+    pub fn holding(mut self, what: &str, bytes: u64) -> Self {
+        self.holds.push((what.to_string(), bytes));
+        self
+    }
+
+    /// Estimated wall time, s.
+    pub fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Refuses the work when it is estimated too large and `allow_large` is false; returns a
+    /// note for the user when it is long (or large and allowed).
+    pub fn admit(&self, allow_large: bool) -> Result<Option<String>, Error> {
+        let mut too_large = Vec::new();
+        if self.seconds > MAX_SECONDS {
+            too_large.push(format!(
+                "it would take about {} ({})",
+                duration_text(self.seconds),
+                self.doing.join(", ")
+            ));
+        }
+        for (what, folder, bytes) in &self.writes {
+            let free = free_bytes(folder);
+            if *bytes > MAX_DISK_BYTES || free.is_some_and(|f| *bytes > f) {
+                too_large.push(format!(
+                    "{what} would take about {}{}",
+                    bytes_text(*bytes),
+                    free.map(|f| format!(" of the {} free in {}", bytes_text(f), folder.display()))
+                        .unwrap_or_default()
+                ));
+            }
+        }
+        let held: u64 = self.holds.iter().map(|h| h.1).sum();
+        if held > MAX_MEMORY_BYTES {
+            let what: Vec<&str> = self.holds.iter().map(|h| h.0.as_str()).collect();
+            too_large.push(format!(
+                "{} would hold about {} in memory",
+                what.join(" and "),
+                bytes_text(held)
+            ));
+        }
+        if !too_large.is_empty() && !allow_large {
+            return Err(Error::TooLarge(format!(
+                "refusing to start: {}. Shorten the run (`duration`), enlarge `dt`, record \
+                 less (--log-every, --no-rerun) or pass --allow-large to go ahead",
+                too_large.join("; ")
+            )));
+        }
+        if !too_large.is_empty() {
+            return Ok(Some(format!(
+                "going ahead with large work (--allow-large): {}",
+                too_large.join("; ")
+            )));
+        }
+        Ok((self.seconds > NOTE_SECONDS)
+            .then(|| format!("this will take about {}", duration_text(self.seconds))))
+    }
+}
+
+/// Free bytes on the file system of `folder`, if it can be asked.
+fn free_bytes(folder: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(folder.as_os_str().as_bytes()).ok()?;
+    let mut st = std::mem::MaybeUninit::<libc::statvfs>::uninit();
+    // SAFETY: statvfs writes the struct when it returns 0; `c` is a valid C string.
+    let st = unsafe {
+        if libc::statvfs(c.as_ptr(), st.as_mut_ptr()) != 0 {
+            return None;
+        }
+        st.assume_init()
+    };
+    Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+}
+
+/// "3.2 h", "12 min", "40 s".
+pub fn duration_text(seconds: f64) -> String {
+    if seconds >= 2.0 * 86_400.0 {
+        format!("{:.1} days", seconds / 86_400.0)
+    } else if seconds >= 3600.0 {
+        format!("{:.1} h", seconds / 3600.0)
+    } else if seconds >= 60.0 {
+        format!("{:.0} min", seconds / 60.0)
+    } else {
+        format!("{seconds:.0} s")
+    }
+}
+
+/// "850 GB", "12.3 MB".
+pub fn bytes_text(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e12 {
+        format!("{:.1} TB", b / 1e12)
+    } else if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", b / 1e3)
+    }
+}
