@@ -38,7 +38,7 @@ pub enum Error {
     #[error(
         "{culprit} became non-finite at t = {} s (step {step}); the step is too large for \
          these parameters or a command is unbounded{}",
-        crate::scene::num(*t),
+        crate::format::num(*t),
         kept.as_ref().map(|p| format!("; rows up to the last finite state are in {}", p.display())).unwrap_or_default()
     )]
     NonFinite {

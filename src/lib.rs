@@ -9,6 +9,7 @@
 pub mod control;
 pub mod error;
 pub mod experiment;
+pub mod format;
 pub mod model;
 pub mod plant;
 pub mod record;

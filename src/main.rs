@@ -389,11 +389,7 @@ fn admit(work: &budget::Work, large: &LargeArgs) -> Result<(), Error> {
 /// The disk a recording will take, for the estimate.
 fn recording_work(request: &Option<RecordingRequest>, rows: u64) -> budget::Work {
     match request {
-        Some(r) => budget::Work::default().writing(
-            "the recording",
-            &r.save,
-            budget::recording_bytes(rows.div_ceil(r.log_every)),
-        ),
+        Some(r) => budget::Work::default().recording(&r.save, rows.div_ceil(r.log_every)),
         None => budget::Work::default(),
     }
 }
@@ -473,10 +469,10 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 emit(&format!("trajectory:     {}\n", path.display()));
             }
             if let Some(path) = report.recording {
-                emit(&format!(
-                    "recording:      {0}\nopen it with:   rerun {0}\n",
-                    path.display()
-                ));
+                emit(&format!("recording:      {}\n", path.display()));
+                if path.is_file() {
+                    emit(&format!("open it with:   rerun {}\n", path.display()));
+                }
             }
             if let Some(e) = report.non_finite {
                 return Err(e);
@@ -562,11 +558,8 @@ fn dispatch(command: Command) -> Result<(), Error> {
             let scene = load(scene.as_deref())?;
             let scene = scene.with_duration(duration).map_err(Error::Usage)?;
             let spec = scene.controller_spec(None);
-            let work = budget::Work::runs(&scene, scene.spec.plant, &spec, 2).writing(
-                "the timed recording",
-                &std::env::temp_dir().join("bench.rrd"),
-                budget::recording_bytes(scene.steps() + 1),
-            );
+            let work = budget::Work::runs(&scene, scene.spec.plant, &spec, 2)
+                .recording(&std::env::temp_dir().join("bench.rrd"), scene.steps() + 1);
             admit(&work, &large)?;
             emit(&experiment::bench::bench(&scene)?.to_string());
             Ok(())

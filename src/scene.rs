@@ -599,37 +599,22 @@ fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
                      Iw Rm / (Kt Kb) = {} s, so the step does not resolve the back-EMF \
                      braking and the results mean little; use dt below {}",
                     spec.dt,
-                    num(tau),
-                    num(tau / 10.0)
+                    crate::format::num(tau),
+                    crate::format::num(tau / 10.0)
                 ),
             ));
         }
     }
-    if spec.plant == PlantKind::Rapier {
-        out.extend(crate::plant::rapier::fidelity(
+    // With the step too long for the motor, the one-step probe of the plant would disagree for
+    // that reason alone.
+    if spec.plant == PlantKind::Rapier && out.is_empty() {
+        out.extend(crate::plant::rapier_fidelity(
             model,
             spec.dt,
             spec.substeps,
         ));
     }
     out
-}
-
-/// A derived number to six significant digits, in plain or scientific notation.
-pub fn num(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    if v.abs() < 1e-3 || v.abs() >= 1e6 {
-        return format!("{v:.5e}");
-    }
-    let digits = (5 - v.abs().log10().floor() as i32).max(0) as usize;
-    let text = format!("{v:.digits$}");
-    if text.contains('.') {
-        text.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        text
-    }
 }
 
 /// A token of RON text, by what locating a field needs: comments, strings and spaces are
@@ -843,13 +828,5 @@ mod tests {
     fn locate_ignores_keys_in_comments_and_strings() {
         let text = "(\n  /* dt: 1.0,\n  /* nested */ dt: 2.0 */\n  name: \"dt: 3\",\n  // dt: 4\n  dt: 0.001,\n)";
         assert_eq!(locate_field(text, "dt"), Some(6));
-    }
-
-    #[test]
-    fn derived_numbers_print_to_six_digits() {
-        assert_eq!(num(0.1 + 0.2), "0.3");
-        assert_eq!(num(1.1367), "1.1367");
-        assert_eq!(num(123.456789), "123.457");
-        assert_eq!(num(2.5e-7), "2.50000e-7");
     }
 }

@@ -23,25 +23,27 @@ pub const MAX_MEMORY_BYTES: u64 = 8_000_000_000;
 
 /// Bytes of one recorded step in a Rerun recording (every series, the cube, wheels, arrows).
 pub const RECORDING_BYTES_PER_ROW: u64 = 900;
+/// Time to record one step to Rerun, s.
+pub const RECORDING_SECONDS_PER_ROW: f64 = 16e-6;
 /// Bytes of one CSV row (30 columns of shortest round-trip decimals).
 pub const CSV_BYTES_PER_ROW: u64 = 600;
 
 /// Cost of one step of a plant, s.
 fn plant_step_seconds(kind: PlantKind, substeps: usize) -> f64 {
     match kind {
-        PlantKind::Rapier => 3.0e-6 + 1.5e-6 * substeps as f64,
-        PlantKind::Exact => 0.5e-6,
-        PlantKind::Paper => 0.5e-6,
+        PlantKind::Rapier => 2.5e-6 + 4.5e-6 * substeps as f64,
+        PlantKind::Exact => 0.6e-6,
+        PlantKind::Paper => 0.6e-6,
     }
 }
 
 /// Cost of one fuzzy inference of the three corrections for one axis, s.
 fn inference_seconds(defuzz: Defuzz) -> f64 {
     match defuzz {
-        Defuzz::Centroid => 1.5e-6,
+        Defuzz::Centroid => 2.5e-6,
         Defuzz::WeightedAverage => 0.3e-6,
         // Each sample evaluates the clipped output sets of three outputs.
-        Defuzz::Sampled(n) => 0.2e-6 + 3.0 * 12e-9 * n as f64,
+        Defuzz::Sampled(n) => 0.3e-6 + 3.0 * 10e-9 * n as f64,
     }
 }
 
@@ -130,6 +132,13 @@ impl Work {
         };
         self.writes.push((what.to_string(), folder, bytes));
         self
+    }
+
+    /// Adds a Rerun recording of `rows` rows to `path`: its time and its size.
+    pub fn recording(mut self, path: &Path, rows: u64) -> Self {
+        self.seconds += rows as f64 * RECORDING_SECONDS_PER_ROW;
+        self.doing.push(format!("recording {rows} steps"));
+        self.writing("the recording", path, recording_bytes(rows))
     }
 
     /// Adds `bytes` held in memory.

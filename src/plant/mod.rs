@@ -71,6 +71,49 @@ pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, ra
     })
 }
 
+/// Parameters valid for the model but outside what the Rapier multibody reproduces, as
+/// (field, rule). Parry and Rapier drop masses, inertias and products of them below their
+/// thresholds, which can freeze a scaled-down cube while the exact model falls; so the
+/// locked inertia Rapier holds is compared with J, and one step from a tilt with the exact
+/// plant's.
+pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, String)> {
+    let tilt = crate::model::frames::quat_from_angles(&Vector3::new(0.1, -0.1, 0.0));
+    let config = PlantConfig {
+        model: model.clone(),
+        initial: CubeState {
+            q: tilt,
+            ..CubeState::upright()
+        },
+        dt,
+        substeps,
+    };
+    let Ok(mut rapier) = rapier::RapierPlant::new(&config) else {
+        return Vec::new();
+    };
+    let j = rapier.locked_inertia_about_pivot();
+    let inertia_error = (j - model.j).amax() / model.j.amax();
+    let mass_error = (rapier.total_mass() - model.params.m).abs() / model.params.m;
+    let mut exact = exact::ExactPlant::new(&config);
+    rapier.step(&Vector3::zeros());
+    exact.step(&Vector3::zeros());
+    let expected = exact.state().omega.norm();
+    let motion_error = (rapier.state().omega - exact.state().omega).norm() / expected;
+    let faithful = inertia_error < 1e-6 && mass_error < 1e-6 && (expected == 0.0 || motion_error < 0.01);
+    if faithful {
+        return Vec::new();
+    }
+    vec![(
+        "params".into(),
+        format!(
+            "the rapier plant does not reproduce these masses and inertias (locked inertia off \
+             by {inertia_error:.1e}, mass by {mass_error:.1e}, body rate after one step from a \
+             tilt by {motion_error:.1e}, all relative): Rapier drops values below its \
+             thresholds and the cube freezes or drifts while the exact model falls; scale the \
+             parameters towards SI magnitudes or use the exact plant"
+        ),
+    )]
+}
+
 /// One classic RK4 step of `x' = f(x)` over `dt` for a state held in a fixed-size array.
 pub(crate) fn rk4<const N: usize>(
     x: &[f64; N],

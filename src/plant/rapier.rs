@@ -108,41 +108,6 @@ impl MassSplit {
     }
 }
 
-/// Parameters valid for the model but outside what the multibody reproduces, as (field, rule).
-/// Rapier builds the bodies, and their locked inertia read back from its mass properties must
-/// be J; parry drops masses and inertias below its epsilon, which freezes a scaled-down cube.
-pub fn fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, String)> {
-    let config = PlantConfig {
-        model: model.clone(),
-        initial: CubeState::upright(),
-        dt,
-        substeps,
-    };
-    let Ok(plant) = RapierPlant::new(&config) else {
-        return Vec::new();
-    };
-    let j = plant.locked_inertia_about_pivot();
-    let error = (j - model.j).amax() / model.j.amax();
-    let mass_error = (plant.total_mass() - model.params.m).abs() / model.params.m;
-    let mut out = Vec::new();
-    let faithful = error < 1e-6 && mass_error < 1e-6;
-    if !faithful {
-        out.push((
-            "params".into(),
-            format!(
-                "the rapier plant cannot represent these masses and inertias (its locked \
-                 inertia is off by {:.1e} relative, its mass by {:.1e}): rapier treats values \
-                 below about {:.1e} as zero, which freezes the cube while the exact model \
-                 falls; scale the parameters up or use --plant exact",
-                error,
-                mass_error,
-                f32::EPSILON
-            ),
-        ));
-    }
-    out
-}
-
 fn to_glam(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
 }

@@ -165,7 +165,7 @@ pub fn check_outputs(inputs: &[PathBuf], outputs: &[(&str, &Path)]) -> Result<()
                 option,
                 path,
                 format!(
-                    "is {}, an input of this run; refusing to overwrite it",
+                    "is an input of this run ({}); refusing to overwrite it",
                     input.display()
                 ),
             ));

@@ -2,6 +2,7 @@
 
 use std::fmt;
 
+use crate::format::fixed;
 use crate::model::{CubeState, Model, frames};
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 
@@ -120,8 +121,12 @@ impl fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "wheels:         final ({:.2}, {:.2}, {:.2}) rad/s, peak |Omega| {:.2} rad/s; peak |v| {:.2} V",
-            s.wheel_speed.x, s.wheel_speed.y, s.wheel_speed.z, self.max_wheel_speed, self.max_volts
+            "wheels:         final ({}, {}, {}) rad/s, peak |Omega| {} rad/s; peak |v| {} V",
+            fixed(s.wheel_speed.x, 2),
+            fixed(s.wheel_speed.y, 2),
+            fixed(s.wheel_speed.z, 2),
+            fixed(self.max_wheel_speed, 2),
+            fixed(self.max_volts, 2)
         )?;
         writeln!(
             f,

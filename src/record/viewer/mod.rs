@@ -523,8 +523,11 @@ impl Observer for RerunRecorder {
             && live.is_on()
             && !live.close()
         {
-            self.notices
-                .push("the viewer did not take the last data".into());
+            self.notices.push(
+                "the viewer did not take the last data in time; the recording file is not \
+                 affected"
+                    .into(),
+            );
         }
         if let Some(file) = self.file.take() {
             let path = file.path().to_path_buf();
