@@ -20,7 +20,8 @@ pub fn num(v: f64) -> String {
 /// `v` with `digits` decimals, or in scientific notation when it is too large or too small
 /// for that to read well (a blown-up run's 1e308 V, say).
 pub fn fixed(v: f64, digits: usize) -> String {
-    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 0.5 * 10f64.powi(-(digits as i32))) {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 0.5 * 10f64.powi(-(digits as i32)))
+    {
         format!("{v:.3e}")
     } else {
         format!("{v:.digits$}")

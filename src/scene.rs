@@ -608,11 +608,7 @@ fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
     // With the step too long for the motor, the one-step probe of the plant would disagree for
     // that reason alone.
     if spec.plant == PlantKind::Rapier && out.is_empty() {
-        out.extend(crate::plant::rapier_fidelity(
-            model,
-            spec.dt,
-            spec.substeps,
-        ));
+        out.extend(crate::plant::rapier_fidelity(model, spec.dt, spec.substeps));
     }
     out
 }

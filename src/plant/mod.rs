@@ -98,7 +98,8 @@ pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, 
     exact.step(&Vector3::zeros());
     let expected = exact.state().omega.norm();
     let motion_error = (rapier.state().omega - exact.state().omega).norm() / expected;
-    let faithful = inertia_error < 1e-6 && mass_error < 1e-6 && (expected == 0.0 || motion_error < 0.01);
+    let faithful =
+        inertia_error < 1e-6 && mass_error < 1e-6 && (expected == 0.0 || motion_error < 0.01);
     if faithful {
         return Vec::new();
     }

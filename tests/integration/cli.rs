@@ -1,48 +1,8 @@
 //! The command line as a user meets it: scenes, bad input, exit codes, output files.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn cubli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cubli"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs")
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
-/// A fresh scratch folder under the target directory.
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn write_scene(dir: &Path, name: &str, body: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, body).unwrap();
-    path.display().to_string()
-}
-
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let (out, err) = text(o);
-    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
-    assert!(
-        !err.contains("panicked") && !err.contains("backtrace"),
-        "{err}"
-    );
-    for n in needles {
-        assert!(err.contains(n), "expected {n:?} in {err:?}");
-    }
-}
+use crate::common::{assert_bad_input, cubli, partials, scratch, text, write_scene};
 
 #[test]
 fn every_shipped_scene_is_valid() {
@@ -191,7 +151,7 @@ fn run_writes_the_trajectory_csv_and_reports_the_fall() {
     assert!((first[14] - 5f64.to_radians()).abs() < 1e-12);
     assert!((first[15] + 5f64.to_radians()).abs() < 1e-12);
     assert!((first[16] - 10f64.to_radians()).abs() < 1e-12);
-    assert!(!dir.join("fall.csv.partial").exists());
+    assert!(partials(&dir).is_empty(), "{:?}", partials(&dir));
 }
 
 #[test]
@@ -448,7 +408,7 @@ fn run_records_by_default_and_tells_how_to_open_it() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(out.contains(&format!("rerun {}", save.display())), "{out}");
-    assert!(save.exists() && !dir.join("run.rrd.partial").exists());
+    assert!(save.exists() && partials(&dir).is_empty());
     // Without --save the file goes under runs/, named after the scene and the UTC time.
     let o = cubli(&["run", "scenes/passive-fall.ron", "--duration", "0.02"]);
     let (out, _) = text(&o);

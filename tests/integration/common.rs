@@ -3,6 +3,8 @@
 use cubli::model::{CubeState, Model, frames};
 use cubli::plant::{self, Plant, PlantConfig, PlantKind};
 use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 /// A state at rest-free initial conditions from attitude angles in degrees.
 pub fn initial(angles_deg: [f64; 3], omega: [f64; 3], wheel_speed: [f64; 3]) -> CubeState {
@@ -49,4 +51,59 @@ pub fn max_attitude_difference_deg(a: &[CubeState], b: &[CubeState]) -> f64 {
         .zip(b)
         .map(|(x, y)| frames::to_deg(x.q.angle_to(&y.q)))
         .fold(0.0, f64::max)
+}
+
+/// Runs the cubli binary from the project folder.
+pub fn cubli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cubli"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+pub fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A fresh scratch folder under the target directory.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn write_scene(dir: &Path, name: &str, body: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, body).unwrap();
+    path.display().to_string()
+}
+
+pub fn assert_bad_input(o: &Output, needles: &[&str]) {
+    let (out, err) = text(o);
+    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err:?}");
+    }
+}
+
+/// Names of the unfinished (temporary) output files in `dir`.
+pub fn partials(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.ends_with(".partial"))
+                .collect()
+        })
+        .unwrap_or_default()
 }

@@ -4,5 +4,6 @@ mod alloc_count;
 mod cli;
 mod common;
 mod control;
+mod hardening;
 mod physics;
 mod recording;

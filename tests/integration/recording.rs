@@ -3,7 +3,9 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use crate::common::scratch;
 
 use cubli::experiment::{RecordingRequest, RunRequest, run_scene};
 use cubli::model::frames;
@@ -64,13 +66,6 @@ fn scalars(chunks: &[Chunk]) -> Vec<(i64, Vec<f64>)> {
     rows
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
     let dir = scratch("rrd");
@@ -94,7 +89,7 @@ fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
     };
     let report = run_scene(&scene, &request).unwrap();
     assert_eq!(report.recording.as_deref(), Some(save.as_path()));
-    assert!(!dir.join("balance.rrd.partial").exists());
+    assert!(crate::common::partials(&dir).is_empty());
     let entities = read_back(&save);
     for path in [
         "world/cube",
