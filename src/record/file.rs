@@ -399,3 +399,32 @@ impl AtomicFile {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fresh_names_never_replace_one_another() {
+        let dir = std::env::temp_dir().join(format!("cubli-fresh-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.rrd");
+        let (a, _) = Pending::create(&path, Naming::Fresh).unwrap();
+        let (b, _) = Pending::create(&path, Naming::Fresh).unwrap();
+        assert_ne!(a.write_path(), b.write_path());
+        assert_eq!(a.commit().unwrap(), path);
+        assert_eq!(b.commit().unwrap(), dir.join("run-2.rrd"));
+        let (c, _) = Pending::create(&path, Naming::Replace).unwrap();
+        let temporary = c.write_path().to_path_buf();
+        drop(c);
+        assert!(!temporary.exists(), "a dropped file leaves nothing");
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["run-2.rrd", "run.rrd"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
