@@ -59,7 +59,7 @@ fn physics(c: &mut Criterion) {
         let mut p = plant::build(kind, &scene.plant_config()).expect("the plants build");
         let v = Vector3::new(0.5, -0.5, 0.2);
         c.bench_function(&format!("{} plant step (dt 1 ms)", kind.name()), |b| {
-            b.iter(|| black_box(p.step(black_box(&v))))
+            b.iter(|| black_box(p.step_volts(black_box(&v))))
         });
     }
 }

@@ -160,6 +160,37 @@ fn positive_number(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `T,FORCE_N,DURATION_S[,AZIMUTH_DEG]`: a horizontal push at the top vertex.
+fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if !(3..=4).contains(&parts.len()) {
+        return Err(format!(
+            "expected T,FORCE_N,DURATION_S[,AZIMUTH_DEG] (3 or 4 numbers), got {s:?}"
+        ));
+    }
+    let mut v = [0.0; 4];
+    for (k, (p, name)) in parts
+        .iter()
+        .zip(["T", "FORCE_N", "DURATION_S", "AZIMUTH_DEG"])
+        .enumerate()
+    {
+        v[k] = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{name} must be a finite number, got {p:?}"))?;
+    }
+    if v[0] < 0.0 {
+        return Err(format!("T must not be negative, got {}", v[0]));
+    }
+    if v[2] <= 0.0 {
+        return Err(format!("DURATION_S must be above 0, got {}", v[2]));
+    }
+    Ok(cubli::sim::disturbance::horizontal_push(
+        v[0], v[1], v[2], v[3],
+    ))
+}
+
 /// A viewer URL with a host and port.
 fn viewer_url(s: &str) -> Result<String, String> {
     cubli::record::viewer::sinks::viewer_address(s).map(|_| s.to_string())
@@ -217,6 +248,12 @@ enum Command {
         /// Pace the run to the wall clock (for watching it live).
         #[arg(long)]
         realtime: bool,
+        /// Push the cube: a horizontal force of FORCE_N newtons fixed in the world at
+        /// AZIMUTH_DEG from world x towards world y (default 0), at the top vertex, on the
+        /// steps that start in [T, T + DURATION_S). Repeatable.
+        #[arg(long, value_name = "T,FORCE_N,DURATION_S[,AZIMUTH_DEG]", value_parser = push_arg,
+              allow_hyphen_values = true)]
+        push: Vec<cubli::sim::DisturbanceSpec>,
         #[command(flatten)]
         large: LargeArgs,
     },
@@ -405,6 +442,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             rerun,
             ghost,
             realtime,
+            push,
             large,
         } => {
             let scene = load(scene.as_deref())?;
@@ -412,6 +450,13 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
                 None => scene,
             };
+            if let Some(p) = push.iter().find(|p| p.start() >= scene.spec.duration) {
+                return Err(Error::Usage(format!(
+                    "--push starts at {} s, at or after the end of the run ({} s)",
+                    p.start(),
+                    scene.spec.duration
+                )));
+            }
             let outputs: Vec<(&str, &Path)> = csv
                 .iter()
                 .map(|p| ("--csv", p.as_path()))
@@ -453,6 +498,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 controller: controller.map(Into::into),
                 csv: csv.clone(),
                 recording,
+                disturbances: push,
             };
             emit(&format!(
                 "scene {} on the {} plant under {}\n",

@@ -15,6 +15,8 @@ use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
 use crate::model::{CubeState, Model, Params, frames};
 use crate::plant::{PlantConfig, PlantKind};
+use crate::sim::disturbance::Wheel;
+use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
 
 /// The scene shipped inside the binary, used when no scene file is given.
 pub const DEFAULT_SCENE: &str = include_str!("../scenes/paper-balance.ron");
@@ -54,6 +56,21 @@ pub struct SceneSpec {
     pub alternatives: Vec<ControllerSpec>,
     /// Attitude references (upright by default).
     pub reference: Reference,
+    /// The one seed every random stream (sensor noise, random pushes) derives from.
+    pub seed: u64,
+    /// The sensors the controller reads (perfect by default).
+    pub sensor: SensorSpec,
+    /// The motor drivers (no delay, continuous volts by default).
+    pub actuator: ActuatorSpec,
+    /// The controller runs every this many physics steps, its command held in between.
+    pub control_every: u64,
+    /// What happens to the cube during the run.
+    pub disturbances: Vec<DisturbanceSpec>,
+    /// The true parameters the plant runs, where they differ from `params` (which the
+    /// controller, the allocation and the LQR design keep using).
+    pub true_params: PartialParams,
+    /// The wheel the controller is told has failed: it allocates over the other two.
+    pub failed_wheel: Option<Wheel>,
 }
 
 impl Default for SceneSpec {
@@ -68,6 +85,56 @@ impl Default for SceneSpec {
             controller: ControllerSpec::default(),
             alternatives: Vec::new(),
             reference: Reference::default(),
+            seed: 0,
+            sensor: SensorSpec::default(),
+            actuator: ActuatorSpec::default(),
+            control_every: 1,
+            disturbances: Vec::new(),
+            true_params: PartialParams::default(),
+            failed_wheel: None,
+        }
+    }
+}
+
+/// Parameters given one by one over others (for `true_params`); an absent one keeps its
+/// nominal value.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PartialParams {
+    pub m: Option<f64>,
+    pub l: Option<f64>,
+    pub ix: Option<f64>,
+    pub iy: Option<f64>,
+    pub iz: Option<f64>,
+    pub iw: Option<f64>,
+    pub kt: Option<f64>,
+    pub kb: Option<f64>,
+    pub rm: Option<f64>,
+    pub g: Option<f64>,
+    pub v_max: Option<f64>,
+    pub i_max: Option<f64>,
+}
+
+impl PartialParams {
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// `nominal` with these values over it.
+    pub fn over(&self, nominal: &Params) -> Params {
+        Params {
+            m: self.m.unwrap_or(nominal.m),
+            l: self.l.unwrap_or(nominal.l),
+            ix: self.ix.unwrap_or(nominal.ix),
+            iy: self.iy.unwrap_or(nominal.iy),
+            iz: self.iz.unwrap_or(nominal.iz),
+            iw: self.iw.unwrap_or(nominal.iw),
+            kt: self.kt.unwrap_or(nominal.kt),
+            kb: self.kb.unwrap_or(nominal.kb),
+            rm: self.rm.unwrap_or(nominal.rm),
+            g: self.g.unwrap_or(nominal.g),
+            v_max: self.v_max.unwrap_or(nominal.v_max),
+            i_max: self.i_max.or(nominal.i_max),
         }
     }
 }
@@ -78,7 +145,10 @@ pub struct Scene {
     /// Where the scene came from, for messages and file names.
     pub source: String,
     pub spec: SceneSpec,
+    /// The nominal model: what the controller, the allocation and the LQR design assume.
     pub model: Model,
+    /// The true model the plant runs (`params` with `true_params` over it).
+    pub truth: Model,
     pub initial: CubeState,
     /// Compiled rule bases of the scene's fuzzy PIDs, by their `rules` path.
     engines: Vec<(Option<String>, FuzzyEngine)>,
@@ -140,7 +210,8 @@ impl Scene {
             ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
             _ => FuzzyEngine::paper(),
         };
-        spec.build(&self.model, self.spec.reference, self.spec.dt, engine)
+        let dt = self.spec.dt * self.spec.control_every as f64;
+        spec.build(&self.model, self.spec.reference, dt, engine)
             .map_err(|e| {
                 let field = self.field_of(spec);
                 SceneError::Invalid {
@@ -175,9 +246,10 @@ impl Scene {
             .unwrap_or_else(FuzzyEngine::paper)
     }
 
+    /// How to build the plant: the true model, the initial state, the step.
     pub fn plant_config(&self) -> PlantConfig {
         PlantConfig {
-            model: self.model.clone(),
+            model: self.truth.clone(),
             initial: self.initial,
             dt: self.spec.dt,
             substeps: self.spec.substeps,
@@ -302,6 +374,16 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
     validate(&spec).map_err(|(field, rule)| invalid(&field, rule))?;
     let model =
         Model::new(spec.params).map_err(|e| invalid(&format!("params.{}", e.field), e.rule))?;
+    let truth = if spec.true_params.is_empty() {
+        model.clone()
+    } else {
+        let params = spec.true_params.over(&spec.params);
+        validate_params(&params).map_err(|(field, rule)| {
+            let field = field.replacen("params.", "true_params.", 1);
+            invalid(&field, rule)
+        })?;
+        Model::new(params).map_err(|e| invalid(&format!("true_params.{}", e.field), e.rule))?
+    };
     let init = &spec.initial;
     let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
     let initial = CubeState {
@@ -342,7 +424,7 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
             engines.push((f.rules.clone(), engine));
         }
     }
-    let warnings = warnings(&spec, &model)
+    let warnings = warnings(&spec, &truth)
         .into_iter()
         .map(|(field, rule)| match locate_field(text, &field) {
             Some(line) => format!("{source}:{line}: field `{field}`: {rule}"),
@@ -353,6 +435,7 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
         source: source.to_string(),
         spec,
         model,
+        truth,
         initial,
         engines,
         files,
@@ -461,12 +544,182 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
             ));
         }
     }
+    if spec.control_every == 0 {
+        return Err(("control_every".into(), "must be at least 1 step".into()));
+    }
+    validate_sensor(&spec.sensor)?;
+    if let Some(n) = spec.actuator.pwm_levels
+        && n < 2
+    {
+        return Err((
+            "actuator.pwm_levels".into(),
+            format!("needs at least 2 levels, got {n}"),
+        ));
+    }
+    for (k, d) in spec.disturbances.iter().enumerate() {
+        validate_disturbance(&format!("disturbances[{k}]"), d, spec.duration)?;
+    }
     for (name, signal) in spec.reference.signals() {
         for (field, v) in signal.numbers() {
             finite(&format!("reference.{name}.{field}"), v)?;
         }
         if let Some(period) = signal.period() {
             positive(&format!("reference.{name}.period"), period)?;
+        }
+    }
+    Ok(())
+}
+
+fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
+    for (name, c) in sensor.channels() {
+        let field = |f: &str| format!("sensor.{name}.{f}");
+        non_negative(&field("noise"), c.noise)?;
+        finite3(&field("bias"), &c.bias)?;
+        non_negative(&field("bias_walk"), c.bias_walk)?;
+        non_negative(&field("quantum"), c.quantum)?;
+        finite(&field("dropout"), c.dropout)?;
+        if !(0.0..=1.0).contains(&c.dropout) {
+            return Err((
+                field("dropout"),
+                format!(
+                    "is a probability and must be within [0, 1], got {}",
+                    c.dropout
+                ),
+            ));
+        }
+        if let Some(n) = c.counts_per_rev {
+            if name != "wheel_speeds" {
+                return Err((
+                    field("counts_per_rev"),
+                    "only the wheel encoders count (sensor.wheel_speeds)".into(),
+                ));
+            }
+            if n == 0 {
+                return Err((field("counts_per_rev"), "must be at least 1".into()));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A start time within the run.
+fn start_time(field: &str, start: f64, duration: f64) -> Result<(), Violation> {
+    non_negative(field, start)?;
+    if start >= duration {
+        return Err((
+            field.into(),
+            format!("starts at {start} s, at or after the end of the run ({duration} s)"),
+        ));
+    }
+    Ok(())
+}
+
+fn range(field: &str, r: (f64, f64)) -> Result<(), Violation> {
+    finite(field, r.0)?;
+    finite(field, r.1)?;
+    if r.0 > r.1 {
+        return Err((
+            field.into(),
+            format!("needs min <= max, got ({}, {})", r.0, r.1),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_point(field: &str, p: &crate::sim::disturbance::Point) -> Result<(), Violation> {
+    use crate::sim::disturbance::Point;
+    match *p {
+        Point::Vertex(k) if k > 7 => {
+            Err((field.into(), format!("a cube has vertices 0 to 7, got {k}")))
+        }
+        Point::FaceCentre(k) if k > 5 => {
+            Err((field.into(), format!("a cube has faces 0 to 5, got {k}")))
+        }
+        Point::Body(b) => finite3(field, &b),
+        _ => Ok(()),
+    }
+}
+
+fn validate_disturbance(field: &str, d: &DisturbanceSpec, duration: f64) -> Result<(), Violation> {
+    use crate::sim::disturbance::MotorFault;
+    let f = |name: &str| format!("{field}.{name}");
+    start_time(&f("start"), d.start(), duration)?;
+    match d {
+        DisturbanceSpec::Push {
+            duration,
+            force,
+            at,
+            ..
+        } => {
+            positive(&f("duration"), *duration)?;
+            finite3(&f("force"), force)?;
+            validate_point(&f("at"), at)?;
+        }
+        DisturbanceSpec::Impulse { impulse, at, .. } => {
+            finite3(&f("impulse"), impulse)?;
+            validate_point(&f("at"), at)?;
+        }
+        DisturbanceSpec::Torque {
+            duration, torque, ..
+        } => {
+            positive(&f("duration"), *duration)?;
+            finite3(&f("torque"), torque)?;
+        }
+        DisturbanceSpec::RandomPushes {
+            start,
+            end,
+            rate,
+            force,
+            azimuth_deg,
+            duration: span,
+            at,
+        } => {
+            positive(&f("rate"), *rate)?;
+            if let Some(e) = end {
+                finite(&f("end"), *e)?;
+                if e <= start {
+                    return Err((
+                        f("end"),
+                        format!("must be after the start ({start} s), got {e}"),
+                    ));
+                }
+            }
+            range(&f("force"), *force)?;
+            non_negative(&f("force"), force.0)?;
+            range(&f("azimuth_deg"), *azimuth_deg)?;
+            range(&f("duration"), *span)?;
+            positive(&f("duration"), span.0)?;
+            validate_point(&f("at"), at)?;
+        }
+        DisturbanceSpec::Tilt {
+            angles_deg, ramp, ..
+        } => {
+            finite(&f("angles_deg"), angles_deg.0)?;
+            finite(&f("angles_deg"), angles_deg.1)?;
+            non_negative(&f("ramp"), *ramp)?;
+        }
+        DisturbanceSpec::Motor {
+            duration, fault, ..
+        } => {
+            if let Some(d) = duration {
+                positive(&f("duration"), *d)?;
+            }
+            match fault {
+                MotorFault::Derate(x) => non_negative(&f("fault"), *x)?,
+                MotorFault::Friction { viscous, coulomb } => {
+                    non_negative(&f("fault.viscous"), *viscous)?;
+                    non_negative(&f("fault.coulomb"), *coulomb)?;
+                }
+                MotorFault::Open | MotorFault::Short => {}
+            }
+        }
+        DisturbanceSpec::Supply {
+            duration, v_max, ..
+        } => {
+            if let Some(d) = duration {
+                positive(&f("duration"), *d)?;
+            }
+            positive(&f("v_max"), *v_max)?;
         }
     }
     Ok(())

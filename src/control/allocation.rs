@@ -6,6 +6,13 @@
 //! When that asks for more than the supply limit (or the driver current limit) allows, the
 //! torque is scaled down as a whole, so the cube still gets a torque in the direction asked
 //! for. Clipping each motor on its own would turn a large roll command into a yaw torque.
+//! Both ends of the voltage range bound the scale: a wheel beyond its no-load speed
+//! (|Kb Omega| > v_max) can only brake, so a scale that would need it to drive is refused
+//! rather than delivering a torque opposite to the one asked for.
+//!
+//! With a wheel known to have failed, the two others realise the tilt components (about x_B
+//! and y_B) exactly and the yaw is what follows: at upright two wheels span the horizontal
+//! plane, and tilt is what keeps the cube up.
 
 use nalgebra::Vector3;
 
@@ -16,11 +23,36 @@ pub fn rotor_torques(model: &Model, body_torque: &Vector3<f64>) -> Vector3<f64> 
     -(model.a.transpose() * body_torque)
 }
 
+/// Rotor torques (N m) of the two wheels other than `failed` that put the tilt components
+/// (x_B, y_B) of `body_torque` on the cube; the failed wheel's is zero.
+pub fn rotor_torques_without(
+    model: &Model,
+    body_torque: &Vector3<f64>,
+    failed: usize,
+) -> Vector3<f64> {
+    let (k1, k2) = match failed {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    let (a1, a2) = (model.a.column(k1), model.a.column(k2));
+    // -(a1 tau1 + a2 tau2) = body torque, in x and y.
+    let m = nalgebra::Matrix2::new(-a1.x, -a2.x, -a1.y, -a2.y);
+    let mut tau = Vector3::zeros();
+    if let Some(inv) = m.try_inverse() {
+        let t = inv * nalgebra::Vector2::new(body_torque.x, body_torque.y);
+        tau[k1] = t.x;
+        tau[k2] = t.y;
+    }
+    tau
+}
+
 /// The largest s in [0, 1] such that the torques s tau are within the driver current limit
-/// and need at most the supply voltage at wheel speeds `wheel_speed` (rad/s).
+/// and need volts within [-v_max, v_max] at wheel speeds `wheel_speed` (rad/s); 0 when no
+/// such s exists (a wheel beyond its no-load speed asked to drive).
 pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> f64 {
     let p = &model.params;
-    let mut s = 1.0f64;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
     for j in 0..3 {
         let drive = p.rm / p.kt * tau[j];
         if drive == 0.0 {
@@ -28,17 +60,25 @@ pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f
         }
         let emf = p.kb * wheel_speed[j];
         // v = s drive + emf must stay within [-v_max, v_max].
-        let bound = if drive > 0.0 {
-            p.v_max - emf
+        let (upper, lower) = if drive > 0.0 {
+            (p.v_max - emf, -p.v_max - emf)
         } else {
-            -p.v_max - emf
+            (-p.v_max - emf, p.v_max - emf)
         };
-        s = s.min((bound / drive).max(0.0));
+        hi = hi.min((upper / drive).max(0.0));
+        lo = lo.max(lower / drive);
         if let Some(i_max) = p.i_max {
-            s = s.min(p.kt * i_max / tau[j].abs());
+            hi = hi.min(p.kt * i_max / tau[j].abs());
+        }
+        if upper / drive < 0.0 {
+            // Even s = 0 needs more than the supply: no scale keeps the direction.
+            return 0.0;
         }
     }
-    s.clamp(0.0, 1.0)
+    if lo > hi {
+        return 0.0;
+    }
+    hi.clamp(0.0, 1.0)
 }
 
 /// Wheel voltages (V) that produce `body_torque` (N m) on the cube at the measured wheel
@@ -48,8 +88,23 @@ pub fn volts_for_body_torque(
     body_torque: &Vector3<f64>,
     wheel_speed: &Vector3<f64>,
 ) -> Vector3<f64> {
+    volts_for_body_torque_without(model, body_torque, wheel_speed, None)
+}
+
+/// [`volts_for_body_torque`] without the wheel `failed` (if any), tilt before yaw.
+pub fn volts_for_body_torque_without(
+    model: &Model,
+    body_torque: &Vector3<f64>,
+    wheel_speed: &Vector3<f64>,
+    failed: Option<usize>,
+) -> Vector3<f64> {
     let p = &model.params;
-    let tau = rotor_torques(model, body_torque);
+    let tau = match failed {
+        None => rotor_torques(model, body_torque),
+        Some(f) => rotor_torques_without(model, body_torque, f),
+    };
     let s = feasible_scale(model, &tau, wheel_speed);
-    tau * (s * p.rm / p.kt) + p.kb * wheel_speed
+    // Volts within the supply: a wheel beyond its no-load speed is held at the limit nearest
+    // its back-EMF (the least braking it can get).
+    (tau * (s * p.rm / p.kt) + p.kb * wheel_speed).map(|v| v.clamp(-p.v_max, p.v_max))
 }

@@ -6,11 +6,11 @@ use std::time::Instant;
 
 use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::plant;
+use crate::experiment::rig::{self, RigRequest};
 use crate::record::file::Naming;
 use crate::record::viewer::{FileRequest, Live, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
-use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
+use crate::sim::{self, Ending, Observer};
 
 pub struct BenchReport {
     pub steps: u64,
@@ -50,23 +50,15 @@ impl fmt::Display for BenchReport {
 }
 
 fn timed_run(scene: &Scene, observers: &mut [&mut dyn Observer]) -> Result<f64, Error> {
-    let mut p = plant::build(scene.spec.plant, &scene.plant_config())?;
-    let mut c = scene.build_controller(&scene.spec.controller)?;
-    let options = RunOptions {
-        steps: scene.steps(),
-        dt: scene.spec.dt,
-        stop_on_floor: false,
-    };
+    let mut rig = rig::build(
+        scene,
+        &RigRequest {
+            through_floor: true,
+            ..RigRequest::default()
+        },
+    )?;
     let start = Instant::now();
-    let outcome = sim::run(
-        &scene.model,
-        p.as_mut(),
-        &mut Ideal,
-        c.as_mut(),
-        &options,
-        observers,
-    )
-    .map_err(|source| Error::WriteOutput {
+    let outcome = sim::run(&mut rig, observers).map_err(|source| Error::WriteOutput {
         path: "recording".into(),
         source,
     })?;
@@ -92,7 +84,7 @@ pub fn bench(scene: &Scene) -> Result<BenchReport, Error> {
         with_controller: scene.spec.controller.kind() != ControllerKind::OpenLoop,
     };
     let mut recorder = RerunRecorder::new(
-        &scene.model,
+        &scene.truth,
         scene.spec.reference,
         options,
         Some(FileRequest {

@@ -4,10 +4,11 @@ use std::fmt::{self, Write as _};
 
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
+use crate::experiment::rig::{self, RigRequest};
 use crate::plant::PlantKind;
 use crate::record::metrics::{MetricsObserver, RunMetrics};
 use crate::scene::Scene;
-use crate::sim::{self, Ending, Ideal, RunOptions};
+use crate::sim::{self, Ending};
 
 /// One controller's run of a scene.
 pub struct Evaluation {
@@ -39,31 +40,26 @@ pub fn evaluate(
     plant: PlantKind,
     spec: &ControllerSpec,
 ) -> Result<Evaluation, Error> {
-    let mut p = crate::plant::build(plant, &scene.plant_config())?;
-    let mut controller = scene.build_controller(spec)?;
-    let options = RunOptions {
-        steps: scene.steps(),
-        dt: scene.spec.dt,
-        stop_on_floor: true,
-    };
+    let mut rig = rig::build(
+        scene,
+        &RigRequest {
+            plant: Some(plant),
+            controller: Some(spec.clone()),
+            ..RigRequest::default()
+        },
+    )?;
+    let options = rig.options;
     let mut observer = MetricsObserver::new(
-        &scene.model,
+        &scene.truth,
         &scene.spec.reference,
         options.steps,
         options.dt,
     );
-    let outcome = sim::run(
-        &scene.model,
-        p.as_mut(),
-        &mut Ideal,
-        controller.as_mut(),
-        &options,
-        &mut [&mut observer],
-    )
-    .map_err(|source| Error::WriteOutput {
-        path: "metrics".into(),
-        source,
-    })?;
+    let outcome =
+        sim::run(&mut rig, &mut [&mut observer]).map_err(|source| Error::WriteOutput {
+            path: "metrics".into(),
+            source,
+        })?;
     let fell_at = match outcome.ending {
         Ending::Fell { t } => Some(t),
         _ => None,

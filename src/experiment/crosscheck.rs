@@ -11,16 +11,17 @@ use nalgebra::Vector3;
 
 use super::simulate_to_the_end;
 use crate::control::reference::wrap_angle;
-use crate::control::{Controller, Reference, Replay};
+use crate::control::{Reference, Replay};
 use crate::error::Error;
 use crate::experiment::RecordingRequest;
+use crate::experiment::rig::{self, RigRequest};
 use crate::model::{CubeState, Model, frames};
-use crate::plant::{self, PlantKind};
+use crate::plant::PlantKind;
 use crate::record::file::AtomicFile;
 use crate::record::summary::max_or_nan;
 use crate::record::viewer::{FileRequest, Ghost, GhostSource, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
-use crate::sim::{Ending, RunOptions, StepRecord, Trajectory};
+use crate::sim::{Ending, StepRecord, Trajectory};
 use crate::sim::{Observer, Outcome};
 
 /// How far one plant's state is from the reference at one instant.
@@ -292,38 +293,32 @@ pub enum Drive {
 
 /// Runs the cross-check of a scene (see the module documentation).
 pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Crosscheck, Error> {
-    let config = scene.plant_config();
-    let mut options = RunOptions {
-        steps: scene.steps(),
-        dt: scene.spec.dt,
-        stop_on_floor,
+    let request = |plant| RigRequest {
+        plant: Some(plant),
+        through_floor: !stop_on_floor,
+        ..RigRequest::default()
     };
-    let mut plant = plant::build(PlantKind::Rapier, &config)?;
-    let mut controller = scene.build_controller(&scene.spec.controller)?;
-    let (rapier, outcome) =
-        simulate_to_the_end(&scene.model, plant.as_mut(), controller.as_mut(), &options);
-    let volts: Vec<Vector3<f64>> = rapier.applied_volts();
-    options.steps = outcome.steps;
-    options.stop_on_floor = false;
+    let mut rig = rig::build(scene, &request(PlantKind::Rapier))?;
+    let (rapier, outcome) = simulate_to_the_end(&mut rig);
+    let volts: Vec<Vector3<f64>> = rapier.commanded_volts();
     let replay = |kind: PlantKind| -> Result<(Trajectory, Outcome), Error> {
-        let mut plant = plant::build(kind, &config)?;
-        let mut controller: Box<dyn Controller> = match drive {
-            Drive::Replay => Box::new(Replay::new(volts.clone())),
-            Drive::ClosedLoop => scene.build_controller(&scene.spec.controller)?,
-        };
-        Ok(simulate_to_the_end(
-            &scene.model,
-            plant.as_mut(),
-            controller.as_mut(),
-            &options,
-        ))
+        let mut rig = rig::build(scene, &request(kind))?;
+        rig.options.steps = outcome.steps;
+        rig.options.stop_on_floor = false;
+        if drive == Drive::Replay {
+            rig.controller = Box::new(Replay::new(volts.clone()));
+            // The volts replayed are the commands: they pass the same drivers again.
+            rig.control_every = 1;
+            rig.sensor = Box::new(crate::sim::Ideal);
+        }
+        Ok(simulate_to_the_end(&mut rig))
     };
     let (exact, exact_outcome) = replay(PlantKind::Exact)?;
     let (paper, paper_outcome) = replay(PlantKind::Paper)?;
     let end = rapier.records.last().map(|r| r.state.t).unwrap_or(0.0);
     let times = (1..=5).map(|k| end * k as f64 / 5.0).collect();
     Ok(Crosscheck {
-        model: scene.model.clone(),
+        model: scene.truth.clone(),
         rapier,
         exact,
         paper,

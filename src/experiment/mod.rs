@@ -4,51 +4,30 @@ pub mod bench;
 pub mod budget;
 pub mod compare;
 pub mod crosscheck;
+pub mod rig;
 pub mod single;
 pub mod surface;
 pub mod tune;
 
-use crate::control::Controller;
 use crate::error::Error;
-use crate::model::Model;
-use crate::plant::Plant;
-use crate::sim::{self, Ending, Ideal, Outcome, RunOptions, Trajectory};
+use crate::sim::{self, Ending, Outcome, Rig, Trajectory};
 
-/// Runs `plant` under `controller` with a perfect sensor, keeping every record in memory; a
-/// run that turns non-finite ends there, its records kept.
-pub fn simulate_to_the_end(
-    model: &Model,
-    plant: &mut dyn Plant,
-    controller: &mut dyn Controller,
-    options: &RunOptions,
-) -> (Trajectory, Outcome) {
+/// Runs the rig keeping every record in memory; a run that turns non-finite ends there, its
+/// records kept.
+pub fn simulate_to_the_end(rig: &mut Rig) -> (Trajectory, Outcome) {
     let mut trajectory = Trajectory::default();
     // An in-memory trajectory cannot fail to record.
-    let outcome = sim::run(
-        model,
-        plant,
-        &mut Ideal,
-        controller,
-        options,
-        &mut [&mut trajectory],
-    )
-    .unwrap_or(Outcome {
+    let outcome = sim::run(rig, &mut [&mut trajectory]).unwrap_or(Outcome {
         ending: Ending::Completed,
         steps: 0,
-        final_state: plant.state(),
+        final_state: rig.plant.state(),
     });
     (trajectory, outcome)
 }
 
-/// Runs `plant` under `controller` with a perfect sensor, keeping every record in memory.
-/// A state that turns non-finite is an error.
-pub fn simulate(
-    model: &Model,
-    plant: &mut dyn Plant,
-    controller: &mut dyn Controller,
-    options: &RunOptions,
-) -> Result<(Trajectory, Outcome), Error> {
-    let (trajectory, outcome) = simulate_to_the_end(model, plant, controller, options);
+/// Runs the rig keeping every record in memory. A state that turns non-finite is an error.
+pub fn simulate(rig: &mut Rig) -> Result<(Trajectory, Outcome), Error> {
+    let (trajectory, outcome) = simulate_to_the_end(rig);
     match outcome.ending {
         Ending::NonFinite { t, step, culprit } => Err(Error::NonFinite {
             t,

@@ -4,14 +4,15 @@ use std::path::PathBuf;
 
 use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::plant::{self, PlantKind};
+use crate::experiment::rig::{self, RigRequest};
+use crate::plant::PlantKind;
 use crate::record::file::Naming;
 use crate::record::viewer::{
     FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
 };
 use crate::record::{CsvRecorder, Summary};
 use crate::scene::Scene;
-use crate::sim::{self, Ending, Ideal, Observer, RunOptions};
+use crate::sim::{self, DisturbanceSpec, Ending, Observer};
 
 /// Where a run's Rerun recording goes.
 #[derive(Debug, Clone)]
@@ -44,6 +45,8 @@ pub struct RunRequest {
     pub csv: Option<PathBuf>,
     /// Rerun recording; `None` records nothing.
     pub recording: Option<RecordingRequest>,
+    /// Disturbances added to the scene's (`--push`).
+    pub disturbances: Vec<DisturbanceSpec>,
 }
 
 /// What a run produced.
@@ -77,15 +80,24 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         ),
         None => None,
     };
-    let mut plant = plant::build(kind, &scene.plant_config())?;
     let spec = scene.controller_spec(request.controller);
-    let mut controller = scene.build_controller(&spec)?;
+    let ghost = request.recording.as_ref().and_then(|r| r.ghost);
+    let mut rig = rig::build(
+        &scene,
+        &RigRequest {
+            plant: Some(kind),
+            controller: Some(spec.clone()),
+            ghosts: ghost.into_iter().collect(),
+            extra_disturbances: request.disturbances.clone(),
+            ..RigRequest::default()
+        },
+    )?;
     let mut recorder = match &request.recording {
         Some(r) => {
             let ghosts = match r.ghost {
                 Some(g) => vec![Ghost {
                     kind: g,
-                    source: GhostSource::Plant(plant::build(g, &scene.plant_config())?),
+                    source: GhostSource::Stepped(0),
                 }],
                 None => vec![],
             };
@@ -96,7 +108,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             };
             Some(
                 RerunRecorder::new(
-                    &scene.model,
+                    &scene.truth,
                     scene.spec.reference,
                     options,
                     Some(FileRequest {
@@ -115,11 +127,6 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         None => None,
     };
     let mut summary = Summary::default();
-    let options = RunOptions {
-        steps: scene.steps(),
-        dt: scene.spec.dt,
-        stop_on_floor: true,
-    };
     let result = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
         if let Some(c) = csv.as_mut() {
@@ -128,14 +135,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         if let Some(r) = recorder.as_mut() {
             observers.push(r);
         }
-        sim::run(
-            &scene.model,
-            plant.as_mut(),
-            &mut Ideal,
-            controller.as_mut(),
-            &options,
-            &mut observers,
-        )
+        sim::run(&mut rig, &mut observers)
     };
     let outcome = result.map_err(|source| Error::WriteOutput {
         path: request

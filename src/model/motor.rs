@@ -1,4 +1,6 @@
-//! DC motor with back-EMF, the paper's eq. (8) with the inductance neglected.
+//! DC motor with back-EMF, the paper's eq. (8) with the inductance neglected, and
+//! [`Motors`]: the motor law with its faults, the one place where volts become rotor torques
+//! for every plant.
 
 use nalgebra::Vector3;
 
@@ -36,6 +38,111 @@ pub fn drive(params: &Params, volts: &Vector3<f64>, wheel_speed: &Vector3<f64>) 
     }
 }
 
+/// How a motor is wired at a moment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Wiring {
+    /// Driven by its driver.
+    #[default]
+    Normal,
+    /// Open circuit: no current, so no torque and no back-EMF braking.
+    Open,
+    /// Short circuit: the terminals joined, so the back-EMF brakes the wheel whatever the
+    /// command.
+    Short,
+}
+
+/// Speed below which Coulomb friction is smoothed, rad/s: a sign function would chatter
+/// about zero speed under a fixed-step integrator.
+pub const COULOMB_SMOOTHING: f64 = 0.01;
+
+/// The three motors and their drivers as they are over one step: the supply limit, the PWM
+/// resolution, and per wheel the wiring, a factor on the motor constant and bearing friction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motors {
+    /// Torque constant Kt (N m/A), back-EMF constant Kb (V s/rad), resistance (ohm).
+    pub kt: f64,
+    pub kb: f64,
+    pub rm: f64,
+    /// Supply limit, V.
+    pub v_max: f64,
+    /// Driver current limit, A.
+    pub i_max: Option<f64>,
+    /// Levels of the PWM over [-v_max, v_max]; `None` for continuous volts.
+    pub pwm_levels: Option<u32>,
+    pub wiring: [Wiring; 3],
+    /// Factor on Kt and Kb (one physical constant), 1 when healthy.
+    pub constant_factor: [f64; 3],
+    /// Bearing friction on each rotor: viscous (N m s/rad) and Coulomb (N m).
+    pub viscous: [f64; 3],
+    pub coulomb: [f64; 3],
+}
+
+impl Motors {
+    /// Healthy motors with the parameters' constants and limits.
+    pub fn healthy(params: &Params) -> Self {
+        Self {
+            kt: params.kt,
+            kb: params.kb,
+            rm: params.rm,
+            v_max: params.v_max,
+            i_max: params.i_max,
+            pwm_levels: None,
+            wiring: [Wiring::Normal; 3],
+            constant_factor: [1.0; 3],
+            viscous: [0.0; 3],
+            coulomb: [0.0; 3],
+        }
+    }
+
+    /// The volts the drivers apply for commanded volts: clipped to the supply limit, then
+    /// rounded to the PWM's levels.
+    pub fn apply(&self, commanded: &Vector3<f64>) -> Vector3<f64> {
+        let clipped = commanded.map(|v| v.clamp(-self.v_max, self.v_max));
+        match self.pwm_levels {
+            Some(n) if n >= 2 => {
+                let step = 2.0 * self.v_max / f64::from(n - 1);
+                clipped.map(|v| ((v + self.v_max) / step).round() * step - self.v_max)
+            }
+            _ => clipped,
+        }
+    }
+
+    /// What the motors do for applied volts `volts` at wheel speeds `wheel_speed` (rad/s): the
+    /// rotor torque includes the bearing friction, the current is the armature's.
+    pub fn drive(&self, volts: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> MotorOutput {
+        let mut out = MotorOutput::default();
+        for j in 0..3 {
+            let (kt, kb) = if self.constant_factor[j] == 1.0 {
+                (self.kt, self.kb)
+            } else {
+                (
+                    self.kt * self.constant_factor[j],
+                    self.kb * self.constant_factor[j],
+                )
+            };
+            let w = wheel_speed[j];
+            let (v, mut i) = match self.wiring[j] {
+                Wiring::Normal => (volts[j], (volts[j] - kb * w) / self.rm),
+                Wiring::Open => (0.0, 0.0),
+                Wiring::Short => (0.0, -kb * w / self.rm),
+            };
+            if let Some(i_max) = self.i_max
+                && self.wiring[j] == Wiring::Normal
+            {
+                i = i.clamp(-i_max, i_max);
+            }
+            let mut tau = kt * i;
+            if self.viscous[j] != 0.0 || self.coulomb[j] != 0.0 {
+                tau -= self.viscous[j] * w + self.coulomb[j] * (w / COULOMB_SMOOTHING).tanh();
+            }
+            out.volts[j] = v;
+            out.current[j] = i;
+            out.torque[j] = tau;
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -50,6 +157,44 @@ mod tests {
             let expected = p.kt / p.rm * v[j] - p.kt * p.kb / p.rm * w[j];
             assert!((out.torque[j] - expected).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn healthy_motors_are_eq8_bit_for_bit() {
+        let p = Params {
+            i_max: Some(5.0),
+            ..Params::default()
+        };
+        let m = Motors::healthy(&p);
+        let v = Vector3::new(30.0, -3.0, 0.5);
+        let w = Vector3::new(100.0, 20.0, -300.0);
+        let applied = m.apply(&v);
+        assert_eq!(applied, clip_volts(&p, &v));
+        assert_eq!(m.drive(&applied, &w), drive(&p, &applied, &w));
+    }
+
+    #[test]
+    fn open_carries_no_current_and_short_brakes() {
+        let p = Params::default();
+        let mut m = Motors::healthy(&p);
+        m.wiring = [Wiring::Open, Wiring::Short, Wiring::Normal];
+        let out = m.drive(
+            &Vector3::new(10.0, 10.0, 0.0),
+            &Vector3::new(50.0, 50.0, 0.0),
+        );
+        assert_eq!((out.current[0], out.torque[0]), (0.0, 0.0));
+        assert_eq!(out.volts[1], 0.0);
+        assert!((out.torque[1] + p.kt * p.kb / p.rm * 50.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn pwm_rounds_to_its_levels() {
+        let mut m = Motors::healthy(&Params::default());
+        m.pwm_levels = Some(5);
+        assert_eq!(
+            m.apply(&Vector3::new(13.0, -5.0, 100.0)),
+            Vector3::new(12.0, 0.0, 24.0)
+        );
     }
 
     #[test]

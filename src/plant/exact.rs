@@ -1,26 +1,31 @@
 //! The exact rigid-body model, RK4.
 //!
 //! ```text
-//!     (J - Iw A A^T) w' = r_c x (m R^T g_W) - w x H - A tau,   H = J w + Iw A Omega
+//!     (J - Iw A A^T) w' = r_c x (m R^T g_W) - w x H - A tau + tau_ext,   H = J w + Iw A Omega
 //!     Omega' = tau / Iw - A^T w',   q' = 1/2 q (x) (0, w),   phi' = Omega
 //! ```
 //!
-//! The voltage is held over the step; the back-EMF (and so tau) is evaluated at every stage.
+//! tau_ext = p x (R^T F) + R^T T is the external wrench's torque about O in B. The voltage and
+//! the wrench are held over the step; the motor law (back-EMF, faults) is evaluated at every
+//! stage. An impulse J at the body point p changes H by p x R^T J at once while each rotor's
+//! own axial momentum Iw (a_j . w + Omega_j) stays, so (J - Iw A A^T) dw = p x R^T J and
+//! dOmega = -A^T dw.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::{Plant, PlantConfig, PlantKind, rk4};
+use super::{Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, rk4};
 use crate::model::state::STATE_LEN;
-use crate::model::{CubeState, Model, MotorOutput, motor};
+use crate::model::{CubeState, Model, MotorOutput};
 
-/// Integration state: [`CubeState::to_array`], then the motor work.
-const N: usize = STATE_LEN + 1;
+/// Integration state: [`CubeState::to_array`], then the motor work and the external work.
+const N: usize = STATE_LEN + 2;
 
 pub struct ExactPlant {
     model: Model,
     dt: f64,
     state: CubeState,
     work: f64,
+    external_work: f64,
 }
 
 impl ExactPlant {
@@ -30,8 +35,22 @@ impl ExactPlant {
             dt: config.dt,
             state: config.initial,
             work: 0.0,
+            external_work: 0.0,
         }
     }
+}
+
+/// The jump of (omega, Omega) that an impulse causes at attitude `q` (see the module doc).
+pub fn impulse_response(
+    model: &Model,
+    q: &UnitQuaternion<f64>,
+    impulse: &Impulse,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let dh = impulse
+        .point
+        .cross(&q.inverse_transform_vector(&impulse.linear));
+    let dw = model.m_eff_inv * dh;
+    (dw, -(model.a.transpose() * dw))
 }
 
 /// Accelerations of the exact model: (omega', Omega') for a given attitude, rates and
@@ -43,23 +62,57 @@ pub fn accelerations(
     wheel_speed: &Vector3<f64>,
     tau: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>) {
+    accelerations_under(
+        model,
+        q,
+        omega,
+        wheel_speed,
+        tau,
+        &model.gravity_world(),
+        None,
+    )
+}
+
+/// [`accelerations`] under gravity `gravity` (world, m/s^2) and an external torque about O in
+/// B (N m).
+pub fn accelerations_under(
+    model: &Model,
+    q: &UnitQuaternion<f64>,
+    omega: &Vector3<f64>,
+    wheel_speed: &Vector3<f64>,
+    tau: &Vector3<f64>,
+    gravity: &Vector3<f64>,
+    external: Option<&Vector3<f64>>,
+) -> (Vector3<f64>, Vector3<f64>) {
     let p = &model.params;
-    let g_body = q.inverse_transform_vector(&model.gravity_world()) * p.m;
+    let g_body = q.inverse_transform_vector(gravity) * p.m;
     let h = model.j * omega + p.iw * model.a * wheel_speed;
-    let rhs = model.r_c.cross(&g_body) - omega.cross(&h) - model.a * tau;
+    let mut rhs = model.r_c.cross(&g_body) - omega.cross(&h) - model.a * tau;
+    if let Some(t) = external {
+        rhs += t;
+    }
     let omega_dot = model.m_eff_inv * rhs;
     let wheel_accel = tau / p.iw - model.a.transpose() * omega_dot;
     (omega_dot, wheel_accel)
 }
 
-fn derivative(model: &Model, volts: &Vector3<f64>, x: &[f64; N]) -> [f64; N] {
+fn derivative(model: &Model, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
     let quat = Quaternion::new(x[0], x[1], x[2], x[3]);
     let omega = Vector3::new(x[4], x[5], x[6]);
     let wheel_speed = Vector3::new(x[7], x[8], x[9]);
-    let tau = motor::drive(&model.params, volts, &wheel_speed).torque;
+    let tau = input.motors.drive(&input.volts, &wheel_speed).torque;
     // Unit quaternion only for the rotation of gravity; the raw one for q'.
     let q = UnitQuaternion::new_normalize(quat);
-    let (omega_dot, wheel_accel) = accelerations(model, &q, &omega, &wheel_speed, &tau);
+    let external = external_torque(&input.wrench, &q);
+    let (omega_dot, wheel_accel) = accelerations_under(
+        model,
+        &q,
+        &omega,
+        &wheel_speed,
+        &tau,
+        &input.gravity,
+        external.as_ref(),
+    );
     let q_dot = quat * Quaternion::from_imag(omega) * 0.5;
     [
         q_dot.w,
@@ -76,7 +129,14 @@ fn derivative(model: &Model, volts: &Vector3<f64>, x: &[f64; N]) -> [f64; N] {
         wheel_speed.y,
         wheel_speed.z,
         tau.dot(&wheel_speed),
+        external.map(|t| t.dot(&omega)).unwrap_or(0.0),
     ]
+}
+
+/// The wrench's torque about O in B, `None` when nothing acts (so that a run without
+/// disturbances computes exactly what it did before they existed).
+fn external_torque(wrench: &Wrench, q: &UnitQuaternion<f64>) -> Option<Vector3<f64>> {
+    (!wrench.is_zero()).then(|| wrench.torque_about_pivot_body(q))
 }
 
 impl Plant for ExactPlant {
@@ -84,25 +144,41 @@ impl Plant for ExactPlant {
         PlantKind::Exact
     }
 
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
     fn state(&self) -> CubeState {
         self.state
     }
 
-    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput {
-        let volts = motor::clip_volts(&self.model.params, volts);
+    fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        if let Some(impulse) = &input.impulse {
+            let before = self.state.energy(&self.model);
+            let (dw, dom) = impulse_response(&self.model, &self.state.q, impulse);
+            self.state.omega += dw;
+            self.state.wheel_speed += dom;
+            self.external_work += self.state.energy(&self.model) - before;
+        }
         let s = &self.state;
-        let out = motor::drive(&self.model.params, &volts, &s.wheel_speed);
+        let out = input.motors.drive(&input.volts, &s.wheel_speed);
         let mut x = [0.0; N];
         x[..STATE_LEN].copy_from_slice(&s.to_array());
         x[STATE_LEN] = self.work;
+        x[STATE_LEN + 1] = self.external_work;
         let model = &self.model;
-        let y = rk4(&x, self.dt, |x| derivative(model, &volts, x));
+        let y = rk4(&x, self.dt, |x| derivative(model, input, x));
         self.state = CubeState::from_array(s.t + self.dt, &y);
         self.work = y[STATE_LEN];
+        self.external_work = y[STATE_LEN + 1];
         out
     }
 
     fn motor_work(&self) -> f64 {
         self.work
+    }
+
+    fn external_work(&self) -> f64 {
+        self.external_work
     }
 }

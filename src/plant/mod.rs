@@ -1,7 +1,8 @@
 //! Plants: the physics behind one small trait.
 //!
-//! A plant takes motor volts and advances by one fixed step; it reports the shared
-//! [`CubeState`]. Three plants run any scene:
+//! A plant takes a [`PlantInput`] (the applied volts, the motors as they are, an external
+//! wrench on the cube, an impulse, the direction of gravity) and advances by one fixed step; it
+//! reports the shared [`CubeState`]. Three plants run any scene:
 //! - [`rapier::RapierPlant`]: the cube and its wheels as a Rapier multibody (the default);
 //! - [`exact::ExactPlant`]: the exact rigid-body equations, RK4;
 //! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
@@ -13,6 +14,7 @@ pub mod rapier;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::model::motor::Motors;
 use crate::model::{CubeState, Model, MotorOutput};
 
 /// Which plant runs a scene.
@@ -37,18 +39,89 @@ impl PlantKind {
     }
 }
 
-/// A simulated cube. Advances in fixed steps of `dt` with the voltage held over the step.
+/// An external force and torque on the cube, held over a step (like MuJoCo's `xfrc_applied`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Wrench {
+    /// Force, world frame, N.
+    pub force: Vector3<f64>,
+    /// Where the force acts: a point of the cube in its body frame B, m.
+    pub point: Vector3<f64>,
+    /// Pure torque, world frame, N m.
+    pub torque: Vector3<f64>,
+}
+
+impl Wrench {
+    pub fn is_zero(&self) -> bool {
+        self.force == Vector3::zeros() && self.torque == Vector3::zeros()
+    }
+
+    /// Torque about the pivot O in the body frame at attitude `q`, N m.
+    pub fn torque_about_pivot_body(&self, q: &nalgebra::UnitQuaternion<f64>) -> Vector3<f64> {
+        self.point.cross(&q.inverse_transform_vector(&self.force))
+            + q.inverse_transform_vector(&self.torque)
+    }
+}
+
+/// A blow: a linear impulse on the cube at one of its points, at the start of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Impulse {
+    /// Impulse, world frame, N s.
+    pub linear: Vector3<f64>,
+    /// Where it acts, body frame B, m.
+    pub point: Vector3<f64>,
+}
+
+/// What drives a plant over one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantInput {
+    /// Volts the drivers apply (after the supply limit and PWM: [`Motors::apply`]), V.
+    pub volts: Vector3<f64>,
+    /// The motor law with its faults, evaluated by the plant as often as it integrates.
+    pub motors: Motors,
+    /// External wrench on the cube, held over the step.
+    pub wrench: Wrench,
+    /// Impulse at the start of the step.
+    pub impulse: Option<Impulse>,
+    /// Gravity, world frame, m/s^2 (turned when the floor tilts).
+    pub gravity: Vector3<f64>,
+}
+
+impl PlantInput {
+    /// Commanded `volts` through healthy motors with nothing else acting.
+    pub fn volts(model: &Model, volts: &Vector3<f64>) -> Self {
+        let motors = Motors::healthy(&model.params);
+        Self {
+            volts: motors.apply(volts),
+            motors,
+            wrench: Wrench::default(),
+            impulse: None,
+            gravity: model.gravity_world(),
+        }
+    }
+}
+
+/// A simulated cube. Advances in fixed steps of `dt` with the input held over the step.
 pub trait Plant {
     /// Which plant this is.
     fn kind(&self) -> PlantKind;
+    /// The model the plant runs (the scene's true parameters).
+    fn model(&self) -> &Model;
     /// The current state.
     fn state(&self) -> CubeState;
-    /// Applies `volts` (V, clipped here to the supply limit) for one step and advances time.
-    /// Returns what the motors did at the start of the step.
-    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput;
-    /// Mechanical work the motors have done on the rotors since the start, J
-    /// (the integral of tau . Omega, integrated as consistently as the plant allows).
+    /// Applies `input` for one step and advances time. Returns what the motors did at the
+    /// start of the step.
+    fn step(&mut self, input: &PlantInput) -> MotorOutput;
+    /// Mechanical work the rotor torques (motors and bearing friction) have done on the rotors
+    /// since the start, J (the integral of tau . Omega, as consistently as the plant allows).
     fn motor_work(&self) -> f64;
+    /// Work the external wrenches and impulses have done on the cube since the start, J.
+    fn external_work(&self) -> f64;
+
+    /// One step of commanded `volts` through healthy motors, nothing else acting.
+    fn step_volts(&mut self, volts: &Vector3<f64>) -> MotorOutput {
+        let input = PlantInput::volts(self.model(), volts);
+        self.step(&input)
+    }
 }
 
 /// Everything needed to build any plant.
@@ -94,8 +167,8 @@ pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, 
     let inertia_error = (j - model.j).amax() / model.j.amax();
     let mass_error = (rapier.total_mass() - model.params.m).abs() / model.params.m;
     let mut exact = exact::ExactPlant::new(&config);
-    rapier.step(&Vector3::zeros());
-    exact.step(&Vector3::zeros());
+    rapier.step_volts(&Vector3::zeros());
+    exact.step_volts(&Vector3::zeros());
     let expected = exact.state().omega.norm();
     let motion_error = (rapier.state().omega - exact.state().omega).norm() / expected;
     let faithful =

@@ -9,14 +9,21 @@
 //!
 //! The model reads (alpha', beta', gamma') as the body rates and drops w x H, so this plant
 //! reports `omega = q'`. Its linearisation about upright equals the exact model's.
+//!
+//! The model has no place for external forces or a turned gravity; they enter through its own
+//! reading of q' as the body rates: an external torque about O in B (and the change of the
+//! gravity torque r_c x m R^T (g - g_0) when the floor tilts) is added to the right-hand side
+//! of the q'' equation, and an impulse changes q' by the inverse of its inertia times
+//! p x R^T J. That is exact to first order about upright, like the model itself.
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{Plant, PlantConfig, PlantKind, rk4};
-use crate::model::{CubeState, Model, MotorOutput, frames, motor};
+use super::{Plant, PlantConfig, PlantInput, PlantKind, rk4};
+use crate::model::{CubeState, Model, MotorOutput, frames};
 
-/// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work.
-const N: usize = 13;
+/// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work,
+/// external work.
+const N: usize = 14;
 
 pub struct PaperPlant {
     model: Model,
@@ -66,17 +73,38 @@ impl PaperPlant {
         (q_dd, theta_dd)
     }
 
-    fn derivative(&self, volts: &Vector3<f64>, x: &[f64; N]) -> [f64; N] {
+    /// The external torque about O in B that the model takes from `input` at `angles`:
+    /// the wrench and the change of the gravity torque; `None` when nothing acts.
+    fn external(&self, input: &PlantInput, angles: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let nominal = self.model.gravity_world();
+        if input.wrench.is_zero() && input.gravity == nominal {
+            return None;
+        }
+        let q = frames::quat_from_angles(angles);
+        let extra_gravity =
+            q.inverse_transform_vector(&(input.gravity - nominal)) * self.model.params.m;
+        Some(input.wrench.torque_about_pivot_body(&q) + self.model.r_c.cross(&extra_gravity))
+    }
+
+    fn derivative(&self, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
         let angles = Vector3::new(x[0], x[1], x[2]);
+        let rates = Vector3::new(x[3], x[4], x[5]);
         let wheel_speed = Vector3::new(x[9], x[10], x[11]);
-        let tau = motor::drive(&self.model.params, volts, &wheel_speed).torque;
-        let (q_dd, theta_dd) = self.accelerations(&angles, &tau);
+        let tau = input.motors.drive(&input.volts, &wheel_speed).torque;
+        let (mut q_dd, mut theta_dd) = self.accelerations(&angles, &tau);
+        let external = self.external(input, &angles);
+        if let Some(t) = &external {
+            let extra = self.inertia_inv * t;
+            q_dd += extra;
+            theta_dd -= self.model.a.transpose() * extra;
+        }
         let mut d = [0.0; N];
         d[0..3].copy_from_slice(&x[3..6]);
         d[3..6].copy_from_slice(q_dd.as_slice());
         d[6..9].copy_from_slice(&x[9..12]);
         d[9..12].copy_from_slice(theta_dd.as_slice());
         d[12] = tau.dot(&wheel_speed);
+        d[13] = external.map(|t| t.dot(&rates)).unwrap_or(0.0);
         d
     }
 }
@@ -84,6 +112,10 @@ impl PaperPlant {
 impl Plant for PaperPlant {
     fn kind(&self) -> PlantKind {
         PlantKind::Paper
+    }
+
+    fn model(&self) -> &Model {
+        &self.model
     }
 
     fn state(&self) -> CubeState {
@@ -97,16 +129,33 @@ impl Plant for PaperPlant {
         }
     }
 
-    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput {
-        let volts = motor::clip_volts(&self.model.params, volts);
+    fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        if let Some(impulse) = &input.impulse {
+            let before = self.state().energy(&self.model);
+            let q = frames::quat_from_angles(&Vector3::new(self.x[0], self.x[1], self.x[2]));
+            let dh = impulse
+                .point
+                .cross(&q.inverse_transform_vector(&impulse.linear));
+            let dq = self.inertia_inv * dh;
+            let dtheta = -(self.model.a.transpose() * dq);
+            for k in 0..3 {
+                self.x[3 + k] += dq[k];
+                self.x[9 + k] += dtheta[k];
+            }
+            self.x[13] += self.state().energy(&self.model) - before;
+        }
         let wheel_speed = Vector3::new(self.x[9], self.x[10], self.x[11]);
-        let out = motor::drive(&self.model.params, &volts, &wheel_speed);
-        self.x = rk4(&self.x, self.dt, |x| self.derivative(&volts, x));
+        let out = input.motors.drive(&input.volts, &wheel_speed);
+        self.x = rk4(&self.x, self.dt, |x| self.derivative(input, x));
         self.t += self.dt;
         out
     }
 
     fn motor_work(&self) -> f64 {
         self.x[12]
+    }
+
+    fn external_work(&self) -> f64 {
+        self.x[13]
     }
 }

@@ -15,8 +15,8 @@ use nalgebra::{Matrix3, Quaternion, SymmetricEigen, UnitQuaternion, Vector3};
 use rapier3d_f64::math::{Rotation, Vector};
 use rapier3d_f64::prelude::*;
 
-use super::{Plant, PlantConfig, PlantKind};
-use crate::model::{CubeState, Model, MotorOutput, motor};
+use super::{Plant, PlantConfig, PlantInput, PlantKind};
+use crate::model::{CubeState, Model, MotorOutput};
 
 /// Wheel mass as a fraction of the total mass. Any axisymmetric rotor gives the same dynamics
 /// once the locked inertia J is fixed; the cube link takes the remainder.
@@ -151,6 +151,7 @@ pub struct RapierPlant {
     wheel_links: [usize; 3],
     state: CubeState,
     work: f64,
+    external_work: f64,
     dt: f64,
 }
 
@@ -223,6 +224,7 @@ impl RapierPlant {
             wheel_links,
             state: config.initial,
             work: 0.0,
+            external_work: 0.0,
             dt: config.dt,
         };
         plant.set_initial_state(&config.initial);
@@ -331,14 +333,21 @@ impl Plant for RapierPlant {
         PlantKind::Rapier
     }
 
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
     fn state(&self) -> CubeState {
         self.state
     }
 
-    fn step(&mut self, volts: &Vector3<f64>) -> MotorOutput {
-        let volts = motor::clip_volts(&self.model.params, volts);
+    fn step(&mut self, input: &PlantInput) -> MotorOutput {
         let before = self.state;
-        let out = motor::drive(&self.model.params, &volts, &before.wheel_speed);
+        let out = input.motors.drive(&input.volts, &before.wheel_speed);
+        let gravity = to_glam(&input.gravity);
+        if self.world.gravity != gravity {
+            self.world.gravity = gravity;
+        }
         let mut reaction = Vector3::zeros();
         for (j, wheel) in self.wheels.iter().enumerate() {
             let axis_world = before.q * self.model.a.column(j).into_owned();
@@ -348,12 +357,38 @@ impl Plant for RapierPlant {
             rb.reset_torques(true);
             rb.add_torque(to_glam(&torque), true);
         }
+        // The wrench, and an impulse spread over the step as a force (the engine's own
+        // first-order way of taking a blow).
         let rb = &mut self.world.bodies[self.cube];
         rb.reset_torques(true);
+        rb.reset_forces(true);
+        let wrench = (!input.wrench.is_zero()).then_some((input.wrench.force, input.wrench.point));
+        if wrench.is_some() {
+            reaction += input.wrench.torque;
+        }
+        let blow = input.impulse.map(|i| (i.linear / self.dt, i.point));
+        let forces = [wrench, blow];
+        let mut external = forces
+            .iter()
+            .any(Option::is_some)
+            .then_some(input.wrench.torque);
+        for (force, point) in forces.into_iter().flatten() {
+            let point = before.q * point;
+            rb.add_force_at_point(to_glam(&force), to_glam(&point), true);
+            if let Some(t) = external.as_mut() {
+                *t += point.cross(&force);
+            }
+        }
         rb.add_torque(to_glam(&reaction), true);
 
         self.world.step();
         self.state = self.read_state(before.t + self.dt);
+        if let Some(t) = external {
+            // Power of the external torque about O, trapezoid over the step (world rates).
+            let w0 = before.q * before.omega;
+            let w1 = self.state.q * self.state.omega;
+            self.external_work += t.dot(&(w0 + w1)) * 0.5 * self.dt;
+        }
         // Torque is held over the step; the wheel speed is averaged (trapezoid).
         self.work += out
             .torque
@@ -365,5 +400,9 @@ impl Plant for RapierPlant {
 
     fn motor_work(&self) -> f64 {
         self.work
+    }
+
+    fn external_work(&self) -> f64 {
+        self.external_work
     }
 }

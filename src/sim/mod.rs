@@ -4,21 +4,43 @@
 //! becomes volts that the plant applies for one step. Observers see every step's record and
 //! never steer the loop.
 
+pub mod actuator;
+pub mod disturbance;
+pub mod random;
 pub mod sensor;
 
 use nalgebra::Vector3;
 
 use crate::control::{Command, Controller, Telemetry, allocation};
-use crate::model::{CubeState, Model, MotorOutput, motor};
-use crate::plant::{Plant, PlantKind};
-pub use sensor::{Ideal, Sensor};
+use crate::model::motor::Motors;
+use crate::model::{CubeState, Model, MotorOutput};
+use crate::plant::{Plant, PlantInput, PlantKind};
+pub use actuator::ActuatorSpec;
+pub use disturbance::{DisturbanceSpec, Disturbances};
+pub use sensor::{Ideal, Sensor, SensorSpec};
+
+/// What the external disturbances did at one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ExternalRecord {
+    /// Torque about the pivot of the wrench held over the step, world frame, N m.
+    pub torque_about_pivot: Vector3<f64>,
+    /// Force (world, N) and body point (m) of the push acting, for drawing.
+    pub push: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Work of the external wrenches and impulses up to this state, J.
+    pub work: f64,
+    /// Bit k set while disturbance k acts.
+    pub active: u64,
+}
 
 /// What happened at one step: the state at its start and what the motors did over it.
 #[derive(Debug, Clone, Copy)]
 pub struct StepRecord {
     /// Step index; the state is at time `step * dt`.
     pub step: u64,
+    /// The true state.
     pub state: CubeState,
+    /// What the controller was given (the sensors' output).
+    pub measured: CubeState,
     /// The controller's command before the supply limit, V.
     pub commanded_volts: Vector3<f64>,
     /// The body torque a feedback controller asked for, N m (None for volt commands).
@@ -29,6 +51,9 @@ pub struct StepRecord {
     pub motor: MotorOutput,
     /// Motor work done on the rotors up to this state, J.
     pub motor_work: f64,
+    pub external: ExternalRecord,
+    /// States of the ghost plants (driven by the same input), in the rig's order.
+    pub ghosts: [Option<CubeState>; 2],
 }
 
 /// Why a run ended.
@@ -92,36 +117,98 @@ pub struct RunOptions {
     pub stop_on_floor: bool,
 }
 
-/// Runs `plant` under `controller` for the given number of steps.
+/// Everything a run wires together (built from a scene by [`crate::experiment::rig`]).
+pub struct Rig {
+    /// The model the plant runs: the scene's true parameters.
+    pub truth: Model,
+    /// The model the controller and the allocation assume: the scene's nominal parameters.
+    pub belief: Model,
+    pub plant: Box<dyn Plant>,
+    /// Plants driven by the same input as `plant`, drawn as ghosts (at most two).
+    pub ghosts: Vec<Box<dyn Plant>>,
+    pub sensor: Box<dyn Sensor>,
+    pub controller: Box<dyn Controller>,
+    /// The controller runs every `control_every`-th step; its command is held in between.
+    pub control_every: u64,
+    /// The wheel the controller is told has failed: the allocation uses the other two.
+    pub failed_wheel: Option<usize>,
+    pub delay: actuator::Delay,
+    /// Healthy motors of the true plant (with the drivers' PWM).
+    pub motors: Motors,
+    pub disturbances: Disturbances,
+    pub options: RunOptions,
+}
+
+impl Rig {
+    /// `plant` under `controller`, perfect sensors, healthy motors, nothing else.
+    pub fn plain(
+        model: &Model,
+        plant: Box<dyn Plant>,
+        controller: Box<dyn Controller>,
+        options: RunOptions,
+    ) -> Self {
+        Self {
+            truth: plant.model().clone(),
+            belief: model.clone(),
+            motors: Motors::healthy(&plant.model().params),
+            plant,
+            ghosts: Vec::new(),
+            sensor: Box::new(Ideal),
+            controller,
+            control_every: 1,
+            failed_wheel: None,
+            delay: actuator::Delay::new(0),
+            disturbances: Disturbances::default(),
+            options,
+        }
+    }
+}
+
+/// Runs the rig for its number of steps.
 ///
-/// Every step's record goes to every observer, and the final state is recorded too (with the
-/// command the controller would give there), so a run of N steps yields N + 1 records.
-/// An observer error stops the run and is returned.
-pub fn run(
-    model: &Model,
-    plant: &mut dyn Plant,
-    sensor: &mut dyn Sensor,
-    controller: &mut dyn Controller,
-    options: &RunOptions,
-    observers: &mut [&mut dyn Observer],
-) -> std::io::Result<Outcome> {
+/// Each step: the true state goes through the sensors to the controller (every
+/// `control_every` steps), whose command becomes volts (through the allocation, on the
+/// nominal model), passes the drivers' delay, and is applied with the disturbances of that
+/// step to the plant and its ghosts. Every step's record goes to every observer, and the final
+/// state is recorded too (with the command the controller would give there), so a run of N
+/// steps yields N + 1 records. An observer error stops the run and is returned.
+pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Result<Outcome> {
+    let options = rig.options;
+    let dt = options.dt;
+    let gravity = rig.truth.gravity_world();
     let mut step = 0u64;
+    let mut held: Option<(Vector3<f64>, Option<Vector3<f64>>)> = None;
     let ending = loop {
-        let state = plant.state();
+        let state = rig.plant.state();
         if !state.is_finite() {
             break Ending::NonFinite {
                 t: state.t,
                 step,
-                culprit: Culprit::Plant(plant.kind()),
+                culprit: Culprit::Plant(rig.plant.kind()),
             };
         }
-        let measured = sensor.measure(&state);
-        let (commanded, body_torque) = match controller.update(&measured, options.dt) {
-            Command::Volts(v) => (v, None),
-            Command::BodyTorque(t) => (
-                allocation::volts_for_body_torque(model, &t, &measured.wheel_speed),
-                Some(t),
-            ),
+        let measured = rig.sensor.measure(&state);
+        let (commanded, body_torque) = match held {
+            Some(h) if !step.is_multiple_of(rig.control_every) => h,
+            _ => {
+                let command = rig
+                    .controller
+                    .update(&measured, dt * rig.control_every as f64);
+                let h = match command {
+                    Command::Volts(v) => (v, None),
+                    Command::BodyTorque(t) => (
+                        allocation::volts_for_body_torque_without(
+                            &rig.belief,
+                            &t,
+                            &measured.wheel_speed,
+                            rig.failed_wheel,
+                        ),
+                        Some(t),
+                    ),
+                };
+                held = Some(h);
+                h
+            }
         };
         if !commanded
             .iter()
@@ -131,10 +218,10 @@ pub fn run(
             break Ending::NonFinite {
                 t: state.t,
                 step,
-                culprit: Culprit::Controller(controller.name()),
+                culprit: Culprit::Controller(rig.controller.name()),
             };
         }
-        let fell = options.stop_on_floor && state.lowest_vertex_height(model) < 0.0;
+        let fell = options.stop_on_floor && state.lowest_vertex_height(&rig.truth) < 0.0;
         let end = if fell {
             Some(Ending::Fell { t: state.t })
         } else if step >= options.steps {
@@ -142,27 +229,73 @@ pub fn run(
         } else {
             None
         };
-        let motor_work = plant.motor_work();
+        let acting = if rig.disturbances.is_empty() {
+            None
+        } else {
+            Some(
+                rig.disturbances
+                    .at(step as f64 * dt, dt, &state.q, rig.motors, gravity),
+            )
+        };
+        let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
+        let motor_work = rig.plant.motor_work();
+        // Ghost states at the start of the step, like the plant's.
+        let mut ghosts = [None; 2];
+        for (slot, g) in ghosts.iter_mut().zip(&rig.ghosts) {
+            *slot = Some(g.state());
+        }
+        let mut external = ExternalRecord {
+            work: rig.plant.external_work(),
+            ..ExternalRecord::default()
+        };
         // The last record is the final state: no step is taken from it, and its motor columns
         // say what the command would do there.
         let motor = match end {
             Some(_) => {
-                let applied = motor::clip_volts(&model.params, &commanded);
-                motor::drive(&model.params, &applied, &state.wheel_speed)
+                let applied = motors.apply(&rig.delay.peek(commanded));
+                motors.drive(&applied, &state.wheel_speed)
             }
-            None => plant.step(&commanded),
+            None => {
+                let delayed = rig.delay.pass(commanded);
+                let mut input = PlantInput {
+                    volts: motors.apply(&delayed),
+                    motors,
+                    wrench: Default::default(),
+                    impulse: None,
+                    gravity,
+                };
+                if let Some(a) = &acting {
+                    input.wrench = a.wrench;
+                    input.impulse = a.impulse;
+                    input.gravity = a.gravity;
+                    external.active = a.active;
+                    if !a.wrench.is_zero() {
+                        external.torque_about_pivot =
+                            state.q * a.wrench.torque_about_pivot_body(&state.q);
+                        external.push = (a.wrench.force != Vector3::zeros())
+                            .then_some((a.wrench.force, a.wrench.point));
+                    }
+                }
+                for g in rig.ghosts.iter_mut() {
+                    g.step(&input);
+                }
+                rig.plant.step(&input)
+            }
         };
         let record = StepRecord {
             step,
             state,
+            measured,
             commanded_volts: commanded,
             body_torque,
-            telemetry: controller.telemetry().copied(),
+            telemetry: rig.controller.telemetry().copied(),
             motor,
             motor_work,
+            external,
+            ghosts,
         };
         for o in observers.iter_mut() {
-            o.observe(model, &record)?;
+            o.observe(&rig.truth, &record)?;
         }
         if let Some(ending) = end {
             break ending;
@@ -172,10 +305,10 @@ pub fn run(
     let outcome = Outcome {
         ending,
         steps: step,
-        final_state: plant.state(),
+        final_state: rig.plant.state(),
     };
     for o in observers.iter_mut() {
-        o.finish(model, &outcome)?;
+        o.finish(&rig.truth, &outcome)?;
     }
     Ok(outcome)
 }
@@ -199,9 +332,13 @@ impl Trajectory {
         self.records.iter().map(|r| &r.state)
     }
 
-    /// The applied volts of each step taken (the last record is the final state).
-    pub fn applied_volts(&self) -> Vec<Vector3<f64>> {
+    /// The commanded volts of each step taken (the last record is the final state): fed
+    /// through the same drivers, they reproduce the applied ones.
+    pub fn commanded_volts(&self) -> Vec<Vector3<f64>> {
         let n = self.records.len().saturating_sub(1);
-        self.records[..n].iter().map(|r| r.motor.volts).collect()
+        self.records[..n]
+            .iter()
+            .map(|r| r.commanded_volts)
+            .collect()
     }
 }

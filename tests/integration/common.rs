@@ -39,7 +39,7 @@ pub fn build(kind: PlantKind, config: &PlantConfig) -> Box<dyn Plant> {
 pub fn run(plant: &mut dyn Plant, steps: usize, volts: Vector3<f64>) -> Vec<CubeState> {
     let mut out = vec![plant.state()];
     for _ in 0..steps {
-        plant.step(&volts);
+        plant.step_volts(&volts);
         out.push(plant.state());
     }
     out

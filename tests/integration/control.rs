@@ -5,10 +5,11 @@ use cubli::control::allocation;
 use cubli::control::fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 use cubli::control::lqr::{self, Lqr};
 use cubli::control::{Controller, ControllerKind, LqrSettings, Reference};
+use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::{Model, Params, frames, motor};
 use cubli::plant::PlantKind;
 use cubli::scene;
-use cubli::sim::{self, Ideal, RunOptions, Trajectory};
+use cubli::sim::{self, Trajectory};
 use nalgebra::Vector3;
 
 const LABELS: [&str; 7] = ["NB", "NM", "NS", "Z", "PS", "PM", "PB"];
@@ -234,25 +235,17 @@ fn every_controller_balances_the_paper_experiment_on_every_plant() {
     .unwrap();
     for kind in ControllerKind::FEEDBACK {
         for plant in PlantKind::ALL {
-            let mut p = cubli::plant::build(plant, &scene.plant_config()).unwrap();
-            let mut c = scene
-                .build_controller(&scene.controller_spec(Some(kind)))
-                .unwrap();
-            let mut traj = Trajectory::default();
-            let options = RunOptions {
-                steps: scene.steps(),
-                dt: scene.spec.dt,
-                stop_on_floor: true,
-            };
-            let out = sim::run(
-                &scene.model,
-                p.as_mut(),
-                &mut Ideal,
-                c.as_mut(),
-                &options,
-                &mut [&mut traj],
+            let mut rig = rig::build(
+                &scene,
+                &RigRequest {
+                    plant: Some(plant),
+                    controller: Some(scene.controller_spec(Some(kind))),
+                    ..RigRequest::default()
+                },
             )
             .unwrap();
+            let mut traj = Trajectory::default();
+            let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
             let tilt = frames::to_deg(out.final_state.tilt());
             eprintln!(
                 "{} on {}: final tilt {tilt:.5} deg",

@@ -90,7 +90,7 @@ fn rapier_motor_reaction_matches_exact_accelerations() {
     let c = config(&model, init, dt, 1);
     let volts = Vector3::new(12.0, -6.0, 3.0);
     let mut plant = build(PlantKind::Rapier, &c);
-    let out = plant.step(&volts);
+    let out = plant.step_volts(&volts);
     let after = plant.state();
     let (omega_dot, wheel_accel) =
         exact::accelerations(&model, &init.q, &init.omega, &init.wheel_speed, &out.torque);
@@ -123,7 +123,7 @@ fn positive_volts_spin_the_wheel_up_about_its_axis_and_the_cube_back() {
             let mut v = Vector3::zeros();
             v[j] = 5.0;
             for _ in 0..10 {
-                plant.step(&v);
+                plant.step_volts(&v);
             }
             let s = plant.state();
             let axis = model.a.column(j).into_owned();
@@ -189,7 +189,7 @@ fn exact_model_conserves_energy_and_vertical_momentum() {
     }
     let (mut de, mut dl, mut dr, mut max_tilt) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for _ in 0..50_000 {
-        plant.step(&Vector3::zeros());
+        plant.step_volts(&Vector3::zeros());
         let s = plant.state();
         de = de.max((s.energy(&model) - e0).abs());
         dl = dl.max((s.vertical_momentum(&model) - l0).abs());
@@ -227,7 +227,7 @@ fn exact_model_balances_energy_against_motor_work() {
     for k in 0..10_000 {
         let t = k as f64 * 1e-4;
         let v = Vector3::new(6.0 * (7.0 * t).sin(), -4.0, 3.0 * (3.0 * t).cos());
-        plant.step(&v);
+        plant.step_volts(&v);
         let s = plant.state();
         worst = worst.max((s.energy(&model) - e0 - plant.motor_work()).abs());
     }

@@ -17,7 +17,7 @@ use rerun::{RecordingStream, TimeColumn};
 
 use crate::control::Reference;
 use crate::model::{CubeState, Model, frames};
-use crate::plant::{Plant, PlantKind};
+use crate::plant::PlantKind;
 use crate::record::file::Naming;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 use layout::{SeriesSpec, f32x3, quat};
@@ -30,8 +30,8 @@ const CUBE: &str = "world/cube";
 
 /// Where a ghost's states come from.
 pub enum GhostSource {
-    /// A plant stepped here with the voltages the main plant received.
-    Plant(Box<dyn Plant>),
+    /// The run's ghost plant number k, driven by the same input ([`StepRecord::ghosts`]).
+    Stepped(usize),
     /// States recorded beforehand, one per record.
     Recorded(Vec<CubeState>),
 }
@@ -55,9 +55,9 @@ impl Ghost {
         }
     }
 
-    fn state(&self, k: usize) -> Option<CubeState> {
+    fn state(&self, r: &StepRecord, k: usize) -> Option<CubeState> {
         match &self.source {
-            GhostSource::Plant(p) => Some(p.state()),
+            GhostSource::Stepped(i) => r.ghosts.get(*i).copied().flatten(),
             GhostSource::Recorded(v) => v.get(k).copied(),
         }
     }
@@ -357,10 +357,10 @@ impl RerunRecorder {
         }
     }
 
-    fn event(&mut self, r: &StepRecord, level: &'static str, text: String) {
+    fn event(&mut self, step: u64, t: f64, level: &'static str, text: String) {
         self.emit(Message::Event {
-            step: r.step,
-            t: r.state.t,
+            step,
+            t,
             level,
             text,
         });
@@ -405,7 +405,7 @@ impl RerunRecorder {
         }
         let k = self.records_seen;
         for g in &self.ghosts {
-            let gs = g.state(k).unwrap_or(*s);
+            let gs = g.state(r, k).unwrap_or(*s);
             put(&[
                 deg(s.q.angle_to(&gs.q)),
                 deg((s.tilt() - gs.tilt()).abs()),
@@ -423,7 +423,7 @@ impl RerunRecorder {
         }
         b.gravity_origins.push(f32x3(&(s.q * model.r_c)));
         for (g, gb) in self.ghosts.iter().zip(b.ghosts.iter_mut()) {
-            let gs = g.state(k).unwrap_or(*s);
+            let gs = g.state(r, k).unwrap_or(*s);
             gb.0.push(quat(&gs.q));
             for j in 0..3 {
                 gb.1[j].push(rotor_quat(gs.wheel_angle[j]));
@@ -459,7 +459,7 @@ impl RerunRecorder {
             } else {
                 format!("t = {:.3} s: motors back within their limits", r.state.t)
             };
-            self.event(r, if now { "WARN" } else { "INFO" }, text);
+            self.event(r.step, r.state.t, if now { "WARN" } else { "INFO" }, text);
             self.saturated = now;
         }
     }
@@ -471,13 +471,7 @@ impl Observer for RerunRecorder {
             self.push_row(r);
         }
         self.watch_saturation(r);
-        let k = self.records_seen;
-        for g in &mut self.ghosts {
-            if let GhostSource::Plant(p) = &mut g.source {
-                p.step(&r.motor.volts);
-            }
-        }
-        self.records_seen = k + 1;
+        self.records_seen += 1;
         if self.buffers.steps.len() >= CHUNK_ROWS {
             self.flush();
         }
@@ -492,15 +486,6 @@ impl Observer for RerunRecorder {
 
     fn finish(&mut self, model: &Model, outcome: &Outcome) -> std::io::Result<()> {
         self.flush();
-        let last = StepRecord {
-            step: outcome.steps,
-            state: outcome.final_state,
-            commanded_volts: Vector3::zeros(),
-            body_torque: None,
-            telemetry: None,
-            motor: Default::default(),
-            motor_work: 0.0,
-        };
         let (level, text) = match outcome.ending {
             Ending::Completed => (
                 "INFO",
@@ -518,7 +503,7 @@ impl Observer for RerunRecorder {
                 format!("{culprit} became non-finite at t = {t:.6} s (step {step}): run stopped"),
             ),
         };
-        self.event(&last, level, text);
+        self.event(outcome.steps, outcome.final_state.t, level, text);
         if let Some(live) = self.live.take()
             && live.is_on()
             && !live.close()

@@ -1,0 +1,78 @@
+//! The one way a scene becomes a run: plant, ghosts, sensors, controller, drivers and
+//! disturbances, wired into a [`Rig`] that every command and test uses, so that whatever a
+//! scene adds acts in all of them.
+
+use crate::control::ControllerSpec;
+use crate::error::Error;
+use crate::model::motor::Motors;
+use crate::plant::{self, PlantKind};
+use crate::scene::Scene;
+use crate::sim::actuator::Delay;
+use crate::sim::disturbance::{DisturbanceSpec, Disturbances};
+use crate::sim::sensor::{Ideal, Sensor, SensorChain};
+use crate::sim::{Rig, RunOptions};
+
+/// What to run of a scene, where it differs from the scene's own choices.
+#[derive(Debug, Clone, Default)]
+pub struct RigRequest {
+    /// Plant instead of the scene's own.
+    pub plant: Option<PlantKind>,
+    /// Controller settings instead of the scene's own.
+    pub controller: Option<ControllerSpec>,
+    /// Plants to drive with the same input, as ghosts (at most two).
+    pub ghosts: Vec<PlantKind>,
+    /// Keep going through floor contact.
+    pub through_floor: bool,
+    /// Disturbances added to the scene's (from the command line).
+    pub extra_disturbances: Vec<DisturbanceSpec>,
+}
+
+/// Builds the rig of `scene` as `request` asks.
+pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
+    let spec = &scene.spec;
+    let config = scene.plant_config();
+    let kind = request.plant.unwrap_or(spec.plant);
+    let plant = plant::build(kind, &config)?;
+    let ghosts = request
+        .ghosts
+        .iter()
+        .take(2)
+        .map(|g| plant::build(*g, &config))
+        .collect::<Result<Vec<_>, _>>()?;
+    let controller_spec = request
+        .controller
+        .clone()
+        .unwrap_or_else(|| spec.controller.clone());
+    let controller = scene.build_controller(&controller_spec)?;
+    let sensor: Box<dyn Sensor> = if spec.sensor.is_ideal() {
+        Box::new(Ideal)
+    } else {
+        Box::new(SensorChain::new(&spec.sensor, spec.seed, spec.dt))
+    };
+    let mut motors = Motors::healthy(&scene.truth.params);
+    motors.pwm_levels = spec.actuator.pwm_levels;
+    let specs: Vec<DisturbanceSpec> = spec
+        .disturbances
+        .iter()
+        .chain(&request.extra_disturbances)
+        .cloned()
+        .collect();
+    Ok(Rig {
+        truth: scene.truth.clone(),
+        belief: scene.model.clone(),
+        plant,
+        ghosts,
+        sensor,
+        controller,
+        control_every: spec.control_every.max(1),
+        failed_wheel: spec.failed_wheel.map(|w| w.index()),
+        delay: Delay::new(spec.actuator.delay_steps),
+        motors,
+        disturbances: Disturbances::new(&specs, &scene.truth, spec.seed, spec.duration),
+        options: RunOptions {
+            steps: scene.steps(),
+            dt: spec.dt,
+            stop_on_floor: !request.through_floor,
+        },
+    })
+}
