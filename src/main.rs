@@ -254,6 +254,9 @@ enum Command {
         #[arg(long, value_name = "T,FORCE_N,DURATION_S[,AZIMUTH_DEG]", value_parser = push_arg,
               allow_hyphen_values = true)]
         push: Vec<cubli::sim::DisturbanceSpec>,
+        /// Print the summary as one JSON object on standard output, and nothing else there.
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         large: LargeArgs,
     },
@@ -402,6 +405,31 @@ fn emit(text: &str) {
     }
 }
 
+/// One line of the summary for a disturbance.
+fn disturbance_line(d: &cubli::record::recovery::DisturbanceOutcome) -> String {
+    let time = |t: Option<f64>| {
+        t.map(|t| format!("{t:.3} s"))
+            .unwrap_or_else(|| "never".into())
+    };
+    format!(
+        "disturbance:    {} at {:.3} s: {}; back within 2 % of its peak after {}, within 0.5 deg \
+         after {}; peak error {:.3} deg, tilt {:.3} deg, wheel {:.1} rad/s, current {:.2} A\n",
+        d.label,
+        d.start_s,
+        if d.recovered {
+            "recovered"
+        } else {
+            "not recovered"
+        },
+        time(d.recovery_time_s),
+        time(d.recovery_time_0_5deg_s),
+        d.peak_error_deg,
+        d.peak_tilt_deg,
+        d.peak_wheel_speed_rad_s,
+        d.peak_current_a
+    )
+}
+
 fn note(text: &str) {
     eprintln!("note: {text}");
 }
@@ -443,6 +471,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             ghost,
             realtime,
             push,
+            json,
             large,
         } => {
             let scene = load(scene.as_deref())?;
@@ -500,24 +529,38 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 recording,
                 disturbances: push,
             };
-            emit(&format!(
-                "scene {} on the {} plant under {}\n",
-                scene.source,
-                kind.name(),
-                spec.kind().name()
-            ));
+            let controller_text = if spec == cubli::control::ControllerSpec::default() {
+                "no controller (open loop at 0 V)".to_string()
+            } else {
+                spec.kind().name().to_string()
+            };
+            if !json {
+                emit(&format!(
+                    "scene {} on the {} plant under {controller_text}\n",
+                    scene.source,
+                    kind.name(),
+                ));
+            }
             let report = experiment::run_scene(&scene, &request)?;
             for n in &report.notices {
                 note(n);
             }
-            emit(&report.summary.to_string());
-            if let Some(path) = csv {
-                emit(&format!("trajectory:     {}\n", path.display()));
-            }
-            if let Some(path) = report.recording {
-                emit(&format!("recording:      {}\n", path.display()));
-                if path.is_file() {
-                    emit(&format!("open it with:   rerun {}\n", path.display()));
+            if json {
+                emit(&report.to_json(&scene, kind, spec.kind(), csv.as_deref()));
+                emit("\n");
+            } else {
+                emit(&report.summary.to_string());
+                for d in &report.disturbances {
+                    emit(&disturbance_line(d));
+                }
+                if let Some(path) = &csv {
+                    emit(&format!("trajectory:     {}\n", path.display()));
+                }
+                if let Some(path) = &report.recording {
+                    emit(&format!("recording:      {}\n", path.display()));
+                    if path.is_file() {
+                        emit(&format!("open it with:   rerun {}\n", path.display()));
+                    }
                 }
             }
             if let Some(e) = report.non_finite {

@@ -171,6 +171,7 @@ impl Crosscheck {
             log_every: request.log_every,
             realtime: false,
             with_controller: self.rapier.records.iter().any(|r| r.telemetry.is_some()),
+            ..RecorderOptions::default()
         };
         let mut recorder = RerunRecorder::new(
             &self.model,

@@ -5,8 +5,10 @@ use std::path::PathBuf;
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
+use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
+use crate::record::recovery::{DisturbanceOutcome, Recovery};
 use crate::record::viewer::{
     FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
 };
@@ -52,6 +54,8 @@ pub struct RunRequest {
 /// What a run produced.
 pub struct RunReport {
     pub summary: Summary,
+    /// How the cube took each disturbance.
+    pub disturbances: Vec<DisturbanceOutcome>,
     /// The finished Rerun recording.
     pub recording: Option<PathBuf>,
     /// What the user should be told about the live view.
@@ -105,6 +109,8 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
                 log_every: r.log_every,
                 realtime: r.realtime,
                 with_controller: spec.kind() != ControllerKind::OpenLoop,
+                measured: !scene.spec.sensor.is_ideal(),
+                disturbances: rig.disturbances.events.clone(),
             };
             Some(
                 RerunRecorder::new(
@@ -127,8 +133,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         None => None,
     };
     let mut summary = Summary::default();
+    let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference);
     let result = {
-        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary];
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut recovery];
         if let Some(c) = csv.as_mut() {
             observers.push(c);
         }
@@ -160,11 +167,79 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
     };
     Ok(RunReport {
         summary,
+        disturbances: recovery.outcomes(),
         recording,
         notices,
         recording_failure,
         non_finite,
     })
+}
+
+/// The summary as `--json` prints it: one object, SI units and degrees as named.
+#[derive(Debug, serde::Serialize)]
+pub struct JsonSummary<'a> {
+    pub scene: &'a str,
+    pub plant: &'static str,
+    pub controller: &'static str,
+    /// "completed", "fell" or "non_finite".
+    pub ending: &'static str,
+    pub fell_at_s: Option<f64>,
+    /// Where it went non-finite: time, step and what.
+    pub non_finite: Option<(f64, u64, String)>,
+    pub duration_s: f64,
+    pub final_tilt_deg: f64,
+    pub peak_tilt_deg: f64,
+    pub peak_wheel_speed_rad_s: f64,
+    pub peak_volts: f64,
+    /// Largest |E - E0 - W_motor - W_external|, J (null if non-finite).
+    pub energy_residual_j: f64,
+    pub disturbances: &'a [DisturbanceOutcome],
+    pub csv: Option<String>,
+    pub recording: Option<String>,
+}
+
+impl RunReport {
+    /// The report as one JSON object.
+    pub fn to_json(
+        &self,
+        scene: &Scene,
+        plant: PlantKind,
+        controller: ControllerKind,
+        csv: Option<&std::path::Path>,
+    ) -> String {
+        let s = &self.summary;
+        let outcome = s.outcome.as_ref();
+        let ending = outcome.map(|o| o.ending).unwrap_or(Ending::Completed);
+        let last = s.last.or(outcome.map(|o| o.final_state));
+        let json = JsonSummary {
+            scene: &scene.source,
+            plant: plant.name(),
+            controller: controller.name(),
+            ending: match ending {
+                Ending::Completed => "completed",
+                Ending::Fell { .. } => "fell",
+                Ending::NonFinite { .. } => "non_finite",
+            },
+            fell_at_s: match ending {
+                Ending::Fell { t } => Some(t),
+                _ => None,
+            },
+            non_finite: match ending {
+                Ending::NonFinite { t, step, culprit } => Some((t, step, culprit.to_string())),
+                _ => None,
+            },
+            duration_s: last.map(|l| l.t).unwrap_or(0.0),
+            final_tilt_deg: last.map(|l| frames::to_deg(l.tilt())).unwrap_or(f64::NAN),
+            peak_tilt_deg: frames::to_deg(s.max_tilt),
+            peak_wheel_speed_rad_s: s.max_wheel_speed,
+            peak_volts: s.max_volts,
+            energy_residual_j: s.max_energy_residual,
+            disturbances: &self.disturbances,
+            csv: csv.map(|p| p.display().to_string()),
+            recording: self.recording.as_ref().map(|p| p.display().to_string()),
+        };
+        serde_json::to_string_pretty(&json).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
 }
 
 /// A file name stamp of the current UTC time, `YYYYMMDDTHHMMSSZ`.

@@ -2,18 +2,26 @@
 //!
 //! Columns: t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,
 //! then tilt (rad), currents iA..iC (A), rotor torques tauA..tauC (N m), energy E (J),
-//! vertical angular momentum Lz (N m s) and motor work W (J). The volts of a row are those
-//! applied over the step that starts at that row's state.
+//! vertical angular momentum Lz (N m s) and motor work W (J); then the external torque about
+//! the pivot tau_ext_x..z (world, N m) and the external work W_ext (J), the measured attitude
+//! alpha_meas..gamma_meas (rad), the commanded volts vcA..vcC (V, before the drivers), and the
+//! attitude and tilt in degrees alpha_deg, beta_deg, gamma_deg, tilt_deg (the scenes' unit).
+//! The volts of a row are those applied over the step that starts at that row's state.
 
 use std::io::Write;
 use std::path::Path;
 
 use super::file::AtomicFile;
-use crate::model::Model;
+use crate::model::{Model, frames};
 use crate::sim::{Observer, Outcome, StepRecord};
 
 pub const HEADER: &str = "t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,\
-tilt,iA,iB,iC,tauA,tauB,tauC,E,Lz,W";
+tilt,iA,iB,iC,tauA,tauB,tauC,E,Lz,W,\
+tau_ext_x,tau_ext_y,tau_ext_z,W_ext,alpha_meas,beta_meas,gamma_meas,vcA,vcB,vcC,\
+alpha_deg,beta_deg,gamma_deg,tilt_deg";
+
+/// Number of columns.
+const COLUMNS: usize = 44;
 
 pub struct CsvRecorder {
     file: AtomicFile,
@@ -42,7 +50,7 @@ impl Observer for CsvRecorder {
         let a = s.angles();
         let m = &r.motor;
         self.row.clear();
-        let mut values = [0.0; 30];
+        let mut values = [0.0; COLUMNS];
         values[0] = s.t;
         values[1..14].copy_from_slice(&s.to_array());
         let rest = [
@@ -63,7 +71,27 @@ impl Observer for CsvRecorder {
             s.vertical_momentum(model),
             r.motor_work,
         ];
-        values[14..].copy_from_slice(&rest);
+        values[14..30].copy_from_slice(&rest);
+        let e = &r.external;
+        let seen = r.measured.angles();
+        let c = &r.commanded_volts;
+        let deg = a.map(frames::to_deg);
+        values[30..].copy_from_slice(&[
+            e.torque_about_pivot.x,
+            e.torque_about_pivot.y,
+            e.torque_about_pivot.z,
+            e.work,
+            seen.x,
+            seen.y,
+            seen.z,
+            c.x,
+            c.y,
+            c.z,
+            deg.x,
+            deg.y,
+            deg.z,
+            frames::to_deg(s.tilt()),
+        ]);
         for (k, v) in values.iter().enumerate() {
             if k > 0 {
                 self.row.push(',');

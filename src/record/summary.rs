@@ -19,7 +19,7 @@ pub struct Summary {
     pub initial: Option<CubeState>,
     pub initial_energy: f64,
     pub initial_momentum: f64,
-    /// Largest |E - E0 - W|, J.
+    /// Largest |E - E0 - W|, J, W the work of the motors and of the external disturbances.
     pub max_energy_residual: f64,
     /// Largest |Lz - Lz0|, N m s.
     pub max_momentum_drift: f64,
@@ -63,7 +63,7 @@ impl Observer for Summary {
         }
         self.max_wheel_speed = self.max_wheel_speed.max(s.wheel_speed.amax());
         self.max_volts = self.max_volts.max(r.motor.volts.amax());
-        let residual = (energy - self.initial_energy - r.motor_work).abs();
+        let residual = (energy - self.initial_energy - r.motor_work - r.external.work).abs();
         self.max_energy_residual = max_or_nan(self.max_energy_residual, residual);
         self.max_momentum_drift = max_or_nan(
             self.max_momentum_drift,

@@ -19,6 +19,8 @@ pub const WHEEL_RADIUS_FRACTION: f64 = 0.28;
 pub const WHEEL_THICKNESS_FRACTION: f64 = 0.06;
 /// Length of a torque arrow per N m, m.
 pub const TORQUE_ARROW_SCALE: f64 = 0.1;
+/// Length of a push arrow per newton, m.
+pub const PUSH_ARROW_SCALE: f64 = 0.01;
 /// Length of the gravity arrow, m.
 pub const GRAVITY_ARROW_LENGTH: f64 = 0.1;
 
@@ -59,7 +61,7 @@ fn three(path: &'static str, labels: [&str; 3], unit: &str, colours: [u32; 3]) -
 }
 
 /// Every time series a run records, in the order of [`super::Row`]'s values.
-pub fn series(with_controller: bool) -> Vec<SeriesSpec> {
+pub fn series(with_controller: bool, measured: bool) -> Vec<SeriesSpec> {
     let wheels = ["A", "B", "C"];
     let mut s = vec![
         three("plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
@@ -115,6 +117,14 @@ pub fn series(with_controller: bool) -> Vec<SeriesSpec> {
             AXES,
             "N m s/rad",
             AXIS_COLOURS,
+        ));
+    }
+    if measured {
+        s.push(three(
+            "plots/attitude/measured",
+            ["alpha measured", "beta measured", "gamma measured"],
+            "deg",
+            [0xA0_20_20_FF, 0x20_70_20_FF, 0x20_40_A0_FF],
         ));
     }
     s

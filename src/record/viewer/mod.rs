@@ -19,6 +19,7 @@ use crate::control::Reference;
 use crate::model::{CubeState, Model, frames};
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
+use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 use layout::{SeriesSpec, f32x3, quat};
 pub use sinks::{DEFAULT_URL, Live};
@@ -64,6 +65,7 @@ impl Ghost {
 }
 
 /// How to record.
+#[derive(Debug, Clone, Default)]
 pub struct RecorderOptions {
     /// Record every n-th step (1: all).
     pub log_every: u64,
@@ -71,6 +73,10 @@ pub struct RecorderOptions {
     pub realtime: bool,
     /// Log the controller's internals (e, ec, gains).
     pub with_controller: bool,
+    /// Log the measured attitude beside the true one (the sensors are not perfect).
+    pub measured: bool,
+    /// The run's disturbances, in the order of [`crate::sim::ExternalRecord::active`].
+    pub disturbances: Vec<Event>,
 }
 
 /// Rows of one chunk, column by column.
@@ -84,6 +90,9 @@ struct Buffers {
     rotors: [Vec<rerun::Quaternion>; 3],
     torque_vectors: Vec<[f32; 3]>,
     gravity_origins: Vec<[f32; 3]>,
+    /// Push arrows in B: origin (the point) and vector, zero when no push acts.
+    push_origins: Vec<[f32; 3]>,
+    push_vectors: Vec<[f32; 3]>,
     ghosts: Vec<(Vec<rerun::Quaternion>, [Vec<rerun::Quaternion>; 3])>,
 }
 
@@ -111,6 +120,8 @@ struct Layout {
     specs: Vec<SeriesSpec>,
     /// Entity roots of the ghosts.
     ghost_roots: Vec<String>,
+    /// Whether pushes are drawn.
+    pushes: bool,
 }
 
 /// One thing to log, built once and sent to the file and the live viewer alike.
@@ -125,7 +136,14 @@ enum Message {
         text: String,
     },
     /// A chunk of rows.
-    Rows(Buffers),
+    Rows(Box<Buffers>),
+    /// A label on an entity from a step on (a failed motor on its wheel); `None` clears it.
+    Mark {
+        step: u64,
+        t: f64,
+        path: String,
+        label: Option<String>,
+    },
 }
 
 /// The Rerun observer of a run.
@@ -140,6 +158,8 @@ pub struct RerunRecorder {
     records_seen: usize,
     energy0: Option<f64>,
     saturated: bool,
+    /// Disturbances acting at the last record (bits).
+    active: u64,
     started: Instant,
     /// Things the user should be told once (viewer missing, viewer gone).
     pub notices: Vec<String>,
@@ -173,6 +193,25 @@ impl Layout {
                 )
             }
             Message::Rows(b) => self.send_rows(rec, b),
+            Message::Mark {
+                step,
+                t,
+                path,
+                label,
+            } => {
+                rec.set_time_sequence("step", *step as i64);
+                rec.set_duration_secs("sim_time", *t);
+                match label {
+                    Some(text) => rec.log(
+                        path.as_str(),
+                        &rerun::Points3D::new([[0.0f32, 0.0, 0.0]])
+                            .with_radii([0.012])
+                            .with_colors([0xFF_20_20_FF])
+                            .with_labels([text.as_str()]),
+                    ),
+                    None => rec.log(path.as_str(), &rerun::Clear::flat()),
+                }
+            }
         }
     }
 
@@ -195,6 +234,14 @@ impl Layout {
                 .with_colors([0x30_30_30_FF])
                 .with_labels(["g"]),
         )?;
+        if self.pushes {
+            rec.log_static(
+                format!("{CUBE}/push"),
+                &rerun::Arrows3D::from_vectors([[0.0f32; 3]])
+                    .with_colors([0xE0_80_00_FF])
+                    .with_labels(["push"]),
+            )?;
+        }
         Ok(())
     }
 
@@ -240,6 +287,16 @@ impl Layout {
                 .with_origins(b.gravity_origins.iter().copied())
                 .columns_of_unit_batches()?,
         )?;
+        if self.pushes {
+            rec.send_columns(
+                format!("{CUBE}/push"),
+                times.clone(),
+                rerun::Arrows3D::update_fields()
+                    .with_origins(b.push_origins.iter().copied())
+                    .with_vectors(b.push_vectors.iter().copied())
+                    .columns_of_unit_batches()?,
+            )?;
+        }
         for (root, gb) in self.ghost_roots.iter().zip(&b.ghosts) {
             rec.send_columns(root.as_str(), times.clone(), rotation(&gb.0)?)?;
             for (j, name) in ["A", "B", "C"].iter().enumerate() {
@@ -278,7 +335,7 @@ impl RerunRecorder {
                 .map(|d| d.as_nanos())
                 .unwrap_or(0)
         );
-        let mut specs = layout::series(options.with_controller);
+        let mut specs = layout::series(options.with_controller, options.measured);
         for g in &ghosts {
             specs.push(SeriesSpec {
                 path: g.difference_path(),
@@ -318,6 +375,10 @@ impl RerunRecorder {
             model: model.clone(),
             ghost_roots: ghosts.iter().map(Ghost::root).collect(),
             specs,
+            pushes: options
+                .disturbances
+                .iter()
+                .any(|e| e.push_at(&UnitQuaternion::identity()).is_some()),
         });
         let buffers = Buffers::new(&layout);
         let mut recorder = Self {
@@ -331,6 +392,7 @@ impl RerunRecorder {
             records_seen: 0,
             energy0: None,
             saturated: false,
+            active: 0,
             started: Instant::now(),
             notices,
             saved: None,
@@ -403,6 +465,9 @@ impl RerunRecorder {
                 put(&[t.gains[0][g], t.gains[1][g], t.gains[2][g]]);
             }
         }
+        if self.options.measured {
+            put(r.measured.angles().map(deg).as_slice());
+        }
         let k = self.records_seen;
         for g in &self.ghosts {
             let gs = g.state(r, k).unwrap_or(*s);
@@ -422,6 +487,17 @@ impl RerunRecorder {
             b.torque_vectors.push(f32x3(&felt));
         }
         b.gravity_origins.push(f32x3(&(s.q * model.r_c)));
+        if self.layout.pushes {
+            let (origin, vector) = match r.external.push {
+                Some((force, point)) => (
+                    point,
+                    s.q.inverse_transform_vector(&force) * layout::PUSH_ARROW_SCALE,
+                ),
+                None => (Vector3::zeros(), Vector3::zeros()),
+            };
+            b.push_origins.push(f32x3(&origin));
+            b.push_vectors.push(f32x3(&vector));
+        }
         for (g, gb) in self.ghosts.iter().zip(b.ghosts.iter_mut()) {
             let gs = g.state(r, k).unwrap_or(*s);
             gb.0.push(quat(&gs.q));
@@ -438,7 +514,43 @@ impl RerunRecorder {
         }
         let fresh = Buffers::new(&self.layout);
         let rows = std::mem::replace(&mut self.buffers, fresh);
-        self.emit(Message::Rows(rows));
+        self.emit(Message::Rows(Box::new(rows)));
+    }
+
+    /// Events when a disturbance starts or ends, and a failed motor's mark on its wheel.
+    fn watch_disturbances(&mut self, r: &StepRecord) {
+        let now = r.external.active;
+        let changed = now ^ self.active;
+        if changed == 0 {
+            return;
+        }
+        let events = self.options.disturbances.clone();
+        for (k, e) in events.iter().enumerate().take(64) {
+            if changed & (1 << k) == 0 {
+                continue;
+            }
+            let starting = now & (1 << k) != 0;
+            if e.kind == "impulse" && !starting {
+                continue;
+            }
+            let text = format!(
+                "t = {:.3} s: {} {}",
+                r.state.t,
+                e.label,
+                if starting { "starts" } else { "ends" }
+            );
+            self.event(r.step, r.state.t, "WARN", text);
+            if let Some((wheel, _)) = e.failed_wheel() {
+                let name = ["A", "B", "C"][wheel];
+                self.emit(Message::Mark {
+                    step: r.step,
+                    t: r.state.t,
+                    path: format!("{CUBE}/wheel_{name}/fault"),
+                    label: starting.then(|| e.label.clone()),
+                });
+            }
+        }
+        self.active = now;
     }
 
     fn watch_saturation(&mut self, r: &StepRecord) {
@@ -471,6 +583,7 @@ impl Observer for RerunRecorder {
             self.push_row(r);
         }
         self.watch_saturation(r);
+        self.watch_disturbances(r);
         self.records_seen += 1;
         if self.buffers.steps.len() >= CHUNK_ROWS {
             self.flush();
