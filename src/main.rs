@@ -436,7 +436,12 @@ fn note(text: &str) {
 
 /// Reads the scene (or the embedded default) and prints its warnings.
 fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
-    let scene = scene::load_or_default(path)?;
+    load_for(path, None)
+}
+
+/// [`load`] with the duration (s) the command line gives instead of the scene's.
+fn load_for(path: Option<&Path>, duration: Option<f64>) -> Result<scene::Scene, Error> {
+    let scene = scene::load_with_duration(path, duration)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -474,11 +479,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             json,
             large,
         } => {
-            let scene = load(scene.as_deref())?;
-            let scene = match duration {
-                Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
-                None => scene,
-            };
+            let scene = load_for(scene.as_deref(), duration)?;
             if let Some(p) = push.iter().find(|p| p.start() >= scene.spec.duration) {
                 return Err(Error::Usage(format!(
                     "--push starts at {} s, at or after the end of the run ({} s)",
@@ -644,8 +645,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             duration,
             large,
         } => {
-            let scene = load(scene.as_deref())?;
-            let scene = scene.with_duration(duration).map_err(Error::Usage)?;
+            let scene = load_for(scene.as_deref(), Some(duration))?;
             let spec = scene.controller_spec(None);
             let work = budget::Work::runs(&scene, scene.spec.plant, &spec, 2)
                 .recording(&std::env::temp_dir().join("bench.rrd"), scene.steps() + 1);

@@ -171,13 +171,17 @@ impl Scene {
     }
 
     /// The same scene with another duration (s), checked by the scene's own rules; the error
-    /// names the command-line option.
+    /// names the command-line option, or the field the new duration breaks.
     pub fn with_duration(&self, duration: f64) -> Result<Scene, String> {
         let mut scene = self.clone();
         scene.spec.duration = duration;
         match validate(&scene.spec) {
             Err((field, rule)) if field == "duration" => Err(format!("--duration {rule}")),
-            _ => Ok(scene),
+            Err((field, rule)) => Err(format!(
+                "{}: field `{field}`: {rule} (with --duration {duration})",
+                self.source
+            )),
+            Ok(()) => Ok(scene),
         }
     }
 
@@ -276,6 +280,8 @@ pub enum SceneError {
         rule: String,
         line: Option<usize>,
     },
+    /// A command-line value that overrides a scene field breaks the field's rule.
+    Option { option: String, rule: String },
 }
 
 impl fmt::Display for SceneError {
@@ -299,6 +305,7 @@ impl fmt::Display for SceneError {
                 Some(line) => write!(f, "{source}:{line}: field `{field}`: {rule}"),
                 None => write!(f, "{source}: field `{field}` (default value): {rule}"),
             },
+            SceneError::Option { option, rule } => write!(f, "{option} {rule}"),
         }
     }
 }
@@ -307,9 +314,21 @@ impl std::error::Error for SceneError {}
 
 /// Reads and validates a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let mut scene = parse(&read_text(path)?, &path.display().to_string())?;
-    scene.files.insert(0, path.to_path_buf());
-    Ok(scene)
+    load_with_duration(Some(path), None)
+}
+
+/// Reads and validates the scene in `path` (the embedded default when `None`), with its
+/// duration replaced by `duration` (s, from the command line) before it is checked, so that
+/// every rule that depends on the length of the run sees the length that will run.
+pub fn load_with_duration(path: Option<&Path>, duration: Option<f64>) -> Result<Scene, SceneError> {
+    match path {
+        Some(p) => {
+            let mut scene = parse_with(&read_text(p)?, &p.display().to_string(), duration)?;
+            scene.files.insert(0, p.to_path_buf());
+            Ok(scene)
+        }
+        None => parse_with(DEFAULT_SCENE, DEFAULT_SCENE_NAME, duration),
+    }
 }
 
 /// The text of a scene or rule file; a UTF-8 byte-order mark at its start is skipped.
@@ -326,10 +345,7 @@ fn read_text(path: &Path) -> Result<String, SceneError> {
 
 /// Reads the scene in `path`, or the embedded default scene when `path` is `None`.
 pub fn load_or_default(path: Option<&Path>) -> Result<Scene, SceneError> {
-    match path {
-        Some(p) => load(p),
-        None => parse(DEFAULT_SCENE, DEFAULT_SCENE_NAME),
-    }
+    load_with_duration(path, None)
 }
 
 fn ron_options() -> ron::Options {
@@ -363,15 +379,30 @@ fn read_ron<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<
 
 /// Parses and validates scene text; `source` names it in messages.
 pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
+    parse_with(text, source, None)
+}
+
+/// [`parse`] with the duration replaced by `duration` (s) from the command line.
+pub fn parse_with(text: &str, source: &str, duration: Option<f64>) -> Result<Scene, SceneError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let spec: SceneSpec = read_ron(text, source)?;
+    let mut spec: SceneSpec = read_ron(text, source)?;
     let invalid = |field: &str, rule: String| SceneError::Invalid {
         source: source.to_string(),
         field: field.to_string(),
         line: locate_field(text, field),
         rule,
     };
-    validate(&spec).map_err(|(field, rule)| invalid(&field, rule))?;
+    if let Some(d) = duration {
+        spec.duration = d;
+    }
+    validate(&spec).map_err(|(field, rule)| match duration {
+        Some(_) if field == "duration" => SceneError::Option {
+            option: "--duration".into(),
+            rule,
+        },
+        Some(d) => invalid(&field, format!("{rule} (with --duration {d})")),
+        None => invalid(&field, rule),
+    })?;
     let model =
         Model::new(spec.params).map_err(|e| invalid(&format!("params.{}", e.field), e.rule))?;
     let truth = if spec.true_params.is_empty() {

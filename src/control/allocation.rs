@@ -47,12 +47,15 @@ pub fn rotor_torques_without(
     tau
 }
 
-/// The largest s in [0, 1] such that the torques s tau are within the driver current limit
-/// and need volts within [-v_max, v_max] at wheel speeds `wheel_speed` (rad/s); 0 when no
-/// such s exists (a wheel beyond its no-load speed asked to drive).
+/// The scale s of the torques s tau: 1 if the volts that needs, within [-v_max, v_max] at
+/// wheel speeds `wheel_speed` (rad/s), and the driver current limit allow it; otherwise the
+/// value nearest 1 that both ends of the voltage range allow (above 1 when a wheel beyond its
+/// no-load speed must brake harder than asked: the direction is kept). A wheel that cannot
+/// follow the direction at all (beyond its no-load speed and asked to drive) is left out; the
+/// caller holds it at the supply limit nearest its back-EMF.
 pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> f64 {
     let p = &model.params;
-    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     for j in 0..3 {
         let drive = p.rm / p.kt * tau[j];
         if drive == 0.0 {
@@ -65,20 +68,19 @@ pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f
         } else {
             (-p.v_max - emf, p.v_max - emf)
         };
-        hi = hi.min((upper / drive).max(0.0));
+        if upper / drive < 0.0 {
+            continue;
+        }
+        hi = hi.min(upper / drive);
         lo = lo.max(lower / drive);
         if let Some(i_max) = p.i_max {
             hi = hi.min(p.kt * i_max / tau[j].abs());
         }
-        if upper / drive < 0.0 {
-            // Even s = 0 needs more than the supply: no scale keeps the direction.
-            return 0.0;
-        }
     }
     if lo > hi {
-        return 0.0;
+        return hi.min(1.0);
     }
-    hi.clamp(0.0, 1.0)
+    1.0f64.clamp(lo, hi)
 }
 
 /// Wheel voltages (V) that produce `body_torque` (N m) on the cube at the measured wheel

@@ -4,6 +4,7 @@ mod alloc_count;
 mod cli;
 mod common;
 mod control;
+mod disturbances;
 mod hardening;
 mod physics;
 mod recording;
