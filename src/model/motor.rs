@@ -94,6 +94,15 @@ impl Motors {
         }
     }
 
+    /// True when no motor has a fault (the plain motor law of eq. 8 applies).
+    #[inline(always)]
+    pub fn is_healthy(&self) -> bool {
+        self.wiring == [Wiring::Normal; 3]
+            && self.constant_factor == [1.0; 3]
+            && self.viscous == [0.0; 3]
+            && self.coulomb == [0.0; 3]
+    }
+
     /// The volts the drivers apply for commanded volts: clipped to the supply limit, then
     /// rounded to the PWM's levels.
     pub fn apply(&self, commanded: &Vector3<f64>) -> Vector3<f64> {
@@ -109,7 +118,25 @@ impl Motors {
 
     /// What the motors do for applied volts `volts` at wheel speeds `wheel_speed` (rad/s): the
     /// rotor torque includes the bearing friction, the current is the armature's.
+    #[inline(always)]
     pub fn drive(&self, volts: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> MotorOutput {
+        if self.is_healthy() {
+            let mut current = (volts - self.kb * wheel_speed) / self.rm;
+            if let Some(i_max) = self.i_max {
+                current = current.map(|i| i.clamp(-i_max, i_max));
+            }
+            return MotorOutput {
+                volts: *volts,
+                current,
+                torque: self.kt * current,
+            };
+        }
+        self.drive_with_faults(volts, wheel_speed)
+    }
+
+    /// [`Motors::drive`] for motors with faults, wheel by wheel.
+    #[inline(never)]
+    fn drive_with_faults(&self, volts: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> MotorOutput {
         let mut out = MotorOutput::default();
         for j in 0..3 {
             let (kt, kb) = if self.constant_factor[j] == 1.0 {

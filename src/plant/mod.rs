@@ -51,6 +51,7 @@ pub struct Wrench {
 }
 
 impl Wrench {
+    #[inline]
     pub fn is_zero(&self) -> bool {
         self.force == Vector3::zeros() && self.torque == Vector3::zeros()
     }

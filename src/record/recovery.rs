@@ -126,6 +126,9 @@ impl Recovery {
 
 impl Observer for Recovery {
     fn observe(&mut self, _model: &Model, r: &StepRecord) -> std::io::Result<()> {
+        if self.events.is_empty() {
+            return Ok(());
+        }
         let s = &r.state;
         let reference = frames::quat_from_angles(&self.reference.at(s.t));
         let z = nalgebra::Vector3::z();
