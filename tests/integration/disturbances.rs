@@ -484,3 +484,103 @@ fn bad_disturbances_name_the_file_line_and_field() {
     let o = cubli(&["run", "scenes/passive-fall.ron", "--no-rerun"]);
     assert!(text(&o).0.contains("no controller (open loop at 0 V)"));
 }
+
+#[test]
+fn a_tilted_floor_turns_gravity_alike_in_the_engine_and_the_exact_model() {
+    // Upright at rest on a floor that tilts 2 deg about world x over 0.05 s: the cube falls
+    // away from upright as the slope pulls it.
+    let scene = scene_text(
+        "(\n  duration: 0.3,\n  disturbances: [Tilt(start: 0.0, angles_deg: (2.0, 0.0), ramp: 0.05)],\n)",
+    );
+    let exact = states(&trajectory(&scene, PlantKind::Exact));
+    let rapier = states(&trajectory(&scene, PlantKind::Rapier));
+    let paper = states(&trajectory(&scene, PlantKind::Paper));
+    let fell = exact.last().unwrap().tilt().to_degrees();
+    let diff = max_attitude_difference_deg(&exact, &rapier);
+    let paper_diff = max_attitude_difference_deg(&exact, &paper);
+    eprintln!(
+        "tilted floor: tilt after 0.3 s {fell:.3} deg; rapier vs exact {diff:.5} deg, paper {paper_diff:.4} deg"
+    );
+    assert!(fell > 1.0, "{fell}");
+    assert!(diff < 0.1, "{diff}");
+    assert!(paper_diff < 0.05 * fell, "{paper_diff}");
+}
+
+#[test]
+fn random_pushes_follow_the_seed_and_the_rate() {
+    let model = Model::default();
+    let spec = |seed| {
+        let s = scene_text(&format!(
+            "(\n  duration: 100.0,\n  seed: {seed},\n  disturbances: [RandomPushes(start: 0.0, rate: 2.0, force: (1.0, 3.0), duration: (0.05, 0.1))],\n)"
+        ));
+        sim::Disturbances::new(&s.spec.disturbances, &model, s.spec.seed, s.spec.duration).events
+    };
+    let a = spec(4);
+    assert_eq!(a, spec(4));
+    assert_ne!(a, spec(5));
+    // Poisson arrivals at 2 per s over 100 s: 200 +- 3 sigma (42).
+    assert!((158..=242).contains(&a.len()), "{} pushes", a.len());
+    assert!(a.windows(2).all(|w| w[0].start < w[1].start));
+    for e in &a {
+        let (f, _) = e.push_at(&nalgebra::UnitQuaternion::identity()).unwrap();
+        assert!((1.0..=3.0).contains(&f.norm()) && f.z == 0.0);
+        assert!((0.05..=0.1).contains(&(e.end - e.start)));
+    }
+}
+
+#[test]
+fn drivers_delay_round_and_sag_the_volts_and_the_controller_can_run_slower() {
+    let scene = |extra: &str| balance_with(extra).with_duration(0.2).unwrap();
+    let plain = trajectory(&scene(""), PlantKind::Exact);
+    // A delay of 4 steps: the volts applied at step k were commanded at step k - 4.
+    let delayed = trajectory(&scene("    actuator: (delay_steps: 4),"), PlantKind::Exact);
+    let r = &delayed.records;
+    for k in 0..r.len() - 1 {
+        let expected = if k >= 4 {
+            r[k - 4].commanded_volts.map(|v| v.clamp(-24.0, 24.0))
+        } else {
+            Vector3::zeros()
+        };
+        assert_eq!(r[k].motor.volts, expected, "step {k}");
+    }
+    // A 9-level PWM over +-24 V: only multiples of 6 V reach the motors.
+    let pwm = trajectory(&scene("    actuator: (pwm_levels: 9),"), PlantKind::Exact);
+    assert!(
+        pwm.records
+            .iter()
+            .all(|r| r.motor.volts.iter().all(|v| (v / 6.0).fract() == 0.0))
+    );
+    // The supply sags to 12 V at 0.1 s.
+    let sag = trajectory(
+        &scene("    disturbances: [Supply(start: 0.1, v_max: 12.0)],"),
+        PlantKind::Exact,
+    );
+    for rec in &sag.records {
+        let limit = if rec.state.t >= 0.1 - 1e-9 {
+            12.0
+        } else {
+            24.0
+        };
+        assert!(
+            rec.motor.volts.amax() <= limit,
+            "{} V at {} s",
+            rec.motor.volts.amax(),
+            rec.state.t
+        );
+    }
+    assert!(
+        sag.records
+            .iter()
+            .any(|r| r.state.t < 0.1 && r.motor.volts.amax() > 12.0)
+    );
+    // The controller every 5th step: its command is held for 5 steps.
+    let slow = trajectory(&scene("    control_every: 5,"), PlantKind::Exact);
+    for (k, rec) in slow.records.iter().enumerate().take(slow.records.len() - 1) {
+        let first = &slow.records[k - k % 5];
+        assert_eq!(rec.commanded_volts, first.commanded_volts, "step {k}");
+    }
+    assert_ne!(
+        plain.records[3].commanded_volts,
+        slow.records[3].commanded_volts
+    );
+}

@@ -194,3 +194,66 @@ fn a_truncated_recording_fails_verification() {
     assert!(verify_rrd(&save).is_ok());
     assert!(verify_rrd(&cut).is_err());
 }
+
+/// Texts of the `events` entity, in order.
+fn event_texts(chunks: &[Chunk]) -> Vec<String> {
+    let component = rerun::TextLog::descriptor_text().component;
+    let mut out = Vec::new();
+    for c in chunks.iter().filter(|c| !c.is_static()) {
+        for texts in c.iter_slices::<String>(component) {
+            out.extend(texts.iter().map(|t| t.to_string()));
+        }
+    }
+    out
+}
+
+#[test]
+fn disturbances_show_in_the_recording() {
+    let dir = scratch("rrd-disturbances");
+    let save = dir.join("pushed.rrd");
+    let scene = scene::parse(
+        "(\n  plant: Exact,\n  duration: 0.4,\n  initial: (attitude_deg: (0.5, 0.0, 0.0)),\n  sensor: (attitude: (noise: 0.05)),\n  disturbances: [\n    Push(start: 0.1, duration: 0.1, force: (1.0, 0.0, 0.0)),\n    Motor(wheel: B, start: 0.2, fault: Open),\n  ],\n)",
+        "pushed",
+    )
+    .unwrap();
+    let request = RunRequest {
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(&scene, &request).unwrap();
+    let entities = read_back(&save);
+    for path in [
+        "world/cube/push",
+        "world/cube/wheel_B/fault",
+        "plots/attitude/measured",
+    ] {
+        assert!(entities.contains_key(path), "{path} missing");
+    }
+    let events = event_texts(&entities["events"]);
+    for needle in [
+        "push of 1.000 N for 0.1 s starts",
+        "push of 1.000 N for 0.1 s ends",
+        "motor B open circuit starts",
+    ] {
+        assert!(
+            events.iter().any(|e| e.contains(needle)),
+            "{needle} not in {events:?}"
+        );
+    }
+    // The measured attitude differs from the true one by the noise, not more.
+    let measured = scalars(&entities["plots/attitude/measured"]);
+    let truth = scalars(&entities["plots/attitude/angle"]);
+    let worst = measured
+        .iter()
+        .zip(&truth)
+        .map(|(m, t)| (m.1[0] - t.1[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.0 && worst < 0.5, "{worst} deg");
+}
