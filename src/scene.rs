@@ -741,7 +741,7 @@ fn validate_disturbance(field: &str, d: &DisturbanceSpec, duration: f64) -> Resu
                     non_negative(&f("fault.viscous"), *viscous)?;
                     non_negative(&f("fault.coulomb"), *coulomb)?;
                 }
-                MotorFault::Open | MotorFault::Short => {}
+                MotorFault::Open | MotorFault::Short | MotorFault::Seized => {}
             }
         }
         DisturbanceSpec::Supply {

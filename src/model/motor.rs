@@ -75,6 +75,9 @@ pub struct Motors {
     /// Bearing friction on each rotor: viscous (N m s/rad) and Coulomb (N m).
     pub viscous: [f64; 3],
     pub coulomb: [f64; 3],
+    /// Rotors seized to the cube: the plants hold their speed relative to the cube at zero
+    /// (a constraint, not a torque law; see [`crate::plant::lock`]).
+    pub seized: [bool; 3],
 }
 
 impl Motors {
@@ -91,6 +94,7 @@ impl Motors {
             constant_factor: [1.0; 3],
             viscous: [0.0; 3],
             coulomb: [0.0; 3],
+            seized: [false; 3],
         }
     }
 

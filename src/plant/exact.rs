@@ -13,7 +13,7 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::{Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, rk4};
+use super::{Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, lock, rk4};
 use crate::model::state::STATE_LEN;
 use crate::model::{CubeState, Model, MotorOutput};
 
@@ -26,6 +26,8 @@ pub struct ExactPlant {
     state: CubeState,
     work: f64,
     external_work: f64,
+    /// Rotors seized at the last step.
+    seized: [bool; 3],
 }
 
 impl ExactPlant {
@@ -36,6 +38,7 @@ impl ExactPlant {
             state: config.initial,
             work: 0.0,
             external_work: 0.0,
+            seized: [false; 3],
         }
     }
 }
@@ -100,19 +103,34 @@ fn derivative(model: &Model, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
     let quat = Quaternion::new(x[0], x[1], x[2], x[3]);
     let omega = Vector3::new(x[4], x[5], x[6]);
     let wheel_speed = Vector3::new(x[7], x[8], x[9]);
-    let tau = input.motors.drive(&input.volts, &wheel_speed).torque;
+    let mut tau = input.motors.drive(&input.volts, &wheel_speed).torque;
     // Unit quaternion only for the rotation of gravity; the raw one for q'.
     let q = UnitQuaternion::new_normalize(quat);
     let external = external_torque(&input.wrench, &q);
-    let (omega_dot, wheel_accel) = accelerations_under(
-        model,
-        &q,
-        &omega,
-        &wheel_speed,
-        &tau,
-        &input.gravity,
-        external.as_ref(),
-    );
+    let accel = |tau: &Vector3<f64>| {
+        accelerations_under(
+            model,
+            &q,
+            &omega,
+            &wheel_speed,
+            tau,
+            &input.gravity,
+            external.as_ref(),
+        )
+    };
+    let (mut omega_dot, mut wheel_accel) = accel(&tau);
+    if input.motors.seized.contains(&true) {
+        // The accelerations are affine in tau: adding the lock's torques holds the seized
+        // rotors exactly.
+        tau += lock::torques(
+            &model.m_eff_inv,
+            &model.a,
+            model.params.iw,
+            &input.motors.seized,
+            &wheel_accel,
+        );
+        (omega_dot, wheel_accel) = accel(&tau);
+    }
     let q_dot = quat * Quaternion::from_imag(omega) * 0.5;
     [
         q_dot.w,
@@ -153,6 +171,28 @@ impl Plant for ExactPlant {
     }
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        let seized = input.motors.seized;
+        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+            // The rotors stop at once; the energy they lose is work of the rotor torques.
+            let before = self.state.energy(&self.model);
+            let m = &self.model;
+            let (dw, dom) = lock::stop(
+                &m.m_eff_inv,
+                &m.a,
+                m.params.iw,
+                &seized,
+                &self.state.wheel_speed,
+            );
+            self.state.omega += dw;
+            self.state.wheel_speed += dom;
+            for j in 0..3 {
+                if seized[j] {
+                    self.state.wheel_speed[j] = 0.0;
+                }
+            }
+            self.work += self.state.energy(&self.model) - before;
+        }
+        self.seized = seized;
         if let Some(impulse) = &input.impulse {
             let before = self.state.energy(&self.model);
             let (dw, dom) = impulse_response(&self.model, &self.state.q, impulse);

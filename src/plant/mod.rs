@@ -189,6 +189,59 @@ pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, 
     )]
 }
 
+/// Seized rotors: the constraint that holds a rotor's speed relative to the cube.
+///
+/// With the cube's inverse inertia `m_inv` (the plant's own: exact or paper) and a rotor torque
+/// lambda_k added on each seized wheel k, Omega_j' = tau_j / Iw - a_j . w' changes by
+/// K lambda with K_jk = delta_jk / Iw + a_j . m_inv a_k. The lock solves K lambda = -Omega'_L
+/// for the seized set L, and at the moment of seizing the same K turns the rotors' speeds into
+/// the internal impulse that stops them.
+pub mod lock {
+    use nalgebra::{Matrix3, Vector3};
+
+    fn gain(m_inv: &Matrix3<f64>, a: &Matrix3<f64>, iw: f64, seized: &[bool; 3]) -> Matrix3<f64> {
+        let mut k = a.transpose() * m_inv * a + Matrix3::identity() / iw;
+        for j in 0..3 {
+            if !seized[j] {
+                for i in 0..3 {
+                    k[(i, j)] = if i == j { 1.0 } else { 0.0 };
+                    k[(j, i)] = if i == j { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        k
+    }
+
+    /// The rotor torques (N m) that cancel `wheel_accel` (rad/s^2) on the seized wheels.
+    pub fn torques(
+        m_inv: &Matrix3<f64>,
+        a: &Matrix3<f64>,
+        iw: f64,
+        seized: &[bool; 3],
+        wheel_accel: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let rhs = Vector3::from_fn(|j, _| if seized[j] { -wheel_accel[j] } else { 0.0 });
+        gain(m_inv, a, iw, seized)
+            .try_inverse()
+            .map(|k| k * rhs)
+            .unwrap_or_default()
+    }
+
+    /// The jump (dw, dOmega) that stops the seized wheels spinning at `wheel_speed`.
+    pub fn stop(
+        m_inv: &Matrix3<f64>,
+        a: &Matrix3<f64>,
+        iw: f64,
+        seized: &[bool; 3],
+        wheel_speed: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let impulse = torques(m_inv, a, iw, seized, wheel_speed);
+        let dw = -(m_inv * (a * impulse));
+        let dom = impulse / iw - a.transpose() * dw;
+        (dw, dom)
+    }
+}
+
 /// One classic RK4 step of `x' = f(x)` over `dt` for a state held in a fixed-size array.
 pub(crate) fn rk4<const N: usize>(
     x: &[f64; N],

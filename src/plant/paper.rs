@@ -18,7 +18,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{Plant, PlantConfig, PlantInput, PlantKind, rk4};
+use super::{Plant, PlantConfig, PlantInput, PlantKind, lock, rk4};
 use crate::model::{CubeState, Model, MotorOutput, frames};
 
 /// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work,
@@ -32,6 +32,8 @@ pub struct PaperPlant {
     x: [f64; N],
     /// Inverse of diag(Iy - Iw, Ix - Iw, Iz - Iw).
     inertia_inv: Matrix3<f64>,
+    /// Rotors seized at the last step.
+    seized: [bool; 3],
 }
 
 impl PaperPlant {
@@ -55,6 +57,7 @@ impl PaperPlant {
             t: s.t,
             x,
             inertia_inv,
+            seized: [false; 3],
         }
     }
 
@@ -90,13 +93,22 @@ impl PaperPlant {
         let angles = Vector3::new(x[0], x[1], x[2]);
         let rates = Vector3::new(x[3], x[4], x[5]);
         let wheel_speed = Vector3::new(x[9], x[10], x[11]);
-        let tau = input.motors.drive(&input.volts, &wheel_speed).torque;
+        let mut tau = input.motors.drive(&input.volts, &wheel_speed).torque;
         let (mut q_dd, mut theta_dd) = self.accelerations(&angles, &tau);
         let external = self.external(input, &angles);
         if let Some(t) = &external {
             let extra = self.inertia_inv * t;
             q_dd += extra;
             theta_dd -= self.model.a.transpose() * extra;
+        }
+        if input.motors.seized.contains(&true) {
+            let a = &self.model.a;
+            let iw = self.model.params.iw;
+            let held = lock::torques(&self.inertia_inv, a, iw, &input.motors.seized, &theta_dd);
+            let dq = -(self.inertia_inv * (a * held));
+            q_dd += dq;
+            theta_dd += held / iw - a.transpose() * dq;
+            tau += held;
         }
         let mut d = [0.0; N];
         d[0..3].copy_from_slice(&x[3..6]);
@@ -130,6 +142,28 @@ impl Plant for PaperPlant {
     }
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        let seized = input.motors.seized;
+        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+            let before = self.state().energy(&self.model);
+            let speeds = Vector3::new(self.x[9], self.x[10], self.x[11]);
+            let (dq, dtheta) = lock::stop(
+                &self.inertia_inv,
+                &self.model.a,
+                self.model.params.iw,
+                &seized,
+                &speeds,
+            );
+            for k in 0..3 {
+                self.x[3 + k] += dq[k];
+                self.x[9 + k] = if seized[k] {
+                    0.0
+                } else {
+                    self.x[9 + k] + dtheta[k]
+                };
+            }
+            self.x[12] += self.state().energy(&self.model) - before;
+        }
+        self.seized = seized;
         if let Some(impulse) = &input.impulse {
             let before = self.state().energy(&self.model);
             let q = frames::quat_from_angles(&Vector3::new(self.x[0], self.x[1], self.x[2]));

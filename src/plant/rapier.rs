@@ -15,7 +15,7 @@ use nalgebra::{Matrix3, Quaternion, SymmetricEigen, UnitQuaternion, Vector3};
 use rapier3d_f64::math::{Rotation, Vector};
 use rapier3d_f64::prelude::*;
 
-use super::{Plant, PlantConfig, PlantInput, PlantKind};
+use super::{Plant, PlantConfig, PlantInput, PlantKind, lock};
 use crate::model::{CubeState, Model, MotorOutput};
 
 /// Wheel mass as a fraction of the total mass. Any axisymmetric rotor gives the same dynamics
@@ -153,6 +153,8 @@ pub struct RapierPlant {
     work: f64,
     external_work: f64,
     dt: f64,
+    /// Rotors seized at the last step.
+    seized: [bool; 3],
 }
 
 impl RapierPlant {
@@ -226,6 +228,7 @@ impl RapierPlant {
             work: 0.0,
             external_work: 0.0,
             dt: config.dt,
+            seized: [false; 3],
         };
         plant.set_initial_state(&config.initial);
         Ok(plant)
@@ -264,6 +267,23 @@ impl RapierPlant {
         mb.forward_kinematics(bodies, true);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
         self.state = self.read_state(s.t);
+    }
+
+    /// Sets the body rates (in B, rad/s) and the wheel speeds (rad/s) of the multibody.
+    fn set_velocities(&mut self, omega: &Vector3<f64>, wheel_speed: &Vector3<f64>) {
+        let t = self.state.t;
+        let omega_world = self.state.q * omega;
+        let bodies = &self.world.bodies;
+        if let Some((mb, _)) = self.world.multibody_joints.get_mut(self.cube_joint) {
+            let mut vel = mb.generalized_velocity_mut();
+            for i in 0..3 {
+                vel[i] = omega_world[i];
+                vel[3 + i] = wheel_speed[i];
+            }
+            mb.forward_kinematics(bodies, true);
+            mb.update_rigid_bodies(&mut self.world.bodies, true);
+        }
+        self.state = self.read_state(t);
     }
 
     fn read_state(&self, t: f64) -> CubeState {
@@ -342,8 +362,55 @@ impl Plant for RapierPlant {
     }
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        let seized = input.motors.seized;
+        let model = &self.model;
+        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+            // The rotors stop at once, by the exact model's momentum balance.
+            let s = self.state;
+            let (dw, dom) = lock::stop(
+                &model.m_eff_inv,
+                &model.a,
+                model.params.iw,
+                &seized,
+                &s.wheel_speed,
+            );
+            let mut wheel_speed = s.wheel_speed + dom;
+            for j in 0..3 {
+                if seized[j] {
+                    wheel_speed[j] = 0.0;
+                }
+            }
+            let before = s.energy(model);
+            self.set_velocities(&(s.omega + dw), &wheel_speed);
+            self.work += self.state.energy(&self.model) - before;
+        }
+        self.seized = seized;
         let before = self.state;
         let out = input.motors.drive(&input.volts, &before.wheel_speed);
+        // A seized rotor is held by the torque that cancels its acceleration at the start of
+        // the step (the exact model's) and its remaining speed over the step.
+        let mut rotor = out.torque;
+        if seized.contains(&true) {
+            let m = &self.model;
+            let external =
+                (!input.wrench.is_zero()).then(|| input.wrench.torque_about_pivot_body(&before.q));
+            let (_, wheel_accel) = super::exact::accelerations_under(
+                m,
+                &before.q,
+                &before.omega,
+                &before.wheel_speed,
+                &out.torque,
+                &input.gravity,
+                external.as_ref(),
+            );
+            rotor += lock::torques(
+                &m.m_eff_inv,
+                &m.a,
+                m.params.iw,
+                &seized,
+                &(wheel_accel + before.wheel_speed / self.dt),
+            );
+        }
         let gravity = to_glam(&input.gravity);
         if self.world.gravity != gravity {
             self.world.gravity = gravity;
@@ -351,7 +418,7 @@ impl Plant for RapierPlant {
         let mut reaction = Vector3::zeros();
         for (j, wheel) in self.wheels.iter().enumerate() {
             let axis_world = before.q * self.model.a.column(j).into_owned();
-            let torque = out.torque[j] * axis_world;
+            let torque = rotor[j] * axis_world;
             reaction -= torque;
             let rb = &mut self.world.bodies[*wheel];
             rb.reset_torques(true);
@@ -390,11 +457,7 @@ impl Plant for RapierPlant {
             self.external_work += t.dot(&(w0 + w1)) * 0.5 * self.dt;
         }
         // Torque is held over the step; the wheel speed is averaged (trapezoid).
-        self.work += out
-            .torque
-            .dot(&(before.wheel_speed + self.state.wheel_speed))
-            * 0.5
-            * self.dt;
+        self.work += rotor.dot(&(before.wheel_speed + self.state.wheel_speed)) * 0.5 * self.dt;
         out
     }
 

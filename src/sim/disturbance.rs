@@ -83,6 +83,9 @@ pub enum MotorFault {
     Derate(f64),
     /// Bearing friction: viscous (N m s/rad) and Coulomb (N m).
     Friction { viscous: f64, coulomb: f64 },
+    /// The bearing seizes: the rotor stops against the cube at once (its momentum passes to
+    /// the cube) and turns with it from then on.
+    Seized,
 }
 
 /// One disturbance as a scene writes it.
@@ -522,6 +525,7 @@ impl Disturbances {
                 }
                 Effect::Motor { wheel, fault } => match fault {
                     MotorFault::Open => acting.motors.wiring[wheel] = Wiring::Open,
+                    MotorFault::Seized => acting.motors.seized[wheel] = true,
                     MotorFault::Short => acting.motors.wiring[wheel] = Wiring::Short,
                     MotorFault::Derate(f) => acting.motors.constant_factor[wheel] *= f,
                     MotorFault::Friction { viscous, coulomb } => {
@@ -544,6 +548,7 @@ impl Disturbances {
 fn fault_text(fault: &MotorFault) -> String {
     match fault {
         MotorFault::Open => "open circuit".into(),
+        MotorFault::Seized => "seized".into(),
         MotorFault::Short => "short circuit".into(),
         MotorFault::Derate(f) => format!("constant derated to {f}"),
         MotorFault::Friction { viscous, coulomb } => {

@@ -584,3 +584,81 @@ fn drivers_delay_round_and_sag_the_volts_and_the_controller_can_run_slower() {
         slow.records[3].commanded_volts
     );
 }
+
+#[test]
+fn a_seized_wheel_stops_at_once_and_hands_its_momentum_to_the_cube() {
+    // No gravity: the total angular momentum about the pivot is kept through the seizure.
+    let scene = scene_text(
+        "(\n  duration: 0.3,\n  params: (g: 0.0),\n  initial: (attitude_deg: (2.0, -1.0, 0.0), wheel_speeds: (100.0, -30.0, 10.0)),\n  disturbances: [Motor(wheel: A, start: 0.05, fault: Seized)],\n)",
+    );
+    let model = scene.truth.clone();
+    let exact = trajectory(&scene, PlantKind::Exact);
+    let rapier = trajectory(&scene, PlantKind::Rapier);
+    let paper = trajectory(&scene, PlantKind::Paper);
+    let l0 = momentum(&model, &exact.records[0].state);
+    // The exact plant's drift is its RK4 error at 1 ms (the jump itself conserves momentum).
+    // Rapier's is its first-order error, larger once the cube spins at 9 rad/s with the rotor's
+    // momentum (1.5e-3 relative here; 4e-5 over the same run without the seizure).
+    let free = trajectory(
+        &scene_text(
+            "(\n  duration: 0.3,\n  params: (g: 0.0),\n  initial: (attitude_deg: (2.0, -1.0, 0.0), wheel_speeds: (100.0, -30.0, 10.0)),\n)",
+        ),
+        PlantKind::Rapier,
+    );
+    let free_drift = free
+        .states()
+        .map(|s| (momentum(&model, s) - l0).norm())
+        .fold(0.0, f64::max);
+    eprintln!("rapier without the seizure: momentum drift {free_drift:.3e}");
+    for (name, t, tolerance) in [("exact", &exact, 1e-9), ("rapier", &rapier, 5e-3)] {
+        let drift = t
+            .states()
+            .map(|s| (momentum(&model, s) - l0).norm())
+            .fold(0.0, f64::max);
+        let after: Vec<f64> = t
+            .records
+            .iter()
+            .filter(|r| r.state.t > 0.05 + 1e-9)
+            .map(|r| r.state.wheel_speed.x.abs())
+            .collect();
+        let slip = after.iter().copied().fold(0.0, f64::max);
+        eprintln!(
+            "{name}: seized wheel speed after <= {slip:.3e} rad/s, momentum drift {drift:.3e} of {:.4}",
+            l0.norm()
+        );
+        assert!(
+            drift < tolerance * l0.norm(),
+            "{name}: momentum drift {drift}"
+        );
+        assert!(
+            slip < 1e3 * tolerance,
+            "{name}: wheel A turns at {slip} rad/s"
+        );
+    }
+    let diff = max_attitude_difference_deg(&states(&exact), &states(&rapier));
+    let spun = states(&exact).last().unwrap().omega.norm();
+    eprintln!(
+        "seized: rapier vs exact {diff:.5} deg; paper wheel A after {:.3e}; cube rate {spun:.3} rad/s",
+        paper.records.last().unwrap().state.wheel_speed.x
+    );
+    assert!(
+        spun > 1.0,
+        "the cube takes the rotor's momentum: {spun} rad/s"
+    );
+    assert!(diff < 0.1, "{diff}");
+    assert!(paper.records.last().unwrap().state.wheel_speed.x.abs() < 1e-12);
+    // The energy the impact takes is rotor-torque work: the balance holds on the exact plant.
+    let report = run_scene(
+        &scene,
+        &RunRequest {
+            plant: Some(PlantKind::Exact),
+            ..RunRequest::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        report.summary.max_energy_residual < 1e-9,
+        "{}",
+        report.summary.max_energy_residual
+    );
+}
