@@ -185,9 +185,9 @@ impl Plant for ExactPlant {
             );
             self.state.omega += dw;
             self.state.wheel_speed += dom;
-            for j in 0..3 {
-                if seized[j] {
-                    self.state.wheel_speed[j] = 0.0;
+            for (w, held) in self.state.wheel_speed.iter_mut().zip(seized) {
+                if held {
+                    *w = 0.0;
                 }
             }
             self.work += self.state.energy(&self.model) - before;
