@@ -191,6 +191,11 @@ fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
     ))
 }
 
+/// `I/N`: a shard of a sweep.
+fn shard_arg(s: &str) -> Result<cubli::experiment::sweep::run::Shard, String> {
+    cubli::experiment::sweep::run::Shard::parse(s)
+}
+
 /// A viewer URL with a host and port.
 fn viewer_url(s: &str) -> Result<String, String> {
     cubli::record::viewer::sinks::viewer_address(s).map(|_| s.to_string())
@@ -354,6 +359,35 @@ enum Command {
         #[command(flatten)]
         large: LargeArgs,
     },
+    /// Run a sweep: trials of a scene over axes of its fields, for each controller, in
+    /// parallel, into DIR/trials.csv (a row per trial as it finishes), DIR/summary.json.
+    Sweep {
+        /// Sweep file (RON; see README).
+        sweep: PathBuf,
+        /// Trials run at once (default: the machine's cores).
+        #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = at_least_one)]
+        jobs: Option<u64>,
+        /// Output folder (default runs/<sweep>-<UTC time>/).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Run every N-th trial from trial I only (I from 0 to N - 1: a job array's index).
+        #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg)]
+        shard: Option<cubli::experiment::sweep::run::Shard>,
+        /// Continue the sweep whose results are in --out, skipping its finished trials.
+        #[arg(long, requires = "out")]
+        resume: bool,
+        #[command(flatten)]
+        large: LargeArgs,
+    },
+    /// Join the shards of a sweep (folders written by `sweep --shard`) into one result.
+    Merge {
+        /// The shards' folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Folder for the joined trials.csv, sweep.json and summary.json.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Validate a scene and print it with every parameter resolved.
     Check {
         /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
@@ -461,6 +495,122 @@ fn recording_work(request: &Option<RecordingRequest>, rows: u64) -> budget::Work
     match request {
         Some(r) => budget::Work::default().recording(&r.save, rows.div_ceil(r.log_every)),
         None => budget::Work::default(),
+    }
+}
+
+/// The `sweep` command.
+fn run_sweep(
+    path: &Path,
+    jobs: Option<u64>,
+    out: Option<PathBuf>,
+    shard: Option<cubli::experiment::sweep::run::Shard>,
+    resume: bool,
+    large: &LargeArgs,
+) -> Result<(), Error> {
+    use cubli::experiment::sweep::{Sweep, run};
+    let sweep = Sweep::load(path)?;
+    for w in &sweep.base.warnings {
+        eprintln!("warning: {w}");
+    }
+    let shard = shard.unwrap_or(run::Shard::WHOLE);
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", sweep.name, experiment::utc_stamp()))
+    });
+    let trials_path = out.join("trials.csv");
+    let summary_path = out.join("summary.json");
+    // A folder that does not exist yet is created by the sweep.
+    if out.exists() {
+        if !out.is_dir() {
+            return Err(Error::Usage(format!(
+                "--out {}: is not a folder",
+                out.display()
+            )));
+        }
+        file::check_outputs(
+            &sweep.files,
+            &[
+                ("--out", trials_path.as_path()),
+                ("--out", summary_path.as_path()),
+            ],
+        )?;
+    }
+    let jobs = jobs
+        .map(|j| j as usize)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let count = shard.trials(sweep.trials()).count() as u64;
+    let per_trial = sweep
+        .spec
+        .controllers
+        .iter()
+        .map(|k| {
+            budget::Work::runs(
+                &sweep.base,
+                sweep.spec.plant.unwrap_or(sweep.base.spec.plant),
+                &sweep.base.controller_spec(Some(*k)),
+                1,
+            )
+            .seconds()
+        })
+        .fold(0.0, f64::max);
+    let work = budget::Work::seconds_of(
+        &format!("{count} trials on {jobs} jobs"),
+        per_trial * count as f64 / jobs as f64,
+    );
+    admit(&work, large)?;
+    eprintln!(
+        "sweep {}: {} trials ({} cases x {} controllers){} on {jobs} jobs into {}",
+        sweep.source,
+        count,
+        sweep.cells() * sweep.samples(),
+        sweep.spec.controllers.len(),
+        if shard == run::Shard::WHOLE {
+            String::new()
+        } else {
+            format!(", shard {}/{}", shard.index, shard.count)
+        },
+        out.display()
+    );
+    let bar = progress_bar(count);
+    let options = run::SweepOptions {
+        jobs,
+        out: out.clone(),
+        shard,
+        resume,
+        progress: Box::new(bar),
+    };
+    let manifest = run::run(&sweep, &options)?;
+    let summary = run::summarise(&out, &manifest)?;
+    emit(&summary.to_string());
+    emit(&format!("\nresults: {}\n", out.display()));
+    Ok(())
+}
+
+/// Progress of a sweep: a bar on a terminal, a plain line every tenth otherwise.
+fn progress_bar(total: u64) -> impl Fn(u64, u64, u64) + Sync + 'static {
+    use std::io::IsTerminal;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(total);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} trials, {msg} ({elapsed}, ETA {eta})",
+        ) {
+            bar.set_style(style);
+        }
+        bar
+    });
+    move |done, total, survived| match &bar {
+        Some(b) => {
+            b.set_position(done);
+            b.set_message(format!("{survived} survived"));
+            if done == total {
+                b.finish_and_clear();
+            }
+        }
+        None => {
+            let step = (total / 10).max(1);
+            if done % step == 0 || done == total {
+                eprintln!("{done}/{total} trials, {survived} survived");
+            }
+        }
     }
 }
 
@@ -762,6 +912,26 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 }
                 None => emit(&grid.table(2.0)),
             }
+            Ok(())
+        }
+        Command::Sweep {
+            sweep,
+            jobs,
+            out,
+            shard,
+            resume,
+            large,
+        } => run_sweep(&sweep, jobs, out, shard, resume, &large),
+        Command::Merge { shards, out } => {
+            if out.join("trials.csv").exists() {
+                return Err(Error::Usage(format!(
+                    "--out {}: holds results already; choose another folder",
+                    out.display()
+                )));
+            }
+            let (_, summary) = cubli::experiment::sweep::run::merge(&shards, &out)?;
+            emit(&summary.to_string());
+            emit(&format!("\nresults: {}\n", out.display()));
             Ok(())
         }
         Command::Check { scene } => {

@@ -332,7 +332,7 @@ pub fn load_with_duration(path: Option<&Path>, duration: Option<f64>) -> Result<
 }
 
 /// The text of a scene or rule file; a UTF-8 byte-order mark at its start is skipped.
-fn read_text(path: &Path) -> Result<String, SceneError> {
+pub(crate) fn read_text(path: &Path) -> Result<String, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
         source,
@@ -366,7 +366,10 @@ pub fn to_ron<T: Serialize>(value: &T) -> String {
 }
 
 /// Deserialises RON text read as scenes are; syntax errors carry `source`, line and column.
-fn read_ron<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T, SceneError> {
+pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source: &str,
+) -> Result<T, SceneError> {
     ron_options()
         .from_str(text)
         .map_err(|e| SceneError::Syntax {
@@ -386,15 +389,31 @@ pub fn parse(text: &str, source: &str) -> Result<Scene, SceneError> {
 pub fn parse_with(text: &str, source: &str, duration: Option<f64>) -> Result<Scene, SceneError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut spec: SceneSpec = read_ron(text, source)?;
+    if let Some(d) = duration {
+        spec.duration = d;
+    }
+    build(spec, text, source, duration)
+}
+
+/// A scene from a spec that was changed after reading `text` from `source` (a sweep's trial):
+/// validated like a file, with lines found in `text`.
+pub fn from_spec(spec: SceneSpec, text: &str, source: &str) -> Result<Scene, SceneError> {
+    build(spec, text, source, None)
+}
+
+/// Validates `spec` and derives the scene; `duration` is the command line's override, if any.
+fn build(
+    spec: SceneSpec,
+    text: &str,
+    source: &str,
+    duration: Option<f64>,
+) -> Result<Scene, SceneError> {
     let invalid = |field: &str, rule: String| SceneError::Invalid {
         source: source.to_string(),
         field: field.to_string(),
         line: locate_field(text, field),
         rule,
     };
-    if let Some(d) = duration {
-        spec.duration = d;
-    }
     validate(&spec).map_err(|(field, rule)| match duration {
         Some(_) if field == "duration" => SceneError::Option {
             option: "--duration".into(),

@@ -115,6 +115,15 @@ impl Work {
         }
     }
 
+    /// Work of `seconds` s, described as `what`.
+    pub fn seconds_of(what: &str, seconds: f64) -> Self {
+        Self {
+            seconds,
+            doing: vec![what.to_string()],
+            ..Self::default()
+        }
+    }
+
     /// Both pieces of work.
     pub fn and(mut self, other: Work) -> Self {
         self.seconds += other.seconds;

@@ -7,6 +7,7 @@ pub mod crosscheck;
 pub mod rig;
 pub mod single;
 pub mod surface;
+pub mod sweep;
 pub mod tune;
 
 use crate::error::Error;

@@ -8,3 +8,4 @@ mod disturbances;
 mod hardening;
 mod physics;
 mod recording;
+mod sweeps;

@@ -1,0 +1,99 @@
+//! Sweep files: a base scene, the controllers to compare, and axes over any scene field.
+//!
+//! ```text
+//! (
+//!     scene: "../push-recovery.ron",          // relative to the sweep file
+//!     controllers: [FuzzyPid, Pid, Lqr],
+//!     plant: Some(Exact),                      // the scene's own when absent
+//!     duration: Some(3.0),                     // s, the scene's own when absent
+//!     seed: 1,                                 // derives every trial's seed and draws
+//!     samples: 1,                              // Monte Carlo draws per grid cell
+//!     axes: [
+//!         (path: "disturbances[0].force.magnitude", values: Range(from: 2.0, to: 14.0, count: 13)),
+//!         (path: "disturbances[0].force.azimuth_deg", values: List([0.0, 45.0])),
+//!         (path: "true_params.m", values: Uniform(min: 1.2, max: 1.4)),
+//!     ],
+//! )
+//! ```
+//!
+//! A path names a field as a scene writes it: struct fields by name, list elements by
+//! `[k]`, tuple elements by `.k` (`initial.attitude_deg.0`). A three-vector (a force, an
+//! impulse) also takes `.magnitude` (its direction kept) and `.azimuth_deg` (turned about the
+//! vertical, its horizontal length and vertical part kept). `Range` and `List` axes make a
+//! grid; `Uniform` and `Normal` axes are drawn `samples` times in each grid cell.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::ControllerKind;
+use crate::plant::PlantKind;
+
+/// The values an axis takes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Values {
+    /// `count` evenly spaced values from `from` to `to`, both included.
+    Range { from: f64, to: f64, count: usize },
+    /// These values.
+    List(Vec<f64>),
+    /// Drawn uniformly from [min, max).
+    Uniform { min: f64, max: f64 },
+    /// Drawn from a normal distribution.
+    Normal { mean: f64, sd: f64 },
+}
+
+impl Values {
+    /// The grid values of a grid axis; `None` for a random one.
+    pub fn grid(&self) -> Option<Vec<f64>> {
+        match self {
+            Values::Range { from, to, count } => Some(match count {
+                0 => vec![],
+                1 => vec![*from],
+                n => (0..*n)
+                    .map(|k| from + (to - from) * k as f64 / (n - 1) as f64)
+                    .collect(),
+            }),
+            Values::List(v) => Some(v.clone()),
+            Values::Uniform { .. } | Values::Normal { .. } => None,
+        }
+    }
+}
+
+/// One axis of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    /// The scene field, as the scene writes it.
+    pub path: String,
+    pub values: Values,
+}
+
+/// A sweep file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// The base scene, relative to the sweep file.
+    pub scene: String,
+    /// Controllers to compare (their settings from the scene, else the built-in ones).
+    #[serde(default = "all_feedback")]
+    pub controllers: Vec<ControllerKind>,
+    /// Plant instead of the scene's own.
+    #[serde(default)]
+    pub plant: Option<PlantKind>,
+    /// Duration instead of the scene's own, s.
+    #[serde(default)]
+    pub duration: Option<f64>,
+    #[serde(default)]
+    pub seed: u64,
+    /// Monte Carlo draws per grid cell (1 without random axes).
+    #[serde(default = "one")]
+    pub samples: usize,
+    #[serde(default)]
+    pub axes: Vec<Axis>,
+}
+
+fn all_feedback() -> Vec<ControllerKind> {
+    ControllerKind::FEEDBACK.to_vec()
+}
+
+fn one() -> usize {
+    1
+}

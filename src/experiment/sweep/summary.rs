@@ -1,0 +1,227 @@
+//! What a sweep found, computed from its `trials.csv` alone (so a merge of shards and a single
+//! run summarise alike): per controller the survival rate with its 95 % interval, and per value
+//! of each grid axis the survival rate of each controller.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+
+use serde::Serialize;
+
+/// The rows of a `trials.csv`, by column name.
+pub struct Rows {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Rows {
+    /// Reads a `trials.csv` (the error column may be quoted and hold commas).
+    pub fn read(path: &Path) -> std::io::Result<Self> {
+        let text = std::fs::read_to_string(path)?;
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .unwrap_or_default()
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .map(|l| {
+                let (plain, quoted) = match l.find('"') {
+                    Some(q) => (&l[..q], Some(l[q..].trim_matches('"').to_string())),
+                    None => (l, None),
+                };
+                let mut cells: Vec<String> = plain.split(',').map(String::from).collect();
+                if let Some(q) = quoted {
+                    cells.pop();
+                    cells.push(q);
+                }
+                cells
+            })
+            .collect();
+        Ok(Self { columns, rows })
+    }
+
+    fn col(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+}
+
+/// A proportion with its Wilson score interval at 95 %.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rate {
+    pub trials: u64,
+    pub survived: u64,
+    pub rate: f64,
+    pub ci95: (f64, f64),
+}
+
+impl Rate {
+    pub fn new(survived: u64, trials: u64) -> Self {
+        let n = trials as f64;
+        let (rate, ci95) = if trials == 0 {
+            (f64::NAN, (0.0, 1.0))
+        } else {
+            let p = survived as f64 / n;
+            let z = 1.959_963_984_540_054f64;
+            let z2 = z * z;
+            let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+            let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+            (p, ((centre - half).max(0.0), (centre + half).min(1.0)))
+        };
+        Self {
+            trials,
+            survived,
+            rate,
+            ci95,
+        }
+    }
+}
+
+/// One controller's account.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerSummary {
+    pub controller: String,
+    #[serde(flatten)]
+    pub rate: Rate,
+    /// Trials that could not run (their reason is in trials.csv).
+    pub failed: u64,
+}
+
+/// Survival per value of one axis.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisSummary {
+    pub path: String,
+    /// (value, controller, rate).
+    pub values: Vec<(f64, String, Rate)>,
+}
+
+/// The summary of a sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepSummary {
+    pub sweep: String,
+    pub trials: u64,
+    pub controllers: Vec<ControllerSummary>,
+    pub axes: Vec<AxisSummary>,
+}
+
+impl SweepSummary {
+    /// Summarises `rows`; `axes` are the grid axes' paths (random axes have no marginal).
+    pub fn of(sweep: &str, rows: &Rows, axes: &[String]) -> Self {
+        let (Some(ci), Some(si), Some(ei)) = (
+            rows.col("controller"),
+            rows.col("survived"),
+            rows.col("ending"),
+        ) else {
+            return Self {
+                sweep: sweep.into(),
+                trials: 0,
+                controllers: vec![],
+                axes: vec![],
+            };
+        };
+        let mut per: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();
+        for r in &rows.rows {
+            let e = per
+                .entry(r.get(ci).cloned().unwrap_or_default())
+                .or_default();
+            e.0 += 1;
+            e.1 += u64::from(r.get(si).is_some_and(|s| s == "true"));
+            e.2 += u64::from(r.get(ei).is_some_and(|s| s == "failed"));
+        }
+        let controllers = per
+            .into_iter()
+            .map(|(c, (n, s, f))| ControllerSummary {
+                controller: c,
+                rate: Rate::new(s, n),
+                failed: f,
+            })
+            .collect();
+        let axes = axes
+            .iter()
+            .filter_map(|a| {
+                let k = rows.col(a)?;
+                let mut by: BTreeMap<(String, String), (f64, u64, u64)> = BTreeMap::new();
+                for r in &rows.rows {
+                    let v = r.get(k).cloned().unwrap_or_default();
+                    let x: f64 = v.parse().unwrap_or(f64::NAN);
+                    let c = r.get(ci).cloned().unwrap_or_default();
+                    let e = by.entry((format!("{:>24}", v), c)).or_insert((x, 0, 0));
+                    e.1 += 1;
+                    e.2 += u64::from(r.get(si).is_some_and(|s| s == "true"));
+                }
+                let mut values: Vec<(f64, String, Rate)> = by
+                    .into_iter()
+                    .map(|((_, c), (x, n, s))| (x, c, Rate::new(s, n)))
+                    .collect();
+                values.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                Some(AxisSummary {
+                    path: a.clone(),
+                    values,
+                })
+            })
+            .collect();
+        Self {
+            sweep: sweep.into(),
+            trials: rows.rows.len() as u64,
+            controllers,
+            axes,
+        }
+    }
+}
+
+impl fmt::Display for SweepSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "# sweep {}: {} trials\n", self.sweep, self.trials)?;
+        writeln!(
+            f,
+            "| controller | trials | survived | rate | 95 % interval | could not run |"
+        )?;
+        writeln!(f, "|---|---:|---:|---:|---|---:|")?;
+        for c in &self.controllers {
+            writeln!(
+                f,
+                "| {} | {} | {} | {:.3} | {:.3} to {:.3} | {} |",
+                c.controller,
+                c.rate.trials,
+                c.rate.survived,
+                c.rate.rate,
+                c.rate.ci95.0,
+                c.rate.ci95.1,
+                c.failed
+            )?;
+        }
+        for a in &self.axes {
+            writeln!(
+                f,
+                "\n| {} | controller | survived / trials | rate |",
+                a.path
+            )?;
+            writeln!(f, "|---:|---|---:|---:|")?;
+            for (v, c, r) in &a.values {
+                writeln!(
+                    f,
+                    "| {v} | {c} | {} / {} | {:.3} |",
+                    r.survived, r.trials, r.rate
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_matches_known_values() {
+        // 8 of 10: Wilson 95 % interval (0.4902, 0.9433).
+        let r = Rate::new(8, 10);
+        assert!((r.ci95.0 - 0.4902).abs() < 1e-4 && (r.ci95.1 - 0.9433).abs() < 1e-4);
+        let all = Rate::new(20, 20);
+        assert_eq!(all.ci95.1, 1.0);
+        assert!((all.ci95.0 - 0.8389).abs() < 1e-4);
+    }
+}

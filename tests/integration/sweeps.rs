@@ -1,0 +1,253 @@
+//! Sweeps as a user and a batch scheduler meet them: results equal whatever the jobs and
+//! shards, resumable, mergeable only when whole, and bad sweep files named precisely.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::common::{assert_bad_input, cubli, scratch, text, write_scene};
+
+/// A small sweep over a grid and a random axis, with a push that not every trial survives
+/// and one combination that makes the scene invalid.
+fn small_sweep(dir: &Path) -> String {
+    let base =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/push-once.ron"))
+            .unwrap()
+            .replace("plant: Rapier,", "plant: Exact,");
+    write_scene(dir, "base.ron", &base);
+    write_scene(
+        dir,
+        "small.ron",
+        "(\n  scene: \"base.ron\",\n  controllers: [Pid, Lqr],\n  duration: Some(1.5),\n  seed: 3,\n  samples: 2,\n  axes: [\n    (path: \"disturbances[0].force.magnitude\", values: List([2.0, 14.0])),\n    (path: \"disturbances[0].force.azimuth_deg\", values: Range(from: 0.0, to: 90.0, count: 3)),\n    (path: \"initial.attitude_deg.0\", values: Uniform(min: -1.0, max: 1.0)),\n  ],\n)",
+    )
+}
+
+fn sweep(args: &[&str]) -> (String, String) {
+    let o = cubli(args);
+    let t = text(&o);
+    assert!(o.status.success(), "{args:?}: {t:?}");
+    t
+}
+
+fn rows(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("trials.csv")).unwrap()
+}
+
+#[test]
+fn results_are_the_same_whatever_the_jobs_and_the_shards() {
+    let dir = scratch("sweep-same");
+    let file = small_sweep(&dir);
+    let out = |name: &str| dir.join(name).display().to_string();
+    sweep(&["sweep", &file, "--jobs", "1", "--out", &out("one")]);
+    sweep(&["sweep", &file, "--jobs", "2", "--out", &out("two")]);
+    for i in 0..3 {
+        sweep(&[
+            "sweep",
+            &file,
+            "--jobs",
+            "2",
+            "--shard",
+            &format!("{i}/3"),
+            "--out",
+            &out(&format!("s{i}")),
+        ]);
+    }
+    let (summary, _) = sweep(&[
+        "merge",
+        &out("s0"),
+        &out("s1"),
+        &out("s2"),
+        "--out",
+        &out("merged"),
+    ]);
+    let one = rows(&dir.join("one"));
+    assert_eq!(one.lines().count(), 1 + 2 * 3 * 2 * 2);
+    assert_eq!(one, rows(&dir.join("two")));
+    assert_eq!(one, rows(&dir.join("merged")));
+    assert!(
+        summary.contains("| pid |") && summary.contains("95 % interval"),
+        "{summary}"
+    );
+    // The grid's strong push is fatal, the weak one is not.
+    assert!(
+        one.contains(",true,completed,") && one.contains(",false,fell,"),
+        "{one}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("merged/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["trials"], 24);
+    assert_eq!(s["controllers"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_to_the_same_rows_and_refuses_another_sweeps_results() {
+    let dir = scratch("sweep-resume");
+    let file = small_sweep(&dir);
+    let whole = dir.join("whole").display().to_string();
+    sweep(&["sweep", &file, "--out", &whole]);
+    // Cut the results after five rows and half a sixth, as a kill would.
+    let cut = dir.join("cut");
+    std::fs::create_dir(&cut).unwrap();
+    std::fs::copy(dir.join("whole/sweep.json"), cut.join("sweep.json")).unwrap();
+    let all = rows(&dir.join("whole"));
+    let keep: String = all.split_inclusive('\n').take(6).collect();
+    let sixth = all.split_inclusive('\n').nth(6).unwrap();
+    std::fs::write(
+        cut.join("trials.csv"),
+        format!("{keep}{}", &sixth[..sixth.len() / 2]),
+    )
+    .unwrap();
+    let cut_s = cut.display().to_string();
+    // Without --resume the folder's results are not touched.
+    assert_bad_input(&cubli(&["sweep", &file, "--out", &cut_s]), &["--resume"]);
+    let (_, err) = sweep(&["sweep", &file, "--out", &cut_s, "--resume"]);
+    assert!(err.contains("19 trials"), "{err}");
+    assert_eq!(rows(&cut), all);
+    // Another sweep's folder is refused.
+    let other = write_scene(
+        &dir,
+        "other.ron",
+        &std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("seed: 3", "seed: 4"),
+    );
+    assert_bad_input(
+        &cubli(&["sweep", &other, "--out", &cut_s, "--resume"]),
+        &["another sweep"],
+    );
+    assert_eq!(rows(&cut), all);
+}
+
+#[test]
+fn merge_refuses_missing_and_doubled_trials() {
+    let dir = scratch("sweep-merge");
+    let file = small_sweep(&dir);
+    let out = |name: &str| dir.join(name).display().to_string();
+    sweep(&["sweep", &file, "--shard", "0/2", "--out", &out("a")]);
+    sweep(&["sweep", &file, "--shard", "1/2", "--out", &out("b")]);
+    assert_bad_input(
+        &cubli(&["merge", &out("a"), "--out", &out("m1")]),
+        &["missing"],
+    );
+    assert_bad_input(
+        &cubli(&[
+            "merge",
+            &out("a"),
+            &out("a"),
+            &out("b"),
+            "--out",
+            &out("m2"),
+        ]),
+        &["both"],
+    );
+    assert!(!dir.join("m1/trials.csv").exists() && !dir.join("m2/trials.csv").exists());
+}
+
+#[test]
+fn the_slurm_script_shards_by_the_array_index() {
+    let dir = scratch("sweep-slurm");
+    let file = small_sweep(&dir);
+    let results = dir.join("results");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/slurm/sweep.sbatch");
+    for task in 3..6 {
+        let o = Command::new("bash")
+            .arg(&script)
+            .arg(&file)
+            .arg(&results)
+            .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "3")
+            .env("SLURM_ARRAY_TASK_MAX", "5")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "task {task}: {:?}", text(&o));
+    }
+    let shards: Vec<PathBuf> = (0..3).map(|i| results.join(format!("shard-{i}"))).collect();
+    let mut args: Vec<String> = vec!["merge".into()];
+    args.extend(shards.iter().map(|p| p.display().to_string()));
+    args.extend(["--out".into(), results.join("all").display().to_string()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    sweep(&args);
+    let whole = dir.join("whole");
+    sweep(&["sweep", &file, "--out", whole.to_str().unwrap()]);
+    assert_eq!(rows(&results.join("all")), rows(&whole));
+    // A task run again resumes (nothing left to do) rather than starting over.
+    let before = rows(&shards[1]);
+    let o = Command::new("bash")
+        .arg(&script)
+        .arg(&file)
+        .arg(&results)
+        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
+        .env("SLURM_ARRAY_TASK_ID", "4")
+        .env("SLURM_ARRAY_TASK_MIN", "3")
+        .env("SLURM_ARRAY_TASK_MAX", "5")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(rows(&shards[1]), before);
+}
+
+#[test]
+fn bad_sweeps_and_shards_are_named_with_file_line_and_field() {
+    let dir = scratch("sweep-bad");
+    let file = small_sweep(&dir);
+    for (name, body, needles) in [
+        (
+            "path.ron",
+            "(\n  scene: \"base.ron\",\n  axes: [\n    (path: \"params.mass\", values: List([1.0])),\n  ],\n)",
+            vec!["path.ron:4", "axes[0].path", "mass"],
+        ),
+        (
+            "range.ron",
+            "(\n  scene: \"base.ron\",\n  axes: [\n    (path: \"params.m\",\n     values: Range(from: 1.0, to: 2.0, count: 0)),\n  ],\n)",
+            vec!["range.ron:5", "axes[0].values", "empty"],
+        ),
+        (
+            "value.ron",
+            "(\n  scene: \"base.ron\",\n  axes: [\n    (path: \"params.m\", values: List([-1.0])),\n  ],\n)",
+            vec!["value.ron:4", "axes[0].values", "positive"],
+        ),
+        (
+            "scene.ron",
+            "(\n  scene: \"nowhere.ron\",\n)",
+            vec!["scene.ron:2", "`scene`", "nowhere.ron"],
+        ),
+        (
+            "syntax.ron",
+            "(\n  scene: \"base.ron\"\n  axes: [],\n)",
+            vec!["syntax.ron:3"],
+        ),
+    ] {
+        let f = write_scene(&dir, name, body);
+        assert_bad_input(
+            &cubli(&["sweep", &f, "--out", dir.join("x").to_str().unwrap()]),
+            &needles,
+        );
+    }
+    for shard in ["0/0", "9/8", "-1/4", "a/b", "3"] {
+        assert_bad_input(&cubli(&["sweep", &file, "--shard", shard]), &["--shard"]);
+    }
+    assert!(!dir.join("x").exists(), "nothing written");
+}
+
+#[test]
+fn a_trial_that_cannot_run_is_recorded_with_its_reason_and_the_sweep_goes_on() {
+    let dir = scratch("sweep-failed");
+    small_sweep(&dir);
+    // Each value alone is valid; together they make the centre of mass too far out.
+    let f = write_scene(
+        &dir,
+        "combined.ron",
+        "(\n  scene: \"base.ron\",\n  controllers: [Pid],\n  duration: Some(1.2),\n  axes: [\n    (path: \"params.m\", values: List([1.4, 1.8])),\n    (path: \"params.l\", values: List([0.135, 0.14])),\n  ],\n)",
+    );
+    let out = dir.join("out");
+    sweep(&["sweep", &f, "--out", out.to_str().unwrap()]);
+    let body = rows(&out);
+    assert_eq!(body.lines().count(), 5);
+    let failed: Vec<&str> = body.lines().filter(|l| l.contains(",failed,")).collect();
+    assert_eq!(failed.len(), 1, "{body}");
+    assert!(failed[0].contains("m l^2"), "{}", failed[0]);
+}
