@@ -401,7 +401,7 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            say(&format!("error: {e}"));
             ExitCode::from(e.exit_code() as u8)
         }
     }
@@ -417,10 +417,10 @@ fn remove_temporaries_on_signal() {
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
             let (n, _held) = file::remove_temporaries();
-            eprintln!(
+            say(&format!(
                 "\ninterrupted: {n} unfinished output file{} removed; finished files are untouched",
                 if n == 1 { "" } else { "s" }
-            );
+            ));
             std::process::exit(128 + signal);
         }
     });
@@ -464,8 +464,14 @@ fn disturbance_line(d: &cubli::record::recovery::DisturbanceOutcome) -> String {
     )
 }
 
+/// Writes a line to standard error; a closed stderr (`2>&1 | head`) is not a reason to fail.
+fn say(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{text}");
+}
+
 fn note(text: &str) {
-    eprintln!("note: {text}");
+    say(&format!("note: {text}"));
 }
 
 /// Reads the scene (or the embedded default) and prints its warnings.
@@ -477,7 +483,7 @@ fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
 fn load_for(path: Option<&Path>, duration: Option<f64>) -> Result<scene::Scene, Error> {
     let scene = scene::load_with_duration(path, duration)?;
     for w in &scene.warnings {
-        eprintln!("warning: {w}");
+        say(&format!("warning: {w}"));
     }
     Ok(scene)
 }
@@ -510,7 +516,7 @@ fn run_sweep(
     use cubli::experiment::sweep::{Sweep, run};
     let sweep = Sweep::load(path)?;
     for w in &sweep.base.warnings {
-        eprintln!("warning: {w}");
+        say(&format!("warning: {w}"));
     }
     let shard = shard.unwrap_or(run::Shard::WHOLE);
     let out = out.unwrap_or_else(|| {
@@ -557,7 +563,7 @@ fn run_sweep(
         per_trial * count as f64 / jobs as f64,
     );
     admit(&work, large)?;
-    eprintln!(
+    say(&format!(
         "sweep {}: {} trials ({} cases x {} controllers){} on {jobs} jobs into {}",
         sweep.source,
         count,
@@ -569,7 +575,7 @@ fn run_sweep(
             format!(", shard {}/{}", shard.index, shard.count)
         },
         out.display()
-    );
+    ));
     let bar = progress_bar(count);
     let options = run::SweepOptions {
         jobs,
@@ -608,7 +614,7 @@ fn progress_bar(total: u64) -> impl Fn(u64, u64, u64) + Sync + 'static {
         None => {
             let step = (total / 10).max(1);
             if done % step == 0 || done == total {
-                eprintln!("{done}/{total} trials, {survived} survived");
+                say(&format!("{done}/{total} trials, {survived} survived"));
             }
         }
     }

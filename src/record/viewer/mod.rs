@@ -408,7 +408,8 @@ impl RerunRecorder {
         if let Some(f) = &self.file
             && let Err(e) = self.layout.send(&f.stream, &message)
         {
-            eprintln!("warning: recording: {e}");
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "warning: recording: {e}");
         }
         if let Some(live) = &mut self.live {
             let layout = self.layout.clone();
