@@ -205,6 +205,20 @@ pub struct Pending {
 impl Pending {
     /// Creates the file that receives the bytes of `path` and opens it for writing.
     pub fn create(path: &Path, naming: Naming) -> std::io::Result<(Self, File)> {
+        Self::create_with(path, naming, false)
+    }
+
+    /// [`Pending::create`] with a temporary name that ends in the final name's extension
+    /// (`NAME.<pid>-<n>.partial.png`), for writers that choose the format by it.
+    pub fn create_keeping_extension(path: &Path, naming: Naming) -> std::io::Result<(Self, File)> {
+        Self::create_with(path, naming, true)
+    }
+
+    fn create_with(
+        path: &Path,
+        naming: Naming,
+        keep_extension: bool,
+    ) -> std::io::Result<(Self, File)> {
         let target = resolve(path)?;
         match &target {
             Target::Special(real) => {
@@ -234,7 +248,14 @@ impl Pending {
                 let mut list = registry();
                 loop {
                     let n = SEQUENCE.fetch_add(1, Ordering::Relaxed);
-                    let temporary = dir.join(format!("{name}.{}-{n}.partial", std::process::id()));
+                    let extension = match (keep_extension, real.extension()) {
+                        (true, Some(e)) => format!(".{}", e.to_string_lossy()),
+                        _ => String::new(),
+                    };
+                    let temporary = dir.join(format!(
+                        "{name}.{}-{n}.partial{extension}",
+                        std::process::id()
+                    ));
                     match OpenOptions::new()
                         .write(true)
                         .create_new(true)

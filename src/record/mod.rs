@@ -3,6 +3,7 @@
 pub mod csv;
 pub mod file;
 pub mod metrics;
+pub mod plot;
 pub mod recovery;
 pub mod summary;
 pub mod viewer;

@@ -77,6 +77,26 @@ fn results_are_the_same_whatever_the_jobs_and_the_shards() {
             .unwrap();
     assert_eq!(s["trials"], 24);
     assert_eq!(s["controllers"].as_array().unwrap().len(), 2);
+    // The pictures: PNGs, the same whatever the jobs, inlined in a report that needs nothing
+    // else.
+    for png in [
+        "survival-0.png",
+        "survival-1.png",
+        "map.png",
+        "envelope.png",
+    ] {
+        let a = std::fs::read(dir.join("one").join(png)).unwrap();
+        assert!(a.starts_with(b"\x89PNG\r\n\x1a\n"), "{png}");
+        assert_eq!(
+            a,
+            std::fs::read(dir.join("merged").join(png)).unwrap(),
+            "{png}"
+        );
+    }
+    let report = std::fs::read_to_string(dir.join("merged/report.html")).unwrap();
+    assert_eq!(report.matches("data:image/png;base64,").count(), 4);
+    assert!(!report.contains("http://") && !report.contains("https://"));
+    assert!(report.contains("disturbances[0].force.magnitude"));
 }
 
 #[test]

@@ -8,6 +8,7 @@
 //! sharding.
 
 pub mod path;
+pub mod report;
 pub mod run;
 pub mod spec;
 pub mod summary;
@@ -37,6 +38,8 @@ pub struct Sweep {
     pub hash: u64,
     /// The files the sweep reads.
     pub files: Vec<PathBuf>,
+    /// The sweep file's text.
+    pub text: String,
 }
 
 /// One trial's place in the sweep.
@@ -177,6 +180,7 @@ impl Sweep {
             base_text,
             grid,
             files,
+            text,
         })
     }
 

@@ -76,6 +76,9 @@ pub struct Manifest {
     pub columns: Vec<String>,
     /// The grid axes' paths (the ones with a survival rate per value).
     pub grid_axes: Vec<String>,
+    /// The sweep file, for the report.
+    #[serde(default)]
+    pub sweep_file: String,
 }
 
 /// How a trial went.
@@ -251,7 +254,8 @@ fn finished_rows(path: &Path) -> Result<Vec<u64>, std::io::Error> {
         .collect())
 }
 
-/// Writes `summary.json` beside `trials.csv` in `dir` and returns the summary.
+/// Writes `summary.json`, the plots and `report.html` beside `trials.csv` in `dir` and returns
+/// the summary.
 pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::SweepSummary, Error> {
     let trials = dir.join("trials.csv");
     let rows = super::summary::Rows::read(&trials).map_err(|source| Error::WriteOutput {
@@ -260,6 +264,8 @@ pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Swee
     })?;
     let summary = super::summary::SweepSummary::of(&manifest.sweep, &rows, &manifest.grid_axes);
     write_json(&dir.join("summary.json"), &summary)?;
+    let pictures = super::report::plots(dir, manifest, &rows, &summary)?;
+    super::report::html(dir, &summary, &pictures, Some(&manifest.sweep_file))?;
     Ok(summary)
 }
 
@@ -291,6 +297,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
         shard: options.shard,
         columns: columns(sweep),
         grid_axes: sweep.grid_axes(),
+        sweep_file: sweep.text.clone(),
     };
     let usage = |why: String| Error::Usage(format!("--out {}: {why}", out.display()));
     let trials_path = out.join("trials.csv");

@@ -1,0 +1,254 @@
+//! A sweep's pictures and its self-contained report, drawn from its rows: survival against
+//! each grid axis, a survival map over the first two grid axes (the region of attraction over
+//! initial alpha and beta, say), the push-recovery envelope in polar form when a push is swept
+//! by magnitude and azimuth, and `report.html` with the pictures inlined, the tables and the
+//! sweep file, which opens in any browser without a network.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+
+use super::run::Manifest;
+use super::summary::{Rows, SweepSummary};
+use crate::error::Error;
+use crate::record::file::{AtomicFile, Naming, Pending};
+use crate::record::plot::{self, Map, Series};
+
+fn draw(
+    dir: &Path,
+    name: &str,
+    paint: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<PathBuf, Error> {
+    let path = dir.join(name);
+    let failed = |source| Error::WriteOutput {
+        path: path.clone(),
+        source,
+    };
+    let (pending, file) =
+        Pending::create_keeping_extension(&path, Naming::Replace).map_err(|source| {
+            Error::CreateOutput {
+                path: path.clone(),
+                source,
+            }
+        })?;
+    drop(file);
+    paint(pending.write_path()).map_err(failed)?;
+    pending.commit().map_err(failed)
+}
+
+/// Grouped survival: key -> (trials, survived).
+fn tally<K: Ord>(rows: &Rows, key: impl Fn(&[String]) -> Option<K>) -> BTreeMap<K, (u64, u64)> {
+    let survived = rows.columns.iter().position(|c| c == "survived");
+    let mut out = BTreeMap::new();
+    for r in &rows.rows {
+        if let Some(k) = key(r) {
+            let e = out.entry(k).or_insert((0, 0));
+            e.0 += 1;
+            e.1 += u64::from(survived.and_then(|s| r.get(s)).is_some_and(|v| v == "true"));
+        }
+    }
+    out
+}
+
+fn number(r: &[String], k: usize) -> Option<i64> {
+    // Grid values as exact keys: fixed-point micro-units.
+    r.get(k)?
+        .parse::<f64>()
+        .ok()
+        .map(|v| (v * 1e6).round() as i64)
+}
+
+/// Draws the plots of the sweep in `dir` and returns their names.
+pub fn plots(
+    dir: &Path,
+    manifest: &Manifest,
+    rows: &Rows,
+    summary: &SweepSummary,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Vec::new();
+    let col = |name: &str| rows.columns.iter().position(|c| c == name);
+    let controller = col("controller");
+    for (k, axis) in summary.axes.iter().enumerate() {
+        let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        for (v, c, r) in &axis.values {
+            by.entry(c.clone()).or_default().push((*v, r.rate));
+        }
+        let series: Vec<Series> = by
+            .into_iter()
+            .map(|(name, points)| Series { name, points })
+            .collect();
+        out.push(draw(dir, &format!("survival-{k}.png"), |p| {
+            plot::lines(
+                p,
+                &format!("{}: survival", manifest.sweep),
+                &axis.path,
+                "survival rate",
+                &series,
+                Some((0.0, 1.05)),
+            )
+        })?);
+    }
+    let grid = &manifest.grid_axes;
+    if grid.len() >= 2
+        && let (Some(ci), Some(xi), Some(yi)) = (controller, col(&grid[0]), col(&grid[1]))
+    {
+        let t = tally(rows, |r| {
+            Some((r.get(ci)?.clone(), r.get(xi)?.clone(), r.get(yi)?.clone()))
+        });
+        let mut maps: BTreeMap<String, Vec<(f64, f64, f64)>> = BTreeMap::new();
+        for ((c, x, y), (n, s)) in t {
+            if let (Ok(x), Ok(y)) = (x.parse::<f64>(), y.parse::<f64>()) {
+                maps.entry(c).or_default().push((x, y, s as f64 / n as f64));
+            }
+        }
+        let maps: Vec<Map> = maps
+            .into_iter()
+            .map(|(name, cells)| Map { name, cells })
+            .collect();
+        out.push(draw(dir, "map.png", |p| {
+            plot::maps(
+                p,
+                &format!(
+                    "{}: survival (green) over {} and {}",
+                    manifest.sweep, grid[0], grid[1]
+                ),
+                &grid[0],
+                &grid[1],
+                &maps,
+            )
+        })?);
+    }
+    let magnitude = grid.iter().find(|a| a.ends_with(".magnitude"));
+    let azimuth = grid.iter().find(|a| a.ends_with(".azimuth_deg"));
+    if let (Some(ci), Some(m), Some(a)) = (controller, magnitude, azimuth)
+        && let (Some(mi), Some(ai), Some(si)) = (col(m), col(a), col("survived"))
+    {
+        // The largest magnitude survived in each direction, per controller.
+        let mut best: BTreeMap<String, BTreeMap<i64, f64>> = BTreeMap::new();
+        for r in &rows.rows {
+            let (Some(c), Some(az), Some(mag)) = (r.get(ci), number(r, ai), r.get(mi)) else {
+                continue;
+            };
+            let mag: f64 = mag.parse().unwrap_or(0.0);
+            let e = best.entry(c.clone()).or_default().entry(az).or_insert(0.0);
+            if r.get(si).is_some_and(|v| v == "true") && mag > *e {
+                *e = mag;
+            }
+        }
+        let series: Vec<Series> = best
+            .into_iter()
+            .map(|(name, by)| Series {
+                name,
+                points: by
+                    .into_iter()
+                    .map(|(az, m)| (az as f64 * 1e-6, m))
+                    .collect(),
+            })
+            .collect();
+        out.push(draw(dir, "envelope.png", |p| {
+            plot::polar(
+                p,
+                &format!("{}: largest push survived, by direction", manifest.sweep),
+                "",
+                &series,
+            )
+        })?);
+    }
+    Ok(out)
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Writes `report.html` in `dir`: the pictures inlined, the summary's tables, the sweep file.
+pub fn html(
+    dir: &Path,
+    summary: &SweepSummary,
+    pictures: &[PathBuf],
+    sweep_text: Option<&str>,
+) -> Result<PathBuf, Error> {
+    let path = dir.join("report.html");
+    let mut page = String::new();
+    page.push_str(&format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>sweep {0}</title>\n\
+         <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}\
+         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;\
+         text-align:right}}th{{background:#eee}}img{{max-width:100%;border:1px solid #ddd;margin:.5em 0}}\
+         pre{{background:#f6f6f6;padding:1em;overflow:auto}}</style></head><body>\n\
+         <h1>Sweep {0}</h1>\n<p>{1} trials.</p>\n<h2>Survival per controller</h2>\n<table>\
+         <tr><th>controller</th><th>trials</th><th>survived</th><th>rate</th><th>95 % interval</th>\
+         <th>could not run</th></tr>\n",
+        escape(&summary.sweep),
+        summary.trials
+    ));
+    for c in &summary.controllers {
+        page.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td><td>{}</td></tr>\n",
+            escape(&c.controller),
+            c.rate.trials,
+            c.rate.survived,
+            c.rate.rate,
+            c.rate.ci95.0,
+            c.rate.ci95.1,
+            c.failed
+        ));
+    }
+    page.push_str("</table>\n");
+    for p in pictures {
+        let bytes = std::fs::read(p).map_err(|source| Error::WriteOutput {
+            path: p.clone(),
+            source,
+        })?;
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        page.push_str(&format!(
+            "<h2>{}</h2>\n<img alt=\"{0}\" src=\"data:image/png;base64,{}\">\n",
+            escape(&name),
+            base64::engine::general_purpose::STANDARD.encode(&bytes)
+        ));
+    }
+    for a in &summary.axes {
+        page.push_str(&format!(
+            "<h2>Survival over {}</h2>\n<table><tr><th>value</th><th>controller</th><th>survived</th>\
+             <th>trials</th><th>rate</th></tr>\n",
+            escape(&a.path)
+        ));
+        for (v, c, r) in &a.values {
+            page.push_str(&format!(
+                "<tr><td>{v}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td></tr>\n",
+                escape(c),
+                r.survived,
+                r.trials,
+                r.rate
+            ));
+        }
+        page.push_str("</table>\n");
+    }
+    if let Some(text) = sweep_text {
+        page.push_str(&format!(
+            "<h2>The sweep file</h2>\n<pre>{}</pre>\n",
+            escape(text)
+        ));
+    }
+    page.push_str("</body></html>\n");
+    let mut file = AtomicFile::create(&path).map_err(|source| Error::CreateOutput {
+        path: path.clone(),
+        source,
+    })?;
+    let mut write = || -> std::io::Result<()> {
+        file.writer()?.write_all(page.as_bytes())?;
+        file.commit()
+    };
+    write().map_err(|source| Error::WriteOutput {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
+}
