@@ -376,8 +376,21 @@ enum Command {
         /// Continue the sweep whose results are in --out, skipping its finished trials.
         #[arg(long, requires = "out")]
         resume: bool,
+        /// Record each trial that fell to DIR/failures/trial-N.rrd, to watch in Rerun.
+        #[arg(long)]
+        record_failures: bool,
         #[command(flatten)]
         large: LargeArgs,
+    },
+    /// Draw the paper's figures from run CSVs (`run --csv`): each run's attitude and wheel
+    /// speeds against time, and with several runs their tilts together.
+    Plot {
+        /// Trajectory CSVs.
+        #[arg(required = true)]
+        csvs: Vec<PathBuf>,
+        /// Folder for the PNGs.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
     },
     /// Join the shards of a sweep (folders written by `sweep --shard`) into one result.
     Merge {
@@ -510,7 +523,7 @@ fn run_sweep(
     jobs: Option<u64>,
     out: Option<PathBuf>,
     shard: Option<cubli::experiment::sweep::run::Shard>,
-    resume: bool,
+    (resume, record_failures): (bool, bool),
     large: &LargeArgs,
 ) -> Result<(), Error> {
     use cubli::experiment::sweep::{Sweep, run};
@@ -582,6 +595,7 @@ fn run_sweep(
         out: out.clone(),
         shard,
         resume,
+        record_failures,
         progress: Box::new(bar),
     };
     let manifest = run::run(&sweep, &options)?;
@@ -926,8 +940,23 @@ fn dispatch(command: Command) -> Result<(), Error> {
             out,
             shard,
             resume,
+            record_failures,
             large,
-        } => run_sweep(&sweep, jobs, out, shard, resume, &large),
+        } => run_sweep(&sweep, jobs, out, shard, (resume, record_failures), &large),
+        Command::Plot { csvs, out } => {
+            std::fs::create_dir_all(&out).map_err(|source| Error::CreateOutput {
+                path: out.clone(),
+                source,
+            })?;
+            let outputs = cubli::experiment::plot_runs::outputs(&csvs, &out);
+            let named: Vec<(&str, &Path)> =
+                outputs.iter().map(|p| ("--out", p.as_path())).collect();
+            file::check_outputs(&csvs, &named)?;
+            for p in cubli::experiment::plot_runs::plot(&csvs, &out)? {
+                emit(&format!("figure: {}\n", p.display()));
+            }
+            Ok(())
+        }
         Command::Merge { shards, out } => {
             if out.join("trials.csv").exists() {
                 return Err(Error::Usage(format!(

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod budget;
 pub mod compare;
 pub mod crosscheck;
+pub mod plot_runs;
 pub mod rig;
 pub mod single;
 pub mod surface;

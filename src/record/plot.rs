@@ -94,9 +94,12 @@ pub fn lines(
             .map_err(failed)?
             .label(s.name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
-        chart
-            .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, c.filled())))
-            .map_err(failed)?;
+        // Points mark the samples of a sweep; a time series is a line alone.
+        if s.points.len() <= 60 {
+            chart
+                .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, c.filled())))
+                .map_err(failed)?;
+        }
     }
     chart
         .configure_series_labels()

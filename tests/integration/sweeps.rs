@@ -271,3 +271,74 @@ fn a_trial_that_cannot_run_is_recorded_with_its_reason_and_the_sweep_goes_on() {
     assert_eq!(failed.len(), 1, "{body}");
     assert!(failed[0].contains("m l^2"), "{}", failed[0]);
 }
+
+#[test]
+fn record_failures_saves_each_fallen_trial_to_watch() {
+    let dir = scratch("sweep-record");
+    let file = small_sweep(&dir);
+    let out = dir.join("out");
+    sweep(&[
+        "sweep",
+        &file,
+        "--record-failures",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let fell: Vec<String> = rows(&out)
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains(",fell,"))
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect();
+    assert!(!fell.is_empty());
+    let mut saved: Vec<String> = std::fs::read_dir(out.join("failures"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    saved.sort();
+    let mut expected: Vec<String> = fell.iter().map(|i| format!("trial-{i}.rrd")).collect();
+    expected.sort();
+    assert_eq!(saved, expected);
+    let first = out.join("failures").join(&expected[0]);
+    assert!(cubli::record::viewer::sinks::verify_rrd(&first).unwrap() > 10);
+}
+
+#[test]
+fn plot_draws_the_papers_figures_from_run_csvs() {
+    let dir = scratch("plot-runs");
+    let mut csvs = Vec::new();
+    for c in ["fuzzy-pid", "pid"] {
+        let csv = dir.join(format!("{c}.csv"));
+        let o = cubli(&[
+            "run",
+            "--plant",
+            "exact",
+            "--duration",
+            "0.3",
+            "--controller",
+            c,
+            "--no-rerun",
+            "--csv",
+            csv.to_str().unwrap(),
+        ]);
+        assert!(o.status.success());
+        csvs.push(csv.display().to_string());
+    }
+    let figs = dir.join("figs").display().to_string();
+    let (out, _) = sweep(&["plot", &csvs[0], &csvs[1], "--out", &figs]);
+    for name in [
+        "fuzzy-pid-attitude.png",
+        "fuzzy-pid-wheels.png",
+        "pid-attitude.png",
+        "tilt.png",
+    ] {
+        let png = std::fs::read(dir.join("figs").join(name)).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "{name}");
+        assert!(out.contains(name), "{out}");
+    }
+    let bad = write_scene(&dir, "bad.csv", "a,b\n1,2\n");
+    assert_bad_input(
+        &cubli(&["plot", &bad, "--out", &figs]),
+        &["bad.csv", "no column `t`"],
+    );
+}

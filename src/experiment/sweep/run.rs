@@ -156,6 +156,32 @@ pub fn run_trial(sweep: &Sweep, trial: &Trial) -> Result<TrialOutcome, String> {
     }
 }
 
+/// Runs a trial again, recording it to `dir/trial-N.rrd` (the same seed gives the same run).
+fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(), String> {
+    use crate::experiment::{RecordingRequest, RunRequest, run_scene};
+    use crate::record::file::Naming;
+    use crate::record::viewer::Live;
+    let scene = sweep.scene(trial)?;
+    let request = RunRequest {
+        plant: sweep.spec.plant,
+        controller: Some(trial.controller),
+        recording: Some(RecordingRequest {
+            save: dir.join(format!("trial-{}.rrd", trial.index)),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    let report = run_scene(&scene, &request).map_err(|e| e.to_string())?;
+    match report.recording_failure {
+        Some(why) => Err(why),
+        None => Ok(()),
+    }
+}
+
 /// The column names of a sweep's `trials.csv`.
 pub fn columns(sweep: &Sweep) -> Vec<String> {
     let mut c: Vec<String> = ["trial", "case", "sample", "controller"]
@@ -230,6 +256,8 @@ pub struct SweepOptions {
     pub out: PathBuf,
     pub shard: Shard,
     pub resume: bool,
+    /// Record each trial that fell (or went non-finite) to DIR/failures/trial-N.rrd.
+    pub record_failures: bool,
     /// Called after each row with (rows done, rows of the shard, survived so far).
     pub progress: Box<dyn Fn(u64, u64, u64) + Sync>,
 }
@@ -359,6 +387,14 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
             source,
         })?;
     let total = todo.len() as u64;
+    let failures = out.join("failures");
+    if options.record_failures {
+        std::fs::create_dir_all(&failures).map_err(|source| Error::CreateOutput {
+            path: failures.clone(),
+            source,
+        })?;
+    }
+    let failures = &failures;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()
@@ -375,6 +411,17 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                         let trial = sweep.trial(*index);
                         let outcome = run_trial(sweep, &trial);
                         let survived = matches!(&outcome, Ok(o) if o.ending == "completed");
+                        if options.record_failures
+                            && !survived
+                            && outcome.is_ok()
+                            && let Err(why) = record_trial(sweep, &trial, failures)
+                        {
+                            let _ = writeln!(
+                                std::io::stderr(),
+                                "note: trial {} could not be recorded: {why}",
+                                trial.index
+                            );
+                        }
                         let _ = send.send((k, row(&trial, &outcome), survived));
                     });
             });

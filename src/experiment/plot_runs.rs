@@ -1,0 +1,146 @@
+//! `cubli plot`: the paper's figures from run CSVs. For each run, its attitude (Figs. 6 and 7:
+//! alpha, beta, gamma against time) and its wheel speeds; with several runs, their tilts on
+//! one picture, to compare controllers.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::model::frames;
+use crate::record::file::{Naming, Pending};
+use crate::record::plot::{self, Series};
+
+/// One run's columns, read from its CSV.
+struct Run {
+    name: String,
+    columns: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Run {
+    fn read(path: &Path) -> Result<Self, Error> {
+        let bad = |why: String| Error::Usage(format!("{}: {why}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .ok_or_else(|| bad("is empty".into()))?
+            .split(',')
+            .map(String::from)
+            .collect();
+        let mut rows = Vec::new();
+        for (k, line) in lines.enumerate() {
+            let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
+            rows.push(row.map_err(|_| bad(format!("line {}: not a row of numbers", k + 2)))?);
+        }
+        for needed in ["t", "alpha", "beta", "gamma", "tilt", "OmA", "OmB", "OmC"] {
+            if !columns.iter().any(|c| c == needed) {
+                return Err(bad(format!(
+                    "has no column `{needed}`: not a trajectory CSV of `cubli run --csv`"
+                )));
+            }
+        }
+        Ok(Self {
+            name: path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into()),
+            columns,
+            rows,
+        })
+    }
+
+    fn series(&self, column: &str, name: &str, scale: impl Fn(f64) -> f64) -> Series {
+        let t = self.columns.iter().position(|c| c == "t").unwrap_or(0);
+        let k = self.columns.iter().position(|c| c == column).unwrap_or(0);
+        Series {
+            name: name.to_string(),
+            points: self.rows.iter().map(|r| (r[t], scale(r[k]))).collect(),
+        }
+    }
+}
+
+fn draw(path: PathBuf, paint: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<PathBuf, Error> {
+    let (pending, file) =
+        Pending::create_keeping_extension(&path, Naming::Replace).map_err(|source| {
+            Error::CreateOutput {
+                path: path.clone(),
+                source,
+            }
+        })?;
+    drop(file);
+    let failed = |source| Error::WriteOutput {
+        path: path.clone(),
+        source,
+    };
+    paint(pending.write_path()).map_err(failed)?;
+    pending.commit().map_err(failed)
+}
+
+/// The PNG names `plot` writes in `out` for `csvs`.
+pub fn outputs(csvs: &[PathBuf], out: &Path) -> Vec<PathBuf> {
+    let mut names = Vec::new();
+    for c in csvs {
+        let stem = c
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        names.push(out.join(format!("{stem}-attitude.png")));
+        names.push(out.join(format!("{stem}-wheels.png")));
+    }
+    if csvs.len() > 1 {
+        names.push(out.join("tilt.png"));
+    }
+    names
+}
+
+/// Draws the figures of `csvs` into `out`; returns the files written.
+pub fn plot(csvs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, Error> {
+    let runs = csvs
+        .iter()
+        .map(|c| Run::read(c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut written = Vec::new();
+    let deg = frames::to_deg;
+    for run in &runs {
+        let attitude = [
+            run.series("alpha", "alpha", deg),
+            run.series("beta", "beta", deg),
+            run.series("gamma", "gamma", deg),
+        ];
+        written.push(draw(out.join(format!("{}-attitude.png", run.name)), |p| {
+            plot::lines(
+                p,
+                &format!("{}: attitude", run.name),
+                "t (s)",
+                "angle (deg)",
+                &attitude,
+                None,
+            )
+        })?);
+        let wheels = [
+            run.series("OmA", "wheel A", |x| x),
+            run.series("OmB", "wheel B", |x| x),
+            run.series("OmC", "wheel C", |x| x),
+        ];
+        written.push(draw(out.join(format!("{}-wheels.png", run.name)), |p| {
+            plot::lines(
+                p,
+                &format!("{}: wheel speeds", run.name),
+                "t (s)",
+                "speed relative to the cube (rad/s)",
+                &wheels,
+                None,
+            )
+        })?);
+    }
+    if runs.len() > 1 {
+        let tilts: Vec<Series> = runs
+            .iter()
+            .map(|r| r.series("tilt", &r.name, deg))
+            .collect();
+        written.push(draw(out.join("tilt.png"), |p| {
+            plot::lines(p, "tilt", "t (s)", "tilt (deg)", &tilts, None)
+        })?);
+    }
+    Ok(written)
+}
