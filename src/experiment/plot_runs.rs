@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 use crate::model::frames;
-use crate::record::file::{Naming, Pending};
 use crate::record::plot::{self, Series};
 
 /// One run's columns, read from its CSV.
@@ -60,20 +59,7 @@ impl Run {
 }
 
 fn draw(path: PathBuf, paint: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<PathBuf, Error> {
-    let (pending, file) =
-        Pending::create_keeping_extension(&path, Naming::Replace).map_err(|source| {
-            Error::CreateOutput {
-                path: path.clone(),
-                source,
-            }
-        })?;
-    drop(file);
-    let failed = |source| Error::WriteOutput {
-        path: path.clone(),
-        source,
-    };
-    paint(pending.write_path()).map_err(failed)?;
-    pending.commit().map_err(failed)
+    plot::to_file(&path, paint)
 }
 
 /// The PNG names `plot` writes in `out` for `csvs`.

@@ -172,24 +172,19 @@ impl Plant for ExactPlant {
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
         let seized = input.motors.seized;
-        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+        if lock::newly(&seized, &self.seized) {
             // The rotors stop at once; the energy they lose is work of the rotor torques.
             let before = self.state.energy(&self.model);
             let m = &self.model;
-            let (dw, dom) = lock::stop(
+            let s = &mut self.state;
+            (s.omega, s.wheel_speed) = lock::stopped(
                 &m.m_eff_inv,
                 &m.a,
                 m.params.iw,
                 &seized,
-                &self.state.wheel_speed,
+                &s.omega,
+                &s.wheel_speed,
             );
-            self.state.omega += dw;
-            self.state.wheel_speed += dom;
-            for (w, held) in self.state.wheel_speed.iter_mut().zip(seized) {
-                if held {
-                    *w = 0.0;
-                }
-            }
             self.work += self.state.energy(&self.model) - before;
         }
         self.seized = seized;

@@ -227,6 +227,31 @@ pub mod lock {
             .unwrap_or_default()
     }
 
+    /// Whether a rotor seizes now that was free at the last step.
+    pub fn newly(seized: &[bool; 3], before: &[bool; 3]) -> bool {
+        (0..3).any(|j| seized[j] && !before[j])
+    }
+
+    /// The rates (w, Omega) right after the seized wheels stop, from `omega` and `wheel_speed`;
+    /// the seized wheels' speeds are exactly zero.
+    pub fn stopped(
+        m_inv: &Matrix3<f64>,
+        a: &Matrix3<f64>,
+        iw: f64,
+        seized: &[bool; 3],
+        omega: &Vector3<f64>,
+        wheel_speed: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let (dw, dom) = stop(m_inv, a, iw, seized, wheel_speed);
+        let mut speeds = wheel_speed + dom;
+        for (w, held) in speeds.iter_mut().zip(seized) {
+            if *held {
+                *w = 0.0;
+            }
+        }
+        (omega + dw, speeds)
+    }
+
     /// The jump (dw, dOmega) that stops the seized wheels spinning at `wheel_speed`.
     pub fn stop(
         m_inv: &Matrix3<f64>,

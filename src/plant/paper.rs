@@ -143,7 +143,7 @@ impl Plant for PaperPlant {
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
         let seized = input.motors.seized;
-        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+        if lock::newly(&seized, &self.seized) {
             let before = self.state().energy(&self.model);
             let speeds = Vector3::new(self.x[9], self.x[10], self.x[11]);
             let (dq, dtheta) = lock::stop(

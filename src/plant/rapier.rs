@@ -364,24 +364,19 @@ impl Plant for RapierPlant {
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
         let seized = input.motors.seized;
         let model = &self.model;
-        if (0..3).any(|j| seized[j] && !self.seized[j]) {
+        if lock::newly(&seized, &self.seized) {
             // The rotors stop at once, by the exact model's momentum balance.
             let s = self.state;
-            let (dw, dom) = lock::stop(
+            let (omega, wheel_speed) = lock::stopped(
                 &model.m_eff_inv,
                 &model.a,
                 model.params.iw,
                 &seized,
+                &s.omega,
                 &s.wheel_speed,
             );
-            let mut wheel_speed = s.wheel_speed + dom;
-            for j in 0..3 {
-                if seized[j] {
-                    wheel_speed[j] = 0.0;
-                }
-            }
             let before = s.energy(model);
-            self.set_velocities(&(s.omega + dw), &wheel_speed);
+            self.set_velocities(&omega, &wheel_speed);
             self.work += self.state.energy(&self.model) - before;
         }
         self.seized = seized;

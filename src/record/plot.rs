@@ -22,6 +22,30 @@ fn failed<E: std::fmt::Display>(e: E) -> std::io::Error {
     std::io::Error::other(format!("drawing failed: {e}"))
 }
 
+/// Draws a picture with `paint` into `path`: under a temporary name (with the .png extension
+/// the encoder goes by) until it is complete.
+pub fn to_file(
+    path: &Path,
+    paint: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<std::path::PathBuf, crate::error::Error> {
+    use crate::error::Error;
+    use crate::record::file::{Naming, Pending};
+    let (pending, file) =
+        Pending::create_keeping_extension(path, Naming::Replace).map_err(|source| {
+            Error::CreateOutput {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
+    drop(file);
+    let failed = |source| Error::WriteOutput {
+        path: path.to_path_buf(),
+        source,
+    };
+    paint(pending.write_path()).map_err(failed)?;
+    pending.commit().map_err(failed)
+}
+
 /// The colour of a controller (or of the k-th series).
 pub fn colour(name: &str, k: usize) -> RGBColor {
     match name {

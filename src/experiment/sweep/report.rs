@@ -13,7 +13,7 @@ use base64::Engine;
 use super::run::Manifest;
 use super::summary::{Rows, SweepSummary};
 use crate::error::Error;
-use crate::record::file::{AtomicFile, Naming, Pending};
+use crate::record::file::AtomicFile;
 use crate::record::plot::{self, Map, Series};
 
 fn draw(
@@ -21,21 +21,7 @@ fn draw(
     name: &str,
     paint: impl FnOnce(&Path) -> std::io::Result<()>,
 ) -> Result<PathBuf, Error> {
-    let path = dir.join(name);
-    let failed = |source| Error::WriteOutput {
-        path: path.clone(),
-        source,
-    };
-    let (pending, file) =
-        Pending::create_keeping_extension(&path, Naming::Replace).map_err(|source| {
-            Error::CreateOutput {
-                path: path.clone(),
-                source,
-            }
-        })?;
-    drop(file);
-    paint(pending.write_path()).map_err(failed)?;
-    pending.commit().map_err(failed)
+    plot::to_file(&dir.join(name), paint)
 }
 
 /// Grouped survival: key -> (trials, survived).
