@@ -342,3 +342,52 @@ fn plot_draws_the_papers_figures_from_run_csvs() {
         &["bad.csv", "no column `t`"],
     );
 }
+
+#[test]
+fn a_limit_search_finds_the_largest_push_survived_to_its_tolerance() {
+    use cubli::experiment::sweep::{Sweep, run};
+    use cubli::experiment::{RunRequest, run_scene};
+    let dir = scratch("sweep-limit");
+    small_sweep(&dir);
+    let file = write_scene(
+        &dir,
+        "limit.ron",
+        "(\n  scene: \"base.ron\",\n  controllers: [Pid, Lqr],\n  duration: Some(1.5),\n  limit: (path: \"disturbances[0].force.magnitude\", low: 1.0, high: 30.0, tolerance: 0.25),\n  axes: [\n    (path: \"disturbances[0].force.azimuth_deg\", values: List([0.0, 45.0])),\n  ],\n)",
+    );
+    let sweep_ = Sweep::load(Path::new(&file)).unwrap();
+    let survives = |trial: &cubli::experiment::sweep::Trial, v: f64| {
+        let scene = sweep_.scene_with(trial, Some(v)).unwrap();
+        let report = run_scene(
+            &scene,
+            &RunRequest {
+                controller: Some(trial.controller),
+                ..RunRequest::default()
+            },
+        )
+        .unwrap();
+        matches!(
+            report.summary.outcome.unwrap().ending,
+            cubli::sim::Ending::Completed
+        )
+    };
+    for index in 0..sweep_.trials() {
+        let trial = sweep_.trial(index);
+        let found = run::run_search(&sweep_, &trial).unwrap();
+        let limit = found.limit.unwrap();
+        assert!(!found.beyond && found.runs > 5, "{found:?}");
+        assert!(survives(&trial, limit), "trial {index}: {limit} N");
+        assert!(
+            !survives(&trial, limit + 0.25),
+            "trial {index}: {limit} + 0.25 N"
+        );
+    }
+    // On the command line: rows, summary and the envelope, the same through shards.
+    let out = |name: &str| dir.join(name).display().to_string();
+    sweep(&["sweep", &file, "--out", &out("whole")]);
+    sweep(&["sweep", &file, "--shard", "0/2", "--out", &out("a")]);
+    sweep(&["sweep", &file, "--shard", "1/2", "--out", &out("b")]);
+    let (summary, _) = sweep(&["merge", &out("a"), &out("b"), "--out", &out("m")]);
+    assert_eq!(rows(&dir.join("whole")), rows(&dir.join("m")));
+    assert!(summary.contains("limit searches"), "{summary}");
+    assert!(dir.join("m/envelope.png").exists() && dir.join("m/report.html").exists());
+}

@@ -164,6 +164,42 @@ impl Sweep {
             }
             grid.push(axis.values.grid());
         }
+        if let Some(limit) = &spec.limit {
+            let field = |f: &str| format!("limit.{f}");
+            for (name, v) in [
+                ("low", limit.low),
+                ("high", limit.high),
+                ("tolerance", limit.tolerance),
+            ] {
+                if !v.is_finite() {
+                    return Err(invalid(&field(name), format!("must be finite, got {v}")));
+                }
+            }
+            if limit.low >= limit.high {
+                return Err(invalid(
+                    &field("high"),
+                    format!("must be above low ({}), got {}", limit.low, limit.high),
+                ));
+            }
+            if limit.tolerance <= 0.0 {
+                return Err(invalid(&field("tolerance"), "must be positive".into()));
+            }
+            if spec.axes.iter().any(|a| a.path == limit.path) {
+                return Err(invalid(&field("path"), "is also an axis".into()));
+            }
+            for v in [limit.low, limit.high] {
+                let mut json = base_json.clone();
+                path::set(&mut json, &limit.path, v).map_err(|e| invalid(&field("path"), e))?;
+                let trial: SceneSpec = serde_json::from_value(json)
+                    .map_err(|e| invalid(&field("path"), format!("value {v}: {e}")))?;
+                scene::from_spec(trial, &base_text, &base.source).map_err(|e| {
+                    invalid(
+                        &field("path"),
+                        format!("value {v} makes the scene invalid: {e}"),
+                    )
+                })?;
+            }
+        }
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -249,9 +285,17 @@ impl Sweep {
 
     /// The scene of a trial, or why its values make no valid scene.
     pub fn scene(&self, trial: &Trial) -> Result<Scene, String> {
+        self.scene_with(trial, None)
+    }
+
+    /// The scene of a trial with the limit's path set to `limit` (if any).
+    pub fn scene_with(&self, trial: &Trial, limit: Option<f64>) -> Result<Scene, String> {
         let mut json = self.base_json.clone();
         for (axis, v) in self.spec.axes.iter().zip(&trial.values) {
             path::set(&mut json, &axis.path, *v)?;
+        }
+        if let (Some(l), Some(v)) = (&self.spec.limit, limit) {
+            path::set(&mut json, &l.path, v)?;
         }
         let mut spec: SceneSpec = serde_json::from_value(json).map_err(|e| e.to_string())?;
         spec.seed = trial.seed;

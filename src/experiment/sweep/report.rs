@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 
 use super::run::Manifest;
-use super::summary::{Rows, SweepSummary};
+use super::summary::{LimitSummary, Rows, SweepSummary};
 use crate::error::Error;
 use crate::record::file::AtomicFile;
 use crate::record::plot::{self, Map, Series};
@@ -151,27 +151,102 @@ fn escape(text: &str) -> String {
         .replace('>', "&gt;")
 }
 
-/// Writes `report.html` in `dir`: the pictures inlined, the summary's tables, the sweep file.
-pub fn html(
+/// The pictures of a limit search: the mean limit against each grid axis, and the limit by
+/// direction in polar form when an axis is an azimuth.
+pub fn limit_plots(
     dir: &Path,
-    summary: &SweepSummary,
-    pictures: &[PathBuf],
-    sweep_text: Option<&str>,
-) -> Result<PathBuf, Error> {
-    let path = dir.join("report.html");
-    let mut page = String::new();
-    page.push_str(&format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>sweep {0}</title>\n\
-         <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;\
-         text-align:right}}th{{background:#eee}}img{{max-width:100%;border:1px solid #ddd;margin:.5em 0}}\
-         pre{{background:#f6f6f6;padding:1em;overflow:auto}}</style></head><body>\n\
-         <h1>Sweep {0}</h1>\n<p>{1} trials.</p>\n<h2>Survival per controller</h2>\n<table>\
-         <tr><th>controller</th><th>trials</th><th>survived</th><th>rate</th><th>95 % interval</th>\
-         <th>could not run</th></tr>\n",
-        escape(&summary.sweep),
-        summary.trials
-    ));
+    manifest: &Manifest,
+    _rows: &Rows,
+    limits: &LimitSummary,
+) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Vec::new();
+    for (k, axis) in limits.axes.iter().enumerate() {
+        let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        for (v, c, mean, _) in &axis.values {
+            by.entry(c.clone()).or_default().push((*v, *mean));
+        }
+        let series: Vec<Series> = by
+            .into_iter()
+            .map(|(name, points)| Series { name, points })
+            .collect();
+        out.push(draw(dir, &format!("limit-{k}.png"), |p| {
+            plot::lines(
+                p,
+                &format!("{}: largest {} survived", manifest.sweep, limits.path),
+                &axis.path,
+                &limits.path,
+                &series,
+                None,
+            )
+        })?);
+        if axis.path.ends_with(".azimuth_deg") {
+            let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+            for (v, c, _, least) in &axis.values {
+                by.entry(c.clone()).or_default().push((*v, *least));
+            }
+            let series: Vec<Series> = by
+                .into_iter()
+                .map(|(name, points)| Series { name, points })
+                .collect();
+            out.push(draw(dir, "envelope.png", |p| {
+                plot::polar(
+                    p,
+                    &format!("{}: largest push survived, by direction", manifest.sweep),
+                    "",
+                    &series,
+                )
+            })?);
+        }
+    }
+    Ok(out)
+}
+
+/// The HTML tables of a limit search.
+pub fn limit_tables(limits: &LimitSummary) -> String {
+    let mut page = format!(
+        "<h2>Largest {} survived, per controller</h2>\n<table><tr><th>controller</th>\
+         <th>searches</th><th>least</th><th>mean</th><th>largest</th><th>below low</th>\
+         <th>beyond high</th><th>could not run</th></tr>\n",
+        escape(&limits.path)
+    );
+    for c in &limits.controllers {
+        page.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{}</td>\
+             <td>{}</td><td>{}</td></tr>\n",
+            escape(&c.controller),
+            c.searches,
+            c.min,
+            c.mean,
+            c.max,
+            c.below_low,
+            c.beyond_high,
+            c.failed
+        ));
+    }
+    page.push_str("</table>\n");
+    for a in &limits.axes {
+        page.push_str(&format!(
+            "<h2>Limit over {}</h2>\n<table><tr><th>value</th><th>controller</th>\
+             <th>mean limit</th><th>least limit</th></tr>\n",
+            escape(&a.path)
+        ));
+        for (v, c, mean, least) in &a.values {
+            page.push_str(&format!(
+                "<tr><td>{v}</td><td>{}</td><td>{mean:.4}</td><td>{least:.4}</td></tr>\n",
+                escape(c)
+            ));
+        }
+        page.push_str("</table>\n");
+    }
+    page
+}
+
+/// The HTML tables of a survival sweep's summary.
+pub fn survival_tables(summary: &SweepSummary) -> String {
+    let mut page = String::from(
+        "<h2>Survival per controller</h2>\n<table><tr><th>controller</th><th>trials</th>\
+         <th>survived</th><th>rate</th><th>95 % interval</th><th>could not run</th></tr>\n",
+    );
     for c in &summary.controllers {
         page.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td><td>{}</td></tr>\n",
@@ -185,21 +260,6 @@ pub fn html(
         ));
     }
     page.push_str("</table>\n");
-    for p in pictures {
-        let bytes = std::fs::read(p).map_err(|source| Error::WriteOutput {
-            path: p.clone(),
-            source,
-        })?;
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        page.push_str(&format!(
-            "<h2>{}</h2>\n<img alt=\"{0}\" src=\"data:image/png;base64,{}\">\n",
-            escape(&name),
-            base64::engine::general_purpose::STANDARD.encode(&bytes)
-        ));
-    }
     for a in &summary.axes {
         page.push_str(&format!(
             "<h2>Survival over {}</h2>\n<table><tr><th>value</th><th>controller</th><th>survived</th>\
@@ -216,6 +276,45 @@ pub fn html(
             ));
         }
         page.push_str("</table>\n");
+    }
+    page
+}
+
+/// Writes `report.html` in `dir`: the tables (HTML), the pictures inlined, the sweep file.
+pub fn html(
+    dir: &Path,
+    sweep: &str,
+    trials: u64,
+    tables: &str,
+    pictures: &[PathBuf],
+    sweep_text: Option<&str>,
+) -> Result<PathBuf, Error> {
+    let path = dir.join("report.html");
+    let mut page = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>sweep {0}</title>\n\
+         <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}\
+         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;\
+         text-align:right}}th{{background:#eee}}img{{max-width:100%;border:1px solid #ddd;margin:.5em 0}}\
+         pre{{background:#f6f6f6;padding:1em;overflow:auto}}</style></head><body>\n\
+         <h1>Sweep {0}</h1>\n<p>{1} trials.</p>\n{2}",
+        escape(sweep),
+        trials,
+        tables
+    );
+    for p in pictures {
+        let bytes = std::fs::read(p).map_err(|source| Error::WriteOutput {
+            path: p.clone(),
+            source,
+        })?;
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        page.push_str(&format!(
+            "<h2>{}</h2>\n<img alt=\"{0}\" src=\"data:image/png;base64,{}\">\n",
+            escape(&name),
+            base64::engine::general_purpose::STANDARD.encode(&bytes)
+        ));
     }
     if let Some(text) = sweep_text {
         page.push_str(&format!(

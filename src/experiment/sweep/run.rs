@@ -79,6 +79,9 @@ pub struct Manifest {
     /// The sweep file, for the report.
     #[serde(default)]
     pub sweep_file: String,
+    /// The path a limit search varies, if the sweep is one.
+    #[serde(default)]
+    pub limit_path: Option<String>,
 }
 
 /// How a trial went.
@@ -98,7 +101,63 @@ pub struct TrialOutcome {
 
 /// Runs one trial; a trial whose scene is invalid, or that panics, fails with its reason.
 pub fn run_trial(sweep: &Sweep, trial: &Trial) -> Result<TrialOutcome, String> {
-    let scene = sweep.scene(trial)?;
+    run_trial_at(sweep, trial, None)
+}
+
+/// What a limit search found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitOutcome {
+    /// The largest value survived (`None` if not even `low` is).
+    pub limit: Option<f64>,
+    /// Whether `high` itself is survived (the limit lies beyond the search).
+    pub beyond: bool,
+    /// Runs spent.
+    pub runs: u64,
+}
+
+/// Searches a trial's case for the largest value of the limit's path survived, by bisection.
+pub fn run_search(sweep: &Sweep, trial: &Trial) -> Result<LimitOutcome, String> {
+    let Some(limit) = &sweep.spec.limit else {
+        return Err("the sweep has no limit".into());
+    };
+    let mut runs = 0;
+    let mut survives = |v: f64| -> Result<bool, String> {
+        runs += 1;
+        Ok(run_trial_at(sweep, trial, Some(v))?.ending == "completed")
+    };
+    if !survives(limit.low)? {
+        return Ok(LimitOutcome {
+            limit: None,
+            beyond: false,
+            runs: 1,
+        });
+    }
+    if survives(limit.high)? {
+        return Ok(LimitOutcome {
+            limit: Some(limit.high),
+            beyond: true,
+            runs: 2,
+        });
+    }
+    let (mut lo, mut hi) = (limit.low, limit.high);
+    while hi - lo > limit.tolerance {
+        let mid = 0.5 * (lo + hi);
+        if survives(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(LimitOutcome {
+        limit: Some(lo),
+        beyond: false,
+        runs,
+    })
+}
+
+/// One trial with the limit's path at `limit` (if any).
+fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<TrialOutcome, String> {
+    let scene = sweep.scene_with(trial, limit)?;
     let spec = scene.controller_spec(Some(trial.controller));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut rig = rig::build(
@@ -188,6 +247,10 @@ pub fn columns(sweep: &Sweep) -> Vec<String> {
         .map(String::from)
         .to_vec();
     c.extend(sweep.spec.axes.iter().map(|a| a.path.clone()));
+    if sweep.spec.limit.is_some() {
+        c.extend(["seed", "limit", "beyond", "runs", "error"].map(String::from));
+        return c;
+    }
     c.extend(
         [
             "seed",
@@ -213,8 +276,8 @@ fn cell(v: Option<f64>) -> String {
     v.map(|x| format!("{x}")).unwrap_or_default()
 }
 
-/// One CSV row of a trial.
-pub fn row(trial: &Trial, outcome: &Result<TrialOutcome, String>) -> String {
+/// The first cells of a row: the trial's place, its values and seed.
+fn row_start(trial: &Trial) -> String {
     let mut r = format!(
         "{},{},{},{}",
         trial.index,
@@ -226,6 +289,26 @@ pub fn row(trial: &Trial, outcome: &Result<TrialOutcome, String>) -> String {
         r.push_str(&format!(",{v}"));
     }
     r.push_str(&format!(",{}", trial.seed));
+    r
+}
+
+/// One CSV row of a limit search.
+pub fn limit_row(trial: &Trial, outcome: &Result<LimitOutcome, String>) -> String {
+    let mut r = row_start(trial);
+    match outcome {
+        Ok(o) => r.push_str(&format!(",{},{},{},", cell(o.limit), o.beyond, o.runs)),
+        Err(why) => {
+            let quoted = why.replace('"', "'").replace(['\n', '\r'], " ");
+            r.push_str(&format!(",,,,\"{quoted}\""));
+        }
+    }
+    r.push('\n');
+    r
+}
+
+/// One CSV row of a trial.
+pub fn row(trial: &Trial, outcome: &Result<TrialOutcome, String>) -> String {
+    let mut r = row_start(trial);
     match outcome {
         Ok(o) => r.push_str(&format!(
             ",{},{},{},{},{},{},{},{},{},{},{},",
@@ -284,17 +367,39 @@ fn finished_rows(path: &Path) -> Result<Vec<u64>, std::io::Error> {
 
 /// Writes `summary.json`, the plots and `report.html` beside `trials.csv` in `dir` and returns
 /// the summary.
-pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::SweepSummary, Error> {
+pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summarised, Error> {
     let trials = dir.join("trials.csv");
     let rows = super::summary::Rows::read(&trials).map_err(|source| Error::WriteOutput {
         path: trials.clone(),
         source,
     })?;
+    if let Some(path) = &manifest.limit_path {
+        let limits =
+            super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);
+        write_json(&dir.join("summary.json"), &limits)?;
+        let pictures = super::report::limit_plots(dir, manifest, &rows, &limits)?;
+        super::report::html(
+            dir,
+            &limits.sweep,
+            limits.searches,
+            &super::report::limit_tables(&limits),
+            &pictures,
+            Some(&manifest.sweep_file),
+        )?;
+        return Ok(super::summary::Summarised::Limits(limits));
+    }
     let summary = super::summary::SweepSummary::of(&manifest.sweep, &rows, &manifest.grid_axes);
     write_json(&dir.join("summary.json"), &summary)?;
     let pictures = super::report::plots(dir, manifest, &rows, &summary)?;
-    super::report::html(dir, &summary, &pictures, Some(&manifest.sweep_file))?;
-    Ok(summary)
+    super::report::html(
+        dir,
+        &summary.sweep,
+        summary.trials,
+        &super::report::survival_tables(&summary),
+        &pictures,
+        Some(&manifest.sweep_file),
+    )?;
+    Ok(super::summary::Summarised::Survival(summary))
 }
 
 /// Writes `value` as JSON to `path`, whole or not at all.
@@ -326,6 +431,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
         columns: columns(sweep),
         grid_axes: sweep.grid_axes(),
         sweep_file: sweep.text.clone(),
+        limit_path: sweep.spec.limit.as_ref().map(|l| l.path.clone()),
     };
     let usage = |why: String| Error::Usage(format!("--out {}: {why}", out.display()));
     let trials_path = out.join("trials.csv");
@@ -409,6 +515,12 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                     .enumerate()
                     .for_each_with(send, |send, (k, index)| {
                         let trial = sweep.trial(*index);
+                        if sweep.spec.limit.is_some() {
+                            let found = run_search(sweep, &trial);
+                            let ok = matches!(&found, Ok(f) if f.limit.is_some());
+                            let _ = send.send((k, limit_row(&trial, &found), ok));
+                            return;
+                        }
                         let outcome = run_trial(sweep, &trial);
                         let survived = matches!(&outcome, Ok(o) if o.ending == "completed");
                         if options.record_failures
@@ -452,7 +564,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
 pub fn merge(
     dirs: &[PathBuf],
     out: &Path,
-) -> Result<(Manifest, super::summary::SweepSummary), Error> {
+) -> Result<(Manifest, super::summary::Summarised), Error> {
     let usage = |why: String| Error::Usage(why);
     let mut manifest: Option<Manifest> = None;
     let mut rows: BTreeMap<u64, (String, PathBuf)> = BTreeMap::new();

@@ -21,6 +21,11 @@
 //! impulse) also takes `.magnitude` (its direction kept) and `.azimuth_deg` (turned about the
 //! vertical, its horizontal length and vertical part kept). `Range` and `List` axes make a
 //! grid; `Uniform` and `Normal` axes are drawn `samples` times in each grid cell.
+//!
+//! With `limit: (path: "disturbances[0].force.magnitude", low: 0.0, high: 30.0,
+//! tolerance: 0.1)`, each case and controller is not run once but searched by bisection for
+//! the largest value of that path the cube survives (the push-recovery envelope over the
+//! directions of an azimuth axis, say).
 
 use serde::{Deserialize, Serialize};
 
@@ -57,6 +62,17 @@ impl Values {
     }
 }
 
+/// A limit search: per case and controller, the largest value of `path` the cube survives,
+/// by bisection between `low` and `high` to within `tolerance`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSpec {
+    pub path: String,
+    pub low: f64,
+    pub high: f64,
+    pub tolerance: f64,
+}
+
 /// One axis of a sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -88,6 +104,9 @@ pub struct SweepSpec {
     pub samples: usize,
     #[serde(default)]
     pub axes: Vec<Axis>,
+    /// Search each case for the largest value survived instead of running it once.
+    #[serde(default)]
+    pub limit: Option<LimitSpec>,
 }
 
 fn all_feedback() -> Vec<ControllerKind> {

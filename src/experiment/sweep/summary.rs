@@ -211,6 +211,173 @@ impl fmt::Display for SweepSummary {
     }
 }
 
+/// What a sweep found: survival rates, or the limits of a limit search.
+pub enum Summarised {
+    Survival(SweepSummary),
+    Limits(LimitSummary),
+}
+
+impl fmt::Display for Summarised {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Summarised::Survival(s) => s.fmt(f),
+            Summarised::Limits(l) => l.fmt(f),
+        }
+    }
+}
+
+/// The limits one controller reached.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerLimits {
+    pub controller: String,
+    pub searches: u64,
+    /// Searches that found a limit between low and high.
+    pub found: u64,
+    /// Searches where even `low` was not survived.
+    pub below_low: u64,
+    /// Searches where `high` itself was survived.
+    pub beyond_high: u64,
+    /// Searches that could not run.
+    pub failed: u64,
+    pub min: f64,
+    pub mean: f64,
+    pub max: f64,
+}
+
+/// The mean and least limit per value of a grid axis, per controller.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisLimits {
+    pub path: String,
+    /// (value, controller, mean limit, least limit).
+    pub values: Vec<(f64, String, f64, f64)>,
+}
+
+/// The summary of a limit search.
+#[derive(Debug, Clone, Serialize)]
+pub struct LimitSummary {
+    pub sweep: String,
+    /// The path searched.
+    pub path: String,
+    pub searches: u64,
+    pub controllers: Vec<ControllerLimits>,
+    pub axes: Vec<AxisLimits>,
+}
+
+impl LimitSummary {
+    pub fn of(sweep: &str, path: &str, rows: &Rows, axes: &[String]) -> Self {
+        let (ci, li, bi, ei) = (
+            rows.col("controller"),
+            rows.col("limit"),
+            rows.col("beyond"),
+            rows.col("error"),
+        );
+        let get =
+            |r: &[String], k: Option<usize>| k.and_then(|k| r.get(k)).cloned().unwrap_or_default();
+        let mut per: BTreeMap<String, Vec<(Option<f64>, bool, bool)>> = BTreeMap::new();
+        for r in &rows.rows {
+            per.entry(get(r, ci)).or_default().push((
+                get(r, li).parse().ok(),
+                get(r, bi) == "true",
+                !get(r, ei).is_empty(),
+            ));
+        }
+        let controllers = per
+            .into_iter()
+            .map(|(controller, v)| {
+                let limits: Vec<f64> = v.iter().filter_map(|x| x.0).collect();
+                let n = limits.len().max(1) as f64;
+                ControllerLimits {
+                    controller,
+                    searches: v.len() as u64,
+                    found: v.iter().filter(|x| x.0.is_some() && !x.1).count() as u64,
+                    below_low: v.iter().filter(|x| x.0.is_none() && !x.2).count() as u64,
+                    beyond_high: v.iter().filter(|x| x.1).count() as u64,
+                    failed: v.iter().filter(|x| x.2).count() as u64,
+                    min: limits.iter().copied().fold(f64::INFINITY, f64::min),
+                    mean: limits.iter().sum::<f64>() / n,
+                    max: limits.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                }
+            })
+            .collect();
+        let axes = axes
+            .iter()
+            .filter_map(|a| {
+                let k = rows.col(a)?;
+                let mut by: BTreeMap<(String, String), (f64, Vec<f64>)> = BTreeMap::new();
+                for r in &rows.rows {
+                    let v = get(r, Some(k));
+                    let x: f64 = v.parse().unwrap_or(f64::NAN);
+                    let e = by.entry((v, get(r, ci))).or_insert((x, Vec::new()));
+                    if let Ok(l) = get(r, li).parse::<f64>() {
+                        e.1.push(l);
+                    }
+                }
+                let mut values: Vec<(f64, String, f64, f64)> = by
+                    .into_iter()
+                    .map(|((_, c), (x, l))| {
+                        let mean = l.iter().sum::<f64>() / l.len().max(1) as f64;
+                        let least = l.iter().copied().fold(f64::INFINITY, f64::min);
+                        (x, c, mean, least)
+                    })
+                    .collect();
+                values.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                Some(AxisLimits {
+                    path: a.clone(),
+                    values,
+                })
+            })
+            .collect();
+        Self {
+            sweep: sweep.into(),
+            path: path.into(),
+            searches: rows.rows.len() as u64,
+            controllers,
+            axes,
+        }
+    }
+}
+
+impl fmt::Display for LimitSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "# sweep {}: {} limit searches of {}\n",
+            self.sweep, self.searches, self.path
+        )?;
+        writeln!(
+            f,
+            "| controller | searches | least | mean | largest | below low | beyond high | could not run |"
+        )?;
+        writeln!(f, "|---|---:|---:|---:|---:|---:|---:|---:|")?;
+        for c in &self.controllers {
+            writeln!(
+                f,
+                "| {} | {} | {:.4} | {:.4} | {:.4} | {} | {} | {} |",
+                c.controller,
+                c.searches,
+                c.min,
+                c.mean,
+                c.max,
+                c.below_low,
+                c.beyond_high,
+                c.failed
+            )?;
+        }
+        for a in &self.axes {
+            writeln!(
+                f,
+                "\n| {} | controller | mean limit | least limit |",
+                a.path
+            )?;
+            writeln!(f, "|---:|---|---:|---:|")?;
+            for (v, c, mean, least) in &a.values {
+                writeln!(f, "| {v} | {c} | {mean:.4} | {least:.4} |")?;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
