@@ -156,7 +156,6 @@ fn escape(text: &str) -> String {
 pub fn limit_plots(
     dir: &Path,
     manifest: &Manifest,
-    _rows: &Rows,
     limits: &LimitSummary,
 ) -> Result<Vec<PathBuf>, Error> {
     let mut out = Vec::new();

@@ -377,7 +377,7 @@ pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summ
         let limits =
             super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);
         write_json(&dir.join("summary.json"), &limits)?;
-        let pictures = super::report::limit_plots(dir, manifest, &rows, &limits)?;
+        let pictures = super::report::limit_plots(dir, manifest, &limits)?;
         super::report::html(
             dir,
             &limits.sweep,
