@@ -318,6 +318,9 @@ impl FuzzyEngine {
                     continue;
                 }
                 for (j, &mec) in mu_ec[..nec].iter().enumerate() {
+                    if mec == 0.0 {
+                        continue;
+                    }
                     let w = me.min(mec);
                     let k = out.rules[i * nec + j];
                     if w > levels[k] {
@@ -329,6 +332,15 @@ impl FuzzyEngine {
         }
         result
     }
+}
+
+/// The aggregated set at `y` over the active terms `active` only (the others add nothing).
+fn aggregated_over(var: &Variable, levels: &[f64; MAX_TERMS], active: &[usize], y: f64) -> f64 {
+    let mut m = 0.0f64;
+    for &k in active {
+        m = m.max(levels[k].min(var.terms[k].membership(y)));
+    }
+    m
 }
 
 /// The aggregated set at `y`: the max over terms of min(level, membership).
@@ -408,6 +420,19 @@ impl Breakpoints {
 /// makes vertical edges harmless).
 fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
     let mut bp = Breakpoints::new(var.min, var.max);
+    let mut on = [0usize; MAX_TERMS];
+    let mut n_on = 0;
+    // Where any active set is nonzero: outside, the aggregated set is zero and adds nothing.
+    let (mut support_lo, mut support_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (k, t) in var.terms.iter().enumerate() {
+        if levels[k] > 0.0 {
+            on[n_on] = k;
+            n_on += 1;
+            support_lo = support_lo.min(t.a);
+            support_hi = support_hi.max(t.d);
+        }
+    }
+    let on = &on[..n_on];
     let active = |k: usize| levels[k] > 0.0;
     for (k, t) in var.terms.iter().enumerate() {
         if !active(k) {
@@ -428,10 +453,18 @@ fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
             if !active(m) {
                 continue;
             }
+            // Two sets can cross only where both are nonzero: inside both supports.
+            let (lo, hi) = (t.a.max(u.a), t.d.min(u.d));
+            if lo >= hi {
+                continue;
+            }
             for (s1, i1) in t.lines(l) {
                 for (s2, i2) in u.lines(levels[m]) {
                     if s1 != s2 {
-                        bp.push((i2 - i1) / (s1 - s2));
+                        let x = (i2 - i1) / (s1 - s2);
+                        if x > lo && x < hi {
+                            bp.push(x);
+                        }
                     }
                 }
             }
@@ -444,11 +477,11 @@ fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
     for w in points.windows(2) {
         let (x0, x1) = (w[0], w[1]);
         let h = x1 - x0;
-        if h <= 0.0 {
+        if h <= 0.0 || x1 <= support_lo || x0 >= support_hi {
             continue;
         }
-        let f1 = aggregated(var, levels, x0 + h / 3.0);
-        let f2 = aggregated(var, levels, x0 + 2.0 * h / 3.0);
+        let f1 = aggregated_over(var, levels, on, x0 + h / 3.0);
+        let f2 = aggregated_over(var, levels, on, x0 + 2.0 * h / 3.0);
         let mean = 0.5 * (f1 + f2);
         let slope = (f2 - f1) * 3.0 / h;
         let mid = 0.5 * (x0 + x1);
