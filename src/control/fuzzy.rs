@@ -116,6 +116,24 @@ impl Term {
         }
     }
 
+    /// The membership clipped at `level`, and its slope, at `x` inside a linear piece.
+    fn clipped_with_slope(&self, level: f64, x: f64) -> (f64, f64) {
+        let (m, slope) = if x < self.a || x > self.d {
+            (0.0, 0.0)
+        } else if x < self.b {
+            let s = 1.0 / (self.b - self.a);
+            ((x - self.a) * s, s)
+        } else if x <= self.c {
+            (1.0, 0.0)
+        } else if x < self.d {
+            let s = 1.0 / (self.d - self.c);
+            ((self.d - x) * s, -s)
+        } else {
+            (0.0, 0.0)
+        };
+        if m > level { (level, 0.0) } else { (m, slope) }
+    }
+
     /// The term's lines, clipped at `level`: (slope, intercept) of the rising edge, the flat
     /// top and the falling edge (edges that do not exist are left out).
     fn lines(&self, level: f64) -> impl Iterator<Item = (f64, f64)> {
@@ -334,13 +352,23 @@ impl FuzzyEngine {
     }
 }
 
-/// The aggregated set at `y` over the active terms `active` only (the others add nothing).
-fn aggregated_over(var: &Variable, levels: &[f64; MAX_TERMS], active: &[usize], y: f64) -> f64 {
-    let mut m = 0.0f64;
+/// The aggregated set and its slope at `y` inside a linear piece, over the active terms
+/// `active` only (the others add nothing). Inside a piece no two sets cross, so the largest
+/// set's slope is the aggregate's.
+fn aggregated_with_slope(
+    var: &Variable,
+    levels: &[f64; MAX_TERMS],
+    active: &[usize],
+    y: f64,
+) -> (f64, f64) {
+    let mut best = (0.0f64, 0.0f64);
     for &k in active {
-        m = m.max(levels[k].min(var.terms[k].membership(y)));
+        let v = var.terms[k].clipped_with_slope(levels[k], y);
+        if v.0 > best.0 {
+            best = v;
+        }
     }
-    m
+    best
 }
 
 /// The aggregated set at `y`: the max over terms of min(level, membership).
@@ -386,16 +414,20 @@ fn defuzzify(var: &Variable, levels: &[f64; MAX_TERMS], defuzz: Defuzz) -> f64 {
 }
 
 /// A fixed-capacity list of breakpoints inside a universe, its ends included.
-struct Breakpoints {
-    points: [f64; MAX_BREAKPOINTS],
+struct Breakpoints<const N: usize> {
+    points: [f64; N],
     n: usize,
     min: f64,
     max: f64,
 }
 
-impl Breakpoints {
+/// Breakpoints of at most four active sets (the usual case: each input activates two
+/// neighbouring terms), small enough that clearing them costs little.
+const FEW_BREAKPOINTS: usize = 2 + 4 * 6 + 6 * 9;
+
+impl<const N: usize> Breakpoints<N> {
     fn new(min: f64, max: f64) -> Self {
-        let mut points = [0.0; MAX_BREAKPOINTS];
+        let mut points = [0.0; N];
         points[0] = min;
         points[1] = max;
         Self {
@@ -408,7 +440,7 @@ impl Breakpoints {
 
     /// Keeps `x` if it is strictly inside the universe (infinite corners fall out here).
     fn push(&mut self, x: f64) {
-        if x > self.min && x < self.max && self.n < MAX_BREAKPOINTS {
+        if x > self.min && x < self.max && self.n < N {
             self.points[self.n] = x;
             self.n += 1;
         }
@@ -416,10 +448,23 @@ impl Breakpoints {
 }
 
 /// The centroid of the aggregated set, exact: between consecutive breakpoints the set is
-/// linear, so each interval's area and moment follow from two interior samples (which also
-/// makes vertical edges harmless).
+/// linear, so each interval's area and moment follow from its value and slope at the
+/// interval's middle (an interior point, which also makes vertical edges harmless).
 fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
-    let mut bp = Breakpoints::new(var.min, var.max);
+    let active = levels[..var.terms.len()]
+        .iter()
+        .filter(|l| **l > 0.0)
+        .count();
+    if active <= 4 {
+        centroid_with::<FEW_BREAKPOINTS>(var, levels)
+    } else {
+        centroid_with::<MAX_BREAKPOINTS>(var, levels)
+    }
+}
+
+/// [`exact_centroid`] with room for `N` breakpoints.
+fn centroid_with<const N: usize>(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
+    let mut bp = Breakpoints::<N>::new(var.min, var.max);
     let mut on = [0usize; MAX_TERMS];
     let mut n_on = 0;
     // Where any active set is nonzero: outside, the aggregated set is zero and adds nothing.
@@ -480,11 +525,8 @@ fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
         if h <= 0.0 || x1 <= support_lo || x0 >= support_hi {
             continue;
         }
-        let f1 = aggregated_over(var, levels, on, x0 + h / 3.0);
-        let f2 = aggregated_over(var, levels, on, x0 + 2.0 * h / 3.0);
-        let mean = 0.5 * (f1 + f2);
-        let slope = (f2 - f1) * 3.0 / h;
         let mid = 0.5 * (x0 + x1);
+        let (mean, slope) = aggregated_with_slope(var, levels, on, mid);
         area += h * mean;
         moment += h * (mid * mean + slope * h * h / 12.0);
     }
@@ -494,6 +536,84 @@ fn exact_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The centroid the plain way: every set, every crossing, two interior samples per piece.
+    fn reference_centroid(var: &Variable, levels: &[f64; MAX_TERMS]) -> f64 {
+        let mut points = vec![var.min, var.max];
+        let n = var.terms.len();
+        for k in 0..n {
+            let t = &var.terms[k];
+            let l = levels[k];
+            if l <= 0.0 {
+                continue;
+            }
+            points.extend([
+                t.a,
+                t.b,
+                t.c,
+                t.d,
+                t.a + l * (t.b - t.a),
+                t.d - l * (t.d - t.c),
+            ]);
+            for m in k + 1..n {
+                if levels[m] <= 0.0 {
+                    continue;
+                }
+                for (s1, i1) in t.lines(l) {
+                    for (s2, i2) in var.terms[m].lines(levels[m]) {
+                        if s1 != s2 {
+                            points.push((i2 - i1) / (s1 - s2));
+                        }
+                    }
+                }
+            }
+        }
+        points.retain(|x| *x >= var.min && *x <= var.max);
+        points.sort_by(f64::total_cmp);
+        let (mut area, mut moment) = (0.0, 0.0);
+        for w in points.windows(2) {
+            let (x0, h) = (w[0], w[1] - w[0]);
+            if h <= 0.0 {
+                continue;
+            }
+            let f1 = aggregated(var, levels, x0 + h / 3.0);
+            let f2 = aggregated(var, levels, x0 + 2.0 * h / 3.0);
+            let mean = 0.5 * (f1 + f2);
+            area += h * mean;
+            moment += h * ((x0 + h / 2.0) * mean + (f2 - f1) * 3.0 / h * h * h / 12.0);
+        }
+        if area > 0.0 { moment / area } else { 0.0 }
+    }
+
+    #[test]
+    fn fast_centroid_equals_the_plain_one() {
+        let eng = FuzzyEngine::paper();
+        let mut worst = 0.0f64;
+        for i in 0..=120 {
+            for j in 0..=120 {
+                let (e, ec) = (-6.0 + 0.1 * i as f64, -6.0 + 0.1 * j as f64);
+                let mut mu_e = [0.0f64; MAX_TERMS];
+                let mut mu_ec = [0.0f64; MAX_TERMS];
+                eng.e.memberships(e, &mut mu_e);
+                eng.ec.memberships(ec, &mut mu_ec);
+                let fast = eng.infer(e, ec, Defuzz::Centroid);
+                for (k, out) in eng.outputs.iter().enumerate() {
+                    let mut levels = [0.0f64; MAX_TERMS];
+                    for (a, &me) in mu_e[..eng.e.terms.len()].iter().enumerate() {
+                        for (b, &mec) in mu_ec[..eng.ec.terms.len()].iter().enumerate() {
+                            let r = out.rules[a * eng.ec.terms.len() + b];
+                            levels[r] = levels[r].max(me.min(mec));
+                        }
+                    }
+                    if levels.iter().all(|l| *l == 0.0) {
+                        continue;
+                    }
+                    worst = worst.max((fast[k] - reference_centroid(&out.variable, &levels)).abs());
+                }
+            }
+        }
+        assert!(worst < 1e-12, "largest difference {worst}");
+    }
 
     #[test]
     fn single_full_shoulder_centroid_is_two_thirds_into_the_last_spacing() {
