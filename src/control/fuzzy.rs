@@ -555,12 +555,12 @@ mod tests {
                 t.a + l * (t.b - t.a),
                 t.d - l * (t.d - t.c),
             ]);
-            for m in k + 1..n {
+            for (m, u) in var.terms.iter().enumerate().skip(k + 1) {
                 if levels[m] <= 0.0 {
                     continue;
                 }
                 for (s1, i1) in t.lines(l) {
-                    for (s2, i2) in var.terms[m].lines(levels[m]) {
+                    for (s2, i2) in u.lines(levels[m]) {
                         if s1 != s2 {
                             points.push((i2 - i1) / (s1 - s2));
                         }
