@@ -24,6 +24,29 @@ fn draw(
     plot::to_file(&dir.join(name), paint)
 }
 
+/// One series per controller from (controller, x, y) points, in controller order.
+fn per_controller<'a>(points: impl Iterator<Item = (&'a String, f64, f64)>) -> Vec<Series> {
+    let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for (c, x, y) in points {
+        by.entry(c.clone()).or_default().push((x, y));
+    }
+    by.into_iter()
+        .map(|(name, points)| Series { name, points })
+        .collect()
+}
+
+/// The polar picture of the largest push survived, by direction.
+fn envelope(dir: &Path, manifest: &Manifest, series: &[Series]) -> Result<PathBuf, Error> {
+    draw(dir, "envelope.png", |p| {
+        plot::polar(
+            p,
+            &format!("{}: largest push survived, by direction", manifest.sweep),
+            "",
+            series,
+        )
+    })
+}
+
 /// Grouped survival: key -> (trials, survived).
 fn tally<K: Ord>(rows: &Rows, key: impl Fn(&[String]) -> Option<K>) -> BTreeMap<K, (u64, u64)> {
     let survived = rows.columns.iter().position(|c| c == "survived");
@@ -57,14 +80,7 @@ pub fn plots(
     let col = |name: &str| rows.columns.iter().position(|c| c == name);
     let controller = col("controller");
     for (k, axis) in summary.axes.iter().enumerate() {
-        let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        for (v, c, r) in &axis.values {
-            by.entry(c.clone()).or_default().push((*v, r.rate));
-        }
-        let series: Vec<Series> = by
-            .into_iter()
-            .map(|(name, points)| Series { name, points })
-            .collect();
+        let series = per_controller(axis.values.iter().map(|(v, c, r)| (c, *v, r.rate)));
         out.push(draw(dir, &format!("survival-{k}.png"), |p| {
             plot::lines(
                 p,
@@ -133,14 +149,7 @@ pub fn plots(
                     .collect(),
             })
             .collect();
-        out.push(draw(dir, "envelope.png", |p| {
-            plot::polar(
-                p,
-                &format!("{}: largest push survived, by direction", manifest.sweep),
-                "",
-                &series,
-            )
-        })?);
+        out.push(envelope(dir, manifest, &series)?);
     }
     Ok(out)
 }
@@ -160,14 +169,7 @@ pub fn limit_plots(
 ) -> Result<Vec<PathBuf>, Error> {
     let mut out = Vec::new();
     for (k, axis) in limits.axes.iter().enumerate() {
-        let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        for (v, c, mean, _) in &axis.values {
-            by.entry(c.clone()).or_default().push((*v, *mean));
-        }
-        let series: Vec<Series> = by
-            .into_iter()
-            .map(|(name, points)| Series { name, points })
-            .collect();
+        let series = per_controller(axis.values.iter().map(|(v, c, mean, _)| (c, *v, *mean)));
         out.push(draw(dir, &format!("limit-{k}.png"), |p| {
             plot::lines(
                 p,
@@ -179,22 +181,8 @@ pub fn limit_plots(
             )
         })?);
         if axis.path.ends_with(".azimuth_deg") {
-            let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-            for (v, c, _, least) in &axis.values {
-                by.entry(c.clone()).or_default().push((*v, *least));
-            }
-            let series: Vec<Series> = by
-                .into_iter()
-                .map(|(name, points)| Series { name, points })
-                .collect();
-            out.push(draw(dir, "envelope.png", |p| {
-                plot::polar(
-                    p,
-                    &format!("{}: largest push survived, by direction", manifest.sweep),
-                    "",
-                    &series,
-                )
-            })?);
+            let least = per_controller(axis.values.iter().map(|(v, c, _, least)| (c, *v, *least)));
+            out.push(envelope(dir, manifest, &least)?);
         }
     }
     Ok(out)
