@@ -98,6 +98,22 @@ impl Sweep {
         }
         let base_json = serde_json::to_value(&base.spec)
             .map_err(|e| invalid("scene", format!("cannot be swept: {e}")))?;
+        // Setting `field_path` to `v` must name a field the scene has (else the error is on
+        // `path_field`) and give a valid scene (else on `value_field`).
+        let probe = |field_path: &str, v: f64, path_field: &str, value_field: &str| {
+            let mut json = base_json.clone();
+            path::set(&mut json, field_path, v).map_err(|e| invalid(path_field, e))?;
+            let trial: SceneSpec = serde_json::from_value(json)
+                .map_err(|e| invalid(path_field, format!("value {v}: {e}")))?;
+            scene::from_spec(trial, &base_text, &base.source)
+                .map(|_| ())
+                .map_err(|e| {
+                    invalid(
+                        value_field,
+                        format!("value {v} makes the scene invalid: {e}"),
+                    )
+                })
+        };
         let mut grid = Vec::new();
         for (k, axis) in spec.axes.iter().enumerate() {
             let field = |f: &str| format!("axes[{k}].{f}");
@@ -108,7 +124,7 @@ impl Sweep {
                     Err(invalid(&field(name), format!("must be finite, got {v}")))
                 }
             };
-            let probe = match &axis.values {
+            let values = match &axis.values {
                 Values::Range { from, to, count } => {
                     finite("values", *from)?;
                     finite("values", *to)?;
@@ -150,17 +166,8 @@ impl Sweep {
                 }
             };
             // Every value must set a field the scene has, and give a valid scene.
-            for v in probe {
-                let mut json = base_json.clone();
-                path::set(&mut json, &axis.path, v).map_err(|e| invalid(&field("path"), e))?;
-                let trial: SceneSpec = serde_json::from_value(json)
-                    .map_err(|e| invalid(&field("path"), format!("value {v}: {e}")))?;
-                scene::from_spec(trial, &base_text, &base.source).map_err(|e| {
-                    invalid(
-                        &field("values"),
-                        format!("value {v} makes the scene invalid: {e}"),
-                    )
-                })?;
+            for v in values {
+                probe(&axis.path, v, &field("path"), &field("values"))?;
             }
             grid.push(axis.values.grid());
         }
@@ -188,16 +195,7 @@ impl Sweep {
                 return Err(invalid(&field("path"), "is also an axis".into()));
             }
             for v in [limit.low, limit.high] {
-                let mut json = base_json.clone();
-                path::set(&mut json, &limit.path, v).map_err(|e| invalid(&field("path"), e))?;
-                let trial: SceneSpec = serde_json::from_value(json)
-                    .map_err(|e| invalid(&field("path"), format!("value {v}: {e}")))?;
-                scene::from_spec(trial, &base_text, &base.source).map_err(|e| {
-                    invalid(
-                        &field("path"),
-                        format!("value {v} makes the scene invalid: {e}"),
-                    )
-                })?;
+                probe(&limit.path, v, &field("path"), &field("path"))?;
             }
         }
         let name = path
