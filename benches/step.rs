@@ -5,8 +5,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use cubli::control::ControllerKind;
 use cubli::control::fuzzy::{Defuzz, FuzzyEngine};
+use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::model::frames;
 use cubli::plant::{self, PlantKind};
 use cubli::scene;
@@ -37,6 +37,21 @@ fn control(c: &mut Criterion) {
             })
         });
     }
+    let mut spec = scene.controller_spec(Some(ControllerKind::FuzzyPid));
+    if let ControllerSpec::FuzzyPid(s) = &mut spec {
+        s.defuzz = Defuzz::Table(16);
+    }
+    let mut ctrl = scene.build_controller(&spec).expect("the table builds");
+    let mut k = 0u64;
+    c.bench_function("fuzzy-pid update (3 axes), Table(16)", |b| {
+        b.iter(|| {
+            k += 1;
+            state.t = k as f64 * 1e-3;
+            state.q =
+                frames::quat_from_angles(&Vector3::new(0.05 * (k as f64 * 0.01).sin(), -0.04, 0.1));
+            black_box(ctrl.update(black_box(&state), 1e-3))
+        })
+    });
     let engine = FuzzyEngine::paper();
     for (name, d) in [
         ("centroid", Defuzz::Centroid),
@@ -64,5 +79,10 @@ fn physics(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, control, physics);
+criterion_group! {
+    name = benches;
+    // Criterion's own plots need system fonts, which a fresh machine lacks.
+    config = Criterion::default().without_plots();
+    targets = control, physics
+}
 criterion_main!(benches);

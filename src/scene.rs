@@ -12,6 +12,7 @@ use ron::extensions::Extensions;
 use serde::{Deserialize, Serialize};
 
 use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
+use crate::control::fuzzy_table;
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
 use crate::model::{CubeState, Model, Params, frames};
 use crate::plant::{PlantConfig, PlantKind};
@@ -821,6 +822,17 @@ fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violati
                 return Err((
                     format!("{field}.defuzz"),
                     format!("Sampled needs at least 2 points, got {n}"),
+                ));
+            }
+            if let Defuzz::Table(n) = s.defuzz
+                && !(1..=fuzzy_table::MAX_CELLS).contains(&n)
+            {
+                return Err((
+                    format!("{field}.defuzz"),
+                    format!(
+                        "Table needs 1 to {} cells per interval, got {n}",
+                        fuzzy_table::MAX_CELLS
+                    ),
                 ));
             }
         }

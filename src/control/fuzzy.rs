@@ -87,6 +87,10 @@ pub enum Defuzz {
     Sampled(usize),
     /// The paper's eq. (12): the average of the set centres weighted by their clip levels.
     WeightedAverage,
+    /// The exact centroid tabulated with this many cells per interval between input corners
+    /// and interpolated bilinearly (`fuzzy_table`); a fuzzy PID reads the table, while
+    /// `FuzzyEngine::infer` computes the exact centroid it was made from.
+    Table(usize),
 }
 
 /// A term compiled to trapezoid corners a <= b <= c <= d; shoulders use infinite corners.
@@ -158,6 +162,20 @@ struct Variable {
 }
 
 impl Variable {
+    fn knots(&self) -> Vec<f64> {
+        let mut k = vec![self.min, self.max];
+        for t in &self.terms {
+            k.extend(
+                [t.a, t.b, t.c, t.d]
+                    .into_iter()
+                    .filter(|&x| x > self.min && x < self.max),
+            );
+        }
+        k.sort_by(f64::total_cmp);
+        k.dedup();
+        k
+    }
+
     fn memberships(&self, x: f64, out: &mut [f64; MAX_TERMS]) {
         let x = x.clamp(self.min, self.max);
         for (o, t) in out.iter_mut().zip(&self.terms) {
@@ -315,6 +333,12 @@ impl FuzzyEngine {
         (v.min, v.max)
     }
 
+    /// The grid lines a table needs along e and ec: the universe ends and every term corner
+    /// inside, increasing and distinct.
+    pub fn input_knots(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.e.knots(), self.ec.knots())
+    }
+
     /// The universe (min, max) of the e input.
     pub fn input_universe(&self) -> (f64, f64) {
         (self.e.min, self.e.max)
@@ -409,7 +433,7 @@ fn defuzzify(var: &Variable, levels: &[f64; MAX_TERMS], defuzz: Defuzz) -> f64 {
             }
             if den > 0.0 { num / den } else { 0.0 }
         }
-        Defuzz::Centroid => exact_centroid(var, levels),
+        Defuzz::Centroid | Defuzz::Table(_) => exact_centroid(var, levels),
     }
 }
 

@@ -5,7 +5,10 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
 use super::fuzzy::{Defuzz, FuzzyEngine};
+use super::fuzzy_table::GainTable;
 use super::pid::{AxisState, PidSettings, attitude_error};
 use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
@@ -51,6 +54,8 @@ impl Default for FuzzyPidSettings {
 pub struct FuzzyPid {
     settings: FuzzyPidSettings,
     engine: FuzzyEngine,
+    /// The tabulated corrections, when `defuzz` is `Table`.
+    table: Option<Arc<GainTable>>,
     reference: Reference,
     axes: [AxisState; 3],
     telemetry: Telemetry,
@@ -58,9 +63,14 @@ pub struct FuzzyPid {
 
 impl FuzzyPid {
     pub fn new(settings: FuzzyPidSettings, engine: FuzzyEngine, reference: Reference) -> Self {
+        let table = match settings.defuzz {
+            Defuzz::Table(cells) => Some(GainTable::shared(&engine, cells)),
+            _ => None,
+        };
         Self {
             settings,
             engine,
+            table,
             reference,
             axes: [AxisState::default(); 3],
             telemetry: Telemetry::default(),
@@ -70,7 +80,11 @@ impl FuzzyPid {
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
         let s = &self.settings;
-        let d = self.engine.infer(s.ke[k] * e, s.kec[k] * ec, s.defuzz);
+        let (x, y) = (s.ke[k] * e, s.kec[k] * ec);
+        let d = match &self.table {
+            Some(t) => t.eval(x, y),
+            None => self.engine.infer(x, y, s.defuzz),
+        };
         [
             (s.base.kp[k] + s.ku_p[k] * d[0]).max(0.0),
             (s.base.ki[k] + s.ku_i[k] * d[1]).max(0.0),

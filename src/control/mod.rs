@@ -6,6 +6,7 @@
 pub mod allocation;
 pub mod fuzzy;
 pub mod fuzzy_pid;
+pub mod fuzzy_table;
 pub mod lqr;
 pub mod open_loop;
 pub mod pid;

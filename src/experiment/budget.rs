@@ -42,6 +42,7 @@ fn inference_seconds(defuzz: Defuzz) -> f64 {
     match defuzz {
         Defuzz::Centroid => 2.5e-6,
         Defuzz::WeightedAverage => 0.3e-6,
+        Defuzz::Table(_) => 0.03e-6,
         // Each sample evaluates the clipped output sets of three outputs.
         Defuzz::Sampled(n) => 0.3e-6 + 3.0 * 10e-9 * n as f64,
     }

@@ -304,6 +304,11 @@ fn negative_gains_and_bad_references_are_rejected() {
             "(\n  controller: FuzzyPid(defuzz: Sampled(1)),\n)",
             vec!["controller.defuzz", "at least 2"],
         ),
+        (
+            "table.ron",
+            "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
+            vec!["controller.defuzz", "1 to 100 cells"],
+        ),
     ];
     for (name, body, needles) in cases {
         let scene = write_scene(&dir, name, body);

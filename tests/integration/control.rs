@@ -292,3 +292,46 @@ fn control_updates_do_not_allocate() {
         assert_eq!(n, 0, "{} allocated {n} times in 1000 updates", kind.name());
     }
 }
+
+/// The tabulated corrections steer the paper experiment like the exact centroid: the attitude
+/// stays within a small fraction of the initial tilt of the exact-centroid run.
+#[test]
+fn a_tabulated_fuzzy_pid_follows_the_exact_centroid_closely() {
+    let scene = scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/paper-balance.ron"
+    )))
+    .unwrap();
+    let run = |defuzz: Defuzz| {
+        let mut spec = scene.controller_spec(Some(ControllerKind::FuzzyPid));
+        let cubli::control::ControllerSpec::FuzzyPid(s) = &mut spec else {
+            unreachable!("asked for the fuzzy PID")
+        };
+        s.defuzz = defuzz;
+        let mut rig = rig::build(
+            &scene,
+            &RigRequest {
+                plant: Some(PlantKind::Exact),
+                controller: Some(spec),
+                ..RigRequest::default()
+            },
+        )
+        .unwrap();
+        let mut traj = Trajectory::default();
+        let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        assert_eq!(out.ending, sim::Ending::Completed);
+        traj.records.iter().map(|r| r.state).collect::<Vec<_>>()
+    };
+    let exact = run(Defuzz::Centroid);
+    let initial_deg = frames::to_deg(exact[0].tilt());
+    let mut last = f64::INFINITY;
+    for cells in [4, 16] {
+        let d = crate::common::max_attitude_difference_deg(&exact, &run(Defuzz::Table(cells)));
+        eprintln!(
+            "Table({cells}): {d:.3e} deg from the exact centroid (start {initial_deg:.2} deg)"
+        );
+        assert!(d < 1e-3 * initial_deg, "Table({cells}): {d} deg");
+        assert!(d < last, "Table({cells}) no closer than the coarser table");
+        last = d;
+    }
+}
