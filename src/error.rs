@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::plant::rapier::BuildError;
+use crate::plant::BuildError;
 use crate::scene::SceneError;
 
 #[derive(Debug, thiserror::Error)]

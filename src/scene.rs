@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
 use crate::control::fuzzy_table;
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
-use crate::model::{CubeState, Model, Params, frames};
+use crate::model::{CubeState, Model, Params, Pose, Stop, Support, frames};
 use crate::plant::{PlantConfig, PlantKind};
 use crate::sim::disturbance::Wheel;
 use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
@@ -28,8 +28,15 @@ pub const DEFAULT_SCENE_NAME: &str = "scenes/paper-balance.ron (embedded)";
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialSpec {
-    /// (alpha, beta, gamma), degrees: R = Rz(gamma) Ry(beta) Rx(alpha).
+    /// The pose the attitude starts from (the corner balance by default).
+    pub pose: Pose,
+    /// (alpha, beta, gamma), degrees: R = Rz(gamma) Ry(beta) Rx(alpha), turned on top of
+    /// the pose (in the body frame).
     pub attitude_deg: [f64; 3],
+    /// Position of the corner O in W, m (on the floor only; O starts on the floor plane).
+    pub position: [f64; 3],
+    /// Velocity of O in W, m/s (on the floor only).
+    pub velocity: [f64; 3],
     /// Body angular velocity (wx, wy, wz) in B, rad/s.
     pub body_rates: [f64; 3],
     /// Wheel speeds (OmA, OmB, OmC) relative to the cube, rad/s.
@@ -48,6 +55,12 @@ pub struct SceneSpec {
     pub duration: f64,
     /// Rapier substeps per physics step.
     pub substeps: usize,
+    /// What holds the cube up: `Pivot` (a ball joint at O), `Edge(A)` (a hinge along an
+    /// edge from O), `Floor(friction: .., restitution: ..)` (contact, Rapier only).
+    pub support: Support,
+    /// When the run stops before its duration: `[Fallen]` on a pivot or an edge, none on the
+    /// floor, unless given.
+    pub stop_when: Option<Vec<Stop>>,
     pub initial: InitialSpec,
     /// Overrides of the paper's Table 1.
     pub params: Params,
@@ -81,6 +94,8 @@ impl Default for SceneSpec {
             dt: 1e-3,
             duration: 2.0,
             substeps: 4,
+            support: Support::Pivot,
+            stop_when: None,
             initial: InitialSpec::default(),
             params: Params::default(),
             controller: ControllerSpec::default(),
@@ -251,11 +266,30 @@ impl Scene {
             .unwrap_or_else(FuzzyEngine::paper)
     }
 
+    /// The stops of the run: the scene's, or its support's default.
+    pub fn stops(&self) -> Vec<Stop> {
+        self.spec
+            .stop_when
+            .clone()
+            .unwrap_or_else(|| self.spec.support.default_stops())
+    }
+
+    /// A message about `field` of this scene, with its line.
+    pub fn error_at(&self, field: &str, rule: String) -> SceneError {
+        SceneError::Invalid {
+            source: self.source.clone(),
+            line: locate_field(&self.text, field),
+            field: field.to_string(),
+            rule,
+        }
+    }
+
     /// How to build the plant: the true model, the initial state, the step.
     pub fn plant_config(&self) -> PlantConfig {
         PlantConfig {
             model: self.truth.clone(),
             initial: self.initial,
+            support: self.spec.support,
             dt: self.spec.dt,
             substeps: self.spec.substeps,
         }
@@ -439,7 +473,9 @@ fn build(
     let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
     let initial = CubeState {
         t: 0.0,
-        q: frames::quat_from_angles(&angles),
+        q: init.pose.attitude(&model) * frames::quat_from_angles(&angles),
+        position: Vector3::from(init.position),
+        velocity: Vector3::from(init.velocity),
         omega: Vector3::from(init.body_rates),
         wheel_speed: Vector3::from(init.wheel_speeds),
         wheel_angle: Vector3::zeros(),
@@ -582,6 +618,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     }
     validate_params(&spec.params)?;
     let init = &spec.initial;
+    validate_support(spec)?;
     finite3("initial.attitude_deg", &init.attitude_deg)?;
     finite3("initial.body_rates", &init.body_rates)?;
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
@@ -619,6 +656,83 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
         }
     }
     Ok(())
+}
+
+/// The support, the initial pose and position, and the plant that must model them.
+fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
+    let init = &spec.initial;
+    finite3("initial.position", &init.position)?;
+    finite3("initial.velocity", &init.velocity)?;
+    if let Pose::Edge(_, deg) = init.pose {
+        finite("initial.pose", deg)?;
+    }
+    match spec.support {
+        Support::Floor(f) => {
+            finite("support.friction", f.friction)?;
+            if f.friction < 0.0 {
+                return Err((
+                    "support.friction".into(),
+                    format!("must not be negative, got {}", f.friction),
+                ));
+            }
+            finite("support.restitution", f.restitution)?;
+            if !(0.0..=1.0).contains(&f.restitution) {
+                return Err((
+                    "support.restitution".into(),
+                    format!("must be between 0 and 1, got {}", f.restitution),
+                ));
+            }
+        }
+        other => {
+            if init.position != [0.0; 3] || init.velocity != [0.0; 3] {
+                let field = if init.position != [0.0; 3] {
+                    "initial.position"
+                } else {
+                    "initial.velocity"
+                };
+                return Err((
+                    field.into(),
+                    format!(
+                        "the corner O is held on the {} support; only the floor moves it",
+                        other.name()
+                    ),
+                ));
+            }
+            if let Support::Edge(w) = other
+                && !matches!(init.pose, Pose::Edge(p, _) if p == w)
+            {
+                return Err((
+                    "initial.pose".into(),
+                    format!(
+                        "the edge support along {} needs the pose Edge({}, deg)",
+                        w.name(),
+                        w.name()
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(why) = unsupported(spec.plant, &spec.support) {
+        return Err(("support".into(), why));
+    }
+    Ok(())
+}
+
+/// Why `plant` cannot model `support`, if it cannot.
+pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
+    let ok = match plant {
+        PlantKind::Rapier => true,
+        PlantKind::Exact => !support.is_floating(),
+        PlantKind::Paper => *support == Support::Pivot,
+    };
+    (!ok).then(|| {
+        format!(
+            "the {} plant cannot model the {} support (the exact plant models Pivot and Edge, \
+             the paper plant Pivot only; use the rapier plant)",
+            plant.name(),
+            support.name()
+        )
+    })
 }
 
 fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {

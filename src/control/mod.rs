@@ -55,6 +55,10 @@ pub trait Controller {
     fn telemetry(&self) -> Option<&Telemetry> {
         None
     }
+    /// The wheel brakes the last update engaged: the most torque each may hold, N m.
+    fn brakes(&self) -> [f64; 3] {
+        [0.0; 3]
+    }
 }
 
 /// The kinds of controller, as named on the command line.

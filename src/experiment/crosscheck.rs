@@ -305,7 +305,7 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
     let replay = |kind: PlantKind| -> Result<(Trajectory, Outcome), Error> {
         let mut rig = rig::build(scene, &request(kind))?;
         rig.options.steps = outcome.steps;
-        rig.options.stop_on_floor = false;
+        rig.options.stop_when_fallen = false;
         if drive == Drive::Replay {
             rig.controller = Box::new(Replay::new(volts.clone()));
             // The volts replayed are the commands: they pass the same drivers again.

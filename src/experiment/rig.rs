@@ -4,6 +4,7 @@
 
 use crate::control::ControllerSpec;
 use crate::error::Error;
+use crate::model::Stop;
 use crate::model::motor::Motors;
 use crate::plant::{self, PlantKind};
 use crate::scene::Scene;
@@ -32,6 +33,11 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
     let spec = &scene.spec;
     let config = scene.plant_config();
     let kind = request.plant.unwrap_or(spec.plant);
+    for k in std::iter::once(&kind).chain(&request.ghosts) {
+        if let Some(why) = crate::scene::unsupported(*k, &spec.support) {
+            return Err(scene.error_at("support", why).into());
+        }
+    }
     let plant = plant::build(kind, &config)?;
     let ghosts = request
         .ghosts
@@ -39,6 +45,7 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .take(2)
         .map(|g| plant::build(*g, &config))
         .collect::<Result<Vec<_>, _>>()?;
+    let stops = scene.stops();
     let controller_spec = request
         .controller
         .clone()
@@ -72,7 +79,9 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         options: RunOptions {
             steps: scene.steps(),
             dt: spec.dt,
-            stop_on_floor: !request.through_floor,
+            support: spec.support,
+            stop_when_fallen: !request.through_floor && stops.contains(&Stop::Fallen),
+            stop_at_rest: stops.contains(&Stop::AtRest),
         },
     })
 }

@@ -215,11 +215,7 @@ impl RunReport {
             scene: &scene.source,
             plant: plant.name(),
             controller: controller.name(),
-            ending: match ending {
-                Ending::Completed => "completed",
-                Ending::Fell { .. } => "fell",
-                Ending::NonFinite { .. } => "non_finite",
-            },
+            ending: ending.name(),
             fell_at_s: match ending {
                 Ending::Fell { t } => Some(t),
                 _ => None,

@@ -4,7 +4,9 @@ pub mod frames;
 pub mod motor;
 pub mod params;
 pub mod state;
+pub mod support;
 
 pub use motor::MotorOutput;
 pub use params::{Model, Params};
 pub use state::CubeState;
+pub use support::{Floor, Pose, Stop, Support, Wheel};

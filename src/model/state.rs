@@ -19,6 +19,11 @@ pub struct CubeState {
     pub wheel_speed: Vector3<f64>,
     /// Wheel angles relative to the cube, rad.
     pub wheel_angle: Vector3<f64>,
+    /// Position of the corner O (the body origin) in W, m: zero unless the cube is on the
+    /// floor, where it is a free body.
+    pub position: Vector3<f64>,
+    /// Velocity of O in W, m/s.
+    pub velocity: Vector3<f64>,
 }
 
 /// Length of [`CubeState::to_array`].
@@ -33,6 +38,8 @@ impl CubeState {
             omega: Vector3::zeros(),
             wheel_speed: Vector3::zeros(),
             wheel_angle: Vector3::zeros(),
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
         }
     }
 
@@ -54,6 +61,8 @@ impl CubeState {
             omega: Vector3::new(x[4], x[5], x[6]),
             wheel_speed: Vector3::new(x[7], x[8], x[9]),
             wheel_angle: Vector3::new(x[10], x[11], x[12]),
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
         }
     }
 
@@ -74,6 +83,8 @@ impl CubeState {
             && self.omega.iter().all(|c| c.is_finite())
             && self.wheel_speed.iter().all(|c| c.is_finite())
             && self.wheel_angle.iter().all(|c| c.is_finite())
+            && self.position.iter().all(|c| c.is_finite())
+            && self.velocity.iter().all(|c| c.is_finite())
     }
 
     /// Height of the lowest vertex other than the pivot, m. Negative means the cube went
@@ -81,8 +92,22 @@ impl CubeState {
     pub fn lowest_vertex_height(&self, model: &Model) -> f64 {
         model.vertices_body()[1..]
             .iter()
-            .map(|v| (self.q * v).z)
+            .map(|v| self.position.z + (self.q * v).z)
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Heights of the eight vertices above the floor, lowest first, m.
+    pub fn vertex_heights(&self, model: &Model) -> [f64; 8] {
+        let mut h = model
+            .vertices_body()
+            .map(|v| self.position.z + (self.q * v).z);
+        h.sort_by(f64::total_cmp);
+        h
+    }
+
+    /// Velocity of the centre of mass in W, m/s.
+    pub fn com_velocity(&self, model: &Model) -> Vector3<f64> {
+        self.velocity + self.q * self.omega.cross(&model.r_c)
     }
 
     /// Total angular momentum about O in B, H = J omega + Iw A Omega, N m s.
@@ -97,14 +122,18 @@ impl CubeState {
     }
 
     /// Total mechanical energy, J:
-    /// 1/2 w.J w + Iw w.A Omega + 1/2 Iw |Omega|^2 + m g (R r_c)_z.
+    /// 1/2 w.J w + Iw w.A Omega + 1/2 Iw |Omega|^2 + m g (p + R r_c)_z, and on the floor the
+    /// translation of O: 1/2 m |v|^2 + m v . (R (w x r_c)).
     pub fn energy(&self, model: &Model) -> f64 {
         let p = &model.params;
         let w = &self.omega;
+        let v = &self.velocity;
         let kinetic = 0.5 * w.dot(&(model.j * w))
             + p.iw * w.dot(&(model.a * self.wheel_speed))
-            + 0.5 * p.iw * self.wheel_speed.norm_squared();
-        let potential = p.m * p.g * (self.q * model.r_c).z;
+            + 0.5 * p.iw * self.wheel_speed.norm_squared()
+            + 0.5 * p.m * v.norm_squared()
+            + p.m * v.dot(&(self.q * w.cross(&model.r_c)));
+        let potential = p.m * p.g * (self.position.z + (self.q * model.r_c).z);
         kinetic + potential
     }
 }

@@ -10,18 +10,26 @@
 //! stage. An impulse J at the body point p changes H by p x R^T J at once while each rotor's
 //! own axial momentum Iw (a_j . w + Omega_j) stays, so (J - Iw A A^T) dw = p x R^T J and
 //! dOmega = -A^T dw.
+//!
+//! On an edge (a hinge along a_j through O) the cube turns about a_j only: the hinge's reaction
+//! torque is normal to a_j, so projecting the equation on a_j removes it, and w' = a_j s with
+//! s (a_j . (J - Iw A A^T) a_j) = a_j . rhs. Every place that uses (J - Iw A A^T)^-1 uses
+//! a_j a_j^T / (a_j . (J - Iw A A^T) a_j) instead: the accelerations, the impulse response and
+//! the lock of seized rotors.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
-use super::{Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, lock, rk4};
+use super::{BuildError, Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, lock, rk4};
 use crate::model::state::STATE_LEN;
-use crate::model::{CubeState, Model, MotorOutput};
+use crate::model::{CubeState, Model, MotorOutput, Support};
 
 /// Integration state: [`CubeState::to_array`], then the motor work and the external work.
 const N: usize = STATE_LEN + 2;
 
 pub struct ExactPlant {
     model: Model,
+    /// The cube's inverse effective inertia under its support (free wheels), 1/(kg m^2).
+    m_inv: Matrix3<f64>,
     dt: f64,
     state: CubeState,
     work: f64,
@@ -31,28 +39,54 @@ pub struct ExactPlant {
 }
 
 impl ExactPlant {
-    pub fn new(config: &PlantConfig) -> Self {
-        Self {
-            model: config.model.clone(),
+    pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
+        let model = &config.model;
+        let mut state = config.initial;
+        let m_inv = match config.support {
+            Support::Pivot => model.m_eff_inv,
+            Support::Edge(w) => {
+                let a = model.a.column(w.index()).into_owned();
+                // On the hinge the rates are along a_j; the initial state is held to it.
+                state.omega = a * a.dot(&state.omega);
+                hinge_inverse(model, &a)
+            }
+            Support::Floor(_) => {
+                return Err(BuildError::Unsupported {
+                    plant: "exact",
+                    support: "floor",
+                    why: "contact needs the rapier plant",
+                });
+            }
+        };
+        Ok(Self {
+            model: model.clone(),
+            m_inv,
             dt: config.dt,
-            state: config.initial,
+            state,
             work: 0.0,
             external_work: 0.0,
             seized: [false; 3],
-        }
+        })
     }
+}
+
+/// a a^T / (a . (J - Iw A A^T) a): the inverse effective inertia on the hinge along `a`.
+pub fn hinge_inverse(model: &Model, a: &Vector3<f64>) -> Matrix3<f64> {
+    let m_eff = model.j - model.params.iw * model.a * model.a.transpose();
+    a * a.transpose() / a.dot(&(m_eff * a))
 }
 
 /// The jump of (omega, Omega) that an impulse causes at attitude `q` (see the module doc).
 pub fn impulse_response(
     model: &Model,
+    m_inv: &Matrix3<f64>,
     q: &UnitQuaternion<f64>,
     impulse: &Impulse,
 ) -> (Vector3<f64>, Vector3<f64>) {
     let dh = impulse
         .point
         .cross(&q.inverse_transform_vector(&impulse.linear));
-    let dw = model.m_eff_inv * dh;
+    let dw = m_inv * dh;
     (dw, -(model.a.transpose() * dw))
 }
 
@@ -87,6 +121,22 @@ pub fn accelerations_under(
     gravity: &Vector3<f64>,
     external: Option<&Vector3<f64>>,
 ) -> (Vector3<f64>, Vector3<f64>) {
+    let m_inv = &model.m_eff_inv;
+    accelerations_with(model, m_inv, q, omega, wheel_speed, tau, gravity, external)
+}
+
+/// [`accelerations_under`] with the inverse effective inertia `m_inv` of a support.
+#[allow(clippy::too_many_arguments)]
+pub fn accelerations_with(
+    model: &Model,
+    m_inv: &Matrix3<f64>,
+    q: &UnitQuaternion<f64>,
+    omega: &Vector3<f64>,
+    wheel_speed: &Vector3<f64>,
+    tau: &Vector3<f64>,
+    gravity: &Vector3<f64>,
+    external: Option<&Vector3<f64>>,
+) -> (Vector3<f64>, Vector3<f64>) {
     let p = &model.params;
     let g_body = q.inverse_transform_vector(gravity) * p.m;
     let h = model.j * omega + p.iw * model.a * wheel_speed;
@@ -94,12 +144,12 @@ pub fn accelerations_under(
     if let Some(t) = external {
         rhs += t;
     }
-    let omega_dot = model.m_eff_inv * rhs;
+    let omega_dot = m_inv * rhs;
     let wheel_accel = tau / p.iw - model.a.transpose() * omega_dot;
     (omega_dot, wheel_accel)
 }
 
-fn derivative(model: &Model, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
+fn derivative(model: &Model, m_inv: &Matrix3<f64>, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
     let quat = Quaternion::new(x[0], x[1], x[2], x[3]);
     let omega = Vector3::new(x[4], x[5], x[6]);
     let wheel_speed = Vector3::new(x[7], x[8], x[9]);
@@ -108,8 +158,9 @@ fn derivative(model: &Model, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
     let q = UnitQuaternion::new_normalize(quat);
     let external = external_torque(&input.wrench, &q);
     let accel = |tau: &Vector3<f64>| {
-        accelerations_under(
+        accelerations_with(
             model,
+            m_inv,
             &q,
             &omega,
             &wheel_speed,
@@ -123,7 +174,7 @@ fn derivative(model: &Model, input: &PlantInput, x: &[f64; N]) -> [f64; N] {
         // The accelerations are affine in tau: adding the lock's torques holds the seized
         // rotors exactly.
         tau += lock::torques(
-            &model.m_eff_inv,
+            m_inv,
             &model.a,
             model.params.iw,
             &input.motors.seized,
@@ -178,7 +229,7 @@ impl Plant for ExactPlant {
             let m = &self.model;
             let s = &mut self.state;
             (s.omega, s.wheel_speed) = lock::stopped(
-                &m.m_eff_inv,
+                &self.m_inv,
                 &m.a,
                 m.params.iw,
                 &seized,
@@ -190,7 +241,7 @@ impl Plant for ExactPlant {
         self.seized = seized;
         if let Some(impulse) = &input.impulse {
             let before = self.state.energy(&self.model);
-            let (dw, dom) = impulse_response(&self.model, &self.state.q, impulse);
+            let (dw, dom) = impulse_response(&self.model, &self.m_inv, &self.state.q, impulse);
             self.state.omega += dw;
             self.state.wheel_speed += dom;
             self.external_work += self.state.energy(&self.model) - before;
@@ -201,8 +252,8 @@ impl Plant for ExactPlant {
         x[..STATE_LEN].copy_from_slice(&s.to_array());
         x[STATE_LEN] = self.work;
         x[STATE_LEN + 1] = self.external_work;
-        let model = &self.model;
-        let y = rk4(&x, self.dt, |x| derivative(model, input, x));
+        let (model, m_inv) = (&self.model, &self.m_inv);
+        let y = rk4(&x, self.dt, |x| derivative(model, m_inv, input, x));
         self.state = CubeState::from_array(s.t + self.dt, &y);
         self.work = y[STATE_LEN];
         self.external_work = y[STATE_LEN + 1];

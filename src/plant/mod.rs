@@ -15,7 +15,23 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::model::motor::Motors;
-use crate::model::{CubeState, Model, MotorOutput};
+use crate::model::{CubeState, Model, MotorOutput, Support};
+
+/// Why a plant cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error(
+        "the rapier plant cannot split the parameters into cube and wheels: {0} \
+         (increase ix, iy, iz or decrease iw)"
+    )]
+    MassSplit(String),
+    #[error("the {plant} plant cannot model the {support} support ({why})")]
+    Unsupported {
+        plant: &'static str,
+        support: &'static str,
+        why: &'static str,
+    },
+}
 
 /// Which plant runs a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -85,6 +101,17 @@ pub struct PlantInput {
     pub impulse: Option<Impulse>,
     /// Gravity, world frame, m/s^2 (turned when the floor tilts).
     pub gravity: Vector3<f64>,
+    /// Wheel brakes: the most torque each can hold, N m (zero: released).
+    pub brake: [f64; 3],
+}
+
+/// A point where the floor touches the cube, and the force it exerts there.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Contact {
+    /// World frame, m.
+    pub point: Vector3<f64>,
+    /// Normal force of the floor on the cube, world frame, N.
+    pub force: Vector3<f64>,
 }
 
 impl PlantInput {
@@ -97,6 +124,7 @@ impl PlantInput {
             wrench: Wrench::default(),
             impulse: None,
             gravity: model.gravity_world(),
+            brake: [0.0; 3],
         }
     }
 }
@@ -117,6 +145,10 @@ pub trait Plant {
     fn motor_work(&self) -> f64;
     /// Work the external wrenches and impulses have done on the cube since the start, J.
     fn external_work(&self) -> f64;
+    /// Where the floor touched the cube over the last step (empty off the floor).
+    fn contacts(&self) -> &[Contact] {
+        &[]
+    }
 
     /// One step of commanded `volts` through healthy motors, nothing else acting.
     fn step_volts(&mut self, volts: &Vector3<f64>) -> MotorOutput {
@@ -130,6 +162,8 @@ pub trait Plant {
 pub struct PlantConfig {
     pub model: Model,
     pub initial: CubeState,
+    /// What holds the cube up.
+    pub support: Support,
     /// Physics step, s.
     pub dt: f64,
     /// Rapier substeps per step (ignored by the analytic plants).
@@ -137,11 +171,11 @@ pub struct PlantConfig {
 }
 
 /// Builds the plant of the given kind.
-pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, rapier::BuildError> {
+pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, BuildError> {
     Ok(match kind {
         PlantKind::Rapier => Box::new(rapier::RapierPlant::new(config)?),
-        PlantKind::Exact => Box::new(exact::ExactPlant::new(config)),
-        PlantKind::Paper => Box::new(paper::PaperPlant::new(config)),
+        PlantKind::Exact => Box::new(exact::ExactPlant::new(config)?),
+        PlantKind::Paper => Box::new(paper::PaperPlant::new(config)?),
     })
 }
 
@@ -158,6 +192,7 @@ pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, 
             q: tilt,
             ..CubeState::upright()
         },
+        support: Support::Pivot,
         dt,
         substeps,
     };
@@ -167,7 +202,9 @@ pub fn rapier_fidelity(model: &Model, dt: f64, substeps: usize) -> Vec<(String, 
     let j = rapier.locked_inertia_about_pivot();
     let inertia_error = (j - model.j).amax() / model.j.amax();
     let mass_error = (rapier.total_mass() - model.params.m).abs() / model.params.m;
-    let mut exact = exact::ExactPlant::new(&config);
+    let Ok(mut exact) = exact::ExactPlant::new(&config) else {
+        return Vec::new();
+    };
     rapier.step_volts(&Vector3::zeros());
     exact.step_volts(&Vector3::zeros());
     let expected = exact.state().omega.norm();

@@ -18,8 +18,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{Plant, PlantConfig, PlantInput, PlantKind, lock, rk4};
-use crate::model::{CubeState, Model, MotorOutput, frames};
+use super::{BuildError, Plant, PlantConfig, PlantInput, PlantKind, lock, rk4};
+use crate::model::{CubeState, Model, MotorOutput, Support, frames};
 
 /// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work,
 /// external work.
@@ -37,7 +37,14 @@ pub struct PaperPlant {
 }
 
 impl PaperPlant {
-    pub fn new(config: &PlantConfig) -> Self {
+    pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
+        if config.support != Support::Pivot {
+            return Err(BuildError::Unsupported {
+                plant: "paper",
+                support: config.support.name(),
+                why: "the paper's Lagrangian model describes the corner balance only",
+            });
+        }
         let s = &config.initial;
         let angles = s.angles();
         let p = &config.model.params;
@@ -51,14 +58,14 @@ impl PaperPlant {
         x[3..6].copy_from_slice(s.omega.as_slice());
         x[6..9].copy_from_slice(s.wheel_angle.as_slice());
         x[9..12].copy_from_slice(s.wheel_speed.as_slice());
-        Self {
+        Ok(Self {
             model: config.model.clone(),
             dt: config.dt,
             t: s.t,
             x,
             inertia_inv,
             seized: [false; 3],
-        }
+        })
     }
 
     /// Angle and wheel accelerations (q'', theta'') of eq. (11) for rotor torques `tau`, N m.
@@ -138,6 +145,7 @@ impl Plant for PaperPlant {
             omega: Vector3::new(x[3], x[4], x[5]),
             wheel_angle: Vector3::new(x[6], x[7], x[8]),
             wheel_speed: Vector3::new(x[9], x[10], x[11]),
+            ..CubeState::upright()
         }
     }
 

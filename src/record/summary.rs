@@ -95,8 +95,13 @@ impl fmt::Display for Summary {
             }
             Ending::Fell { t } => writeln!(
                 f,
-                "fell:           a vertex reached the floor at t = {t:.4} s (step {}); run stopped",
+                "fell:           the cube fell at t = {t:.4} s (step {}); run stopped",
                 outcome.steps
+            )?,
+            Ending::AtRest { t } => writeln!(
+                f,
+                "at rest:        since t = {t:.4} s; run stopped at {:.4} s (step {})",
+                s.t, outcome.steps
             )?,
             Ending::NonFinite { t, step, culprit } => writeln!(
                 f,

@@ -54,23 +54,7 @@ impl Point {
     }
 }
 
-/// A wheel, as a scene names it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Wheel {
-    A,
-    B,
-    C,
-}
-
-impl Wheel {
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    pub fn name(self) -> &'static str {
-        ["A", "B", "C"][self.index()]
-    }
-}
+pub use crate::model::Wheel;
 
 /// What goes wrong with a motor.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -13,8 +13,9 @@ use nalgebra::Vector3;
 
 use crate::control::{Command, Controller, Telemetry, allocation};
 use crate::model::motor::Motors;
-use crate::model::{CubeState, Model, MotorOutput};
-use crate::plant::{Plant, PlantInput, PlantKind};
+use crate::model::support::{REST_RATE, REST_SPEED, REST_TIME};
+use crate::model::{CubeState, Model, MotorOutput, Support};
+use crate::plant::{Contact, Plant, PlantInput, PlantKind};
 pub use actuator::ActuatorSpec;
 pub use disturbance::{DisturbanceSpec, Disturbances};
 pub use sensor::{Ideal, Sensor, SensorSpec};
@@ -54,6 +55,22 @@ pub struct StepRecord {
     pub external: ExternalRecord,
     /// States of the ghost plants (driven by the same input), in the rig's order.
     pub ghosts: [Option<CubeState>; 2],
+    /// Where the floor touched the cube over the step that led to `state` (the first
+    /// `contact_count` entries).
+    pub contacts: [Contact; MAX_CONTACTS],
+    pub contact_count: usize,
+    /// Wheel brake torques the controller engaged for the step, N m.
+    pub brake: [f64; 3],
+}
+
+/// Contact points kept per record (a face on the floor has four).
+pub const MAX_CONTACTS: usize = 8;
+
+impl StepRecord {
+    /// The floor's contacts at this record.
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts[..self.contact_count]
+    }
 }
 
 /// Why a run ended.
@@ -61,9 +78,12 @@ pub struct StepRecord {
 pub enum Ending {
     /// The requested duration was simulated.
     Completed,
-    /// A vertex of the cube reached the floor at time `t`, s; the plants do not model the
-    /// floor, so the run stops there.
+    /// The cube fell at time `t`, s (on a pivot or an edge a vertex reached the floor, which
+    /// those supports do not model; on the floor it came to lie on a face) and the scene
+    /// stops there.
     Fell { t: f64 },
+    /// The cube had been at rest since time `t`, s, and the scene stops there.
+    AtRest { t: f64 },
     /// The plant's state or the controller's command became NaN or infinite at step `step`,
     /// time `t`; the run stops before that step is recorded.
     NonFinite { t: f64, step: u64, culprit: Culprit },
@@ -113,8 +133,24 @@ pub struct RunOptions {
     pub steps: u64,
     /// Physics step, s.
     pub dt: f64,
-    /// Stop when a vertex reaches the floor.
-    pub stop_on_floor: bool,
+    /// What holds the cube up (decides what a fall is).
+    pub support: Support,
+    /// Stop when the cube falls.
+    pub stop_when_fallen: bool,
+    /// Stop when the cube comes to rest.
+    pub stop_at_rest: bool,
+}
+
+impl Ending {
+    /// The name used in JSON and CSV summaries.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Ending::Completed => "completed",
+            Ending::Fell { .. } => "fell",
+            Ending::AtRest { .. } => "at_rest",
+            Ending::NonFinite { .. } => "non_finite",
+        }
+    }
 }
 
 /// Everything a run wires together (built from a scene by [`crate::experiment::rig`]).
@@ -178,6 +214,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
     let gravity = rig.truth.gravity_world();
     let mut step = 0u64;
     let mut held: Option<(Vector3<f64>, Option<Vector3<f64>>)> = None;
+    let mut rest_since: Option<f64> = None;
     let ending = loop {
         let state = rig.plant.state();
         if !state.is_finite() {
@@ -221,9 +258,20 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                 culprit: Culprit::Controller(rig.controller.name()),
             };
         }
-        let fell = options.stop_on_floor && state.lowest_vertex_height(&rig.truth) < 0.0;
+        let fell = options.stop_when_fallen && options.support.fallen(&rig.truth, &state);
+        if options.stop_at_rest {
+            let still = state.omega.norm() < REST_RATE && state.velocity.norm() < REST_SPEED;
+            rest_since = if still {
+                rest_since.or(Some(state.t))
+            } else {
+                None
+            };
+        }
+        let rested = rest_since.filter(|t0| state.t - t0 >= REST_TIME - 0.5 * dt);
         let end = if fell {
             Some(Ending::Fell { t: state.t })
+        } else if let Some(t) = rested {
+            Some(Ending::AtRest { t })
         } else if step >= options.steps {
             Some(Ending::Completed)
         } else {
@@ -263,6 +311,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                     wrench: Default::default(),
                     impulse: None,
                     gravity,
+                    brake: rig.controller.brakes(),
                 };
                 if let Some(a) = &acting {
                     input.wrench = a.wrench;
@@ -282,7 +331,14 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                 rig.plant.step(&input)
             }
         };
+        let mut contacts = [Contact::default(); MAX_CONTACTS];
+        let touching = rig.plant.contacts();
+        let contact_count = touching.len().min(MAX_CONTACTS);
+        contacts[..contact_count].copy_from_slice(&touching[..contact_count]);
         let record = StepRecord {
+            contacts,
+            contact_count,
+            brake: rig.controller.brakes(),
             step,
             state,
             measured,

@@ -19,6 +19,7 @@ pub fn initial(angles_deg: [f64; 3], omega: [f64; 3], wheel_speed: [f64; 3]) -> 
         omega: Vector3::from(omega),
         wheel_speed: Vector3::from(wheel_speed),
         wheel_angle: Vector3::zeros(),
+        ..CubeState::upright()
     }
 }
 
@@ -26,6 +27,7 @@ pub fn config(model: &Model, initial: CubeState, dt: f64, substeps: usize) -> Pl
     PlantConfig {
         model: model.clone(),
         initial,
+        support: Default::default(),
         dt,
         substeps,
     }

@@ -229,6 +229,7 @@ fn a_shorted_wheel_decays_with_the_motor_time_constant() {
             wrench: Wrench::default(),
             impulse: None,
             gravity: Vector3::zeros(),
+            brake: [0.0; 3],
         };
         exact.step(&input);
     }

@@ -286,7 +286,7 @@ fn jacobian(accel: impl Fn(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>) -> [Ma
 fn paper_model_linearisation_equals_the_exact_one() {
     let model = Model::default();
     let c = config(&model, initial([0.0; 3], [0.0; 3], [0.0; 3]), 1e-3, 1);
-    let paper = PaperPlant::new(&c);
+    let paper = PaperPlant::new(&c).unwrap();
     let exact_j = jacobian(|angles, tau| {
         let q = frames::quat_from_angles(angles);
         exact::accelerations(&model, &q, &Vector3::zeros(), &Vector3::zeros(), tau).0

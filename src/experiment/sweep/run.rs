@@ -183,11 +183,7 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
         let first = recovery.outcomes().into_iter().next();
         let last = summary.last.unwrap_or(outcome.final_state);
         Ok(TrialOutcome {
-            ending: match outcome.ending {
-                Ending::Completed => "completed",
-                Ending::Fell { .. } => "fell",
-                Ending::NonFinite { .. } => "non_finite",
-            },
+            ending: outcome.ending.name(),
             fell_at_s: match outcome.ending {
                 Ending::Fell { t } => Some(t),
                 _ => None,

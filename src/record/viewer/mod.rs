@@ -608,8 +608,16 @@ impl Observer for RerunRecorder {
             Ending::Fell { t } => (
                 "WARN",
                 format!(
-                    "floor contact at t = {t:.3} s (lowest vertex {:.1} mm below): run stopped",
+                    "fell at t = {t:.3} s (lowest vertex {:.1} mm below the corner's plane): \
+                     run stopped",
                     -1e3 * outcome.final_state.lowest_vertex_height(model)
+                ),
+            ),
+            Ending::AtRest { t } => (
+                "INFO",
+                format!(
+                    "at rest since t = {t:.3} s: run stopped at {:.3} s",
+                    outcome.final_state.t
                 ),
             ),
             Ending::NonFinite { t, step, culprit } => (
