@@ -6,6 +6,9 @@
 //! the pivot tau_ext_x..z (world, N m) and the external work W_ext (J), the measured attitude
 //! alpha_meas..gamma_meas (rad), the commanded volts vcA..vcC (V, before the drivers), and the
 //! attitude and tilt in degrees alpha_deg, beta_deg, gamma_deg, tilt_deg (the scenes' unit).
+//! Then the corner O's position x_O, y_O, z_O (world, m) and velocity vx_O, vy_O, vz_O (m/s),
+//! zero unless the cube is on the floor, the number of floor contact points and the total
+//! normal force Fn (N) of the floor on the cube over the step before the row's state.
 //! The volts of a row are those applied over the step that starts at that row's state.
 
 use std::io::Write;
@@ -18,10 +21,10 @@ use crate::sim::{Observer, Outcome, StepRecord};
 pub const HEADER: &str = "t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,\
 tilt,iA,iB,iC,tauA,tauB,tauC,E,Lz,W,\
 tau_ext_x,tau_ext_y,tau_ext_z,W_ext,alpha_meas,beta_meas,gamma_meas,vcA,vcB,vcC,\
-alpha_deg,beta_deg,gamma_deg,tilt_deg";
+alpha_deg,beta_deg,gamma_deg,tilt_deg,x_O,y_O,z_O,vx_O,vy_O,vz_O,contacts,Fn";
 
 /// Number of columns.
-const COLUMNS: usize = 44;
+const COLUMNS: usize = 52;
 
 pub struct CsvRecorder {
     file: AtomicFile,
@@ -76,7 +79,7 @@ impl Observer for CsvRecorder {
         let seen = r.measured.angles();
         let c = &r.commanded_volts;
         let deg = a.map(frames::to_deg);
-        values[30..].copy_from_slice(&[
+        values[30..44].copy_from_slice(&[
             e.torque_about_pivot.x,
             e.torque_about_pivot.y,
             e.torque_about_pivot.z,
@@ -91,6 +94,18 @@ impl Observer for CsvRecorder {
             deg.y,
             deg.z,
             frames::to_deg(s.tilt()),
+        ]);
+        let normal: f64 = r.contacts().iter().map(|c| c.force.z).sum();
+        let (p, v) = (&s.position, &s.velocity);
+        values[44..].copy_from_slice(&[
+            p.x,
+            p.y,
+            p.z,
+            v.x,
+            v.y,
+            v.z,
+            r.contact_count as f64,
+            normal,
         ]);
         for (k, v) in values.iter().enumerate() {
             if k > 0 {

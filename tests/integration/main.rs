@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod control;
 mod disturbances;
+mod floor;
 mod hardening;
 mod physics;
 mod recording;

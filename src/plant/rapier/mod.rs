@@ -8,6 +8,9 @@
 //! - `Floor`: the cube is the root, free in six dofs, with its real box (side 2 l / sqrt 3) as a
 //!   cuboid collider against a half-space z_W < 0. The colliders have no density: the bodies'
 //!   mass properties stay the split of the locked inertia (`body`), exactly diag(Ix, Iy, Iz).
+//!   Rapier integrates a free root's translation at its frame origin with the velocity its
+//!   dynamics treats as the centre of mass's, so the floor cube's Rapier frame sits at the cube
+//!   link's centre of mass (`root_offset` from O, in B); O and its velocity are read through it.
 //!
 //! Motor torques enter as equal and opposite torques on wheel and cube (+tau_j a_j on wheel j,
 //! -sum tau_j a_j on the cube), which the link jacobians map to exactly tau_j on the wheel dof
@@ -16,8 +19,9 @@
 //! zero with the brake's torque as its limit: a constraint that holds the rotor when it can and
 //! slips at the limit when it cannot.
 //!
-//! `Form::ImpulseJoints` builds the floor cube instead as a plain rigid body carrying its wheels
-//! on impulse joints: the comparison for multibody links under contact (Rapier issue 656).
+//! On the floor the cube is instead a plain rigid body carrying its wheels on impulse joints
+//! (`Form::ImpulseJoints`): the multibody takes contact impulses wrongly (Rapier issue 656; the
+//! numbers are at [`Form`]).
 //!
 //! This is the only module that imports rapier; glam stays inside it.
 
@@ -42,11 +46,17 @@ fn brake_gain(torque: f64) -> f64 {
     if torque > 0.0 { BRAKE_GAIN } else { 0.0 }
 }
 
-/// How the floor cube carries its wheels.
+/// How the cube carries its wheels.
+///
+/// On the floor the multibody answers impacts wrongly (Rapier issue 656): dropped on an edge at
+/// 1.18 m/s it turns at 2.96 rad/s about the edge with 0.53 rad/s about another axis, where the
+/// impulse-momentum balance about the edge gives 2.44 rad/s about the edge alone; the
+/// impulse-joint form gives 2.33 rad/s and 0.14 rad/s, and holds the corner balance as well
+/// as the multibody (tests `floor::*`). So the floor uses impulse joints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Form {
-    /// One multibody: the cube as its root, the wheels as revolute links (reduced coordinates,
-    /// exact joints).
+    /// One multibody: the ground or the cube as its root, the wheels as revolute links
+    /// (reduced coordinates, exact joints).
     #[default]
     Multibody,
     /// A rigid-body cube and rigid-body wheels on impulse revolute joints (floor only).
@@ -76,6 +86,9 @@ pub struct RapierPlant {
     rig: Rig,
     /// The cube's box, on the floor.
     cube_collider: Option<ColliderHandle>,
+    /// Where the cube body's Rapier frame sits in B: O on a pivot or an edge, the cube
+    /// link's centre of mass on the floor, m.
+    root_offset: Vector3<f64>,
     state: CubeState,
     work: f64,
     external_work: f64,
@@ -88,8 +101,15 @@ pub struct RapierPlant {
 }
 
 impl RapierPlant {
+    /// The plant in the form that is right for its support: the multibody on a pivot or an
+    /// edge, impulse joints on the floor (see [`Form`]).
     pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
-        Self::with_form(config, Form::Multibody)
+        let form = if config.support.is_floating() {
+            Form::ImpulseJoints
+        } else {
+            Form::Multibody
+        };
+        Self::with_form(config, form)
     }
 
     /// The plant with the floor cube carrying its wheels in the given form.
@@ -109,17 +129,21 @@ impl RapierPlant {
         world.integration_parameters.num_solver_iterations = config.substeps.max(1);
 
         let s0 = &config.initial;
-        let origin = if config.support.is_floating() {
-            s0.position
+        let (origin, offset) = if config.support.is_floating() {
+            (s0.position, split.cube.com)
         } else {
-            Vector3::zeros()
+            (Vector3::zeros(), Vector3::zeros())
+        };
+        let cube_mass = BodyMass {
+            com: split.cube.com - offset,
+            ..split.cube
         };
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         let cube = world.insert_body(
             RigidBodyBuilder::dynamic()
-                .pose(pose_to_glam(&s0.q, &origin))
+                .pose(pose_to_glam(&s0.q, &(origin + s0.q * offset)))
                 .can_sleep(false)
-                .additional_mass_properties(mass_properties(&split.cube)),
+                .additional_mass_properties(mass_properties(&cube_mass)),
         );
         let wheels: [RigidBodyHandle; 3] = std::array::from_fn(|j| {
             // Wheel bodies share the cube's orientation at angle zero; their inertia is expressed
@@ -139,7 +163,7 @@ impl RapierPlant {
         // below already needs them.
         let mut cube_collider = None;
         if let Support::Floor(floor) = config.support {
-            cube_collider = Some(add_floor(&mut world, ground, cube, &model, &floor));
+            cube_collider = Some(add_floor(&mut world, ground, cube, &model, &floor, &offset));
         }
         for h in std::iter::once(&cube).chain(wheels.iter()) {
             let colliders = &world.colliders;
@@ -147,7 +171,7 @@ impl RapierPlant {
         }
         let revolute = |j: usize| {
             RevoluteJointBuilder::new(to_glam(&model.a.column(j).into_owned()))
-                .local_anchor1(to_glam(&split.wheels[j].com))
+                .local_anchor1(to_glam(&(split.wheels[j].com - offset)))
                 .local_anchor2(Vector::ZERO)
         };
         let rig = if form == Form::ImpulseJoints {
@@ -204,6 +228,7 @@ impl RapierPlant {
             wheels,
             rig,
             cube_collider,
+            root_offset: offset,
             state: *s0,
             work: 0.0,
             external_work: 0.0,
@@ -277,7 +302,8 @@ impl RapierPlant {
                 true,
             );
         }
-        self.world.bodies[self.cube].set_position(pose_to_glam(&s.q, &s.position), true);
+        let frame = s.position + s.q * self.root_offset;
+        self.world.bodies[self.cube].set_position(pose_to_glam(&s.q, &frame), true);
         self.write_velocities(&s.omega, &s.velocity, &s.wheel_speed);
         self.state = self.read_state(s.t);
     }
@@ -318,8 +344,9 @@ impl RapierPlant {
                         vel[0] = omega.dot(&self.model.a.column(w.index()));
                     }
                     Support::Floor(_) => {
+                        let v_frame = velocity + omega_world.cross(&(q * self.root_offset));
                         for i in 0..3 {
-                            vel[i] = velocity[i];
+                            vel[i] = v_frame[i];
                             vel[3 + i] = omega_world[i];
                         }
                     }
@@ -331,7 +358,8 @@ impl RapierPlant {
                 mb.update_rigid_bodies(&mut self.world.bodies, true);
             }
             Rig::Impulse { .. } => {
-                let origin = from_glam(self.world.bodies[self.cube].position().translation);
+                let frame = from_glam(self.world.bodies[self.cube].position().translation);
+                let origin = frame - q * self.root_offset;
                 let velocity_at = |p: Vector3<f64>| velocity + omega_world.cross(&(p - origin));
                 let cube = &mut self.world.bodies[self.cube];
                 let com = from_glam(cube.center_of_mass());
@@ -375,11 +403,15 @@ impl RapierPlant {
                         Vector3::zeros(),
                         Vector3::zeros(),
                     ),
-                    Support::Floor(_) => (
-                        Vector3::new(w[3], w[4], w[5]),
-                        from_glam(pose.translation),
-                        Vector3::new(w[0], w[1], w[2]),
-                    ),
+                    Support::Floor(_) => {
+                        let omega_world = Vector3::new(w[3], w[4], w[5]);
+                        let arm = q * self.root_offset;
+                        (
+                            omega_world,
+                            from_glam(pose.translation) - arm,
+                            Vector3::new(w[0], w[1], w[2]) - omega_world.cross(&arm),
+                        )
+                    }
                 };
                 let mut wheel_speed = Vector3::zeros();
                 let mut wheel_angle = Vector3::zeros();
@@ -402,7 +434,7 @@ impl RapierPlant {
                 let cube = &self.world.bodies[self.cube];
                 let pose = cube.position();
                 let q = quat_from_glam(pose.rotation);
-                let position = from_glam(pose.translation);
+                let position = from_glam(pose.translation) - q * self.root_offset;
                 let omega_world = from_glam(cube.angvel());
                 let com = from_glam(cube.center_of_mass());
                 let velocity = from_glam(cube.linvel()) + omega_world.cross(&(position - com));
@@ -535,6 +567,7 @@ fn add_floor(
     cube: RigidBodyHandle,
     model: &Model,
     floor: &Floor,
+    offset: &Vector3<f64>,
 ) -> ColliderHandle {
     let plane = ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
         .friction(floor.friction)
@@ -544,7 +577,7 @@ fn add_floor(
     let h = model.side / 2.0;
     let frame = UnitQuaternion::from_matrix(&model.a);
     let cuboid = ColliderBuilder::cuboid(h, h, h)
-        .position(pose_to_glam(&frame, &model.r_c))
+        .position(pose_to_glam(&frame, &(model.r_c - offset)))
         .friction(floor.friction)
         .restitution(floor.restitution)
         .density(0.0);
