@@ -82,6 +82,7 @@ pub fn bench(scene: &Scene) -> Result<BenchReport, Error> {
         log_every: 1,
         realtime: false,
         with_controller: scene.spec.controller.kind() != ControllerKind::OpenLoop,
+        floating: scene.spec.support.is_floating(),
         ..RecorderOptions::default()
     };
     let mut recorder = RerunRecorder::new(

@@ -111,6 +111,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
                 with_controller: spec.kind() != ControllerKind::OpenLoop,
                 measured: !scene.spec.sensor.is_ideal(),
                 disturbances: rig.disturbances.events.clone(),
+                floating: scene.spec.support.is_floating(),
             };
             Some(
                 RerunRecorder::new(

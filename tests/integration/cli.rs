@@ -305,6 +305,26 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["controller.defuzz", "at least 2"],
         ),
         (
+            "friction.ron",
+            "(\n  support: Floor(\n    friction: -0.5,\n    restitution: 0.0,\n  ),\n)",
+            vec!["friction.ron:3:", "support.friction", "negative"],
+        ),
+        (
+            "restitution.ron",
+            "(\n  support: Floor(friction: 0.8, restitution: NaN),\n)",
+            vec!["support.restitution", "finite"],
+        ),
+        (
+            "floor-exact.ron",
+            "(\n  plant: Exact,\n  support: Floor(friction: 0.8, restitution: 0.0),\n)",
+            vec!["floor-exact.ron:3:", "exact plant cannot model the floor"],
+        ),
+        (
+            "edge-pose.ron",
+            "(\n  support: Edge(A),\n)",
+            vec!["initial.pose", "Edge(A, deg)"],
+        ),
+        (
             "table.ron",
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],

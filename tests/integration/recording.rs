@@ -257,3 +257,38 @@ fn disturbances_show_in_the_recording() {
         .fold(0.0, f64::max);
     assert!(worst > 0.0 && worst < 0.5, "{worst} deg");
 }
+
+/// On the floor the cube's frame moves and the floor's contacts are drawn, row by row.
+#[test]
+fn a_floor_run_records_the_moving_cube_and_its_contacts() {
+    let dir = scratch("rrd-floor");
+    let save = dir.join("fall.rrd");
+    let scene = scene::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/floor-fall.ron"
+    )))
+    .unwrap();
+    let request = RunRequest {
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(&scene, &request).unwrap();
+    let entities = read_back(&save);
+    let rows = temporal_rows(&entities["world/cube"]);
+    assert_eq!(rows, scene.steps() as usize + 1);
+    assert_eq!(temporal_rows(&entities["world/contacts"]), rows);
+    let translation = rerun::Transform3D::descriptor_translation().component;
+    let moved: usize = entities["world/cube"]
+        .iter()
+        .filter(|c| !c.is_static())
+        .map(|c| c.iter_slices::<[f32; 3]>(translation).count())
+        .sum();
+    assert_eq!(moved, rows, "every row of the cube carries its translation");
+}

@@ -77,6 +77,8 @@ pub struct RecorderOptions {
     pub measured: bool,
     /// The run's disturbances, in the order of [`crate::sim::ExternalRecord::active`].
     pub disturbances: Vec<Event>,
+    /// The cube is a free body on the floor: log its position and the floor's contacts.
+    pub floating: bool,
 }
 
 /// Rows of one chunk, column by column.
@@ -87,6 +89,12 @@ struct Buffers {
     /// One flat vector per series (instances per row times rows).
     values: Vec<Vec<f64>>,
     cube: Vec<rerun::Quaternion>,
+    /// Position of O (world), on the floor.
+    cube_translation: Vec<[f32; 3]>,
+    /// Contact points (world) and force arrows, `contact_counts[k]` of them for row k.
+    contact_points: Vec<[f32; 3]>,
+    contact_forces: Vec<[f32; 3]>,
+    contact_counts: Vec<usize>,
     rotors: [Vec<rerun::Quaternion>; 3],
     torque_vectors: Vec<[f32; 3]>,
     gravity_origins: Vec<[f32; 3]>,
@@ -122,6 +130,8 @@ struct Layout {
     ghost_roots: Vec<String>,
     /// Whether pushes are drawn.
     pushes: bool,
+    /// Whether the cube moves over the floor (position and contacts are drawn).
+    floating: bool,
 }
 
 /// One thing to log, built once and sent to the file and the live viewer alike.
@@ -234,6 +244,14 @@ impl Layout {
                 .with_colors([0x30_30_30_FF])
                 .with_labels(["g"]),
         )?;
+        if self.floating {
+            rec.log_static(
+                "world/contacts",
+                &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 0])
+                    .with_colors([0x20_A0_40_FF])
+                    .with_radii([0.002]),
+            )?;
+        }
         if self.pushes {
             rec.log_static(
                 format!("{CUBE}/push"),
@@ -265,7 +283,26 @@ impl Layout {
                 .with_many_quaternion(q.iter().copied())
                 .columns_of_unit_batches()
         };
-        rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
+        if self.floating {
+            rec.send_columns(
+                CUBE,
+                times.clone(),
+                rerun::Transform3D::update_fields()
+                    .with_many_quaternion(b.cube.iter().copied())
+                    .with_many_translation(b.cube_translation.iter().copied())
+                    .columns_of_unit_batches()?,
+            )?;
+            rec.send_columns(
+                "world/contacts",
+                times.clone(),
+                rerun::Arrows3D::update_fields()
+                    .with_origins(b.contact_points.iter().copied())
+                    .with_vectors(b.contact_forces.iter().copied())
+                    .columns(b.contact_counts.iter().copied())?,
+            )?;
+        } else {
+            rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
+        }
         for (j, name) in ["A", "B", "C"].iter().enumerate() {
             rec.send_columns(
                 format!("{CUBE}/wheel_{name}/rotor"),
@@ -379,6 +416,7 @@ impl RerunRecorder {
                 .disturbances
                 .iter()
                 .any(|e| e.push_at(&UnitQuaternion::identity()).is_some()),
+            floating: options.floating,
         });
         let buffers = Buffers::new(&layout);
         let mut recorder = Self {
@@ -487,7 +525,17 @@ impl RerunRecorder {
             let felt = -m.torque[j] * model.a.column(j) * layout::TORQUE_ARROW_SCALE;
             b.torque_vectors.push(f32x3(&felt));
         }
-        b.gravity_origins.push(f32x3(&(s.q * model.r_c)));
+        b.gravity_origins
+            .push(f32x3(&(s.position + s.q * model.r_c)));
+        if self.layout.floating {
+            b.cube_translation.push(f32x3(&s.position));
+            for c in r.contacts() {
+                b.contact_points.push(f32x3(&c.point));
+                b.contact_forces
+                    .push(f32x3(&(c.force * layout::CONTACT_ARROW_SCALE)));
+            }
+            b.contact_counts.push(r.contact_count);
+        }
         if self.layout.pushes {
             let (origin, vector) = match r.external.push {
                 Some((force, point)) => (
