@@ -11,10 +11,11 @@ use nalgebra::Vector3;
 use ron::extensions::Extensions;
 use serde::{Deserialize, Serialize};
 
+use crate::control::edge::EdgeBalance;
 use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
 use crate::control::fuzzy_table;
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
-use crate::model::{CubeState, Model, Params, Pose, Stop, Support, frames};
+use crate::model::{Balance, CubeState, Model, Params, Pose, Stop, Support, frames};
 use crate::plant::{PlantConfig, PlantKind};
 use crate::sim::disturbance::Wheel;
 use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
@@ -231,17 +232,25 @@ impl Scene {
             _ => FuzzyEngine::paper(),
         };
         let dt = self.spec.dt * self.spec.control_every as f64;
-        spec.build(&self.model, self.spec.reference, dt, engine)
-            .map_err(|e| {
-                let field = self.field_of(spec);
-                SceneError::Invalid {
-                    source: self.source.clone(),
-                    line: field.as_deref().and_then(|f| locate_field(&self.text, f)),
-                    field: field
-                        .unwrap_or_else(|| format!("({} built-in settings)", spec.kind().name())),
-                    rule: format!("the controller design failed: {e}"),
-                }
-            })
+        let built = match self.balance() {
+            Balance::Edge(w) => EdgeBalance::new(spec, &self.model, w, dt, engine).and_then(|c| {
+                Ok(match c {
+                    Some(c) => Box::new(c) as Box<dyn Controller>,
+                    None => spec.build(&self.model, self.spec.reference, dt, FuzzyEngine::paper)?,
+                })
+            }),
+            Balance::Corner => spec.build(&self.model, self.spec.reference, dt, engine),
+        };
+        built.map_err(|e| {
+            let field = self.field_of(spec);
+            SceneError::Invalid {
+                source: self.source.clone(),
+                line: field.as_deref().and_then(|f| locate_field(&self.text, f)),
+                field: field
+                    .unwrap_or_else(|| format!("({} built-in settings)", spec.kind().name())),
+                rule: format!("the controller design failed: {e}"),
+            }
+        })
     }
 
     /// Where the scene holds `spec`: `controller` or `alternatives[k]`; `None` for settings
@@ -264,6 +273,15 @@ impl Scene {
             .find(|(p, _)| p == rules)
             .map(|(_, e)| e.clone())
             .unwrap_or_else(FuzzyEngine::paper)
+    }
+
+    /// What the controllers balance: the edge of an edge support or an edge pose, else the
+    /// corner.
+    pub fn balance(&self) -> Balance {
+        match (self.spec.support, self.spec.initial.pose) {
+            (Support::Edge(w), _) | (_, Pose::Edge(w, _)) => Balance::Edge(w),
+            _ => Balance::Corner,
+        }
     }
 
     /// The stops of the run: the scene's, or its support's default.

@@ -77,6 +77,10 @@ impl FuzzyPid {
         }
     }
 
+    pub fn settings(&self) -> &FuzzyPidSettings {
+        &self.settings
+    }
+
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
         let s = &self.settings;

@@ -103,15 +103,20 @@ pub fn discretise(a: &MatX, b: &MatXU, dt: f64) -> (MatX, MatXU) {
 }
 
 /// Solves the discrete algebraic Riccati equation by the structure-preserving doubling
-/// algorithm and returns the gain K of u = -K x.
-pub fn dlqr(ad: &MatX, bd: &MatXU, q: &MatX, r: &MatU) -> Result<SMatrix<f64, NU, NX>, LqrError> {
+/// algorithm and returns the gain K of u = -K x (any state and input sizes).
+pub fn dlqr<const N: usize, const M: usize>(
+    ad: &SMatrix<f64, N, N>,
+    bd: &SMatrix<f64, N, M>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+) -> Result<SMatrix<f64, M, N>, LqrError> {
     let r_inv = r
         .try_inverse()
         .ok_or_else(|| LqrError::Riccati("R is singular".into()))?;
     let mut ak = *ad;
     let mut gk = bd * r_inv * bd.transpose();
     let mut hk = *q;
-    let id = MatX::identity();
+    let id = SMatrix::<f64, N, N>::identity();
     for _ in 0..100 {
         let w = (id + gk * hk)
             .try_inverse()
@@ -133,6 +138,23 @@ pub fn dlqr(ad: &MatX, bd: &MatXU, q: &MatX, r: &MatU) -> Result<SMatrix<f64, NU
         }
     }
     Err(LqrError::Riccati("no convergence in 100 doublings".into()))
+}
+
+/// Zero-order-hold discretisation over `dt` of any size, through the exponential of
+/// [[A, B], [0, 0]] dt.
+pub fn discretise_any<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, M>,
+    dt: f64,
+) -> (SMatrix<f64, N, N>, SMatrix<f64, N, M>) {
+    let mut m = nalgebra::DMatrix::<f64>::zeros(N + M, N + M);
+    m.view_mut((0, 0), (N, N)).copy_from(&(a * dt));
+    m.view_mut((0, N), (N, M)).copy_from(&(b * dt));
+    let e = m.exp();
+    (
+        e.fixed_view::<N, N>(0, 0).into_owned(),
+        e.fixed_view::<N, M>(0, N).into_owned(),
+    )
 }
 
 pub struct Lqr {

@@ -4,6 +4,7 @@
 //! [`allocation`] turns it into wheel voltages. Open-loop commands are voltages.
 
 pub mod allocation;
+pub mod edge;
 pub mod fuzzy;
 pub mod fuzzy_pid;
 pub mod fuzzy_table;

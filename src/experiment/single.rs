@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
+use crate::model::Balance;
 use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
@@ -133,7 +134,10 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         }
         None => None,
     };
-    let mut summary = Summary::default();
+    let mut summary = Summary {
+        balance: scene.balance(),
+        ..Summary::default()
+    };
     let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference);
     let result = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut recovery];
@@ -190,6 +194,13 @@ pub struct JsonSummary<'a> {
     pub duration_s: f64,
     pub final_tilt_deg: f64,
     pub peak_tilt_deg: f64,
+    /// "corner" or "edge A" (B, C): what the controller balances.
+    pub balance: String,
+    /// Distance from that balance (tilt for the corner, |theta| for an edge), deg.
+    pub final_balance_error_deg: f64,
+    pub peak_balance_error_deg: f64,
+    /// Position of the corner O at the end (world, m): zero off the floor.
+    pub final_position_m: [f64; 3],
     pub peak_wheel_speed_rad_s: f64,
     pub peak_volts: f64,
     /// Largest |E - E0 - W_motor - W_external|, J (null if non-finite).
@@ -228,6 +239,13 @@ impl RunReport {
             duration_s: last.map(|l| l.t).unwrap_or(0.0),
             final_tilt_deg: last.map(|l| frames::to_deg(l.tilt())).unwrap_or(f64::NAN),
             peak_tilt_deg: frames::to_deg(s.max_tilt),
+            balance: match s.balance {
+                Balance::Corner => "corner".into(),
+                Balance::Edge(w) => format!("edge {}", w.name()),
+            },
+            final_balance_error_deg: frames::to_deg(s.last_balance_error),
+            peak_balance_error_deg: frames::to_deg(s.max_balance_error),
+            final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
             peak_wheel_speed_rad_s: s.max_wheel_speed,
             peak_volts: s.max_volts,
             energy_residual_j: s.max_energy_residual,

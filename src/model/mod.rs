@@ -1,5 +1,6 @@
 //! The immutable model: parameters, frames, the motor law and the shared state type.
 
+pub mod edge;
 pub mod frames;
 pub mod motor;
 pub mod params;
@@ -9,4 +10,4 @@ pub mod support;
 pub use motor::MotorOutput;
 pub use params::{Model, Params};
 pub use state::CubeState;
-pub use support::{Floor, Pose, Stop, Support, Wheel};
+pub use support::{Balance, Floor, Pose, Stop, Support, Wheel};

@@ -107,6 +107,27 @@ impl Support {
 /// A vertex this close to the floor touches it, m.
 pub const ON_FLOOR: f64 = 1e-3;
 
+/// What the controller balances the cube on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Balance {
+    /// The corner O (the paper's case).
+    #[default]
+    Corner,
+    /// The edge along this wheel's axis.
+    Edge(Wheel),
+}
+
+impl Balance {
+    /// How far the cube is from this balance, rad: the tilt of the main diagonal for the
+    /// corner, |theta| for an edge.
+    pub fn error(&self, model: &Model, state: &CubeState) -> f64 {
+        match *self {
+            Balance::Corner => state.tilt(),
+            Balance::Edge(w) => edge_angle(model, w, &state.q).abs(),
+        }
+    }
+}
+
 /// When a run stops before its duration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Stop {

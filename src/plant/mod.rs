@@ -305,11 +305,7 @@ pub mod lock {
 }
 
 /// One classic RK4 step of `x' = f(x)` over `dt` for a state held in a fixed-size array.
-pub(crate) fn rk4<const N: usize>(
-    x: &[f64; N],
-    dt: f64,
-    f: impl Fn(&[f64; N]) -> [f64; N],
-) -> [f64; N] {
+pub fn rk4<const N: usize>(x: &[f64; N], dt: f64, f: impl Fn(&[f64; N]) -> [f64; N]) -> [f64; N] {
     let add = |a: &[f64; N], k: &[f64; N], h: f64| {
         let mut out = *a;
         for i in 0..N {

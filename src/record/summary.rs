@@ -3,12 +3,17 @@
 use std::fmt;
 
 use crate::format::fixed;
-use crate::model::{CubeState, Model, frames};
+use crate::model::{Balance, CubeState, Model, frames};
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 
 /// Running extremes of a run.
 #[derive(Debug, Clone, Default)]
 pub struct Summary {
+    /// What the run balances (the summary reports the distance from it).
+    pub balance: Balance,
+    /// Largest distance from the balance, rad ([`Balance::error`]), and the last.
+    pub max_balance_error: f64,
+    pub last_balance_error: f64,
     /// Largest tilt, rad, and when, s.
     pub max_tilt: f64,
     pub max_tilt_at: f64,
@@ -56,6 +61,9 @@ impl Observer for Summary {
             self.initial_energy = energy;
             self.initial_momentum = momentum;
         }
+        let off = self.balance.error(model, s);
+        self.max_balance_error = max_or_nan(self.max_balance_error, off);
+        self.last_balance_error = off;
         let tilt = s.tilt();
         if tilt > self.max_tilt {
             self.max_tilt = tilt;
@@ -124,6 +132,24 @@ impl fmt::Display for Summary {
             frames::to_deg(self.max_tilt),
             self.max_tilt_at
         )?;
+        if let Balance::Edge(w) = self.balance {
+            writeln!(
+                f,
+                "edge {}:         angle from the edge balance: final {:.4} deg, largest {:.4} deg",
+                w.name(),
+                frames::to_deg(self.last_balance_error),
+                frames::to_deg(self.max_balance_error)
+            )?;
+        }
+        if s.position != nalgebra::Vector3::zeros() {
+            writeln!(
+                f,
+                "corner O:       at ({:.2}, {:.2}, {:.2}) mm",
+                1e3 * s.position.x,
+                1e3 * s.position.y,
+                1e3 * s.position.z
+            )?;
+        }
         writeln!(
             f,
             "wheels:         final ({}, {}, {}) rad/s, peak |Omega| {} rad/s; peak |v| {} V",

@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod control;
 mod disturbances;
+mod edge;
 mod floor;
 mod hardening;
 mod physics;
