@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::edge::EdgeBalance;
 use crate::control::fuzzy::{self, FuzzyEngine, RuleBase};
 use crate::control::fuzzy_table;
+use crate::control::jump::{JumpSettings, JumpUp};
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
 use crate::model::{Balance, CubeState, Model, Params, Pose, Stop, Support, frames};
 use crate::plant::{PlantConfig, PlantKind};
@@ -232,6 +233,9 @@ impl Scene {
             _ => FuzzyEngine::paper(),
         };
         let dt = self.spec.dt * self.spec.control_every as f64;
+        if let ControllerSpec::JumpUp(j) = spec {
+            return self.build_jump(j, dt);
+        }
         let built = match self.balance() {
             Balance::Edge(w) => EdgeBalance::new(spec, &self.model, w, dt, engine).and_then(|c| {
                 Ok(match c {
@@ -251,6 +255,40 @@ impl Scene {
                 rule: format!("the controller design failed: {e}"),
             }
         })
+    }
+
+    /// The jump-up supervisor with the scene's brake and its catching controllers: the
+    /// scene's settings of `j.catch`, on the edge and on the corner.
+    fn build_jump(&self, j: &JumpSettings, dt: f64) -> Result<Box<dyn Controller>, SceneError> {
+        let catch = self.controller_spec(Some(j.catch));
+        let engine = || match &catch {
+            ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
+            _ => FuzzyEngine::paper(),
+        };
+        let design = |e: crate::control::lqr::LqrError| {
+            self.error_at(
+                "controller",
+                format!("the jump-up's catching controller: {e}"),
+            )
+        };
+        let edge = EdgeBalance::new(&catch, &self.model, j.edge, dt, engine)
+            .map_err(design)?
+            .ok_or_else(|| design(crate::control::lqr::LqrError::NeedsScene))?;
+        let corner = catch
+            .build(&self.model, self.spec.reference, dt, engine)
+            .map_err(design)?;
+        let brake = self
+            .spec
+            .actuator
+            .brake
+            .ok_or_else(|| self.error_at("actuator.brake", "a jump-up needs brakes".into()))?;
+        Ok(Box::new(JumpUp::new(
+            *j,
+            &self.model,
+            brake,
+            Box::new(edge),
+            corner,
+        )))
     }
 
     /// Where the scene holds `spec`: `controller` or `alternatives[k]`; `None` for settings
@@ -641,6 +679,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     finite3("initial.body_rates", &init.body_rates)?;
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
+    validate_jump(spec)?;
     for (k, c) in spec.alternatives.iter().enumerate() {
         validate_controller(&format!("alternatives[{k}]"), c)?;
         if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
@@ -973,6 +1012,64 @@ fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violati
             non_negative3(&format!("{field}.q_rate"), &s.q_rate)?;
             non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
             positive(&format!("{field}.r"), s.r)?;
+        }
+        ControllerSpec::JumpUp(s) => {
+            positive(&format!("{field}.edge_speed"), s.edge_speed)?;
+            positive(&format!("{field}.corner_speed"), s.corner_speed)?;
+            positive(&format!("{field}.spin_torque"), s.spin_torque)?;
+            positive(&format!("{field}.catch_edge_deg"), s.catch_edge_deg)?;
+            positive(&format!("{field}.catch_corner_deg"), s.catch_corner_deg)?;
+            non_negative(&format!("{field}.hold_s"), s.hold_s)?;
+            if !ControllerKind::FEEDBACK.contains(&s.catch) {
+                return Err((
+                    format!("{field}.catch"),
+                    "must be a feedback controller: FuzzyPid, Pid or Lqr".into(),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The brake, and what a jump-up needs: the floor, a brake, a face to start from.
+fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
+    if let Some(b) = &spec.actuator.brake {
+        positive("actuator.brake.torque", b.torque)?;
+        non_negative("actuator.brake.engage_s", b.engage_s)?;
+    }
+    let jumps = std::iter::once(&spec.controller)
+        .chain(&spec.alternatives)
+        .zip(
+            std::iter::once("controller".to_string())
+                .chain((0..spec.alternatives.len()).map(|k| format!("alternatives[{k}]"))),
+        );
+    for (c, field) in jumps {
+        let ControllerSpec::JumpUp(j) = c else {
+            continue;
+        };
+        if spec.actuator.brake.is_none() {
+            return Err((
+                field,
+                "a jump-up needs wheel brakes: give actuator.brake (torque, engage_s)".into(),
+            ));
+        }
+        if !spec.support.is_floating() {
+            return Err((
+                "support".into(),
+                "a jump-up needs the floor: Floor(friction: .., restitution: ..)".into(),
+            ));
+        }
+        match spec.initial.pose {
+            Pose::Face(w) if w != j.edge => {}
+            _ => {
+                return Err((
+                    "initial.pose".into(),
+                    format!(
+                        "a jump-up onto edge {} starts lying on a face beside it: Face(B) or Face(C) for edge A, and so on",
+                        j.edge.name()
+                    ),
+                ));
+            }
         }
     }
     Ok(())

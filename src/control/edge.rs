@@ -77,7 +77,7 @@ impl EdgeBalance {
                 "fuzzy-pid",
             ),
             ControllerSpec::Lqr(s) => (Law::Lqr(lqr_gain(s, model, wheel, dt)?), "lqr"),
-            ControllerSpec::OpenLoop(_) => return Ok(None),
+            ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => return Ok(None),
         };
         Ok(Some(Self {
             name,

@@ -8,6 +8,7 @@ pub mod edge;
 pub mod fuzzy;
 pub mod fuzzy_pid;
 pub mod fuzzy_table;
+pub mod jump;
 pub mod lqr;
 pub mod open_loop;
 pub mod pid;
@@ -60,6 +61,10 @@ pub trait Controller {
     fn brakes(&self) -> [f64; 3] {
         [0.0; 3]
     }
+    /// The stage a supervisory controller is in, for logs.
+    fn phase(&self) -> Option<&'static str> {
+        None
+    }
 }
 
 /// The kinds of controller, as named on the command line.
@@ -69,6 +74,7 @@ pub enum ControllerKind {
     Pid,
     FuzzyPid,
     Lqr,
+    JumpUp,
 }
 
 impl ControllerKind {
@@ -84,14 +90,21 @@ impl ControllerKind {
             ControllerKind::Pid => "pid",
             ControllerKind::FuzzyPid => "fuzzy-pid",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::JumpUp => "jump-up",
         }
     }
 
     /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`).
     pub fn parse(name: &str) -> Option<Self> {
-        [Self::OpenLoop, Self::Pid, Self::FuzzyPid, Self::Lqr]
-            .into_iter()
-            .find(|k| k.name() == name)
+        [
+            Self::OpenLoop,
+            Self::Pid,
+            Self::FuzzyPid,
+            Self::Lqr,
+            Self::JumpUp,
+        ]
+        .into_iter()
+        .find(|k| k.name() == name)
     }
 
     /// The settings this kind uses when a scene carries none.
@@ -101,6 +114,7 @@ impl ControllerKind {
             ControllerKind::Pid => ControllerSpec::Pid(PidSettings::default()),
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
             ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
+            ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
         }
     }
 }
@@ -116,6 +130,9 @@ pub enum ControllerSpec {
     FuzzyPid(FuzzyPidSettings),
     /// Discrete LQR on the linearised exact model.
     Lqr(LqrSettings),
+    /// The jump from a face to the edge and on to the corner (built by the scene, which
+    /// holds the brake and the catching controllers' settings).
+    JumpUp(jump::JumpSettings),
 }
 
 impl Default for ControllerSpec {
@@ -131,6 +148,7 @@ impl ControllerSpec {
             ControllerSpec::Pid(_) => ControllerKind::Pid,
             ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
             ControllerSpec::Lqr(_) => ControllerKind::Lqr,
+            ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
         }
     }
 
@@ -148,6 +166,7 @@ impl ControllerSpec {
             ControllerSpec::Pid(s) => Box::new(Pid::new(*s, reference)),
             ControllerSpec::FuzzyPid(s) => Box::new(FuzzyPid::new(s.clone(), engine(), reference)),
             ControllerSpec::Lqr(s) => Box::new(Lqr::new(s, model, reference, dt)?),
+            ControllerSpec::JumpUp(_) => return Err(lqr::LqrError::NeedsScene),
         })
     }
 }

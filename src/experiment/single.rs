@@ -201,6 +201,8 @@ pub struct JsonSummary<'a> {
     pub peak_balance_error_deg: f64,
     /// Position of the corner O at the end (world, m): zero off the floor.
     pub final_position_m: [f64; 3],
+    /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
+    pub stages: Vec<(f64, &'static str)>,
     pub peak_wheel_speed_rad_s: f64,
     pub peak_volts: f64,
     /// Largest |E - E0 - W_motor - W_external|, J (null if non-finite).
@@ -246,6 +248,7 @@ impl RunReport {
             final_balance_error_deg: frames::to_deg(s.last_balance_error),
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
             final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
+            stages: s.phases.clone(),
             peak_wheel_speed_rad_s: s.max_wheel_speed,
             peak_volts: s.max_volts,
             energy_residual_j: s.max_energy_residual,

@@ -60,7 +60,7 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
             s.ku_d[2],
         ],
         ControllerSpec::Lqr(s) => vec![s.q_angle[0], s.q_angle[2], s.q_rate[0], s.q_rate[2]],
-        ControllerSpec::OpenLoop(_) => vec![],
+        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => vec![],
     };
     // Zero gains become small positive ones so that the search can move them.
     v.into_iter().map(|x| x.max(1e-6).ln()).collect()
@@ -94,7 +94,7 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
             s.q_rate = xyz(e[2], e[3]);
             ControllerSpec::Lqr(s)
         }
-        ControllerSpec::OpenLoop(s) => ControllerSpec::OpenLoop(s.clone()),
+        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => template.clone(),
     }
 }
 
@@ -160,7 +160,7 @@ pub fn tune(
     from_defaults: bool,
     on_eval: &dyn Fn(usize, f64),
 ) -> Result<TuneResult, Error> {
-    if kind == ControllerKind::OpenLoop {
+    if !ControllerKind::FEEDBACK.contains(&kind) {
         return Err(Error::Usage(
             "tune needs a feedback controller: pid, fuzzy-pid or lqr".into(),
         ));

@@ -31,6 +31,8 @@ pub struct Summary {
     pub outcome: Option<Outcome>,
     /// The last state recorded (the last finite one if the run went non-finite).
     pub last: Option<CubeState>,
+    /// When a supervisory controller entered each stage: (t in s, stage).
+    pub phases: Vec<(f64, &'static str)>,
 }
 
 /// The larger of two numbers, NaN if either is: a drift that became NaN must not read as 0.
@@ -78,6 +80,11 @@ impl Observer for Summary {
             (momentum - self.initial_momentum).abs(),
         );
         self.last = Some(*s);
+        if let Some(p) = r.phase
+            && self.phases.last().map(|l| l.1) != Some(p)
+        {
+            self.phases.push((s.t, p));
+        }
         Ok(())
     }
 
@@ -132,6 +139,9 @@ impl fmt::Display for Summary {
             frames::to_deg(self.max_tilt),
             self.max_tilt_at
         )?;
+        for (t, p) in &self.phases {
+            writeln!(f, "stage:          t = {t:.3} s {p}")?;
+        }
         if let Balance::Edge(w) = self.balance {
             writeln!(
                 f,

@@ -61,6 +61,8 @@ pub struct StepRecord {
     pub contact_count: usize,
     /// Wheel brake torques the controller engaged for the step, N m.
     pub brake: [f64; 3],
+    /// The stage of a supervisory controller at this step.
+    pub phase: Option<&'static str>,
 }
 
 /// Contact points kept per record (a face on the floor has four).
@@ -339,6 +341,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
             contacts,
             contact_count,
             brake: rig.controller.brakes(),
+            phase: rig.controller.phase(),
             step,
             state,
             measured,

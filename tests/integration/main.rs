@@ -8,6 +8,7 @@ mod disturbances;
 mod edge;
 mod floor;
 mod hardening;
+mod jump;
 mod physics;
 mod recording;
 mod sweeps;

@@ -168,6 +168,8 @@ pub struct RerunRecorder {
     records_seen: usize,
     energy0: Option<f64>,
     saturated: bool,
+    /// The supervisory stage at the last record.
+    phase: Option<&'static str>,
     /// Disturbances acting at the last record (bits).
     active: u64,
     started: Instant,
@@ -430,6 +432,7 @@ impl RerunRecorder {
             records_seen: 0,
             energy0: None,
             saturated: false,
+            phase: None,
             active: 0,
             started: Instant::now(),
             notices,
@@ -567,6 +570,17 @@ impl RerunRecorder {
     }
 
     /// Events when a disturbance starts or ends, and a failed motor's mark on its wheel.
+    /// An event each time a supervisory controller enters a new stage.
+    fn watch_phase(&mut self, r: &StepRecord) {
+        if r.phase != self.phase {
+            self.phase = r.phase;
+            if let Some(p) = r.phase {
+                let text = format!("t = {:.3} s: {p}", r.state.t);
+                self.event(r.step, r.state.t, "INFO", text);
+            }
+        }
+    }
+
     fn watch_disturbances(&mut self, r: &StepRecord) {
         let now = r.external.active;
         let changed = now ^ self.active;
@@ -633,6 +647,7 @@ impl Observer for RerunRecorder {
         }
         self.watch_saturation(r);
         self.watch_disturbances(r);
+        self.watch_phase(r);
         self.records_seen += 1;
         if self.buffers.steps.len() >= CHUNK_ROWS {
             self.flush();

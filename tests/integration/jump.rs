@@ -1,0 +1,126 @@
+//! The jump-up: the shipped sequence ends on the corner; each stage needs at least the wheel
+//! speed its energy bound says, and the shipped speeds leave a margin.
+
+use cubli::control::ControllerSpec;
+use cubli::control::jump::{self, JumpSettings};
+use cubli::experiment::rig::{self, RigRequest};
+use cubli::model::{Wheel, frames};
+use cubli::record::Summary;
+use cubli::scene::{self, Scene};
+use cubli::sim;
+
+fn shipped() -> Scene {
+    scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/jump-up.ron"
+    )))
+    .unwrap()
+}
+
+fn settings(scene: &Scene) -> JumpSettings {
+    match &scene.spec.controller {
+        ControllerSpec::JumpUp(j) => *j,
+        other => panic!("the jump-up scene runs {other:?}"),
+    }
+}
+
+/// Runs `scene` for `duration` s with the jump settings changed by `f`; returns the summary.
+fn run(scene: &Scene, duration: f64, f: impl Fn(&mut JumpSettings)) -> Summary {
+    let mut j = settings(scene);
+    f(&mut j);
+    let scene = scene.with_duration(duration).unwrap();
+    let mut rig = rig::build(
+        &scene,
+        &RigRequest {
+            controller: Some(ControllerSpec::JumpUp(j)),
+            ..RigRequest::default()
+        },
+    )
+    .unwrap();
+    let mut summary = Summary::default();
+    sim::run(&mut rig, &mut [&mut summary]).unwrap();
+    summary
+}
+
+fn reached(s: &Summary, stage: &str) -> Option<f64> {
+    s.phases.iter().find(|p| p.1 == stage).map(|p| p.0)
+}
+
+#[test]
+fn the_shipped_jump_up_ends_balanced_on_the_corner() {
+    let scene = shipped();
+    let s = run(&scene, scene.spec.duration, |_| {});
+    let names: Vec<_> = s.phases.iter().map(|p| p.1).collect();
+    assert_eq!(
+        names,
+        [
+            "spin-up for the edge",
+            "brake: rising to the edge",
+            "balancing on the edge",
+            "spin-up for the corner",
+            "brake: rising to the corner",
+            "balancing on the corner",
+        ]
+    );
+    let last = s.last.unwrap();
+    let tilt = frames::to_deg(last.tilt());
+    eprintln!("jump-up: stages {:?}, final tilt {tilt:.3} deg", s.phases);
+    assert!(tilt < 1.0, "final tilt {tilt} deg");
+    assert!(
+        last.omega.norm() < 0.05,
+        "still turning at {} rad/s",
+        last.omega.norm()
+    );
+}
+
+/// Bisects the least speed in [lo, hi] (rad/s) for which `ok` holds, to 0.5 rad/s.
+fn least(mut lo: f64, mut hi: f64, ok: impl Fn(f64) -> bool) -> f64 {
+    assert!(
+        ok(hi) && !ok(lo),
+        "the bracket [{lo}, {hi}] does not hold the threshold"
+    );
+    while hi - lo > 0.5 {
+        let mid = 0.5 * (lo + hi);
+        if ok(mid) { hi = mid } else { lo = mid }
+    }
+    hi
+}
+
+#[test]
+fn each_stage_needs_at_least_its_energy_bound_and_the_shipped_speeds_clear_it() {
+    let scene = shipped();
+    let j = settings(&scene);
+    let (edge_bound, corner_bound) = jump::energy_bounds(&scene.truth, Wheel::A);
+    // Stage 1: the edge is reached and held a moment later.
+    let edge_ok = |speed: f64| {
+        let s = run(&scene, 1.5, |j| j.edge_speed = speed);
+        reached(&s, "balancing on the edge").is_some()
+            && (frames::to_deg(s.last.unwrap().tilt()) - 35.26).abs() < 2.0
+    };
+    let edge_need = least(0.8 * edge_bound, j.edge_speed, edge_ok);
+    // Stage 2: the corner is reached and held.
+    let corner_ok = |speed: f64| {
+        let s = run(&scene, 3.5, |j| j.corner_speed = speed);
+        reached(&s, "balancing on the corner").is_some()
+            && frames::to_deg(s.last.unwrap().tilt()) < 2.0
+    };
+    let corner_need = least(0.8 * corner_bound, j.corner_speed, corner_ok);
+    eprintln!(
+        "jump-up: edge stage needs {edge_need:.1} rad/s (energy bound {edge_bound:.1}, shipped \
+         {:.0}, margin {:.0} %); corner stage needs {corner_need:.1} rad/s per wheel (bound \
+         {corner_bound:.1}, shipped {:.0}, margin {:.0} %)",
+        j.edge_speed,
+        100.0 * (j.edge_speed / edge_need - 1.0),
+        j.corner_speed,
+        100.0 * (j.corner_speed / corner_need - 1.0),
+    );
+    assert!(
+        edge_need >= edge_bound,
+        "stage 1 rose on less than its energy"
+    );
+    assert!(
+        corner_need >= corner_bound,
+        "stage 2 rose on less than its energy"
+    );
+    assert!(j.edge_speed > 1.1 * edge_need && j.corner_speed > 1.1 * corner_need);
+}
