@@ -54,7 +54,8 @@ pub fn evaluate(
         &scene.spec.reference,
         options.steps,
         options.dt,
-    );
+    )
+    .on(scene.balance());
     let outcome =
         sim::run(&mut rig, &mut [&mut observer]).map_err(|source| Error::WriteOutput {
             path: "metrics".into(),

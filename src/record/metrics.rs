@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use crate::control::Reference;
 use crate::control::reference::wrap_angle;
-use crate::model::{Model, frames};
+use crate::model::{Balance, Model, frames, support};
 use crate::sim::{Observer, StepRecord};
 
 /// Band of the settling time, as a fraction of the initial error.
@@ -119,6 +119,9 @@ struct AxisSums {
 pub struct MetricsObserver {
     m: RunMetrics,
     reference: Reference,
+    /// On an edge the error is the edge angle: in the alpha column, its size as the tilt.
+    balance: Balance,
+    model: Model,
     dt: f64,
     v_max: f64,
     records: u64,
@@ -133,6 +136,15 @@ pub struct MetricsObserver {
 }
 
 impl MetricsObserver {
+    /// Measures against `balance` instead of the corner.
+    pub fn on(mut self, balance: Balance) -> Self {
+        self.balance = balance;
+        if balance != Balance::Corner {
+            self.m.step_response = true;
+        }
+        self
+    }
+
     /// For a run of `steps` steps of `dt` seconds (`steps + 1` records when it completes).
     pub fn new(model: &Model, reference: &Reference, steps: u64, dt: f64) -> Self {
         let planned = steps + 1;
@@ -143,6 +155,8 @@ impl MetricsObserver {
                 ..RunMetrics::default()
             },
             reference: *reference,
+            balance: Balance::Corner,
+            model: model.clone(),
             dt,
             v_max: model.params.v_max,
             records: 0,
@@ -203,10 +217,19 @@ impl Observer for MetricsObserver {
     fn observe(&mut self, _model: &Model, r: &StepRecord) -> std::io::Result<()> {
         let i = self.records;
         let t = r.state.t;
-        let reference = self.reference.at(t);
-        let e: Vector3<f64> = (reference - r.state.angles()).map(wrap_angle);
-        let tilt_ref = frames::tilt(&frames::quat_from_angles(&reference));
-        let errors = [e.x, e.y, e.z, tilt_ref - r.state.tilt()].map(frames::to_deg);
+        let errors = match self.balance {
+            Balance::Corner => {
+                let reference = self.reference.at(t);
+                let e: Vector3<f64> = (reference - r.state.angles()).map(wrap_angle);
+                let tilt_ref = frames::tilt(&frames::quat_from_angles(&reference));
+                [e.x, e.y, e.z, tilt_ref - r.state.tilt()]
+            }
+            Balance::Edge(w) => {
+                let theta = support::edge_angle(&self.model, w, &r.state.q);
+                [-theta, 0.0, 0.0, -theta.abs()]
+            }
+        }
+        .map(frames::to_deg);
         if i.is_multiple_of(self.stride) {
             self.checkpoints
                 .push((i, std::array::from_fn(|k| self.axes[k].total)));
@@ -251,7 +274,7 @@ impl Observer for MetricsObserver {
         ));
         self.m.peak_wheel_speed = self.m.peak_wheel_speed.max(r.state.wheel_speed.amax());
         self.m.final_wheel_speed = r.state.wheel_speed.amax();
-        self.m.final_tilt_deg = frames::to_deg(r.state.tilt());
+        self.m.final_tilt_deg = frames::to_deg(self.balance.error(&self.model, &r.state));
         self.last_t = t;
         self.records += 1;
         Ok(())

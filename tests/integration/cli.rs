@@ -325,6 +325,16 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["initial.pose", "Edge(A, deg)"],
         ),
         (
+            "brake.ron",
+            "(\n  actuator: (\n    brake: (torque: -1.0, engage_s: 0.01),\n  ),\n)",
+            vec!["brake.ron:3:", "actuator.brake.torque", "positive"],
+        ),
+        (
+            "jump.ron",
+            "(\n  support: Floor(friction: 0.8, restitution: 0.0),\n  initial: (pose: Face(B)),\n  controller: JumpUp(),\n)",
+            vec!["jump.ron:4:", "needs wheel brakes"],
+        ),
+        (
             "table.ron",
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],

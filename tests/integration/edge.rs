@@ -194,3 +194,36 @@ fn every_controller_holds_the_edge_on_the_floor_and_on_a_hinge() {
         }
     }
 }
+
+/// The corner's disturbances act on the edge too: a push off the edge balance is caught.
+#[test]
+fn a_push_off_the_edge_is_caught() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/edge-balance.ron");
+    let text = std::fs::read_to_string(path).unwrap().replace(
+        "    controller: FuzzyPid(),",
+        "    controller: FuzzyPid(),\n    disturbances: [Push(start: 1.0, duration: 0.1, force: (0.0, 3.0, 0.0))],",
+    );
+    let scene = scene::parse(&text, "pushed edge").unwrap();
+    let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
+    let mut traj = Trajectory::default();
+    let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
+    assert_eq!(out.ending, sim::Ending::Completed);
+    let theta = |s: &CubeState| frames::to_deg(support::edge_angle(&scene.truth, Wheel::A, &s.q));
+    let before = traj
+        .records
+        .iter()
+        .filter(|r| (0.9..1.0).contains(&r.state.t));
+    let quiet = before.map(|r| theta(&r.state).abs()).fold(0.0, f64::max);
+    let peak = traj
+        .records
+        .iter()
+        .filter(|r| r.state.t > 1.0)
+        .map(|r| theta(&r.state).abs())
+        .fold(0.0, f64::max);
+    let last = theta(&out.final_state).abs();
+    eprintln!(
+        "pushed edge: {quiet:.3} deg before, {peak:.3} deg at most, {last:.4} deg at the end"
+    );
+    assert!(peak > quiet + 0.5, "the push did not move the cube");
+    assert!(last < 0.1, "not caught: {last} deg");
+}

@@ -310,3 +310,25 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
         "no contact recorded"
     );
 }
+
+/// A floor scene may ask to stop once the cube rests.
+#[test]
+fn a_floor_run_can_stop_at_rest() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/floor-fall.ron");
+    let text = std::fs::read_to_string(path).unwrap().replace(
+        "    duration: 3.0,",
+        "    duration: 3.0,\n    stop_when: Some([AtRest]),",
+    );
+    let scene = scene::parse(&text, "fall to rest").unwrap();
+    let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
+    let out = sim::run(&mut rig, &mut []).unwrap();
+    let sim::Ending::AtRest { t } = out.ending else {
+        panic!("ended {:?}", out.ending)
+    };
+    eprintln!(
+        "at rest from {t:.3} s, stopped at {:.3} s",
+        out.final_state.t
+    );
+    assert!(t > 0.3 && t < 2.5, "rest at {t} s");
+    assert!((out.final_state.t - t - support::REST_TIME).abs() < 2e-3);
+}

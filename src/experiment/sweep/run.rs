@@ -169,14 +169,18 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
             },
         )
         .map_err(|e| e.to_string())?;
-        let mut summary = Summary::default();
+        let mut summary = Summary {
+            balance: scene.balance(),
+            ..Summary::default()
+        };
         let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference);
         let mut metrics = MetricsObserver::new(
             &scene.truth,
             &scene.spec.reference,
             rig.options.steps,
             rig.options.dt,
-        );
+        )
+        .on(scene.balance());
         let outcome = sim::run(&mut rig, &mut [&mut summary, &mut recovery, &mut metrics])
             .map_err(|e| e.to_string())?;
         let m = metrics.metrics(None);
@@ -188,8 +192,8 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
                 Ending::Fell { t } => Some(t),
                 _ => None,
             },
-            peak_tilt_deg: frames::to_deg(summary.max_tilt),
-            final_tilt_deg: frames::to_deg(last.tilt()),
+            peak_tilt_deg: frames::to_deg(summary.max_balance_error),
+            final_tilt_deg: frames::to_deg(summary.balance.error(&scene.truth, &last)),
             recovered: first.as_ref().map(|d| d.recovered),
             recovery_time_s: first.as_ref().and_then(|d| d.recovery_time_s),
             recovery_time_0_5deg_s: first.as_ref().and_then(|d| d.recovery_time_0_5deg_s),
