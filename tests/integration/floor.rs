@@ -317,7 +317,7 @@ fn a_floor_run_can_stop_at_rest() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/floor-fall.ron");
     let text = std::fs::read_to_string(path).unwrap().replace(
         "    duration: 3.0,",
-        "    duration: 3.0,\n    stop_when: Some([AtRest]),",
+        "    duration: 3.0,\n    stop_when: [AtRest],",
     );
     let scene = scene::parse(&text, "fall to rest").unwrap();
     let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
