@@ -79,10 +79,30 @@ fn physics(c: &mut Criterion) {
     }
 }
 
+/// The Rapier plant on its other supports: a hinge along an edge, and the floor (contact).
+fn supports(c: &mut Criterion) {
+    for (name, file) in [
+        ("edge hinge", "scenes/edge-balance.ron"),
+        ("floor", "scenes/floor-fall.ron"),
+    ] {
+        let mut scene = scene::load(std::path::Path::new(file)).expect("the shipped scene loads");
+        if name == "edge hinge" {
+            scene.spec.support = cubli::model::Support::Edge(cubli::model::Wheel::A);
+        }
+        let mut config = scene.plant_config();
+        config.support = scene.spec.support;
+        let mut p = plant::build(PlantKind::Rapier, &config).expect("the plant builds");
+        let v = Vector3::new(0.5, -0.5, 0.2);
+        c.bench_function(&format!("rapier plant step on the {name} (dt 1 ms)"), |b| {
+            b.iter(|| black_box(p.step_volts(black_box(&v))))
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     // Criterion's own plots need system fonts, which a fresh machine lacks.
     config = Criterion::default().without_plots();
-    targets = control, physics
+    targets = control, physics, supports
 }
 criterion_main!(benches);

@@ -291,4 +291,33 @@ fn a_floor_run_records_the_moving_cube_and_its_contacts() {
         .map(|c| c.iter_slices::<[f32; 3]>(translation).count())
         .sum();
     assert_eq!(moved, rows, "every row of the cube carries its translation");
+    let vectors = rerun::Arrows3D::descriptor_vectors().component;
+    let per_row: Vec<usize> = entities["world/contacts"]
+        .iter()
+        .filter(|c| !c.is_static())
+        .flat_map(|c| {
+            c.iter_slices::<[f32; 3]>(vectors)
+                .map(|v| v.len())
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    eprintln!(
+        "contact arrows per row: first {:?}, last {:?}",
+        &per_row[..3],
+        per_row.last()
+    );
+    assert_eq!(per_row.len(), rows);
+    assert!(
+        per_row.iter().any(|&n| n >= 4),
+        "no face resting on four contacts"
+    );
+    // A static component hides the temporal one in the viewer: changing arrows keep their
+    // vectors out of the static chunks.
+    for path in ["world/contacts", "world/cube/motor_torque"] {
+        let hidden = entities[path]
+            .iter()
+            .filter(|c| c.is_static())
+            .any(|c| c.iter_slices::<[f32; 3]>(vectors).next().is_some());
+        assert!(!hidden, "{path}: static vectors hide the recorded ones");
+    }
 }

@@ -12,8 +12,9 @@ use rerun::{RecordingStream, RecordingStreamResult};
 use crate::model::Model;
 
 /// Wheel colours A, B, C (red, green, blue), RGBA.
-/// Length of a floor contact's force arrow per newton, m/N (the cube's weight: 7 cm).
-pub const CONTACT_ARROW_SCALE: f64 = 0.005;
+/// Length of a floor contact's force arrow per newton, m/N (a quarter of the weight on each
+/// corner of a face: 7 cm).
+pub const CONTACT_ARROW_SCALE: f64 = 0.02;
 pub const WHEEL_COLOURS: [u32; 3] = [0xE0_40_40_FF, 0x40_B0_40_FF, 0x40_70_E0_FF];
 /// Drawn wheel radius as a fraction of the side (the dynamics use only Iw).
 pub const WHEEL_RADIUS_FRACTION: f64 = 0.28;

@@ -236,7 +236,8 @@ impl Layout {
         layout::log_series_styles(rec, &self.specs)?;
         rec.log_static(
             format!("{CUBE}/motor_torque"),
-            &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 3])
+            // Only what never changes is static: a static component hides the temporal one.
+            &rerun::Arrows3D::update_fields()
                 .with_origins((0..3).map(|j| f32x3(&self.model.wheel_centre(j))))
                 .with_colors(layout::WHEEL_COLOURS),
         )?;
@@ -249,15 +250,15 @@ impl Layout {
         if self.floating {
             rec.log_static(
                 "world/contacts",
-                &rerun::Arrows3D::from_vectors([[0.0f32; 3]; 0])
-                    .with_colors([0x20_A0_40_FF])
-                    .with_radii([0.002]),
+                &rerun::Arrows3D::update_fields()
+                    .with_colors([0x00_E0_50_FF])
+                    .with_radii([0.005]),
             )?;
         }
         if self.pushes {
             rec.log_static(
                 format!("{CUBE}/push"),
-                &rerun::Arrows3D::from_vectors([[0.0f32; 3]])
+                &rerun::Arrows3D::update_fields()
                     .with_colors([0xE0_80_00_FF])
                     .with_labels(["push"]),
             )?;
