@@ -64,7 +64,7 @@ pub enum Form {
 }
 
 /// The wheels' bodies and how they hang on the cube.
-enum Rig {
+enum Mount {
     Multibody {
         /// The multibody's joint handle of the cube's first wheel (any link finds it).
         joint: MultibodyJointHandle,
@@ -83,7 +83,7 @@ pub struct RapierPlant {
     world: PhysicsWorld,
     cube: RigidBodyHandle,
     wheels: [RigidBodyHandle; 3],
-    rig: Rig,
+    mount: Mount,
     /// The cube's box, on the floor.
     cube_collider: Option<ColliderHandle>,
     /// Where the cube body's Rapier frame sits in B: O on a pivot or an edge, the cube
@@ -174,8 +174,8 @@ impl RapierPlant {
                 .local_anchor1(to_glam(&(split.wheels[j].com - offset)))
                 .local_anchor2(Vector::ZERO)
         };
-        let rig = if form == Form::ImpulseJoints {
-            Rig::Impulse {
+        let mount = if form == Form::ImpulseJoints {
+            Mount::Impulse {
                 joints: std::array::from_fn(|j| {
                     world.insert_impulse_joint(cube, wheels[j], revolute(j))
                 }),
@@ -214,7 +214,7 @@ impl RapierPlant {
                     .expect("the bodies are links")
                     .id
             };
-            Rig::Multibody {
+            Mount::Multibody {
                 joint,
                 cube_link: link(cube),
                 wheel_links: wheels.map(link),
@@ -226,7 +226,7 @@ impl RapierPlant {
             world,
             cube,
             wheels,
-            rig,
+            mount,
             cube_collider,
             root_offset: offset,
             state: *s0,
@@ -244,11 +244,11 @@ impl RapierPlant {
     /// Puts the bodies in the given state.
     fn set_initial_state(&mut self, s: &CubeState) {
         let support = self.support;
-        let Rig::Multibody {
+        let Mount::Multibody {
             joint,
             cube_link,
             wheel_links,
-        } = self.rig
+        } = self.mount
         else {
             self.set_rigid_state(s);
             return;
@@ -320,8 +320,8 @@ impl RapierPlant {
         let q = quat_from_glam(q);
         let omega_world = q * omega;
         let support = self.support;
-        match self.rig {
-            Rig::Multibody {
+        match self.mount {
+            Mount::Multibody {
                 joint, wheel_links, ..
             } => {
                 let bodies = &self.world.bodies;
@@ -357,7 +357,7 @@ impl RapierPlant {
                 mb.forward_kinematics(bodies, true);
                 mb.update_rigid_bodies(&mut self.world.bodies, true);
             }
-            Rig::Impulse { .. } => {
+            Mount::Impulse { .. } => {
                 let frame = from_glam(self.world.bodies[self.cube].position().translation);
                 let origin = frame - q * self.root_offset;
                 let velocity_at = |p: Vector3<f64>| velocity + omega_world.cross(&(p - origin));
@@ -377,8 +377,9 @@ impl RapierPlant {
     }
 
     fn read_state(&self, t: f64) -> CubeState {
-        match self.rig {
-            Rig::Multibody {
+        // (attitude, world rate, O, its velocity, (speed, angle) of each wheel)
+        let (q, omega_world, position, velocity, wheels) = match self.mount {
+            Mount::Multibody {
                 joint,
                 cube_link,
                 wheel_links,
@@ -413,24 +414,14 @@ impl RapierPlant {
                         )
                     }
                 };
-                let mut wheel_speed = Vector3::zeros();
-                let mut wheel_angle = Vector3::zeros();
-                for (j, id) in wheel_links.iter().enumerate() {
+                let mut wheels = [(0.0, 0.0); 3];
+                for (w, id) in wheels.iter_mut().zip(&wheel_links) {
                     let wl = mb.link(*id).expect("the wheel link exists");
-                    wheel_speed[j] = mb.joint_velocity(wl)[0];
-                    wheel_angle[j] = wl.joint().coords()[3];
+                    *w = (mb.joint_velocity(wl)[0], wl.joint().coords()[3]);
                 }
-                CubeState {
-                    t,
-                    q,
-                    omega: q.inverse_transform_vector(&omega_world),
-                    wheel_speed,
-                    wheel_angle,
-                    position,
-                    velocity,
-                }
+                (q, omega_world, position, velocity, wheels)
             }
-            Rig::Impulse { .. } => {
+            Mount::Impulse { .. } => {
                 let cube = &self.world.bodies[self.cube];
                 let pose = cube.position();
                 let q = quat_from_glam(pose.rotation);
@@ -438,25 +429,26 @@ impl RapierPlant {
                 let omega_world = from_glam(cube.angvel());
                 let com = from_glam(cube.center_of_mass());
                 let velocity = from_glam(cube.linvel()) + omega_world.cross(&(position - com));
-                let mut wheel_speed = Vector3::zeros();
-                let mut wheel_angle = Vector3::zeros();
-                for (j, h) in self.wheels.iter().enumerate() {
-                    let rb = &self.world.bodies[*h];
+                let wheels = std::array::from_fn(|j| {
+                    let rb = &self.world.bodies[self.wheels[j]];
                     let a = self.model.a.column(j).into_owned();
-                    wheel_speed[j] = (from_glam(rb.angvel()) - omega_world).dot(&(q * a));
                     let rel = q.inverse() * quat_from_glam(rb.position().rotation);
-                    wheel_angle[j] = rel.scaled_axis().dot(&a);
-                }
-                CubeState {
-                    t,
-                    q,
-                    omega: q.inverse_transform_vector(&omega_world),
-                    wheel_speed,
-                    wheel_angle,
-                    position,
-                    velocity,
-                }
+                    (
+                        (from_glam(rb.angvel()) - omega_world).dot(&(q * a)),
+                        rel.scaled_axis().dot(&a),
+                    )
+                });
+                (q, omega_world, position, velocity, wheels)
             }
+        };
+        CubeState {
+            t,
+            q,
+            omega: q.inverse_transform_vector(&omega_world),
+            wheel_speed: Vector3::from_fn(|j, _| wheels[j].0),
+            wheel_angle: Vector3::from_fn(|j, _| wheels[j].1),
+            position,
+            velocity,
         }
     }
 
@@ -531,8 +523,8 @@ impl RapierPlant {
             return;
         }
         self.brake = *brake;
-        match self.rig {
-            Rig::Multibody {
+        match self.mount {
+            Mount::Multibody {
                 joint, wheel_links, ..
             } => {
                 if let Some((mb, _)) = self.world.multibody_joints.get_mut(joint) {
@@ -545,7 +537,7 @@ impl RapierPlant {
                     }
                 }
             }
-            Rig::Impulse { joints } => {
+            Mount::Impulse { joints } => {
                 for (j, h) in joints.iter().enumerate() {
                     if let Some(joint) = self.world.impulse_joints.get_mut(*h, true) {
                         let data = &mut joint.data;
