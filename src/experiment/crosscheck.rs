@@ -93,11 +93,13 @@ pub struct Crosscheck {
     pub model: Model,
     pub rapier: Trajectory,
     pub exact: Trajectory,
-    pub paper: Trajectory,
+    /// The paper plant's run, when the paper's model describes the scene's support (the
+    /// corner only).
+    pub paper: Option<Trajectory>,
     /// How the Rapier run ended (the replays run the same number of steps).
     pub ending: Ending,
-    /// How each run ended (rapier, exact, paper): a non-finite run stops early.
-    pub endings: [Ending; 3],
+    /// How each run ended (rapier, exact, paper if run): a non-finite run stops early.
+    pub endings: Vec<Ending>,
     /// Times of the snapshot columns, s.
     pub times: Vec<f64>,
     /// The scene's attitude reference (for the recording).
@@ -107,11 +109,20 @@ pub struct Crosscheck {
 impl Crosscheck {
     /// Records that every plant has (all of them unless a run went non-finite).
     pub fn common_records(&self) -> usize {
-        [&self.rapier, &self.exact, &self.paper]
+        self.runs()
             .iter()
-            .map(|t| t.records.len())
+            .map(|(_, t)| t.records.len())
             .min()
             .unwrap_or(0)
+    }
+
+    /// The runs compared, by plant name: rapier, exact and the paper's if it ran.
+    pub fn runs(&self) -> Vec<(&'static str, &Trajectory)> {
+        let mut runs = vec![("rapier", &self.rapier), ("exact", &self.exact)];
+        if let Some(p) = &self.paper {
+            runs.push(("paper", p));
+        }
+        runs
     }
 
     /// The error to end the command with when a run went non-finite (the first of them).
@@ -182,10 +193,9 @@ impl Crosscheck {
                 naming: request.naming,
             }),
             &request.live,
-            vec![
-                ghost(PlantKind::Exact, &self.exact),
-                ghost(PlantKind::Paper, &self.paper),
-            ],
+            std::iter::once(ghost(PlantKind::Exact, &self.exact))
+                .chain(self.paper.as_ref().map(|p| ghost(PlantKind::Paper, p)))
+                .collect(),
         )
         .map_err(create)?;
         let write = |source| Error::WriteOutput {
@@ -225,7 +235,8 @@ impl Crosscheck {
         let write = |file: &mut AtomicFile| -> std::io::Result<()> {
             let w = file.writer()?;
             write!(w, "t")?;
-            for name in ["rapier", "exact", "paper"] {
+            let runs = self.runs();
+            for (name, _) in &runs {
                 for col in [
                     "alpha",
                     "beta",
@@ -247,7 +258,7 @@ impl Crosscheck {
             let m = &self.model;
             for k in 0..self.common_records() {
                 write!(w, "{}", self.exact.records[k].state.t)?;
-                for traj in [&self.rapier, &self.exact, &self.paper] {
+                for (_, traj) in &runs {
                     let r = &traj.records[k];
                     let s = &r.state;
                     let a = s.angles();
@@ -315,16 +326,22 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
         Ok(simulate_to_the_end(&mut rig))
     };
     let (exact, exact_outcome) = replay(PlantKind::Exact)?;
-    let (paper, paper_outcome) = replay(PlantKind::Paper)?;
+    let paper = match crate::scene::unsupported(PlantKind::Paper, &scene.spec.support) {
+        None => Some(replay(PlantKind::Paper)?),
+        Some(_) => None,
+    };
     let end = rapier.records.last().map(|r| r.state.t).unwrap_or(0.0);
     let times = (1..=5).map(|k| end * k as f64 / 5.0).collect();
     Ok(Crosscheck {
         model: scene.truth.clone(),
         rapier,
         exact,
-        paper,
+        endings: [outcome.ending, exact_outcome.ending]
+            .into_iter()
+            .chain(paper.as_ref().map(|p| p.1.ending))
+            .collect(),
+        paper: paper.map(|p| p.0),
         ending: outcome.ending,
-        endings: [outcome.ending, exact_outcome.ending, paper_outcome.ending],
         times,
         reference: scene.spec.reference,
     })
@@ -357,7 +374,13 @@ impl fmt::Display for Crosscheck {
                 common.saturating_sub(1)
             )?,
         }
-        for (name, traj) in [("rapier", &self.rapier), ("paper", &self.paper)] {
+        if self.paper.is_none() {
+            writeln!(
+                f,
+                "The paper's model describes the corner balance only: it is not compared here.\n"
+            )?;
+        }
+        for (name, traj) in self.runs().into_iter().filter(|(n, _)| *n != "exact") {
             writeln!(f, "## {name} vs exact (largest absolute difference)\n")?;
             write!(f, "| quantity | whole run |")?;
             for t in &self.times {
@@ -398,11 +421,7 @@ impl fmt::Display for Crosscheck {
             "| plant | max abs(E - E0 - W) (J) | max abs(Lz - Lz0) (N m s) |"
         )?;
         writeln!(f, "|---|---:|---:|")?;
-        for (name, traj) in [
-            ("rapier", &self.rapier),
-            ("exact", &self.exact),
-            ("paper", &self.paper),
-        ] {
+        for (name, traj) in self.runs() {
             let d = self.drift(traj);
             writeln!(
                 f,

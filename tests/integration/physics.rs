@@ -324,7 +324,7 @@ fn closed_loop_balance_agrees_between_engine_and_exact_model() {
     .unwrap();
     let check = crosscheck(&scene, true, Drive::ClosedLoop).unwrap();
     let rapier = check.max_difference(&check.rapier);
-    let paper = check.max_difference(&check.paper);
+    let paper = check.max_difference(check.paper.as_ref().unwrap());
     eprintln!(
         "closed-loop balance: rapier vs exact {:.4} deg, paper vs exact {:.4} deg",
         rapier.attitude_deg, paper.attitude_deg
