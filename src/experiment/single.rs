@@ -138,7 +138,8 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         balance: scene.balance(),
         ..Summary::default()
     };
-    let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference);
+    let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference)
+        .on(&scene.model, scene.balance());
     let result = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut recovery];
         if let Some(c) = csv.as_mut() {

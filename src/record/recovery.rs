@@ -2,7 +2,8 @@
 //!
 //! The error is the tilt error: the angle between the cube's diagonal (z_B) in the world and
 //! the reference's (deg); yaw does not decide whether the cube stays up, and with a failed
-//! motor it may drift freely. The peak of the whole attitude error is reported beside it.
+//! motor it may drift freely. The peak of the whole attitude error is reported beside it. On an
+//! edge both are the edge angle |theta| from the edge balance.
 //! Each disturbance is followed from its start until the next disturbance starts (or the run
 //! ends): the peak error and tilt, the peak wheel speed and current, and two recovery times
 //! counted from the start: when the error is back, to stay, within 2 % of its peak since the
@@ -12,7 +13,7 @@
 use serde::Serialize;
 
 use crate::control::Reference;
-use crate::model::{Model, frames};
+use crate::model::{Balance, Model, Wheel, frames, support};
 use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 
@@ -63,16 +64,28 @@ struct Track {
 pub struct Recovery {
     events: Vec<Event>,
     reference: Reference,
+    /// On an edge the error is the edge angle |theta| (deg) instead of the tilt error.
+    edge: Option<(Model, Wheel)>,
     tracks: Vec<Track>,
     ending: Option<Ending>,
     last_t: f64,
 }
 
 impl Recovery {
+    /// Measures the recovery against `balance` (of `model`) instead of the corner.
+    pub fn on(mut self, model: &Model, balance: Balance) -> Self {
+        self.edge = match balance {
+            Balance::Corner => None,
+            Balance::Edge(w) => Some((model.clone(), w)),
+        };
+        self
+    }
+
     pub fn new(events: &[Event], reference: &Reference) -> Self {
         Self {
             events: events.to_vec(),
             reference: *reference,
+            edge: None,
             tracks: events
                 .iter()
                 .map(|e| Track {
@@ -132,8 +145,16 @@ impl Observer for Recovery {
         let s = &r.state;
         let reference = frames::quat_from_angles(&self.reference.at(s.t));
         let z = nalgebra::Vector3::z();
-        let error = frames::to_deg((s.q * z).angle(&(reference * z)));
-        let attitude_error = frames::to_deg(s.q.angle_to(&reference));
+        let (error, attitude_error) = match &self.edge {
+            None => (
+                frames::to_deg((s.q * z).angle(&(reference * z))),
+                frames::to_deg(s.q.angle_to(&reference)),
+            ),
+            Some((model, w)) => {
+                let theta = frames::to_deg(support::edge_angle(model, *w, &s.q).abs());
+                (theta, theta)
+            }
+        };
         let tilt = frames::to_deg(s.tilt());
         let eps = 1e-9;
         for (e, t) in self.events.iter().zip(self.tracks.iter_mut()) {

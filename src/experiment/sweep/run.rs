@@ -173,7 +173,8 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
             balance: scene.balance(),
             ..Summary::default()
         };
-        let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference);
+        let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference)
+            .on(&scene.model, scene.balance());
         let mut metrics = MetricsObserver::new(
             &scene.truth,
             &scene.spec.reference,
