@@ -4,6 +4,7 @@
 //! - [`model`] holds the immutable parameters, frames, the motor law and the shared state;
 //! - [`plant`] holds the physics behind one trait (Rapier multibody, exact, paper model);
 //! - [`control`] holds the controllers;
+//! - [`sensing`] holds IMUs, encoders and attitude estimators (what the controller reads);
 //! - [`experiment`] assembles runs from the above (single runs, cross-validation).
 
 pub mod control;
@@ -14,4 +15,5 @@ pub mod model;
 pub mod plant;
 pub mod record;
 pub mod scene;
+pub mod sensing;
 pub mod sim;

@@ -19,6 +19,9 @@ use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Referen
 use crate::model::{Balance, CubeState, Model, Params, Pose, Stop, Support, frames};
 use crate::plant::{PlantConfig, PlantKind};
 use crate::sim::disturbance::Wheel;
+use crate::sensing::SensingSpec;
+use crate::sensing::encoder::SpeedFrom;
+use crate::sensing::estimator::{self, EstimatorSpec};
 use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
 
 /// The scene shipped inside the binary, used when no scene file is given.
@@ -74,8 +77,10 @@ pub struct SceneSpec {
     pub reference: Reference,
     /// The one seed every random stream (sensor noise, random pushes) derives from.
     pub seed: u64,
-    /// The sensors the controller reads (perfect by default).
+    /// The sensors the controller reads (perfect by default): noise on the state itself.
     pub sensor: SensorSpec,
+    /// Real sensing instead: IMUs, encoders and an attitude estimator (`sensing`).
+    pub sensors: Option<SensingSpec>,
     /// The motor drivers (no delay, continuous volts by default).
     pub actuator: ActuatorSpec,
     /// The controller runs every this many physics steps, its command held in between.
@@ -105,6 +110,7 @@ impl Default for SceneSpec {
             reference: Reference::default(),
             seed: 0,
             sensor: SensorSpec::default(),
+            sensors: None,
             actuator: ActuatorSpec::default(),
             control_every: 1,
             disturbances: Vec::new(),
@@ -693,6 +699,15 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
         return Err(("control_every".into(), "must be at least 1 step".into()));
     }
     validate_sensor(&spec.sensor)?;
+    if let Some(sensing) = &spec.sensors {
+        if !spec.sensor.is_ideal() {
+            return Err((
+                "sensors".into(),
+                "give either `sensor` (noise on the state) or `sensors` (IMUs and an estimator), not both".into(),
+            ));
+        }
+        validate_sensing(sensing, &spec.params, spec.dt)?;
+    }
     if let Some(n) = spec.actuator.pwm_levels
         && n < 2
     {
@@ -1026,6 +1041,85 @@ fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violati
                     "must be a feedback controller: FuzzyPid, Pid or Lqr".into(),
                 ));
             }
+        }
+    }
+    Ok(())
+}
+
+/// IMUs inside the cube with sane figures, encoders, and an estimator in its stable range.
+fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Violation> {
+    if s.imus.is_empty() {
+        return Err(("sensors.imus".into(), "needs at least one IMU".into()));
+    }
+    let model = Model::new(*params).map_err(|e| (format!("params.{}", e.field), e.rule))?;
+    let side = model.side;
+    for (k, imu) in s.imus.iter().enumerate() {
+        let field = format!("sensors.imus[{k}]");
+        finite3(&format!("{field}.position"), &imu.position)?;
+        finite3(&format!("{field}.orientation_deg"), &imu.orientation_deg)?;
+        let p = nalgebra::Vector3::from(imu.position);
+        let inside = (0..3).all(|j| {
+            let x = p.dot(&model.a.column(j));
+            (-1e-6..=side + 1e-6).contains(&x)
+        });
+        if !inside {
+            return Err((
+                format!("{field}.position"),
+                format!(
+                    "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
+                    p.x, p.y, p.z
+                ),
+            ));
+        }
+        if let Some(r) = imu.rate_hz {
+            positive(&format!("{field}.rate_hz"), r)?;
+        }
+        if let Some(l) = imu.latency_s {
+            non_negative(&format!("{field}.latency_s"), l)?;
+        }
+        for (name, axes) in [("gyro", &imu.gyro), ("accel", &imu.accel)] {
+            let Some(a) = axes else { continue };
+            let f = format!("{field}.{name}");
+            non_negative(&format!("{f}.noise_density"), a.noise_density)?;
+            non_negative(&format!("{f}.bias_walk"), a.bias_walk)?;
+            finite3(&format!("{f}.bias"), &a.bias)?;
+            finite3(&format!("{f}.scale_factor"), &a.scale_factor)?;
+            finite3(&format!("{f}.misalignment"), &a.misalignment)?;
+            positive(&format!("{f}.range"), a.range)?;
+            non_negative(&format!("{f}.resolution"), a.resolution)?;
+        }
+    }
+    if let Some(e) = &s.encoders {
+        if e.counts_per_rev == 0 {
+            return Err(("sensors.encoders.counts_per_rev".into(), "must be at least 1".into()));
+        }
+        match e.speed {
+            SpeedFrom::Window(0) => {
+                return Err(("sensors.encoders.speed".into(), "the window needs at least 1 step".into()));
+            }
+            SpeedFrom::EdgeTiming(t) => positive("sensors.encoders.speed", t)?,
+            _ => {}
+        }
+    }
+    let (kp, ki) = s.estimator.gains();
+    // The correction's discrete pole 1 - kp dt stays inside the unit circle for kp dt < 2.
+    if !(kp > 0.0 && kp * dt < 2.0) {
+        return Err((
+            "sensors.estimator".into(),
+            format!(
+                "the gain {kp} 1/s is outside the stable range: above 0 and below 2 / dt = {} 1/s",
+                2.0 / dt
+            ),
+        ));
+    }
+    non_negative("sensors.estimator", ki)?;
+    if let EstimatorSpec::MultiAccel { .. } = s.estimator {
+        let positions: Vec<_> = s.imus.iter().map(|i| nalgebra::Vector3::from(i.position)).collect();
+        if estimator::intercept_weights(&positions).is_none() {
+            return Err((
+                "sensors.imus".into(),
+                "the multi-accelerometer estimate needs at least four IMUs not in one plane".into(),
+            ));
         }
     }
     Ok(())

@@ -175,7 +175,7 @@ impl Crosscheck {
             source,
         };
         let ghost = |kind, traj: &Trajectory| Ghost {
-            kind,
+            kind: Some(kind),
             source: GhostSource::Recorded(traj.states().copied().collect()),
         };
         let options = RecorderOptions {

@@ -8,6 +8,7 @@ use crate::model::Stop;
 use crate::model::motor::Motors;
 use crate::plant::{self, PlantKind};
 use crate::scene::Scene;
+use crate::sensing::Sensing;
 use crate::sim::actuator::Delay;
 use crate::sim::disturbance::{DisturbanceSpec, Disturbances};
 use crate::sim::sensor::{Ideal, Sensor, SensorChain};
@@ -51,7 +52,9 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .clone()
         .unwrap_or_else(|| spec.controller.clone());
     let controller = scene.build_controller(&controller_spec)?;
-    let sensor: Box<dyn Sensor> = if spec.sensor.is_ideal() {
+    let sensor: Box<dyn Sensor> = if let Some(sensing) = &spec.sensors {
+        Box::new(Sensing::new(sensing, &scene.model, spec.dt, spec.seed, &scene.initial))
+    } else if spec.sensor.is_ideal() {
         Box::new(Ideal)
     } else {
         Box::new(SensorChain::new(&spec.sensor, spec.seed, spec.dt))

@@ -99,18 +99,21 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
     )?;
     let mut recorder = match &request.recording {
         Some(r) => {
-            let ghosts = match r.ghost {
+            let mut ghosts = match r.ghost {
                 Some(g) => vec![Ghost {
-                    kind: g,
+                    kind: Some(g),
                     source: GhostSource::Stepped(0),
                 }],
                 None => vec![],
             };
+            if scene.spec.sensors.is_some() {
+                ghosts.push(Ghost::estimate());
+            }
             let options = RecorderOptions {
                 log_every: r.log_every,
                 realtime: r.realtime,
                 with_controller: spec.kind() != ControllerKind::OpenLoop,
-                measured: !scene.spec.sensor.is_ideal(),
+                measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
                 disturbances: rig.disturbances.events.clone(),
                 floating: scene.spec.support.is_floating(),
             };
@@ -136,6 +139,8 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
     };
     let mut summary = Summary {
         balance: scene.balance(),
+        sensing: scene.spec.sensors.is_some(),
+        balance_from: (scene.spec.duration / 2.0).min(1.0),
         ..Summary::default()
     };
     let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference)
@@ -204,6 +209,13 @@ pub struct JsonSummary<'a> {
     pub final_position_m: [f64; 3],
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
     pub stages: Vec<(f64, &'static str)>,
+    /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
+    /// vertical, deg; null with the ideal state.
+    pub estimation_rms_deg: Option<f64>,
+    pub estimation_peak_deg: Option<f64>,
+    /// RMS distance from the balance (tilt on the corner) from min(1 s, half the run) on, deg;
+    /// null with the ideal state.
+    pub balance_rms_tilt_deg: Option<f64>,
     pub peak_wheel_speed_rad_s: f64,
     pub peak_volts: f64,
     /// Largest |E - E0 - W_motor - W_external|, J (null if non-finite).
@@ -250,6 +262,12 @@ impl RunReport {
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
             final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
             stages: s.phases.clone(),
+            estimation_rms_deg: s.estimation().map(|e| frames::to_deg(e.0)),
+            estimation_peak_deg: s.estimation().map(|e| frames::to_deg(e.1)),
+            balance_rms_tilt_deg: s
+                .estimation()
+                .and(s.balance_rms())
+                .map(frames::to_deg),
             peak_wheel_speed_rad_s: s.max_wheel_speed,
             peak_volts: s.max_volts,
             energy_residual_j: s.max_energy_residual,

@@ -33,6 +33,16 @@ pub struct Summary {
     pub last: Option<CubeState>,
     /// When a supervisory controller entered each stage: (t in s, stage).
     pub phases: Vec<(f64, &'static str)>,
+    /// With real sensing: the estimate's tilt error (the angle between the true and the
+    /// estimated vertical, rad) summed in square and its peak.
+    pub sensing: bool,
+    pub estimation_sq: f64,
+    pub estimation_peak: f64,
+    /// Balance tilt (rad) summed in square from `balance_from` (s) on, and the count.
+    pub balance_from: f64,
+    pub balance_sq: f64,
+    pub balance_n: u64,
+    pub records: u64,
 }
 
 /// The larger of two numbers, NaN if either is: a drift that became NaN must not read as 0.
@@ -80,6 +90,19 @@ impl Observer for Summary {
             (momentum - self.initial_momentum).abs(),
         );
         self.last = Some(*s);
+        self.records += 1;
+        if self.sensing {
+            let z = nalgebra::Vector3::z();
+            let up = s.q.inverse_transform_vector(&z);
+            let seen = r.measured.q.inverse_transform_vector(&z);
+            let e = up.angle(&seen);
+            self.estimation_sq += e * e;
+            self.estimation_peak = max_or_nan(self.estimation_peak, e);
+        }
+        if s.t >= self.balance_from - 1e-9 {
+            self.balance_sq += off * off;
+            self.balance_n += 1;
+        }
         if let Some(p) = r.phase
             && self.phases.last().map(|l| l.1) != Some(p)
         {
@@ -91,6 +114,23 @@ impl Observer for Summary {
     fn finish(&mut self, _model: &Model, outcome: &Outcome) -> std::io::Result<()> {
         self.outcome = Some(*outcome);
         Ok(())
+    }
+}
+
+impl Summary {
+    /// RMS and peak tilt error of the estimate, rad (None without real sensing).
+    pub fn estimation(&self) -> Option<(f64, f64)> {
+        (self.sensing && self.records > 0).then(|| {
+            (
+                (self.estimation_sq / self.records as f64).sqrt(),
+                self.estimation_peak,
+            )
+        })
+    }
+
+    /// RMS distance from the balance from `balance_from` on, rad.
+    pub fn balance_rms(&self) -> Option<f64> {
+        (self.balance_n > 0).then(|| (self.balance_sq / self.balance_n as f64).sqrt())
     }
 }
 
@@ -139,6 +179,16 @@ impl fmt::Display for Summary {
             frames::to_deg(self.max_tilt),
             self.max_tilt_at
         )?;
+        if let Some((rms, peak)) = self.estimation() {
+            writeln!(
+                f,
+                "estimation:     tilt error RMS {:.4} deg, peak {:.4} deg; balance RMS {:.4} deg from {:.2} s",
+                frames::to_deg(rms),
+                frames::to_deg(peak),
+                frames::to_deg(self.balance_rms().unwrap_or(f64::NAN)),
+                self.balance_from
+            )?;
+        }
         for (t, p) in &self.phases {
             writeln!(f, "stage:          t = {t:.3} s {p}")?;
         }

@@ -35,24 +35,40 @@ pub enum GhostSource {
     Stepped(usize),
     /// States recorded beforehand, one per record.
     Recorded(Vec<CubeState>),
+    /// What the controller was given ([`StepRecord::measured`]): the estimated attitude.
+    Measured,
 }
 
-/// A second cube drawn translucent beside the main one.
+/// A second cube drawn translucent beside the main one: another plant, or the estimate.
 pub struct Ghost {
-    pub kind: PlantKind,
+    /// The plant it runs; `None` for the attitude estimate.
+    pub kind: Option<PlantKind>,
     pub source: GhostSource,
 }
 
 impl Ghost {
+    /// The estimated attitude, drawn as a second cube.
+    pub fn estimate() -> Self {
+        Self {
+            kind: None,
+            source: GhostSource::Measured,
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        self.kind.map(PlantKind::name).unwrap_or("estimate")
+    }
+
     fn root(&self) -> String {
-        format!("world/ghost_{}", self.kind.name())
+        format!("world/ghost_{}", self.name())
     }
 
     fn difference_path(&self) -> &'static str {
         match self.kind {
-            PlantKind::Rapier => "plots/difference/rapier",
-            PlantKind::Exact => "plots/difference/exact",
-            PlantKind::Paper => "plots/difference/paper",
+            Some(PlantKind::Rapier) => "plots/difference/rapier",
+            Some(PlantKind::Exact) => "plots/difference/exact",
+            Some(PlantKind::Paper) => "plots/difference/paper",
+            None => "plots/difference/estimate",
         }
     }
 
@@ -60,6 +76,7 @@ impl Ghost {
         match &self.source {
             GhostSource::Stepped(i) => r.ghosts.get(*i).copied().flatten(),
             GhostSource::Recorded(v) => v.get(k).copied(),
+            GhostSource::Measured => Some(r.measured),
         }
     }
 }
@@ -380,9 +397,9 @@ impl RerunRecorder {
             specs.push(SeriesSpec {
                 path: g.difference_path(),
                 names: vec![
-                    format!("attitude vs {} (deg)", g.kind.name()),
-                    format!("tilt vs {} (deg)", g.kind.name()),
-                    format!("wheel speed vs {} (rad/s)", g.kind.name()),
+                    format!("attitude vs {} (deg)", g.name()),
+                    format!("tilt vs {} (deg)", g.name()),
+                    format!("wheel speed vs {} (rad/s)", g.name()),
                 ],
                 colours: vec![0xC0_40_40_FF, 0x40_40_C0_FF, 0x40_A0_40_FF],
             });

@@ -1,0 +1,101 @@
+//! Wheel encoders: a count of 2 pi / N steps of the rotor's angle relative to the cube, and a
+//! speed made from the counts as a real encoder interface makes it.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// How the speed comes from the counts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum SpeedFrom {
+    /// Counts over a window of this many physics steps (a frequency counter): the speed
+    /// steps by 2 pi / (N window dt).
+    Window(u32),
+    /// One count's angle over the time between the last two edges, timed to the physics
+    /// step (a period counter); zero when no edge came for this long, s.
+    EdgeTiming(f64),
+}
+
+/// The encoders of a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EncoderSpec {
+    /// Counts per revolution.
+    pub counts_per_rev: u32,
+    pub speed: SpeedFrom,
+}
+
+impl Default for EncoderSpec {
+    fn default() -> Self {
+        Self {
+            counts_per_rev: 2048,
+            speed: SpeedFrom::Window(1),
+        }
+    }
+}
+
+/// The three encoders at run time.
+pub struct Encoders {
+    spec: EncoderSpec,
+    count: f64,
+    dt: f64,
+    /// Counts of the last `window + 1` steps, oldest first.
+    history: std::collections::VecDeque<[i64; 3]>,
+    /// Per wheel: the last count, when it changed (s), and the period between the last two
+    /// changes (s) with its sign.
+    last: [(i64, f64, f64); 3],
+    t: f64,
+    started: bool,
+}
+
+impl Encoders {
+    pub fn new(spec: EncoderSpec, dt: f64) -> Self {
+        Self {
+            spec,
+            count: std::f64::consts::TAU / f64::from(spec.counts_per_rev.max(1)),
+            dt,
+            history: std::collections::VecDeque::new(),
+            last: [(0, 0.0, 0.0); 3],
+            t: 0.0,
+            started: false,
+        }
+    }
+
+    /// (counted angle, speed) of the wheels at angles `angle` (rad), rad and rad/s.
+    pub fn read(&mut self, angle: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let counts: [i64; 3] = std::array::from_fn(|j| (angle[j] / self.count).floor() as i64);
+        let counted = Vector3::from_fn(|j, _| counts[j] as f64 * self.count);
+        if !self.started {
+            self.started = true;
+            self.last = counts.map(|c| (c, 0.0, 0.0));
+        }
+        let speed = match self.spec.speed {
+            SpeedFrom::Window(n) => {
+                let n = n.max(1) as usize;
+                self.history.push_back(counts);
+                while self.history.len() > n + 1 {
+                    self.history.pop_front();
+                }
+                let first = self.history[0];
+                let span = (self.history.len() - 1).max(1) as f64 * self.dt;
+                Vector3::from_fn(|j, _| (counts[j] - first[j]) as f64 * self.count / span)
+            }
+            SpeedFrom::EdgeTiming(timeout) => Vector3::from_fn(|j, _| {
+                let (c, at, period) = &mut self.last[j];
+                if counts[j] != *c {
+                    let sign = (counts[j] - *c).signum() as f64;
+                    let steps = (counts[j] - *c).abs() as f64;
+                    *period = sign * (self.t - *at).max(self.dt) / steps;
+                    *c = counts[j];
+                    *at = self.t;
+                }
+                if *period == 0.0 || self.t - *at > timeout {
+                    0.0
+                } else {
+                    self.count / *period
+                }
+            }),
+        };
+        self.t += self.dt;
+        (counted, speed)
+    }
+}

@@ -1,0 +1,125 @@
+//! Attitude estimators: what the controller reads instead of the true attitude.
+//!
+//! All three integrate the gyros and pull the estimated vertical towards a measured one, the
+//! nonlinear complementary filter of Mahony, Hamel and Pflimlin (2008): with u_m the measured
+//! up direction in B (the normalised specific force of a point at rest) and u = R^T z the
+//! estimated one, e = u_m x u turns u towards u_m, and
+//!
+//! ```text
+//!     w = w_gyro + b + kp e,   b' = ki e,   q' = 1/2 q (x) (0, w)
+//! ```
+//!
+//! `Complementary(gain)` is this with ki = 0 on one IMU (the filter most hobby cubes run: the
+//! gyro integral, corrected towards the accelerometer's vertical at `gain` 1/s);
+//! `Mahony(kp, ki)` adds the gyro-bias integral; `MultiAccel(kp, ki)` takes u_m from four or
+//! more accelerometers at known points by the method of Trimpe and D'Andrea (ICRA 2010): for a
+//! body turning about the fixed point O every accelerometer reads
+//! f_i = f_O + A r_i with A = [w']x + [w]x^2, so f_O, which is -R^T g, is the least-squares
+//! intercept of the readings against their positions, f_O = sum_i c_i f_i with weights fixed
+//! by the positions: the dynamic terms cancel exactly. Yaw is not observed by any of them (the
+//! estimate keeps the gyro's).
+
+use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Which estimator runs and its gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum EstimatorSpec {
+    /// Gyro integral pulled towards the first IMU's accelerometer vertical, 1/s.
+    Complementary(f64),
+    /// The same with a gyro-bias integral: proportional gain (1/s), integral gain (1/s^2).
+    Mahony { kp: f64, ki: f64 },
+    /// The vertical from all the accelerometers (at least four, not coplanar), the gyros
+    /// averaged; gains as for Mahony.
+    MultiAccel { kp: f64, ki: f64 },
+}
+
+impl Default for EstimatorSpec {
+    fn default() -> Self {
+        EstimatorSpec::Mahony { kp: 2.0, ki: 0.1 }
+    }
+}
+
+impl EstimatorSpec {
+    /// (kp, ki).
+    pub fn gains(&self) -> (f64, f64) {
+        match *self {
+            EstimatorSpec::Complementary(k) => (k, 0.0),
+            EstimatorSpec::Mahony { kp, ki } | EstimatorSpec::MultiAccel { kp, ki } => (kp, ki),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            EstimatorSpec::Complementary(_) => "complementary",
+            EstimatorSpec::Mahony { .. } => "mahony",
+            EstimatorSpec::MultiAccel { .. } => "multi-accelerometer",
+        }
+    }
+}
+
+/// The weights c_i of the intercept f_O = sum c_i f_i for accelerometers at `positions` (B, m):
+/// the first row of (Q Q^T)^-1 Q with Q = [1; r_1 .. r_n]. `None` when they do not span space
+/// (fewer than four, or coplanar).
+pub fn intercept_weights(positions: &[Vector3<f64>]) -> Option<Vec<f64>> {
+    let n = positions.len();
+    if n < 4 {
+        return None;
+    }
+    let q = DMatrix::from_fn(4, n, |i, j| if i == 0 { 1.0 } else { positions[j][i - 1] });
+    let qqt = &q * q.transpose();
+    // Well conditioned at the scale of the cube: relative to its largest entry.
+    let scale = qqt.amax();
+    let inv = qqt.clone().try_inverse()?;
+    if (inv.amax() * scale) > 1e12 {
+        return None;
+    }
+    let w = inv * q;
+    Some((0..n).map(|j| w[(0, j)]).collect())
+}
+
+/// The filter at run time.
+pub struct Estimator {
+    kp: f64,
+    ki: f64,
+    pub q: UnitQuaternion<f64>,
+    /// The gyro-bias estimate (added to the gyros), rad/s.
+    pub bias: Vector3<f64>,
+}
+
+impl Estimator {
+    pub fn new(spec: &EstimatorSpec, initial: UnitQuaternion<f64>) -> Self {
+        let (kp, ki) = spec.gains();
+        Self {
+            kp,
+            ki,
+            q: initial,
+            bias: Vector3::zeros(),
+        }
+    }
+
+    /// One update from the gyro rate `gyro` (B, rad/s) and the measured specific force of a
+    /// point at rest `f` (B, m/s^2; `None` or zero: no correction) taken now. Returns the
+    /// attitude estimate for now and the bias-corrected body rate; the estimate then moves on
+    /// by `dt` (s) for the next update.
+    pub fn update(
+        &mut self,
+        gyro: &Vector3<f64>,
+        f: Option<&Vector3<f64>>,
+        dt: f64,
+    ) -> (UnitQuaternion<f64>, Vector3<f64>) {
+        let now = self.q;
+        let rate = gyro + self.bias;
+        let mut w = rate;
+        if let Some(f) = f
+            && let Some(up) = f.try_normalize(1e-9)
+        {
+            let estimated = self.q.inverse_transform_vector(&Vector3::z());
+            let e = up.cross(&estimated);
+            w += self.kp * e;
+            self.bias += self.ki * e * dt;
+        }
+        self.q *= UnitQuaternion::from_scaled_axis(w * dt);
+        (now, rate)
+    }
+}

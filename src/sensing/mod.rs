@@ -1,0 +1,144 @@
+//! Real sensing: IMUs, wheel encoders and an attitude estimator between the plant and the
+//! controller (scene field `sensors`; without it the controller reads the state as before).
+//!
+//! Each step the true state's body rate, its change over the last step (the angular
+//! acceleration) and the corner's acceleration give every IMU its gyro rate and specific force
+//! (imu.rs); the encoders count the wheel angles (encoder.rs); the estimator turns the IMU
+//! readings into an attitude and a bias-corrected rate (estimator.rs). The controller gets a
+//! state with the estimated attitude and rate and the encoders' wheel speeds; position and
+//! velocity stay the true ones (nothing measures them). The estimator starts from the true
+//! attitude, as after a calibration at rest.
+
+pub mod encoder;
+pub mod estimator;
+pub mod imu;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::model::{CubeState, Model};
+use crate::sim::Sensor;
+use encoder::{EncoderSpec, Encoders};
+use estimator::{Estimator, EstimatorSpec};
+use imu::{Imu, ImuSpec};
+
+/// The sensors and the estimator of a scene.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensingSpec {
+    pub imus: Vec<ImuSpec>,
+    /// Wheel encoders; the true speeds when absent.
+    pub encoders: Option<EncoderSpec>,
+    pub estimator: EstimatorSpec,
+}
+
+/// Six IMUs of one part at the face centres, axes along B (the ETH Cubli carries one per face).
+pub fn one_per_face(model: &Model, part: imu::Part) -> Vec<ImuSpec> {
+    let mut out = Vec::new();
+    for j in 0..3 {
+        for sign in [-1.0, 1.0] {
+            let p = model.r_c + sign * model.side / 2.0 * model.a.column(j);
+            out.push(ImuSpec {
+                position: p.into(),
+                part: Some(part),
+                ..ImuSpec::default()
+            });
+        }
+    }
+    out
+}
+
+/// The sensing chain at run time.
+pub struct Sensing {
+    gravity: Vector3<f64>,
+    dt: f64,
+    imus: Vec<Imu>,
+    /// Intercept weights for the multi-accelerometer estimate.
+    weights: Option<Vec<f64>>,
+    encoders: Option<Encoders>,
+    estimator: Estimator,
+    spec: EstimatorSpec,
+    last: Option<CubeState>,
+}
+
+impl Sensing {
+    /// The chain of `spec` for `model` at step `dt` (s); noise streams from `seed`.
+    /// `initial` is where the estimator starts.
+    pub fn new(spec: &SensingSpec, model: &Model, dt: f64, seed: u64, initial: &CubeState) -> Self {
+        let imus: Vec<Imu> = spec
+            .imus
+            .iter()
+            .enumerate()
+            .map(|(k, s)| Imu::new(s, dt, seed, k as u64))
+            .collect();
+        let weights = match spec.estimator {
+            EstimatorSpec::MultiAccel { .. } => {
+                estimator::intercept_weights(&imus.iter().map(|i| i.position).collect::<Vec<_>>())
+            }
+            _ => None,
+        };
+        Self {
+            gravity: model.gravity_world(),
+            dt,
+            imus,
+            weights,
+            encoders: spec.encoders.map(|e| Encoders::new(e, dt)),
+            estimator: Estimator::new(&spec.estimator, initial.q),
+            spec: spec.estimator,
+            last: None,
+        }
+    }
+
+    /// The gyro rate and the specific force of a point at rest (B) the estimator uses this
+    /// step, from the IMUs' readings of `truth`.
+    fn readings(&mut self, truth: &CubeState) -> (Vector3<f64>, Option<Vector3<f64>>) {
+        let (omega_dot, a_o) = match &self.last {
+            Some(l) => (
+                (truth.omega - l.omega) / self.dt,
+                (truth.velocity - l.velocity) / self.dt,
+            ),
+            None => (Vector3::zeros(), Vector3::zeros()),
+        };
+        let f_o = truth.q.inverse_transform_vector(&(a_o - self.gravity));
+        let mut gyro = Vector3::zeros();
+        let mut forces = Vec::with_capacity(self.imus.len());
+        for imu in &mut self.imus {
+            let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
+            let back = imu.to_sensor.inverse();
+            gyro += back * g;
+            forces.push(back * a);
+        }
+        let n = self.imus.len().max(1) as f64;
+        let force = match (&self.spec, &self.weights) {
+            (EstimatorSpec::MultiAccel { .. }, Some(w)) => {
+                Some(forces.iter().zip(w).map(|(f, c)| f * *c).sum())
+            }
+            (EstimatorSpec::MultiAccel { .. }, None) => None,
+            _ => forces.first().copied(),
+        };
+        let gyro = match self.spec {
+            EstimatorSpec::MultiAccel { .. } => gyro / n,
+            _ => self
+                .imus
+                .first()
+                .map(|_| gyro / n)
+                .unwrap_or(truth.omega),
+        };
+        (gyro, force)
+    }
+}
+
+impl Sensor for Sensing {
+    fn measure(&mut self, truth: &CubeState) -> CubeState {
+        let (gyro, force) = self.readings(truth);
+        let (q, rate) = self.estimator.update(&gyro, force.as_ref(), self.dt);
+        self.last = Some(*truth);
+        let mut m = *truth;
+        m.q = q;
+        m.omega = rate;
+        if let Some(e) = &mut self.encoders {
+            (m.wheel_angle, m.wheel_speed) = e.read(&truth.wheel_angle);
+        }
+        m
+    }
+}
