@@ -99,10 +99,32 @@ fn supports(c: &mut Criterion) {
     }
 }
 
+/// The sensing chain (IMUs, encoders, estimator) for one step, as the shipped scenes set it up.
+fn sensing(c: &mut Criterion) {
+    use cubli::sim::Sensor;
+    for name in ["complementary", "mahony", "multi-accel"] {
+        let path = format!("scenes/sensing-{name}.ron");
+        let scene = scene::load(std::path::Path::new(&path)).expect("the shipped scene loads");
+        let spec = scene.spec.sensors.clone().expect("a sensing scene");
+        let mut chain = cubli::sensing::Sensing::new(&spec, &scene.model, 1e-3, 1, &scene.initial);
+        let mut state = scene.initial;
+        let mut k = 0u64;
+        c.bench_function(&format!("sensing step, {name}"), |b| {
+            b.iter(|| {
+                k += 1;
+                state.t = k as f64 * 1e-3;
+                state.omega.x = 0.1 * (k as f64 * 0.01).sin();
+                state.wheel_angle.x += 0.05;
+                black_box(chain.measure(black_box(&state)))
+            })
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     // Criterion's own plots need system fonts, which a fresh machine lacks.
     config = Criterion::default().without_plots();
-    targets = control, physics, supports
+    targets = control, physics, supports, sensing
 }
 criterion_main!(benches);

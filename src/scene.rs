@@ -18,10 +18,10 @@ use crate::control::jump::{JumpSettings, JumpUp};
 use crate::control::{Controller, ControllerKind, ControllerSpec, Defuzz, Reference};
 use crate::model::{Balance, CubeState, Model, Params, Pose, Stop, Support, frames};
 use crate::plant::{PlantConfig, PlantKind};
-use crate::sim::disturbance::Wheel;
 use crate::sensing::SensingSpec;
 use crate::sensing::encoder::SpeedFrom;
 use crate::sensing::estimator::{self, EstimatorSpec};
+use crate::sim::disturbance::Wheel;
 use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
 
 /// The scene shipped inside the binary, used when no scene file is given.
@@ -1091,11 +1091,17 @@ fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Vio
     }
     if let Some(e) = &s.encoders {
         if e.counts_per_rev == 0 {
-            return Err(("sensors.encoders.counts_per_rev".into(), "must be at least 1".into()));
+            return Err((
+                "sensors.encoders.counts_per_rev".into(),
+                "must be at least 1".into(),
+            ));
         }
         match e.speed {
             SpeedFrom::Window(0) => {
-                return Err(("sensors.encoders.speed".into(), "the window needs at least 1 step".into()));
+                return Err((
+                    "sensors.encoders.speed".into(),
+                    "the window needs at least 1 step".into(),
+                ));
             }
             SpeedFrom::EdgeTiming(t) => positive("sensors.encoders.speed", t)?,
             _ => {}
@@ -1114,7 +1120,11 @@ fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Vio
     }
     non_negative("sensors.estimator", ki)?;
     if let EstimatorSpec::MultiAccel { .. } = s.estimator {
-        let positions: Vec<_> = s.imus.iter().map(|i| nalgebra::Vector3::from(i.position)).collect();
+        let positions: Vec<_> = s
+            .imus
+            .iter()
+            .map(|i| nalgebra::Vector3::from(i.position))
+            .collect();
         if estimator::intercept_weights(&positions).is_none() {
             return Err((
                 "sensors.imus".into(),

@@ -53,7 +53,13 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .unwrap_or_else(|| spec.controller.clone());
     let controller = scene.build_controller(&controller_spec)?;
     let sensor: Box<dyn Sensor> = if let Some(sensing) = &spec.sensors {
-        Box::new(Sensing::new(sensing, &scene.model, spec.dt, spec.seed, &scene.initial))
+        Box::new(Sensing::new(
+            sensing,
+            &scene.model,
+            spec.dt,
+            spec.seed,
+            &scene.initial,
+        ))
     } else if spec.sensor.is_ideal() {
         Box::new(Ideal)
     } else {

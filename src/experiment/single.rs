@@ -264,10 +264,7 @@ impl RunReport {
             stages: s.phases.clone(),
             estimation_rms_deg: s.estimation().map(|e| frames::to_deg(e.0)),
             estimation_peak_deg: s.estimation().map(|e| frames::to_deg(e.1)),
-            balance_rms_tilt_deg: s
-                .estimation()
-                .and(s.balance_rms())
-                .map(frames::to_deg),
+            balance_rms_tilt_deg: s.estimation().and(s.balance_rms()).map(frames::to_deg),
             peak_wheel_speed_rad_s: s.max_wheel_speed,
             peak_volts: s.max_volts,
             energy_residual_j: s.max_energy_residual,

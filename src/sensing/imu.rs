@@ -145,10 +145,12 @@ impl ImuSpec {
     /// (gyro, accelerometer, output rate in Hz, latency in s), the part's figures under the
     /// overrides; a perfect sensor at every step without a part.
     pub fn resolved(&self, dt: f64) -> (AxisSpec, AxisSpec, f64, f64) {
-        let (g, a, r, l) = self
-            .part
-            .map(Part::specs)
-            .unwrap_or((AxisSpec::default(), AxisSpec::default(), 1.0 / dt, 0.0));
+        let (g, a, r, l) = self.part.map(Part::specs).unwrap_or((
+            AxisSpec::default(),
+            AxisSpec::default(),
+            1.0 / dt,
+            0.0,
+        ));
         (
             self.gyro.unwrap_or(g),
             self.accel.unwrap_or(a),
@@ -158,6 +160,10 @@ impl ImuSpec {
     }
 }
 
+/// Samples between two steps of the bias random walk: the walk is slow, and a step of it over
+/// n samples has the variance of n single steps.
+const WALK_EVERY: u32 = 16;
+
 /// One three-axis sensor at run time.
 struct Axes {
     spec: AxisSpec,
@@ -166,6 +172,8 @@ struct Axes {
     drift: Vector3<f64>,
     noise: Stream,
     walk: Stream,
+    /// Samples since the walk last stepped.
+    since_walk: u32,
 }
 
 impl Axes {
@@ -178,6 +186,7 @@ impl Axes {
             drift: Vector3::zeros(),
             noise: Stream::new(seed, id),
             walk: Stream::new(seed, id + 1),
+            since_walk: 0,
         }
     }
 
@@ -186,13 +195,17 @@ impl Axes {
         let s = self.spec;
         let mut v = self.gain * value + Vector3::from(s.bias);
         if s.bias_walk > 0.0 {
-            let sd = s.bias_walk * period.sqrt();
-            self.drift += Vector3::from_fn(|_, _| sd * self.walk.normal());
+            self.since_walk += 1;
+            if self.since_walk == WALK_EVERY {
+                self.since_walk = 0;
+                let sd = s.bias_walk * (period * f64::from(WALK_EVERY)).sqrt();
+                self.drift += Vector3::from_fn(|_, _| sd * self.walk.fast_normal());
+            }
             v += self.drift;
         }
         if s.noise_density > 0.0 {
             let sd = s.noise_density / period.sqrt();
-            v += Vector3::from_fn(|_, _| sd * self.noise.normal());
+            v += Vector3::from_fn(|_, _| sd * self.noise.fast_normal());
         }
         v = v.map(|x| x.clamp(-s.range, s.range));
         if s.resolution > 0.0 {
@@ -225,7 +238,8 @@ impl Imu {
     pub fn new(spec: &ImuSpec, dt: f64, seed: u64, index: u64) -> Self {
         let (g, a, rate, latency) = spec.resolved(dt);
         let every = ((1.0 / (rate * dt)).round() as u64).max(1);
-        let to_body = frames::quat_from_angles(&Vector3::from(spec.orientation_deg).map(frames::to_rad));
+        let to_body =
+            frames::quat_from_angles(&Vector3::from(spec.orientation_deg).map(frames::to_rad));
         Self {
             position: Vector3::from(spec.position),
             to_sensor: to_body.inverse().to_rotation_matrix(),

@@ -100,29 +100,27 @@ impl Sensing {
             None => (Vector3::zeros(), Vector3::zeros()),
         };
         let f_o = truth.q.inverse_transform_vector(&(a_o - self.gravity));
+        let multi = matches!(self.spec, EstimatorSpec::MultiAccel { .. });
         let mut gyro = Vector3::zeros();
-        let mut forces = Vec::with_capacity(self.imus.len());
-        for imu in &mut self.imus {
+        let mut force = None;
+        let mut intercept = Vector3::zeros();
+        for (k, imu) in self.imus.iter_mut().enumerate() {
             let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
             let back = imu.to_sensor.inverse();
             gyro += back * g;
-            forces.push(back * a);
-        }
-        let n = self.imus.len().max(1) as f64;
-        let force = match (&self.spec, &self.weights) {
-            (EstimatorSpec::MultiAccel { .. }, Some(w)) => {
-                Some(forces.iter().zip(w).map(|(f, c)| f * *c).sum())
+            match &self.weights {
+                Some(w) if multi => intercept += w[k] * (back * a),
+                _ if k == 0 => force = Some(back * a),
+                _ => {}
             }
-            (EstimatorSpec::MultiAccel { .. }, None) => None,
-            _ => forces.first().copied(),
-        };
-        let gyro = match self.spec {
-            EstimatorSpec::MultiAccel { .. } => gyro / n,
-            _ => self
-                .imus
-                .first()
-                .map(|_| gyro / n)
-                .unwrap_or(truth.omega),
+        }
+        if multi {
+            force = self.weights.as_ref().map(|_| intercept);
+        }
+        let gyro = if self.imus.is_empty() {
+            truth.omega
+        } else {
+            gyro / self.imus.len() as f64
         };
         (gyro, force)
     }

@@ -54,6 +54,33 @@ impl Stream {
     }
 }
 
+/// The stream as a `rand` generator, for `rand_distr`'s samplers.
+impl rand_core::RngCore for Stream {
+    fn next_u32(&mut self) -> u32 {
+        (Stream::next_u64(self) >> 32) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        Stream::next_u64(self)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = Stream::next_u64(self).to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+}
+
+impl Stream {
+    /// Standard normal by the ziggurat method (`rand_distr`): a few times faster than
+    /// [`Stream::normal`] and a different sequence, for the many draws of the IMUs.
+    pub fn fast_normal(&mut self) -> f64 {
+        use rand_distr::Distribution;
+        rand_distr::StandardNormal.sample(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,6 +96,14 @@ mod tests {
         let (mut sum, mut sq) = (0.0, 0.0);
         for _ in 0..n {
             let z = s.normal();
+            sum += z;
+            sq += z * z;
+        }
+        let mean = sum / n as f64;
+        assert!(mean.abs() < 0.03 && (sq / n as f64 - 1.0).abs() < 0.05);
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for _ in 0..n {
+            let z = s.fast_normal();
             sum += z;
             sq += z * z;
         }

@@ -11,4 +11,5 @@ mod hardening;
 mod jump;
 mod physics;
 mod recording;
+mod sensing;
 mod sweeps;
