@@ -335,6 +335,35 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["jump.ron:4:", "needs wheel brakes"],
         ),
         (
+            "imu-outside.ron",
+            "(\n  sensors: (\n    imus: [\n      (position: (0.0, 0.0, 0.5)),\n    ],\n  ),\n)",
+            vec![
+                "imu-outside.ron:4:",
+                "sensors.imus[0].position",
+                "outside the cube",
+            ],
+        ),
+        (
+            "imu-rate.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1), rate_hz: 0.0)],\n  ),\n)",
+            vec!["sensors.imus[0].rate_hz", "positive"],
+        ),
+        (
+            "imu-gain.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1))],\n    estimator: Complementary(5000.0),\n  ),\n)",
+            vec!["imu-gain.ron:4:", "sensors.estimator", "stable range"],
+        ),
+        (
+            "imu-part.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1), part: Bmi088)],\n  ),\n)",
+            vec!["imu-part.ron:3:", "Bmi088", "Mpu6050"],
+        ),
+        (
+            "multi-accel.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1))],\n    estimator: MultiAccel(kp: 2.0, ki: 0.1),\n  ),\n)",
+            vec!["sensors.imus", "at least four"],
+        ),
+        (
             "table.ron",
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],
