@@ -116,6 +116,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
                 measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
                 disturbances: rig.disturbances.events.clone(),
                 floating: scene.spec.support.is_floating(),
+                raw: scene.spec.sensors.is_some(),
             };
             Some(
                 RerunRecorder::new(

@@ -10,8 +10,9 @@ pub enum SpeedFrom {
     /// Counts over a window of this many physics steps (a frequency counter): the speed
     /// steps by 2 pi / (N window dt).
     Window(u32),
-    /// One count's angle over the time between the last two edges, timed to the physics
-    /// step (a period counter); zero when no edge came for this long, s.
+    /// One count's angle over the time between the last two edges (a period counter with a
+    /// fast capture clock: the edge's time is interpolated within the step); zero when no
+    /// edge came for this long, s.
     EdgeTiming(f64),
 }
 
@@ -43,6 +44,8 @@ pub struct Encoders {
     /// Per wheel: the last count, when it changed (s), and the period between the last two
     /// changes (s) with its sign.
     last: [(i64, f64, f64); 3],
+    /// The angles at the previous read, rad.
+    previous: Vector3<f64>,
     t: f64,
     started: bool,
 }
@@ -55,6 +58,7 @@ impl Encoders {
             dt,
             history: std::collections::VecDeque::new(),
             last: [(0, 0.0, 0.0); 3],
+            previous: Vector3::zeros(),
             t: 0.0,
             started: false,
         }
@@ -66,7 +70,8 @@ impl Encoders {
         let counted = Vector3::from_fn(|j, _| counts[j] as f64 * self.count);
         if !self.started {
             self.started = true;
-            self.last = counts.map(|c| (c, 0.0, 0.0));
+            self.last = counts.map(|c| (c, f64::NEG_INFINITY, 0.0));
+            self.previous = *angle;
         }
         let speed = match self.spec.speed {
             SpeedFrom::Window(n) => {
@@ -82,11 +87,19 @@ impl Encoders {
             SpeedFrom::EdgeTiming(timeout) => Vector3::from_fn(|j, _| {
                 let (c, at, period) = &mut self.last[j];
                 if counts[j] != *c {
-                    let sign = (counts[j] - *c).signum() as f64;
-                    let steps = (counts[j] - *c).abs() as f64;
-                    *period = sign * (self.t - *at).max(self.dt) / steps;
+                    let steps = counts[j] - *c;
+                    // The newest boundary crossed, and when: linear in the step.
+                    let boundary = if steps > 0 { counts[j] } else { counts[j] + 1 } as f64;
+                    let (a0, a1) = (self.previous[j], angle[j]);
+                    let frac = ((boundary * self.count - a0) / (a1 - a0)).clamp(0.0, 1.0);
+                    let edge = self.t - self.dt + frac * self.dt;
+                    *period = if at.is_finite() {
+                        (edge - *at) / steps as f64
+                    } else {
+                        0.0
+                    };
                     *c = counts[j];
-                    *at = self.t;
+                    *at = edge;
                 }
                 if *period == 0.0 || self.t - *at > timeout {
                     0.0
@@ -95,6 +108,7 @@ impl Encoders {
                 }
             }),
         };
+        self.previous = *angle;
         self.t += self.dt;
         (counted, speed)
     }

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
 use crate::sim::Sensor;
+use crate::sim::sensor::Raw;
 use encoder::{EncoderSpec, Encoders};
 use estimator::{Estimator, EstimatorSpec};
 use imu::{Imu, ImuSpec};
@@ -59,6 +60,7 @@ pub struct Sensing {
     estimator: Estimator,
     spec: EstimatorSpec,
     last: Option<CubeState>,
+    raw: Option<Raw>,
 }
 
 impl Sensing {
@@ -86,6 +88,7 @@ impl Sensing {
             estimator: Estimator::new(&spec.estimator, initial.q),
             spec: spec.estimator,
             last: None,
+            raw: None,
         }
     }
 
@@ -107,6 +110,12 @@ impl Sensing {
         for (k, imu) in self.imus.iter_mut().enumerate() {
             let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
             let back = imu.to_sensor.inverse();
+            if k == 0 {
+                self.raw = Some(Raw {
+                    gyro: back * g,
+                    accel: back * a,
+                });
+            }
             gyro += back * g;
             match &self.weights {
                 Some(w) if multi => intercept += w[k] * (back * a),
@@ -127,6 +136,10 @@ impl Sensing {
 }
 
 impl Sensor for Sensing {
+    fn raw(&self) -> Option<Raw> {
+        self.raw
+    }
+
     fn measure(&mut self, truth: &CubeState) -> CubeState {
         let (gyro, force) = self.readings(truth);
         let (q, rate) = self.estimator.update(&gyro, force.as_ref(), self.dt);

@@ -42,6 +42,8 @@ pub struct StepRecord {
     pub state: CubeState,
     /// What the controller was given (the sensors' output).
     pub measured: CubeState,
+    /// The raw readings behind it (real sensing only).
+    pub raw: Option<sensor::Raw>,
     /// The controller's command before the supply limit, V.
     pub commanded_volts: Vector3<f64>,
     /// The body torque a feedback controller asked for, N m (None for volt commands).
@@ -345,6 +347,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
             step,
             state,
             measured,
+            raw: rig.sensor.raw(),
             commanded_volts: commanded,
             body_torque,
             telemetry: rig.controller.telemetry().copied(),

@@ -17,6 +17,19 @@ use crate::model::{CubeState, frames};
 /// Turns the true state into the measurement the controller receives.
 pub trait Sensor {
     fn measure(&mut self, truth: &CubeState) -> CubeState;
+    /// The raw readings behind the last measurement, where there are any.
+    fn raw(&self) -> Option<Raw> {
+        None
+    }
+}
+
+/// Raw readings of the first IMU, in body axes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Raw {
+    /// Gyro, rad/s.
+    pub gyro: Vector3<f64>,
+    /// Specific force, m/s^2.
+    pub accel: Vector3<f64>,
 }
 
 /// A perfect sensor: the controller sees the true state.

@@ -321,3 +321,44 @@ fn a_floor_run_records_the_moving_cube_and_its_contacts() {
         assert!(!hidden, "{path}: static vectors hide the recorded ones");
     }
 }
+
+/// With real sensing the estimate is a second cube, its error a series, the raw IMU series too.
+#[test]
+fn a_sensing_run_records_the_estimate_and_the_raw_readings() {
+    let dir = scratch("rrd-sensing");
+    let save = dir.join("sensing.rrd");
+    let scene = scene::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/sensing-mahony.ron"
+    )))
+    .unwrap()
+    .with_duration(0.2)
+    .unwrap();
+    let request = RunRequest {
+        recording: Some(RecordingRequest {
+            save: save.clone(),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(&scene, &request).unwrap();
+    let entities = read_back(&save);
+    for path in [
+        "world/ghost_estimate",
+        "plots/difference/estimate",
+        "plots/sensors/gyro",
+        "plots/sensors/accel",
+        "plots/attitude/measured",
+    ] {
+        assert!(entities.contains_key(path), "{path} missing");
+    }
+    // At rest-ish near upright the accelerometer reads about g.
+    let accel = scalars(&entities["plots/sensors/accel"]);
+    let first = &accel[1].1;
+    let norm = (first[0] * first[0] + first[1] * first[1] + first[2] * first[2]).sqrt();
+    assert!((norm - 9.81).abs() < 1.5, "specific force {norm} m/s^2");
+}

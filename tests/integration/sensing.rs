@@ -163,3 +163,66 @@ fn the_multi_accelerometer_vertical_is_exact_where_one_accelerometer_is_not() {
     assert!(frames::to_deg(multi_worst) < 1e-9);
     assert!(frames::to_deg(single_worst) > 1.0);
 }
+
+/// Encoders at a constant 50 rad/s: the window's speed is the count rate, within one count per
+/// window; edge timing within one step per count.
+#[test]
+fn encoders_count_like_real_ones() {
+    use cubli::sensing::encoder::{EncoderSpec, Encoders, SpeedFrom};
+    let speed = 50.0;
+    for (from, tolerance) in [
+        (SpeedFrom::Window(10), 1.0),
+        (SpeedFrom::EdgeTiming(0.05), 0.25),
+    ] {
+        let spec = EncoderSpec {
+            counts_per_rev: 1024,
+            speed: from,
+        };
+        let mut e = Encoders::new(spec, DT);
+        let count = std::f64::consts::TAU / 1024.0;
+        let mut worst = 0.0f64;
+        for k in 0..2000 {
+            let angle = Vector3::new(speed * k as f64 * DT, -speed * k as f64 * DT, 0.0);
+            let (counted, seen) = e.read(&angle);
+            assert!((angle.x - counted.x) >= 0.0 && (angle.x - counted.x) < count + 1e-12);
+            if k > 100 {
+                worst = worst
+                    .max((seen.x - speed).abs())
+                    .max((seen.y + speed).abs());
+                assert_eq!(seen.z, 0.0);
+            }
+        }
+        // One count per window (10 ms) is 0.61 rad/s; 50 rad/s is 8.1 counts a step.
+        eprintln!("encoder {from:?}: speed within {worst:.3} rad/s");
+        assert!(
+            worst < tolerance * (count / (10.0 * DT)) + 1e-9,
+            "{from:?}: {worst}"
+        );
+    }
+}
+
+/// A sensing scene runs bit-identically twice (every noise stream comes from the seed).
+#[test]
+fn sensing_runs_are_reproducible() {
+    use cubli::experiment::rig::{self, RigRequest};
+    use cubli::sim::{self, Trajectory};
+    let scene = cubli::scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/sensing-multi-accel.ron"
+    )))
+    .unwrap()
+    .with_duration(0.3)
+    .unwrap();
+    let run = || {
+        let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
+        let mut traj = Trajectory::default();
+        sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        traj.records
+            .iter()
+            .map(|r| (r.measured.q.coords, r.raw.map(|w| w.accel)))
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b);
+    assert!(a.iter().all(|x| x.1.is_some()), "raw readings recorded");
+}

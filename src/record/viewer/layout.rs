@@ -64,7 +64,7 @@ fn three(path: &'static str, labels: [&str; 3], unit: &str, colours: [u32; 3]) -
 }
 
 /// Every time series a run records, in the order of [`super::Row`]'s values.
-pub fn series(with_controller: bool, measured: bool) -> Vec<SeriesSpec> {
+pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpec> {
     let wheels = ["A", "B", "C"];
     let mut s = vec![
         three("plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
@@ -130,15 +130,29 @@ pub fn series(with_controller: bool, measured: bool) -> Vec<SeriesSpec> {
             [0xA0_20_20_FF, 0x20_70_20_FF, 0x20_40_A0_FF],
         ));
     }
+    if raw {
+        s.push(three(
+            "plots/sensors/gyro",
+            ["x", "y", "z"],
+            "rad/s",
+            AXIS_COLOURS,
+        ));
+        s.push(three(
+            "plots/sensors/accel",
+            ["x", "y", "z"],
+            "m/s^2",
+            AXIS_COLOURS,
+        ));
+    }
     s
 }
 
 /// The layout: a large 3D view on the left, time series grouped by meaning on the right.
-pub fn blueprint(with_ghost: bool, extra_tabs: &[(&str, &str)]) -> Blueprint {
-    let name_3d = if with_ghost {
-        "cube (ghost: analytic model)"
+pub fn blueprint(ghosts: &[&str], extra_tabs: &[(&str, &str)]) -> Blueprint {
+    let name_3d = if ghosts.is_empty() {
+        "cube".to_string()
     } else {
-        "cube"
+        format!("cube (ghost: {})", ghosts.join(", "))
     };
     let mut tabs = vec![
         TimeSeriesView::new("motors: voltage")
@@ -174,7 +188,9 @@ pub fn blueprint(with_ghost: bool, extra_tabs: &[(&str, &str)]) -> Blueprint {
     ]);
     Blueprint::new(
         Horizontal::new([
-            Spatial3DView::new(name_3d).with_origin(WORLD).into(),
+            Spatial3DView::new(name_3d.as_str())
+                .with_origin(WORLD)
+                .into(),
             right.into(),
         ])
         .with_column_shares([0.55, 0.45]),

@@ -96,6 +96,8 @@ pub struct RecorderOptions {
     pub disturbances: Vec<Event>,
     /// The cube is a free body on the floor: log its position and the floor's contacts.
     pub floating: bool,
+    /// Log the first IMU's raw readings (real sensing).
+    pub raw: bool,
 }
 
 /// Rows of one chunk, column by column.
@@ -392,7 +394,7 @@ impl RerunRecorder {
                 .map(|d| d.as_nanos())
                 .unwrap_or(0)
         );
-        let mut specs = layout::series(options.with_controller, options.measured);
+        let mut specs = layout::series(options.with_controller, options.measured, options.raw);
         for g in &ghosts {
             specs.push(SeriesSpec {
                 path: g.difference_path(),
@@ -404,13 +406,22 @@ impl RerunRecorder {
                 colours: vec![0xC0_40_40_FF, 0x40_40_C0_FF, 0x40_A0_40_FF],
             });
         }
-        let extra: Vec<(&str, &str)> = if ghosts.is_empty() {
+        let mut extra: Vec<(&str, &str)> = if ghosts.is_empty() {
             vec![]
         } else {
             vec![("difference from the ghosts", "plots/difference")]
         };
-        let has_ghost = !ghosts.is_empty();
-        let blueprint = || layout::blueprint(has_ghost, &extra);
+        if options.raw {
+            extra.push(("raw IMU", "plots/sensors"));
+        }
+        let labels: Vec<&str> = ghosts
+            .iter()
+            .map(|g| match g.kind {
+                Some(_) => "analytic model",
+                None => "estimate",
+            })
+            .collect();
+        let blueprint = || layout::blueprint(&labels, &extra);
         let file = match file {
             Some(f) => Some(sinks::open_file(
                 f.path,
@@ -527,6 +538,11 @@ impl RerunRecorder {
         }
         if self.options.measured {
             put(r.measured.angles().map(deg).as_slice());
+        }
+        if self.options.raw {
+            let raw = r.raw.unwrap_or_default();
+            put(raw.gyro.as_slice());
+            put(raw.accel.as_slice());
         }
         let k = self.records_seen;
         for g in &self.ghosts {
