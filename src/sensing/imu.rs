@@ -224,6 +224,8 @@ pub struct Imu {
     pub position: Vector3<f64>,
     /// Its axes: v_sensor = to_sensor * v_body.
     pub to_sensor: Rotation3<f64>,
+    /// Mounted along B (to_sensor is the identity): the rotations are skipped.
+    aligned: bool,
     gyro: Axes,
     accel: Axes,
     /// Physics steps per sample, and since the last one.
@@ -243,6 +245,7 @@ impl Imu {
         Self {
             position: Vector3::from(spec.position),
             to_sensor: to_body.inverse().to_rotation_matrix(),
+            aligned: spec.orientation_deg == [0.0; 3],
             gyro: Axes::new(g, seed, 200 + 4 * index),
             accel: Axes::new(a, seed, 202 + 4 * index),
             every,
@@ -264,8 +267,13 @@ impl Imu {
         if self.count.is_multiple_of(self.every) || self.queue.is_empty() {
             let r = &self.position;
             let f = f_o + omega_dot.cross(r) + omega.cross(&omega.cross(r));
-            let g = self.gyro.sample(&(self.to_sensor * omega), self.period);
-            let a = self.accel.sample(&(self.to_sensor * f), self.period);
+            let (omega, f) = if self.aligned {
+                (*omega, f)
+            } else {
+                (self.to_sensor * omega, self.to_sensor * f)
+            };
+            let g = self.gyro.sample(&omega, self.period);
+            let a = self.accel.sample(&f, self.period);
             self.queue.push_back((g, a));
         } else if let Some(last) = self.queue.back().copied() {
             self.queue.push_back(last);
@@ -280,5 +288,14 @@ impl Imu {
     /// The sampling period, s.
     pub fn period(&self) -> f64 {
         self.period
+    }
+
+    /// A reading in the sensor's axes turned into B.
+    pub fn to_body(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        if self.aligned {
+            *v
+        } else {
+            self.to_sensor.inverse_transform_vector(v)
+        }
     }
 }

@@ -109,17 +109,14 @@ impl Sensing {
         let mut intercept = Vector3::zeros();
         for (k, imu) in self.imus.iter_mut().enumerate() {
             let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
-            let back = imu.to_sensor.inverse();
+            let (g, a) = (imu.to_body(&g), imu.to_body(&a));
             if k == 0 {
-                self.raw = Some(Raw {
-                    gyro: back * g,
-                    accel: back * a,
-                });
+                self.raw = Some(Raw { gyro: g, accel: a });
             }
-            gyro += back * g;
+            gyro += g;
             match &self.weights {
-                Some(w) if multi => intercept += w[k] * (back * a),
-                _ if k == 0 => force = Some(back * a),
+                Some(w) if multi => intercept += w[k] * a,
+                _ if k == 0 => force = Some(a),
                 _ => {}
             }
         }
