@@ -174,6 +174,8 @@ struct Axes {
     walk: Stream,
     /// Samples since the walk last stepped.
     since_walk: u32,
+    /// Counts per unit (1 / resolution; 0: continuous).
+    per_count: f64,
 }
 
 impl Axes {
@@ -187,6 +189,11 @@ impl Axes {
             noise: Stream::new(seed, id),
             walk: Stream::new(seed, id + 1),
             since_walk: 0,
+            per_count: if spec.resolution > 0.0 {
+                1.0 / spec.resolution
+            } else {
+                0.0
+            },
         }
     }
 
@@ -208,8 +215,8 @@ impl Axes {
             v += Vector3::from_fn(|_, _| sd * self.noise.fast_normal());
         }
         v = v.map(|x| x.clamp(-s.range, s.range));
-        if s.resolution > 0.0 {
-            v = v.map(|x| (x / s.resolution).round() * s.resolution);
+        if self.per_count > 0.0 {
+            v = v.map(|x| (x * self.per_count).round() * s.resolution);
         }
         v
     }
@@ -228,9 +235,9 @@ pub struct Imu {
     aligned: bool,
     gyro: Axes,
     accel: Axes,
-    /// Physics steps per sample, and since the last one.
+    /// Physics steps per sample, and steps left until the next one.
     every: u64,
-    count: u64,
+    until_sample: u64,
     queue: VecDeque<Reading>,
     latency_steps: usize,
     period: f64,
@@ -249,7 +256,7 @@ impl Imu {
             gyro: Axes::new(g, seed, 200 + 4 * index),
             accel: Axes::new(a, seed, 202 + 4 * index),
             every,
-            count: 0,
+            until_sample: 0,
             queue: VecDeque::new(),
             latency_steps: (latency / dt).round() as usize,
             period: every as f64 * dt,
@@ -264,7 +271,8 @@ impl Imu {
         omega_dot: &Vector3<f64>,
         f_o: &Vector3<f64>,
     ) -> Reading {
-        if self.count.is_multiple_of(self.every) || self.queue.is_empty() {
+        if self.until_sample == 0 || self.queue.is_empty() {
+            self.until_sample = self.every;
             let r = &self.position;
             let f = f_o + omega_dot.cross(r) + omega.cross(&omega.cross(r));
             let (omega, f) = if self.aligned {
@@ -278,7 +286,7 @@ impl Imu {
         } else if let Some(last) = self.queue.back().copied() {
             self.queue.push_back(last);
         }
-        self.count += 1;
+        self.until_sample -= 1;
         while self.queue.len() > self.latency_steps + 1 {
             self.queue.pop_front();
         }
