@@ -109,6 +109,19 @@ fn sensing(c: &mut Criterion) {
         let mut chain = cubli::sensing::Sensing::new(&spec, &scene.model, 1e-3, 1, &scene.initial);
         let mut state = scene.initial;
         let mut k = 0u64;
+        let mut perfect = spec.clone();
+        for imu in &mut perfect.imus {
+            imu.part = None;
+        }
+        let mut bare =
+            cubli::sensing::Sensing::new(&perfect, &scene.model, 1e-3, 1, &scene.initial);
+        let mut s2 = scene.initial;
+        c.bench_function(&format!("sensing step, {name}, perfect IMUs"), |b| {
+            b.iter(|| {
+                s2.wheel_angle.x += 0.05;
+                black_box(bare.measure(black_box(&s2)))
+            })
+        });
         c.bench_function(&format!("sensing step, {name}"), |b| {
             b.iter(|| {
                 k += 1;

@@ -34,10 +34,18 @@ impl Default for EncoderSpec {
     }
 }
 
+/// floor(y) by plain arithmetic (see [`super::imu`]'s `nearest`).
+fn floor(y: f64) -> f64 {
+    let r = super::imu::nearest(y);
+    if r > y { r - 1.0 } else { r }
+}
+
 /// The three encoders at run time.
 pub struct Encoders {
     spec: EncoderSpec,
+    /// One count, rad, and counts per radian.
     count: f64,
+    per_count: f64,
     dt: f64,
     /// Counts of the last `window + 1` steps, oldest first.
     history: std::collections::VecDeque<[i64; 3]>,
@@ -55,6 +63,7 @@ impl Encoders {
         Self {
             spec,
             count: std::f64::consts::TAU / f64::from(spec.counts_per_rev.max(1)),
+            per_count: f64::from(spec.counts_per_rev.max(1)) / std::f64::consts::TAU,
             dt,
             history: std::collections::VecDeque::new(),
             last: [(0, 0.0, 0.0); 3],
@@ -66,7 +75,7 @@ impl Encoders {
 
     /// (counted angle, speed) of the wheels at angles `angle` (rad), rad and rad/s.
     pub fn read(&mut self, angle: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        let counts: [i64; 3] = std::array::from_fn(|j| (angle[j] / self.count).floor() as i64);
+        let counts: [i64; 3] = std::array::from_fn(|j| floor(angle[j] * self.per_count) as i64);
         let counted = Vector3::from_fn(|j, _| counts[j] as f64 * self.count);
         if !self.started {
             self.started = true;

@@ -216,9 +216,21 @@ impl Axes {
         }
         v = v.map(|x| x.clamp(-s.range, s.range));
         if self.per_count > 0.0 {
-            v = v.map(|x| (x * self.per_count).round() * s.resolution);
+            v = v.map(|x| nearest(x * self.per_count) * s.resolution);
         }
         v
+    }
+}
+
+/// The nearest whole number to `y` (ties to even) for |y| below 2^51, by plain arithmetic:
+/// `f64::round` is a library call on the baseline x86-64 target, and an IMU rounds six
+/// readings a step.
+pub(crate) fn nearest(y: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    if y.abs() < 2_251_799_813_685_248.0 {
+        (y + SHIFT) - SHIFT
+    } else {
+        y.round()
     }
 }
 

@@ -53,6 +53,9 @@ pub fn one_per_face(model: &Model, part: imu::Part) -> Vec<ImuSpec> {
 pub struct Sensing {
     gravity: Vector3<f64>,
     dt: f64,
+    /// 1 / dt and 1 / the number of IMUs (the loop runs every step: no divisions there).
+    inv_dt: f64,
+    inv_count: f64,
     imus: Vec<Imu>,
     /// Intercept weights for the multi-accelerometer estimate.
     weights: Option<Vec<f64>>,
@@ -82,6 +85,8 @@ impl Sensing {
         Self {
             gravity: model.gravity_world(),
             dt,
+            inv_dt: 1.0 / dt,
+            inv_count: 1.0 / imus.len().max(1) as f64,
             imus,
             weights,
             encoders: spec.encoders.map(|e| Encoders::new(e, dt)),
@@ -97,8 +102,8 @@ impl Sensing {
     fn readings(&mut self, truth: &CubeState) -> (Vector3<f64>, Option<Vector3<f64>>) {
         let (omega_dot, a_o) = match &self.last {
             Some(l) => (
-                (truth.omega - l.omega) / self.dt,
-                (truth.velocity - l.velocity) / self.dt,
+                (truth.omega - l.omega) * self.inv_dt,
+                (truth.velocity - l.velocity) * self.inv_dt,
             ),
             None => (Vector3::zeros(), Vector3::zeros()),
         };
@@ -126,7 +131,7 @@ impl Sensing {
         let gyro = if self.imus.is_empty() {
             truth.omega
         } else {
-            gyro / self.imus.len() as f64
+            gyro * self.inv_count
         };
         (gyro, force)
     }
