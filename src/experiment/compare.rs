@@ -5,6 +5,7 @@ use std::fmt::{self, Write as _};
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
+use crate::model::Balance;
 use crate::plant::PlantKind;
 use crate::record::metrics::{MetricsObserver, RunMetrics};
 use crate::scene::Scene;
@@ -13,6 +14,9 @@ use crate::sim::{self, Ending};
 /// One controller's run of a scene.
 pub struct Evaluation {
     pub kind: ControllerKind,
+    /// What the run balances: the corner's angles, or the edge angle theta in the first
+    /// column (its size as the tilt).
+    pub balance: Balance,
     pub metrics: RunMetrics,
     /// How the run ended; a non-finite run is measured up to its last finite state.
     pub ending: Ending,
@@ -66,6 +70,7 @@ pub fn evaluate(
         _ => None,
     };
     Ok(Evaluation {
+        balance: scene.balance(),
         kind: spec.kind(),
         metrics: observer.metrics(fell_at),
         ending: outcome.ending,
@@ -106,7 +111,14 @@ impl fmt::Display for Table<'_> {
                  the measures cover the run up to there\n"
             )?;
         }
-        writeln!(f, "| measure | alpha | beta | gamma | tilt |")?;
+        match self.0.balance {
+            Balance::Corner => writeln!(f, "| measure | alpha | beta | gamma | tilt |")?,
+            Balance::Edge(w) => writeln!(
+                f,
+                "| measure | theta (edge {}) | – | – | abs(theta) |",
+                w.name()
+            )?,
+        }
         writeln!(f, "|---|---:|---:|---:|---:|")?;
         let row = |f: &mut fmt::Formatter<'_>, name: &str, cell: &dyn Fn(usize) -> String| {
             let mut line = format!("| {name} |");
