@@ -1046,6 +1046,9 @@ fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violati
     Ok(())
 }
 
+/// Longest IMU latency a scene may give, s (the readings are queued step by step).
+const MAX_LATENCY_S: f64 = 1.0;
+
 /// IMUs inside the cube with sane figures, encoders, and an estimator in its stable range.
 fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Violation> {
     if s.imus.is_empty() {
@@ -1076,6 +1079,15 @@ fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Vio
         }
         if let Some(l) = imu.latency_s {
             non_negative(&format!("{field}.latency_s"), l)?;
+            if l > MAX_LATENCY_S {
+                return Err((
+                    format!("{field}.latency_s"),
+                    format!(
+                        "must be at most {MAX_LATENCY_S} s, got {}",
+                        crate::format::num(l)
+                    ),
+                ));
+            }
         }
         for (name, axes) in [("gyro", &imu.gyro), ("accel", &imu.accel)] {
             let Some(a) = axes else { continue };

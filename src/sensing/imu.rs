@@ -299,7 +299,7 @@ impl Imu {
             self.queue.push_back(last);
         }
         self.until_sample -= 1;
-        while self.queue.len() > self.latency_steps + 1 {
+        while self.queue.len() > self.latency_steps.saturating_add(1) {
             self.queue.pop_front();
         }
         self.queue[0]

@@ -349,6 +349,11 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["sensors.imus[0].rate_hz", "positive"],
         ),
         (
+            "imu-latency.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1), latency_s: 1e300)],\n  ),\n)",
+            vec!["sensors.imus[0].latency_s", "at most 1 s"],
+        ),
+        (
             "imu-gain.ron",
             "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1))],\n    estimator: Complementary(5000.0),\n  ),\n)",
             vec!["imu-gain.ron:4:", "sensors.estimator", "stable range"],
