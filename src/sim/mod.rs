@@ -290,6 +290,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
             )
         };
         let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
+        let brake = rig.controller.brakes();
         let motor_work = rig.plant.motor_work();
         // Ghost states at the start of the step, like the plant's.
         let mut ghosts = [None; 2];
@@ -315,7 +316,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                     wrench: Default::default(),
                     impulse: None,
                     gravity,
-                    brake: rig.controller.brakes(),
+                    brake,
                 };
                 if let Some(a) = &acting {
                     input.wrench = a.wrench;
@@ -342,7 +343,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
         let record = StepRecord {
             contacts,
             contact_count,
-            brake: rig.controller.brakes(),
+            brake,
             phase: rig.controller.phase(),
             step,
             state,

@@ -195,6 +195,22 @@ fn a_truncated_recording_fails_verification() {
     assert!(verify_rrd(&cut).is_err());
 }
 
+/// Runs `scene` recording every step to `save`, no ghost.
+fn record_scene(scene: &scene::Scene, save: &Path) {
+    let request = RunRequest {
+        recording: Some(RecordingRequest {
+            save: save.to_path_buf(),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }),
+        ..RunRequest::default()
+    };
+    run_scene(scene, &request).unwrap();
+}
+
 /// Texts of the `events` entity, in order.
 fn event_texts(chunks: &[Chunk]) -> Vec<String> {
     let component = rerun::TextLog::descriptor_text().component;
@@ -216,18 +232,7 @@ fn disturbances_show_in_the_recording() {
         "pushed",
     )
     .unwrap();
-    let request = RunRequest {
-        recording: Some(RecordingRequest {
-            save: save.clone(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
-        ..RunRequest::default()
-    };
-    run_scene(&scene, &request).unwrap();
+    record_scene(&scene, &save);
     let entities = read_back(&save);
     for path in [
         "world/cube/push",
@@ -268,18 +273,7 @@ fn a_floor_run_records_the_moving_cube_and_its_contacts() {
         "/scenes/floor-fall.ron"
     )))
     .unwrap();
-    let request = RunRequest {
-        recording: Some(RecordingRequest {
-            save: save.clone(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
-        ..RunRequest::default()
-    };
-    run_scene(&scene, &request).unwrap();
+    record_scene(&scene, &save);
     let entities = read_back(&save);
     let rows = temporal_rows(&entities["world/cube"]);
     assert_eq!(rows, scene.steps() as usize + 1);
@@ -334,18 +328,7 @@ fn a_sensing_run_records_the_estimate_and_the_raw_readings() {
     .unwrap()
     .with_duration(0.2)
     .unwrap();
-    let request = RunRequest {
-        recording: Some(RecordingRequest {
-            save: save.clone(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
-        ..RunRequest::default()
-    };
-    run_scene(&scene, &request).unwrap();
+    record_scene(&scene, &save);
     let entities = read_back(&save);
     for path in [
         "world/ghost_estimate",

@@ -42,8 +42,12 @@ use body::{from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
 /// stops within a step when the brake can hold it.
 const BRAKE_GAIN: f64 = 1e6;
 
-fn brake_gain(torque: f64) -> f64 {
-    if torque > 0.0 { BRAKE_GAIN } else { 0.0 }
+/// A wheel joint braked with up to `torque` (N m; zero releases it): its velocity motor held
+/// at zero with the torque as its limit.
+fn hold(joint: &mut GenericJoint, torque: f64) {
+    let gain = if torque > 0.0 { BRAKE_GAIN } else { 0.0 };
+    joint.set_motor_velocity(JointAxis::AngX, 0.0, gain);
+    joint.set_motor_max_force(JointAxis::AngX, torque);
 }
 
 /// How the cube carries its wheels.
@@ -530,9 +534,7 @@ impl RapierPlant {
                 if let Some((mb, _)) = self.world.multibody_joints.get_mut(joint) {
                     for (j, id) in wheel_links.iter().enumerate() {
                         if let Some(link) = mb.link_mut(*id) {
-                            let data = &mut link.joint.data;
-                            data.set_motor_velocity(JointAxis::AngX, 0.0, brake_gain(brake[j]));
-                            data.set_motor_max_force(JointAxis::AngX, brake[j]);
+                            hold(&mut link.joint.data, brake[j]);
                         }
                     }
                 }
@@ -540,9 +542,7 @@ impl RapierPlant {
             Mount::Impulse { joints } => {
                 for (j, h) in joints.iter().enumerate() {
                     if let Some(joint) = self.world.impulse_joints.get_mut(*h, true) {
-                        let data = &mut joint.data;
-                        data.set_motor_velocity(JointAxis::AngX, 0.0, brake_gain(brake[j]));
-                        data.set_motor_max_force(JointAxis::AngX, brake[j]);
+                        hold(&mut joint.data, brake[j]);
                     }
                 }
             }
