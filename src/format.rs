@@ -28,9 +28,26 @@ pub fn fixed(v: f64, digits: usize) -> String {
     }
 }
 
+/// The length of a three-vector without overflow on the way (a 1e308 N push is 1e308 N long,
+/// not infinite).
+pub fn norm3(v: &[f64; 3]) -> f64 {
+    let m = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * v.iter().map(|x| (x / m) * (x / m)).sum::<f64>().sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn long_vectors_have_finite_lengths() {
+        assert_eq!(norm3(&[3.0, 4.0, 0.0]), 5.0);
+        assert_eq!(norm3(&[1e308, 0.0, 0.0]), 1e308);
+        assert!(norm3(&[1e308, 1e308, 0.0]).is_finite());
+    }
 
     #[test]
     fn derived_numbers_print_to_six_digits() {

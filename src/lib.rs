@@ -11,6 +11,7 @@ pub mod control;
 pub mod error;
 pub mod experiment;
 pub mod format;
+pub mod input;
 pub mod model;
 pub mod plant;
 pub mod record;

@@ -137,8 +137,19 @@ impl RerunArgs {
 fn at_least_one(s: &str) -> Result<u64, String> {
     match s.trim().parse::<i128>() {
         Ok(n) if n >= 1 && n <= u64::MAX as i128 => Ok(n as u64),
-        Ok(n) => Err(format!("must be at least 1, got {n}")),
+        Ok(n) if n < 1 => Err(format!("must be at least 1, got {n}")),
+        Ok(n) => Err(format!("must be at most {}, got {n}", u64::MAX)),
         Err(_) => Err(format!("must be a whole number of at least 1, got {s:?}")),
+    }
+}
+
+/// A whole number from 0 to 2^64 - 1.
+fn whole_number(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if (0..=u64::MAX as i128).contains(&n) => Ok(n as u64),
+        Ok(n) if n < 0 => Err(format!("must not be negative, got {n}")),
+        Ok(n) => Err(format!("must be at most {}, got {n}", u64::MAX)),
+        Err(_) => Err(format!("must be a whole number, got {s:?}")),
     }
 }
 
@@ -222,6 +233,42 @@ struct LargeArgs {
     /// over 8 GB in memory (refused otherwise, with the estimate).
     #[arg(long)]
     allow_large: bool,
+}
+
+/// The `sweep` command's arguments.
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Sweep file (RON; see README).
+    sweep: PathBuf,
+    /// Trials run at once (default, and at most: the machine's cores).
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = at_least_one)]
+    jobs: Option<u64>,
+    /// Output folder (default runs/<sweep>-<UTC time>/).
+    #[arg(long, value_name = "DIR", conflicts_with = "trial")]
+    out: Option<PathBuf>,
+    /// Run every N-th trial from trial I only (I from 0 to N - 1: a job array's index).
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg,
+          conflicts_with = "trial")]
+    shard: Option<cubli::experiment::sweep::run::Shard>,
+    /// Continue the sweep whose results are in --out: rows that verify are kept, the others
+    /// and the missing trials are run.
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Record each trial that fell to DIR/failures/trial-N.rrd (and its trajectory to
+    /// trial-N.csv), to watch in Rerun.
+    #[arg(long, conflicts_with = "trial")]
+    record_failures: bool,
+    /// Run trial N alone again (its number in trials.csv) and print its summary.
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = whole_number)]
+    trial: Option<u64>,
+    /// With --trial: write its Rerun recording here.
+    #[arg(long, value_name = "FILE", requires = "trial")]
+    save: Option<PathBuf>,
+    /// With --trial: write its trajectory, one row per step, to this CSV file.
+    #[arg(long, value_name = "FILE", requires = "trial")]
+    csv: Option<PathBuf>,
+    #[command(flatten)]
+    large: LargeArgs,
 }
 
 #[derive(Subcommand)]
@@ -361,27 +408,7 @@ enum Command {
     },
     /// Run a sweep: trials of a scene over axes of its fields, for each controller, in
     /// parallel, into DIR/trials.csv (a row per trial as it finishes), DIR/summary.json.
-    Sweep {
-        /// Sweep file (RON; see README).
-        sweep: PathBuf,
-        /// Trials run at once (default: the machine's cores).
-        #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = at_least_one)]
-        jobs: Option<u64>,
-        /// Output folder (default runs/<sweep>-<UTC time>/).
-        #[arg(long, value_name = "DIR")]
-        out: Option<PathBuf>,
-        /// Run every N-th trial from trial I only (I from 0 to N - 1: a job array's index).
-        #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg)]
-        shard: Option<cubli::experiment::sweep::run::Shard>,
-        /// Continue the sweep whose results are in --out, skipping its finished trials.
-        #[arg(long, requires = "out")]
-        resume: bool,
-        /// Record each trial that fell to DIR/failures/trial-N.rrd, to watch in Rerun.
-        #[arg(long)]
-        record_failures: bool,
-        #[command(flatten)]
-        large: LargeArgs,
-    },
+    Sweep(SweepArgs),
     /// Draw the paper's figures from run CSVs (`run --csv`): each run's attitude and wheel
     /// speeds against time, and with several runs their tilts together.
     Plot {
@@ -452,24 +479,27 @@ fn emit(text: &str) {
     }
 }
 
-/// One line of the summary for a disturbance.
+/// One line of the summary for a disturbance: whether the run reached it, and which of the
+/// two recovery criteria it met.
 fn disturbance_line(d: &cubli::record::recovery::DisturbanceOutcome) -> String {
-    let time = |t: Option<f64>| {
-        t.map(|t| format!("{t:.3} s"))
-            .unwrap_or_else(|| "never".into())
+    let head = format!("disturbance:    {} at {:.3} s: ", d.label, d.start_s);
+    if !d.reached {
+        return format!("{head}not reached: the run had ended (the cube had fallen) before it\n");
+    }
+    let band = |t: Option<f64>, what: &str| match t {
+        Some(t) => format!("back within {what} after {t:.3} s"),
+        None => format!("never back within {what} to stay"),
+    };
+    let verdict = if d.recovered {
+        "recovered (within 0.5 deg at the end)"
+    } else {
+        "not recovered (not within 0.5 deg at the end)"
     };
     format!(
-        "disturbance:    {} at {:.3} s: {}; back within 2 % of its peak after {}, within 0.5 deg \
-         after {}; peak error {:.3} deg, tilt {:.3} deg, wheel {:.1} rad/s, current {:.2} A\n",
-        d.label,
-        d.start_s,
-        if d.recovered {
-            "recovered"
-        } else {
-            "not recovered"
-        },
-        time(d.recovery_time_s),
-        time(d.recovery_time_0_5deg_s),
+        "{head}{verdict}; {}, {}; peak error {:.3} deg, tilt {:.3} deg, wheel {:.1} rad/s, \
+         current {:.2} A\n",
+        band(d.recovery_time_0_5deg_s, "0.5 deg"),
+        band(d.recovery_time_s, "2 % of its peak"),
         d.peak_error_deg,
         d.peak_tilt_deg,
         d.peak_wheel_speed_rad_s,
@@ -517,65 +547,50 @@ fn recording_work(request: &Option<RecordingRequest>, rows: u64) -> budget::Work
     }
 }
 
+/// The cores this process may use.
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// The `sweep` command.
-fn run_sweep(
-    path: &Path,
-    jobs: Option<u64>,
-    out: Option<PathBuf>,
-    shard: Option<cubli::experiment::sweep::run::Shard>,
-    (resume, record_failures): (bool, bool),
-    large: &LargeArgs,
-) -> Result<(), Error> {
+fn run_sweep(args: SweepArgs) -> Result<(), Error> {
     use cubli::experiment::sweep::{Sweep, run};
-    let sweep = Sweep::load(path)?;
+    let sweep = Sweep::load(&args.sweep)?;
     for w in &sweep.base.warnings {
         say(&format!("warning: {w}"));
     }
-    let shard = shard.unwrap_or(run::Shard::WHOLE);
-    let out = out.unwrap_or_else(|| {
+    if let Some(index) = args.trial {
+        return rerun_trial(&sweep, index, args.save.as_deref(), args.csv.as_deref());
+    }
+    let shard = args.shard.unwrap_or(run::Shard::WHOLE);
+    let out = args.out.unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", sweep.name, experiment::utc_stamp()))
     });
-    let trials_path = out.join("trials.csv");
-    let summary_path = out.join("summary.json");
-    // A folder that does not exist yet is created by the sweep.
-    if out.exists() {
-        if !out.is_dir() {
-            return Err(Error::Usage(format!(
-                "--out {}: is not a folder",
-                out.display()
-            )));
+    let cores = cores();
+    let jobs = match args.jobs {
+        Some(j) if j as usize > cores => {
+            note(&format!(
+                "--jobs {j} is more than the {cores} cores here; running {cores} trials at once"
+            ));
+            cores
         }
-        file::check_outputs(
-            &sweep.files,
-            &[
-                ("--out", trials_path.as_path()),
-                ("--out", summary_path.as_path()),
-            ],
-        )?;
-    }
-    let jobs = jobs
-        .map(|j| j as usize)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        Some(j) => j as usize,
+        None => cores,
+    };
     let count = shard.trials(sweep.trials()).count() as u64;
-    let per_trial = sweep
-        .spec
-        .controllers
-        .iter()
-        .map(|k| {
-            budget::Work::runs(
-                &sweep.base,
-                sweep.spec.plant.unwrap_or(sweep.base.spec.plant),
-                &sweep.base.controller_spec(Some(*k)),
-                1,
-            )
-            .seconds()
-        })
-        .fold(0.0, f64::max);
+    let per_trial = sweep.trial_seconds();
     let work = budget::Work::seconds_of(
-        &format!("{count} trials on {jobs} jobs"),
+        &format!(
+            "{count} trials of up to {} each on {jobs} cores",
+            budget::duration_text(per_trial)
+        ),
         per_trial * count as f64 / jobs as f64,
+    )
+    .advising(
+        "Cut the axes' values or `samples`, shorten `duration`, enlarge `dt`, or spread the \
+         trials over a job array (--shard I/N)",
     );
-    admit(&work, large)?;
+    admit(&work, &args.large)?;
     say(&format!(
         "sweep {}: {} trials ({} cases x {} controllers){} on {jobs} jobs into {}",
         sweep.source,
@@ -594,15 +609,68 @@ fn run_sweep(
         jobs,
         out: out.clone(),
         shard,
-        resume,
-        record_failures,
+        resume: args.resume,
+        record_failures: args.record_failures,
         progress: Box::new(bar),
     };
-    let manifest = run::run(&sweep, &options)?;
-    let summary = run::summarise(&out, &manifest)?;
+    let ran = run::run(&sweep, &options)?;
+    for n in &ran.notes {
+        note(&format!("--resume: trials.csv: {n}"));
+    }
+    let summary = run::summarise(&out, &ran.manifest)?;
     emit(&summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
     Ok(())
+}
+
+/// `sweep --trial N`: one trial run again, as `run` would run its scene.
+fn rerun_trial(
+    sweep: &cubli::experiment::sweep::Sweep,
+    index: u64,
+    save: Option<&Path>,
+    csv: Option<&Path>,
+) -> Result<(), Error> {
+    if index >= sweep.trials() {
+        return Err(Error::Usage(format!(
+            "--trial {index}: the sweep has {} trials (0 to {})",
+            sweep.trials(),
+            sweep.trials() - 1
+        )));
+    }
+    let trial = sweep.trial(index);
+    let values: Vec<String> = sweep
+        .spec
+        .axes
+        .iter()
+        .zip(&trial.values)
+        .map(|(a, v)| format!("{} = {v}", a.path))
+        .collect();
+    emit(&format!(
+        "trial {index} of {}: case {}, sample {}, {}, seed {}{}{}\n",
+        sweep.source,
+        trial.case,
+        trial.sample,
+        trial.controller.name(),
+        trial.seed,
+        if values.is_empty() { "" } else { "; " },
+        values.join(", ")
+    ));
+    let report = cubli::experiment::sweep::run::rerun_trial(sweep, &trial, save, csv)?;
+    emit(&report.summary.to_string());
+    emit(&format!("goal:           {}\n", report.verdict.reason));
+    for d in &report.disturbances {
+        emit(&disturbance_line(d));
+    }
+    if let Some(path) = csv {
+        emit(&format!("trajectory:     {}\n", path.display()));
+    }
+    if let Some(path) = &report.recording {
+        emit(&format!("recording:      {}\n", path.display()));
+    }
+    match report.recording_failure {
+        Some(why) => Err(Error::Recording(why)),
+        None => Ok(()),
+    }
 }
 
 /// Progress of a sweep: a bar on a terminal, a plain line every tenth otherwise.
@@ -721,6 +789,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
                 emit("\n");
             } else {
                 emit(&report.summary.to_string());
+                emit(&format!("goal:           {}\n", report.verdict.reason));
                 for d in &report.disturbances {
                     emit(&disturbance_line(d));
                 }
@@ -934,15 +1003,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             }
             Ok(())
         }
-        Command::Sweep {
-            sweep,
-            jobs,
-            out,
-            shard,
-            resume,
-            record_failures,
-            large,
-        } => run_sweep(&sweep, jobs, out, shard, (resume, record_failures), &large),
+        Command::Sweep(args) => run_sweep(args),
         Command::Plot { csvs, out } => {
             std::fs::create_dir_all(&out).map_err(|source| Error::CreateOutput {
                 path: out.clone(),
@@ -958,7 +1019,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
             Ok(())
         }
         Command::Merge { shards, out } => {
-            if out.join("trials.csv").exists() {
+            if out.join("trials.csv").exists() || out.join("sweep.json").exists() {
                 return Err(Error::Usage(format!(
                     "--out {}: holds results already; choose another folder",
                     out.display()

@@ -92,6 +92,9 @@ pub struct SceneSpec {
     pub true_params: PartialParams,
     /// The wheel the controller is told has failed: it allocates over the other two.
     pub failed_wheel: Option<Wheel>,
+    /// What counts as success (see `record::goal`): no fall, balanced at the end within
+    /// `final_error_deg`, the supervisor's `stages` reached.
+    pub goal: crate::record::goal::GoalSpec,
 }
 
 impl Default for SceneSpec {
@@ -116,6 +119,7 @@ impl Default for SceneSpec {
             disturbances: Vec::new(),
             true_params: PartialParams::default(),
             failed_wheel: None,
+            goal: Default::default(),
         }
     }
 }
@@ -186,6 +190,11 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The scene's goal for a run under `controller`.
+    pub fn goal(&self, controller: ControllerKind) -> crate::record::goal::Goal {
+        self.spec.goal.resolve(controller)
+    }
+
     /// The short name of the scene: its file stem.
     pub fn name(&self) -> String {
         Path::new(self.source.split(' ').next().unwrap_or("scene"))
@@ -430,9 +439,11 @@ pub fn load_with_duration(path: Option<&Path>, duration: Option<f64>) -> Result<
 
 /// The text of a scene or rule file; a UTF-8 byte-order mark at its start is skipped.
 pub(crate) fn read_text(path: &Path) -> Result<String, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
+    let text = crate::input::read_text(path, crate::input::TEXT_LIMIT).map_err(|source| {
+        SceneError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
     })?;
     Ok(match text.strip_prefix('\u{feff}') {
         Some(rest) => rest.to_string(),
@@ -467,14 +478,36 @@ pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(
     text: &str,
     source: &str,
 ) -> Result<T, SceneError> {
-    ron_options()
-        .from_str(text)
-        .map_err(|e| SceneError::Syntax {
+    ron_options().from_str(text).map_err(|e| {
+        let field = field_before(text, e.position.line, e.position.col);
+        SceneError::Syntax {
             source: source.to_string(),
             line: e.position.line,
             col: e.position.col,
-            message: e.code.to_string(),
-        })
+            message: match field {
+                Some(f) => format!("field `{f}`: {}", e.code),
+                None => e.code.to_string(),
+            },
+        }
+    })
+}
+
+/// The name of the field whose value is at `line`:`col` (1-based) of `text`: the last
+/// `name:` before that point on its line, for messages about a value that does not parse.
+fn field_before(text: &str, line: usize, col: usize) -> Option<String> {
+    let row = text.lines().nth(line.checked_sub(1)?)?;
+    let upto: String = row.chars().take(col.saturating_sub(1)).collect();
+    let colon = upto.rfind(':')?;
+    let name: String = upto[..colon]
+        .trim_end()
+        .chars()
+        .rev()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
+    (!name.is_empty() && !name.starts_with(|c: char| c.is_ascii_digit())).then_some(name)
 }
 
 /// Parses and validates scene text; `source` names it in messages.
@@ -542,6 +575,9 @@ fn build(
         wheel_speed: Vector3::from(init.wheel_speeds),
         wheel_angle: Vector3::zeros(),
     };
+    if let Some((field, rule)) = floor_start(&spec, &truth, &initial) {
+        return Err(invalid(&field, rule));
+    }
     let mut engines = Vec::new();
     let mut files = Vec::new();
     let fields = std::iter::once("controller".to_string())
@@ -786,6 +822,9 @@ fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
     }
     if let Some(why) = unsupported(spec.plant, &spec.support) {
         return Err(("support".into(), why));
+    }
+    if let Some(e) = spec.goal.final_error_deg {
+        positive("goal.final_error_deg", e)?;
     }
     Ok(())
 }
@@ -1097,7 +1136,16 @@ fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Vio
             finite3(&format!("{f}.bias"), &a.bias)?;
             finite3(&format!("{f}.scale_factor"), &a.scale_factor)?;
             finite3(&format!("{f}.misalignment"), &a.misalignment)?;
-            positive(&format!("{f}.range"), a.range)?;
+            // Infinite is the default of an axis given without a part's figures: no saturation.
+            if a.range.is_nan() || a.range <= 0.0 {
+                return Err((
+                    format!("{f}.range"),
+                    format!(
+                        "must be positive (or absent: no saturation), got {}",
+                        a.range
+                    ),
+                ));
+            }
             non_negative(&format!("{f}.resolution"), a.resolution)?;
         }
     }
@@ -1245,10 +1293,84 @@ fn validate_params(p: &Params) -> Result<(), Violation> {
     Ok(())
 }
 
+/// Why a start on the floor cannot be simulated: a vertex inside the floor (the contact
+/// would eject the cube with energy from nowhere), or a speed past the engine's cap.
+fn floor_start(spec: &SceneSpec, model: &Model, initial: &CubeState) -> Option<Violation> {
+    if !matches!(spec.support, Support::Floor(_)) {
+        return None;
+    }
+    let lowest = initial.vertex_heights(model)[0];
+    if lowest < -1e-9 {
+        let init = &spec.initial;
+        let field = if init.position[2] < 0.0 {
+            "initial.position"
+        } else if init.attitude_deg != [0.0; 3] {
+            "initial.attitude_deg"
+        } else {
+            "initial.pose"
+        };
+        return Some((
+            field.into(),
+            format!(
+                "starts the cube {} m inside the floor (its lowest vertex at z = {} m); raise \
+                 initial.position's z by that much or turn the cube out of the floor",
+                crate::format::num(-lowest),
+                crate::format::num(lowest)
+            ),
+        ));
+    }
+    let cap = crate::plant::rapier::max_linear_speed();
+    let speed = model
+        .vertices_body()
+        .iter()
+        .map(|v| (initial.velocity + initial.q * initial.omega.cross(v)).norm())
+        .fold(0.0, f64::max);
+    (spec.plant == PlantKind::Rapier && (speed.is_nan() || speed > cap)).then(|| {
+        let field = if initial.velocity.norm() * 2.0 > speed {
+            "initial.velocity"
+        } else {
+            "initial.body_rates"
+        };
+        (
+            field.into(),
+            format!(
+                "moves a point of the cube at {} m/s, past the {} m/s the Rapier engine lets \
+                 any body reach; the run would not reproduce it",
+                crate::format::num(speed),
+                crate::format::num(cap)
+            ),
+        )
+    })
+}
+
 /// Valid settings outside the range where a step means much, as (field, rule).
 fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
     let p = &spec.params;
     let mut out = Vec::new();
+    if spec.plant == PlantKind::Rapier {
+        let cap = crate::plant::rapier::max_linear_speed();
+        for (k, d) in spec.disturbances.iter().enumerate() {
+            let kick = match d {
+                DisturbanceSpec::Push {
+                    force, duration, ..
+                } => crate::format::norm3(force) * duration,
+                DisturbanceSpec::Impulse { impulse, .. } => crate::format::norm3(impulse),
+                _ => continue,
+            };
+            let dv = kick / p.m;
+            if dv.is_nan() || dv > cap {
+                out.push((
+                    format!("disturbances[{k}]"),
+                    format!(
+                        "changes the cube's speed by {} m/s, past the {} m/s the Rapier \
+                         engine lets any body reach; the run will not reproduce it",
+                        crate::format::num(dv),
+                        crate::format::num(cap)
+                    ),
+                ));
+            }
+        }
+    }
     if p.kb > 0.0 {
         let tau = p.iw * p.rm / (p.kt * p.kb);
         if spec.dt > tau {

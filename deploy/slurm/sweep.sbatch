@@ -21,7 +21,7 @@ COUNT=${SLURM_ARRAY_TASK_COUNT:-$(( ${SLURM_ARRAY_TASK_MAX:?} - ${SLURM_ARRAY_TA
 SHARD=$(( INDEX - ${SLURM_ARRAY_TASK_MIN:-0} ))
 DIR="$OUT/shard-$SHARD"
 RESUME=()
-if [ -f "$DIR/trials.csv" ]; then RESUME=(--resume); fi
+if [ -f "$DIR/trials.csv" ] || [ -f "$DIR/sweep.json" ]; then RESUME=(--resume); fi
 mkdir -p "$OUT"
 exec "$CUBLI" sweep "$SWEEP" --shard "$SHARD/$COUNT" --jobs "${SLURM_CPUS_PER_TASK:-1}" \
     --out "$DIR" "${RESUME[@]}"

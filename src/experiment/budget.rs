@@ -78,6 +78,8 @@ pub struct Work {
     writes: Vec<(String, PathBuf, u64)>,
     /// (what, bytes) held in memory.
     holds: Vec<(String, u64)>,
+    /// How to make the work smaller, for the refusal; the default speaks of one run.
+    advice: Option<String>,
 }
 
 impl Work {
@@ -132,6 +134,7 @@ impl Work {
         self.doing.extend(other.doing);
         self.writes.extend(other.writes);
         self.holds.extend(other.holds);
+        self.advice = self.advice.or(other.advice);
         self
     }
 
@@ -150,6 +153,12 @@ impl Work {
         self.seconds += rows as f64 * RECORDING_SECONDS_PER_ROW;
         self.doing.push(format!("recording {rows} steps"));
         self.writing("the recording", path, recording_bytes(rows))
+    }
+
+    /// Replaces the advice of the refusal (what the command can cut).
+    pub fn advising(mut self, advice: &str) -> Self {
+        self.advice = Some(advice.to_string());
+        self
     }
 
     /// Adds `bytes` held in memory.
@@ -195,9 +204,12 @@ impl Work {
             ));
         }
         if !too_large.is_empty() && !allow_large {
+            let advice = self.advice.as_deref().unwrap_or(
+                "Shorten the run (`duration`), enlarge `dt`, record less (--log-every, \
+                 --no-rerun)",
+            );
             return Err(Error::TooLarge(format!(
-                "refusing to start: {}. Shorten the run (`duration`), enlarge `dt`, record \
-                 less (--log-every, --no-rerun) or pass --allow-large to go ahead",
+                "refusing to start: {}. {advice} or pass --allow-large to go ahead",
                 too_large.join("; ")
             )));
         }

@@ -18,7 +18,8 @@ struct Run {
 impl Run {
     fn read(path: &Path) -> Result<Self, Error> {
         let bad = |why: String| Error::Usage(format!("{}: {why}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let text = crate::input::read_text(path, crate::input::TABLE_LIMIT)
+            .map_err(|e| bad(format!("cannot read: {e}")))?;
         let mut lines = text.lines();
         let columns: Vec<String> = lines
             .next()
@@ -29,7 +30,16 @@ impl Run {
         let mut rows = Vec::new();
         for (k, line) in lines.enumerate() {
             let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
-            rows.push(row.map_err(|_| bad(format!("line {}: not a row of numbers", k + 2)))?);
+            let row = row.map_err(|_| bad(format!("line {}: not a row of numbers", k + 2)))?;
+            if row.len() != columns.len() {
+                return Err(bad(format!(
+                    "line {}: {} cells under a header of {} columns",
+                    k + 2,
+                    row.len(),
+                    columns.len()
+                )));
+            }
+            rows.push(row);
         }
         for needed in ["t", "alpha", "beta", "gamma", "tilt", "OmA", "OmB", "OmC"] {
             if !columns.iter().any(|c| c == needed) {
@@ -54,6 +64,7 @@ impl Run {
         Series {
             name: name.to_string(),
             points: self.rows.iter().map(|r| (r[t], scale(r[k]))).collect(),
+            intervals: Vec::new(),
         }
     }
 }

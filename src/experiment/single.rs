@@ -9,6 +9,7 @@ use crate::model::Balance;
 use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
+use crate::record::goal;
 use crate::record::recovery::{DisturbanceOutcome, Recovery};
 use crate::record::viewer::{
     FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
@@ -55,6 +56,8 @@ pub struct RunRequest {
 /// What a run produced.
 pub struct RunReport {
     pub summary: Summary,
+    /// Whether the scene's goal was met.
+    pub verdict: goal::Verdict,
     /// How the cube took each disturbance.
     pub disturbances: Vec<DisturbanceOutcome>,
     /// The finished Rerun recording.
@@ -177,7 +180,15 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         }),
         _ => None,
     };
+    let last = summary.last.unwrap_or(outcome.final_state);
+    let stages: Vec<&str> = summary.phases.iter().map(|p| p.1).collect();
+    let verdict = scene.goal(spec.kind()).judge(
+        outcome.ending,
+        goal::final_error_deg(&scene.truth, scene.balance(), &scene.spec.reference, &last),
+        &stages,
+    );
     Ok(RunReport {
+        verdict,
         summary,
         disturbances: recovery.outcomes(),
         recording,
@@ -193,8 +204,11 @@ pub struct JsonSummary<'a> {
     pub scene: &'a str,
     pub plant: &'static str,
     pub controller: &'static str,
-    /// "completed", "fell" or "non_finite".
+    /// "completed", "fell", "at_rest" or "non_finite".
     pub ending: &'static str,
+    /// Whether the scene's goal was met, and the rule (`goal`, with why it failed).
+    pub success: bool,
+    pub goal: &'a str,
     pub fell_at_s: Option<f64>,
     /// Where it went non-finite: time, step and what.
     pub non_finite: Option<(f64, u64, String)>,
@@ -244,6 +258,8 @@ impl RunReport {
             plant: plant.name(),
             controller: controller.name(),
             ending: ending.name(),
+            success: self.verdict.success,
+            goal: &self.verdict.reason,
             fell_at_s: match ending {
                 Ending::Fell { t } => Some(t),
                 _ => None,

@@ -2,6 +2,8 @@
 
 pub mod csv;
 pub mod file;
+pub mod goal;
+pub mod lock;
 pub mod metrics;
 pub mod plot;
 pub mod recovery;

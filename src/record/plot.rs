@@ -63,6 +63,8 @@ pub fn colour(name: &str, k: usize) -> RGBColor {
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
+    /// Error bars (x, low, high), drawn as vertical whiskers (a rate's 95 % interval).
+    pub intervals: Vec<(f64, f64, f64)>,
 }
 
 fn bounds(series: &[Series], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
@@ -118,6 +120,17 @@ pub fn lines(
             .map_err(failed)?
             .label(s.name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+        // Each series' bars are set a little apart, so that equal rates do not hide them.
+        let dodge = (k as f64 - (series.len() as f64 - 1.0) / 2.0) * 0.008 * (x1 - x0);
+        for (x, lo, hi) in &s.intervals {
+            let x = x + dodge;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x, *lo), (x, *hi)],
+                    c.stroke_width(2),
+                )))
+                .map_err(failed)?;
+        }
         // Points mark the samples of a sweep; a time series is a line alone.
         if s.points.len() <= 60 {
             chart

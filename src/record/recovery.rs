@@ -30,6 +30,8 @@ pub struct DisturbanceOutcome {
     pub start_s: f64,
     /// End of the disturbance, s (null for one that lasts to the end).
     pub end_s: Option<f64>,
+    /// Whether the run was still going when the disturbance started (false after a fall).
+    pub reached: bool,
     pub recovered: bool,
     /// From the start until the error stays within 2 % of its peak, s.
     pub recovery_time_s: Option<f64>,
@@ -123,6 +125,7 @@ impl Recovery {
                     label: e.label.clone(),
                     start_s: e.start,
                     end_s: e.end.is_finite().then_some(e.end),
+                    reached: t.started,
                     recovered: within.is_some(),
                     recovery_time_s: time(0),
                     recovery_time_0_5deg_s: within,

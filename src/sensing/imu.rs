@@ -32,10 +32,30 @@ pub struct AxisSpec {
     pub scale_factor: [f64; 3],
     /// Misalignment of the axes: a small rotation vector, rad.
     pub misalignment: [f64; 3],
-    /// Full scale, unit: readings saturate there.
+    /// Full scale, unit: readings saturate there (infinite, the default without a part: never;
+    /// written `None` in serialised scenes, which have no infinity).
+    #[serde(with = "unbounded")]
     pub range: f64,
     /// One count, unit (0: continuous).
     pub resolution: f64,
+}
+
+/// An f64 where infinity is written as `None` (JSON, which sweeps set fields in, has no
+/// infinity) and read back from `None`.
+mod unbounded {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_infinite() && *v > 0.0 {
+            s.serialize_none()
+        } else {
+            s.serialize_some(v)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
 }
 
 impl Default for AxisSpec {

@@ -311,8 +311,8 @@ impl Disturbances {
                 } => events.push(Event {
                     kind: "push",
                     label: format!(
-                        "push of {:.3} N for {duration} s",
-                        Vector3::from(force).norm()
+                        "push of {} N for {duration} s",
+                        crate::format::fixed(crate::format::norm3(&force), 3)
                     ),
                     start,
                     end: start + duration,
@@ -329,7 +329,10 @@ impl Disturbances {
                     at,
                 } => events.push(Event {
                     kind: "impulse",
-                    label: format!("blow of {:.4} N s", Vector3::from(impulse).norm()),
+                    label: format!(
+                        "blow of {} N s",
+                        crate::format::fixed(crate::format::norm3(&impulse), 4)
+                    ),
                     start,
                     end: start,
                     effect: Effect::Blow {
@@ -346,8 +349,8 @@ impl Disturbances {
                 } => events.push(Event {
                     kind: "torque",
                     label: format!(
-                        "torque pulse of {:.4} N m for {duration} s",
-                        Vector3::from(torque).norm()
+                        "torque pulse of {} N m for {duration} s",
+                        crate::format::fixed(crate::format::norm3(&torque), 4)
                     ),
                     start,
                     end: start + duration,

@@ -3,8 +3,10 @@
 use cubli::model::{CubeState, Model, frames};
 use cubli::plant::{self, Plant, PlantConfig, PlantKind};
 use nalgebra::Vector3;
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// A state at rest-free initial conditions from attitude angles in degrees.
 pub fn initial(angles_deg: [f64; 3], omega: [f64; 3], wheel_speed: [f64; 3]) -> CubeState {
@@ -108,4 +110,43 @@ pub fn partials(dir: &Path) -> Vec<String> {
                 .collect()
         })
         .unwrap_or_default()
+}
+
+/// Starts the cubli binary from the project folder with piped output.
+pub fn spawn_cubli(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_cubli"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary starts")
+}
+
+/// Waits for `child` at most `limit`; kills it and fails the test if it is still running.
+pub fn finish_within(mut child: Child, limit: Duration) -> (i32, String, String) {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let (mut out, mut err) = (String::new(), String::new());
+            child
+                .stdout
+                .take()
+                .unwrap()
+                .read_to_string(&mut out)
+                .unwrap();
+            child
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut err)
+                .unwrap();
+            return (status.code().unwrap_or(-1), out, err);
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("the command still ran after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }

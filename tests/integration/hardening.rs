@@ -2,54 +2,17 @@
 //! user would: outputs that clobber inputs, concurrent writers, signals, viewers that stop
 //! reading or never start, huge work, tiny parameters, non-finite runs, odd flags.
 
-use std::io::Read;
 use std::net::TcpListener;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::alloc_count::peak_bytes_during;
-use crate::common::{assert_bad_input, cubli, partials, scratch, text, write_scene};
+use crate::common::{
+    assert_bad_input, cubli, finish_within, partials, scratch, spawn_cubli, text, write_scene,
+};
 
 const BALANCE: &str = "scenes/paper-balance.ron";
-
-fn spawn_cubli(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_cubli"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the binary starts")
-}
-
-/// Waits for `child` at most `limit`; kills it and fails the test if it is still running.
-fn finish_within(mut child: Child, limit: Duration) -> (i32, String, String) {
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let (mut out, mut err) = (String::new(), String::new());
-            child
-                .stdout
-                .take()
-                .unwrap()
-                .read_to_string(&mut out)
-                .unwrap();
-            child
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut err)
-                .unwrap();
-            return (status.code().unwrap_or(-1), out, err);
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("the command still ran after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 #[test]
 fn an_output_that_is_an_input_or_another_output_is_refused_before_the_run() {

@@ -12,4 +12,5 @@ mod jump;
 mod physics;
 mod recording;
 mod sensing;
+mod sweep_trust;
 mod sweeps;

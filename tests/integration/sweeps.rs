@@ -69,7 +69,7 @@ fn results_are_the_same_whatever_the_jobs_and_the_shards() {
     );
     // The grid's strong push is fatal, the weak one is not.
     assert!(
-        one.contains(",true,completed,") && one.contains(",false,fell,"),
+        one.contains(",true,true,completed,") && one.contains(",false,false,fell,"),
         "{one}"
     );
     let s: serde_json::Value =
@@ -296,10 +296,15 @@ fn record_failures_saves_each_fallen_trial_to_watch() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     saved.sort();
-    let mut expected: Vec<String> = fell.iter().map(|i| format!("trial-{i}.rrd")).collect();
+    let mut expected: Vec<String> = fell
+        .iter()
+        .flat_map(|i| [format!("trial-{i}.csv"), format!("trial-{i}.rrd")])
+        .collect();
     expected.sort();
     assert_eq!(saved, expected);
-    let first = out.join("failures").join(&expected[0]);
+    let first = out
+        .join("failures")
+        .join(expected.iter().find(|n| n.ends_with(".rrd")).unwrap());
     assert!(cubli::record::viewer::sinks::verify_rrd(&first).unwrap() > 10);
 }
 

@@ -1,24 +1,25 @@
 //! Sweeps: many trials of a scene over axes of its fields, for each of several controllers,
-//! in parallel on one machine or sharded across a batch scheduler's job array.
-//!
-//! Trials are numbered: trial = case x controllers + controller, case = cell x samples +
-//! sample, cells in row-major order of the grid axes (the first axis slowest). Each case's
-//! random draws and its scene seed come from the sweep seed and the case number alone, so the
-//! controllers of a case meet the same cube, and results do not depend on `--jobs` or on the
-//! sharding.
+//! in parallel on one machine or sharded across a batch scheduler's job array. The numbering
+//! of trials is [`design`]'s; a sweep is refused, before any trial runs, for anything that
+//! would make its trials fail alike or its rows ambiguous (see [`Sweep::load`]).
 
+pub mod design;
 pub mod path;
 pub mod report;
+pub mod rows;
 pub mod run;
 pub mod spec;
 pub mod summary;
 
 use std::path::{Path, PathBuf};
 
-use crate::control::ControllerKind;
 use crate::scene::{self, Scene, SceneError, SceneSpec};
-use crate::sim::random::Stream;
-pub use spec::{Axis, SweepSpec, Values};
+pub use design::{Design, Trial};
+pub use spec::{Axis, AxisValue, SweepSpec, Values};
+
+/// Largest |z| of the standard normal draws: Box-Muller from a uniform with 53-bit
+/// resolution never exceeds sqrt(-2 ln 2^-53) = 8.57.
+const NORMAL_BOUND: f64 = 8.6;
 
 /// A validated sweep.
 pub struct Sweep {
@@ -27,12 +28,11 @@ pub struct Sweep {
     pub source: String,
     /// The sweep file's stem, for folder names.
     pub name: String,
-    /// The base scene (with the sweep's duration).
+    /// The base scene (with the sweep's duration and plant).
     pub base: Scene,
     base_json: serde_json::Value,
     base_text: String,
-    /// Grid values per axis (`None` for a random axis), in axis order.
-    grid: Vec<Option<Vec<f64>>>,
+    design: Design,
     /// Identifies the sweep's work (its file and its base scene), so that results of another
     /// sweep are not resumed or merged into it.
     pub hash: u64,
@@ -40,19 +40,6 @@ pub struct Sweep {
     pub files: Vec<PathBuf>,
     /// The sweep file's text.
     pub text: String,
-}
-
-/// One trial's place in the sweep.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trial {
-    pub index: u64,
-    pub case: u64,
-    pub sample: u64,
-    pub controller: ControllerKind,
-    /// The value of each axis, in axis order.
-    pub values: Vec<f64>,
-    /// The scene seed of the trial (noise and random disturbances).
-    pub seed: u64,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of text (not for security).
@@ -67,8 +54,18 @@ pub fn fingerprint(parts: &[&str]) -> u64 {
     h
 }
 
+/// Whether `v` is a whole number.
+fn whole(v: f64) -> bool {
+    v.fract() == 0.0
+}
+
 impl Sweep {
-    /// Reads and validates a sweep file; errors name the file, line and field.
+    /// Reads and validates a sweep file; errors name the file, line and field. Refused up
+    /// front: a plant the base scene's support cannot have, two axes (or an axis and the
+    /// limit) on one field in any spelling, an axis on `seed` (each trial's seed is the
+    /// sweep's), values that can leave the finite range or that the field cannot hold (a
+    /// fraction for a whole number, a number for a vector), any probed value that makes the
+    /// scene invalid, and a first trial whose rig cannot be built for a controller.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         let source = path.display().to_string();
         let text = scene::read_text(path)?;
@@ -83,93 +80,83 @@ impl Sweep {
             .parent()
             .map(|d| d.join(&spec.scene))
             .unwrap_or_else(|| PathBuf::from(&spec.scene));
+        let scene_source = scene_path.display().to_string();
         let base_text = scene::read_text(&scene_path).map_err(|e| match e {
             SceneError::Io { path, source: io } => {
                 invalid("scene", format!("cannot read {}: {io}", path.display()))
             }
             other => other,
         })?;
-        let base = scene::load_with_duration(Some(&scene_path), spec.duration)?;
-        if spec.controllers.is_empty() {
-            return Err(invalid("controllers", "names no controller".into()));
+        let design = Design::new(&spec).map_err(|(f, r)| invalid(&f, r))?;
+        let mut base_spec: SceneSpec = scene::read_ron(&base_text, &scene_source)?;
+        if let Some(d) = spec.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(invalid(
+                    "duration",
+                    format!("must be a finite number of seconds above 0, got {d}"),
+                ));
+            }
+            base_spec.duration = d;
         }
-        if spec.samples == 0 {
-            return Err(invalid("samples", "must be at least 1".into()));
+        if let Some(p) = spec.plant {
+            if let Some(why) = scene::unsupported(p, &base_spec.support) {
+                return Err(invalid("plant", format!("{why}; the base scene's support")));
+            }
+            base_spec.plant = p;
         }
+        let mut base =
+            scene::from_spec(base_spec, &base_text, &scene_source).map_err(|e| match e {
+                SceneError::Invalid { field, rule, .. } if field == "duration" => {
+                    invalid("duration", rule)
+                }
+                other => other,
+            })?;
+        base.files.insert(0, scene_path.clone());
         let base_json = serde_json::to_value(&base.spec)
             .map_err(|e| invalid("scene", format!("cannot be swept: {e}")))?;
-        // Setting `field_path` to `v` must name a field the scene has (else the error is on
-        // `path_field`) and give a valid scene (else on `value_field`).
-        let probe = |field_path: &str, v: f64, path_field: &str, value_field: &str| {
+        // Setting `field_path` to `v` must give a valid scene (else the error is on `field`).
+        let probe = |field_path: &str, v: &AxisValue, field: &str| {
             let mut json = base_json.clone();
-            path::set(&mut json, field_path, v).map_err(|e| invalid(path_field, e))?;
+            path::set(&mut json, field_path, v).map_err(|e| invalid(field, e))?;
             let trial: SceneSpec = serde_json::from_value(json)
-                .map_err(|e| invalid(path_field, format!("value {v}: {e}")))?;
+                .map_err(|e| invalid(field, format!("value {v}: {e}")))?;
             scene::from_spec(trial, &base_text, &base.source)
                 .map(|_| ())
-                .map_err(|e| {
-                    invalid(
-                        value_field,
-                        format!("value {v} makes the scene invalid: {e}"),
-                    )
-                })
+                .map_err(|e| invalid(field, format!("value {v} makes the scene invalid: {e}")))
         };
-        let mut grid = Vec::new();
-        for (k, axis) in spec.axes.iter().enumerate() {
-            let field = |f: &str| format!("axes[{k}].{f}");
-            let finite = |name: &str, v: f64| {
-                if v.is_finite() {
-                    Ok(())
-                } else {
-                    Err(invalid(&field(name), format!("must be finite, got {v}")))
-                }
-            };
-            let values = match &axis.values {
-                Values::Range { from, to, count } => {
-                    finite("values", *from)?;
-                    finite("values", *to)?;
-                    if *count == 0 {
-                        return Err(invalid(&field("values"), "an empty range (count 0)".into()));
-                    }
-                    axis.values.grid().unwrap_or_default()
-                }
-                Values::List(v) => {
-                    if v.is_empty() {
-                        return Err(invalid(&field("values"), "an empty list".into()));
-                    }
-                    for x in v {
-                        finite("values", *x)?;
-                    }
-                    v.clone()
-                }
-                Values::Uniform { min, max } => {
-                    finite("values", *min)?;
-                    finite("values", *max)?;
-                    if min > max {
-                        return Err(invalid(
-                            &field("values"),
-                            format!("needs min <= max, got ({min}, {max})"),
-                        ));
-                    }
-                    vec![*min, *max]
-                }
-                Values::Normal { mean, sd } => {
-                    finite("values", *mean)?;
-                    finite("values", *sd)?;
-                    if *sd < 0.0 {
-                        return Err(invalid(
-                            &field("values"),
-                            format!("a negative sd, got {sd}"),
-                        ));
-                    }
-                    vec![*mean]
-                }
-            };
-            // Every value must set a field the scene has, and give a valid scene.
-            for v in values {
-                probe(&axis.path, v, &field("path"), &field("values"))?;
+        let mut seen: Vec<(String, String)> = Vec::new();
+        let mut claim = |field: String, raw: &str| -> Result<(), SceneError> {
+            let norm = path::normalise(raw).map_err(|e| invalid(&field, e))?;
+            if norm == "seed" {
+                return Err(invalid(
+                    &field,
+                    "is each trial's own seed, drawn from the sweep's `seed`; for replicates \
+                     set `samples`"
+                        .into(),
+                ));
             }
-            grid.push(axis.values.grid());
+            if let Some((other, _)) = seen.iter().find(|(_, n)| path::overlap(n, &norm)) {
+                return Err(invalid(
+                    &field,
+                    format!("`{raw}` sets the same field as {other}; sweep each field once"),
+                ));
+            }
+            seen.push((field, norm));
+            Ok(())
+        };
+        for (k, axis) in spec.axes.iter().enumerate() {
+            claim(format!("axes[{k}].path"), &axis.path)?;
+        }
+        if let Some(limit) = &spec.limit {
+            claim("limit.path".into(), &limit.path)?;
+        }
+        for (k, axis) in spec.axes.iter().enumerate() {
+            let field = format!("axes[{k}].values");
+            let kind = path::kind(&base_json, &axis.path)
+                .map_err(|e| invalid(&format!("axes[{k}].path"), e))?;
+            for v in check_values(&axis.values, kind).map_err(|rule| invalid(&field, rule))? {
+                probe(&axis.path, &v, &field)?;
+            }
         }
         if let Some(limit) = &spec.limit {
             let field = |f: &str| format!("limit.{f}");
@@ -188,14 +175,37 @@ impl Sweep {
                     format!("must be above low ({}), got {}", limit.low, limit.high),
                 ));
             }
-            if limit.tolerance <= 0.0 {
-                return Err(invalid(&field("tolerance"), "must be positive".into()));
+            if !(limit.high - limit.low).is_finite() {
+                return Err(invalid(
+                    &field("high"),
+                    "is so far from low that their distance is not a finite number".into(),
+                ));
             }
-            if spec.axes.iter().any(|a| a.path == limit.path) {
-                return Err(invalid(&field("path"), "is also an axis".into()));
+            let spacing = limit.low.abs().max(limit.high.abs()) * f64::EPSILON;
+            if limit.tolerance <= 0.0 || limit.tolerance < 4.0 * spacing {
+                return Err(invalid(
+                    &field("tolerance"),
+                    format!(
+                        "must be positive and above the spacing of numbers near the limit \
+                         ({:e}), got {}",
+                        4.0 * spacing,
+                        limit.tolerance
+                    ),
+                ));
+            }
+            let kind =
+                path::kind(&base_json, &limit.path).map_err(|e| invalid(&field("path"), e))?;
+            if kind != FieldKind::Real && kind != FieldKind::Unset {
+                return Err(invalid(
+                    &field("path"),
+                    format!(
+                        "a limit search needs a real number, and `{}` is not one",
+                        limit.path
+                    ),
+                ));
             }
             for v in [limit.low, limit.high] {
-                probe(&limit.path, v, &field("path"), &field("path"))?;
+                probe(&limit.path, &AxisValue::Number(v), &field("path"))?;
             }
         }
         let name = path
@@ -204,80 +214,123 @@ impl Sweep {
             .unwrap_or_else(|| "sweep".into());
         let mut files = vec![path.to_path_buf()];
         files.extend(base.files.iter().cloned());
-        Ok(Self {
+        let sweep = Self {
             hash: fingerprint(&[&text, &base_text]),
             spec,
-            source,
+            source: source.clone(),
             name,
             base,
             base_json,
             base_text,
-            grid,
+            design,
             files,
-            text,
-        })
+            text: text.clone(),
+        };
+        // What the scene refuses when its rig is built, the sweep refuses before any trial.
+        let first = sweep.trial(0);
+        let scene = sweep
+            .scene_with(&first, sweep.spec.limit.as_ref().map(|l| l.low))
+            .map_err(|e| invalid("axes", format!("the first trial's scene: {e}")))?;
+        for (k, c) in sweep.spec.controllers.iter().enumerate() {
+            let request = crate::experiment::rig::RigRequest {
+                plant: sweep.spec.plant,
+                controller: Some(scene.controller_spec(Some(*c))),
+                ..Default::default()
+            };
+            if let Err(e) = crate::experiment::rig::build(&scene, &request) {
+                return Err(invalid(
+                    &format!("controllers[{k}]"),
+                    format!("the first trial cannot be built for {}: {e}", c.name()),
+                ));
+            }
+        }
+        Ok(sweep)
+    }
+
+    /// How trials are numbered.
+    pub fn design(&self) -> &Design {
+        &self.design
     }
 
     /// The paths of the grid axes.
     pub fn grid_axes(&self) -> Vec<String> {
-        self.spec
-            .axes
-            .iter()
-            .zip(&self.grid)
-            .filter(|(_, g)| g.is_some())
-            .map(|(a, _)| a.path.clone())
-            .collect()
+        grid_axes(&self.spec)
     }
 
     /// Grid cells (1 without grid axes).
     pub fn cells(&self) -> u64 {
-        self.grid.iter().flatten().map(|v| v.len() as u64).product()
+        self.design.cells()
     }
 
-    /// Draws per cell: the samples if any axis is random, else 1.
+    /// Trials per cell and controller.
     pub fn samples(&self) -> u64 {
-        if self.grid.iter().any(Option::is_none) {
-            self.spec.samples as u64
-        } else {
-            1
-        }
+        self.design.samples()
     }
 
     /// Number of trials.
     pub fn trials(&self) -> u64 {
-        self.cells() * self.samples() * self.spec.controllers.len() as u64
+        self.design.trials()
     }
 
     /// Trial number `index`.
     pub fn trial(&self, index: u64) -> Trial {
-        let nc = self.spec.controllers.len() as u64;
-        let (case, c) = (index / nc, index % nc);
-        let samples = self.samples();
-        let (mut cell, sample) = (case / samples, case % samples);
-        let mut values = vec![0.0; self.grid.len()];
-        // Row-major: the last grid axis varies fastest.
-        for (k, g) in self.grid.iter().enumerate().rev() {
-            if let Some(g) = g {
-                let n = g.len() as u64;
-                values[k] = g[(cell % n) as usize];
-                cell /= n;
-            }
-        }
-        let mut draws = Stream::new(self.spec.seed, 2 * case);
+        self.design.trial(index)
+    }
+
+    /// An upper bound on the time one trial takes, s (a limit search counted with every run
+    /// it may take): each axis in turn is set to whichever of its extreme values (a range's
+    /// ends, a list's values, a draw's reach) costs most with the others so far, so an axis on
+    /// `dt`, `duration` or `substeps` is costed by its own values.
+    pub fn trial_seconds(&self) -> f64 {
+        use crate::experiment::budget::Work;
+        let plant = self.base.spec.plant;
+        let cost = |trial: &Trial| -> Option<f64> {
+            let scene = self
+                .scene_with(trial, self.spec.limit.as_ref().map(|l| l.high))
+                .ok()?;
+            self.spec
+                .controllers
+                .iter()
+                .map(|k| Work::runs(&scene, plant, &scene.controller_spec(Some(*k)), 1).seconds())
+                .reduce(f64::max)
+        };
+        let mut trial = self.trial(0);
+        let mut worst = cost(&trial).unwrap_or(0.0);
         for (k, axis) in self.spec.axes.iter().enumerate() {
-            match axis.values {
-                Values::Uniform { min, max } => values[k] = draws.between(min, max),
-                Values::Normal { mean, sd } => values[k] = mean + sd * draws.normal(),
-                _ => {}
+            let candidates: Vec<AxisValue> = match &axis.values {
+                Values::Range { count, .. } => [0, count - 1]
+                    .iter()
+                    .filter_map(|i| axis.values.grid_value(*i))
+                    .collect(),
+                Values::List(v) if v.len() <= 64 => v.clone(),
+                Values::List(v) => {
+                    let numbers: Vec<f64> = v.iter().filter_map(AxisValue::number).collect();
+                    let lo = numbers.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = numbers.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    vec![AxisValue::Number(lo), AxisValue::Number(hi)]
+                }
+                Values::Uniform { min, max } => {
+                    vec![AxisValue::Number(*min), AxisValue::Number(*max)]
+                }
+                Values::Normal { mean, sd } => vec![
+                    AxisValue::Number(mean - NORMAL_BOUND * sd),
+                    AxisValue::Number(mean + NORMAL_BOUND * sd),
+                ],
+            };
+            for v in candidates {
+                let mut t = trial.clone();
+                t.values[k] = v;
+                if let Some(c) = cost(&t)
+                    && c > worst
+                {
+                    worst = c;
+                    trial = t;
+                }
             }
         }
-        Trial {
-            index,
-            case,
-            sample,
-            controller: self.spec.controllers[c as usize],
-            values,
-            seed: Stream::new(self.spec.seed, 2 * case + 1).next_u64(),
+        match &self.spec.limit {
+            Some(l) => worst * run::search_runs(l) as f64,
+            None => worst,
         }
     }
 
@@ -290,13 +343,157 @@ impl Sweep {
     pub fn scene_with(&self, trial: &Trial, limit: Option<f64>) -> Result<Scene, String> {
         let mut json = self.base_json.clone();
         for (axis, v) in self.spec.axes.iter().zip(&trial.values) {
-            path::set(&mut json, &axis.path, *v)?;
+            path::set(&mut json, &axis.path, v)?;
         }
         if let (Some(l), Some(v)) = (&self.spec.limit, limit) {
-            path::set(&mut json, &l.path, v)?;
+            path::set(&mut json, &l.path, &AxisValue::Number(v))?;
         }
         let mut spec: SceneSpec = serde_json::from_value(json).map_err(|e| e.to_string())?;
         spec.seed = trial.seed;
         scene::from_spec(spec, &self.base_text, &self.base.source).map_err(|e| e.to_string())
+    }
+}
+
+/// The paths of the grid axes of `spec`.
+pub fn grid_axes(spec: &SweepSpec) -> Vec<String> {
+    spec.axes
+        .iter()
+        .filter(|a| a.values.grid_len().is_some())
+        .map(|a| a.path.clone())
+        .collect()
+}
+
+use path::FieldKind;
+
+/// Checks an axis's values against the field they go to and returns the ones to probe on
+/// the scene: every listed value, a range's ends and a few points between them, a uniform
+/// axis's bounds and a normal axis's mean.
+fn check_values(values: &Values, kind: FieldKind) -> Result<Vec<AxisValue>, String> {
+    let finite = |v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(format!("must be finite, got {v}"))
+        }
+    };
+    let number_field = |what: &str| match kind {
+        FieldKind::Vector(n) => Err(format!(
+            "go to a vector of {n}; {what} gives numbers: list vectors, or sweep one part \
+             with `.k`"
+        )),
+        _ => Ok(()),
+    };
+    let integer = kind == FieldKind::Integer;
+    let n = |v: f64| AxisValue::Number(v);
+    match values {
+        Values::Range { from, to, count } => {
+            number_field("a range")?;
+            finite(*from)?;
+            finite(*to)?;
+            if *count == 0 {
+                return Err("an empty range (count 0)".into());
+            }
+            if !(to - from).is_finite() {
+                return Err(format!(
+                    "a range from {from} to {to} spans more than a finite number"
+                ));
+            }
+            if integer
+                && !(whole(*from)
+                    && whole(*to)
+                    && (*count == 1 || whole((to - from) / (*count - 1) as f64)))
+            {
+                return Err(format!(
+                    "the field takes whole numbers, and a range from {from} to {to} in {count} \
+                     values has fractions"
+                ));
+            }
+            let probes = (*count).min(9);
+            let mut out: Vec<AxisValue> = (0..probes)
+                .filter_map(|k| {
+                    let at = if probes == 1 {
+                        0
+                    } else {
+                        k * (*count - 1) / (probes - 1)
+                    };
+                    values.grid_value(at)
+                })
+                .collect();
+            out.dedup();
+            Ok(out)
+        }
+        Values::List(v) => {
+            if v.is_empty() {
+                return Err("an empty list".into());
+            }
+            for x in v {
+                if !x.is_finite() {
+                    return Err(format!("must be finite, got {x}"));
+                }
+                match (x, kind) {
+                    (AxisValue::Number(x), FieldKind::Integer) if !whole(*x) => {
+                        return Err(format!("the field takes whole numbers, got {x}"));
+                    }
+                    (AxisValue::Number(_), FieldKind::Vector(n)) => {
+                        return Err(format!(
+                            "go to a vector of {n}, got a number; list vectors such as ({})",
+                            vec!["0.0"; n].join(", ")
+                        ));
+                    }
+                    (AxisValue::Vector(_), FieldKind::Integer | FieldKind::Real) => {
+                        return Err(format!("go to a number, got the vector {x}"));
+                    }
+                    (AxisValue::Vector(x), FieldKind::Vector(n)) if x.len() != n => {
+                        return Err(format!("go to a vector of {n}, got one of {}", x.len()));
+                    }
+                    _ => {}
+                }
+            }
+            Ok(v.clone())
+        }
+        Values::Uniform { min, max } => {
+            number_field("a uniform draw")?;
+            if integer {
+                return Err(
+                    "the field takes whole numbers; a uniform draw gives fractions \
+                            (use a List or a Range of whole numbers)"
+                        .into(),
+                );
+            }
+            finite(*min)?;
+            finite(*max)?;
+            if min > max {
+                return Err(format!("needs min <= max, got ({min}, {max})"));
+            }
+            if !(max - min).is_finite() {
+                return Err(format!(
+                    "draws between {min} and {max} leave the finite numbers"
+                ));
+            }
+            Ok(vec![n(*min), n(*max)])
+        }
+        Values::Normal { mean, sd } => {
+            number_field("a normal draw")?;
+            if integer {
+                return Err(
+                    "the field takes whole numbers; a normal draw gives fractions \
+                            (use a List or a Range of whole numbers)"
+                        .into(),
+                );
+            }
+            finite(*mean)?;
+            finite(*sd)?;
+            if *sd < 0.0 {
+                return Err(format!("a negative sd, got {sd}"));
+            }
+            let reach = sd * NORMAL_BOUND;
+            if !(mean.abs() + reach).is_finite() {
+                return Err(format!(
+                    "draws reach {NORMAL_BOUND} sd from the mean, and mean {mean} with sd {sd} \
+                     leaves the finite numbers"
+                ));
+            }
+            Ok(vec![n(*mean)])
+        }
     }
 }

@@ -4,6 +4,8 @@
 
 use serde_json::Value;
 
+use super::spec::AxisValue;
+
 /// One step of a path.
 #[derive(Debug, Clone, PartialEq)]
 enum Step {
@@ -34,6 +36,101 @@ fn parse(path: &str) -> Result<Vec<Step>, String> {
         }
     }
     Ok(steps)
+}
+
+/// The path in one spelling: fields after dots, elements and tuple parts in brackets
+/// (`initial.attitude_deg.0` and `initial.attitude_deg[0]` are both `initial.attitude_deg[0]`),
+/// so that two spellings of one field are seen to be one.
+pub fn normalise(path: &str) -> Result<String, String> {
+    let steps = parse(path)?;
+    if steps.is_empty() {
+        return Err("an empty path".into());
+    }
+    let mut out = String::new();
+    for step in steps {
+        match step {
+            Step::Field(f) if out.is_empty() => out.push_str(&f),
+            Step::Field(f) => {
+                out.push('.');
+                out.push_str(&f);
+            }
+            Step::Index(k) => out.push_str(&format!("[{k}]")),
+        }
+    }
+    Ok(out)
+}
+
+/// Whether setting normalised paths `a` and `b` would write the same field: one is the
+/// other or lies inside it. A vector's `.magnitude` and `.azimuth_deg` are two parts of it
+/// that commute (a length and a turn), so they may be swept together.
+pub fn overlap(a: &str, b: &str) -> bool {
+    let parts = |p: &str| -> (String, Option<String>) {
+        match p.rsplit_once('.') {
+            Some((head, last)) if last == "magnitude" || last == "azimuth_deg" => {
+                (head.to_string(), Some(last.to_string()))
+            }
+            _ => (p.to_string(), None),
+        }
+    };
+    let ((ha, la), (hb, lb)) = (parts(a), parts(b));
+    if ha == hb {
+        return la == lb || la.is_none() || lb.is_none();
+    }
+    let inside = |outer: &str, inner: &str| {
+        inner.starts_with(outer) && matches!(inner.as_bytes().get(outer.len()), Some(b'.' | b'['))
+    };
+    inside(a, b) || inside(b, a)
+}
+
+/// What a field holds, as its value in the base scene shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldKind {
+    /// A whole number (a count, a number of steps): fractions are refused when read back.
+    Integer,
+    /// A real number.
+    Real,
+    /// A vector (a list of numbers) of this length.
+    Vector(usize),
+    /// An absent optional value: numbers and vectors are both tried.
+    Unset,
+}
+
+/// The kind of the field at `path` in `root`.
+pub fn kind(root: &Value, path: &str) -> Result<FieldKind, String> {
+    let steps = parse(path)?;
+    let mut node = root;
+    for (k, step) in steps.iter().enumerate() {
+        if is_variant(node, step)
+            && let Value::Object(map) = node
+            && let Some(inner) = map.values().next()
+        {
+            node = inner;
+        }
+        let last = k + 1 == steps.len();
+        node = match (step, node) {
+            (Step::Field(f), n) if last && (f == "magnitude" || f == "azimuth_deg") => {
+                return if as_vector(n).is_some() {
+                    Ok(FieldKind::Real)
+                } else {
+                    Err(format!("`{path}`: `.{f}` needs a three-vector"))
+                };
+            }
+            (Step::Field(f), Value::Object(map)) => map
+                .get(f)
+                .ok_or_else(|| format!("`{path}`: no field `{f}` there"))?,
+            (Step::Index(i), Value::Array(a)) => a
+                .get(*i)
+                .ok_or_else(|| format!("`{path}`: index {i} of a list of {}", a.len()))?,
+            _ => return Err(format!("`{path}`: no such field")),
+        };
+    }
+    Ok(match node {
+        Value::Number(n) if n.is_f64() => FieldKind::Real,
+        Value::Number(_) => FieldKind::Integer,
+        Value::Null => FieldKind::Unset,
+        Value::Array(a) if a.iter().all(Value::is_number) => FieldKind::Vector(a.len()),
+        _ => return Err(format!("`{path}` is not a number or a vector of numbers")),
+    })
 }
 
 /// Whether `node` is an enum variant's wrapper (`{"Push": {...}}`) that `next` looks inside.
@@ -74,7 +171,7 @@ fn as_vector(node: &Value) -> Option<[f64; 3]> {
 }
 
 /// Sets the field at `path` in `root` to `value`.
-pub fn set(root: &mut Value, path: &str, value: f64) -> Result<(), String> {
+pub fn set(root: &mut Value, path: &str, value: &AxisValue) -> Result<(), String> {
     let steps = parse(path)?;
     if steps.is_empty() {
         return Err("an empty path".into());
@@ -82,14 +179,24 @@ pub fn set(root: &mut Value, path: &str, value: f64) -> Result<(), String> {
     set_at(root, &steps, path, value)
 }
 
-fn set_at(node: &mut Value, steps: &[Step], path: &str, value: f64) -> Result<(), String> {
+fn set_at(node: &mut Value, steps: &[Step], path: &str, value: &AxisValue) -> Result<(), String> {
     let Some((step, rest)) = steps.split_first() else {
-        return match node {
-            Value::Number(_) | Value::Null => {
-                *node = number(value);
+        return match (value, &*node) {
+            (AxisValue::Number(v), Value::Number(_) | Value::Null) => {
+                *node = number(*v);
                 Ok(())
             }
-            _ => Err(format!("`{path}` is not a number")),
+            (AxisValue::Number(_), _) => Err(format!("`{path}` is not a number")),
+            (AxisValue::Vector(v), Value::Array(a)) if a.len() != v.len() => Err(format!(
+                "`{path}` is a vector of {}, not of {}",
+                a.len(),
+                v.len()
+            )),
+            (AxisValue::Vector(v), Value::Array(_) | Value::Null) => {
+                *node = Value::Array(v.iter().map(|x| number(*x)).collect());
+                Ok(())
+            }
+            (AxisValue::Vector(_), _) => Err(format!("`{path}` is not a vector")),
         };
     };
     if is_variant(node, step)
@@ -100,6 +207,9 @@ fn set_at(node: &mut Value, steps: &[Step], path: &str, value: f64) -> Result<()
     }
     match (step, node) {
         (Step::Field(f), node) if rest.is_empty() && (f == "magnitude" || f == "azimuth_deg") => {
+            let AxisValue::Number(value) = *value else {
+                return Err(format!("`{path}`: `.{f}` takes a number"));
+            };
             let v =
                 as_vector(node).ok_or_else(|| format!("`{path}`: `.{f}` needs a three-vector"))?;
             let out = if f == "magnitude" {
@@ -145,31 +255,46 @@ mod tests {
             "sensor": {"attitude": {"delay_steps": 0}},
             "true_params": {"m": null},
         });
-        set(&mut v, "initial.attitude_deg.1", 7.5).unwrap();
-        set(&mut v, "disturbances[0].start", 2.0).unwrap();
-        set(&mut v, "disturbances[0].force.magnitude", 10.0).unwrap();
-        set(&mut v, "sensor.attitude.delay_steps", 3.0).unwrap();
-        set(&mut v, "true_params.m", 1.5).unwrap();
+        set(&mut v, "initial.attitude_deg.1", &AxisValue::Number(7.5)).unwrap();
+        set(&mut v, "disturbances[0].start", &AxisValue::Number(2.0)).unwrap();
+        set(
+            &mut v,
+            "disturbances[0].force.magnitude",
+            &AxisValue::Number(10.0),
+        )
+        .unwrap();
+        set(
+            &mut v,
+            "sensor.attitude.delay_steps",
+            &AxisValue::Number(3.0),
+        )
+        .unwrap();
+        set(&mut v, "true_params.m", &AxisValue::Number(1.5)).unwrap();
         assert_eq!(v["initial"]["attitude_deg"][1], json!(7.5));
         assert_eq!(v["disturbances"][0]["Push"]["start"], json!(2));
         assert_eq!(v["disturbances"][0]["Push"]["force"], json!([6, 8, 0]));
         assert_eq!(v["sensor"]["attitude"]["delay_steps"], json!(3));
         assert_eq!(v["true_params"]["m"], json!(1.5));
-        set(&mut v, "disturbances[0].force.azimuth_deg", 90.0).unwrap();
+        set(
+            &mut v,
+            "disturbances[0].force.azimuth_deg",
+            &AxisValue::Number(90.0),
+        )
+        .unwrap();
         let f = &v["disturbances"][0]["Push"]["force"];
         assert!(
             f[0].as_f64().unwrap().abs() < 1e-12 && (f[1].as_f64().unwrap() - 10.0).abs() < 1e-12
         );
         assert!(
-            set(&mut v, "initial.nope", 1.0)
+            set(&mut v, "initial.nope", &AxisValue::Number(1.0))
                 .unwrap_err()
                 .contains("no field `nope`")
         );
         assert!(
-            set(&mut v, "disturbances[3].start", 1.0)
+            set(&mut v, "disturbances[3].start", &AxisValue::Number(1.0))
                 .unwrap_err()
                 .contains("list of 1")
         );
-        assert!(set(&mut v, "initial", 1.0).is_err());
+        assert!(set(&mut v, "initial", &AxisValue::Number(1.0)).is_err());
     }
 }

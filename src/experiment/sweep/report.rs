@@ -11,10 +11,61 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 
 use super::run::Manifest;
-use super::summary::{LimitSummary, Rows, SweepSummary};
+use super::summary::{LimitSummary, Rows, SweepSummary, limit_cell};
 use crate::error::Error;
 use crate::record::file::AtomicFile;
 use crate::record::plot::{self, Map, Series};
+
+/// An axis label for a scene field: what it is in words with its unit, then its path.
+pub fn axis_label(path: &str) -> String {
+    // The last named field (a vector's component is named by the path itself).
+    let names: Vec<&str> = path
+        .split(['.', '[', ']'])
+        .filter(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()))
+        .collect();
+    let last = names.last().copied().unwrap_or(path);
+    let parent = names.len().checked_sub(2).map_or("", |k| names[k]);
+    let unit = match (parent, last) {
+        (_, "magnitude") if path.contains("impulse") => "impulse, N s",
+        (_, "magnitude") if path.contains("torque") => "torque, N m",
+        (_, "magnitude") => "force, N",
+        (_, "azimuth_deg") => "direction from world x, deg",
+        (_, "start") => "start, s",
+        (_, "duration") if path.contains('[') => "duration, s",
+        (_, "duration") => "run length, s",
+        (_, "dt") => "physics step, s",
+        (_, "m") => "mass, kg",
+        (_, "l") => "centre-of-mass distance, m",
+        (_, "iw") => "wheel inertia, kg m^2",
+        (_, "ix" | "iy" | "iz") => "locked inertia, kg m^2",
+        (_, "kt") => "torque constant, N m/A",
+        (_, "kb") => "back-EMF constant, V s/rad",
+        (_, "rm") => "winding resistance, ohm",
+        (_, "v_max") => "supply, V",
+        (_, "i_max") => "current limit, A",
+        (_, "delay_steps") => "delay, steps",
+        (_, "noise_density") => "noise density",
+        (_, "latency_s") => "latency, s",
+        (_, "rate_hz") => "rate, Hz",
+        (_, "attitude_deg") => "initial angle, deg",
+        (_, "body_rates") => "initial body rate, rad/s",
+        (_, "wheel_speeds") => "initial wheel speed, rad/s",
+        (_, "position") if parent == "initial" => "initial position, m",
+        (_, "position") => "position, m",
+        (_, l) if l.ends_with("_deg") => "angle, deg",
+        (_, l) if l.ends_with("_s") => "time, s",
+        _ => return path.to_string(),
+    };
+    format!("{unit} ({path})")
+}
+
+/// Every picture name a sweep may write, for the output checks made before it starts.
+pub fn picture_names(grid_axes: usize, limit: bool) -> Vec<String> {
+    let mut names = vec!["map.png".to_string(), "envelope.png".to_string()];
+    let prefix = if limit { "limit" } else { "survival" };
+    names.extend((0..grid_axes).map(|k| format!("{prefix}-{k}.png")));
+    names
+}
 
 fn draw(
     dir: &Path,
@@ -31,7 +82,11 @@ fn per_controller<'a>(points: impl Iterator<Item = (&'a String, f64, f64)>) -> V
         by.entry(c.clone()).or_default().push((x, y));
     }
     by.into_iter()
-        .map(|(name, points)| Series { name, points })
+        .map(|(name, points)| Series {
+            name,
+            points,
+            intervals: Vec::new(),
+        })
         .collect()
 }
 
@@ -80,12 +135,24 @@ pub fn plots(
     let col = |name: &str| rows.columns.iter().position(|c| c == name);
     let controller = col("controller");
     for (k, axis) in summary.axes.iter().enumerate() {
-        let series = per_controller(axis.values.iter().map(|(v, c, r)| (c, *v, r.rate)));
+        let mut series = per_controller(
+            axis.values
+                .iter()
+                .filter_map(|(v, c, r)| Some((c, v.number()?, r.rate))),
+        );
+        for s in &mut series {
+            s.intervals = axis
+                .values
+                .iter()
+                .filter(|(_, c, _)| *c == s.name)
+                .filter_map(|(v, _, r)| Some((v.number()?, r.ci95.0, r.ci95.1)))
+                .collect();
+        }
         out.push(draw(dir, &format!("survival-{k}.png"), |p| {
             plot::lines(
                 p,
-                &format!("{}: survival", manifest.sweep),
-                &axis.path,
+                &format!("{}: survival (bars: 95 % Wilson interval)", manifest.sweep),
+                &axis_label(&axis.path),
                 "survival rate",
                 &series,
                 Some((0.0, 1.05)),
@@ -116,8 +183,8 @@ pub fn plots(
                     "{}: survival (green) over {} and {}",
                     manifest.sweep, grid[0], grid[1]
                 ),
-                &grid[0],
-                &grid[1],
+                &axis_label(&grid[0]),
+                &axis_label(&grid[1]),
                 &maps,
             )
         })?);
@@ -147,6 +214,7 @@ pub fn plots(
                     .into_iter()
                     .map(|(az, m)| (az as f64 * 1e-6, m))
                     .collect(),
+                intervals: Vec::new(),
             })
             .collect();
         out.push(envelope(dir, manifest, &series)?);
@@ -169,19 +237,27 @@ pub fn limit_plots(
 ) -> Result<Vec<PathBuf>, Error> {
     let mut out = Vec::new();
     for (k, axis) in limits.axes.iter().enumerate() {
-        let series = per_controller(axis.values.iter().map(|(v, c, mean, _)| (c, *v, *mean)));
+        let series = per_controller(
+            axis.values
+                .iter()
+                .filter_map(|(v, c, mean, _)| Some((c, v.number()?, (*mean)?))),
+        );
         out.push(draw(dir, &format!("limit-{k}.png"), |p| {
             plot::lines(
                 p,
                 &format!("{}: largest {} survived", manifest.sweep, limits.path),
-                &axis.path,
-                &limits.path,
+                &axis_label(&axis.path),
+                &axis_label(&limits.path),
                 &series,
                 None,
             )
         })?);
         if axis.path.ends_with(".azimuth_deg") {
-            let least = per_controller(axis.values.iter().map(|(v, c, _, least)| (c, *v, *least)));
+            let least = per_controller(
+                axis.values
+                    .iter()
+                    .filter_map(|(v, c, _, least)| Some((c, v.number()?, (*least)?))),
+            );
             out.push(envelope(dir, manifest, &least)?);
         }
     }
@@ -198,13 +274,13 @@ pub fn limit_tables(limits: &LimitSummary) -> String {
     );
     for c in &limits.controllers {
         page.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{}</td>\
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
              <td>{}</td><td>{}</td></tr>\n",
             escape(&c.controller),
             c.searches,
-            c.min,
-            c.mean,
-            c.max,
+            limit_cell(c.min),
+            limit_cell(c.mean),
+            limit_cell(c.max),
             c.below_low,
             c.beyond_high,
             c.failed
@@ -219,8 +295,11 @@ pub fn limit_tables(limits: &LimitSummary) -> String {
         ));
         for (v, c, mean, least) in &a.values {
             page.push_str(&format!(
-                "<tr><td>{v}</td><td>{}</td><td>{mean:.4}</td><td>{least:.4}</td></tr>\n",
-                escape(c)
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+                escape(&v.to_string()),
+                escape(c),
+                limit_cell(*mean),
+                limit_cell(*least)
             ));
         }
         page.push_str("</table>\n");
@@ -232,17 +311,23 @@ pub fn limit_tables(limits: &LimitSummary) -> String {
 pub fn survival_tables(summary: &SweepSummary) -> String {
     let mut page = String::from(
         "<h2>Survival per controller</h2>\n<table><tr><th>controller</th><th>trials</th>\
-         <th>survived</th><th>rate</th><th>95 % interval</th><th>could not run</th></tr>\n",
+         <th>survived</th><th>rate</th><th>95 % interval</th><th>goal met</th><th>rate</th>\
+         <th>95 % interval</th><th>could not run</th></tr>\n",
     );
     for c in &summary.controllers {
         page.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td>\
+             <td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td><td>{}</td></tr>\n",
             escape(&c.controller),
             c.rate.trials,
             c.rate.survived,
             c.rate.rate,
             c.rate.ci95.0,
             c.rate.ci95.1,
+            c.success.survived,
+            c.success.rate,
+            c.success.ci95.0,
+            c.success.ci95.1,
             c.failed
         ));
     }

@@ -2,26 +2,26 @@
 //! earlier trial of the shard is done (so equal work gives equal bytes), resumable.
 //!
 //! The output folder holds `sweep.json` (what sweep and shard the rows belong to, written
-//! first), `trials.csv` (one row per trial; an interrupted sweep keeps its finished rows) and
-//! `summary.json` (written at the end). Columns of `trials.csv`: `trial`, `case`, `sample`,
-//! `controller`, one per axis (its path), `seed`, `survived` (true when the run lasted its
-//! duration), `ending` (completed, fell, non_finite, failed), `fell_at_s`, `peak_tilt_deg`,
-//! `final_tilt_deg`, then for the first disturbance `recovered`, `recovery_time_s`,
-//! `recovery_time_0_5deg_s`, then `peak_wheel_speed_rad_s`, `peak_current_a`, `energy_j` (drawn
-//! from the supply) and `error` (why a trial failed to run). Empty cells are absent values.
+//! first), `trials.csv` (one row per trial, see [`super::rows`]; an interrupted sweep keeps its
+//! finished rows), `summary.json`, `report.html` and the pictures (written at the end), and
+//! `sweep.lock`, held by the one process that writes the folder. Before any work, every file
+//! the sweep will write is checked not to be one of its inputs or a link to one. On `--resume`
+//! every row is verified against the sweep; rows that fail are dropped and their trials run
+//! again, and the file ends sorted by trial.
 
 use std::collections::BTreeMap;
-use std::io::{Read, Seek, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Sweep, Trial};
+use super::{Sweep, Trial, rows};
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
 use crate::model::frames;
 use crate::record::Summary;
+use crate::record::lock::FolderLock;
 use crate::record::metrics::MetricsObserver;
 use crate::record::recovery::Recovery;
 use crate::sim::{self, Ending};
@@ -88,6 +88,8 @@ pub struct Manifest {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialOutcome {
     pub ending: &'static str,
+    /// Whether the scene's goal was met ([`crate::record::goal`]).
+    pub success: bool,
     pub fell_at_s: Option<f64>,
     pub peak_tilt_deg: f64,
     pub final_tilt_deg: f64,
@@ -115,14 +117,25 @@ pub struct LimitOutcome {
     pub runs: u64,
 }
 
+/// The most runs one limit search takes: `low`, `high`, then one per halving of the interval
+/// down to the tolerance (the search also stops when the midpoint no longer moves).
+pub fn search_runs(limit: &super::spec::LimitSpec) -> u64 {
+    let halvings = ((limit.high - limit.low) / limit.tolerance).log2().ceil();
+    2 + if halvings.is_finite() && halvings > 0.0 {
+        (halvings as u64).min(1100)
+    } else {
+        0
+    }
+}
+
 /// Searches a trial's case for the largest value of the limit's path survived, by bisection.
 pub fn run_search(sweep: &Sweep, trial: &Trial) -> Result<LimitOutcome, String> {
     let Some(limit) = &sweep.spec.limit else {
         return Err("the sweep has no limit".into());
     };
-    let mut runs = 0;
-    let mut survives = |v: f64| -> Result<bool, String> {
-        runs += 1;
+    let runs = std::cell::Cell::new(0u64);
+    let survives = |v: f64| -> Result<bool, String> {
+        runs.set(runs.get() + 1);
         Ok(run_trial_at(sweep, trial, Some(v))?.ending == "completed")
     };
     if !survives(limit.low)? {
@@ -139,9 +152,13 @@ pub fn run_search(sweep: &Sweep, trial: &Trial) -> Result<LimitOutcome, String> 
             runs: 2,
         });
     }
+    let budget = search_runs(limit);
     let (mut lo, mut hi) = (limit.low, limit.high);
-    while hi - lo > limit.tolerance {
+    while hi - lo > limit.tolerance && runs.get() < budget {
         let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
         if survives(mid)? {
             lo = mid;
         } else {
@@ -151,7 +168,7 @@ pub fn run_search(sweep: &Sweep, trial: &Trial) -> Result<LimitOutcome, String> 
     Ok(LimitOutcome {
         limit: Some(lo),
         beyond: false,
-        runs,
+        runs: runs.get(),
     })
 }
 
@@ -187,8 +204,20 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
         let m = metrics.metrics(None);
         let first = recovery.outcomes().into_iter().next();
         let last = summary.last.unwrap_or(outcome.final_state);
+        let stages: Vec<&str> = summary.phases.iter().map(|p| p.1).collect();
+        let verdict = scene.goal(trial.controller).judge(
+            outcome.ending,
+            crate::record::goal::final_error_deg(
+                &scene.truth,
+                scene.balance(),
+                &scene.spec.reference,
+                &last,
+            ),
+            &stages,
+        );
         Ok(TrialOutcome {
             ending: outcome.ending.name(),
+            success: verdict.success,
             fell_at_s: match outcome.ending {
                 Ending::Fell { t } => Some(t),
                 _ => None,
@@ -216,17 +245,30 @@ fn run_trial_at(sweep: &Sweep, trial: &Trial, limit: Option<f64>) -> Result<Tria
     }
 }
 
-/// Runs a trial again, recording it to `dir/trial-N.rrd` (the same seed gives the same run).
-fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(), String> {
+/// Runs a trial again with a recording (`save`) and its trajectory (`csv`): the same seed
+/// gives the same run. Both outputs are checked against the sweep's inputs first.
+pub fn rerun_trial(
+    sweep: &Sweep,
+    trial: &Trial,
+    save: Option<&Path>,
+    csv: Option<&Path>,
+) -> Result<crate::experiment::RunReport, Error> {
     use crate::experiment::{RecordingRequest, RunRequest, run_scene};
     use crate::record::file::Naming;
     use crate::record::viewer::Live;
-    let scene = sweep.scene(trial)?;
+    let outputs: Vec<(&str, &Path)> = save
+        .map(|p| ("--save", p))
+        .into_iter()
+        .chain(csv.map(|p| ("--csv", p)))
+        .collect();
+    crate::record::file::check_outputs(&sweep.files, &outputs)?;
+    let scene = sweep.scene(trial).map_err(Error::Usage)?;
     let request = RunRequest {
         plant: sweep.spec.plant,
         controller: Some(trial.controller),
-        recording: Some(RecordingRequest {
-            save: dir.join(format!("trial-{}.rrd", trial.index)),
+        csv: csv.map(Path::to_path_buf),
+        recording: save.map(|save| RecordingRequest {
+            save: save.to_path_buf(),
             naming: Naming::Replace,
             live: Live::None,
             log_every: 1,
@@ -235,103 +277,18 @@ fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(), String> 
         }),
         ..RunRequest::default()
     };
-    let report = run_scene(&scene, &request).map_err(|e| e.to_string())?;
+    run_scene(&scene, &request)
+}
+
+/// Records a fallen trial again to `dir/trial-N.rrd` and `dir/trial-N.csv`.
+fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(), String> {
+    let save = dir.join(format!("trial-{}.rrd", trial.index));
+    let csv = dir.join(format!("trial-{}.csv", trial.index));
+    let report = rerun_trial(sweep, trial, Some(&save), Some(&csv)).map_err(|e| e.to_string())?;
     match report.recording_failure {
         Some(why) => Err(why),
         None => Ok(()),
     }
-}
-
-/// The column names of a sweep's `trials.csv`.
-pub fn columns(sweep: &Sweep) -> Vec<String> {
-    let mut c: Vec<String> = ["trial", "case", "sample", "controller"]
-        .map(String::from)
-        .to_vec();
-    c.extend(sweep.spec.axes.iter().map(|a| a.path.clone()));
-    if sweep.spec.limit.is_some() {
-        c.extend(["seed", "limit", "beyond", "runs", "error"].map(String::from));
-        return c;
-    }
-    c.extend(
-        [
-            "seed",
-            "survived",
-            "ending",
-            "fell_at_s",
-            "peak_tilt_deg",
-            "final_tilt_deg",
-            "recovered",
-            "recovery_time_s",
-            "recovery_time_0_5deg_s",
-            "peak_wheel_speed_rad_s",
-            "peak_current_a",
-            "energy_j",
-            "error",
-        ]
-        .map(String::from),
-    );
-    c
-}
-
-fn cell(v: Option<f64>) -> String {
-    v.map(|x| format!("{x}")).unwrap_or_default()
-}
-
-/// The first cells of a row: the trial's place, its values and seed.
-fn row_start(trial: &Trial) -> String {
-    let mut r = format!(
-        "{},{},{},{}",
-        trial.index,
-        trial.case,
-        trial.sample,
-        trial.controller.name()
-    );
-    for v in &trial.values {
-        r.push_str(&format!(",{v}"));
-    }
-    r.push_str(&format!(",{}", trial.seed));
-    r
-}
-
-/// One CSV row of a limit search.
-pub fn limit_row(trial: &Trial, outcome: &Result<LimitOutcome, String>) -> String {
-    let mut r = row_start(trial);
-    match outcome {
-        Ok(o) => r.push_str(&format!(",{},{},{},", cell(o.limit), o.beyond, o.runs)),
-        Err(why) => {
-            let quoted = why.replace('"', "'").replace(['\n', '\r'], " ");
-            r.push_str(&format!(",,,,\"{quoted}\""));
-        }
-    }
-    r.push('\n');
-    r
-}
-
-/// One CSV row of a trial.
-pub fn row(trial: &Trial, outcome: &Result<TrialOutcome, String>) -> String {
-    let mut r = row_start(trial);
-    match outcome {
-        Ok(o) => r.push_str(&format!(
-            ",{},{},{},{},{},{},{},{},{},{},{},",
-            o.ending == "completed",
-            o.ending,
-            cell(o.fell_at_s),
-            o.peak_tilt_deg,
-            o.final_tilt_deg,
-            o.recovered.map(|b| b.to_string()).unwrap_or_default(),
-            cell(o.recovery_time_s),
-            cell(o.recovery_time_0_5deg_s),
-            o.peak_wheel_speed_rad_s,
-            o.peak_current_a,
-            o.energy_j
-        )),
-        Err(why) => {
-            let quoted = why.replace('"', "'").replace(['\n', '\r'], " ");
-            r.push_str(&format!(",false,failed,,,,,,,,,,\"{quoted}\""));
-        }
-    }
-    r.push('\n');
-    r
 }
 
 /// How to run a sweep.
@@ -340,30 +297,155 @@ pub struct SweepOptions {
     pub out: PathBuf,
     pub shard: Shard,
     pub resume: bool,
-    /// Record each trial that fell (or went non-finite) to DIR/failures/trial-N.rrd.
+    /// Record each trial that fell (or went non-finite) to DIR/failures/trial-N.rrd and .csv.
     pub record_failures: bool,
     /// Called after each row with (rows done, rows of the shard, survived so far).
     pub progress: Box<dyn Fn(u64, u64, u64) + Sync>,
 }
 
-/// The trial numbers already in `trials.csv` (a cut-off last line is dropped from the file).
-fn finished_rows(path: &Path) -> Result<Vec<u64>, std::io::Error> {
-    let mut file = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(path)?;
-    let mut text = String::new();
-    file.read_to_string(&mut text)?;
-    let complete = text.rfind('\n').map(|i| i + 1).unwrap_or(0);
-    if complete < text.len() {
-        file.set_len(complete as u64)?;
+/// What a run of a sweep's shard did.
+pub struct Ran {
+    pub manifest: Manifest,
+    /// What the user should be told: rows dropped on resume and why, a repaired header.
+    pub notes: Vec<String>,
+}
+
+/// The files a sweep or a merge writes in `dir` (every name it may write).
+pub fn outputs(dir: &Path, manifest: &Manifest) -> Vec<PathBuf> {
+    let mut names: Vec<String> = ["sweep.json", "trials.csv", "summary.json", "report.html"]
+        .map(String::from)
+        .to_vec();
+    names.push(crate::record::lock::LOCK_FILE.into());
+    names.extend(super::report::picture_names(
+        manifest.grid_axes.len(),
+        manifest.limit_path.is_some(),
+    ));
+    names.into_iter().map(|n| dir.join(n)).collect()
+}
+
+/// Refuses, before any work, to write over an input or a link to one.
+fn check_folder_outputs(
+    inputs: &[PathBuf],
+    dir: &Path,
+    manifest: &Manifest,
+    option: &str,
+) -> Result<(), Error> {
+    if !dir.exists() {
+        return Ok(());
     }
-    file.seek(std::io::SeekFrom::End(0))?;
-    Ok(text[..complete]
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').next()?.parse().ok())
-        .collect())
+    if !dir.is_dir() {
+        return Err(Error::Usage(format!(
+            "{option} {}: is not a folder",
+            dir.display()
+        )));
+    }
+    let files = outputs(dir, manifest);
+    let named: Vec<(&str, &Path)> = files.iter().map(|p| (option, p.as_path())).collect();
+    crate::record::file::check_outputs(inputs, &named)?;
+    Ok(())
+}
+
+/// Creates `dir` if needed and takes its lock.
+fn own(dir: &Path, option: &str) -> Result<FolderLock, Error> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::CreateOutput {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    FolderLock::exclusive(dir).map_err(|e| Error::Usage(format!("{option} {}: {e}", dir.display())))
+}
+
+/// Writes the text of `trials.csv` whole under its name.
+fn write_whole(path: &Path, text: &str) -> Result<(), Error> {
+    let mut file =
+        crate::record::file::AtomicFile::create(path).map_err(|source| Error::CreateOutput {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let mut write = || -> std::io::Result<()> {
+        file.writer()?.write_all(text.as_bytes())?;
+        file.commit()
+    };
+    write().map_err(|source| Error::WriteOutput {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The rows of an existing `trials.csv` that verify as rows of this sweep's shard, by trial,
+/// and a note per kind of row that did not.
+fn trusted_rows(
+    sweep: &Sweep,
+    manifest: &Manifest,
+    path: &Path,
+) -> Result<(BTreeMap<u64, String>, Vec<String>), Error> {
+    let bytes = crate::input::read_bytes(path, crate::input::TABLE_LIMIT)
+        .map_err(|e| Error::Usage(format!("--out: cannot read {}: {e}", path.display())))?;
+    let mut notes = Vec::new();
+    let complete = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+    if complete < bytes.len() {
+        notes.push("dropped a cut-off last line".to_string());
+    }
+    let mut lines = bytes[..complete].split(|b| *b == b'\n');
+    let header = rows::header(&manifest.columns);
+    match lines.next() {
+        Some(h) if h == header.trim_end().as_bytes() => {}
+        Some(_) if complete > 0 => notes.push("its header was not this sweep's; rewrote it".into()),
+        _ => notes.push("it had no complete header; wrote it".into()),
+    }
+    let mut kept = BTreeMap::new();
+    let mut dropped: Vec<(usize, String)> = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let number = k + 2;
+        if line.is_empty() {
+            continue;
+        }
+        let verdict = std::str::from_utf8(line)
+            .map_err(|_| "is not UTF-8 text".to_string())
+            .and_then(|l| {
+                let index = rows::verify(sweep.design(), &manifest.hash, l)?;
+                if index % manifest.shard.count != manifest.shard.index {
+                    return Err(format!(
+                        "trial {index} is not of shard {}/{}",
+                        manifest.shard.index, manifest.shard.count
+                    ));
+                }
+                if kept.contains_key(&index) {
+                    return Err(format!("repeats trial {index}"));
+                }
+                Ok((index, l.to_string()))
+            });
+        match verdict {
+            Ok((index, l)) => {
+                kept.insert(index, l);
+            }
+            Err(why) => dropped.push((number, why)),
+        }
+    }
+    if !dropped.is_empty() {
+        let shown: Vec<String> = dropped
+            .iter()
+            .take(8)
+            .map(|(n, why)| format!("line {n} {why}"))
+            .collect();
+        notes.push(format!(
+            "dropped {} row{} that did not verify, to run again: {}{}",
+            dropped.len(),
+            if dropped.len() == 1 { "" } else { "s" },
+            shown.join("; "),
+            if dropped.len() > 8 { "; ..." } else { "" }
+        ));
+    }
+    Ok((kept, notes))
+}
+
+/// Writes the header and `rows` (in trial order) as `trials.csv`.
+fn write_rows(path: &Path, manifest: &Manifest, rows: &BTreeMap<u64, String>) -> Result<(), Error> {
+    let mut text = rows::header(&manifest.columns);
+    for line in rows.values() {
+        text.push_str(line);
+        text.push('\n');
+    }
+    write_whole(path, &text)
 }
 
 /// Writes `summary.json`, the plots and `report.html` beside `trials.csv` in `dir` and returns
@@ -421,24 +503,43 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
     })
 }
 
-/// Runs the sweep's shard into `options.out`; returns its manifest.
-pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
+/// Runs the sweep's shard into `options.out`; returns its manifest and what to tell the user.
+pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Ran, Error> {
     let out = &options.out;
     let manifest = Manifest {
         sweep: sweep.name.clone(),
         hash: format!("{:016x}", sweep.hash),
         trials: sweep.trials(),
         shard: options.shard,
-        columns: columns(sweep),
+        columns: rows::columns(&sweep.spec),
         grid_axes: sweep.grid_axes(),
         sweep_file: sweep.text.clone(),
         limit_path: sweep.spec.limit.as_ref().map(|l| l.path.clone()),
     };
     let usage = |why: String| Error::Usage(format!("--out {}: {why}", out.display()));
+    check_folder_outputs(&sweep.files, out, &manifest, "--out")?;
+    let failures = out.join("failures");
+    if options.record_failures
+        && let Ok(dir) = std::fs::canonicalize(&failures)
+        && let Some(input) = sweep.files.iter().find(|f| {
+            std::fs::canonicalize(f)
+                .ok()
+                .and_then(|f| f.parent().map(|p| p == dir))
+                .unwrap_or(false)
+        })
+    {
+        return Err(usage(format!(
+            "its failures/ folder holds an input of the sweep ({}); --record-failures would \
+             write beside it: move it or choose another folder",
+            input.display()
+        )));
+    }
+    let _lock = own(out, "--out")?;
     let trials_path = out.join("trials.csv");
     let manifest_path = out.join("sweep.json");
-    let mut done: Vec<u64> = Vec::new();
-    if trials_path.exists() {
+    let mut notes = Vec::new();
+    let mut kept = BTreeMap::new();
+    if trials_path.exists() || manifest_path.exists() {
         if !options.resume {
             return Err(usage(
                 "holds the results of a sweep; pass --resume to continue them, or choose \
@@ -446,7 +547,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                     .into(),
             ));
         }
-        let existing: Manifest = std::fs::read_to_string(&manifest_path)
+        let existing: Manifest = crate::input::read_text(&manifest_path, crate::input::TEXT_LIMIT)
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .ok_or_else(|| usage("has trials.csv but no readable sweep.json".into()))?;
@@ -463,28 +564,19 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                 options.shard.count
             )));
         }
-        done = finished_rows(&trials_path).map_err(|source| Error::WriteOutput {
-            path: trials_path.clone(),
-            source,
-        })?;
+        if trials_path.exists() {
+            let (rows, found) = trusted_rows(sweep, &manifest, &trials_path)?;
+            kept = rows;
+            notes.extend(found);
+        }
     } else {
-        std::fs::create_dir_all(out).map_err(|source| Error::CreateOutput {
-            path: out.clone(),
-            source,
-        })?;
         write_json(&manifest_path, &manifest)?;
-        std::fs::write(&trials_path, format!("{}\n", manifest.columns.join(","))).map_err(
-            |source| Error::WriteOutput {
-                path: trials_path.clone(),
-                source,
-            },
-        )?;
     }
-    let done: std::collections::HashSet<u64> = done.into_iter().collect();
+    write_rows(&trials_path, &manifest, &kept)?;
     let todo: Vec<u64> = options
         .shard
         .trials(sweep.trials())
-        .filter(|i| !done.contains(i))
+        .filter(|i| !kept.contains_key(i))
         .collect();
     let mut file = std::fs::OpenOptions::new()
         .append(true)
@@ -494,7 +586,6 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
             source,
         })?;
     let total = todo.len() as u64;
-    let failures = out.join("failures");
     if options.record_failures {
         std::fs::create_dir_all(&failures).map_err(|source| Error::CreateOutput {
             path: failures.clone(),
@@ -502,6 +593,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
         })?;
     }
     let failures = &failures;
+    let hash = &manifest.hash;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()
@@ -519,7 +611,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                         if sweep.spec.limit.is_some() {
                             let found = run_search(sweep, &trial);
                             let ok = matches!(&found, Ok(f) if f.limit.is_some());
-                            let _ = send.send((k, limit_row(&trial, &found), ok));
+                            let _ = send.send((k, rows::limit_row(&trial, &found, hash), ok));
                             return;
                         }
                         let outcome = run_trial(sweep, &trial);
@@ -535,7 +627,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
                                 trial.index
                             );
                         }
-                        let _ = send.send((k, row(&trial, &outcome), survived));
+                        let _ = send.send((k, rows::trial_row(&trial, &outcome, hash), survived));
                     });
             });
         });
@@ -557,11 +649,20 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Manifest, Error> {
         path: trials_path.clone(),
         source,
     })?;
-    Ok(manifest)
+    // Trials run again after kept rows of later trials: put every row back in trial order.
+    if let (Some(first), Some((last, _))) = (todo.first(), kept.last_key_value())
+        && first < last
+    {
+        let (all, _) = trusted_rows(sweep, &manifest, &trials_path)?;
+        write_rows(&trials_path, &manifest, &all)?;
+    }
+    Ok(Ran { manifest, notes })
 }
 
-/// Joins the shards in `dirs` into `out`: their manifests must agree, and every trial must be
-/// there exactly once. Writes `trials.csv` (in trial order), `sweep.json` and `summary.json`.
+/// Joins the shards in `dirs` into `out`. Each shard's rows are verified against the sweep
+/// its manifest carries (place, values, seed, check cell, shard) and every trial must be there
+/// exactly once; anything else is refused with the folder, line and trial. Writes
+/// `trials.csv` (in trial order), `sweep.json`, `summary.json`, the report and pictures.
 pub fn merge(
     dirs: &[PathBuf],
     out: &Path,
@@ -569,14 +670,32 @@ pub fn merge(
     let usage = |why: String| Error::Usage(why);
     let mut manifest: Option<Manifest> = None;
     let mut rows: BTreeMap<u64, (String, PathBuf)> = BTreeMap::new();
-    let mut header = String::new();
+    let mut inputs = Vec::new();
+    let mut locks = Vec::new();
     for dir in dirs {
+        locks.push(FolderLock::shared(dir).map_err(|e| usage(format!("{}: {e}", dir.display())))?);
         let read = |name: &str| {
-            std::fs::read_to_string(dir.join(name))
+            crate::input::read_text(&dir.join(name), crate::input::TABLE_LIMIT)
                 .map_err(|e| usage(format!("{}: cannot read {name}: {e}", dir.display())))
         };
         let m: Manifest = serde_json::from_str(&read("sweep.json")?)
             .map_err(|e| usage(format!("{}: sweep.json: {e}", dir.display())))?;
+        let bad = |why: String| usage(format!("{}: {why}", dir.display()));
+        let spec: super::SweepSpec = crate::scene::read_ron(&m.sweep_file, "sweep.json")
+            .map_err(|e| bad(format!("sweep.json: its sweep file does not parse: {e}")))?;
+        let design = super::Design::new(&spec)
+            .map_err(|(f, r)| bad(format!("sweep.json: its sweep file's {f} {r}")))?;
+        if m.trials != design.trials()
+            || m.columns != rows::columns(&spec)
+            || m.shard.count == 0
+            || m.shard.index >= m.shard.count
+        {
+            return Err(bad(
+                "sweep.json does not describe its own sweep file (trials, columns or shard \
+                 edited); refusing to merge it"
+                    .into(),
+            ));
+        }
         if let Some(first) = &manifest
             && (first.hash != m.hash || first.trials != m.trials || first.columns != m.columns)
         {
@@ -590,15 +709,32 @@ pub fn merge(
             )));
         }
         let text = read("trials.csv")?;
+        inputs.push(dir.join("sweep.json"));
+        inputs.push(dir.join("trials.csv"));
+        if !text.is_empty() && !text.ends_with('\n') {
+            return Err(bad(
+                "trials.csv ends in a cut-off row; --resume that shard first".into(),
+            ));
+        }
         let mut lines = text.lines();
-        header = lines.next().unwrap_or_default().to_string();
-        for line in lines.filter(|l| !l.is_empty()) {
-            let Some(index) = line.split(',').next().and_then(|t| t.parse::<u64>().ok()) else {
-                return Err(usage(format!(
-                    "{}: a row without a trial number",
-                    dir.display()
+        if lines.next() != Some(rows::header(&m.columns).trim_end()) {
+            return Err(bad(
+                "trials.csv: its header is not the sweep's own; refusing to merge it".into(),
+            ));
+        }
+        for (k, line) in lines.enumerate() {
+            let at = |why: String| bad(format!("trials.csv line {}: {why}", k + 2));
+            let index = rows::verify(&design, &m.hash, line).map_err(|why| {
+                at(format!(
+                    "{why}; refusing to merge it (--resume the shard to run it again)"
+                ))
+            })?;
+            if index % m.shard.count != m.shard.index {
+                return Err(at(format!(
+                    "trial {index} is not of its shard {}/{}",
+                    m.shard.index, m.shard.count
                 )));
-            };
+            }
             if let Some((_, other)) = rows.insert(index, (line.to_string(), dir.clone())) {
                 return Err(usage(format!(
                     "trial {index} is in both {} and {}: refusing to merge doubled trials",
@@ -614,41 +750,30 @@ pub fn merge(
     };
     let missing: Vec<u64> = (0..manifest.trials)
         .filter(|i| !rows.contains_key(i))
+        .take(10)
         .collect();
     if !missing.is_empty() {
-        let first: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
+        let count = manifest.trials - rows.len() as u64;
+        let first: Vec<String> = missing.iter().map(|i| i.to_string()).collect();
         return Err(usage(format!(
-            "{} of {} trials are missing (the first: {}); run the missing shards (or --resume \
-             them) before merging",
-            missing.len(),
+            "{count} of {} trials are missing (the first: {}); run the missing shards (or \
+             --resume them) before merging",
             manifest.trials,
             first.join(", ")
         )));
     }
     manifest.shard = Shard::WHOLE;
-    std::fs::create_dir_all(out).map_err(|source| Error::CreateOutput {
-        path: out.to_path_buf(),
-        source,
-    })?;
+    check_folder_outputs(&inputs, out, &manifest, "--out")?;
+    let _lock = own(out, "--out")?;
     let trials = out.join("trials.csv");
-    let mut file =
-        crate::record::file::AtomicFile::create(&trials).map_err(|source| Error::CreateOutput {
-            path: trials.clone(),
-            source,
-        })?;
-    let mut write = || -> std::io::Result<()> {
-        let w = file.writer()?;
-        writeln!(w, "{header}")?;
-        for (line, _) in rows.values() {
-            writeln!(w, "{line}")?;
-        }
-        file.commit()
-    };
-    write().map_err(|source| Error::WriteOutput {
-        path: trials.clone(),
-        source,
-    })?;
+    let mut text = rows::header(&manifest.columns);
+    for (line, _) in rows.values() {
+        text.push_str(line);
+        text.push('\n');
+    }
+    write_whole(&trials, &text)?;
     write_json(&out.join("sweep.json"), &manifest)?;
     let summary = summarise(out, &manifest)?;
+    drop(locks);
     Ok((manifest, summary))
 }

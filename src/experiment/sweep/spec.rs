@@ -20,7 +20,9 @@
 //! `[k]`, tuple elements by `.k` (`initial.attitude_deg.0`). A three-vector (a force, an
 //! impulse) also takes `.magnitude` (its direction kept) and `.azimuth_deg` (turned about the
 //! vertical, its horizontal length and vertical part kept). `Range` and `List` axes make a
-//! grid; `Uniform` and `Normal` axes are drawn `samples` times in each grid cell.
+//! grid; `Uniform` and `Normal` axes are drawn anew for each of the `samples` trials of a grid
+//! cell. `samples` also replicates a cell without random axes: each sample has its own seed.
+//! A `List` may hold vectors for a field that is one (`sensors.imus[0].position`).
 //!
 //! With `limit: (path: "disturbances[0].force.magnitude", low: 0.0, high: 30.0,
 //! tolerance: 0.1)`, each case and controller is not run once but searched by bisection for
@@ -32,13 +34,54 @@ use serde::{Deserialize, Serialize};
 use crate::control::ControllerKind;
 use crate::plant::PlantKind;
 
+/// One value of a list axis: a number, or a vector for a field that takes one (a mounting
+/// point, an initial attitude).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AxisValue {
+    Number(f64),
+    Vector(Vec<f64>),
+}
+
+impl AxisValue {
+    /// The number, when it is one.
+    pub fn number(&self) -> Option<f64> {
+        match self {
+            AxisValue::Number(v) => Some(*v),
+            AxisValue::Vector(_) => None,
+        }
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        match self {
+            AxisValue::Number(v) => v.is_finite(),
+            AxisValue::Vector(v) => v.iter().all(|x| x.is_finite()),
+        }
+    }
+}
+
+/// As a CSV cell: a number as Rust prints it (exact round trip), a vector as its components
+/// between brackets, separated by spaces (no comma, so the cell needs no quotes).
+impl std::fmt::Display for AxisValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AxisValue::Number(v) => write!(f, "{v}"),
+            AxisValue::Vector(v) => {
+                let parts: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+                write!(f, "[{}]", parts.join(" "))
+            }
+        }
+    }
+}
+
 /// The values an axis takes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Values {
     /// `count` evenly spaced values from `from` to `to`, both included.
-    Range { from: f64, to: f64, count: usize },
-    /// These values.
-    List(Vec<f64>),
+    Range { from: f64, to: f64, count: u64 },
+    /// These values (numbers, or vectors for a vector field).
+    List(Vec<AxisValue>),
     /// Drawn uniformly from [min, max).
     Uniform { min: f64, max: f64 },
     /// Drawn from a normal distribution.
@@ -46,17 +89,25 @@ pub enum Values {
 }
 
 impl Values {
-    /// The grid values of a grid axis; `None` for a random one.
-    pub fn grid(&self) -> Option<Vec<f64>> {
+    /// The number of grid values of a grid axis; `None` for a random one.
+    pub fn grid_len(&self) -> Option<u64> {
         match self {
-            Values::Range { from, to, count } => Some(match count {
-                0 => vec![],
-                1 => vec![*from],
-                n => (0..*n)
-                    .map(|k| from + (to - from) * k as f64 / (n - 1) as f64)
-                    .collect(),
-            }),
-            Values::List(v) => Some(v.clone()),
+            Values::Range { count, .. } => Some(*count),
+            Values::List(v) => Some(v.len() as u64),
+            Values::Uniform { .. } | Values::Normal { .. } => None,
+        }
+    }
+
+    /// Grid value `k` (below [`Values::grid_len`]) of a grid axis, computed without
+    /// expanding the others.
+    pub fn grid_value(&self, k: u64) -> Option<AxisValue> {
+        match self {
+            Values::Range { from, to, count } => Some(AxisValue::Number(match count {
+                0 => return None,
+                1 => *from,
+                n => from + (to - from) * k as f64 / (n - 1) as f64,
+            })),
+            Values::List(v) => v.get(k as usize).cloned(),
             Values::Uniform { .. } | Values::Normal { .. } => None,
         }
     }
@@ -99,9 +150,10 @@ pub struct SweepSpec {
     pub duration: Option<f64>,
     #[serde(default)]
     pub seed: u64,
-    /// Monte Carlo draws per grid cell (1 without random axes).
+    /// Trials per grid cell and controller: the draws of the random axes, and replicates
+    /// with their own seed (noise, random disturbances) whatever the axes.
     #[serde(default = "one")]
-    pub samples: usize,
+    pub samples: u64,
     #[serde(default)]
     pub axes: Vec<Axis>,
     /// Search each case for the largest value survived instead of running it once.
@@ -113,6 +165,6 @@ fn all_feedback() -> Vec<ControllerKind> {
     ControllerKind::FEEDBACK.to_vec()
 }
 
-fn one() -> usize {
+fn one() -> u64 {
     1
 }

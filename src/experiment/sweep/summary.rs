@@ -17,7 +17,7 @@ pub struct Rows {
 impl Rows {
     /// Reads a `trials.csv` (the error column may be quoted and hold commas).
     pub fn read(path: &Path) -> std::io::Result<Self> {
-        let text = std::fs::read_to_string(path)?;
+        let text = crate::input::read_text(path, crate::input::TABLE_LIMIT)?;
         let mut lines = text.lines();
         let columns: Vec<String> = lines
             .next()
@@ -27,18 +27,7 @@ impl Rows {
             .collect();
         let rows = lines
             .filter(|l| !l.is_empty())
-            .map(|l| {
-                let (plain, quoted) = match l.find('"') {
-                    Some(q) => (&l[..q], Some(l[q..].trim_matches('"').to_string())),
-                    None => (l, None),
-                };
-                let mut cells: Vec<String> = plain.split(',').map(String::from).collect();
-                if let Some(q) = quoted {
-                    cells.pop();
-                    cells.push(q);
-                }
-                cells
-            })
+            .map(super::rows::cells)
             .collect();
         Ok(Self { columns, rows })
     }
@@ -83,10 +72,57 @@ impl Rate {
 #[derive(Debug, Clone, Serialize)]
 pub struct ControllerSummary {
     pub controller: String,
+    /// Trials that lasted their duration.
     #[serde(flatten)]
     pub rate: Rate,
+    /// Trials that met the scene's goal (`success` in trials.csv).
+    pub success: Rate,
     /// Trials that could not run (their reason is in trials.csv).
     pub failed: u64,
+}
+
+/// One value of an axis as its cell reads: a number, or text (a vector as `[x y z]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum AxisCell {
+    Number(f64),
+    Text(String),
+}
+
+impl AxisCell {
+    fn of(cell: &str) -> Self {
+        match cell.parse::<f64>() {
+            Ok(x) => AxisCell::Number(x),
+            Err(_) => AxisCell::Text(cell.to_string()),
+        }
+    }
+
+    /// The number, for pictures over the axis.
+    pub fn number(&self) -> Option<f64> {
+        match self {
+            AxisCell::Number(x) => Some(*x),
+            AxisCell::Text(_) => None,
+        }
+    }
+
+    /// Numbers in order, then texts in order.
+    fn order(&self, other: &Self) -> std::cmp::Ordering {
+        match (self, other) {
+            (AxisCell::Number(a), AxisCell::Number(b)) => a.total_cmp(b),
+            (AxisCell::Number(_), AxisCell::Text(_)) => std::cmp::Ordering::Less,
+            (AxisCell::Text(_), AxisCell::Number(_)) => std::cmp::Ordering::Greater,
+            (AxisCell::Text(a), AxisCell::Text(b)) => a.cmp(b),
+        }
+    }
+}
+
+impl fmt::Display for AxisCell {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AxisCell::Number(x) => write!(f, "{x}"),
+            AxisCell::Text(t) => f.write_str(t),
+        }
+    }
 }
 
 /// Survival per value of one axis.
@@ -94,7 +130,7 @@ pub struct ControllerSummary {
 pub struct AxisSummary {
     pub path: String,
     /// (value, controller, rate).
-    pub values: Vec<(f64, String, Rate)>,
+    pub values: Vec<(AxisCell, String, Rate)>,
 }
 
 /// The summary of a sweep.
@@ -109,6 +145,7 @@ pub struct SweepSummary {
 impl SweepSummary {
     /// Summarises `rows`; `axes` are the grid axes' paths (random axes have no marginal).
     pub fn of(sweep: &str, rows: &Rows, axes: &[String]) -> Self {
+        let gi = rows.col("success");
         let (Some(ci), Some(si), Some(ei)) = (
             rows.col("controller"),
             rows.col("survived"),
@@ -121,7 +158,7 @@ impl SweepSummary {
                 axes: vec![],
             };
         };
-        let mut per: BTreeMap<String, (u64, u64, u64)> = BTreeMap::new();
+        let mut per: BTreeMap<String, (u64, u64, u64, u64)> = BTreeMap::new();
         for r in &rows.rows {
             let e = per
                 .entry(r.get(ci).cloned().unwrap_or_default())
@@ -129,12 +166,14 @@ impl SweepSummary {
             e.0 += 1;
             e.1 += u64::from(r.get(si).is_some_and(|s| s == "true"));
             e.2 += u64::from(r.get(ei).is_some_and(|s| s == "failed"));
+            e.3 += u64::from(gi.and_then(|g| r.get(g)).is_some_and(|s| s == "true"));
         }
         let controllers = per
             .into_iter()
-            .map(|(c, (n, s, f))| ControllerSummary {
+            .map(|(c, (n, s, f, g))| ControllerSummary {
                 controller: c,
                 rate: Rate::new(s, n),
+                success: Rate::new(g, n),
                 failed: f,
             })
             .collect();
@@ -142,20 +181,20 @@ impl SweepSummary {
             .iter()
             .filter_map(|a| {
                 let k = rows.col(a)?;
-                let mut by: BTreeMap<(String, String), (f64, u64, u64)> = BTreeMap::new();
+                let mut by: BTreeMap<(String, String), (AxisCell, u64, u64)> = BTreeMap::new();
                 for r in &rows.rows {
                     let v = r.get(k).cloned().unwrap_or_default();
-                    let x: f64 = v.parse().unwrap_or(f64::NAN);
+                    let x = AxisCell::of(&v);
                     let c = r.get(ci).cloned().unwrap_or_default();
-                    let e = by.entry((format!("{:>24}", v), c)).or_insert((x, 0, 0));
+                    let e = by.entry((v, c)).or_insert((x, 0, 0));
                     e.1 += 1;
                     e.2 += u64::from(r.get(si).is_some_and(|s| s == "true"));
                 }
-                let mut values: Vec<(f64, String, Rate)> = by
+                let mut values: Vec<(AxisCell, String, Rate)> = by
                     .into_iter()
                     .map(|((_, c), (x, n, s))| (x, c, Rate::new(s, n)))
                     .collect();
-                values.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                values.sort_by(|a, b| a.0.order(&b.0).then(a.1.cmp(&b.1)));
                 Some(AxisSummary {
                     path: a.clone(),
                     values,
@@ -176,19 +215,23 @@ impl fmt::Display for SweepSummary {
         writeln!(f, "# sweep {}: {} trials\n", self.sweep, self.trials)?;
         writeln!(
             f,
-            "| controller | trials | survived | rate | 95 % interval | could not run |"
+            "| controller | trials | survived | rate | 95 % interval | goal met | rate | 95 % interval | could not run |"
         )?;
-        writeln!(f, "|---|---:|---:|---:|---|---:|")?;
+        writeln!(f, "|---|---:|---:|---:|---|---:|---:|---|---:|")?;
         for c in &self.controllers {
             writeln!(
                 f,
-                "| {} | {} | {} | {:.3} | {:.3} to {:.3} | {} |",
+                "| {} | {} | {} | {:.3} | {:.3} to {:.3} | {} | {:.3} | {:.3} to {:.3} | {} |",
                 c.controller,
                 c.rate.trials,
                 c.rate.survived,
                 c.rate.rate,
                 c.rate.ci95.0,
                 c.rate.ci95.1,
+                c.success.survived,
+                c.success.rate,
+                c.success.ci95.0,
+                c.success.ci95.1,
                 c.failed
             )?;
         }
@@ -239,17 +282,24 @@ pub struct ControllerLimits {
     pub beyond_high: u64,
     /// Searches that could not run.
     pub failed: u64,
-    pub min: f64,
-    pub mean: f64,
-    pub max: f64,
+    /// The least, mean and largest limit found (`None` when no search found one).
+    pub min: Option<f64>,
+    pub mean: Option<f64>,
+    pub max: Option<f64>,
+}
+
+/// A limit as a table cell: "none found" when there is none.
+pub fn limit_cell(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.4}"))
+        .unwrap_or_else(|| "none found".into())
 }
 
 /// The mean and least limit per value of a grid axis, per controller.
 #[derive(Debug, Clone, Serialize)]
 pub struct AxisLimits {
     pub path: String,
-    /// (value, controller, mean limit, least limit).
-    pub values: Vec<(f64, String, f64, f64)>,
+    /// (value, controller, mean limit, least limit); `None` where no search found one.
+    pub values: Vec<(AxisCell, String, Option<f64>, Option<f64>)>,
 }
 
 /// The summary of a limit search.
@@ -285,7 +335,7 @@ impl LimitSummary {
             .into_iter()
             .map(|(controller, v)| {
                 let limits: Vec<f64> = v.iter().filter_map(|x| x.0).collect();
-                let n = limits.len().max(1) as f64;
+                let (min, mean, max) = spread(&limits);
                 ControllerLimits {
                     controller,
                     searches: v.len() as u64,
@@ -293,9 +343,9 @@ impl LimitSummary {
                     below_low: v.iter().filter(|x| x.0.is_none() && !x.2).count() as u64,
                     beyond_high: v.iter().filter(|x| x.1).count() as u64,
                     failed: v.iter().filter(|x| x.2).count() as u64,
-                    min: limits.iter().copied().fold(f64::INFINITY, f64::min),
-                    mean: limits.iter().sum::<f64>() / n,
-                    max: limits.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                    min,
+                    mean,
+                    max,
                 }
             })
             .collect();
@@ -303,24 +353,23 @@ impl LimitSummary {
             .iter()
             .filter_map(|a| {
                 let k = rows.col(a)?;
-                let mut by: BTreeMap<(String, String), (f64, Vec<f64>)> = BTreeMap::new();
+                let mut by: BTreeMap<(String, String), (AxisCell, Vec<f64>)> = BTreeMap::new();
                 for r in &rows.rows {
                     let v = get(r, Some(k));
-                    let x: f64 = v.parse().unwrap_or(f64::NAN);
+                    let x = AxisCell::of(&v);
                     let e = by.entry((v, get(r, ci))).or_insert((x, Vec::new()));
                     if let Ok(l) = get(r, li).parse::<f64>() {
                         e.1.push(l);
                     }
                 }
-                let mut values: Vec<(f64, String, f64, f64)> = by
+                let mut values: Vec<(AxisCell, String, Option<f64>, Option<f64>)> = by
                     .into_iter()
                     .map(|((_, c), (x, l))| {
-                        let mean = l.iter().sum::<f64>() / l.len().max(1) as f64;
-                        let least = l.iter().copied().fold(f64::INFINITY, f64::min);
+                        let (least, mean, _) = spread(&l);
                         (x, c, mean, least)
                     })
                     .collect();
-                values.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                values.sort_by(|a, b| a.0.order(&b.0).then(a.1.cmp(&b.1)));
                 Some(AxisLimits {
                     path: a.clone(),
                     values,
@@ -335,6 +384,18 @@ impl LimitSummary {
             axes,
         }
     }
+}
+
+/// The least, mean and largest of `v`; `None` for none.
+fn spread(v: &[f64]) -> (Option<f64>, Option<f64>, Option<f64>) {
+    if v.is_empty() {
+        return (None, None, None);
+    }
+    (
+        Some(v.iter().copied().fold(f64::INFINITY, f64::min)),
+        Some(v.iter().sum::<f64>() / v.len() as f64),
+        Some(v.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+    )
 }
 
 impl fmt::Display for LimitSummary {
@@ -352,12 +413,12 @@ impl fmt::Display for LimitSummary {
         for c in &self.controllers {
             writeln!(
                 f,
-                "| {} | {} | {:.4} | {:.4} | {:.4} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
                 c.controller,
                 c.searches,
-                c.min,
-                c.mean,
-                c.max,
+                limit_cell(c.min),
+                limit_cell(c.mean),
+                limit_cell(c.max),
                 c.below_low,
                 c.beyond_high,
                 c.failed
@@ -371,7 +432,12 @@ impl fmt::Display for LimitSummary {
             )?;
             writeln!(f, "|---:|---|---:|---:|")?;
             for (v, c, mean, least) in &a.values {
-                writeln!(f, "| {v} | {c} | {mean:.4} | {least:.4} |")?;
+                writeln!(
+                    f,
+                    "| {v} | {c} | {} | {} |",
+                    limit_cell(*mean),
+                    limit_cell(*least)
+                )?;
             }
         }
         Ok(())

@@ -81,6 +81,12 @@ enum Mount {
     },
 }
 
+/// The fastest a body may move in the engine, m/s: Rapier clamps every body's linear speed
+/// to this after each solver substep, so a run that needs more does not reproduce it.
+pub fn max_linear_speed() -> f64 {
+    rapier3d_f64::prelude::IntegrationParameters::default().max_linear_velocity()
+}
+
 pub struct RapierPlant {
     model: Model,
     support: Support,
