@@ -33,7 +33,7 @@ spec:
           args:
             - >-
               DIR=/results/shard-$JOB_COMPLETION_INDEX;
-              RESUME=; [ -f $DIR/trials.csv ] && RESUME=--resume;
+              RESUME=; { [ -f $DIR/trials.csv ] || [ -f $DIR/sweep.json ]; } && RESUME=--resume;
               exec cubli sweep /opt/cubli/scenes/sweeps/mismatch-monte-carlo.ron
               --shard $JOB_COMPLETION_INDEX/20 --jobs 2 --out $DIR $RESUME
           resources:
