@@ -246,7 +246,8 @@ struct SweepArgs {
     /// Output folder (default runs/<sweep>-<UTC time>/).
     #[arg(long, value_name = "DIR", conflicts_with = "trial")]
     out: Option<PathBuf>,
-    /// Run every N-th trial from trial I only (I from 0 to N - 1: a job array's index).
+    /// Run shard I of N only (I from 0 to N - 1: a job array's index): whole cases, the same
+    /// number for each shard.
     #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg,
           conflicts_with = "trial")]
     shard: Option<cubli::experiment::sweep::run::Shard>,
@@ -577,7 +578,7 @@ fn run_sweep(args: SweepArgs) -> Result<(), Error> {
         Some(j) => j as usize,
         None => cores,
     };
-    let count = shard.trials(sweep.trials()).count() as u64;
+    let count = sweep.design().shard_len(shard);
     let per_trial = sweep.trial_seconds();
     let work = budget::Work::seconds_of(
         &format!(
@@ -617,8 +618,12 @@ fn run_sweep(args: SweepArgs) -> Result<(), Error> {
     for n in &ran.notes {
         note(&format!("--resume: trials.csv: {n}"));
     }
-    let summary = run::summarise(&out, &ran.manifest)?;
-    emit(&summary.to_string());
+    let t = &ran.timing;
+    say(&format!(
+        "ran {} trials in {:.1} s on {} jobs: {:.2} trials/s",
+        t.trials, t.seconds, t.jobs, t.trials_per_second
+    ));
+    emit(&ran.summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
     Ok(())
 }

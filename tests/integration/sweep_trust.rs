@@ -232,10 +232,11 @@ fn merge_refuses_rows_that_do_not_verify_naming_the_trial() {
     // A row of the other shard.
     let a_rows = rows(&a);
     let stray = a_rows.lines().nth(1).unwrap();
+    let number = stray.split(',').next().unwrap();
     std::fs::write(b.join("trials.csv"), format!("{good}{stray}\n")).unwrap();
     assert_bad_input(
         &cubli(&["merge", &s(&a), &s(&b), "--out", &m("m2")]),
-        &["trial 0 is not of its shard 1/2"],
+        &[&format!("trial {number} is not of its shard 1/2")],
     );
     // An edited header.
     std::fs::write(b.join("trials.csv"), good.replacen("seed", "Seed", 1)).unwrap();

@@ -63,6 +63,26 @@ fn results_are_the_same_whatever_the_jobs_and_the_shards() {
     assert_eq!(one.lines().count(), 1 + 2 * 3 * 2 * 2);
     assert_eq!(one, rows(&dir.join("two")));
     assert_eq!(one, rows(&dir.join("merged")));
+    // Any shard count merges to the same rows, more shards than cases included (some empty).
+    for n in [2, 5, 13] {
+        let mut merge: Vec<String> = vec!["merge".into()];
+        for i in 0..n {
+            let name = out(&format!("n{n}-{i}"));
+            sweep(&[
+                "sweep",
+                &file,
+                "--shard",
+                &format!("{i}/{n}"),
+                "--out",
+                &name,
+            ]);
+            merge.push(name);
+        }
+        merge.extend(["--out".into(), out(&format!("n{n}"))]);
+        let args: Vec<&str> = merge.iter().map(String::as_str).collect();
+        sweep(&args);
+        assert_eq!(one, rows(&dir.join(format!("n{n}"))), "{n} shards");
+    }
     assert!(
         summary.contains("| pid |") && summary.contains("95 % interval"),
         "{summary}"
@@ -208,6 +228,40 @@ fn the_slurm_script_shards_by_the_array_index() {
         .unwrap();
     assert!(o.status.success(), "{:?}", text(&o));
     assert_eq!(rows(&shards[1]), before);
+    // Submitted again alone (an array of one, index 4): the recorded array keeps it shard 1.
+    let o = Command::new("bash")
+        .arg(&script)
+        .arg(&file)
+        .arg(&results)
+        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
+        .env("SLURM_ARRAY_TASK_ID", "4")
+        .env("SLURM_ARRAY_TASK_MIN", "4")
+        .env("SLURM_ARRAY_TASK_MAX", "4")
+        .env("SLURM_ARRAY_TASK_COUNT", "1")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).1.contains("shard 1/3"), "{:?}", text(&o));
+    assert_eq!(rows(&shards[1]), before);
+    // An index outside the recorded array is refused.
+    let o = Command::new("bash")
+        .arg(&script)
+        .arg(&file)
+        .arg(&results)
+        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
+        .env("SLURM_ARRAY_TASK_ID", "9")
+        .env("SLURM_ARRAY_TASK_MIN", "9")
+        .env("SLURM_ARRAY_TASK_MAX", "9")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert!(
+        text(&o).1.contains("not in the array recorded"),
+        "{:?}",
+        text(&o)
+    );
 }
 
 #[test]

@@ -16,6 +16,7 @@ use std::sync::mpsc;
 
 use serde::{Deserialize, Serialize};
 
+pub use super::design::Shard;
 use super::{Sweep, Trial, rows};
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
@@ -25,45 +26,6 @@ use crate::record::lock::FolderLock;
 use crate::record::metrics::MetricsObserver;
 use crate::record::recovery::Recovery;
 use crate::sim::{self, Ending};
-
-/// Which part of the trials a process runs: every `count`-th trial from `index`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    pub index: u64,
-    pub count: u64,
-}
-
-impl Shard {
-    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
-
-    /// Parses `I/N` with 0 <= I < N.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let (i, n) = text
-            .split_once('/')
-            .ok_or_else(|| format!("expected I/N (such as 0/4), got {text:?}"))?;
-        let parse = |s: &str, what: &str| {
-            s.trim()
-                .parse::<i128>()
-                .map_err(|_| format!("{what} in {text:?} must be a whole number, got {s:?}"))
-        };
-        let (i, n) = (parse(i, "I")?, parse(n, "N")?);
-        if n < 1 || n > u64::MAX as i128 {
-            return Err(format!("N must be at least 1, got {n}"));
-        }
-        if i < 0 || i >= n {
-            return Err(format!("I must be within 0 to N - 1 = {}, got {i}", n - 1));
-        }
-        Ok(Shard {
-            index: i as u64,
-            count: n as u64,
-        })
-    }
-
-    /// The trials of this shard.
-    pub fn trials(&self, total: u64) -> impl Iterator<Item = u64> + '_ {
-        (self.index..total).step_by(self.count as usize)
-    }
-}
 
 /// What `sweep.json` says of the rows beside it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -306,15 +268,26 @@ pub struct SweepOptions {
 /// What a run of a sweep's shard did.
 pub struct Ran {
     pub manifest: Manifest,
+    /// The summary of every row in the folder (written, with the report, before the folder
+    /// is let go).
+    pub summary: super::summary::Summarised,
+    /// This folder's timing, its earlier runs included.
+    pub timing: TaskTiming,
     /// What the user should be told: rows dropped on resume and why, a repaired header.
     pub notes: Vec<String>,
 }
 
 /// The files a sweep or a merge writes in `dir` (every name it may write).
 pub fn outputs(dir: &Path, manifest: &Manifest) -> Vec<PathBuf> {
-    let mut names: Vec<String> = ["sweep.json", "trials.csv", "summary.json", "report.html"]
-        .map(String::from)
-        .to_vec();
+    let mut names: Vec<String> = [
+        "sweep.json",
+        "trials.csv",
+        "summary.json",
+        "report.html",
+        TIMING_FILE,
+    ]
+    .map(String::from)
+    .to_vec();
     names.push(crate::record::lock::LOCK_FILE.into());
     names.extend(super::report::picture_names(
         manifest.grid_axes.len(),
@@ -403,7 +376,7 @@ fn trusted_rows(
             .map_err(|_| "is not UTF-8 text".to_string())
             .and_then(|l| {
                 let index = rows::verify(sweep.design(), &manifest.hash, l)?;
-                if index % manifest.shard.count != manifest.shard.index {
+                if !sweep.design().in_shard(index, manifest.shard) {
                     return Err(format!(
                         "trial {index} is not of shard {}/{}",
                         manifest.shard.index, manifest.shard.count
@@ -450,7 +423,12 @@ fn write_rows(path: &Path, manifest: &Manifest, rows: &BTreeMap<u64, String>) ->
 
 /// Writes `summary.json`, the plots and `report.html` beside `trials.csv` in `dir` and returns
 /// the summary.
-pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summarised, Error> {
+pub fn summarise(
+    dir: &Path,
+    manifest: &Manifest,
+    tasks: &[TaskTiming],
+) -> Result<super::summary::Summarised, Error> {
+    let timing = Timing::of(tasks);
     let trials = dir.join("trials.csv");
     let rows = super::summary::Rows::read(&trials).map_err(|source| Error::WriteOutput {
         path: trials.clone(),
@@ -459,7 +437,7 @@ pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summ
     if let Some(path) = &manifest.limit_path {
         let limits =
             super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);
-        write_json(&dir.join("summary.json"), &limits)?;
+        write_json(&dir.join("summary.json"), &with_timing(&limits, &timing))?;
         let pictures = super::report::limit_plots(dir, manifest, &limits)?;
         super::report::html(
             dir,
@@ -472,7 +450,7 @@ pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summ
         return Ok(super::summary::Summarised::Limits(limits));
     }
     let summary = super::summary::SweepSummary::of(&manifest.sweep, &rows, &manifest.grid_axes);
-    write_json(&dir.join("summary.json"), &summary)?;
+    write_json(&dir.join("summary.json"), &with_timing(&summary, &timing))?;
     let pictures = super::report::plots(dir, manifest, &rows, &summary)?;
     super::report::html(
         dir,
@@ -484,6 +462,81 @@ pub fn summarise(dir: &Path, manifest: &Manifest) -> Result<super::summary::Summ
     )?;
     Ok(super::summary::Summarised::Survival(summary))
 }
+
+/// How long one process took over its trials (summed over its resumed runs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskTiming {
+    pub shard: Shard,
+    /// Trials (searches, for a limit sweep) this process ran, and the wall time they took, s.
+    pub trials: u64,
+    pub seconds: f64,
+    /// Trials run at once.
+    pub jobs: usize,
+    pub trials_per_second: f64,
+}
+
+impl TaskTiming {
+    fn add(&self, trials: u64, seconds: f64, jobs: usize) -> Self {
+        let (trials, seconds) = (self.trials + trials, self.seconds + seconds);
+        Self {
+            shard: self.shard,
+            trials,
+            seconds,
+            jobs,
+            trials_per_second: rate(trials, seconds),
+        }
+    }
+}
+
+fn rate(trials: u64, seconds: f64) -> f64 {
+    if seconds > 0.0 {
+        trials as f64 / seconds
+    } else {
+        0.0
+    }
+}
+
+/// The tasks' timings and their total: what `summary.json` says to size the next array.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    pub tasks: Vec<TaskTiming>,
+    pub trials: u64,
+    /// Summed over the tasks, s (their wall times, which may have overlapped).
+    pub task_seconds: f64,
+    /// Trials per second of one task, averaged over all trials.
+    pub trials_per_task_second: f64,
+}
+
+impl Timing {
+    fn of(tasks: &[TaskTiming]) -> Self {
+        let trials = tasks.iter().map(|t| t.trials).sum();
+        let task_seconds = tasks.iter().map(|t| t.seconds).sum();
+        Self {
+            tasks: tasks.to_vec(),
+            trials,
+            task_seconds,
+            trials_per_task_second: rate(trials, task_seconds),
+        }
+    }
+}
+
+/// `summary` as JSON with the timing beside its fields.
+fn with_timing<T: Serialize>(summary: &T, timing: &Timing) -> serde_json::Value {
+    let mut value = serde_json::to_value(summary).unwrap_or_default();
+    if let (serde_json::Value::Object(map), Ok(t)) = (&mut value, serde_json::to_value(timing)) {
+        map.insert("timing".into(), t);
+    }
+    value
+}
+
+/// The timing a folder's earlier runs left, if it is readable.
+fn read_timing(dir: &Path) -> Option<TaskTiming> {
+    let text = crate::input::read_text(&dir.join(TIMING_FILE), crate::input::TEXT_LIMIT).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// A shard folder's timing file.
+const TIMING_FILE: &str = "timing.json";
 
 /// Writes `value` as JSON to `path`, whole or not at all.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
@@ -573,9 +626,9 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Ran, Error> {
         write_json(&manifest_path, &manifest)?;
     }
     write_rows(&trials_path, &manifest, &kept)?;
-    let todo: Vec<u64> = options
-        .shard
-        .trials(sweep.trials())
+    let todo: Vec<u64> = sweep
+        .design()
+        .shard_trials(options.shard)
         .filter(|i| !kept.contains_key(i))
         .collect();
     let mut file = std::fs::OpenOptions::new()
@@ -599,6 +652,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Ran, Error> {
         .build()
         .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
     let (send, receive) = mpsc::channel::<(usize, String, bool)>();
+    let started = std::time::Instant::now();
     let written = std::thread::scope(|scope| -> std::io::Result<()> {
         let todo = &todo;
         scope.spawn(move || {
@@ -649,6 +703,7 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Ran, Error> {
         path: trials_path.clone(),
         source,
     })?;
+    let seconds = started.elapsed().as_secs_f64();
     // Trials run again after kept rows of later trials: put every row back in trial order.
     if let (Some(first), Some((last, _))) = (todo.first(), kept.last_key_value())
         && first < last
@@ -656,7 +711,24 @@ pub fn run(sweep: &Sweep, options: &SweepOptions) -> Result<Ran, Error> {
         let (all, _) = trusted_rows(sweep, &manifest, &trials_path)?;
         write_rows(&trials_path, &manifest, &all)?;
     }
-    Ok(Ran { manifest, notes })
+    let earlier = read_timing(out)
+        .filter(|t| t.shard == options.shard)
+        .unwrap_or(TaskTiming {
+            shard: options.shard,
+            trials: 0,
+            seconds: 0.0,
+            jobs: options.jobs,
+            trials_per_second: 0.0,
+        });
+    let timing = earlier.add(total, seconds, options.jobs);
+    write_json(&out.join(TIMING_FILE), &timing)?;
+    let summary = summarise(out, &manifest, std::slice::from_ref(&timing))?;
+    Ok(Ran {
+        manifest,
+        notes,
+        summary,
+        timing,
+    })
 }
 
 /// Joins the shards in `dirs` into `out`. Each shard's rows are verified against the sweep
@@ -671,6 +743,7 @@ pub fn merge(
     let mut manifest: Option<Manifest> = None;
     let mut rows: BTreeMap<u64, (String, PathBuf)> = BTreeMap::new();
     let mut inputs = Vec::new();
+    let mut timings = Vec::new();
     let mut locks = Vec::new();
     for dir in dirs {
         locks.push(FolderLock::shared(dir).map_err(|e| usage(format!("{}: {e}", dir.display())))?);
@@ -711,6 +784,8 @@ pub fn merge(
         let text = read("trials.csv")?;
         inputs.push(dir.join("sweep.json"));
         inputs.push(dir.join("trials.csv"));
+        inputs.push(dir.join(TIMING_FILE));
+        timings.extend(read_timing(dir));
         if !text.is_empty() && !text.ends_with('\n') {
             return Err(bad(
                 "trials.csv ends in a cut-off row; --resume that shard first".into(),
@@ -729,7 +804,7 @@ pub fn merge(
                     "{why}; refusing to merge it (--resume the shard to run it again)"
                 ))
             })?;
-            if index % m.shard.count != m.shard.index {
+            if !design.in_shard(index, m.shard) {
                 return Err(at(format!(
                     "trial {index} is not of its shard {}/{}",
                     m.shard.index, m.shard.count
@@ -773,7 +848,7 @@ pub fn merge(
     }
     write_whole(&trials, &text)?;
     write_json(&out.join("sweep.json"), &manifest)?;
-    let summary = summarise(out, &manifest)?;
+    let summary = summarise(out, &manifest, &timings)?;
     drop(locks);
     Ok((manifest, summary))
 }
