@@ -7,8 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::control::{ControllerSpec, Defuzz};
+use crate::control::{ControllerKind, ControllerSpec, Defuzz};
 use crate::error::Error;
+use crate::experiment::RecordingRequest;
 use crate::plant::PlantKind;
 use crate::scene::Scene;
 
@@ -222,6 +223,87 @@ impl Work {
         Ok((self.seconds > NOTE_SECONDS)
             .then(|| format!("this will take about {}", duration_text(self.seconds))))
     }
+}
+
+/// The disk and time of a Rerun recording of `rows` rows, if one is asked.
+pub fn recording(request: Option<&RecordingRequest>, rows: u64) -> Work {
+    match request {
+        Some(r) => Work::default().recording(&r.save, rows.div_ceil(r.log_every)),
+        None => Work::default(),
+    }
+}
+
+/// `run`: the scene on `plant` under `spec`, a ghost plant driven by the same volts, the CSV
+/// and the recording.
+pub fn single_run(
+    scene: &Scene,
+    plant: PlantKind,
+    spec: &ControllerSpec,
+    ghost: Option<PlantKind>,
+    csv: Option<&Path>,
+    record: Option<&RecordingRequest>,
+) -> Work {
+    let rows = scene.steps() + 1;
+    let mut work = Work::runs(scene, plant, spec, 1);
+    if let Some(g) = ghost {
+        work = work.and(Work::runs(scene, g, &ControllerSpec::default(), 1));
+    }
+    if let Some(path) = csv {
+        work = work.writing("the CSV", path, csv_bytes(rows));
+    }
+    work.and(recording(record, rows))
+}
+
+/// `crosscheck`: the scene on every plant, their trajectories held for the comparison, the
+/// side-by-side CSV and the recording.
+pub fn crosscheck(
+    scene: &Scene,
+    spec: &ControllerSpec,
+    csv: Option<&Path>,
+    record: Option<&RecordingRequest>,
+) -> Work {
+    let rows = scene.steps() + 1;
+    let mut work = PlantKind::ALL
+        .iter()
+        .map(|k| Work::runs(scene, *k, spec, 1))
+        .fold(Work::default(), Work::and)
+        .holding(
+            "the three trajectories",
+            3 * rows * std::mem::size_of::<crate::sim::StepRecord>() as u64,
+        );
+    if let Some(path) = csv {
+        work = work.writing("the CSV", path, csv_bytes(rows) * 3);
+    }
+    work.and(recording(record, rows))
+}
+
+/// `bench`: two runs of the scene, one recorded to a temporary file.
+pub fn bench(scene: &Scene) -> Work {
+    Work::runs(scene, scene.spec.plant, &scene.controller_spec(None), 2)
+        .recording(&std::env::temp_dir().join("bench.rrd"), scene.steps() + 1)
+}
+
+/// `compare`: one run per controller.
+pub fn compare(scene: &Scene, plant: PlantKind, controllers: &[ControllerKind]) -> Work {
+    controllers
+        .iter()
+        .map(|k| Work::runs(scene, plant, &scene.controller_spec(Some(*k)), 1))
+        .fold(Work::default(), Work::and)
+}
+
+/// A sweep's `trials`, each taking at most `per_trial` s, on `jobs` cores.
+pub fn sweep(trials: u64, per_trial: f64, jobs: usize) -> Work {
+    Work::seconds_of(
+        &format!(
+            "{trials} trials of up to {} each on {jobs} cores",
+            duration_text(per_trial)
+        ),
+        per_trial * trials as f64 / jobs as f64,
+    )
+    .advising(
+        "Cut the axes' values or `samples`, shorten `duration`, enlarge `dt`, or spread the \
+         trials over a job array (--shard I/N)",
+    )
 }
 
 /// Free bytes on the file system of `folder`, if it can be asked.

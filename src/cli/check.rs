@@ -1,0 +1,30 @@
+//! `cubli check`: validate a scene and print it with every parameter resolved.
+
+use std::path::PathBuf;
+
+use cubli::error::Error;
+use cubli::scene;
+
+use super::common::{emit, load};
+
+// The doc comment of the command is on its `Command` variant, where clap reads it.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+    pub scene: Option<PathBuf>,
+}
+
+/// Runs the command.
+pub fn run(args: CheckArgs) -> Result<(), Error> {
+    let CheckArgs { scene } = args;
+    let scene = load(scene.as_deref())?;
+    // The plant and every controller the scene names must be buildable.
+    cubli::plant::build(scene.spec.plant, &scene.plant_config())?;
+    for spec in std::iter::once(&scene.spec.controller).chain(&scene.spec.alternatives) {
+        scene.build_controller(spec)?;
+    }
+    emit(&format!("# {} is valid; resolved:\n", scene.source));
+    let text = scene::to_ron(&scene.spec);
+    emit(&format!("{text}\n"));
+    Ok(())
+}

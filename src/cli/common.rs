@@ -1,0 +1,305 @@
+//! What the commands share: flag groups, value parsers, the scene loader, the work admission
+//! and the few lines every command writes.
+
+use std::path::{Path, PathBuf};
+
+use clap::ValueEnum;
+
+use cubli::control::ControllerKind;
+use cubli::error::Error;
+use cubli::experiment::{self, RecordingRequest, budget};
+use cubli::plant::PlantKind;
+use cubli::record::file::Naming;
+use cubli::record::viewer::{DEFAULT_URL, Live};
+use cubli::scene;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum PlantArg {
+    /// The cube and its wheels as a rapier3d-f64 multibody.
+    Rapier,
+    /// The exact rigid-body equations, RK4.
+    Exact,
+    /// The paper's Lagrangian model (eq. 11, corrected), RK4.
+    Paper,
+}
+
+impl From<PlantArg> for PlantKind {
+    fn from(p: PlantArg) -> Self {
+        match p {
+            PlantArg::Rapier => PlantKind::Rapier,
+            PlantArg::Exact => PlantKind::Exact,
+            PlantArg::Paper => PlantKind::Paper,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ControllerArg {
+    /// The paper's fuzzy self-tuning PID.
+    FuzzyPid,
+    /// A PID per attitude axis.
+    Pid,
+    /// Discrete LQR on the linearised exact model, with wheel-speed feedback.
+    Lqr,
+    /// The scene's open-loop voltages.
+    OpenLoop,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::FuzzyPid => ControllerKind::FuzzyPid,
+            ControllerArg::Pid => ControllerKind::Pid,
+            ControllerArg::Lqr => ControllerKind::Lqr,
+            ControllerArg::OpenLoop => ControllerKind::OpenLoop,
+        }
+    }
+}
+
+/// Where the Rerun recording goes. By default every run is recorded to
+/// runs/<scene>-<UTC time>.rrd; `rerun FILE` opens it.
+#[derive(clap::Args)]
+pub struct RerunArgs {
+    /// Write the recording here instead of runs/<scene>-<UTC time>.rrd.
+    #[arg(long, value_name = "FILE")]
+    pub save: Option<PathBuf>,
+    /// Start a Rerun viewer (`rerun` on PATH) and stream the run to it as well.
+    #[arg(long, conflicts_with = "connect")]
+    pub spawn: bool,
+    /// Stream to a Rerun viewer already running (default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_URL,
+          value_parser = viewer_url)]
+    pub connect: Option<String>,
+    /// Record nothing.
+    #[arg(long, conflicts_with_all = ["save", "spawn", "connect"])]
+    pub no_rerun: bool,
+    /// Record every N-th step only.
+    #[arg(long, value_name = "N", default_value_t = 1, allow_negative_numbers = true,
+          value_parser = at_least_one)]
+    pub log_every: u64,
+}
+
+impl RerunArgs {
+    /// The recording request, or `None` with --no-rerun. The default folder runs/ is created.
+    pub fn request(
+        &self,
+        scene_name: &str,
+        suffix: &str,
+    ) -> Result<Option<RecordingRequest>, Error> {
+        if self.no_rerun {
+            return Ok(None);
+        }
+        let (save, naming) = match &self.save {
+            Some(p) => (p.clone(), Naming::Replace),
+            None => {
+                let dir = PathBuf::from("runs");
+                std::fs::create_dir_all(&dir).map_err(|source| Error::CreateOutput {
+                    path: dir.clone(),
+                    source,
+                })?;
+                let stem = format!("{scene_name}{suffix}-{}", experiment::utc_stamp());
+                (dir.join(format!("{stem}.rrd")), Naming::Fresh)
+            }
+        };
+        let live = if self.spawn {
+            Live::Spawn
+        } else if let Some(url) = &self.connect {
+            Live::Connect(url.clone())
+        } else {
+            Live::None
+        };
+        Ok(Some(RecordingRequest {
+            save,
+            naming,
+            live,
+            log_every: self.log_every,
+            ghost: None,
+            realtime: false,
+        }))
+    }
+
+    /// The --save option as an output to check, when given.
+    pub fn output(&self) -> Option<(&'static str, &Path)> {
+        self.save.as_deref().map(|p| ("--save", p))
+    }
+}
+
+/// A whole number of at least 1 (a count of steps).
+pub fn at_least_one(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if n >= 1 && n <= u64::MAX as i128 => Ok(n as u64),
+        Ok(n) if n < 1 => Err(format!("must be at least 1, got {n}")),
+        Ok(n) => Err(format!("must be at most {}, got {n}", u64::MAX)),
+        Err(_) => Err(format!("must be a whole number of at least 1, got {s:?}")),
+    }
+}
+
+/// A whole number from 0 to 2^64 - 1.
+pub fn whole_number(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if (0..=u64::MAX as i128).contains(&n) => Ok(n as u64),
+        Ok(n) if n < 0 => Err(format!("must not be negative, got {n}")),
+        Ok(n) => Err(format!("must be at most {}, got {n}", u64::MAX)),
+        Err(_) => Err(format!("must be a whole number, got {s:?}")),
+    }
+}
+
+/// A whole number of at least 2 (a budget of runs).
+pub fn at_least_two(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if n >= 2 && n <= usize::MAX as i128 => Ok(n as usize),
+        Ok(n) => Err(format!("must be at least 2 runs, got {n}")),
+        Err(_) => Err(format!("must be a whole number of at least 2, got {s:?}")),
+    }
+}
+
+/// A finite positive number.
+pub fn positive_number(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!("must be a finite number above 0, got {x}")),
+        Err(_) => Err(format!("must be a number above 0, got {s:?}")),
+    }
+}
+
+/// `T,FORCE_N,DURATION_S[,AZIMUTH_DEG]`: a horizontal push at the top vertex.
+pub fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if !(3..=4).contains(&parts.len()) {
+        return Err(format!(
+            "expected T,FORCE_N,DURATION_S[,AZIMUTH_DEG] (3 or 4 numbers), got {s:?}"
+        ));
+    }
+    let mut v = [0.0; 4];
+    for (k, (p, name)) in parts
+        .iter()
+        .zip(["T", "FORCE_N", "DURATION_S", "AZIMUTH_DEG"])
+        .enumerate()
+    {
+        v[k] = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{name} must be a finite number, got {p:?}"))?;
+    }
+    if v[0] < 0.0 {
+        return Err(format!("T must not be negative, got {}", v[0]));
+    }
+    if v[2] <= 0.0 {
+        return Err(format!("DURATION_S must be above 0, got {}", v[2]));
+    }
+    Ok(cubli::sim::disturbance::horizontal_push(
+        v[0], v[1], v[2], v[3],
+    ))
+}
+
+/// `I/N`: a shard of a sweep.
+pub fn shard_arg(s: &str) -> Result<cubli::experiment::sweep::run::Shard, String> {
+    cubli::experiment::sweep::run::Shard::parse(s)
+}
+
+/// A viewer URL with a host and port.
+pub fn viewer_url(s: &str) -> Result<String, String> {
+    cubli::record::viewer::sinks::viewer_address(s).map(|_| s.to_string())
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum SurfaceOutput {
+    Kp,
+    Ki,
+    Kd,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum DefuzzArg {
+    Centroid,
+    Sampled,
+    WeightedAverage,
+}
+
+/// Work that would take long or write much.
+#[derive(clap::Args)]
+pub struct LargeArgs {
+    /// Go ahead with work estimated to take over 30 minutes, to write over 10 GB or to hold
+    /// over 8 GB in memory (refused otherwise, with the estimate).
+    #[arg(long)]
+    pub allow_large: bool,
+}
+
+/// Writes to standard output; a closed pipe (e.g. `| head`) ends the output quietly.
+pub fn emit(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if out
+        .write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .is_err()
+    {
+        std::process::exit(0);
+    }
+}
+
+/// One line of the summary for a disturbance: whether the run reached it, and which of the
+/// two recovery criteria it met.
+pub fn disturbance_line(d: &cubli::record::recovery::DisturbanceOutcome) -> String {
+    let head = format!("disturbance:    {} at {:.3} s: ", d.label, d.start_s);
+    if !d.reached {
+        return format!("{head}not reached: the run had ended (the cube had fallen) before it\n");
+    }
+    let band = |t: Option<f64>, what: &str| match t {
+        Some(t) => format!("back within {what} after {t:.3} s"),
+        None => format!("never back within {what} to stay"),
+    };
+    let verdict = if d.recovered {
+        "recovered (within 0.5 deg at the end)"
+    } else {
+        "not recovered (not within 0.5 deg at the end)"
+    };
+    format!(
+        "{head}{verdict}; {}, {}; peak error {:.3} deg, tilt {:.3} deg, wheel {:.1} rad/s, \
+         current {:.2} A\n",
+        band(d.recovery_time_0_5deg_s, "0.5 deg"),
+        band(d.recovery_time_s, "2 % of its peak"),
+        d.peak_error_deg,
+        d.peak_tilt_deg,
+        d.peak_wheel_speed_rad_s,
+        d.peak_current_a
+    )
+}
+
+/// Writes a line to standard error; a closed stderr (`2>&1 | head`) is not a reason to fail.
+pub fn say(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{text}");
+}
+
+pub fn note(text: &str) {
+    say(&format!("note: {text}"));
+}
+
+/// Reads the scene (or the embedded default) and prints its warnings.
+pub fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
+    load_for(path, None)
+}
+
+/// [`load`] with the duration (s) the command line gives instead of the scene's.
+pub fn load_for(path: Option<&Path>, duration: Option<f64>) -> Result<scene::Scene, Error> {
+    let scene = scene::load_with_duration(path, duration)?;
+    for w in &scene.warnings {
+        say(&format!("warning: {w}"));
+    }
+    Ok(scene)
+}
+
+/// Refuses the work up front when it is too large (unless allowed), else notes a long one.
+pub fn admit(work: &budget::Work, large: &LargeArgs) -> Result<(), Error> {
+    if let Some(text) = work.admit(large.allow_large)? {
+        note(&text);
+    }
+    Ok(())
+}
+
+/// The cores this process may use.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}

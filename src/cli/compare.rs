@@ -1,0 +1,52 @@
+//! `cubli compare`: one run of a scene per controller, and a markdown table of measures for
+//! each (settling, overshoot, steady-state error, IAE, ITAE, wheel speeds, voltage, energy).
+
+use std::path::PathBuf;
+
+use cubli::control::ControllerKind;
+use cubli::error::Error;
+use cubli::experiment::{budget, compare};
+
+use super::common::{ControllerArg, LargeArgs, PlantArg, admit, emit, load};
+
+// The doc comment of the command is on its `Command` variant, where clap reads it.
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+    pub scene: Option<PathBuf>,
+    /// Controllers to compare, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_values = ["fuzzy-pid", "pid", "lqr"])]
+    pub controllers: Vec<ControllerArg>,
+    /// Plant to use instead of the scene's own.
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantArg>,
+    #[command(flatten)]
+    pub large: LargeArgs,
+}
+
+/// Runs the command.
+pub fn run(args: CompareArgs) -> Result<(), Error> {
+    let CompareArgs {
+        scene,
+        controllers,
+        plant,
+        large,
+    } = args;
+    let scene = load(scene.as_deref())?;
+    let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+    let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
+    let work = budget::compare(&scene, kind, &kinds);
+    admit(&work, &large)?;
+    let results = compare::compare(&scene, kind, &kinds)?;
+    let mut text = format!("# {} on the {} plant\n\n", scene.source, kind.name());
+    text += &compare::Overview(&results).to_string();
+    for r in &results {
+        text += "\n";
+        text += &compare::Table(r).to_string();
+    }
+    emit(&text);
+    match results.iter().find_map(|r| r.non_finite()) {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}

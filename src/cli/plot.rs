@@ -1,0 +1,36 @@
+//! `cubli plot`: the paper's figures from run CSVs (`run --csv`): each run's attitude and wheel
+//! speeds against time, and with several runs their tilts together.
+
+use std::path::{Path, PathBuf};
+
+use cubli::error::Error;
+use cubli::record::file;
+
+use super::common::emit;
+
+// The doc comment of the command is on its `Command` variant, where clap reads it.
+#[derive(clap::Args)]
+pub struct PlotArgs {
+    /// Trajectory CSVs.
+    #[arg(required = true)]
+    pub csvs: Vec<PathBuf>,
+    /// Folder for the PNGs.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// Runs the command.
+pub fn run(args: PlotArgs) -> Result<(), Error> {
+    let PlotArgs { csvs, out } = args;
+    std::fs::create_dir_all(&out).map_err(|source| Error::CreateOutput {
+        path: out.clone(),
+        source,
+    })?;
+    let outputs = cubli::experiment::plot_runs::outputs(&csvs, &out);
+    let named: Vec<(&str, &Path)> = outputs.iter().map(|p| ("--out", p.as_path())).collect();
+    file::check_outputs(&csvs, &named)?;
+    for p in cubli::experiment::plot_runs::plot(&csvs, &out)? {
+        emit(&format!("figure: {}\n", p.display()));
+    }
+    Ok(())
+}

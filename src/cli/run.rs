@@ -1,0 +1,154 @@
+//! `cubli run`: run a scene and print a summary (final attitude, largest tilt, floor contact).
+
+use std::path::{Path, PathBuf};
+
+use cubli::error::Error;
+use cubli::experiment::{self, RunRequest, budget};
+use cubli::record::file;
+
+use super::common::{
+    ControllerArg, LargeArgs, PlantArg, RerunArgs, admit, disturbance_line, emit, load_for, note,
+    push_arg,
+};
+
+// The doc comment of the command is on its `Command` variant, where clap reads it.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
+    pub scene: Option<PathBuf>,
+    /// Plant to use instead of the scene's own.
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantArg>,
+    /// Simulated time in seconds instead of the scene's own.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Controller to use instead of the scene's own (settings from the scene if it has
+    /// them, else the built-in tuned defaults).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// Write the trajectory, one row per step, to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
+    /// Also run this plant with the same voltages and draw it as a translucent ghost.
+    #[arg(long, value_enum, value_name = "PLANT")]
+    pub ghost: Option<PlantArg>,
+    /// Pace the run to the wall clock (for watching it live).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Push the cube: a horizontal force of FORCE_N newtons fixed in the world at
+    /// AZIMUTH_DEG from world x towards world y (default 0), at the top vertex, on the
+    /// steps that start in [T, T + DURATION_S). Repeatable.
+    #[arg(long, value_name = "T,FORCE_N,DURATION_S[,AZIMUTH_DEG]", value_parser = push_arg,
+          allow_hyphen_values = true)]
+    pub push: Vec<cubli::sim::DisturbanceSpec>,
+    /// Print the summary as one JSON object on standard output, and nothing else there.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub large: LargeArgs,
+}
+
+/// Runs the command.
+pub fn run(args: RunArgs) -> Result<(), Error> {
+    let RunArgs {
+        scene,
+        plant,
+        duration,
+        controller,
+        csv,
+        rerun,
+        ghost,
+        realtime,
+        push,
+        json,
+        large,
+    } = args;
+    let scene = load_for(scene.as_deref(), duration)?;
+    if let Some(p) = push.iter().find(|p| p.start() >= scene.spec.duration) {
+        return Err(Error::Usage(format!(
+            "--push starts at {} s, at or after the end of the run ({} s)",
+            p.start(),
+            scene.spec.duration
+        )));
+    }
+    let outputs: Vec<(&str, &Path)> = csv
+        .iter()
+        .map(|p| ("--csv", p.as_path()))
+        .chain(rerun.output())
+        .collect();
+    file::check_outputs(&scene.files, &outputs)?;
+    if rerun.no_rerun && ghost.is_some() {
+        note("--ghost is ignored with --no-rerun: the ghost is drawn only in the recording");
+    }
+    if rerun.no_rerun && realtime {
+        note("--realtime is ignored with --no-rerun: it paces the recording's live view");
+    }
+    let mut recording = rerun.request(&scene.name(), "")?;
+    if let Some(r) = recording.as_mut() {
+        r.ghost = ghost.map(Into::into);
+        r.realtime = realtime;
+    }
+    let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+    let spec = scene.controller_spec(controller.map(Into::into));
+    let work = budget::single_run(
+        &scene,
+        kind,
+        &spec,
+        ghost.map(Into::into),
+        csv.as_deref(),
+        recording.as_ref(),
+    );
+    admit(&work, &large)?;
+    let request = RunRequest {
+        plant: Some(kind),
+        duration: None,
+        controller: controller.map(Into::into),
+        csv: csv.clone(),
+        recording,
+        disturbances: push,
+    };
+    let controller_text = if spec == cubli::control::ControllerSpec::default() {
+        "no controller (open loop at 0 V)".to_string()
+    } else {
+        spec.kind().name().to_string()
+    };
+    if !json {
+        emit(&format!(
+            "scene {} on the {} plant under {controller_text}\n",
+            scene.source,
+            kind.name(),
+        ));
+    }
+    let report = experiment::run_scene(&scene, &request)?;
+    for n in &report.notices {
+        note(n);
+    }
+    if json {
+        emit(&report.to_json(&scene, kind, spec.kind(), csv.as_deref()));
+        emit("\n");
+    } else {
+        emit(&report.summary.to_string());
+        emit(&format!("goal:           {}\n", report.verdict.reason));
+        for d in &report.disturbances {
+            emit(&disturbance_line(d));
+        }
+        if let Some(path) = &csv {
+            emit(&format!("trajectory:     {}\n", path.display()));
+        }
+        if let Some(path) = &report.recording {
+            emit(&format!("recording:      {}\n", path.display()));
+            if path.is_file() {
+                emit(&format!("open it with:   rerun {}\n", path.display()));
+            }
+        }
+    }
+    if let Some(e) = report.non_finite {
+        return Err(e);
+    }
+    match report.recording_failure {
+        Some(why) => Err(Error::Recording(why)),
+        None => Ok(()),
+    }
+}
