@@ -18,7 +18,7 @@ fn scene() -> scene::Scene {
 
 fn control(c: &mut Criterion) {
     let scene = scene();
-    let mut state = scene.initial;
+    let mut state = *scene.initial();
     for kind in ControllerKind::FEEDBACK {
         let mut ctrl = scene
             .build_controller(&scene.controller_spec(Some(kind)))
@@ -85,12 +85,11 @@ fn supports(c: &mut Criterion) {
         ("edge hinge", "scenes/edge-balance.ron"),
         ("floor", "scenes/floor-fall.ron"),
     ] {
-        let mut scene = scene::load(std::path::Path::new(file)).expect("the shipped scene loads");
-        if name == "edge hinge" {
-            scene.spec.support = cubli::model::Support::Edge(cubli::model::Wheel::A);
-        }
+        let scene = scene::load(std::path::Path::new(file)).expect("the shipped scene loads");
         let mut config = scene.plant_config();
-        config.support = scene.spec.support;
+        if name == "edge hinge" {
+            config.support = cubli::model::Support::Edge(cubli::model::Wheel::A);
+        }
         let mut p = plant::build(PlantKind::Rapier, &config).expect("the plant builds");
         let v = Vector3::new(0.5, -0.5, 0.2);
         c.bench_function(&format!("rapier plant step on the {name} (dt 1 ms)"), |b| {
@@ -105,17 +104,18 @@ fn sensing(c: &mut Criterion) {
     for name in ["complementary", "mahony", "multi-accel"] {
         let path = format!("scenes/sensing-{name}.ron");
         let scene = scene::load(std::path::Path::new(&path)).expect("the shipped scene loads");
-        let spec = scene.spec.sensors.clone().expect("a sensing scene");
-        let mut chain = cubli::sensing::Sensing::new(&spec, &scene.model, 1e-3, 1, &scene.initial);
-        let mut state = scene.initial;
+        let spec = scene.spec().sensors.clone().expect("a sensing scene");
+        let mut chain =
+            cubli::sensing::Sensing::new(&spec, scene.model(), 1e-3, 1, scene.initial());
+        let mut state = *scene.initial();
         let mut k = 0u64;
         let mut perfect = spec.clone();
         for imu in &mut perfect.imus {
             imu.part = None;
         }
         let mut bare =
-            cubli::sensing::Sensing::new(&perfect, &scene.model, 1e-3, 1, &scene.initial);
-        let mut s2 = scene.initial;
+            cubli::sensing::Sensing::new(&perfect, scene.model(), 1e-3, 1, scene.initial());
+        let mut s2 = *scene.initial();
         c.bench_function(&format!("sensing step, {name}, perfect IMUs"), |b| {
             b.iter(|| {
                 s2.wheel_angle.x += 0.05;

@@ -19,12 +19,12 @@ pub fn run(args: CheckArgs) -> Result<(), Error> {
     let CheckArgs { scene } = args;
     let scene = load(scene.as_deref())?;
     // The plant and every controller the scene names must be buildable.
-    cubli::plant::build(scene.spec.plant, &scene.plant_config())?;
-    for spec in std::iter::once(&scene.spec.controller).chain(&scene.spec.alternatives) {
+    cubli::plant::build(scene.spec().plant, &scene.plant_config())?;
+    for spec in std::iter::once(&scene.spec().controller).chain(&scene.spec().alternatives) {
         scene.build_controller(spec)?;
     }
-    emit(&format!("# {} is valid; resolved:\n", scene.source));
-    let text = scene::to_ron(&scene.spec);
+    emit(&format!("# {} is valid; resolved:\n", scene.source()));
+    let text = scene::to_ron(&scene.spec());
     emit(&format!("{text}\n"));
     Ok(())
 }

@@ -285,7 +285,7 @@ pub fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
 /// [`load`] with the duration (s) the command line gives instead of the scene's.
 pub fn load_for(path: Option<&Path>, duration: Option<f64>) -> Result<scene::Scene, Error> {
     let scene = scene::load_with_duration(path, duration)?;
-    for w in &scene.warnings {
+    for w in scene.warnings() {
         say(&format!("warning: {w}"));
     }
     Ok(scene)

@@ -33,12 +33,12 @@ pub fn run(args: CompareArgs) -> Result<(), Error> {
         large,
     } = args;
     let scene = load(scene.as_deref())?;
-    let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+    let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
     let work = budget::compare(&scene, kind, &kinds);
     admit(&work, &large)?;
     let results = compare::compare(&scene, kind, &kinds)?;
-    let mut text = format!("# {} on the {} plant\n\n", scene.source, kind.name());
+    let mut text = format!("# {} on the {} plant\n\n", scene.source(), kind.name());
     text += &compare::Overview(&results).to_string();
     for r in &results {
         text += "\n";

@@ -46,7 +46,7 @@ pub fn run(args: CrosscheckArgs) -> Result<(), Error> {
         .map(|p| ("--csv", p.as_path()))
         .chain(rerun.output())
         .collect();
-    file::check_outputs(&scene.files, &outputs)?;
+    file::check_outputs(scene.files(), &outputs)?;
     let spec = scene.controller_spec(None);
     let recording = rerun.request(&scene.name(), "-crosscheck")?;
     admit(
@@ -67,7 +67,7 @@ pub fn run(args: CrosscheckArgs) -> Result<(), Error> {
     } else {
         experiment::Drive::Replay
     };
-    emit(&format!("# crosscheck of {}\n\n", scene.source));
+    emit(&format!("# crosscheck of {}\n\n", scene.source()));
     let check = experiment::crosscheck(&scene, !through_floor, drive)?;
     emit(&check.to_string());
     if let Some(path) = &csv {

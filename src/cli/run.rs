@@ -66,11 +66,11 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         large,
     } = args;
     let scene = load_for(scene.as_deref(), duration)?;
-    if let Some(p) = push.iter().find(|p| p.start() >= scene.spec.duration) {
+    if let Some(p) = push.iter().find(|p| p.start() >= scene.spec().duration) {
         return Err(Error::Usage(format!(
             "--push starts at {} s, at or after the end of the run ({} s)",
             p.start(),
-            scene.spec.duration
+            scene.spec().duration
         )));
     }
     let outputs: Vec<(&str, &Path)> = csv
@@ -78,7 +78,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         .map(|p| ("--csv", p.as_path()))
         .chain(rerun.output())
         .collect();
-    file::check_outputs(&scene.files, &outputs)?;
+    file::check_outputs(scene.files(), &outputs)?;
     if rerun.no_rerun && ghost.is_some() {
         note("--ghost is ignored with --no-rerun: the ghost is drawn only in the recording");
     }
@@ -90,7 +90,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         r.ghost = ghost.map(Into::into);
         r.realtime = realtime;
     }
-    let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+    let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let spec = scene.controller_spec(controller.map(Into::into));
     let work = budget::single_run(
         &scene,
@@ -117,7 +117,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     if !json {
         emit(&format!(
             "scene {} on the {} plant under {controller_text}\n",
-            scene.source,
+            scene.source(),
             kind.name(),
         ));
     }

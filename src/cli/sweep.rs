@@ -51,7 +51,7 @@ pub struct SweepArgs {
 pub fn run(args: SweepArgs) -> Result<(), Error> {
     use cubli::experiment::sweep::{Sweep, run};
     let sweep = Sweep::load(&args.sweep)?;
-    for w in &sweep.base.warnings {
+    for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
     }
     if let Some(index) = args.trial {

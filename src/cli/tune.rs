@@ -43,7 +43,7 @@ pub fn run(args: TuneArgs) -> Result<(), Error> {
         large,
     } = args;
     let scene = load(scene.as_deref())?;
-    let kind = plant.map(Into::into).unwrap_or(scene.spec.plant);
+    let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let spec = scene.controller_spec(Some(controller.into()));
     admit(
         &budget::Work::runs(&scene, kind, &spec, runs as u64 + 1),
@@ -72,7 +72,7 @@ pub fn run(args: TuneArgs) -> Result<(), Error> {
     emit(&format!(
         "# tuned {} on {} ({} plant): cost {:.5} from {:.5} in {} runs\n\n{best}\n\n{}",
         ControllerKind::from(controller).name(),
-        scene.source,
+        scene.source(),
         kind.name(),
         result.cost,
         result.initial_cost,

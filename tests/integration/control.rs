@@ -280,7 +280,7 @@ fn control_updates_do_not_allocate() {
         let mut c: Box<dyn Controller> = scene
             .build_controller(&scene.controller_spec(Some(kind)))
             .unwrap();
-        let mut s = scene.initial;
+        let mut s = *scene.initial();
         c.update(&s, 1e-3);
         let before = crate::alloc_count::allocations();
         for k in 0..1000 {

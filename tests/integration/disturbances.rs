@@ -514,7 +514,13 @@ fn random_pushes_follow_the_seed_and_the_rate() {
         let s = scene_text(&format!(
             "(\n  duration: 100.0,\n  seed: {seed},\n  disturbances: [RandomPushes(start: 0.0, rate: 2.0, force: (1.0, 3.0), duration: (0.05, 0.1))],\n)"
         ));
-        sim::Disturbances::new(&s.spec.disturbances, &model, s.spec.seed, s.spec.duration).events
+        sim::Disturbances::new(
+            &s.spec().disturbances,
+            &model,
+            s.spec().seed,
+            s.spec().duration,
+        )
+        .events
     };
     let a = spec(4);
     assert_eq!(a, spec(4));
@@ -592,7 +598,7 @@ fn a_seized_wheel_stops_at_once_and_hands_its_momentum_to_the_cube() {
     let scene = scene_text(
         "(\n  duration: 0.3,\n  params: (g: 0.0),\n  initial: (attitude_deg: (2.0, -1.0, 0.0), wheel_speeds: (100.0, -30.0, 10.0)),\n  disturbances: [Motor(wheel: A, start: 0.05, fault: Seized)],\n)",
     );
-    let model = scene.truth.clone();
+    let model = scene.truth().clone();
     let exact = trajectory(&scene, PlantKind::Exact);
     let rapier = trajectory(&scene, PlantKind::Rapier);
     let paper = trajectory(&scene, PlantKind::Paper);

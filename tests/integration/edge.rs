@@ -140,7 +140,7 @@ fn a_hinged_cube_falls_when_a_face_reaches_the_floor() {
         panic!("no fall: {:?}", out.ending)
     };
     let theta = frames::to_deg(support::edge_angle(
-        &scene.truth,
+        scene.truth(),
         Wheel::A,
         &out.final_state.q,
     ));
@@ -173,7 +173,7 @@ fn every_controller_holds_the_edge_on_the_floor_and_on_a_hinge() {
             let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
             assert_eq!(out.ending, sim::Ending::Completed, "{name} {}", kind.name());
             let theta = |s: &CubeState| {
-                frames::to_deg(support::edge_angle(&scene.truth, Wheel::A, &s.q)).abs()
+                frames::to_deg(support::edge_angle(scene.truth(), Wheel::A, &s.q)).abs()
             };
             let last = theta(&out.final_state);
             let settled = traj
@@ -208,7 +208,7 @@ fn a_push_off_the_edge_is_caught() {
     let mut traj = Trajectory::default();
     let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
     assert_eq!(out.ending, sim::Ending::Completed);
-    let theta = |s: &CubeState| frames::to_deg(support::edge_angle(&scene.truth, Wheel::A, &s.q));
+    let theta = |s: &CubeState| frames::to_deg(support::edge_angle(scene.truth(), Wheel::A, &s.q));
     let before = traj
         .records
         .iter()

@@ -243,8 +243,8 @@ fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
     };
     let (scene, floor) = run("Floor(friction: 0.8, restitution: 0.0)");
     let (_, pivot) = run("Pivot");
-    let model = &scene.truth;
-    let (m, g, dt) = (model.params.m, model.params.g, scene.spec.dt);
+    let model = &scene.truth();
+    let (m, g, dt) = (model.params.m, model.params.g, scene.spec().dt);
     let (mut slip, mut sink, mut angle, mut normal_err, mut peak_normal) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for k in 1..pivot.len() - 1 {
@@ -289,7 +289,7 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
     let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
     assert_eq!(out.ending, sim::Ending::Completed);
     let s = out.final_state;
-    let model = &scene.truth;
+    let model = &scene.truth();
     let h = s.vertex_heights(model);
     let touching = h.iter().filter(|&&z| z < support::ON_FLOOR).count();
     let tilt = frames::to_deg(s.tilt());

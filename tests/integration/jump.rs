@@ -18,7 +18,7 @@ fn shipped() -> Scene {
 }
 
 fn settings(scene: &Scene) -> JumpSettings {
-    match &scene.spec.controller {
+    match &scene.spec().controller {
         ControllerSpec::JumpUp(j) => *j,
         other => panic!("the jump-up scene runs {other:?}"),
     }
@@ -49,7 +49,7 @@ fn reached(s: &Summary, stage: &str) -> Option<f64> {
 #[test]
 fn the_shipped_jump_up_ends_balanced_on_the_corner() {
     let scene = shipped();
-    let s = run(&scene, scene.spec.duration, |_| {});
+    let s = run(&scene, scene.spec().duration, |_| {});
     let names: Vec<_> = s.phases.iter().map(|p| p.1).collect();
     assert_eq!(
         names,
@@ -90,7 +90,7 @@ fn least(mut lo: f64, mut hi: f64, ok: impl Fn(f64) -> bool) -> f64 {
 fn each_stage_needs_at_least_its_energy_bound_and_the_shipped_speeds_clear_it() {
     let scene = shipped();
     let j = settings(&scene);
-    let (edge_bound, corner_bound) = jump::energy_bounds(&scene.truth, Wheel::A);
+    let (edge_bound, corner_bound) = jump::energy_bounds(scene.truth(), Wheel::A);
     // Stage 1: the edge is reached and held a moment later.
     let edge_ok = |speed: f64| {
         let s = run(&scene, 1.5, |j| j.edge_speed = speed);

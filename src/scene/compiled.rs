@@ -1,0 +1,248 @@
+//! The compiled scene: a validated spec with its models, initial state and rule bases, and
+//! what runs need of it (controllers, plant configuration, balance, stops).
+
+use std::path::{Path, PathBuf};
+
+use crate::control::edge::EdgeBalance;
+use crate::control::fuzzy::FuzzyEngine;
+use crate::control::jump::{JumpSettings, JumpUp};
+use crate::control::{Controller, ControllerKind, ControllerSpec};
+use crate::model::{Balance, CubeState, Model, Pose, Stop, Support};
+use crate::plant::PlantConfig;
+
+use super::*;
+
+/// A validated scene with its units resolved.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Where the scene came from, for messages and file names.
+    pub(crate) source: String,
+    pub(crate) spec: SceneSpec,
+    /// The nominal model: what the controller, the allocation and the LQR design assume.
+    pub(crate) model: Model,
+    /// The true model the plant runs (`params` with `true_params` over it).
+    pub(crate) truth: Model,
+    pub(crate) initial: CubeState,
+    /// Compiled rule bases of the scene's fuzzy PIDs, by their `rules` path.
+    pub(super) engines: Vec<(Option<String>, FuzzyEngine)>,
+    /// The files the scene was read from: the scene itself and its rule files.
+    pub(crate) files: Vec<PathBuf>,
+    /// Settings that are valid but outside the range where the results mean much, each
+    /// naming the file, line, field and rule.
+    pub(crate) warnings: Vec<String>,
+    /// The scene text, for locating fields in later messages.
+    pub(super) text: String,
+}
+
+impl Scene {
+    /// Where the scene came from, for messages and file names.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The scene as written, with every default filled in.
+    pub fn spec(&self) -> &SceneSpec {
+        &self.spec
+    }
+
+    /// The nominal model: what the controller, the allocation and the LQR design assume.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The true model the plant runs.
+    pub fn truth(&self) -> &Model {
+        &self.truth
+    }
+
+    /// The initial state.
+    pub fn initial(&self) -> &CubeState {
+        &self.initial
+    }
+
+    /// The files the scene was read from: the scene itself and its rule files.
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    /// Settings that are valid but outside the range where the results mean much.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// The scene's goal for a run under `controller`.
+    pub fn goal(&self, controller: ControllerKind) -> crate::record::goal::Goal {
+        self.spec.goal.resolve(controller)
+    }
+
+    /// The short name of the scene: its file stem.
+    pub fn name(&self) -> String {
+        Path::new(self.source.split(' ').next().unwrap_or("scene"))
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into())
+    }
+
+    /// The same scene with another duration (s), checked by the scene's own rules; the error
+    /// names the command-line option, or the field the new duration breaks.
+    pub fn with_duration(&self, duration: f64) -> Result<Scene, String> {
+        let mut scene = self.clone();
+        scene.spec.duration = duration;
+        match validate(&scene.spec) {
+            Err((field, rule)) if field == "duration" => Err(format!("--duration {rule}")),
+            Err((field, rule)) => Err(format!(
+                "{}: field `{field}`: {rule} (with --duration {duration})",
+                self.source
+            )),
+            Ok(()) => Ok(scene),
+        }
+    }
+
+    /// Number of physics steps in the run.
+    pub fn steps(&self) -> u64 {
+        (self.spec.duration / self.spec.dt).round() as u64
+    }
+
+    /// The settings for controller `kind`: the scene's own controller if it is of that kind,
+    /// else the first alternative of that kind, else the built-in defaults. `None` picks the
+    /// scene's own controller.
+    pub fn controller_spec(&self, kind: Option<ControllerKind>) -> ControllerSpec {
+        let Some(kind) = kind else {
+            return self.spec.controller.clone();
+        };
+        std::iter::once(&self.spec.controller)
+            .chain(&self.spec.alternatives)
+            .find(|c| c.kind() == kind)
+            .cloned()
+            .unwrap_or_else(|| kind.default_spec())
+    }
+
+    /// Builds a controller for this scene's model, step and reference. A design that fails
+    /// (an LQR whose Riccati iteration does not converge) names the scene and the field.
+    pub fn build_controller(
+        &self,
+        spec: &ControllerSpec,
+    ) -> Result<Box<dyn Controller>, SceneError> {
+        let engine = || match spec {
+            ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
+            _ => FuzzyEngine::paper(),
+        };
+        let dt = self.spec.dt * self.spec.control_every as f64;
+        if let ControllerSpec::JumpUp(j) = spec {
+            return self.build_jump(j, dt);
+        }
+        let built = match self.balance() {
+            Balance::Edge(w) => EdgeBalance::new(spec, &self.model, w, dt, engine).and_then(|c| {
+                Ok(match c {
+                    Some(c) => Box::new(c) as Box<dyn Controller>,
+                    None => spec.build(&self.model, self.spec.reference, dt, FuzzyEngine::paper)?,
+                })
+            }),
+            Balance::Corner => spec.build(&self.model, self.spec.reference, dt, engine),
+        };
+        built.map_err(|e| {
+            let field = self.field_of(spec);
+            SceneError::Invalid {
+                source: self.source.clone(),
+                line: field.as_deref().and_then(|f| locate_field(&self.text, f)),
+                field: field
+                    .unwrap_or_else(|| format!("({} built-in settings)", spec.kind().name())),
+                rule: format!("the controller design failed: {e}"),
+            }
+        })
+    }
+
+    /// The jump-up supervisor with the scene's brake and its catching controllers: the
+    /// scene's settings of `j.catch`, on the edge and on the corner.
+    fn build_jump(&self, j: &JumpSettings, dt: f64) -> Result<Box<dyn Controller>, SceneError> {
+        let catch = self.controller_spec(Some(j.catch));
+        let engine = || match &catch {
+            ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
+            _ => FuzzyEngine::paper(),
+        };
+        let design = |e: crate::control::lqr::LqrError| {
+            self.error_at(
+                "controller",
+                format!("the jump-up's catching controller: {e}"),
+            )
+        };
+        let edge = EdgeBalance::new(&catch, &self.model, j.edge, dt, engine)
+            .map_err(design)?
+            .ok_or_else(|| design(crate::control::lqr::LqrError::NeedsScene))?;
+        let corner = catch
+            .build(&self.model, self.spec.reference, dt, engine)
+            .map_err(design)?;
+        let brake = self
+            .spec
+            .actuator
+            .brake
+            .ok_or_else(|| self.error_at("actuator.brake", "a jump-up needs brakes".into()))?;
+        Ok(Box::new(JumpUp::new(
+            *j,
+            &self.model,
+            brake,
+            Box::new(edge),
+            corner,
+        )))
+    }
+
+    /// Where the scene holds `spec`: `controller` or `alternatives[k]`; `None` for settings
+    /// that are not in the scene (built-in defaults).
+    fn field_of(&self, spec: &ControllerSpec) -> Option<String> {
+        if &self.spec.controller == spec {
+            return Some("controller".into());
+        }
+        self.spec
+            .alternatives
+            .iter()
+            .position(|a| a == spec)
+            .map(|k| format!("alternatives[{k}]"))
+    }
+
+    /// The compiled rule base for a `rules` path of this scene (the paper's when absent).
+    pub fn engine(&self, rules: &Option<String>) -> FuzzyEngine {
+        self.engines
+            .iter()
+            .find(|(p, _)| p == rules)
+            .map(|(_, e)| e.clone())
+            .unwrap_or_else(FuzzyEngine::paper)
+    }
+
+    /// What the controllers balance: the edge of an edge support or an edge pose, else the
+    /// corner.
+    pub fn balance(&self) -> Balance {
+        match (self.spec.support, self.spec.initial.pose) {
+            (Support::Edge(w), _) | (_, Pose::Edge(w, _)) => Balance::Edge(w),
+            _ => Balance::Corner,
+        }
+    }
+
+    /// The stops of the run: the scene's, or its support's default.
+    pub fn stops(&self) -> Vec<Stop> {
+        self.spec
+            .stop_when
+            .clone()
+            .unwrap_or_else(|| self.spec.support.default_stops())
+    }
+
+    /// A message about `field` of this scene, with its line.
+    pub fn error_at(&self, field: &str, rule: String) -> SceneError {
+        SceneError::Invalid {
+            source: self.source.clone(),
+            line: locate_field(&self.text, field),
+            field: field.to_string(),
+            rule,
+        }
+    }
+
+    /// How to build the plant: the true model, the initial state, the step.
+    pub fn plant_config(&self) -> PlantConfig {
+        PlantConfig {
+            model: self.truth.clone(),
+            initial: self.initial,
+            support: self.spec.support,
+            dt: self.spec.dt,
+            substeps: self.spec.substeps,
+        }
+    }
+}

@@ -1,0 +1,129 @@
+//! Validation of controller settings: PID gains, fuzzy PID scalings, LQR weights, open-loop
+//! schedules, edge controllers and the jump-up.
+
+use super::super::*;
+use super::*;
+use crate::control::fuzzy_table;
+use crate::control::{ControllerKind, ControllerSpec, Defuzz};
+use crate::model::Pose;
+
+pub(crate) fn validate_pid(field: &str, s: &crate::control::PidSettings) -> Result<(), Violation> {
+    non_negative3(&format!("{field}.kp"), &s.kp)?;
+    non_negative3(&format!("{field}.ki"), &s.ki)?;
+    non_negative3(&format!("{field}.kd"), &s.kd)?;
+    non_negative(&format!("{field}.tf"), s.tf)?;
+    non_negative(&format!("{field}.i_limit"), s.i_limit)
+}
+
+pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
+    match spec {
+        ControllerSpec::OpenLoop(s) => {
+            finite3(&format!("{field}.volts"), &s.volts)?;
+            let mut last = 0.0;
+            for (k, seg) in s.schedule.iter().enumerate() {
+                non_negative(&format!("{field}.schedule[{k}].from"), seg.from)?;
+                if seg.from < last {
+                    return Err((
+                        format!("{field}.schedule[{k}].from"),
+                        "segments must be in increasing time order".into(),
+                    ));
+                }
+                last = seg.from;
+                finite3(&format!("{field}.schedule[{k}].volts"), &seg.volts)?;
+            }
+        }
+        ControllerSpec::Pid(s) => validate_pid(field, s)?,
+        ControllerSpec::FuzzyPid(s) => {
+            validate_pid(&format!("{field}.base"), &s.base)?;
+            non_negative3(&format!("{field}.ke"), &s.ke)?;
+            non_negative3(&format!("{field}.kec"), &s.kec)?;
+            non_negative3(&format!("{field}.ku_p"), &s.ku_p)?;
+            non_negative3(&format!("{field}.ku_i"), &s.ku_i)?;
+            non_negative3(&format!("{field}.ku_d"), &s.ku_d)?;
+            if let Defuzz::Sampled(n) = s.defuzz
+                && n < 2
+            {
+                return Err((
+                    format!("{field}.defuzz"),
+                    format!("Sampled needs at least 2 points, got {n}"),
+                ));
+            }
+            if let Defuzz::Table(n) = s.defuzz
+                && !(1..=fuzzy_table::MAX_CELLS).contains(&n)
+            {
+                return Err((
+                    format!("{field}.defuzz"),
+                    format!(
+                        "Table needs 1 to {} cells per interval, got {n}",
+                        fuzzy_table::MAX_CELLS
+                    ),
+                ));
+            }
+        }
+        ControllerSpec::Lqr(s) => {
+            non_negative3(&format!("{field}.q_angle"), &s.q_angle)?;
+            non_negative3(&format!("{field}.q_rate"), &s.q_rate)?;
+            non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
+            positive(&format!("{field}.r"), s.r)?;
+        }
+        ControllerSpec::JumpUp(s) => {
+            positive(&format!("{field}.edge_speed"), s.edge_speed)?;
+            positive(&format!("{field}.corner_speed"), s.corner_speed)?;
+            positive(&format!("{field}.spin_torque"), s.spin_torque)?;
+            positive(&format!("{field}.catch_edge_deg"), s.catch_edge_deg)?;
+            positive(&format!("{field}.catch_corner_deg"), s.catch_corner_deg)?;
+            non_negative(&format!("{field}.hold_s"), s.hold_s)?;
+            if !ControllerKind::FEEDBACK.contains(&s.catch) {
+                return Err((
+                    format!("{field}.catch"),
+                    "must be a feedback controller: FuzzyPid, Pid or Lqr".into(),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The brake, and what a jump-up needs: the floor, a brake, a face to start from.
+pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
+    if let Some(b) = &spec.actuator.brake {
+        positive("actuator.brake.torque", b.torque)?;
+        non_negative("actuator.brake.engage_s", b.engage_s)?;
+    }
+    let jumps = std::iter::once(&spec.controller)
+        .chain(&spec.alternatives)
+        .zip(
+            std::iter::once("controller".to_string())
+                .chain((0..spec.alternatives.len()).map(|k| format!("alternatives[{k}]"))),
+        );
+    for (c, field) in jumps {
+        let ControllerSpec::JumpUp(j) = c else {
+            continue;
+        };
+        if spec.actuator.brake.is_none() {
+            return Err((
+                field,
+                "a jump-up needs wheel brakes: give actuator.brake (torque, engage_s)".into(),
+            ));
+        }
+        if !spec.support.is_floating() {
+            return Err((
+                "support".into(),
+                "a jump-up needs the floor: Floor(friction: .., restitution: ..)".into(),
+            ));
+        }
+        match spec.initial.pose {
+            Pose::Face(w) if w != j.edge => {}
+            _ => {
+                return Err((
+                    "initial.pose".into(),
+                    format!(
+                        "a jump-up onto edge {} starts lying on a face beside it: Face(B) or Face(C) for edge A, and so on",
+                        j.edge.name()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,395 @@
+//! Validation of a scene spec: each rule names the field it breaks. Rules for a family of
+//! types (disturbances, sensing, controllers) live in their own files beside this one.
+
+mod controller;
+mod disturbance;
+mod sensing;
+
+use crate::model::{CubeState, Model, Params, Pose, Support};
+use crate::plant::PlantKind;
+use crate::sim::DisturbanceSpec;
+use controller::{validate_controller, validate_jump};
+use disturbance::validate_disturbance;
+use sensing::{validate_sensing, validate_sensor};
+
+use super::*;
+
+pub(crate) type Violation = (String, String);
+
+pub(crate) fn finite(field: &str, v: f64) -> Result<(), Violation> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err((field.into(), format!("must be a finite number, got {v}")))
+    }
+}
+
+pub(crate) fn positive(field: &str, v: f64) -> Result<(), Violation> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err((field.into(), format!("must be positive, got {v}")))
+    }
+}
+
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), Violation> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err((field.into(), format!("must not be negative, got {v}")))
+    }
+}
+
+pub(crate) fn finite3(field: &str, v: &[f64; 3]) -> Result<(), Violation> {
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{field}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+/// Checks the physical and numerical rules; returns the offending field and the rule.
+pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
+    positive("dt", spec.dt)?;
+    positive("duration", spec.duration)?;
+    if spec.duration < spec.dt {
+        return Err((
+            "duration".into(),
+            format!("must be at least one step (dt = {} s)", spec.dt),
+        ));
+    }
+    if spec.duration / spec.dt > 1e9 {
+        return Err((
+            "duration".into(),
+            "more than 1e9 steps of dt; shorten the run or enlarge dt".into(),
+        ));
+    }
+    if !(1..=1000).contains(&spec.substeps) {
+        return Err((
+            "substeps".into(),
+            format!("must be between 1 and 1000, got {}", spec.substeps),
+        ));
+    }
+    validate_params(&spec.params)?;
+    let init = &spec.initial;
+    validate_support(spec)?;
+    finite3("initial.attitude_deg", &init.attitude_deg)?;
+    finite3("initial.body_rates", &init.body_rates)?;
+    finite3("initial.wheel_speeds", &init.wheel_speeds)?;
+    validate_controller("controller", &spec.controller)?;
+    validate_jump(spec)?;
+    for (k, c) in spec.alternatives.iter().enumerate() {
+        validate_controller(&format!("alternatives[{k}]"), c)?;
+        if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
+            return Err((
+                format!("alternatives[{k}]"),
+                format!("a second {} entry; give each kind once", c.kind().name()),
+            ));
+        }
+    }
+    if spec.control_every == 0 {
+        return Err(("control_every".into(), "must be at least 1 step".into()));
+    }
+    validate_sensor(&spec.sensor)?;
+    if let Some(sensing) = &spec.sensors {
+        if !spec.sensor.is_ideal() {
+            return Err((
+                "sensors".into(),
+                "give either `sensor` (noise on the state) or `sensors` (IMUs and an estimator), not both".into(),
+            ));
+        }
+        validate_sensing(sensing, &spec.params, spec.dt)?;
+    }
+    if let Some(n) = spec.actuator.pwm_levels
+        && n < 2
+    {
+        return Err((
+            "actuator.pwm_levels".into(),
+            format!("needs at least 2 levels, got {n}"),
+        ));
+    }
+    for (k, d) in spec.disturbances.iter().enumerate() {
+        validate_disturbance(&format!("disturbances[{k}]"), d, spec.duration)?;
+    }
+    for (name, signal) in spec.reference.signals() {
+        for (field, v) in signal.numbers() {
+            finite(&format!("reference.{name}.{field}"), v)?;
+        }
+        if let Some(period) = signal.period() {
+            positive(&format!("reference.{name}.period"), period)?;
+        }
+    }
+    Ok(())
+}
+
+/// The support, the initial pose and position, and the plant that must model them.
+pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
+    let init = &spec.initial;
+    finite3("initial.position", &init.position)?;
+    finite3("initial.velocity", &init.velocity)?;
+    if let Pose::Edge(_, deg) = init.pose {
+        finite("initial.pose", deg)?;
+    }
+    match spec.support {
+        Support::Floor(f) => {
+            finite("support.friction", f.friction)?;
+            if f.friction < 0.0 {
+                return Err((
+                    "support.friction".into(),
+                    format!("must not be negative, got {}", f.friction),
+                ));
+            }
+            finite("support.restitution", f.restitution)?;
+            if !(0.0..=1.0).contains(&f.restitution) {
+                return Err((
+                    "support.restitution".into(),
+                    format!("must be between 0 and 1, got {}", f.restitution),
+                ));
+            }
+        }
+        other => {
+            if init.position != [0.0; 3] || init.velocity != [0.0; 3] {
+                let field = if init.position != [0.0; 3] {
+                    "initial.position"
+                } else {
+                    "initial.velocity"
+                };
+                return Err((
+                    field.into(),
+                    format!(
+                        "the corner O is held on the {} support; only the floor moves it",
+                        other.name()
+                    ),
+                ));
+            }
+            if let Support::Edge(w) = other
+                && !matches!(init.pose, Pose::Edge(p, _) if p == w)
+            {
+                return Err((
+                    "initial.pose".into(),
+                    format!(
+                        "the edge support along {} needs the pose Edge({}, deg)",
+                        w.name(),
+                        w.name()
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(why) = unsupported(spec.plant, &spec.support) {
+        return Err(("support".into(), why));
+    }
+    if let Some(e) = spec.goal.final_error_deg {
+        positive("goal.final_error_deg", e)?;
+    }
+    Ok(())
+}
+
+/// Why `plant` cannot model `support`, if it cannot.
+pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
+    let ok = match plant {
+        PlantKind::Rapier => true,
+        PlantKind::Exact => !support.is_floating(),
+        PlantKind::Paper => *support == Support::Pivot,
+    };
+    (!ok).then(|| {
+        format!(
+            "the {} plant cannot model the {} support (the exact plant models Pivot and Edge, \
+             the paper plant Pivot only; use the rapier plant)",
+            plant.name(),
+            support.name()
+        )
+    })
+}
+
+/// A start time within the run.
+pub(crate) fn start_time(field: &str, start: f64, duration: f64) -> Result<(), Violation> {
+    non_negative(field, start)?;
+    if start >= duration {
+        return Err((
+            field.into(),
+            format!("starts at {start} s, at or after the end of the run ({duration} s)"),
+        ));
+    }
+    Ok(())
+}
+
+pub(crate) fn range(field: &str, r: (f64, f64)) -> Result<(), Violation> {
+    finite(field, r.0)?;
+    finite(field, r.1)?;
+    if r.0 > r.1 {
+        return Err((
+            field.into(),
+            format!("needs min <= max, got ({}, {})", r.0, r.1),
+        ));
+    }
+    Ok(())
+}
+
+pub(crate) fn non_negative3(field: &str, v: &[f64; 3]) -> Result<(), Violation> {
+    for (i, x) in v.iter().enumerate() {
+        non_negative(&format!("{field}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
+    positive("params.m", p.m)?;
+    positive("params.l", p.l)?;
+    positive("params.ix", p.ix)?;
+    positive("params.iy", p.iy)?;
+    positive("params.iz", p.iz)?;
+    positive("params.iw", p.iw)?;
+    positive("params.kt", p.kt)?;
+    non_negative("params.kb", p.kb)?;
+    positive("params.rm", p.rm)?;
+    non_negative("params.g", p.g)?;
+    positive("params.v_max", p.v_max)?;
+    if let Some(i) = p.i_max {
+        positive("params.i_max", i)?;
+    }
+    let smallest = p.ix.min(p.iy).min(p.iz);
+    if p.iw >= smallest {
+        return Err((
+            "params.iw".into(),
+            format!(
+                "the rotor inertia {} must be below the smallest of ix, iy, iz ({smallest}): \
+                 these are the locked totals that include the rotors",
+                p.iw
+            ),
+        ));
+    }
+    let ii = [("ix", p.ix), ("iy", p.iy), ("iz", p.iz)];
+    for k in 0..3 {
+        let (name, v) = ii[k];
+        let (a, b) = (ii[(k + 1) % 3].1, ii[(k + 2) % 3].1);
+        if v > a + b {
+            return Err((
+                format!("params.{name}"),
+                format!("violates the triangle inequality of an inertia tensor: {v} > {a} + {b}"),
+            ));
+        }
+    }
+    // The centre of mass must sit inside what the locked inertia allows: J - m l^2 (x, y)
+    // would otherwise not be a valid inertia about the centre of mass.
+    let ml2 = p.m * p.l * p.l;
+    for (name, v) in [("ix", p.ix), ("iy", p.iy)] {
+        if v <= ml2 {
+            return Err((
+                format!("params.{name}"),
+                format!(
+                    "must exceed m l^2 = {ml2:.6} kg m^2 (its value about the centre of mass \
+                     would be negative), got {v}"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Why a start on the floor cannot be simulated: a vertex inside the floor (the contact
+/// would eject the cube with energy from nowhere), or a speed past the engine's cap.
+pub(crate) fn floor_start(
+    spec: &SceneSpec,
+    model: &Model,
+    initial: &CubeState,
+) -> Option<Violation> {
+    if !matches!(spec.support, Support::Floor(_)) {
+        return None;
+    }
+    let lowest = initial.vertex_heights(model)[0];
+    if lowest < -1e-9 {
+        let init = &spec.initial;
+        let field = if init.position[2] < 0.0 {
+            "initial.position"
+        } else if init.attitude_deg != [0.0; 3] {
+            "initial.attitude_deg"
+        } else {
+            "initial.pose"
+        };
+        return Some((
+            field.into(),
+            format!(
+                "starts the cube {} m inside the floor (its lowest vertex at z = {} m); raise \
+                 initial.position's z by that much or turn the cube out of the floor",
+                crate::format::num(-lowest),
+                crate::format::num(lowest)
+            ),
+        ));
+    }
+    let cap = crate::plant::rapier::max_linear_speed();
+    let speed = model
+        .vertices_body()
+        .iter()
+        .map(|v| (initial.velocity + initial.q * initial.omega.cross(v)).norm())
+        .fold(0.0, f64::max);
+    (spec.plant == PlantKind::Rapier && (speed.is_nan() || speed > cap)).then(|| {
+        let field = if initial.velocity.norm() * 2.0 > speed {
+            "initial.velocity"
+        } else {
+            "initial.body_rates"
+        };
+        (
+            field.into(),
+            format!(
+                "moves a point of the cube at {} m/s, past the {} m/s the Rapier engine lets \
+                 any body reach; the run would not reproduce it",
+                crate::format::num(speed),
+                crate::format::num(cap)
+            ),
+        )
+    })
+}
+
+/// Valid settings outside the range where a step means much, as (field, rule).
+pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
+    let p = &spec.params;
+    let mut out = Vec::new();
+    if spec.plant == PlantKind::Rapier {
+        let cap = crate::plant::rapier::max_linear_speed();
+        for (k, d) in spec.disturbances.iter().enumerate() {
+            let kick = match d {
+                DisturbanceSpec::Push {
+                    force, duration, ..
+                } => crate::format::norm3(force) * duration,
+                DisturbanceSpec::Impulse { impulse, .. } => crate::format::norm3(impulse),
+                _ => continue,
+            };
+            let dv = kick / p.m;
+            if dv.is_nan() || dv > cap {
+                out.push((
+                    format!("disturbances[{k}]"),
+                    format!(
+                        "changes the cube's speed by {} m/s, past the {} m/s the Rapier \
+                         engine lets any body reach; the run will not reproduce it",
+                        crate::format::num(dv),
+                        crate::format::num(cap)
+                    ),
+                ));
+            }
+        }
+    }
+    if p.kb > 0.0 {
+        let tau = p.iw * p.rm / (p.kt * p.kb);
+        if spec.dt > tau {
+            out.push((
+                "dt".into(),
+                format!(
+                    "{} s is longer than the motor's electrical-mechanical time constant \
+                     Iw Rm / (Kt Kb) = {} s, so the step does not resolve the back-EMF \
+                     braking and the results mean little; use dt below {}",
+                    spec.dt,
+                    crate::format::num(tau),
+                    crate::format::num(tau / 10.0)
+                ),
+            ));
+        }
+    }
+    // With the step too long for the motor, the one-step probe of the plant would disagree for
+    // that reason alone.
+    if spec.plant == PlantKind::Rapier && out.is_empty() {
+        out.extend(crate::plant::rapier_fidelity(model, spec.dt, spec.substeps));
+    }
+    out
+}

@@ -1,0 +1,151 @@
+//! Validation of what the controller reads: the noisy-state sensor channels and real sensing
+//! (IMUs, encoders, estimators).
+
+use super::*;
+use crate::model::{Model, Params};
+use crate::sensing::SensingSpec;
+use crate::sensing::encoder::SpeedFrom;
+use crate::sensing::estimator::{self, EstimatorSpec};
+use crate::sim::SensorSpec;
+
+pub(crate) fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
+    for (name, c) in sensor.channels() {
+        let field = |f: &str| format!("sensor.{name}.{f}");
+        non_negative(&field("noise"), c.noise)?;
+        finite3(&field("bias"), &c.bias)?;
+        non_negative(&field("bias_walk"), c.bias_walk)?;
+        non_negative(&field("quantum"), c.quantum)?;
+        finite(&field("dropout"), c.dropout)?;
+        if !(0.0..=1.0).contains(&c.dropout) {
+            return Err((
+                field("dropout"),
+                format!(
+                    "is a probability and must be within [0, 1], got {}",
+                    c.dropout
+                ),
+            ));
+        }
+        if let Some(n) = c.counts_per_rev {
+            if name != "wheel_speeds" {
+                return Err((
+                    field("counts_per_rev"),
+                    "only the wheel encoders count (sensor.wheel_speeds)".into(),
+                ));
+            }
+            if n == 0 {
+                return Err((field("counts_per_rev"), "must be at least 1".into()));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Longest IMU latency a scene may give, s (the readings are queued step by step).
+pub(crate) const MAX_LATENCY_S: f64 = 1.0;
+
+/// IMUs inside the cube with sane figures, encoders, and an estimator in its stable range.
+pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Violation> {
+    if s.imus.is_empty() {
+        return Err(("sensors.imus".into(), "needs at least one IMU".into()));
+    }
+    let model = Model::new(*params).map_err(|e| (format!("params.{}", e.field), e.rule))?;
+    let side = model.side;
+    for (k, imu) in s.imus.iter().enumerate() {
+        let field = format!("sensors.imus[{k}]");
+        finite3(&format!("{field}.position"), &imu.position)?;
+        finite3(&format!("{field}.orientation_deg"), &imu.orientation_deg)?;
+        let p = nalgebra::Vector3::from(imu.position);
+        let inside = (0..3).all(|j| {
+            let x = p.dot(&model.a.column(j));
+            (-1e-6..=side + 1e-6).contains(&x)
+        });
+        if !inside {
+            return Err((
+                format!("{field}.position"),
+                format!(
+                    "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
+                    p.x, p.y, p.z
+                ),
+            ));
+        }
+        if let Some(r) = imu.rate_hz {
+            positive(&format!("{field}.rate_hz"), r)?;
+        }
+        if let Some(l) = imu.latency_s {
+            non_negative(&format!("{field}.latency_s"), l)?;
+            if l > MAX_LATENCY_S {
+                return Err((
+                    format!("{field}.latency_s"),
+                    format!(
+                        "must be at most {MAX_LATENCY_S} s, got {}",
+                        crate::format::num(l)
+                    ),
+                ));
+            }
+        }
+        for (name, axes) in [("gyro", &imu.gyro), ("accel", &imu.accel)] {
+            let Some(a) = axes else { continue };
+            let f = format!("{field}.{name}");
+            non_negative(&format!("{f}.noise_density"), a.noise_density)?;
+            non_negative(&format!("{f}.bias_walk"), a.bias_walk)?;
+            finite3(&format!("{f}.bias"), &a.bias)?;
+            finite3(&format!("{f}.scale_factor"), &a.scale_factor)?;
+            finite3(&format!("{f}.misalignment"), &a.misalignment)?;
+            // Infinite is the default of an axis given without a part's figures: no saturation.
+            if a.range.is_nan() || a.range <= 0.0 {
+                return Err((
+                    format!("{f}.range"),
+                    format!(
+                        "must be positive (or absent: no saturation), got {}",
+                        a.range
+                    ),
+                ));
+            }
+            non_negative(&format!("{f}.resolution"), a.resolution)?;
+        }
+    }
+    if let Some(e) = &s.encoders {
+        if e.counts_per_rev == 0 {
+            return Err((
+                "sensors.encoders.counts_per_rev".into(),
+                "must be at least 1".into(),
+            ));
+        }
+        match e.speed {
+            SpeedFrom::Window(0) => {
+                return Err((
+                    "sensors.encoders.speed".into(),
+                    "the window needs at least 1 step".into(),
+                ));
+            }
+            SpeedFrom::EdgeTiming(t) => positive("sensors.encoders.speed", t)?,
+            _ => {}
+        }
+    }
+    let (kp, ki) = s.estimator.gains();
+    // The correction's discrete pole 1 - kp dt stays inside the unit circle for kp dt < 2.
+    if !(kp > 0.0 && kp * dt < 2.0) {
+        return Err((
+            "sensors.estimator".into(),
+            format!(
+                "the gain {kp} 1/s is outside the stable range: above 0 and below 2 / dt = {} 1/s",
+                2.0 / dt
+            ),
+        ));
+    }
+    non_negative("sensors.estimator", ki)?;
+    if let EstimatorSpec::MultiAccel { .. } = s.estimator {
+        let positions: Vec<_> = s
+            .imus
+            .iter()
+            .map(|i| nalgebra::Vector3::from(i.position))
+            .collect();
+        if estimator::intercept_weights(&positions).is_none() {
+            return Err((
+                "sensors.imus".into(),
+                "the multi-accelerometer estimate needs at least four IMUs not in one plane".into(),
+            ));
+        }
+    }
+    Ok(())
+}
