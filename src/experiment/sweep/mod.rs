@@ -3,23 +3,24 @@
 //! of trials is [`design`]'s; a sweep is refused, before any trial runs, for anything that
 //! would make its trials fail alike or its rows ambiguous (see [`Sweep::load`]).
 
+mod check;
 pub mod design;
+pub mod folder;
+pub mod merge;
 pub mod path;
 pub mod report;
 pub mod rows;
 pub mod run;
 pub mod spec;
 pub mod summary;
+pub mod trial;
 
 use std::path::{Path, PathBuf};
 
 use crate::scene::{self, Scene, SceneError, SceneSpec};
+use check::{Checker, NORMAL_BOUND};
 pub use design::{Design, Trial};
 pub use spec::{Axis, AxisValue, SweepSpec, Values};
-
-/// Largest |z| of the standard normal draws: Box-Muller from a uniform with 53-bit
-/// resolution never exceeds sqrt(-2 ln 2^-53) = 8.57.
-const NORMAL_BOUND: f64 = 8.6;
 
 /// A validated sweep.
 pub struct Sweep {
@@ -52,11 +53,6 @@ pub fn fingerprint(parts: &[&str]) -> u64 {
         }
     }
     h
-}
-
-/// Whether `v` is a whole number.
-fn whole(v: f64) -> bool {
-    v.fract() == 0.0
 }
 
 impl Sweep {
@@ -114,99 +110,17 @@ impl Sweep {
         base.files.insert(0, scene_path.clone());
         let base_json = serde_json::to_value(&base.spec)
             .map_err(|e| invalid("scene", format!("cannot be swept: {e}")))?;
-        // Setting `field_path` to `v` must give a valid scene (else the error is on `field`).
-        let probe = |field_path: &str, v: &AxisValue, field: &str| {
-            let mut json = base_json.clone();
-            path::set(&mut json, field_path, v).map_err(|e| invalid(field, e))?;
-            let trial: SceneSpec = serde_json::from_value(json)
-                .map_err(|e| invalid(field, format!("value {v}: {e}")))?;
-            scene::from_spec(trial, &base_text, &base.source)
-                .map(|_| ())
-                .map_err(|e| invalid(field, format!("value {v} makes the scene invalid: {e}")))
+        let check = Checker {
+            source: &source,
+            text: &text,
+            base: &base,
+            base_json: &base_json,
+            base_text: &base_text,
         };
-        let mut seen: Vec<(String, String)> = Vec::new();
-        let mut claim = |field: String, raw: &str| -> Result<(), SceneError> {
-            let norm = path::normalise(raw).map_err(|e| invalid(&field, e))?;
-            if norm == "seed" {
-                return Err(invalid(
-                    &field,
-                    "is each trial's own seed, drawn from the sweep's `seed`; for replicates \
-                     set `samples`"
-                        .into(),
-                ));
-            }
-            if let Some((other, _)) = seen.iter().find(|(_, n)| path::overlap(n, &norm)) {
-                return Err(invalid(
-                    &field,
-                    format!("`{raw}` sets the same field as {other}; sweep each field once"),
-                ));
-            }
-            seen.push((field, norm));
-            Ok(())
-        };
-        for (k, axis) in spec.axes.iter().enumerate() {
-            claim(format!("axes[{k}].path"), &axis.path)?;
-        }
+        check.paths(&spec)?;
+        check.axes(&spec)?;
         if let Some(limit) = &spec.limit {
-            claim("limit.path".into(), &limit.path)?;
-        }
-        for (k, axis) in spec.axes.iter().enumerate() {
-            let field = format!("axes[{k}].values");
-            let kind = path::kind(&base_json, &axis.path)
-                .map_err(|e| invalid(&format!("axes[{k}].path"), e))?;
-            for v in check_values(&axis.values, kind).map_err(|rule| invalid(&field, rule))? {
-                probe(&axis.path, &v, &field)?;
-            }
-        }
-        if let Some(limit) = &spec.limit {
-            let field = |f: &str| format!("limit.{f}");
-            for (name, v) in [
-                ("low", limit.low),
-                ("high", limit.high),
-                ("tolerance", limit.tolerance),
-            ] {
-                if !v.is_finite() {
-                    return Err(invalid(&field(name), format!("must be finite, got {v}")));
-                }
-            }
-            if limit.low >= limit.high {
-                return Err(invalid(
-                    &field("high"),
-                    format!("must be above low ({}), got {}", limit.low, limit.high),
-                ));
-            }
-            if !(limit.high - limit.low).is_finite() {
-                return Err(invalid(
-                    &field("high"),
-                    "is so far from low that their distance is not a finite number".into(),
-                ));
-            }
-            let spacing = limit.low.abs().max(limit.high.abs()) * f64::EPSILON;
-            if limit.tolerance <= 0.0 || limit.tolerance < 4.0 * spacing {
-                return Err(invalid(
-                    &field("tolerance"),
-                    format!(
-                        "must be positive and above the spacing of numbers near the limit \
-                         ({:e}), got {}",
-                        4.0 * spacing,
-                        limit.tolerance
-                    ),
-                ));
-            }
-            let kind =
-                path::kind(&base_json, &limit.path).map_err(|e| invalid(&field("path"), e))?;
-            if kind != FieldKind::Real && kind != FieldKind::Unset {
-                return Err(invalid(
-                    &field("path"),
-                    format!(
-                        "a limit search needs a real number, and `{}` is not one",
-                        limit.path
-                    ),
-                ));
-            }
-            for v in [limit.low, limit.high] {
-                probe(&limit.path, &AxisValue::Number(v), &field("path"))?;
-            }
+            check.limit(limit)?;
         }
         let name = path
             .file_stem()
@@ -226,14 +140,23 @@ impl Sweep {
             files,
             text: text.clone(),
         };
-        // What the scene refuses when its rig is built, the sweep refuses before any trial.
-        let first = sweep.trial(0);
-        let scene = sweep
-            .scene_with(&first, sweep.spec.limit.as_ref().map(|l| l.low))
+        sweep.check_first_trial(&invalid)?;
+        Ok(sweep)
+    }
+
+    /// What the scene refuses when its rig is built, the sweep refuses before any trial: the
+    /// first trial's rig is built for each controller.
+    fn check_first_trial(
+        &self,
+        invalid: &dyn Fn(&str, String) -> SceneError,
+    ) -> Result<(), SceneError> {
+        let first = self.trial(0);
+        let scene = self
+            .scene_with(&first, self.spec.limit.as_ref().map(|l| l.low))
             .map_err(|e| invalid("axes", format!("the first trial's scene: {e}")))?;
-        for (k, c) in sweep.spec.controllers.iter().enumerate() {
+        for (k, c) in self.spec.controllers.iter().enumerate() {
             let request = crate::experiment::rig::RigRequest {
-                plant: sweep.spec.plant,
+                plant: self.spec.plant,
                 controller: Some(scene.controller_spec(Some(*c))),
                 ..Default::default()
             };
@@ -244,7 +167,7 @@ impl Sweep {
                 ));
             }
         }
-        Ok(sweep)
+        Ok(())
     }
 
     /// How trials are numbered.
@@ -361,139 +284,4 @@ pub fn grid_axes(spec: &SweepSpec) -> Vec<String> {
         .filter(|a| a.values.grid_len().is_some())
         .map(|a| a.path.clone())
         .collect()
-}
-
-use path::FieldKind;
-
-/// Checks an axis's values against the field they go to and returns the ones to probe on
-/// the scene: every listed value, a range's ends and a few points between them, a uniform
-/// axis's bounds and a normal axis's mean.
-fn check_values(values: &Values, kind: FieldKind) -> Result<Vec<AxisValue>, String> {
-    let finite = |v: f64| {
-        if v.is_finite() {
-            Ok(())
-        } else {
-            Err(format!("must be finite, got {v}"))
-        }
-    };
-    let number_field = |what: &str| match kind {
-        FieldKind::Vector(n) => Err(format!(
-            "go to a vector of {n}; {what} gives numbers: list vectors, or sweep one part \
-             with `.k`"
-        )),
-        _ => Ok(()),
-    };
-    let integer = kind == FieldKind::Integer;
-    let n = |v: f64| AxisValue::Number(v);
-    match values {
-        Values::Range { from, to, count } => {
-            number_field("a range")?;
-            finite(*from)?;
-            finite(*to)?;
-            if *count == 0 {
-                return Err("an empty range (count 0)".into());
-            }
-            if !(to - from).is_finite() {
-                return Err(format!(
-                    "a range from {from} to {to} spans more than a finite number"
-                ));
-            }
-            if integer
-                && !(whole(*from)
-                    && whole(*to)
-                    && (*count == 1 || whole((to - from) / (*count - 1) as f64)))
-            {
-                return Err(format!(
-                    "the field takes whole numbers, and a range from {from} to {to} in {count} \
-                     values has fractions"
-                ));
-            }
-            let probes = (*count).min(9);
-            let mut out: Vec<AxisValue> = (0..probes)
-                .filter_map(|k| {
-                    let at = if probes == 1 {
-                        0
-                    } else {
-                        k * (*count - 1) / (probes - 1)
-                    };
-                    values.grid_value(at)
-                })
-                .collect();
-            out.dedup();
-            Ok(out)
-        }
-        Values::List(v) => {
-            if v.is_empty() {
-                return Err("an empty list".into());
-            }
-            for x in v {
-                if !x.is_finite() {
-                    return Err(format!("must be finite, got {x}"));
-                }
-                match (x, kind) {
-                    (AxisValue::Number(x), FieldKind::Integer) if !whole(*x) => {
-                        return Err(format!("the field takes whole numbers, got {x}"));
-                    }
-                    (AxisValue::Number(_), FieldKind::Vector(n)) => {
-                        return Err(format!(
-                            "go to a vector of {n}, got a number; list vectors such as ({})",
-                            vec!["0.0"; n].join(", ")
-                        ));
-                    }
-                    (AxisValue::Vector(_), FieldKind::Integer | FieldKind::Real) => {
-                        return Err(format!("go to a number, got the vector {x}"));
-                    }
-                    (AxisValue::Vector(x), FieldKind::Vector(n)) if x.len() != n => {
-                        return Err(format!("go to a vector of {n}, got one of {}", x.len()));
-                    }
-                    _ => {}
-                }
-            }
-            Ok(v.clone())
-        }
-        Values::Uniform { min, max } => {
-            number_field("a uniform draw")?;
-            if integer {
-                return Err(
-                    "the field takes whole numbers; a uniform draw gives fractions \
-                            (use a List or a Range of whole numbers)"
-                        .into(),
-                );
-            }
-            finite(*min)?;
-            finite(*max)?;
-            if min > max {
-                return Err(format!("needs min <= max, got ({min}, {max})"));
-            }
-            if !(max - min).is_finite() {
-                return Err(format!(
-                    "draws between {min} and {max} leave the finite numbers"
-                ));
-            }
-            Ok(vec![n(*min), n(*max)])
-        }
-        Values::Normal { mean, sd } => {
-            number_field("a normal draw")?;
-            if integer {
-                return Err(
-                    "the field takes whole numbers; a normal draw gives fractions \
-                            (use a List or a Range of whole numbers)"
-                        .into(),
-                );
-            }
-            finite(*mean)?;
-            finite(*sd)?;
-            if *sd < 0.0 {
-                return Err(format!("a negative sd, got {sd}"));
-            }
-            let reach = sd * NORMAL_BOUND;
-            if !(mean.abs() + reach).is_finite() {
-                return Err(format!(
-                    "draws reach {NORMAL_BOUND} sd from the mean, and mean {mean} with sd {sd} \
-                     leaves the finite numbers"
-                ));
-            }
-            Ok(vec![n(*mean)])
-        }
-    }
 }

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use base64::Engine;
 
-use super::run::Manifest;
+use super::folder::{Manifest, TaskTiming, Timing, with_timing, write_json};
 use super::summary::{LimitSummary, Rows, SweepSummary, limit_cell};
 use crate::error::Error;
 use crate::record::file::AtomicFile;
@@ -408,4 +408,46 @@ pub fn html(
         source,
     })?;
     Ok(path)
+}
+
+/// Writes `summary.json`, the plots and `report.html` beside `trials.csv` in `dir` and returns
+/// the summary.
+pub fn summarise(
+    dir: &Path,
+    manifest: &Manifest,
+    tasks: &[TaskTiming],
+) -> Result<super::summary::Summarised, Error> {
+    let timing = Timing::of(tasks);
+    let trials = dir.join("trials.csv");
+    let rows = super::summary::Rows::read(&trials).map_err(|source| Error::WriteOutput {
+        path: trials.clone(),
+        source,
+    })?;
+    if let Some(path) = &manifest.limit_path {
+        let limits =
+            super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);
+        write_json(&dir.join("summary.json"), &with_timing(&limits, &timing))?;
+        let pictures = super::report::limit_plots(dir, manifest, &limits)?;
+        super::report::html(
+            dir,
+            &limits.sweep,
+            limits.searches,
+            &super::report::limit_tables(&limits),
+            &pictures,
+            Some(&manifest.sweep_file),
+        )?;
+        return Ok(super::summary::Summarised::Limits(limits));
+    }
+    let summary = super::summary::SweepSummary::of(&manifest.sweep, &rows, &manifest.grid_axes);
+    write_json(&dir.join("summary.json"), &with_timing(&summary, &timing))?;
+    let pictures = super::report::plots(dir, manifest, &rows, &summary)?;
+    super::report::html(
+        dir,
+        &summary.sweep,
+        summary.trials,
+        &super::report::survival_tables(&summary),
+        &pictures,
+        Some(&manifest.sweep_file),
+    )?;
+    Ok(super::summary::Summarised::Survival(summary))
 }

@@ -87,9 +87,9 @@ pub fn trial_row(trial: &Trial, outcome: &Result<run::TrialOutcome, String>, has
     match outcome {
         Ok(o) => r.push_str(&format!(
             ",{},{},{},{},{},{},{},{},{},{},{},{},",
-            o.ending == "completed",
+            o.ending == crate::sim::Ending::Completed,
             o.success,
-            o.ending,
+            o.ending.name(),
             cell(o.fell_at_s),
             o.peak_tilt_deg,
             o.final_tilt_deg,

@@ -1,0 +1,290 @@
+//! A results folder: its manifest (`sweep.json`, what the rows belong to), every file a sweep
+//! or a merge writes there and the checks made before writing them, its owner (`sweep.lock`),
+//! its rows read back and verified, and each task's timing (`timing.json`).
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+pub use super::design::Shard;
+use super::{Sweep, rows};
+use crate::error::Error;
+use crate::record::lock::FolderLock;
+
+/// What `sweep.json` says of the rows beside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub sweep: String,
+    /// Fingerprint of the sweep file and its base scene, hex.
+    pub hash: String,
+    pub trials: u64,
+    pub shard: Shard,
+    pub columns: Vec<String>,
+    /// The grid axes' paths (the ones with a survival rate per value).
+    pub grid_axes: Vec<String>,
+    /// The sweep file, for the report.
+    #[serde(default)]
+    pub sweep_file: String,
+    /// The path a limit search varies, if the sweep is one.
+    #[serde(default)]
+    pub limit_path: Option<String>,
+}
+
+impl Manifest {
+    /// The manifest of `sweep`'s `shard`.
+    pub fn of(sweep: &super::Sweep, shard: super::design::Shard) -> Self {
+        Manifest {
+            sweep: sweep.name.clone(),
+            hash: format!("{:016x}", sweep.hash),
+            trials: sweep.trials(),
+            shard,
+            columns: super::rows::columns(&sweep.spec),
+            grid_axes: sweep.grid_axes(),
+            sweep_file: sweep.text.clone(),
+            limit_path: sweep.spec.limit.as_ref().map(|l| l.path.clone()),
+        }
+    }
+}
+
+/// The files a sweep or a merge writes in `dir` (every name it may write).
+pub fn outputs(dir: &Path, manifest: &Manifest) -> Vec<PathBuf> {
+    let mut names: Vec<String> = [
+        "sweep.json",
+        "trials.csv",
+        "summary.json",
+        "report.html",
+        TIMING_FILE,
+    ]
+    .map(String::from)
+    .to_vec();
+    names.push(crate::record::lock::LOCK_FILE.into());
+    names.extend(super::report::picture_names(
+        manifest.grid_axes.len(),
+        manifest.limit_path.is_some(),
+    ));
+    names.into_iter().map(|n| dir.join(n)).collect()
+}
+
+/// Refuses, before any work, to write over an input or a link to one.
+pub(crate) fn check_folder_outputs(
+    inputs: &[PathBuf],
+    dir: &Path,
+    manifest: &Manifest,
+    option: &str,
+) -> Result<(), Error> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    if !dir.is_dir() {
+        return Err(Error::Usage(format!(
+            "{option} {}: is not a folder",
+            dir.display()
+        )));
+    }
+    let files = outputs(dir, manifest);
+    let named: Vec<(&str, &Path)> = files.iter().map(|p| (option, p.as_path())).collect();
+    crate::record::file::check_outputs(inputs, &named)?;
+    Ok(())
+}
+
+/// Creates `dir` if needed and takes its lock.
+pub(crate) fn own(dir: &Path, option: &str) -> Result<FolderLock, Error> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::CreateOutput {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    FolderLock::exclusive(dir).map_err(|e| Error::Usage(format!("{option} {}: {e}", dir.display())))
+}
+
+/// Writes the text of `trials.csv` whole under its name.
+pub(crate) fn write_whole(path: &Path, text: &str) -> Result<(), Error> {
+    let mut file =
+        crate::record::file::AtomicFile::create(path).map_err(|source| Error::CreateOutput {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let mut write = || -> std::io::Result<()> {
+        file.writer()?.write_all(text.as_bytes())?;
+        file.commit()
+    };
+    write().map_err(|source| Error::WriteOutput {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The rows of an existing `trials.csv` that verify as rows of this sweep's shard, by trial,
+/// and a note per kind of row that did not.
+pub(crate) fn trusted_rows(
+    sweep: &Sweep,
+    manifest: &Manifest,
+    path: &Path,
+) -> Result<(BTreeMap<u64, String>, Vec<String>), Error> {
+    let bytes = crate::input::read_bytes(path, crate::input::TABLE_LIMIT)
+        .map_err(|e| Error::Usage(format!("--out: cannot read {}: {e}", path.display())))?;
+    let mut notes = Vec::new();
+    let complete = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+    if complete < bytes.len() {
+        notes.push("dropped a cut-off last line".to_string());
+    }
+    let mut lines = bytes[..complete].split(|b| *b == b'\n');
+    let header = rows::header(&manifest.columns);
+    match lines.next() {
+        Some(h) if h == header.trim_end().as_bytes() => {}
+        Some(_) if complete > 0 => notes.push("its header was not this sweep's; rewrote it".into()),
+        _ => notes.push("it had no complete header; wrote it".into()),
+    }
+    let mut kept = BTreeMap::new();
+    let mut dropped: Vec<(usize, String)> = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let number = k + 2;
+        if line.is_empty() {
+            continue;
+        }
+        let verdict = std::str::from_utf8(line)
+            .map_err(|_| "is not UTF-8 text".to_string())
+            .and_then(|l| {
+                let index = rows::verify(sweep.design(), &manifest.hash, l)?;
+                if !sweep.design().in_shard(index, manifest.shard) {
+                    return Err(format!(
+                        "trial {index} is not of shard {}/{}",
+                        manifest.shard.index, manifest.shard.count
+                    ));
+                }
+                if kept.contains_key(&index) {
+                    return Err(format!("repeats trial {index}"));
+                }
+                Ok((index, l.to_string()))
+            });
+        match verdict {
+            Ok((index, l)) => {
+                kept.insert(index, l);
+            }
+            Err(why) => dropped.push((number, why)),
+        }
+    }
+    if !dropped.is_empty() {
+        let shown: Vec<String> = dropped
+            .iter()
+            .take(8)
+            .map(|(n, why)| format!("line {n} {why}"))
+            .collect();
+        notes.push(format!(
+            "dropped {} row{} that did not verify, to run again: {}{}",
+            dropped.len(),
+            if dropped.len() == 1 { "" } else { "s" },
+            shown.join("; "),
+            if dropped.len() > 8 { "; ..." } else { "" }
+        ));
+    }
+    Ok((kept, notes))
+}
+
+/// Writes the header and `rows` (in trial order) as `trials.csv`.
+pub(crate) fn write_rows(
+    path: &Path,
+    manifest: &Manifest,
+    rows: &BTreeMap<u64, String>,
+) -> Result<(), Error> {
+    let mut text = rows::header(&manifest.columns);
+    for line in rows.values() {
+        text.push_str(line);
+        text.push('\n');
+    }
+    write_whole(path, &text)
+}
+
+/// How long one process took over its trials (summed over its resumed runs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskTiming {
+    pub shard: Shard,
+    /// Trials (searches, for a limit sweep) this process ran, and the wall time they took, s.
+    pub trials: u64,
+    pub seconds: f64,
+    /// Trials run at once.
+    pub jobs: usize,
+    pub trials_per_second: f64,
+}
+
+impl TaskTiming {
+    pub(crate) fn add(&self, trials: u64, seconds: f64, jobs: usize) -> Self {
+        let (trials, seconds) = (self.trials + trials, self.seconds + seconds);
+        Self {
+            shard: self.shard,
+            trials,
+            seconds,
+            jobs,
+            trials_per_second: rate(trials, seconds),
+        }
+    }
+}
+
+pub(crate) fn rate(trials: u64, seconds: f64) -> f64 {
+    if seconds > 0.0 {
+        trials as f64 / seconds
+    } else {
+        0.0
+    }
+}
+
+/// The tasks' timings and their total: what `summary.json` says to size the next array.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    pub tasks: Vec<TaskTiming>,
+    pub trials: u64,
+    /// Summed over the tasks, s (their wall times, which may have overlapped).
+    pub task_seconds: f64,
+    /// Trials per second of one task, averaged over all trials.
+    pub trials_per_task_second: f64,
+}
+
+impl Timing {
+    pub(crate) fn of(tasks: &[TaskTiming]) -> Self {
+        let trials = tasks.iter().map(|t| t.trials).sum();
+        let task_seconds = tasks.iter().map(|t| t.seconds).sum();
+        Self {
+            tasks: tasks.to_vec(),
+            trials,
+            task_seconds,
+            trials_per_task_second: rate(trials, task_seconds),
+        }
+    }
+}
+
+/// `summary` as JSON with the timing beside its fields.
+pub(crate) fn with_timing<T: Serialize>(summary: &T, timing: &Timing) -> serde_json::Value {
+    let mut value = serde_json::to_value(summary).unwrap_or_default();
+    if let (serde_json::Value::Object(map), Ok(t)) = (&mut value, serde_json::to_value(timing)) {
+        map.insert("timing".into(), t);
+    }
+    value
+}
+
+/// The timing a folder's earlier runs left, if it is readable.
+pub(crate) fn read_timing(dir: &Path) -> Option<TaskTiming> {
+    let text = crate::input::read_text(&dir.join(TIMING_FILE), crate::input::TEXT_LIMIT).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// A shard folder's timing file.
+pub(crate) const TIMING_FILE: &str = "timing.json";
+
+/// Writes `value` as JSON to `path`, whole or not at all.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
+    let text = serde_json::to_string_pretty(value).unwrap_or_default();
+    let mut file =
+        crate::record::file::AtomicFile::create(path).map_err(|source| Error::CreateOutput {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let mut write = || -> std::io::Result<()> {
+        writeln!(file.writer()?, "{text}")?;
+        file.commit()
+    };
+    write().map_err(|source| Error::WriteOutput {
+        path: path.to_path_buf(),
+        source,
+    })
+}
