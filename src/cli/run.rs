@@ -125,8 +125,27 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     for n in &report.notices {
         note(n);
     }
+    print_report(&report, &scene, kind, spec.kind(), csv.as_deref(), json);
+    if let Some(e) = report.non_finite {
+        return Err(e);
+    }
+    match report.recording_failure {
+        Some(why) => Err(Error::Recording(why)),
+        None => Ok(()),
+    }
+}
+
+/// Prints a run's summary (or its JSON), its goal, its disturbances and its files.
+fn print_report(
+    report: &experiment::RunReport,
+    scene: &cubli::scene::Scene,
+    kind: cubli::plant::PlantKind,
+    controller: cubli::control::ControllerKind,
+    csv: Option<&Path>,
+    json: bool,
+) {
     if json {
-        emit(&report.to_json(&scene, kind, spec.kind(), csv.as_deref()));
+        emit(&report.to_json(scene, kind, controller, csv));
         emit("\n");
     } else {
         emit(&report.summary.to_string());
@@ -134,7 +153,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         for d in &report.disturbances {
             emit(&disturbance_line(d));
         }
-        if let Some(path) = &csv {
+        if let Some(path) = csv {
             emit(&format!("trajectory:     {}\n", path.display()));
         }
         if let Some(path) = &report.recording {
@@ -143,12 +162,5 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
                 emit(&format!("open it with:   rerun {}\n", path.display()));
             }
         }
-    }
-    if let Some(e) = report.non_finite {
-        return Err(e);
-    }
-    match report.recording_failure {
-        Some(why) => Err(Error::Recording(why)),
-        None => Ok(()),
     }
 }

@@ -232,73 +232,30 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
         let (commanded, body_torque) = match held {
             Some(h) if !step.is_multiple_of(rig.control_every) => h,
             _ => {
-                let command = rig
-                    .controller
-                    .update(&measured, dt * rig.control_every as f64);
-                let h = match command {
-                    Command::Volts(v) => (v, None),
-                    Command::BodyTorque(t) => (
-                        allocation::volts_for_body_torque_without(
-                            &rig.belief,
-                            &t,
-                            &measured.wheel_speed,
-                            rig.failed_wheel,
-                        ),
-                        Some(t),
-                    ),
-                };
+                let h = command(rig, &measured);
                 held = Some(h);
                 h
             }
         };
-        if !commanded
-            .iter()
-            .chain(body_torque.iter().flatten())
-            .all(|x| x.is_finite())
-        {
+        if !(commanded.iter().chain(body_torque.iter().flatten())).all(|x| x.is_finite()) {
             break Ending::NonFinite {
                 t: state.t,
                 step,
                 culprit: Culprit::Controller(rig.controller.name()),
             };
         }
-        let fell = options.stop_when_fallen && options.support.fallen(&rig.truth, &state);
-        if options.stop_at_rest {
-            let still = state.omega.norm() < REST_RATE && state.velocity.norm() < REST_SPEED;
-            rest_since = if still {
-                rest_since.or(Some(state.t))
-            } else {
-                None
-            };
-        }
-        let rested = rest_since.filter(|t0| state.t - t0 >= REST_TIME - 0.5 * dt);
-        let end = if fell {
-            Some(Ending::Fell { t: state.t })
-        } else if let Some(t) = rested {
-            Some(Ending::AtRest { t })
-        } else if step >= options.steps {
-            Some(Ending::Completed)
-        } else {
-            None
-        };
-        let acting = if rig.disturbances.is_empty() {
-            None
-        } else {
-            Some(
-                rig.disturbances
-                    .at(step as f64 * dt, dt, &state.q, rig.motors, gravity),
-            )
-        };
+        let end = ending_at(rig, &state, step, &mut rest_since);
+        let acting = (!rig.disturbances.is_empty())
+            .then(|| (rig.disturbances).at(step as f64 * dt, dt, &state.q, rig.motors, gravity));
         let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
         let brake = rig.controller.brakes();
         let motor_work = rig.plant.motor_work();
         // Ghost states at the start of the step, like the plant's.
-        let mut ghosts = [None; 2];
-        for (slot, g) in ghosts.iter_mut().zip(&rig.ghosts) {
-            *slot = Some(g.state());
-        }
+        let ghosts: [Option<CubeState>; 2] =
+            std::array::from_fn(|k| rig.ghosts.get(k).map(|g| g.state()));
+        let work = rig.plant.external_work();
         let mut external = ExternalRecord {
-            work: rig.plant.external_work(),
+            work,
             ..ExternalRecord::default()
         };
         // The last record is the final state: no step is taken from it, and its motor columns
@@ -309,37 +266,18 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                 motors.drive(&applied, &state.wheel_speed)
             }
             None => {
-                let delayed = rig.delay.pass(commanded);
-                let mut input = PlantInput {
-                    volts: motors.apply(&delayed),
+                let input = PlantInput {
+                    volts: motors.apply(&rig.delay.pass(commanded)),
                     motors,
                     wrench: Default::default(),
                     impulse: None,
                     gravity,
                     brake,
                 };
-                if let Some(a) = &acting {
-                    input.wrench = a.wrench;
-                    input.impulse = a.impulse;
-                    input.gravity = a.gravity;
-                    external.active = a.active;
-                    if !a.wrench.is_zero() {
-                        external.torque_about_pivot =
-                            state.q * a.wrench.torque_about_pivot_body(&state.q);
-                        external.push = (a.wrench.force != Vector3::zeros())
-                            .then_some((a.wrench.force, a.wrench.point));
-                    }
-                }
-                for g in rig.ghosts.iter_mut() {
-                    g.step(&input);
-                }
-                rig.plant.step(&input)
+                step_plants(rig, input, acting.as_ref(), &state, &mut external)
             }
         };
-        let mut contacts = [Contact::default(); MAX_CONTACTS];
-        let touching = rig.plant.contacts();
-        let contact_count = touching.len().min(MAX_CONTACTS);
-        contacts[..contact_count].copy_from_slice(&touching[..contact_count]);
+        let (contacts, contact_count) = contacts_of(rig.plant.as_ref());
         let record = StepRecord {
             contacts,
             contact_count,
@@ -365,15 +303,117 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
         }
         step += 1;
     };
+    finish(rig, observers, ending, step)
+}
+
+/// Tells every observer how the run ended, after `steps` steps.
+fn finish(
+    rig: &Rig,
+    observers: &mut [&mut dyn Observer],
+    ending: Ending,
+    steps: u64,
+) -> std::io::Result<Outcome> {
     let outcome = Outcome {
         ending,
-        steps: step,
+        steps,
         final_state: rig.plant.state(),
     };
     for o in observers.iter_mut() {
         o.finish(&rig.truth, &outcome)?;
     }
     Ok(outcome)
+}
+
+/// The controller's command for `measured`, in volts (a body torque allocated to the wheels,
+/// with the torque beside it).
+fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3<f64>>) {
+    let every = rig.control_every as f64;
+    match rig.controller.update(measured, rig.options.dt * every) {
+        Command::Volts(v) => (v, None),
+        Command::BodyTorque(t) => (
+            allocation::volts_for_body_torque_without(
+                &rig.belief,
+                &t,
+                &measured.wheel_speed,
+                rig.failed_wheel,
+            ),
+            Some(t),
+        ),
+    }
+}
+
+/// Why the run ends at this record, if it does: a fall, rest for [`REST_TIME`] (tracked in
+/// `rest_since`, s), or the last step.
+fn ending_at(
+    rig: &Rig,
+    state: &CubeState,
+    step: u64,
+    rest_since: &mut Option<f64>,
+) -> Option<Ending> {
+    let options = &rig.options;
+    let fell = options.stop_when_fallen && options.support.fallen(&rig.truth, state);
+    if options.stop_at_rest {
+        let still = state.omega.norm() < REST_RATE && state.velocity.norm() < REST_SPEED;
+        *rest_since = if still {
+            rest_since.or(Some(state.t))
+        } else {
+            None
+        };
+    }
+    let rested = rest_since.filter(|t0| state.t - t0 >= REST_TIME - 0.5 * options.dt);
+    if fell {
+        Some(Ending::Fell { t: state.t })
+    } else if let Some(t) = rested {
+        Some(Ending::AtRest { t })
+    } else if step >= options.steps {
+        Some(Ending::Completed)
+    } else {
+        None
+    }
+}
+
+/// Puts what the disturbances do this step into the plant's input and the record.
+fn disturb(
+    input: &mut PlantInput,
+    external: &mut ExternalRecord,
+    acting: &disturbance::Acting,
+    state: &CubeState,
+) {
+    input.wrench = acting.wrench;
+    input.impulse = acting.impulse;
+    input.gravity = acting.gravity;
+    external.active = acting.active;
+    if !acting.wrench.is_zero() {
+        external.torque_about_pivot = state.q * acting.wrench.torque_about_pivot_body(&state.q);
+        external.push = (acting.wrench.force != Vector3::zeros())
+            .then_some((acting.wrench.force, acting.wrench.point));
+    }
+}
+
+/// Steps the plant and its ghosts on `input` with what the disturbances do this step.
+fn step_plants(
+    rig: &mut Rig,
+    mut input: PlantInput,
+    acting: Option<&disturbance::Acting>,
+    state: &CubeState,
+    external: &mut ExternalRecord,
+) -> MotorOutput {
+    if let Some(a) = acting {
+        disturb(&mut input, external, a, state);
+    }
+    for g in rig.ghosts.iter_mut() {
+        g.step(&input);
+    }
+    rig.plant.step(&input)
+}
+
+/// The plant's contacts, as many as a record holds.
+fn contacts_of(plant: &dyn Plant) -> ([Contact; MAX_CONTACTS], usize) {
+    let mut contacts = [Contact::default(); MAX_CONTACTS];
+    let touching = plant.contacts();
+    let count = touching.len().min(MAX_CONTACTS);
+    contacts[..count].copy_from_slice(&touching[..count]);
+    (contacts, count)
 }
 
 /// Keeps every record in memory (for experiments and tests).

@@ -26,6 +26,8 @@
 //! This is the only module that imports rapier; glam stays inside it.
 
 mod body;
+mod brake;
+mod floor;
 
 pub use body::{BodyMass, MassSplit};
 
@@ -34,21 +36,10 @@ use rapier3d_f64::math::Vector;
 use rapier3d_f64::prelude::*;
 
 use super::{BuildError, Contact, Plant, PlantConfig, PlantInput, PlantKind, lock};
-use crate::model::support::Floor;
 use crate::model::{CubeState, Model, MotorOutput, Support};
 use body::{from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
-
-/// Damping of the brake's velocity motor (acceleration-based): large enough that the rotor
-/// stops within a step when the brake can hold it.
-const BRAKE_GAIN: f64 = 1e6;
-
-/// A wheel joint braked with up to `torque` (N m; zero releases it): its velocity motor held
-/// at zero with the torque as its limit.
-fn hold(joint: &mut GenericJoint, torque: f64) {
-    let gain = if torque > 0.0 { BRAKE_GAIN } else { 0.0 };
-    joint.set_motor_velocity(JointAxis::AngX, 0.0, gain);
-    joint.set_motor_max_force(JointAxis::AngX, torque);
-}
+use brake::hold;
+use floor::add_floor;
 
 /// How the cube carries its wheels.
 ///
@@ -554,32 +545,6 @@ impl RapierPlant {
             }
         }
     }
-}
-
-/// The floor and the cube's box: a half-space below z_W = 0 on the ground body and a cuboid of
-/// side s centred on the centre of mass with its faces normal to the wheel axes. Neither has
-/// density: the cube's mass properties are its split of the locked inertia.
-fn add_floor(
-    world: &mut PhysicsWorld,
-    ground: RigidBodyHandle,
-    cube: RigidBodyHandle,
-    model: &Model,
-    floor: &Floor,
-    offset: &Vector3<f64>,
-) -> ColliderHandle {
-    let plane = ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
-        .friction(floor.friction)
-        .restitution(floor.restitution)
-        .density(0.0);
-    world.insert_collider(plane, Some(ground));
-    let h = model.side / 2.0;
-    let frame = UnitQuaternion::from_matrix(&model.a);
-    let cuboid = ColliderBuilder::cuboid(h, h, h)
-        .position(pose_to_glam(&frame, &(model.r_c - offset)))
-        .friction(floor.friction)
-        .restitution(floor.restitution)
-        .density(0.0);
-    world.insert_collider(cuboid, Some(cube))
 }
 
 impl Plant for RapierPlant {

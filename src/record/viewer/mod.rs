@@ -5,8 +5,14 @@
 //! Rows are buffered and sent with `send_columns` in chunks, so recording costs little next to
 //! the physics; a live viewer gets each chunk as it is made.
 
+mod ghost;
 pub mod layout;
+mod limits;
 pub mod sinks;
+
+pub use ghost::{Ghost, GhostSource};
+pub use limits::LIMIT_GAP_S;
+use limits::LimitWatch;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -16,8 +22,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rerun::{RecordingStream, TimeColumn};
 
 use crate::control::Reference;
-use crate::model::{CubeState, Model, frames};
-use crate::plant::PlantKind;
+use crate::model::{Model, frames};
 use crate::record::file::Naming;
 use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
@@ -28,58 +33,6 @@ pub use sinks::{DEFAULT_URL, Live};
 const CHUNK_ROWS: usize = 200;
 /// Where the cube and its ghosts are drawn.
 const CUBE: &str = "world/cube";
-
-/// Where a ghost's states come from.
-pub enum GhostSource {
-    /// The run's ghost plant number k, driven by the same input ([`StepRecord::ghosts`]).
-    Stepped(usize),
-    /// States recorded beforehand, one per record.
-    Recorded(Vec<CubeState>),
-    /// What the controller was given ([`StepRecord::measured`]): the estimated attitude.
-    Measured,
-}
-
-/// A second cube drawn translucent beside the main one: another plant, or the estimate.
-pub struct Ghost {
-    /// The plant it runs; `None` for the attitude estimate.
-    pub kind: Option<PlantKind>,
-    pub source: GhostSource,
-}
-
-impl Ghost {
-    /// The estimated attitude, drawn as a second cube.
-    pub fn estimate() -> Self {
-        Self {
-            kind: None,
-            source: GhostSource::Measured,
-        }
-    }
-
-    fn name(&self) -> &'static str {
-        self.kind.map(PlantKind::name).unwrap_or("estimate")
-    }
-
-    fn root(&self) -> String {
-        format!("world/ghost_{}", self.name())
-    }
-
-    fn difference_path(&self) -> &'static str {
-        match self.kind {
-            Some(PlantKind::Rapier) => "plots/difference/rapier",
-            Some(PlantKind::Exact) => "plots/difference/exact",
-            Some(PlantKind::Paper) => "plots/difference/paper",
-            None => "plots/difference/estimate",
-        }
-    }
-
-    fn state(&self, r: &StepRecord, k: usize) -> Option<CubeState> {
-        match &self.source {
-            GhostSource::Stepped(i) => r.ghosts.get(*i).copied().flatten(),
-            GhostSource::Recorded(v) => v.get(k).copied(),
-            GhostSource::Measured => Some(r.measured),
-        }
-    }
-}
 
 /// How to record.
 #[derive(Debug, Clone, Default)]
@@ -666,82 +619,6 @@ impl RerunRecorder {
     }
 }
 
-/// Entries into a motor limit closer together than this are one span in the events, s.
-pub const LIMIT_GAP_S: f64 = 0.05;
-
-/// A span of time with a motor at a limit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct LimitSpan {
-    step: u64,
-    t: f64,
-    /// The last time a motor was at a limit, s.
-    last_on: f64,
-    entries: u32,
-    /// Whether the current limit was reached (else only the voltage limit).
-    current: bool,
-}
-
-impl LimitSpan {
-    fn text(&self) -> String {
-        let what = if self.current {
-            "driver current limit"
-        } else {
-            "supply voltage limit"
-        };
-        if self.entries <= 1 {
-            format!(
-                "t = {:.3} s to {:.3} s: a motor at the {what}",
-                self.t, self.last_on
-            )
-        } else {
-            format!(
-                "t = {:.3} s to {:.3} s: motors at the {what}, reached {} times (gaps under \
-                 {:.0} ms joined)",
-                self.t,
-                self.last_on,
-                self.entries,
-                LIMIT_GAP_S * 1e3
-            )
-        }
-    }
-}
-
-/// Joins a motor's entries into its limits into spans: a controller that chatters at the
-/// supply would otherwise log an event per step.
-#[derive(Debug, Default)]
-struct LimitWatch {
-    span: Option<LimitSpan>,
-    at_limit: bool,
-}
-
-impl LimitWatch {
-    /// Takes one record; returns the span that ended with it, if one did.
-    fn step(&mut self, step: u64, t: f64, at_limit: bool, current: bool) -> Option<LimitSpan> {
-        let mut ended = None;
-        if at_limit {
-            let span = self.span.get_or_insert(LimitSpan {
-                step,
-                t,
-                last_on: t,
-                entries: 0,
-                current: false,
-            });
-            span.entries += u32::from(!self.at_limit);
-            span.last_on = t;
-            span.current |= current;
-        } else if self.span.is_some_and(|s| t - s.last_on >= LIMIT_GAP_S) {
-            ended = self.span.take();
-        }
-        self.at_limit = at_limit;
-        ended
-    }
-
-    /// The span still open at the end of the run.
-    fn finish(&mut self) -> Option<LimitSpan> {
-        self.span.take()
-    }
-}
-
 impl Observer for RerunRecorder {
     fn observe(&mut self, _model: &Model, r: &StepRecord) -> std::io::Result<()> {
         if r.step.is_multiple_of(self.options.log_every.max(1)) {
@@ -818,35 +695,5 @@ impl Observer for RerunRecorder {
             }
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn chattering_at_a_limit_is_one_span_and_a_pause_ends_it() {
-        let mut watch = LimitWatch::default();
-        let mut spans = Vec::new();
-        // 700 entries, one every 2 ms, then 0.2 s away from the limit, then one more entry.
-        for k in 0..1400u64 {
-            let t = k as f64 * 1e-3;
-            spans.extend(watch.step(k, t, k % 2 == 0, false));
-        }
-        for k in 1400..1600u64 {
-            spans.extend(watch.step(k, k as f64 * 1e-3, false, false));
-        }
-        spans.extend(watch.step(1600, 1.6, true, true));
-        spans.extend(watch.finish());
-        assert_eq!(spans.len(), 2, "{spans:?}");
-        assert_eq!(spans[0].entries, 700);
-        assert!((spans[0].last_on - 1.398).abs() < 1e-12);
-        assert!(
-            spans[0].text().contains("reached 700 times"),
-            "{}",
-            spans[0].text()
-        );
-        assert!(spans[1].current && spans[1].text().contains("current limit"));
     }
 }
