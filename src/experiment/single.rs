@@ -100,47 +100,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             ..RigRequest::default()
         },
     )?;
-    let mut recorder = match &request.recording {
-        Some(r) => {
-            let mut ghosts = match r.ghost {
-                Some(g) => vec![Ghost {
-                    kind: Some(g),
-                    source: GhostSource::Stepped(0),
-                }],
-                None => vec![],
-            };
-            if scene.spec.sensors.is_some() {
-                ghosts.push(Ghost::estimate());
-            }
-            let options = RecorderOptions {
-                log_every: r.log_every,
-                realtime: r.realtime,
-                with_controller: spec.kind() != ControllerKind::OpenLoop,
-                measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
-                disturbances: rig.disturbances.events.clone(),
-                floating: scene.spec.support.is_floating(),
-                raw: scene.spec.sensors.is_some(),
-            };
-            Some(
-                RerunRecorder::new(
-                    &scene.truth,
-                    scene.spec.reference,
-                    options,
-                    Some(FileRequest {
-                        path: &r.save,
-                        naming: r.naming,
-                    }),
-                    &r.live,
-                    ghosts,
-                )
-                .map_err(|source| Error::CreateOutput {
-                    path: r.save.clone(),
-                    source,
-                })?,
-            )
-        }
-        None => None,
-    };
+    let mut recorder = recorder(&scene, request, &spec, &rig)?;
     let mut summary = Summary {
         balance: scene.balance(),
         sensing: scene.spec.sensors.is_some(),
@@ -195,6 +155,56 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         notices,
         recording_failure,
         non_finite,
+    })
+}
+
+/// The Rerun recorder a request asks for, with the ghosts it draws.
+fn recorder(
+    scene: &Scene,
+    request: &RunRequest,
+    spec: &crate::control::ControllerSpec,
+    rig: &crate::sim::Rig,
+) -> Result<Option<RerunRecorder>, Error> {
+    Ok(match &request.recording {
+        Some(r) => {
+            let mut ghosts = match r.ghost {
+                Some(g) => vec![Ghost {
+                    kind: Some(g),
+                    source: GhostSource::Stepped(0),
+                }],
+                None => vec![],
+            };
+            if scene.spec.sensors.is_some() {
+                ghosts.push(Ghost::estimate());
+            }
+            let options = RecorderOptions {
+                log_every: r.log_every,
+                realtime: r.realtime,
+                with_controller: spec.kind() != ControllerKind::OpenLoop,
+                measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
+                disturbances: rig.disturbances.events.clone(),
+                floating: scene.spec.support.is_floating(),
+                raw: scene.spec.sensors.is_some(),
+            };
+            Some(
+                RerunRecorder::new(
+                    &scene.truth,
+                    scene.spec.reference,
+                    options,
+                    Some(FileRequest {
+                        path: &r.save,
+                        naming: r.naming,
+                    }),
+                    &r.live,
+                    ghosts,
+                )
+                .map_err(|source| Error::CreateOutput {
+                    path: r.save.clone(),
+                    source,
+                })?,
+            )
+        }
+        None => None,
     })
 }
 

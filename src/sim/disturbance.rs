@@ -302,63 +302,6 @@ impl Disturbances {
         let mut events = Vec::new();
         for (k, spec) in specs.iter().enumerate() {
             match *spec {
-                DisturbanceSpec::Push {
-                    start,
-                    duration,
-                    force,
-                    frame,
-                    at,
-                } => events.push(Event {
-                    kind: "push",
-                    label: format!(
-                        "push of {} N for {duration} s",
-                        crate::format::fixed(crate::format::norm3(&force), 3)
-                    ),
-                    start,
-                    end: start + duration,
-                    effect: Effect::Force {
-                        force: Vector3::from(force),
-                        frame,
-                        point: at.body(model),
-                    },
-                }),
-                DisturbanceSpec::Impulse {
-                    start,
-                    impulse,
-                    frame,
-                    at,
-                } => events.push(Event {
-                    kind: "impulse",
-                    label: format!(
-                        "blow of {} N s",
-                        crate::format::fixed(crate::format::norm3(&impulse), 4)
-                    ),
-                    start,
-                    end: start,
-                    effect: Effect::Blow {
-                        impulse: Vector3::from(impulse),
-                        frame,
-                        point: at.body(model),
-                    },
-                }),
-                DisturbanceSpec::Torque {
-                    start,
-                    duration,
-                    torque,
-                    frame,
-                } => events.push(Event {
-                    kind: "torque",
-                    label: format!(
-                        "torque pulse of {} N m for {duration} s",
-                        crate::format::fixed(crate::format::norm3(&torque), 4)
-                    ),
-                    start,
-                    end: start + duration,
-                    effect: Effect::Torque {
-                        torque: Vector3::from(torque),
-                        frame,
-                    },
-                }),
                 DisturbanceSpec::RandomPushes {
                     start,
                     end,
@@ -368,76 +311,18 @@ impl Disturbances {
                     duration: span,
                     at,
                 } => {
-                    let mut rng = Stream::new(seed, k as u64);
                     let end = end.unwrap_or(duration).min(duration);
-                    let mut t = start;
-                    loop {
-                        t += -(1.0 - rng.uniform()).ln() / rate;
-                        if t >= end {
-                            break;
-                        }
-                        let magnitude = rng.between(force.0, force.1);
-                        let azimuth = rng.between(azimuth_deg.0, azimuth_deg.1);
-                        let length = rng.between(span.0, span.1);
-                        let (s, c) = frames::to_rad(azimuth).sin_cos();
-                        events.push(Event {
-                            kind: "random_push",
-                            label: format!(
-                                "random push of {magnitude:.3} N at {azimuth:.1} deg for {length:.3} s"
-                            ),
-                            start: t,
-                            end: t + length,
-                            effect: Effect::Force {
-                                force: magnitude * Vector3::new(c, s, 0.0),
-                                frame: Frame::World,
-                                point: at.body(model),
-                            },
-                        });
-                    }
+                    let mut rng = Stream::new(seed, k as u64);
+                    let draws = RandomPushes {
+                        rate,
+                        force,
+                        azimuth_deg,
+                        span,
+                        point: at.body(model),
+                    };
+                    events.extend(draws.events(&mut rng, start, end));
                 }
-                DisturbanceSpec::Tilt {
-                    start,
-                    angles_deg,
-                    ramp,
-                } => events.push(Event {
-                    kind: "tilt",
-                    label: format!(
-                        "floor tilt of ({}, {}) deg over {ramp} s",
-                        angles_deg.0, angles_deg.1
-                    ),
-                    start,
-                    end: start + ramp,
-                    effect: Effect::Tilt {
-                        angles: (frames::to_rad(angles_deg.0), frames::to_rad(angles_deg.1)),
-                        ramp,
-                    },
-                }),
-                DisturbanceSpec::Motor {
-                    wheel,
-                    start,
-                    duration,
-                    fault,
-                } => events.push(Event {
-                    kind: "motor",
-                    label: format!("motor {} {}", wheel.name(), fault_text(&fault)),
-                    start,
-                    end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
-                    effect: Effect::Motor {
-                        wheel: wheel.index(),
-                        fault,
-                    },
-                }),
-                DisturbanceSpec::Supply {
-                    start,
-                    duration,
-                    v_max,
-                } => events.push(Event {
-                    kind: "supply",
-                    label: format!("supply sags to {v_max} V"),
-                    start,
-                    end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
-                    effect: Effect::Supply { v_max },
-                }),
+                _ => events.extend(single_event(spec, model)),
             }
         }
         Self { events }
@@ -540,6 +425,153 @@ fn fault_text(fault: &MotorFault) -> String {
         MotorFault::Derate(f) => format!("constant derated to {f}"),
         MotorFault::Friction { viscous, coulomb } => {
             format!("bearing friction {viscous} N m s/rad + {coulomb} N m")
+        }
+    }
+}
+
+/// A vector's length for a label, to `digits` decimals (without overflow on the way).
+fn length(v: &[f64; 3], digits: usize) -> String {
+    crate::format::fixed(crate::format::norm3(v), digits)
+}
+
+/// The one event of a disturbance that is not drawn at random (`None` for random pushes).
+fn single_event(spec: &DisturbanceSpec, model: &Model) -> Option<Event> {
+    Some(match *spec {
+        DisturbanceSpec::Push {
+            start,
+            duration,
+            force,
+            frame,
+            at,
+        } => Event {
+            kind: "push",
+            label: format!("push of {} N for {duration} s", length(&force, 3)),
+            start,
+            end: start + duration,
+            effect: Effect::Force {
+                force: Vector3::from(force),
+                frame,
+                point: at.body(model),
+            },
+        },
+        DisturbanceSpec::Impulse {
+            start,
+            impulse,
+            frame,
+            at,
+        } => Event {
+            kind: "impulse",
+            label: format!("blow of {} N s", length(&impulse, 4)),
+            start,
+            end: start,
+            effect: Effect::Blow {
+                impulse: Vector3::from(impulse),
+                frame,
+                point: at.body(model),
+            },
+        },
+        DisturbanceSpec::Torque {
+            start,
+            duration,
+            torque,
+            frame,
+        } => Event {
+            kind: "torque",
+            label: format!(
+                "torque pulse of {} N m for {duration} s",
+                length(&torque, 4)
+            ),
+            start,
+            end: start + duration,
+            effect: Effect::Torque {
+                torque: Vector3::from(torque),
+                frame,
+            },
+        },
+        DisturbanceSpec::Tilt {
+            start,
+            angles_deg,
+            ramp,
+        } => Event {
+            kind: "tilt",
+            label: format!(
+                "floor tilt of ({}, {}) deg over {ramp} s",
+                angles_deg.0, angles_deg.1
+            ),
+            start,
+            end: start + ramp,
+            effect: Effect::Tilt {
+                angles: (frames::to_rad(angles_deg.0), frames::to_rad(angles_deg.1)),
+                ramp,
+            },
+        },
+        DisturbanceSpec::Motor {
+            wheel,
+            start,
+            duration,
+            fault,
+        } => Event {
+            kind: "motor",
+            label: format!("motor {} {}", wheel.name(), fault_text(&fault)),
+            start,
+            end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
+            effect: Effect::Motor {
+                wheel: wheel.index(),
+                fault,
+            },
+        },
+        DisturbanceSpec::Supply {
+            start,
+            duration,
+            v_max,
+        } => Event {
+            kind: "supply",
+            label: format!("supply sags to {v_max} V"),
+            start,
+            end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
+            effect: Effect::Supply { v_max },
+        },
+        DisturbanceSpec::RandomPushes { .. } => return None,
+    })
+}
+
+/// Random pushes as drawn: arrivals at `rate` per second (a Poisson process), each push's
+/// force (N), azimuth (deg) and length (s) uniform within their ranges, all at one point.
+struct RandomPushes {
+    rate: f64,
+    force: (f64, f64),
+    azimuth_deg: (f64, f64),
+    span: (f64, f64),
+    point: Vector3<f64>,
+}
+
+impl RandomPushes {
+    /// The pushes from `start` to `end`, s, drawn from `rng`.
+    fn events(&self, rng: &mut Stream, start: f64, end: f64) -> Vec<Event> {
+        let mut events = Vec::new();
+        let mut t = start;
+        loop {
+            t += -(1.0 - rng.uniform()).ln() / self.rate;
+            if t >= end {
+                return events;
+            }
+            let magnitude = rng.between(self.force.0, self.force.1);
+            let azimuth = rng.between(self.azimuth_deg.0, self.azimuth_deg.1);
+            let length = rng.between(self.span.0, self.span.1);
+            let (s, c) = frames::to_rad(azimuth).sin_cos();
+            events.push(Event {
+                kind: "random_push",
+                label: format!(
+                    "random push of {magnitude:.3} N at {azimuth:.1} deg for {length:.3} s"
+                ),
+                start: t,
+                end: t + length,
+                effect: Effect::Force {
+                    force: magnitude * Vector3::new(c, s, 0.0),
+                    frame: Frame::World,
+                    point: self.point,
+                },
+            });
         }
     }
 }

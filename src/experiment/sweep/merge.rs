@@ -27,28 +27,8 @@ pub fn merge(
     let mut locks = Vec::new();
     for dir in dirs {
         locks.push(FolderLock::shared(dir).map_err(|e| usage(format!("{}: {e}", dir.display())))?);
-        let read = |name: &str| {
-            crate::input::read_text(&dir.join(name), crate::input::TABLE_LIMIT)
-                .map_err(|e| usage(format!("{}: cannot read {name}: {e}", dir.display())))
-        };
-        let m: Manifest = serde_json::from_str(&read("sweep.json")?)
-            .map_err(|e| usage(format!("{}: sweep.json: {e}", dir.display())))?;
+        let (m, design) = shard_manifest(dir)?;
         let bad = |why: String| usage(format!("{}: {why}", dir.display()));
-        let spec: super::SweepSpec = crate::scene::read_ron(&m.sweep_file, "sweep.json")
-            .map_err(|e| bad(format!("sweep.json: its sweep file does not parse: {e}")))?;
-        let design = super::Design::new(&spec)
-            .map_err(|(f, r)| bad(format!("sweep.json: its sweep file's {f} {r}")))?;
-        if m.trials != design.trials()
-            || m.columns != rows::columns(&spec)
-            || m.shard.count == 0
-            || m.shard.index >= m.shard.count
-        {
-            return Err(bad(
-                "sweep.json does not describe its own sweep file (trials, columns or shard \
-                 edited); refusing to merge it"
-                    .into(),
-            ));
-        }
         if let Some(first) = &manifest
             && (first.hash != m.hash || first.trials != m.trials || first.columns != m.columns)
         {
@@ -61,7 +41,8 @@ pub fn merge(
                 first.hash
             )));
         }
-        let text = read("trials.csv")?;
+        let text = crate::input::read_text(&dir.join("trials.csv"), crate::input::TABLE_LIMIT)
+            .map_err(|e| usage(format!("{}: cannot read trials.csv: {e}", dir.display())))?;
         inputs.push(dir.join("sweep.json"));
         inputs.push(dir.join("trials.csv"));
         inputs.push(dir.join(TIMING_FILE));
@@ -131,4 +112,29 @@ pub fn merge(
     let summary = summarise(out, &manifest, &timings)?;
     drop(locks);
     Ok((manifest, summary))
+}
+
+/// A shard folder's manifest, checked to describe its own sweep file, and the numbering of
+/// that sweep's trials.
+fn shard_manifest(dir: &Path) -> Result<(Manifest, super::Design), Error> {
+    let bad = |why: String| Error::Usage(format!("{}: {why}", dir.display()));
+    let text = crate::input::read_text(&dir.join("sweep.json"), crate::input::TEXT_LIMIT)
+        .map_err(|e| bad(format!("cannot read sweep.json: {e}")))?;
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| bad(format!("sweep.json: {e}")))?;
+    let spec: super::SweepSpec = crate::scene::read_ron(&m.sweep_file, "sweep.json")
+        .map_err(|e| bad(format!("sweep.json: its sweep file does not parse: {e}")))?;
+    let design = super::Design::new(&spec)
+        .map_err(|(f, r)| bad(format!("sweep.json: its sweep file's {f} {r}")))?;
+    if m.trials != design.trials()
+        || m.columns != rows::columns(&spec)
+        || m.shard.count == 0
+        || m.shard.index >= m.shard.count
+    {
+        return Err(bad(
+            "sweep.json does not describe its own sweep file (trials, columns or shard \
+             edited); refusing to merge it"
+                .into(),
+        ));
+    }
+    Ok((m, design))
 }

@@ -146,20 +146,7 @@ impl RapierPlant {
                 .can_sleep(false)
                 .additional_mass_properties(mass_properties(&cube_mass)),
         );
-        let wheels: [RigidBodyHandle; 3] = std::array::from_fn(|j| {
-            // Wheel bodies share the cube's orientation at angle zero; their inertia is expressed
-            // about their own centre, so their local centre of mass is at the origin.
-            let local = BodyMass {
-                com: Vector3::zeros(),
-                ..split.wheels[j]
-            };
-            world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(pose_to_glam(&s0.q, &(origin + s0.q * split.wheels[j].com)))
-                    .can_sleep(false)
-                    .additional_mass_properties(mass_properties(&local)),
-            )
-        });
+        let wheels = insert_wheels(&mut world, &split, s0, &origin);
         // Rapier folds additional mass properties in at the first step; the forward kinematics
         // below already needs them.
         let mut cube_collider = None;
@@ -182,25 +169,7 @@ impl RapierPlant {
                 }),
             }
         } else {
-            match config.support {
-                Support::Pivot => {
-                    let ball = SphericalJointBuilder::new()
-                        .local_anchor1(Vector::ZERO)
-                        .local_anchor2(Vector::ZERO);
-                    world.multibody_joints.insert(ground, cube, ball, true);
-                }
-                Support::Edge(w) => {
-                    let a = model.a.column(w.index()).into_owned();
-                    let mut hinge: GenericJoint = RevoluteJointBuilder::new(to_glam(&a))
-                        .local_anchor1(Vector::ZERO)
-                        .local_anchor2(Vector::ZERO)
-                        .build()
-                        .into();
-                    hinge.set_local_axis1(to_glam(&(s0.q * a)));
-                    world.multibody_joints.insert(ground, cube, hinge, true);
-                }
-                Support::Floor(_) => {}
-            }
+            attach_to_ground(&mut world, ground, cube, &model, config.support, &s0.q);
             let mut joint = None;
             for (j, wheel) in wheels.iter().enumerate() {
                 joint = world
@@ -240,6 +209,26 @@ impl RapierPlant {
         };
         plant.set_initial_state(s0);
         Ok(plant)
+    }
+
+    /// Stops the rotors that have just seized at once, by the exact model's momentum balance,
+    /// and counts the energy that takes as the motors' work.
+    fn stop_rotors(&mut self, seized: &[bool; 3]) {
+        let model = &self.model;
+        // The rotors stop at once, by the exact model's momentum balance.
+        let s = self.state;
+        let (omega, wheel_speed) = lock::stopped(
+            &model.m_eff_inv,
+            &model.a,
+            model.params.iw,
+            seized,
+            &s.omega,
+            &s.wheel_speed,
+        );
+        let before = s.energy(model);
+        self.write_velocities(&omega, &s.velocity, &wheel_speed);
+        self.state = self.read_state(s.t);
+        self.work += self.state.energy(&self.model) - before;
     }
 
     /// Puts the bodies in the given state.
@@ -547,6 +536,60 @@ impl RapierPlant {
     }
 }
 
+/// Joins the cube to the ground as the support says: a ball joint at O, a hinge along an
+/// edge (its axis where the initial attitude puts it), nothing on the floor.
+fn attach_to_ground(
+    world: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    cube: RigidBodyHandle,
+    model: &Model,
+    support: Support,
+    q0: &UnitQuaternion<f64>,
+) {
+    match support {
+        Support::Pivot => {
+            let ball = SphericalJointBuilder::new()
+                .local_anchor1(Vector::ZERO)
+                .local_anchor2(Vector::ZERO);
+            world.multibody_joints.insert(ground, cube, ball, true);
+        }
+        Support::Edge(w) => {
+            let a = model.a.column(w.index()).into_owned();
+            let mut hinge: GenericJoint = RevoluteJointBuilder::new(to_glam(&a))
+                .local_anchor1(Vector::ZERO)
+                .local_anchor2(Vector::ZERO)
+                .build()
+                .into();
+            hinge.set_local_axis1(to_glam(&(q0 * a)));
+            world.multibody_joints.insert(ground, cube, hinge, true);
+        }
+        Support::Floor(_) => {}
+    }
+}
+
+/// The three wheel bodies at the initial state, their inertia about their own centres.
+fn insert_wheels(
+    world: &mut PhysicsWorld,
+    split: &MassSplit,
+    s0: &CubeState,
+    origin: &Vector3<f64>,
+) -> [RigidBodyHandle; 3] {
+    std::array::from_fn(|j| {
+        // Wheel bodies share the cube's orientation at angle zero; their inertia is expressed
+        // about their own centre, so their local centre of mass is at the origin.
+        let local = BodyMass {
+            com: Vector3::zeros(),
+            ..split.wheels[j]
+        };
+        world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose_to_glam(&s0.q, &(origin + s0.q * split.wheels[j].com)))
+                .can_sleep(false)
+                .additional_mass_properties(mass_properties(&local)),
+        )
+    })
+}
+
 impl Plant for RapierPlant {
     fn kind(&self) -> PlantKind {
         PlantKind::Rapier
@@ -566,22 +609,8 @@ impl Plant for RapierPlant {
 
     fn step(&mut self, input: &PlantInput) -> MotorOutput {
         let seized = input.motors.seized;
-        let model = &self.model;
         if lock::newly(&seized, &self.seized) {
-            // The rotors stop at once, by the exact model's momentum balance.
-            let s = self.state;
-            let (omega, wheel_speed) = lock::stopped(
-                &model.m_eff_inv,
-                &model.a,
-                model.params.iw,
-                &seized,
-                &s.omega,
-                &s.wheel_speed,
-            );
-            let before = s.energy(model);
-            self.write_velocities(&omega, &s.velocity, &wheel_speed);
-            self.state = self.read_state(s.t);
-            self.work += self.state.energy(&self.model) - before;
+            self.stop_rotors(&seized);
         }
         self.seized = seized;
         self.set_brakes(&input.brake);

@@ -49,60 +49,8 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
         return Err(("sensors.imus".into(), "needs at least one IMU".into()));
     }
     let model = Model::new(*params).map_err(|e| (format!("params.{}", e.field), e.rule))?;
-    let side = model.side;
     for (k, imu) in s.imus.iter().enumerate() {
-        let field = format!("sensors.imus[{k}]");
-        finite3(&format!("{field}.position"), &imu.position)?;
-        finite3(&format!("{field}.orientation_deg"), &imu.orientation_deg)?;
-        let p = nalgebra::Vector3::from(imu.position);
-        let inside = (0..3).all(|j| {
-            let x = p.dot(&model.a.column(j));
-            (-1e-6..=side + 1e-6).contains(&x)
-        });
-        if !inside {
-            return Err((
-                format!("{field}.position"),
-                format!(
-                    "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
-                    p.x, p.y, p.z
-                ),
-            ));
-        }
-        if let Some(r) = imu.rate_hz {
-            positive(&format!("{field}.rate_hz"), r)?;
-        }
-        if let Some(l) = imu.latency_s {
-            non_negative(&format!("{field}.latency_s"), l)?;
-            if l > MAX_LATENCY_S {
-                return Err((
-                    format!("{field}.latency_s"),
-                    format!(
-                        "must be at most {MAX_LATENCY_S} s, got {}",
-                        crate::format::num(l)
-                    ),
-                ));
-            }
-        }
-        for (name, axes) in [("gyro", &imu.gyro), ("accel", &imu.accel)] {
-            let Some(a) = axes else { continue };
-            let f = format!("{field}.{name}");
-            non_negative(&format!("{f}.noise_density"), a.noise_density)?;
-            non_negative(&format!("{f}.bias_walk"), a.bias_walk)?;
-            finite3(&format!("{f}.bias"), &a.bias)?;
-            finite3(&format!("{f}.scale_factor"), &a.scale_factor)?;
-            finite3(&format!("{f}.misalignment"), &a.misalignment)?;
-            // Infinite is the default of an axis given without a part's figures: no saturation.
-            if a.range.is_nan() || a.range <= 0.0 {
-                return Err((
-                    format!("{f}.range"),
-                    format!(
-                        "must be positive (or absent: no saturation), got {}",
-                        a.range
-                    ),
-                ));
-            }
-            non_negative(&format!("{f}.resolution"), a.resolution)?;
-        }
+        validate_imu(&format!("sensors.imus[{k}]"), imu, &model)?;
     }
     if let Some(e) = &s.encoders {
         if e.counts_per_rev == 0 {
@@ -146,6 +94,67 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
                 "the multi-accelerometer estimate needs at least four IMUs not in one plane".into(),
             ));
         }
+    }
+    Ok(())
+}
+
+/// One IMU: a finite pose inside the cube, a positive rate, a latency within bounds, sane axes.
+fn validate_imu(
+    field: &str,
+    imu: &crate::sensing::imu::ImuSpec,
+    model: &Model,
+) -> Result<(), Violation> {
+    let side = model.side;
+    finite3(&format!("{field}.position"), &imu.position)?;
+    finite3(&format!("{field}.orientation_deg"), &imu.orientation_deg)?;
+    let p = nalgebra::Vector3::from(imu.position);
+    let inside = (0..3).all(|j| {
+        let x = p.dot(&model.a.column(j));
+        (-1e-6..=side + 1e-6).contains(&x)
+    });
+    if !inside {
+        return Err((
+            format!("{field}.position"),
+            format!(
+                "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
+                p.x, p.y, p.z
+            ),
+        ));
+    }
+    if let Some(r) = imu.rate_hz {
+        positive(&format!("{field}.rate_hz"), r)?;
+    }
+    if let Some(l) = imu.latency_s {
+        non_negative(&format!("{field}.latency_s"), l)?;
+        if l > MAX_LATENCY_S {
+            return Err((
+                format!("{field}.latency_s"),
+                format!(
+                    "must be at most {MAX_LATENCY_S} s, got {}",
+                    crate::format::num(l)
+                ),
+            ));
+        }
+    }
+    for (name, axes) in [("gyro", &imu.gyro), ("accel", &imu.accel)] {
+        let Some(a) = axes else { continue };
+        let f = format!("{field}.{name}");
+        non_negative(&format!("{f}.noise_density"), a.noise_density)?;
+        non_negative(&format!("{f}.bias_walk"), a.bias_walk)?;
+        finite3(&format!("{f}.bias"), &a.bias)?;
+        finite3(&format!("{f}.scale_factor"), &a.scale_factor)?;
+        finite3(&format!("{f}.misalignment"), &a.misalignment)?;
+        // Infinite is the default of an axis given without a part's figures: no saturation.
+        if a.range.is_nan() || a.range <= 0.0 {
+            return Err((
+                format!("{f}.range"),
+                format!(
+                    "must be positive (or absent: no saturation), got {}",
+                    a.range
+                ),
+            ));
+        }
+        non_negative(&format!("{f}.resolution"), a.resolution)?;
     }
     Ok(())
 }
