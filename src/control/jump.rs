@@ -19,8 +19,8 @@ use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{Command, Controller, ControllerKind, Telemetry};
+use crate::model::brake::BrakeSpec;
 use crate::model::{CubeState, Model, Wheel, support};
-use crate::sim::actuator::BrakeSpec;
 
 /// Time constant of a spin-up once the torque limit no longer binds, s.
 const SPIN_TIME: f64 = 0.02;

@@ -9,9 +9,9 @@ use crate::model::motor::Motors;
 use crate::plant::{self, PlantKind};
 use crate::scene::Scene;
 use crate::sensing::Sensing;
+use crate::sensing::{Ideal, Sensor, SensorChain};
 use crate::sim::actuator::Delay;
 use crate::sim::disturbance::{DisturbanceSpec, Disturbances};
-use crate::sim::sensor::{Ideal, Sensor, SensorChain};
 use crate::sim::{Rig, RunOptions};
 
 /// What to run of a scene, where it differs from the scene's own choices.

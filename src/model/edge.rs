@@ -82,7 +82,7 @@ impl EdgeModel {
     /// One RK4 step of `dt` (s) with the rotor torque given by `tau(Omega_j)` (N m), so that
     /// back-EMF is evaluated at every stage.
     pub fn step(&self, x: &EdgeState, dt: f64, tau: impl Fn(f64) -> f64) -> EdgeState {
-        crate::plant::rk4(x, dt, |y| {
+        crate::numerics::rk4(x, dt, |y| {
             let (theta_dd, wheel_dd) = self.accelerations(y[0], tau(y[2]));
             [y[1], theta_dd, wheel_dd, y[2]]
         })

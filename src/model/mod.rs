@@ -1,5 +1,6 @@
 //! The immutable model: parameters, frames, the motor law and the shared state type.
 
+pub mod brake;
 pub mod edge;
 pub mod frames;
 pub mod motor;

@@ -19,9 +19,10 @@
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
-use super::{BuildError, Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, lock, rk4};
+use super::{BuildError, Impulse, Plant, PlantConfig, PlantInput, PlantKind, Wrench, lock};
 use crate::model::state::STATE_LEN;
 use crate::model::{CubeState, Model, MotorOutput, Support};
+use crate::numerics::rk4;
 
 /// Integration state: [`CubeState::to_array`], then the motor work and the external work.
 const N: usize = STATE_LEN + 2;

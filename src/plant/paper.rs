@@ -18,8 +18,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{BuildError, Plant, PlantConfig, PlantInput, PlantKind, lock, rk4};
+use super::{BuildError, Plant, PlantConfig, PlantInput, PlantKind, lock};
 use crate::model::{CubeState, Model, MotorOutput, Support, frames};
+use crate::numerics::rk4;
 
 /// State layout: angles (3), angle rates (3), wheel angles (3), wheel speeds (3), motor work,
 /// external work.

@@ -6,8 +6,9 @@ use crate::control::{ControllerSpec, Reference};
 use crate::model::{Params, Pose, Stop, Support};
 use crate::plant::PlantKind;
 use crate::sensing::SensingSpec;
+use crate::sensing::SensorSpec;
 use crate::sim::disturbance::Wheel;
-use crate::sim::{ActuatorSpec, DisturbanceSpec, SensorSpec};
+use crate::sim::{ActuatorSpec, DisturbanceSpec};
 
 /// Initial conditions as written in a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

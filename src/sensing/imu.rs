@@ -16,7 +16,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::model::frames;
-use crate::sim::random::Stream;
+use crate::numerics::random::Stream;
 
 /// The imperfections of one three-axis sensor (gyro: rad/s; accelerometer: m/s^2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -8,20 +8,23 @@
 //! state with the estimated attitude and rate and the encoders' wheel speeds; position and
 //! velocity stay the true ones (nothing measures them). The estimator starts from the true
 //! attitude, as after a calibration at rest.
+//!
+//! The [`Sensor`] trait is what the simulation loop reads through: the noisy state of a scene's
+//! `sensor` field (state.rs), real sensing, or the ideal state.
 
 pub mod encoder;
 pub mod estimator;
 pub mod imu;
+mod state;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
-use crate::sim::Sensor;
-use crate::sim::sensor::Raw;
 use encoder::{EncoderSpec, Encoders};
 use estimator::{Estimator, EstimatorSpec};
 use imu::{Imu, ImuSpec};
+pub use state::{Ideal, Raw, Sensor, SensorChain, SensorSpec};
 
 /// The sensors and the estimator of a scene.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

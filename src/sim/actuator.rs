@@ -6,6 +6,8 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::model::brake::BrakeSpec;
+
 /// The drivers of a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -16,30 +18,6 @@ pub struct ActuatorSpec {
     pub pwm_levels: Option<u32>,
     /// Wheel brakes, which a jump-up engages (none when absent).
     pub brake: Option<BrakeSpec>,
-}
-
-/// A friction brake on each rotor: it holds the rotor to the cube with up to `torque`, which
-/// builds up linearly over `engage_s` after it is engaged.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BrakeSpec {
-    /// Most torque the brake holds, N m.
-    pub torque: f64,
-    /// Time from engaging to full torque, s.
-    pub engage_s: f64,
-}
-
-impl BrakeSpec {
-    /// The torque the brake holds `since` seconds after engaging, N m.
-    pub fn holding(&self, since: f64) -> f64 {
-        if since < 0.0 {
-            0.0
-        } else if self.engage_s <= 0.0 {
-            self.torque
-        } else {
-            self.torque * (since / self.engage_s).min(1.0)
-        }
-    }
 }
 
 /// The command delay at run time.

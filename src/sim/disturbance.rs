@@ -8,9 +8,9 @@
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::random::Stream;
 use crate::model::motor::{Motors, Wiring};
 use crate::model::{Model, frames};
+use crate::numerics::random::Stream;
 use crate::plant::{Impulse, Wrench};
 
 /// The frame a force or torque is given in.

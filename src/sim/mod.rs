@@ -6,8 +6,6 @@
 
 pub mod actuator;
 pub mod disturbance;
-pub mod random;
-pub mod sensor;
 
 use nalgebra::Vector3;
 
@@ -16,9 +14,9 @@ use crate::model::motor::Motors;
 use crate::model::support::{REST_RATE, REST_SPEED, REST_TIME};
 use crate::model::{CubeState, Model, MotorOutput, Support};
 use crate::plant::{Contact, Plant, PlantInput, PlantKind};
+pub use crate::sensing::{Ideal, Sensor};
 pub use actuator::ActuatorSpec;
 pub use disturbance::{DisturbanceSpec, Disturbances};
-pub use sensor::{Ideal, Sensor, SensorSpec};
 
 /// What the external disturbances did at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -43,7 +41,7 @@ pub struct StepRecord {
     /// What the controller was given (the sensors' output).
     pub measured: CubeState,
     /// The raw readings behind it (real sensing only).
-    pub raw: Option<sensor::Raw>,
+    pub raw: Option<crate::sensing::Raw>,
     /// The controller's command before the supply limit, V.
     pub commanded_volts: Vector3<f64>,
     /// The body torque a feedback controller asked for, N m (None for volt commands).

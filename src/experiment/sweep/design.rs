@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use super::spec::{AxisValue, SweepSpec, Values};
 use crate::control::ControllerKind;
-use crate::sim::random::Stream;
+use crate::numerics::random::Stream;
 
 /// The most trials a sweep may number (far beyond any machine's reach; it keeps every count
 /// exact and the arithmetic free of overflow).

@@ -4,9 +4,9 @@
 use super::*;
 use crate::model::{Model, Params};
 use crate::sensing::SensingSpec;
+use crate::sensing::SensorSpec;
 use crate::sensing::encoder::SpeedFrom;
 use crate::sensing::estimator::{self, EstimatorSpec};
-use crate::sim::SensorSpec;
 
 pub(crate) fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
     for (name, c) in sensor.channels() {

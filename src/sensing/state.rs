@@ -11,8 +11,8 @@ use std::collections::VecDeque;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::random::Stream;
 use crate::model::{CubeState, frames};
+use crate::numerics::random::Stream;
 
 /// Turns the true state into the measurement the controller receives.
 pub trait Sensor {
