@@ -53,6 +53,22 @@ pub enum Error {
 }
 
 impl Error {
+    /// The error of an output that cannot be created at `path`, for `map_err`.
+    pub fn create_output(path: &std::path::Path) -> impl Fn(std::io::Error) -> Error + Copy + '_ {
+        move |source| Error::CreateOutput {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// The error of an output whose writing failed at `path`, for `map_err`.
+    pub fn write_output(path: &std::path::Path) -> impl Fn(std::io::Error) -> Error + Copy + '_ {
+        move |source| Error::WriteOutput {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
     /// 2 for bad input (scene, command line, unusable output path), 1 for a run that failed.
     pub fn exit_code(&self) -> i32 {
         match self {

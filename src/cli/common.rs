@@ -93,10 +93,7 @@ impl RerunArgs {
             Some(p) => (p.clone(), Naming::Replace),
             None => {
                 let dir = PathBuf::from("runs");
-                std::fs::create_dir_all(&dir).map_err(|source| Error::CreateOutput {
-                    path: dir.clone(),
-                    source,
-                })?;
+                std::fs::create_dir_all(&dir).map_err(Error::create_output(&dir))?;
                 let stem = format!("{scene_name}{suffix}-{}", experiment::utc_stamp());
                 (dir.join(format!("{stem}.rrd")), Naming::Fresh)
             }

@@ -55,12 +55,7 @@ pub fn run(args: CrosscheckArgs) -> Result<(), Error> {
     )?;
     if let Some(path) = &csv {
         // Fail on an unusable path before the run, not after it.
-        drop(
-            file::Pending::create(path, Naming::Replace).map_err(|source| Error::CreateOutput {
-                path: path.clone(),
-                source,
-            })?,
-        );
+        drop(file::Pending::create(path, Naming::Replace).map_err(Error::create_output(path))?);
     }
     let drive = if closed_loop {
         experiment::Drive::ClosedLoop

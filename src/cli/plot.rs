@@ -22,10 +22,7 @@ pub struct PlotArgs {
 /// Runs the command.
 pub fn run(args: PlotArgs) -> Result<(), Error> {
     let PlotArgs { csvs, out } = args;
-    std::fs::create_dir_all(&out).map_err(|source| Error::CreateOutput {
-        path: out.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&out).map_err(Error::create_output(&out))?;
     let outputs = cubli::experiment::plot_runs::outputs(&csvs, &out);
     let named: Vec<(&str, &Path)> = outputs.iter().map(|p| ("--out", p.as_path())).collect();
     file::check_outputs(&csvs, &named)?;

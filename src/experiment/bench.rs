@@ -96,10 +96,7 @@ pub fn bench(scene: &Scene) -> Result<BenchReport, Error> {
         &Live::None,
         vec![],
     )
-    .map_err(|source| Error::CreateOutput {
-        path: path.clone(),
-        source,
-    })?;
+    .map_err(Error::create_output(&path))?;
     let recorded = timed_run(scene, &mut [&mut recorder])?;
     if let Some(why) = recorder.failure {
         return Err(Error::Recording(why));

@@ -17,7 +17,6 @@ use crate::experiment::RecordingRequest;
 use crate::experiment::rig::{self, RigRequest};
 use crate::model::{CubeState, Model, frames};
 use crate::plant::PlantKind;
-use crate::record::file::AtomicFile;
 use crate::record::summary::max_or_nan;
 use crate::record::viewer::{FileRequest, Ghost, GhostSource, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
@@ -170,10 +169,7 @@ impl Crosscheck {
     /// Records the Rapier run to Rerun with the exact and paper plants as ghosts and their
     /// differences as series. Returns the file and the notices for the user.
     pub fn record(&self, request: &RecordingRequest) -> Result<(PathBuf, Vec<String>), Error> {
-        let create = |source| Error::CreateOutput {
-            path: request.save.clone(),
-            source,
-        };
+        let create = Error::create_output(&request.save);
         let ghost = |kind, traj: &Trajectory| Ghost {
             kind: Some(kind),
             source: GhostSource::Recorded(traj.states().copied().collect()),
@@ -198,10 +194,7 @@ impl Crosscheck {
                 .collect(),
         )
         .map_err(create)?;
-        let write = |source| Error::WriteOutput {
-            path: request.save.clone(),
-            source,
-        };
+        let write = Error::write_output(&request.save);
         for r in &self.rapier.records {
             recorder.observe(&self.model, r).map_err(write)?;
         }
@@ -228,12 +221,7 @@ impl Crosscheck {
 
     /// Writes one row per step with the three plants side by side (SI units).
     pub fn write_csv(&self, path: &Path) -> Result<(), Error> {
-        let mut file = AtomicFile::create(path).map_err(|source| Error::CreateOutput {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let write = |file: &mut AtomicFile| -> std::io::Result<()> {
-            let w = file.writer()?;
+        crate::record::file::write_whole(path, |w| {
             write!(w, "t")?;
             let runs = self.runs();
             for (name, _) in &runs {
@@ -282,11 +270,7 @@ impl Crosscheck {
                 }
                 writeln!(w)?;
             }
-            file.commit()
-        };
-        write(&mut file).map_err(|source| Error::WriteOutput {
-            path: path.to_path_buf(),
-            source,
+            Ok(())
         })
     }
 }

@@ -80,12 +80,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
     };
     let kind = request.plant.unwrap_or(scene.spec.plant);
     let mut csv = match &request.csv {
-        Some(path) => Some(
-            CsvRecorder::create(path).map_err(|source| Error::CreateOutput {
-                path: path.clone(),
-                source,
-            })?,
-        ),
+        Some(path) => Some(CsvRecorder::create(path).map_err(Error::create_output(path))?),
         None => None,
     };
     let spec = scene.controller_spec(request.controller);
@@ -198,10 +193,7 @@ fn recorder(
                     &r.live,
                     ghosts,
                 )
-                .map_err(|source| Error::CreateOutput {
-                    path: r.save.clone(),
-                    source,
-                })?,
+                .map_err(Error::create_output(&r.save))?,
             )
         }
         None => None,

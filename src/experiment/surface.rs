@@ -6,7 +6,6 @@ use std::path::Path;
 
 use crate::control::fuzzy::{Defuzz, FuzzyEngine, OUTPUT_NAMES};
 use crate::error::Error;
-use crate::record::file::AtomicFile;
 
 pub struct Surface {
     /// Output index: 0 kp, 1 ki, 2 kd.
@@ -62,23 +61,14 @@ impl Surface {
 
     /// Columns e, ec, value.
     pub fn write_csv(&self, path: &Path) -> Result<(), Error> {
-        let mut file = AtomicFile::create(path).map_err(|source| Error::CreateOutput {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut write = || -> std::io::Result<()> {
-            let w = file.writer()?;
+        crate::record::file::write_whole(path, |w| {
             writeln!(w, "e,ec,d{}", OUTPUT_NAMES[self.output])?;
             for (i, e) in self.grid.iter().enumerate() {
                 for (j, ec) in self.grid.iter().enumerate() {
                     writeln!(w, "{e},{ec},{}", self.values[i][j])?;
                 }
             }
-            file.commit()
-        };
-        write().map_err(|source| Error::WriteOutput {
-            path: path.to_path_buf(),
-            source,
+            Ok(())
         })
     }
 

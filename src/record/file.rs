@@ -376,6 +376,21 @@ impl Drop for Pending {
     }
 }
 
+/// Writes `path` whole or not at all: `write` fills a temporary file, which takes the final
+/// name only when it is complete. Errors name the path.
+pub fn write_whole(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), crate::error::Error> {
+    use crate::error::Error;
+    let mut file = AtomicFile::create(path).map_err(Error::create_output(path))?;
+    let finish = || -> std::io::Result<()> {
+        write(file.writer()?)?;
+        file.commit()
+    };
+    finish().map_err(Error::write_output(path))
+}
+
 /// A buffered output file that appears under its final name only by [`AtomicFile::commit`].
 pub struct AtomicFile {
     pending: Option<Pending>,

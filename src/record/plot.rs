@@ -38,10 +38,7 @@ pub fn to_file(
             }
         })?;
     drop(file);
-    let failed = |source| Error::WriteOutput {
-        path: path.to_path_buf(),
-        source,
-    };
+    let failed = Error::write_output(path);
     paint(pending.write_path()).map_err(failed)?;
     pending.commit().map_err(failed)
 }

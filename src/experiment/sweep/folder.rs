@@ -91,28 +91,13 @@ pub(crate) fn check_folder_outputs(
 
 /// Creates `dir` if needed and takes its lock.
 pub(crate) fn own(dir: &Path, option: &str) -> Result<FolderLock, Error> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::CreateOutput {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(Error::create_output(dir))?;
     FolderLock::exclusive(dir).map_err(|e| Error::Usage(format!("{option} {}: {e}", dir.display())))
 }
 
 /// Writes the text of `trials.csv` whole under its name.
 pub(crate) fn write_whole(path: &Path, text: &str) -> Result<(), Error> {
-    let mut file =
-        crate::record::file::AtomicFile::create(path).map_err(|source| Error::CreateOutput {
-            path: path.to_path_buf(),
-            source,
-        })?;
-    let mut write = || -> std::io::Result<()> {
-        file.writer()?.write_all(text.as_bytes())?;
-        file.commit()
-    };
-    write().map_err(|source| Error::WriteOutput {
-        path: path.to_path_buf(),
-        source,
-    })
+    crate::record::file::write_whole(path, |w| w.write_all(text.as_bytes()))
 }
 
 /// The rows of an existing `trials.csv` that verify as rows of this sweep's shard, by trial,
@@ -274,17 +259,5 @@ pub(crate) const TIMING_FILE: &str = "timing.json";
 /// Writes `value` as JSON to `path`, whole or not at all.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(value).unwrap_or_default();
-    let mut file =
-        crate::record::file::AtomicFile::create(path).map_err(|source| Error::CreateOutput {
-            path: path.to_path_buf(),
-            source,
-        })?;
-    let mut write = || -> std::io::Result<()> {
-        writeln!(file.writer()?, "{text}")?;
-        file.commit()
-    };
-    write().map_err(|source| Error::WriteOutput {
-        path: path.to_path_buf(),
-        source,
-    })
+    crate::record::file::write_whole(path, |w| writeln!(w, "{text}"))
 }

@@ -13,7 +13,6 @@ use base64::Engine;
 use super::folder::{Manifest, TaskTiming, Timing, with_timing, write_json};
 use super::summary::{LimitSummary, Rows, SweepSummary, limit_cell};
 use crate::error::Error;
-use crate::record::file::AtomicFile;
 use crate::record::plot::{self, Map, Series};
 
 /// An axis label for a scene field: what it is in words with its unit, then its path.
@@ -374,10 +373,7 @@ pub fn html(
         tables
     );
     for p in pictures {
-        let bytes = std::fs::read(p).map_err(|source| Error::WriteOutput {
-            path: p.clone(),
-            source,
-        })?;
+        let bytes = std::fs::read(p).map_err(Error::write_output(p))?;
         let name = p
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -395,18 +391,7 @@ pub fn html(
         ));
     }
     page.push_str("</body></html>\n");
-    let mut file = AtomicFile::create(&path).map_err(|source| Error::CreateOutput {
-        path: path.clone(),
-        source,
-    })?;
-    let mut write = || -> std::io::Result<()> {
-        file.writer()?.write_all(page.as_bytes())?;
-        file.commit()
-    };
-    write().map_err(|source| Error::WriteOutput {
-        path: path.clone(),
-        source,
-    })?;
+    crate::record::file::write_whole(&path, |w| w.write_all(page.as_bytes()))?;
     Ok(path)
 }
 
@@ -419,10 +404,7 @@ pub fn summarise(
 ) -> Result<super::summary::Summarised, Error> {
     let timing = Timing::of(tasks);
     let trials = dir.join("trials.csv");
-    let rows = super::summary::Rows::read(&trials).map_err(|source| Error::WriteOutput {
-        path: trials.clone(),
-        source,
-    })?;
+    let rows = super::summary::Rows::read(&trials).map_err(Error::write_output(&trials))?;
     if let Some(path) = &manifest.limit_path {
         let limits =
             super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);

@@ -180,20 +180,14 @@ fn write_trials(
     todo: &[u64],
 ) -> Result<(), Error> {
     let trials_path = options.out.join("trials.csv");
-    let write_error = |source| Error::WriteOutput {
-        path: trials_path.clone(),
-        source,
-    };
+    let write_error = Error::write_output(&trials_path);
     let mut file = std::fs::OpenOptions::new()
         .append(true)
         .open(&trials_path)
         .map_err(write_error)?;
     let failures = options.out.join("failures");
     if options.record_failures {
-        std::fs::create_dir_all(&failures).map_err(|source| Error::CreateOutput {
-            path: failures.clone(),
-            source,
-        })?;
+        std::fs::create_dir_all(&failures).map_err(Error::create_output(&failures))?;
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
