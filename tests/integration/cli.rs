@@ -2,7 +2,9 @@
 
 use std::path::Path;
 
-use crate::common::{assert_bad_input, cubli, partials, scratch, text, write_scene};
+use crate::common::{
+    assert_bad_input, assert_rejected, cubli, partials, scratch, text, write_scene,
+};
 
 #[test]
 fn every_shipped_scene_is_valid() {
@@ -89,11 +91,7 @@ fn impossible_physics_names_field_rule_and_line() {
             vec!["controller.schedule[1].from", "increasing"],
         ),
     ];
-    for (name, body, needles) in cases {
-        let scene = write_scene(&dir, name, body);
-        let o = cubli(&["run", &scene]);
-        assert_bad_input(&o, &needles);
-    }
+    assert_rejected(&dir, &["run", "FILE"], &cases);
 }
 
 #[test]
@@ -374,10 +372,7 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["controller.defuzz", "1 to 100 cells"],
         ),
     ];
-    for (name, body, needles) in cases {
-        let scene = write_scene(&dir, name, body);
-        assert_bad_input(&cubli(&["check", &scene]), &needles);
-    }
+    assert_rejected(&dir, &["check", "FILE"], &cases);
 }
 
 #[test]

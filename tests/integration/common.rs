@@ -99,6 +99,19 @@ pub fn assert_bad_input(o: &Output, needles: &[&str]) {
     }
 }
 
+/// Writes each case (file name, text, needles) into `dir` and checks that `command`, with
+/// `FILE` replaced by the case's path, refuses it as bad input naming every needle.
+pub fn assert_rejected(dir: &Path, command: &[&str], cases: &[(&str, &str, Vec<&str>)]) {
+    for (name, body, needles) in cases {
+        let file = write_scene(dir, name, body);
+        let args: Vec<&str> = command
+            .iter()
+            .map(|a| if *a == "FILE" { file.as_str() } else { a })
+            .collect();
+        assert_bad_input(&cubli(&args), needles);
+    }
+}
+
 /// Names of the unfinished (temporary) output files in `dir`.
 pub fn partials(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)

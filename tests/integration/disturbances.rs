@@ -469,10 +469,7 @@ fn bad_disturbances_name_the_file_line_and_field() {
             vec!["rapier", "split"],
         ),
     ];
-    for (name, body, needles) in cases {
-        let scene = write_scene(&dir, name, body);
-        assert_bad_input(&cubli(&["check", &scene]), &needles);
-    }
+    assert_rejected(&dir, &["check", "FILE"], &cases);
     assert_bad_input(
         &cubli(&["run", "--push", "1.0,5"]),
         &["T,FORCE_N,DURATION_S"],

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::common::{assert_bad_input, cubli, scratch, text, write_scene};
+use crate::common::{assert_bad_input, assert_rejected, cubli, scratch, text, write_scene};
 
 /// A small sweep over a grid and a random axis, with a push that not every trial survives
 /// and one combination that makes the scene invalid.
@@ -268,7 +268,8 @@ fn the_slurm_script_shards_by_the_array_index() {
 fn bad_sweeps_and_shards_are_named_with_file_line_and_field() {
     let dir = scratch("sweep-bad");
     let file = small_sweep(&dir);
-    for (name, body, needles) in [
+    let x = dir.join("x").display().to_string();
+    let cases = [
         (
             "path.ron",
             "(\n  scene: \"base.ron\",\n  axes: [\n    (path: \"params.mass\", values: List([1.0])),\n  ],\n)",
@@ -294,13 +295,8 @@ fn bad_sweeps_and_shards_are_named_with_file_line_and_field() {
             "(\n  scene: \"base.ron\"\n  axes: [],\n)",
             vec!["syntax.ron:3"],
         ),
-    ] {
-        let f = write_scene(&dir, name, body);
-        assert_bad_input(
-            &cubli(&["sweep", &f, "--out", dir.join("x").to_str().unwrap()]),
-            &needles,
-        );
-    }
+    ];
+    assert_rejected(&dir, &["sweep", "FILE", "--out", &x], &cases);
     for shard in ["0/0", "9/8", "-1/4", "a/b", "3"] {
         assert_bad_input(&cubli(&["sweep", &file, "--shard", shard]), &["--shard"]);
     }
