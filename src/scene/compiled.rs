@@ -89,8 +89,10 @@ impl Scene {
         let mut scene = self.clone();
         scene.spec.duration = duration;
         match validate(&scene.spec) {
-            Err((field, rule)) if field == "duration" => Err(format!("--duration {rule}")),
-            Err((field, rule)) => Err(format!(
+            Err(Violation { field, rule }) if field == "duration" => {
+                Err(format!("--duration {rule}"))
+            }
+            Err(Violation { field, rule }) => Err(format!(
                 "{}: field `{field}`: {rule} (with --duration {duration})",
                 self.source
             )),

@@ -139,7 +139,7 @@ pub(crate) fn build(
         line: locate_field(text, field),
         rule,
     };
-    validate(&spec).map_err(|(field, rule)| match duration {
+    validate(&spec).map_err(|Violation { field, rule }| match duration {
         Some(_) if field == "duration" => SceneError::Option {
             option: "--duration".into(),
             rule,
@@ -153,7 +153,7 @@ pub(crate) fn build(
         model.clone()
     } else {
         let params = spec.true_params.over(&spec.params);
-        validate_params(&params).map_err(|(field, rule)| {
+        validate_params(&params).map_err(|Violation { field, rule }| {
             let field = field.replacen("params.", "true_params.", 1);
             invalid(&field, rule)
         })?;
@@ -170,7 +170,7 @@ pub(crate) fn build(
         wheel_speed: Vector3::from(init.wheel_speeds),
         wheel_angle: Vector3::zeros(),
     };
-    if let Some((field, rule)) = floor_start(&spec, &truth, &initial) {
+    if let Some(Violation { field, rule }) = floor_start(&spec, &truth, &initial) {
         return Err(invalid(&field, rule));
     }
     let mut engines = Vec::new();
@@ -206,10 +206,12 @@ pub(crate) fn build(
     }
     let warnings = warnings(&spec, &truth)
         .into_iter()
-        .map(|(field, rule)| match locate_field(text, &field) {
-            Some(line) => format!("{source}:{line}: field `{field}`: {rule}"),
-            None => format!("{source}: field `{field}` (default value): {rule}"),
-        })
+        .map(
+            |Violation { field, rule }| match locate_field(text, &field) {
+                Some(line) => format!("{source}:{line}: field `{field}`: {rule}"),
+                None => format!("{source}: field `{field}` (default value): {rule}"),
+            },
+        )
         .collect();
     Ok(Scene {
         source: source.to_string(),

@@ -20,7 +20,7 @@ pub use load::{
 pub(crate) use load::{read_ron, read_text};
 pub use locate::locate_field;
 pub use spec::{InitialSpec, PartialParams, SceneSpec};
-pub use validate::{unsupported, validate};
+pub use validate::{Violation, unsupported, validate};
 
 /// The scene shipped inside the binary, used when no scene file is given.
 pub const DEFAULT_SCENE: &str = include_str!("../../scenes/paper-balance.ron");

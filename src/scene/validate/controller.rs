@@ -23,7 +23,7 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             for (k, seg) in s.schedule.iter().enumerate() {
                 non_negative(&format!("{field}.schedule[{k}].from"), seg.from)?;
                 if seg.from < last {
-                    return Err((
+                    return Err(violation(
                         format!("{field}.schedule[{k}].from"),
                         "segments must be in increasing time order".into(),
                     ));
@@ -43,7 +43,7 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             if let Defuzz::Sampled(n) = s.defuzz
                 && n < 2
             {
-                return Err((
+                return Err(violation(
                     format!("{field}.defuzz"),
                     format!("Sampled needs at least 2 points, got {n}"),
                 ));
@@ -51,7 +51,7 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             if let Defuzz::Table(n) = s.defuzz
                 && !(1..=fuzzy_table::MAX_CELLS).contains(&n)
             {
-                return Err((
+                return Err(violation(
                     format!("{field}.defuzz"),
                     format!(
                         "Table needs 1 to {} cells per interval, got {n}",
@@ -74,7 +74,7 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             positive(&format!("{field}.catch_corner_deg"), s.catch_corner_deg)?;
             non_negative(&format!("{field}.hold_s"), s.hold_s)?;
             if !ControllerKind::FEEDBACK.contains(&s.catch) {
-                return Err((
+                return Err(violation(
                     format!("{field}.catch"),
                     "must be a feedback controller: FuzzyPid, Pid or Lqr".into(),
                 ));
@@ -101,13 +101,13 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
             continue;
         };
         if spec.actuator.brake.is_none() {
-            return Err((
+            return Err(violation(
                 field,
                 "a jump-up needs wheel brakes: give actuator.brake (torque, engage_s)".into(),
             ));
         }
         if !spec.support.is_floating() {
-            return Err((
+            return Err(violation(
                 "support".into(),
                 "a jump-up needs the floor: Floor(friction: .., restitution: ..)".into(),
             ));
@@ -115,7 +115,7 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
         match spec.initial.pose {
             Pose::Face(w) if w != j.edge => {}
             _ => {
-                return Err((
+                return Err(violation(
                     "initial.pose".into(),
                     format!(
                         "a jump-up onto edge {} starts lying on a face beside it: Face(B) or Face(C) for edge A, and so on",

@@ -9,12 +9,14 @@ pub(crate) fn validate_point(
 ) -> Result<(), Violation> {
     use crate::sim::disturbance::Point;
     match *p {
-        Point::Vertex(k) if k > 7 => {
-            Err((field.into(), format!("a cube has vertices 0 to 7, got {k}")))
-        }
-        Point::FaceCentre(k) if k > 5 => {
-            Err((field.into(), format!("a cube has faces 0 to 5, got {k}")))
-        }
+        Point::Vertex(k) if k > 7 => Err(violation(
+            field.into(),
+            format!("a cube has vertices 0 to 7, got {k}"),
+        )),
+        Point::FaceCentre(k) if k > 5 => Err(violation(
+            field.into(),
+            format!("a cube has faces 0 to 5, got {k}"),
+        )),
         Point::Body(b) => finite3(field, &b),
         _ => Ok(()),
     }
@@ -62,7 +64,7 @@ pub(crate) fn validate_disturbance(
             if let Some(e) = end {
                 finite(&f("end"), *e)?;
                 if e <= start {
-                    return Err((
+                    return Err(violation(
                         f("end"),
                         format!("must be after the start ({start} s), got {e}"),
                     ));

@@ -14,13 +14,32 @@ use sensing::{validate_sensing, validate_sensor};
 
 use super::*;
 
-pub(crate) type Violation = (String, String);
+/// A rule a scene breaks: the field (as a path into the scene) and the rule in words.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Violation {
+    pub field: String,
+    pub rule: String,
+}
+
+/// The violation of `rule` by `field`.
+pub(crate) fn violation(field: String, rule: String) -> Violation {
+    Violation { field, rule }
+}
+
+impl From<(String, String)> for Violation {
+    fn from((field, rule): (String, String)) -> Self {
+        Violation { field, rule }
+    }
+}
 
 pub(crate) fn finite(field: &str, v: f64) -> Result<(), Violation> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err((field.into(), format!("must be a finite number, got {v}")))
+        Err(violation(
+            field.into(),
+            format!("must be a finite number, got {v}"),
+        ))
     }
 }
 
@@ -29,7 +48,10 @@ pub(crate) fn positive(field: &str, v: f64) -> Result<(), Violation> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err((field.into(), format!("must be positive, got {v}")))
+        Err(violation(
+            field.into(),
+            format!("must be positive, got {v}"),
+        ))
     }
 }
 
@@ -38,7 +60,10 @@ pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), Violation> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err((field.into(), format!("must not be negative, got {v}")))
+        Err(violation(
+            field.into(),
+            format!("must not be negative, got {v}"),
+        ))
     }
 }
 
@@ -54,19 +79,19 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     positive("dt", spec.dt)?;
     positive("duration", spec.duration)?;
     if spec.duration < spec.dt {
-        return Err((
+        return Err(violation(
             "duration".into(),
             format!("must be at least one step (dt = {} s)", spec.dt),
         ));
     }
     if spec.duration / spec.dt > 1e9 {
-        return Err((
+        return Err(violation(
             "duration".into(),
             "more than 1e9 steps of dt; shorten the run or enlarge dt".into(),
         ));
     }
     if !(1..=1000).contains(&spec.substeps) {
-        return Err((
+        return Err(violation(
             "substeps".into(),
             format!("must be between 1 and 1000, got {}", spec.substeps),
         ));
@@ -82,19 +107,22 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     for (k, c) in spec.alternatives.iter().enumerate() {
         validate_controller(&format!("alternatives[{k}]"), c)?;
         if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
-            return Err((
+            return Err(violation(
                 format!("alternatives[{k}]"),
                 format!("a second {} entry; give each kind once", c.kind().name()),
             ));
         }
     }
     if spec.control_every == 0 {
-        return Err(("control_every".into(), "must be at least 1 step".into()));
+        return Err(violation(
+            "control_every".into(),
+            "must be at least 1 step".into(),
+        ));
     }
     validate_sensor(&spec.sensor)?;
     if let Some(sensing) = &spec.sensors {
         if !spec.sensor.is_ideal() {
-            return Err((
+            return Err(violation(
                 "sensors".into(),
                 "give either `sensor` (noise on the state) or `sensors` (IMUs and an estimator), not both".into(),
             ));
@@ -104,7 +132,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     if let Some(n) = spec.actuator.pwm_levels
         && n < 2
     {
-        return Err((
+        return Err(violation(
             "actuator.pwm_levels".into(),
             format!("needs at least 2 levels, got {n}"),
         ));
@@ -135,14 +163,14 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
         Support::Floor(f) => {
             finite("support.friction", f.friction)?;
             if f.friction < 0.0 {
-                return Err((
+                return Err(violation(
                     "support.friction".into(),
                     format!("must not be negative, got {}", f.friction),
                 ));
             }
             finite("support.restitution", f.restitution)?;
             if !(0.0..=1.0).contains(&f.restitution) {
-                return Err((
+                return Err(violation(
                     "support.restitution".into(),
                     format!("must be between 0 and 1, got {}", f.restitution),
                 ));
@@ -155,7 +183,7 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
                 } else {
                     "initial.velocity"
                 };
-                return Err((
+                return Err(violation(
                     field.into(),
                     format!(
                         "the corner O is held on the {} support; only the floor moves it",
@@ -166,7 +194,7 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
             if let Support::Edge(w) = other
                 && !matches!(init.pose, Pose::Edge(p, _) if p == w)
             {
-                return Err((
+                return Err(violation(
                     "initial.pose".into(),
                     format!(
                         "the edge support along {} needs the pose Edge({}, deg)",
@@ -178,7 +206,7 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
         }
     }
     if let Some(why) = unsupported(spec.plant, &spec.support) {
-        return Err(("support".into(), why));
+        return Err(violation("support".into(), why));
     }
     if let Some(e) = spec.goal.final_error_deg {
         positive("goal.final_error_deg", e)?;
@@ -207,7 +235,7 @@ pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
 pub(crate) fn start_time(field: &str, start: f64, duration: f64) -> Result<(), Violation> {
     non_negative(field, start)?;
     if start >= duration {
-        return Err((
+        return Err(violation(
             field.into(),
             format!("starts at {start} s, at or after the end of the run ({duration} s)"),
         ));
@@ -219,7 +247,7 @@ pub(crate) fn range(field: &str, r: (f64, f64)) -> Result<(), Violation> {
     finite(field, r.0)?;
     finite(field, r.1)?;
     if r.0 > r.1 {
-        return Err((
+        return Err(violation(
             field.into(),
             format!("needs min <= max, got ({}, {})", r.0, r.1),
         ));
@@ -251,7 +279,7 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
     }
     let smallest = p.ix.min(p.iy).min(p.iz);
     if p.iw >= smallest {
-        return Err((
+        return Err(violation(
             "params.iw".into(),
             format!(
                 "the rotor inertia {} must be below the smallest of ix, iy, iz ({smallest}): \
@@ -265,7 +293,7 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
         let (name, v) = ii[k];
         let (a, b) = (ii[(k + 1) % 3].1, ii[(k + 2) % 3].1);
         if v > a + b {
-            return Err((
+            return Err(violation(
                 format!("params.{name}"),
                 format!("violates the triangle inequality of an inertia tensor: {v} > {a} + {b}"),
             ));
@@ -276,7 +304,7 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
     let ml2 = p.m * p.l * p.l;
     for (name, v) in [("ix", p.ix), ("iy", p.iy)] {
         if v <= ml2 {
-            return Err((
+            return Err(violation(
                 format!("params.{name}"),
                 format!(
                     "must exceed m l^2 = {ml2:.6} kg m^2 (its value about the centre of mass \
@@ -308,7 +336,7 @@ pub(crate) fn floor_start(
         } else {
             "initial.pose"
         };
-        return Some((
+        return Some(violation(
             field.into(),
             format!(
                 "starts the cube {} m inside the floor (its lowest vertex at z = {} m); raise \
@@ -330,7 +358,7 @@ pub(crate) fn floor_start(
         } else {
             "initial.body_rates"
         };
-        (
+        violation(
             field.into(),
             format!(
                 "moves a point of the cube at {} m/s, past the {} m/s the Rapier engine lets \
@@ -358,7 +386,7 @@ pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
             };
             let dv = kick / p.m;
             if dv.is_nan() || dv > cap {
-                out.push((
+                out.push(violation(
                     format!("disturbances[{k}]"),
                     format!(
                         "changes the cube's speed by {} m/s, past the {} m/s the Rapier \
@@ -373,7 +401,7 @@ pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
     if p.kb > 0.0 {
         let tau = p.iw * p.rm / (p.kt * p.kb);
         if spec.dt > tau {
-            out.push((
+            out.push(violation(
                 "dt".into(),
                 format!(
                     "{} s is longer than the motor's electrical-mechanical time constant \
@@ -389,7 +417,11 @@ pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
     // With the step too long for the motor, the one-step probe of the plant would disagree for
     // that reason alone.
     if spec.plant == PlantKind::Rapier && out.is_empty() {
-        out.extend(crate::plant::rapier_fidelity(model, spec.dt, spec.substeps));
+        out.extend(
+            crate::plant::rapier_fidelity(model, spec.dt, spec.substeps)
+                .into_iter()
+                .map(Violation::from),
+        );
     }
     out
 }

@@ -17,7 +17,7 @@ pub(crate) fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
         non_negative(&field("quantum"), c.quantum)?;
         finite(&field("dropout"), c.dropout)?;
         if !(0.0..=1.0).contains(&c.dropout) {
-            return Err((
+            return Err(violation(
                 field("dropout"),
                 format!(
                     "is a probability and must be within [0, 1], got {}",
@@ -27,13 +27,16 @@ pub(crate) fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
         }
         if let Some(n) = c.counts_per_rev {
             if name != "wheel_speeds" {
-                return Err((
+                return Err(violation(
                     field("counts_per_rev"),
                     "only the wheel encoders count (sensor.wheel_speeds)".into(),
                 ));
             }
             if n == 0 {
-                return Err((field("counts_per_rev"), "must be at least 1".into()));
+                return Err(violation(
+                    field("counts_per_rev"),
+                    "must be at least 1".into(),
+                ));
             }
         }
     }
@@ -46,7 +49,10 @@ pub(crate) const MAX_LATENCY_S: f64 = 1.0;
 /// IMUs inside the cube with sane figures, encoders, and an estimator in its stable range.
 pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Result<(), Violation> {
     if s.imus.is_empty() {
-        return Err(("sensors.imus".into(), "needs at least one IMU".into()));
+        return Err(violation(
+            "sensors.imus".into(),
+            "needs at least one IMU".into(),
+        ));
     }
     let model = Model::new(*params).map_err(|e| (format!("params.{}", e.field), e.rule))?;
     for (k, imu) in s.imus.iter().enumerate() {
@@ -54,14 +60,14 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
     }
     if let Some(e) = &s.encoders {
         if e.counts_per_rev == 0 {
-            return Err((
+            return Err(violation(
                 "sensors.encoders.counts_per_rev".into(),
                 "must be at least 1".into(),
             ));
         }
         match e.speed {
             SpeedFrom::Window(0) => {
-                return Err((
+                return Err(violation(
                     "sensors.encoders.speed".into(),
                     "the window needs at least 1 step".into(),
                 ));
@@ -73,7 +79,7 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
     let (kp, ki) = s.estimator.gains();
     // The correction's discrete pole 1 - kp dt stays inside the unit circle for kp dt < 2.
     if !(kp > 0.0 && kp * dt < 2.0) {
-        return Err((
+        return Err(violation(
             "sensors.estimator".into(),
             format!(
                 "the gain {kp} 1/s is outside the stable range: above 0 and below 2 / dt = {} 1/s",
@@ -89,7 +95,7 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
             .map(|i| nalgebra::Vector3::from(i.position))
             .collect();
         if estimator::intercept_weights(&positions).is_none() {
-            return Err((
+            return Err(violation(
                 "sensors.imus".into(),
                 "the multi-accelerometer estimate needs at least four IMUs not in one plane".into(),
             ));
@@ -113,7 +119,7 @@ fn validate_imu(
         (-1e-6..=side + 1e-6).contains(&x)
     });
     if !inside {
-        return Err((
+        return Err(violation(
             format!("{field}.position"),
             format!(
                 "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
@@ -127,7 +133,7 @@ fn validate_imu(
     if let Some(l) = imu.latency_s {
         non_negative(&format!("{field}.latency_s"), l)?;
         if l > MAX_LATENCY_S {
-            return Err((
+            return Err(violation(
                 format!("{field}.latency_s"),
                 format!(
                     "must be at most {MAX_LATENCY_S} s, got {}",
@@ -146,7 +152,7 @@ fn validate_imu(
         finite3(&format!("{f}.misalignment"), &a.misalignment)?;
         // Infinite is the default of an axis given without a part's figures: no saturation.
         if a.range.is_nan() || a.range <= 0.0 {
-            return Err((
+            return Err(violation(
                 format!("{f}.range"),
                 format!(
                     "must be positive (or absent: no saturation), got {}",
