@@ -61,8 +61,6 @@ pub enum LqrError {
     Weights(String),
     #[error("the Riccati iteration did not converge: {0}")]
     Riccati(String),
-    #[error("a jump-up is built by its scene (it needs the brake and the catching controllers)")]
-    NeedsScene,
 }
 
 /// The continuous-time linearisation (A, B) in the reduced state.

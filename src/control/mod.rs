@@ -160,13 +160,25 @@ impl ControllerSpec {
         reference: Reference,
         dt: f64,
         engine: impl FnOnce() -> FuzzyEngine,
-    ) -> Result<Box<dyn Controller>, lqr::LqrError> {
+    ) -> Result<Box<dyn Controller>, BuildError> {
         Ok(match self {
             ControllerSpec::OpenLoop(s) => Box::new(OpenLoop::new(s.clone())),
             ControllerSpec::Pid(s) => Box::new(Pid::new(*s, reference)),
             ControllerSpec::FuzzyPid(s) => Box::new(FuzzyPid::new(s.clone(), engine(), reference)),
             ControllerSpec::Lqr(s) => Box::new(Lqr::new(s, model, reference, dt)?),
-            ControllerSpec::JumpUp(_) => return Err(lqr::LqrError::NeedsScene),
+            ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
         })
     }
+}
+
+/// Why a controller could not be built from its settings.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    /// The LQR design failed.
+    #[error(transparent)]
+    Lqr(#[from] lqr::LqrError),
+    /// A jump-up needs its scene (the brakes, the catching controllers): see
+    /// [`crate::scene::Scene::build_controller`].
+    #[error("a jump-up is built by its scene (it needs the brake and the catching controllers)")]
+    JumpUpNeedsScene,
 }

@@ -134,12 +134,16 @@ impl Scene {
             return self.build_jump(j, dt);
         }
         let built = match self.balance() {
-            Balance::Edge(w) => EdgeBalance::new(spec, &self.model, w, dt, engine).and_then(|c| {
-                Ok(match c {
-                    Some(c) => Box::new(c) as Box<dyn Controller>,
-                    None => spec.build(&self.model, self.spec.reference, dt, FuzzyEngine::paper)?,
-                })
-            }),
+            Balance::Edge(w) => (EdgeBalance::new(spec, &self.model, w, dt, engine))
+                .map_err(crate::control::BuildError::from)
+                .and_then(|c| {
+                    Ok(match c {
+                        Some(c) => Box::new(c) as Box<dyn Controller>,
+                        None => {
+                            spec.build(&self.model, self.spec.reference, dt, FuzzyEngine::paper)?
+                        }
+                    })
+                }),
             Balance::Corner => spec.build(&self.model, self.spec.reference, dt, engine),
         };
         built.map_err(|e| {
@@ -162,15 +166,15 @@ impl Scene {
             ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
             _ => FuzzyEngine::paper(),
         };
-        let design = |e: crate::control::lqr::LqrError| {
+        let design = |e: crate::control::BuildError| {
             self.error_at(
                 "controller",
                 format!("the jump-up's catching controller: {e}"),
             )
         };
         let edge = EdgeBalance::new(&catch, &self.model, j.edge, dt, engine)
-            .map_err(design)?
-            .ok_or_else(|| design(crate::control::lqr::LqrError::NeedsScene))?;
+            .map_err(|e| design(e.into()))?
+            .ok_or_else(|| design(crate::control::BuildError::JumpUpNeedsScene))?;
         let corner = catch
             .build(&self.model, self.spec.reference, dt, engine)
             .map_err(design)?;
