@@ -115,9 +115,12 @@ impl RerunArgs {
         }))
     }
 
-    /// The --save option as an output to check, when given.
-    pub fn output(&self) -> Option<(&'static str, &Path)> {
-        self.save.as_deref().map(|p| ("--save", p))
+    /// The outputs to check before the run: `--csv` when given, and `--save`.
+    pub fn outputs<'a>(&'a self, csv: &'a Option<PathBuf>) -> Vec<(&'static str, &'a Path)> {
+        csv.iter()
+            .map(|p| ("--csv", p.as_path()))
+            .chain(self.save.as_deref().map(|p| ("--save", p)))
+            .collect()
     }
 }
 
@@ -294,6 +297,24 @@ pub fn admit(work: &budget::Work, large: &LargeArgs) -> Result<(), Error> {
         note(&text);
     }
     Ok(())
+}
+
+/// A run's summary as text: the summary, its goal, its disturbances and its files.
+pub fn print_text(report: &cubli::experiment::RunReport, csv: Option<&Path>) {
+    emit(&report.summary.to_string());
+    emit(&format!("goal:           {}\n", report.verdict.reason));
+    for d in &report.disturbances {
+        emit(&disturbance_line(d));
+    }
+    if let Some(path) = csv {
+        emit(&format!("trajectory:     {}\n", path.display()));
+    }
+    if let Some(path) = &report.recording {
+        emit(&format!("recording:      {}\n", path.display()));
+        if path.is_file() {
+            emit(&format!("open it with:   rerun {}\n", path.display()));
+        }
+    }
 }
 
 /// The cores this process may use.

@@ -1,7 +1,7 @@
 //! `cubli crosscheck`: a scene on the Rapier plant, its voltages replayed into the exact and
 //! paper models (or each plant in closed loop), their largest differences and invariant drifts.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use cubli::error::Error;
 use cubli::experiment::{self, budget};
@@ -41,12 +41,7 @@ pub fn run(args: CrosscheckArgs) -> Result<(), Error> {
         large,
     } = args;
     let scene = load(scene.as_deref())?;
-    let outputs: Vec<(&str, &Path)> = csv
-        .iter()
-        .map(|p| ("--csv", p.as_path()))
-        .chain(rerun.output())
-        .collect();
-    file::check_outputs(scene.files(), &outputs)?;
+    file::check_outputs(scene.files(), &rerun.outputs(&csv))?;
     let spec = scene.controller_spec(None);
     let recording = rerun.request(&scene.name(), "-crosscheck")?;
     admit(

@@ -7,7 +7,7 @@ use cubli::experiment::{self, RunRequest, budget};
 use cubli::record::file;
 
 use super::common::{
-    ControllerArg, LargeArgs, PlantArg, RerunArgs, admit, disturbance_line, emit, load_for, note,
+    ControllerArg, LargeArgs, PlantArg, RerunArgs, admit, emit, load_for, note, print_text,
     push_arg,
 };
 
@@ -73,12 +73,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
             scene.spec().duration
         )));
     }
-    let outputs: Vec<(&str, &Path)> = csv
-        .iter()
-        .map(|p| ("--csv", p.as_path()))
-        .chain(rerun.output())
-        .collect();
-    file::check_outputs(scene.files(), &outputs)?;
+    file::check_outputs(scene.files(), &rerun.outputs(&csv))?;
     if rerun.no_rerun && ghost.is_some() {
         note("--ghost is ignored with --no-rerun: the ghost is drawn only in the recording");
     }
@@ -148,19 +143,6 @@ fn print_report(
         emit(&report.to_json(scene, kind, controller, csv));
         emit("\n");
     } else {
-        emit(&report.summary.to_string());
-        emit(&format!("goal:           {}\n", report.verdict.reason));
-        for d in &report.disturbances {
-            emit(&disturbance_line(d));
-        }
-        if let Some(path) = csv {
-            emit(&format!("trajectory:     {}\n", path.display()));
-        }
-        if let Some(path) = &report.recording {
-            emit(&format!("recording:      {}\n", path.display()));
-            if path.is_file() {
-                emit(&format!("open it with:   rerun {}\n", path.display()));
-            }
-        }
+        print_text(report, csv);
     }
 }

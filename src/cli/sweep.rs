@@ -6,8 +6,7 @@ use cubli::error::Error;
 use cubli::experiment::{self, budget};
 
 use super::common::{
-    LargeArgs, admit, at_least_one, cores, disturbance_line, emit, note, say, shard_arg,
-    whole_number,
+    LargeArgs, admit, at_least_one, cores, emit, note, print_text, say, shard_arg, whole_number,
 };
 
 /// The `sweep` command's arguments.
@@ -145,17 +144,7 @@ fn rerun_trial(
         values.join(", ")
     ));
     let report = cubli::experiment::sweep::run::rerun_trial(sweep, &trial, save, csv)?;
-    emit(&report.summary.to_string());
-    emit(&format!("goal:           {}\n", report.verdict.reason));
-    for d in &report.disturbances {
-        emit(&disturbance_line(d));
-    }
-    if let Some(path) = csv {
-        emit(&format!("trajectory:     {}\n", path.display()));
-    }
-    if let Some(path) = &report.recording {
-        emit(&format!("recording:      {}\n", path.display()));
-    }
+    print_text(&report, csv);
     match report.recording_failure {
         Some(why) => Err(Error::Recording(why)),
         None => Ok(()),

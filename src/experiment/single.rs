@@ -36,6 +36,20 @@ pub struct RecordingRequest {
     pub realtime: bool,
 }
 
+impl RecordingRequest {
+    /// Every step to the file `save` (replaced if it exists), no viewer, no ghost.
+    pub fn file(save: &std::path::Path) -> Self {
+        Self {
+            save: save.to_path_buf(),
+            naming: Naming::Replace,
+            live: Live::None,
+            log_every: 1,
+            ghost: None,
+            realtime: false,
+        }
+    }
+}
+
 /// What to run and where to write it.
 #[derive(Debug, Clone, Default)]
 pub struct RunRequest {

@@ -10,8 +10,6 @@ use crate::common::scratch;
 use cubli::experiment::{RecordingRequest, RunRequest, run_scene};
 use cubli::model::frames;
 use cubli::plant::PlantKind;
-use cubli::record::file::Naming;
-use cubli::record::viewer::Live;
 use cubli::record::viewer::sinks::verify_rrd;
 use cubli::scene;
 use rerun::external::re_log_encoding::DecoderApp;
@@ -78,12 +76,8 @@ fn a_recorded_run_reads_back_with_its_entities_rows_and_values() {
         duration: Some(0.25),
         csv: Some(csv.clone()),
         recording: Some(RecordingRequest {
-            save: save.clone(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
             ghost: Some(PlantKind::Exact),
-            realtime: false,
+            ..RecordingRequest::file(&save)
         }),
         ..RunRequest::default()
     };
@@ -161,12 +155,8 @@ fn record_default_scene(save: &Path, duration: f64, log_every: u64) {
     let request = RunRequest {
         duration: Some(duration),
         recording: Some(RecordingRequest {
-            save: save.to_path_buf(),
-            naming: Naming::Replace,
-            live: Live::None,
             log_every,
-            ghost: None,
-            realtime: false,
+            ..RecordingRequest::file(save)
         }),
         ..RunRequest::default()
     };
@@ -198,14 +188,7 @@ fn a_truncated_recording_fails_verification() {
 /// Runs `scene` recording every step to `save`, no ghost.
 fn record_scene(scene: &scene::Scene, save: &Path) {
     let request = RunRequest {
-        recording: Some(RecordingRequest {
-            save: save.to_path_buf(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
+        recording: Some(RecordingRequest::file(save)),
         ..RunRequest::default()
     };
     run_scene(scene, &request).unwrap();

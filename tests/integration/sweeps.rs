@@ -189,20 +189,26 @@ fn the_slurm_script_shards_by_the_array_index() {
     let file = small_sweep(&dir);
     let results = dir.join("results");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/slurm/sweep.sbatch");
-    for task in 3..6 {
-        let o = Command::new("bash")
+    // One array task of the script, with these array variables.
+    let task = |vars: &[(&str, &str)]| {
+        Command::new("bash")
             .arg(&script)
             .arg(&file)
             .arg(&results)
             .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
-            .env("SLURM_ARRAY_TASK_ID", task.to_string())
-            .env("SLURM_ARRAY_TASK_MIN", "3")
-            .env("SLURM_ARRAY_TASK_MAX", "5")
-            .env("SLURM_CPUS_PER_TASK", "1")
+            .envs(vars.iter().copied())
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .output()
-            .unwrap();
-        assert!(o.status.success(), "task {task}: {:?}", text(&o));
+            .unwrap()
+    };
+    for id in ["3", "4", "5"] {
+        let o = task(&[
+            ("SLURM_ARRAY_TASK_ID", id),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_MAX", "5"),
+            ("SLURM_CPUS_PER_TASK", "1"),
+        ]);
+        assert!(o.status.success(), "task {id}: {:?}", text(&o));
     }
     let shards: Vec<PathBuf> = (0..3).map(|i| results.join(format!("shard-{i}"))).collect();
     let mut args: Vec<String> = vec!["merge".into()];
@@ -215,47 +221,29 @@ fn the_slurm_script_shards_by_the_array_index() {
     assert_eq!(rows(&results.join("all")), rows(&whole));
     // A task run again resumes (nothing left to do) rather than starting over.
     let before = rows(&shards[1]);
-    let o = Command::new("bash")
-        .arg(&script)
-        .arg(&file)
-        .arg(&results)
-        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
-        .env("SLURM_ARRAY_TASK_ID", "4")
-        .env("SLURM_ARRAY_TASK_MIN", "3")
-        .env("SLURM_ARRAY_TASK_MAX", "5")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
+    let o = task(&[
+        ("SLURM_ARRAY_TASK_ID", "4"),
+        ("SLURM_ARRAY_TASK_MIN", "3"),
+        ("SLURM_ARRAY_TASK_MAX", "5"),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     assert_eq!(rows(&shards[1]), before);
     // Submitted again alone (an array of one, index 4): the recorded array keeps it shard 1.
-    let o = Command::new("bash")
-        .arg(&script)
-        .arg(&file)
-        .arg(&results)
-        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
-        .env("SLURM_ARRAY_TASK_ID", "4")
-        .env("SLURM_ARRAY_TASK_MIN", "4")
-        .env("SLURM_ARRAY_TASK_MAX", "4")
-        .env("SLURM_ARRAY_TASK_COUNT", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
+    let o = task(&[
+        ("SLURM_ARRAY_TASK_ID", "4"),
+        ("SLURM_ARRAY_TASK_MIN", "4"),
+        ("SLURM_ARRAY_TASK_MAX", "4"),
+        ("SLURM_ARRAY_TASK_COUNT", "1"),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     assert!(text(&o).1.contains("shard 1/3"), "{:?}", text(&o));
     assert_eq!(rows(&shards[1]), before);
     // An index outside the recorded array is refused.
-    let o = Command::new("bash")
-        .arg(&script)
-        .arg(&file)
-        .arg(&results)
-        .env("CUBLI", env!("CARGO_BIN_EXE_cubli"))
-        .env("SLURM_ARRAY_TASK_ID", "9")
-        .env("SLURM_ARRAY_TASK_MIN", "9")
-        .env("SLURM_ARRAY_TASK_MAX", "9")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
+    let o = task(&[
+        ("SLURM_ARRAY_TASK_ID", "9"),
+        ("SLURM_ARRAY_TASK_MIN", "9"),
+        ("SLURM_ARRAY_TASK_MAX", "9"),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
     assert!(
         text(&o).1.contains("not in the array recorded"),

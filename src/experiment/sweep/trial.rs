@@ -186,8 +186,6 @@ pub fn rerun_trial(
     csv: Option<&Path>,
 ) -> Result<crate::experiment::RunReport, Error> {
     use crate::experiment::{RecordingRequest, RunRequest, run_scene};
-    use crate::record::file::Naming;
-    use crate::record::viewer::Live;
     let outputs: Vec<(&str, &Path)> = save
         .map(|p| ("--save", p))
         .into_iter()
@@ -199,14 +197,7 @@ pub fn rerun_trial(
         plant: sweep.spec.plant,
         controller: Some(trial.controller),
         csv: csv.map(Path::to_path_buf),
-        recording: save.map(|save| RecordingRequest {
-            save: save.to_path_buf(),
-            naming: Naming::Replace,
-            live: Live::None,
-            log_every: 1,
-            ghost: None,
-            realtime: false,
-        }),
+        recording: save.map(RecordingRequest::file),
         ..RunRequest::default()
     };
     run_scene(&scene, &request)
