@@ -75,6 +75,7 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// The stage as logs and `--json` name it.
     pub fn name(self) -> &'static str {
         match self {
             Phase::SpinEdge => "spin-up for the edge",
@@ -84,6 +85,18 @@ impl Phase {
             Phase::BrakeCorner => "brake: rising to the corner",
             Phase::HoldCorner => "balancing on the corner",
         }
+    }
+}
+
+impl std::fmt::Display for Phase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for Phase {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
     }
 }
 
@@ -262,7 +275,7 @@ impl Controller for JumpUp {
         self.brakes
     }
 
-    fn phase(&self) -> Option<&'static str> {
-        Some(self.phase.name())
+    fn phase(&self) -> Option<Phase> {
+        Some(self.phase)
     }
 }

@@ -21,6 +21,7 @@ use crate::model::{CubeState, Model};
 
 pub use fuzzy::{Defuzz, FuzzyEngine};
 pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
+pub use jump::Phase;
 pub use lqr::{Lqr, LqrSettings};
 pub use open_loop::{OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
 pub use pid::{Pid, PidSettings};
@@ -62,7 +63,7 @@ pub trait Controller {
         [0.0; 3]
     }
     /// The stage a supervisory controller is in, for logs.
-    fn phase(&self) -> Option<&'static str> {
+    fn phase(&self) -> Option<Phase> {
         None
     }
 }

@@ -150,7 +150,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         _ => None,
     };
     let last = summary.last.unwrap_or(outcome.final_state);
-    let stages: Vec<&str> = summary.phases.iter().map(|p| p.1).collect();
+    let stages: Vec<&str> = summary.phases.iter().map(|p| p.1.name()).collect();
     let verdict = scene.goal(spec.kind()).judge(
         outcome.ending,
         goal::final_error_deg(&scene.truth, scene.balance(), &scene.spec.reference, &last),
@@ -239,7 +239,7 @@ pub struct JsonSummary<'a> {
     /// Position of the corner O at the end (world, m): zero off the floor.
     pub final_position_m: [f64; 3],
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
-    pub stages: Vec<(f64, &'static str)>,
+    pub stages: Vec<(f64, crate::control::Phase)>,
     /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
     /// vertical, deg; null with the ideal state.
     pub estimation_rms_deg: Option<f64>,

@@ -8,6 +8,7 @@ pub mod metrics;
 pub mod plot;
 pub mod recovery;
 pub mod summary;
+pub mod table;
 pub mod viewer;
 
 pub use csv::CsvRecorder;

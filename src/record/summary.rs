@@ -32,7 +32,7 @@ pub struct Summary {
     /// The last state recorded (the last finite one if the run went non-finite).
     pub last: Option<CubeState>,
     /// When a supervisory controller entered each stage: (t in s, stage).
-    pub phases: Vec<(f64, &'static str)>,
+    pub phases: Vec<(f64, crate::control::Phase)>,
     /// With real sensing: the estimate's tilt error (the angle between the true and the
     /// estimated vertical, rad) summed in square and its peak.
     pub sensing: bool,

@@ -62,7 +62,7 @@ pub struct StepRecord {
     /// Wheel brake torques the controller engaged for the step, N m.
     pub brake: [f64; 3],
     /// The stage of a supervisory controller at this step.
-    pub phase: Option<&'static str>,
+    pub phase: Option<crate::control::Phase>,
 }
 
 /// Contact points kept per record (a face on the floor has four).

@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use crate::common::{
-    assert_bad_input, assert_rejected, cubli, partials, scratch, text, write_scene,
+    assert_bad_input, assert_rejected, assert_scene_rejected, cubli, partials, scratch, text,
+    write_scene,
 };
 
 #[test]
@@ -270,7 +271,6 @@ fn bad_rule_files_name_the_file_and_the_cell() {
 
 #[test]
 fn negative_gains_and_bad_references_are_rejected() {
-    let dir = scratch("gains");
     let cases = [
         (
             "kp.ron",
@@ -372,7 +372,7 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["controller.defuzz", "1 to 100 cells"],
         ),
     ];
-    assert_rejected(&dir, &["check", "FILE"], &cases);
+    assert_scene_rejected(&cases);
 }
 
 #[test]

@@ -112,6 +112,20 @@ pub fn assert_rejected(dir: &Path, command: &[&str], cases: &[(&str, &str, Vec<&
     }
 }
 
+/// Checks that the scene parser refuses each case (file name, text, needles) with a message
+/// naming every needle: the same text `cubli check` prints before it exits with 2.
+pub fn assert_scene_rejected(cases: &[(&str, &str, Vec<&str>)]) {
+    for (name, body, needles) in cases {
+        let message = match cubli::scene::parse(body, name) {
+            Ok(_) => panic!("{name}: accepted"),
+            Err(e) => e.to_string(),
+        };
+        for n in needles {
+            assert!(message.contains(n), "{name}: expected {n:?} in {message:?}");
+        }
+    }
+}
+
 /// Names of the unfinished (temporary) output files in `dir`.
 pub fn partials(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)

@@ -463,13 +463,15 @@ fn bad_disturbances_name_the_file_line_and_field() {
             "(\n  disturbances: [\n    Torque(start: 0.5, duration: -1.0, torque: (1.0, 0.0, 0.0)),\n  ],\n)",
             vec!["disturbances[0].duration", "positive"],
         ),
-        (
-            "split.ron",
-            "(\n  params: (m: 1.68),\n)",
-            vec!["rapier", "split"],
-        ),
     ];
-    assert_rejected(&dir, &["check", "FILE"], &cases);
+    assert_scene_rejected(&cases);
+    // The scene parses; `check` builds the Rapier plant, which refuses the mass split.
+    let split = [(
+        "split.ron",
+        "(\n  params: (m: 1.68),\n)",
+        vec!["rapier", "split"],
+    )];
+    assert_rejected(&dir, &["check", "FILE"], &split);
     assert_bad_input(
         &cubli(&["run", "--push", "1.0,5"]),
         &["T,FORCE_N,DURATION_S"],

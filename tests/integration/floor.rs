@@ -165,6 +165,16 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
             off_axis / expected,
         ));
     }
+    // The multibody form misses the balance by a fifth and turns off the edge as much: the
+    // reason the floor uses impulse joints. Should Rapier fix it, this fails and the choice
+    // can be revisited.
+    let (_, err, off) = rates[0];
+    assert!(
+        err > 0.1 && off > 0.1,
+        "multibody now within {:.1} % (off-axis {:.1} %) of the balance",
+        100.0 * err,
+        100.0 * off
+    );
     // The floor's form: Rapier's soft contact (30 Hz, warm-started) leaves a few per cent.
     let (_, err, off) = rates[1];
     assert!(
@@ -175,46 +185,41 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
     assert!(off < 0.08, "impulse joints: off-axis {:.1} %", 100.0 * off);
 }
 
-/// Dropped flat on a face: a plastic impact stops it dead without turning it; a restitution of
-/// 0.5 sends it back up.
+/// Dropped flat on a face (the floor's impulse-joint form): a plastic impact stops it dead
+/// without turning it; a restitution of 0.5 sends it back up.
 #[test]
 fn a_face_impact_stops_or_rebounds_without_turning() {
     let model = Model::default();
     let q = Pose::Face(Wheel::B).attitude(&model);
     for restitution in [0.0, 0.5] {
-        for form in [Form::Multibody, Form::ImpulseJoints] {
-            let s0 = CubeState {
-                q,
-                position: Vector3::new(0.0, 0.0, 0.02),
-                velocity: Vector3::new(0.0, 0.0, -1.0),
-                ..CubeState::upright()
-            };
-            let c = config(&model, s0, floor(0.8, restitution));
-            let mut p = RapierPlant::with_form(&c, form).unwrap();
-            let (hit, states) = until_impact(&mut p, 50);
-            let before = states[hit - 1].com_velocity(&model).z;
-            let up = states[hit + 3].com_velocity(&model).z;
-            // The sequential solver takes the four corners one after the other, which rocks
-            // the cube for a moment; over 50 ms its attitude should barely move.
-            let turn = states[hit..]
-                .iter()
-                .map(|s| frames::to_deg(s.q.angle_to(&q)))
-                .fold(0.0, f64::max);
-            eprintln!(
-                "{form:?}, restitution {restitution}: {before:.4} m/s -> {up:.4} m/s, \
-                 turned at most {turn:.3} deg"
-            );
-            if form != Form::ImpulseJoints {
-                continue;
-            }
-            if restitution == 0.0 {
-                assert!(up.abs() < 0.02 * before.abs(), "{form:?}: {up} m/s");
-                assert!(turn < 0.2, "{form:?}: turned {turn} deg");
-            } else {
-                // Rapier's restitution under soft contact returns less than asked (0.38 of the
-                // impact speed for 0.5 here, README), but it bounces, and less than it came.
-                assert!(up > 0.25 * before.abs() && up < restitution * before.abs());
-            }
+        let s0 = CubeState {
+            q,
+            position: Vector3::new(0.0, 0.0, 0.02),
+            velocity: Vector3::new(0.0, 0.0, -1.0),
+            ..CubeState::upright()
+        };
+        let c = config(&model, s0, floor(0.8, restitution));
+        let mut p = RapierPlant::with_form(&c, Form::ImpulseJoints).unwrap();
+        let (hit, states) = until_impact(&mut p, 50);
+        let before = states[hit - 1].com_velocity(&model).z;
+        let up = states[hit + 3].com_velocity(&model).z;
+        // The sequential solver takes the four corners one after the other, which rocks
+        // the cube for a moment; over 50 ms its attitude should barely move.
+        let turn = states[hit..]
+            .iter()
+            .map(|s| frames::to_deg(s.q.angle_to(&q)))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "restitution {restitution}: {before:.4} m/s -> {up:.4} m/s, \
+             turned at most {turn:.3} deg"
+        );
+        if restitution == 0.0 {
+            assert!(up.abs() < 0.02 * before.abs(), "{up} m/s");
+            assert!(turn < 0.2, "turned {turn} deg");
+        } else {
+            // Rapier's restitution under soft contact returns less than asked (0.38 of the
+            // impact speed for 0.5 here, README), but it bounces, and less than it came.
+            assert!(up > 0.25 * before.abs() && up < restitution * before.abs());
         }
     }
 }

@@ -43,14 +43,14 @@ fn run(scene: &Scene, duration: f64, f: impl Fn(&mut JumpSettings)) -> Summary {
 }
 
 fn reached(s: &Summary, stage: &str) -> Option<f64> {
-    s.phases.iter().find(|p| p.1 == stage).map(|p| p.0)
+    s.phases.iter().find(|p| p.1.name() == stage).map(|p| p.0)
 }
 
 #[test]
 fn the_shipped_jump_up_ends_balanced_on_the_corner() {
     let scene = shipped();
     let s = run(&scene, scene.spec().duration, |_| {});
-    let names: Vec<_> = s.phases.iter().map(|p| p.1).collect();
+    let names: Vec<_> = s.phases.iter().map(|p| p.1.name()).collect();
     assert_eq!(
         names,
         [

@@ -11,9 +11,10 @@ use std::path::{Path, PathBuf};
 use base64::Engine;
 
 use super::folder::{Manifest, TaskTiming, Timing, with_timing, write_json};
-use super::summary::{LimitSummary, Rows, SweepSummary, limit_cell};
+use super::summary::{LimitSummary, Rows, SweepSummary};
 use crate::error::Error;
 use crate::record::plot::{self, Map, Series};
+use crate::record::table::{Table, escape};
 
 /// An axis label for a scene field: what it is in words with its unit, then its path.
 pub fn axis_label(path: &str) -> String {
@@ -109,7 +110,7 @@ fn tally<K: Ord>(rows: &Rows, key: impl Fn(&[String]) -> Option<K>) -> BTreeMap<
         if let Some(k) = key(r) {
             let e = out.entry(k).or_insert((0, 0));
             e.0 += 1;
-            e.1 += u64::from(survived.and_then(|s| r.get(s)).is_some_and(|v| v == "true"));
+            e.1 += u64::from(Rows::flag(r, survived));
         }
     }
     out
@@ -201,7 +202,7 @@ pub fn plots(
             };
             let mag: f64 = mag.parse().unwrap_or(0.0);
             let e = best.entry(c.clone()).or_default().entry(az).or_insert(0.0);
-            if r.get(si).is_some_and(|v| v == "true") && mag > *e {
+            if Rows::flag(r, Some(si)) && mag > *e {
                 *e = mag;
             }
         }
@@ -219,12 +220,6 @@ pub fn plots(
         out.push(envelope(dir, manifest, &series)?);
     }
     Ok(out)
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
 
 /// The pictures of a limit search: the mean limit against each grid axis, and the limit by
@@ -261,94 +256,6 @@ pub fn limit_plots(
         }
     }
     Ok(out)
-}
-
-/// The HTML tables of a limit search.
-pub fn limit_tables(limits: &LimitSummary) -> String {
-    let mut page = format!(
-        "<h2>Largest {} survived, per controller</h2>\n<table><tr><th>controller</th>\
-         <th>searches</th><th>least</th><th>mean</th><th>largest</th><th>below low</th>\
-         <th>beyond high</th><th>could not run</th></tr>\n",
-        escape(&limits.path)
-    );
-    for c in &limits.controllers {
-        page.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td></tr>\n",
-            escape(&c.controller),
-            c.searches,
-            limit_cell(c.min),
-            limit_cell(c.mean),
-            limit_cell(c.max),
-            c.below_low,
-            c.beyond_high,
-            c.failed
-        ));
-    }
-    page.push_str("</table>\n");
-    for a in &limits.axes {
-        page.push_str(&format!(
-            "<h2>Limit over {}</h2>\n<table><tr><th>value</th><th>controller</th>\
-             <th>mean limit</th><th>least limit</th></tr>\n",
-            escape(&a.path)
-        ));
-        for (v, c, mean, least) in &a.values {
-            page.push_str(&format!(
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-                escape(&v.to_string()),
-                escape(c),
-                limit_cell(*mean),
-                limit_cell(*least)
-            ));
-        }
-        page.push_str("</table>\n");
-    }
-    page
-}
-
-/// The HTML tables of a survival sweep's summary.
-pub fn survival_tables(summary: &SweepSummary) -> String {
-    let mut page = String::from(
-        "<h2>Survival per controller</h2>\n<table><tr><th>controller</th><th>trials</th>\
-         <th>survived</th><th>rate</th><th>95 % interval</th><th>goal met</th><th>rate</th>\
-         <th>95 % interval</th><th>could not run</th></tr>\n",
-    );
-    for c in &summary.controllers {
-        page.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td>\
-             <td>{}</td><td>{:.3}</td><td>{:.3} to {:.3}</td><td>{}</td></tr>\n",
-            escape(&c.controller),
-            c.rate.trials,
-            c.rate.survived,
-            c.rate.rate,
-            c.rate.ci95.0,
-            c.rate.ci95.1,
-            c.success.survived,
-            c.success.rate,
-            c.success.ci95.0,
-            c.success.ci95.1,
-            c.failed
-        ));
-    }
-    page.push_str("</table>\n");
-    for a in &summary.axes {
-        page.push_str(&format!(
-            "<h2>Survival over {}</h2>\n<table><tr><th>value</th><th>controller</th><th>survived</th>\
-             <th>trials</th><th>rate</th></tr>\n",
-            escape(&a.path)
-        ));
-        for (v, c, r) in &a.values {
-            page.push_str(&format!(
-                "<tr><td>{v}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td></tr>\n",
-                escape(c),
-                r.survived,
-                r.trials,
-                r.rate
-            ));
-        }
-        page.push_str("</table>\n");
-    }
-    page
 }
 
 /// Writes `report.html` in `dir`: the tables (HTML), the pictures inlined, the sweep file.
@@ -414,7 +321,7 @@ pub fn summarise(
             dir,
             &limits.sweep,
             limits.searches,
-            &super::report::limit_tables(&limits),
+            &html_tables(&limits.tables()),
             &pictures,
             Some(&manifest.sweep_file),
         )?;
@@ -427,9 +334,14 @@ pub fn summarise(
         dir,
         &summary.sweep,
         summary.trials,
-        &super::report::survival_tables(&summary),
+        &html_tables(&summary.tables()),
         &pictures,
         Some(&manifest.sweep_file),
     )?;
     Ok(super::summary::Summarised::Survival(summary))
+}
+
+/// The tables of a report, one after another.
+fn html_tables(tables: &[Table]) -> String {
+    tables.iter().map(Table::html).collect()
 }

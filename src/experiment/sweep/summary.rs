@@ -6,6 +6,10 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 
+use crate::record::table::{
+    Align::{Left, Right},
+    Table,
+};
 use serde::Serialize;
 
 /// The rows of a `trials.csv`, by column name.
@@ -34,6 +38,12 @@ impl Rows {
 
     fn col(&self, name: &str) -> Option<usize> {
         self.columns.iter().position(|c| c == name)
+    }
+
+    /// Whether `row`'s cell in column `k` holds `true`: the one reader of the booleans
+    /// `rows.rs` writes (`survived`, `success`, `beyond`); a missing cell is false.
+    pub fn flag(row: &[String], k: Option<usize>) -> bool {
+        k.and_then(|k| row.get(k)).is_some_and(|v| v == "true")
     }
 }
 
@@ -164,9 +174,9 @@ impl SweepSummary {
                 .entry(r.get(ci).cloned().unwrap_or_default())
                 .or_default();
             e.0 += 1;
-            e.1 += u64::from(r.get(si).is_some_and(|s| s == "true"));
+            e.1 += u64::from(Rows::flag(r, Some(si)));
             e.2 += u64::from(r.get(ei).is_some_and(|s| s == "failed"));
-            e.3 += u64::from(gi.and_then(|g| r.get(g)).is_some_and(|s| s == "true"));
+            e.3 += u64::from(Rows::flag(r, gi));
         }
         let controllers = per
             .into_iter()
@@ -188,7 +198,7 @@ impl SweepSummary {
                     let c = r.get(ci).cloned().unwrap_or_default();
                     let e = by.entry((v, c)).or_insert((x, 0, 0));
                     e.1 += 1;
-                    e.2 += u64::from(r.get(si).is_some_and(|s| s == "true"));
+                    e.2 += u64::from(Rows::flag(r, Some(si)));
                 }
                 let mut values: Vec<(AxisCell, String, Rate)> = by
                     .into_iter()
@@ -210,47 +220,76 @@ impl SweepSummary {
     }
 }
 
+impl SweepSummary {
+    /// The survival per controller, then one table per grid axis.
+    pub fn tables(&self) -> Vec<Table> {
+        let mut per = Table::new(
+            "Survival per controller",
+            &[
+                ("controller", Left),
+                ("trials", Right),
+                ("survived", Right),
+                ("rate", Right),
+                ("95 % interval", Left),
+                ("goal met", Right),
+                ("rate", Right),
+                ("95 % interval", Left),
+                ("could not run", Right),
+            ],
+        );
+        for c in &self.controllers {
+            per.row(vec![
+                c.controller.clone(),
+                c.rate.trials.to_string(),
+                c.rate.survived.to_string(),
+                format!("{:.3}", c.rate.rate),
+                format!("{:.3} to {:.3}", c.rate.ci95.0, c.rate.ci95.1),
+                c.success.survived.to_string(),
+                format!("{:.3}", c.success.rate),
+                format!("{:.3} to {:.3}", c.success.ci95.0, c.success.ci95.1),
+                c.failed.to_string(),
+            ]);
+        }
+        let mut out = vec![per];
+        for a in &self.axes {
+            let mut t = Table::new(
+                format!("Survival over {}", a.path),
+                &[
+                    (&a.path, Right),
+                    ("controller", Left),
+                    ("survived / trials", Right),
+                    ("rate", Right),
+                ],
+            );
+            for (v, c, r) in &a.values {
+                t.row(vec![
+                    v.to_string(),
+                    c.clone(),
+                    format!("{} / {}", r.survived, r.trials),
+                    format!("{:.3}", r.rate),
+                ]);
+            }
+            out.push(t);
+        }
+        out
+    }
+}
+
+/// The tables in Markdown, a blank line between them.
+fn markdown(f: &mut fmt::Formatter<'_>, tables: &[Table]) -> fmt::Result {
+    for (i, t) in tables.iter().enumerate() {
+        if i > 0 {
+            writeln!(f)?;
+        }
+        f.write_str(&t.markdown())?;
+    }
+    Ok(())
+}
+
 impl fmt::Display for SweepSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "# sweep {}: {} trials\n", self.sweep, self.trials)?;
-        writeln!(
-            f,
-            "| controller | trials | survived | rate | 95 % interval | goal met | rate | 95 % interval | could not run |"
-        )?;
-        writeln!(f, "|---|---:|---:|---:|---|---:|---:|---|---:|")?;
-        for c in &self.controllers {
-            writeln!(
-                f,
-                "| {} | {} | {} | {:.3} | {:.3} to {:.3} | {} | {:.3} | {:.3} to {:.3} | {} |",
-                c.controller,
-                c.rate.trials,
-                c.rate.survived,
-                c.rate.rate,
-                c.rate.ci95.0,
-                c.rate.ci95.1,
-                c.success.survived,
-                c.success.rate,
-                c.success.ci95.0,
-                c.success.ci95.1,
-                c.failed
-            )?;
-        }
-        for a in &self.axes {
-            writeln!(
-                f,
-                "\n| {} | controller | survived / trials | rate |",
-                a.path
-            )?;
-            writeln!(f, "|---:|---|---:|---:|")?;
-            for (v, c, r) in &a.values {
-                writeln!(
-                    f,
-                    "| {v} | {c} | {} / {} | {:.3} |",
-                    r.survived, r.trials, r.rate
-                )?;
-            }
-        }
-        Ok(())
+        markdown(f, &self.tables())
     }
 }
 
@@ -327,7 +366,7 @@ impl LimitSummary {
         for r in &rows.rows {
             per.entry(get(r, ci)).or_default().push((
                 get(r, li).parse().ok(),
-                get(r, bi) == "true",
+                Rows::flag(r, bi),
                 !get(r, ei).is_empty(),
             ));
         }
@@ -398,6 +437,59 @@ fn spread(v: &[f64]) -> (Option<f64>, Option<f64>, Option<f64>) {
     )
 }
 
+impl LimitSummary {
+    /// The limits per controller, then one table per grid axis.
+    pub fn tables(&self) -> Vec<Table> {
+        let mut per = Table::new(
+            format!("Largest {} survived, per controller", self.path),
+            &[
+                ("controller", Left),
+                ("searches", Right),
+                ("least", Right),
+                ("mean", Right),
+                ("largest", Right),
+                ("below low", Right),
+                ("beyond high", Right),
+                ("could not run", Right),
+            ],
+        );
+        for c in &self.controllers {
+            per.row(vec![
+                c.controller.clone(),
+                c.searches.to_string(),
+                limit_cell(c.min),
+                limit_cell(c.mean),
+                limit_cell(c.max),
+                c.below_low.to_string(),
+                c.beyond_high.to_string(),
+                c.failed.to_string(),
+            ]);
+        }
+        let mut out = vec![per];
+        for a in &self.axes {
+            let mut t = Table::new(
+                format!("Limit over {}", a.path),
+                &[
+                    (&a.path, Right),
+                    ("controller", Left),
+                    ("mean limit", Right),
+                    ("least limit", Right),
+                ],
+            );
+            for (v, c, mean, least) in &a.values {
+                t.row(vec![
+                    v.to_string(),
+                    c.clone(),
+                    limit_cell(*mean),
+                    limit_cell(*least),
+                ]);
+            }
+            out.push(t);
+        }
+        out
+    }
+}
+
 impl fmt::Display for LimitSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
@@ -405,42 +497,7 @@ impl fmt::Display for LimitSummary {
             "# sweep {}: {} limit searches of {}\n",
             self.sweep, self.searches, self.path
         )?;
-        writeln!(
-            f,
-            "| controller | searches | least | mean | largest | below low | beyond high | could not run |"
-        )?;
-        writeln!(f, "|---|---:|---:|---:|---:|---:|---:|---:|")?;
-        for c in &self.controllers {
-            writeln!(
-                f,
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
-                c.controller,
-                c.searches,
-                limit_cell(c.min),
-                limit_cell(c.mean),
-                limit_cell(c.max),
-                c.below_low,
-                c.beyond_high,
-                c.failed
-            )?;
-        }
-        for a in &self.axes {
-            writeln!(
-                f,
-                "\n| {} | controller | mean limit | least limit |",
-                a.path
-            )?;
-            writeln!(f, "|---:|---|---:|---:|")?;
-            for (v, c, mean, least) in &a.values {
-                writeln!(
-                    f,
-                    "| {v} | {c} | {} | {} |",
-                    limit_cell(*mean),
-                    limit_cell(*least)
-                )?;
-            }
-        }
-        Ok(())
+        markdown(f, &self.tables())
     }
 }
 

@@ -136,7 +136,7 @@ pub(crate) fn run_trial_at(
         let m = metrics.metrics(None);
         let first = recovery.outcomes().into_iter().next();
         let last = summary.last.unwrap_or(outcome.final_state);
-        let stages: Vec<&str> = summary.phases.iter().map(|p| p.1).collect();
+        let stages: Vec<&str> = summary.phases.iter().map(|p| p.1.name()).collect();
         let verdict = scene.goal(trial.controller).judge(
             outcome.ending,
             crate::record::goal::final_error_deg(

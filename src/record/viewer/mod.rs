@@ -141,7 +141,7 @@ pub struct RerunRecorder {
     energy0: Option<f64>,
     limits: LimitWatch,
     /// The supervisory stage at the last record.
-    phase: Option<&'static str>,
+    phase: Option<crate::control::Phase>,
     /// Disturbances acting at the last record (bits).
     active: u64,
     started: Instant,
@@ -556,7 +556,6 @@ impl RerunRecorder {
         self.emit(Message::Rows(Box::new(rows)));
     }
 
-    /// Events when a disturbance starts or ends, and a failed motor's mark on its wheel.
     /// An event each time a supervisory controller enters a new stage.
     fn watch_phase(&mut self, r: &StepRecord) {
         if r.phase != self.phase {
