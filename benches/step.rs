@@ -5,8 +5,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use cubli::control::fuzzy::{Defuzz, FuzzyEngine};
 use cubli::control::{ControllerKind, ControllerSpec};
+use cubli::control::{Defuzz, FuzzyEngine};
 use cubli::model::frames;
 use cubli::plant::{self, PlantKind};
 use cubli::scene;

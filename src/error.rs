@@ -6,6 +6,7 @@ use crate::plant::BuildError;
 use crate::scene::SceneError;
 
 #[derive(Debug, thiserror::Error)]
+/// Why a command failed; every one maps to a message and an exit code.
 pub enum Error {
     /// The scene cannot be read or breaks a rule.
     #[error("{0}")]
@@ -22,13 +23,17 @@ pub enum Error {
     /// An output file cannot be created (checked before the run starts).
     #[error("cannot create {}: {source}", path.display())]
     CreateOutput {
+        /// The file that could not be created.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     /// Writing an output failed during or at the end of the run; the partial file was removed.
     #[error("writing {} failed: {source} (no file was left under that name)", path.display())]
     WriteOutput {
+        /// The file being written.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
     /// The Rerun recording could not be finished (disk full, say); the partial file was removed.
@@ -42,9 +47,13 @@ pub enum Error {
         kept.as_ref().map(|p| format!("; rows up to the last finite state are in {}", p.display())).unwrap_or_default()
     )]
     NonFinite {
+        /// Time of the non-finite value, s.
         t: f64,
+        /// Step at which it appeared.
         step: u64,
+        /// What became non-finite.
         culprit: crate::sim::Culprit,
+        /// The CSV kept with the rows up to the last finite state.
         kept: Option<PathBuf>,
     },
     /// The work asked for is estimated to be too large, and was not allowed.

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! cubli: a simulator of a cubic robot balancing on one corner with three reaction wheels.
 //!
 //! Data flows one way: [`scene`] -> [`sim`] (plant, sensor, controller) -> [`record`].

@@ -188,19 +188,17 @@ pub fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
     if v[2] <= 0.0 {
         return Err(format!("DURATION_S must be above 0, got {}", v[2]));
     }
-    Ok(cubli::sim::disturbance::horizontal_push(
-        v[0], v[1], v[2], v[3],
-    ))
+    Ok(cubli::sim::horizontal_push(v[0], v[1], v[2], v[3]))
 }
 
 /// `I/N`: a shard of a sweep.
-pub fn shard_arg(s: &str) -> Result<cubli::experiment::sweep::run::Shard, String> {
-    cubli::experiment::sweep::run::Shard::parse(s)
+pub fn shard_arg(s: &str) -> Result<cubli::experiment::sweep::Shard, String> {
+    cubli::experiment::sweep::Shard::parse(s)
 }
 
 /// A viewer URL with a host and port.
 pub fn viewer_url(s: &str) -> Result<String, String> {
-    cubli::record::viewer::sinks::viewer_address(s).map(|_| s.to_string())
+    cubli::record::viewer::viewer_address(s).map(|_| s.to_string())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -241,7 +239,7 @@ pub fn emit(text: &str) {
 
 /// One line of the summary for a disturbance: whether the run reached it, and which of the
 /// two recovery criteria it met.
-pub fn disturbance_line(d: &cubli::record::recovery::DisturbanceOutcome) -> String {
+pub fn disturbance_line(d: &cubli::record::DisturbanceOutcome) -> String {
     let head = format!("disturbance:    {} at {:.3} s: ", d.label, d.start_s);
     if !d.reached {
         return format!("{head}not reached: the run had ended (the cube had fallen) before it\n");

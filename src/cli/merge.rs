@@ -26,7 +26,7 @@ pub fn run(args: MergeArgs) -> Result<(), Error> {
             out.display()
         )));
     }
-    let (_, summary) = cubli::experiment::sweep::run::merge(&shards, &out)?;
+    let (_, summary) = cubli::experiment::sweep::merge(&shards, &out)?;
     emit(&summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
     Ok(())

@@ -24,7 +24,7 @@ pub struct SweepArgs {
     /// number for each shard.
     #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg,
           conflicts_with = "trial")]
-    pub shard: Option<cubli::experiment::sweep::run::Shard>,
+    pub shard: Option<cubli::experiment::sweep::Shard>,
     /// Continue the sweep whose results are in --out: rows that verify are kept, the others
     /// and the missing trials are run.
     #[arg(long, requires = "out")]
@@ -48,7 +48,7 @@ pub struct SweepArgs {
 
 /// The `sweep` command.
 pub fn run(args: SweepArgs) -> Result<(), Error> {
-    use cubli::experiment::sweep::{Sweep, run};
+    use cubli::experiment::sweep::{self, Sweep};
     let sweep = Sweep::load(&args.sweep)?;
     for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
@@ -56,7 +56,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
     if let Some(index) = args.trial {
         return rerun_trial(&sweep, index, args.save.as_deref(), args.csv.as_deref());
     }
-    let shard = args.shard.unwrap_or(run::Shard::WHOLE);
+    let shard = args.shard.unwrap_or(sweep::Shard::WHOLE);
     let out = args.out.unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", sweep.name, experiment::utc_stamp()))
     });
@@ -81,7 +81,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
         count,
         sweep.cells() * sweep.samples(),
         sweep.spec.controllers.len(),
-        if shard == run::Shard::WHOLE {
+        if shard == sweep::Shard::WHOLE {
             String::new()
         } else {
             format!(", shard {}/{}", shard.index, shard.count)
@@ -89,7 +89,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
         out.display()
     ));
     let bar = progress_bar(count);
-    let options = run::SweepOptions {
+    let options = sweep::SweepOptions {
         jobs,
         out: out.clone(),
         shard,
@@ -97,7 +97,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
         record_failures: args.record_failures,
         progress: Box::new(bar),
     };
-    let ran = run::run(&sweep, &options)?;
+    let ran = sweep::run(&sweep, &options)?;
     for n in &ran.notes {
         note(&format!("--resume: trials.csv: {n}"));
     }
@@ -143,7 +143,7 @@ fn rerun_trial(
         if values.is_empty() { "" } else { "; " },
         values.join(", ")
     ));
-    let report = cubli::experiment::sweep::run::rerun_trial(sweep, &trial, save, csv)?;
+    let report = cubli::experiment::sweep::rerun_trial(sweep, &trial, save, csv)?;
     print_text(&report, csv);
     match report.recording_failure {
         Some(why) => Err(Error::Recording(why)),

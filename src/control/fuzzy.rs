@@ -67,7 +67,9 @@ pub struct OutputsSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RuleBase {
+    /// The error and error-change inputs.
     pub inputs: InputsSpec,
+    /// The three gain corrections.
     pub outputs: OutputsSpec,
 }
 

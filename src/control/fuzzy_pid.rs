@@ -16,6 +16,7 @@ use crate::model::CubeState;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+/// The fuzzy self-tuning PID's base gains and universes (the paper's section 3).
 pub struct FuzzyPidSettings {
     /// The base gains kp0, ki0, kd0, the derivative filter and the integral clamp.
     pub base: PidSettings,
@@ -29,6 +30,7 @@ pub struct FuzzyPidSettings {
     pub ku_i: [f64; 3],
     /// Scale of dkd onto kd, N m s/rad per unit of dkd.
     pub ku_d: [f64; 3],
+    /// How the gain corrections are defuzzified.
     pub defuzz: Defuzz,
     /// A rule file (relative to the scene file); the paper's embedded rules when absent.
     pub rules: Option<String>,
@@ -51,6 +53,7 @@ impl Default for FuzzyPidSettings {
     }
 }
 
+/// The paper's fuzzy self-tuning PID, one loop per axis: base gains corrected each step by the rule base.
 pub struct FuzzyPid {
     settings: FuzzyPidSettings,
     engine: FuzzyEngine,
@@ -62,6 +65,7 @@ pub struct FuzzyPid {
 }
 
 impl FuzzyPid {
+    /// A controller with these settings, rule base and attitude reference.
     pub fn new(settings: FuzzyPidSettings, engine: FuzzyEngine, reference: Reference) -> Self {
         let table = match settings.defuzz {
             Defuzz::Table(cells) => Some(GainTable::shared(&engine, cells)),
@@ -77,6 +81,7 @@ impl FuzzyPid {
         }
     }
 
+    /// The settings it was built with.
     pub fn settings(&self) -> &FuzzyPidSettings {
         &self.settings
     }

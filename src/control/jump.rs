@@ -66,11 +66,17 @@ impl Default for JumpSettings {
 /// Where the jump is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
+    /// Spinning up the wheel that lifts the cube onto its edge.
     SpinEdge,
+    /// Braked: rising onto the edge.
     BrakeEdge,
+    /// Balancing on the edge.
     HoldEdge,
+    /// Spinning up the other two wheels for the corner.
     SpinCorner,
+    /// Braked: rising onto the corner.
     BrakeCorner,
+    /// Balancing on the corner.
     HoldCorner,
 }
 
@@ -119,6 +125,7 @@ fn corner_axis(model: &Model, edge: Wheel) -> Unit<Vector3<f64>> {
     Unit::new_normalize(support::axis(model, edge).cross(&Vector3::z()))
 }
 
+/// The jump-up supervisor: from a face onto an edge, then onto the corner, by braking spun-up wheels.
 pub struct JumpUp {
     settings: JumpSettings,
     model: Model,
@@ -134,6 +141,7 @@ pub struct JumpUp {
 }
 
 impl JumpUp {
+    /// A supervisor for this model and these settings, starting in its first stage.
     pub fn new(
         settings: JumpSettings,
         model: &Model,
@@ -154,6 +162,7 @@ impl JumpUp {
         }
     }
 
+    /// The stage the jump is in.
     pub fn phase(&self) -> Phase {
         self.phase
     }

@@ -58,8 +58,10 @@ impl Default for LqrSettings {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LqrError {
     #[error("the LQR weights must be positive (r) and non-negative (q); got {0}")]
+    /// A weight is negative, or r is not positive.
     Weights(String),
     #[error("the Riccati iteration did not converge: {0}")]
+    /// The discrete Riccati iteration did not settle.
     Riccati(String),
 }
 
@@ -157,6 +159,7 @@ pub fn discretise_any<const N: usize, const M: usize>(
     )
 }
 
+/// Full-state feedback u = -K (x - x_ref) on the linearised corner balance, applied in volts.
 pub struct Lqr {
     gain: SMatrix<f64, NU, NX>,
     model: Model,

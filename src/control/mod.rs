@@ -4,23 +4,24 @@
 //! [`allocation`] turns it into wheel voltages. Open-loop commands are voltages.
 
 pub mod allocation;
-pub mod edge;
-pub mod fuzzy;
-pub mod fuzzy_pid;
-pub mod fuzzy_table;
+pub(crate) mod edge;
+pub(crate) mod fuzzy;
+pub(crate) mod fuzzy_pid;
+pub(crate) mod fuzzy_table;
 pub mod jump;
 pub mod lqr;
-pub mod open_loop;
-pub mod pid;
-pub mod reference;
+pub(crate) mod open_loop;
+pub(crate) mod pid;
+pub(crate) mod reference;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
 
-pub use fuzzy::{Defuzz, FuzzyEngine};
+pub use fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
+pub use fuzzy_table::GainTable;
 pub use jump::Phase;
 pub use lqr::{Lqr, LqrSettings};
 pub use open_loop::{OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
@@ -71,20 +72,27 @@ pub trait Controller {
 /// The kinds of controller, as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ControllerKind {
+    /// Fixed voltages or a schedule of them.
     OpenLoop,
+    /// The conventional PID per axis.
     Pid,
+    /// The paper's fuzzy self-tuning PID.
     FuzzyPid,
+    /// Linear-quadratic regulator.
     Lqr,
+    /// The jump-up supervisor.
     JumpUp,
 }
 
 impl ControllerKind {
+    /// The feedback controllers a comparison runs, in table order.
     pub const FEEDBACK: [ControllerKind; 3] = [
         ControllerKind::FuzzyPid,
         ControllerKind::Pid,
         ControllerKind::Lqr,
     ];
 
+    /// The name on the command line and in tables.
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::OpenLoop => "open-loop",
@@ -143,6 +151,7 @@ impl Default for ControllerSpec {
 }
 
 impl ControllerSpec {
+    /// Which kind of controller this is.
     pub fn kind(&self) -> ControllerKind {
         match self {
             ControllerSpec::OpenLoop(_) => ControllerKind::OpenLoop,

@@ -11,7 +11,9 @@ use crate::model::CubeState;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VoltageSegment {
+    /// Start of the segment, s.
     pub from: f64,
+    /// Volts on wheels A, B, C.
     pub volts: [f64; 3],
 }
 
@@ -19,7 +21,9 @@ pub struct VoltageSegment {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OpenLoopSettings {
+    /// Volts on wheels A, B, C before the first segment.
     pub volts: [f64; 3],
+    /// Later segments, in time order.
     pub schedule: Vec<VoltageSegment>,
 }
 
@@ -38,11 +42,13 @@ impl OpenLoopSettings {
     }
 }
 
+/// Applies the scheduled volts, whatever the state.
 pub struct OpenLoop {
     settings: OpenLoopSettings,
 }
 
 impl OpenLoop {
+    /// A controller playing these settings.
     pub fn new(settings: OpenLoopSettings) -> Self {
         Self { settings }
     }
@@ -65,6 +71,7 @@ pub struct Replay {
 }
 
 impl Replay {
+    /// A replay of one voltage vector per step, V.
     pub fn new(volts: Vec<Vector3<f64>>) -> Self {
         Self { volts, next: 0 }
     }

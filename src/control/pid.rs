@@ -74,6 +74,7 @@ pub(crate) fn attitude_error(reference: &Reference, measured: &CubeState) -> Vec
     (reference.at(measured.t) - measured.angles()).map(wrap_angle)
 }
 
+/// The conventional PID, one loop per attitude axis, on the tilt error.
 pub struct Pid {
     settings: PidSettings,
     reference: Reference,
@@ -82,6 +83,7 @@ pub struct Pid {
 }
 
 impl Pid {
+    /// A controller with these gains and attitude reference.
     pub fn new(settings: PidSettings, reference: Reference) -> Self {
         Self {
             settings,

@@ -12,16 +12,22 @@ pub enum Signal {
     Constant(f64),
     /// offset + amplitude sin(2 pi t / period), deg and s.
     Sine {
+        /// Half the swing, deg.
         amplitude_deg: f64,
+        /// s
         period: f64,
         #[serde(default)]
+        /// Centre of the swing, deg.
         offset_deg: f64,
     },
     /// offset + amplitude while sin(2 pi t / period) >= 0, else offset - amplitude; deg and s.
     Square {
+        /// Half the swing, deg.
         amplitude_deg: f64,
+        /// s
         period: f64,
         #[serde(default)]
+        /// Centre of the swing, deg.
         offset_deg: f64,
     },
 }
@@ -98,8 +104,11 @@ impl Signal {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Reference {
+    /// Reference for the first attitude angle.
     pub alpha: Signal,
+    /// Reference for the second attitude angle.
     pub beta: Signal,
+    /// Reference for the third attitude angle.
     pub gamma: Signal,
 }
 
@@ -109,6 +118,7 @@ impl Reference {
         Vector3::new(self.alpha.at(t), self.beta.at(t), self.gamma.at(t))
     }
 
+    /// The three signals with their axis names.
     pub fn signals(&self) -> [(&'static str, &Signal); 3] {
         [
             ("alpha", &self.alpha),

@@ -12,7 +12,9 @@ use crate::record::viewer::{FileRequest, Live, RecorderOptions, RerunRecorder};
 use crate::scene::Scene;
 use crate::sim::{self, Ending, Observer};
 
+/// What a benchmark measured.
 pub struct BenchReport {
+    /// Physics steps timed.
     pub steps: u64,
     /// Wall time without recording, s.
     pub plain: f64,

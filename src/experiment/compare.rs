@@ -13,10 +13,12 @@ use crate::sim::{self, Ending};
 
 /// One controller's run of a scene.
 pub struct Evaluation {
+    /// The controller run.
     pub kind: ControllerKind,
     /// What the run balances: the corner's angles, or the edge angle theta in the first
     /// column (its size as the tilt).
     pub balance: Balance,
+    /// Its measures.
     pub metrics: RunMetrics,
     /// How the run ended; a non-finite run is measured up to its last finite state.
     pub ending: Ending,

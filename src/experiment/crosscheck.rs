@@ -39,6 +39,7 @@ pub struct Difference {
 }
 
 impl Difference {
+    /// The differences between two states.
     pub fn between(a: &CubeState, b: &CubeState) -> Self {
         let da = a.angles() - b.angles();
         Self {
@@ -71,6 +72,7 @@ pub struct Drift {
 }
 
 impl Drift {
+    /// The largest of each difference over a run.
     pub fn of(model: &Model, records: &[StepRecord]) -> Self {
         let Some(first) = records.first() else {
             return Self::default();
@@ -89,8 +91,11 @@ impl Drift {
 
 /// The three trajectories and their comparison.
 pub struct Crosscheck {
+    /// The model both plants were built from.
     pub model: Model,
+    /// The Rapier multibody run.
     pub rapier: Trajectory,
+    /// The exact rigid-body run.
     pub exact: Trajectory,
     /// The paper plant's run, when the paper's model describes the scene's support (the
     /// corner only).
@@ -162,6 +167,7 @@ impl Crosscheck {
         }
     }
 
+    /// How far `plant` drifted from the exact run.
     pub fn drift(&self, plant: &Trajectory) -> Drift {
         Drift::of(&self.model, &plant.records)
     }

@@ -69,6 +69,7 @@ pub struct RunRequest {
 
 /// What a run produced.
 pub struct RunReport {
+    /// What the run measured.
     pub summary: Summary,
     /// Whether the scene's goal was met.
     pub verdict: goal::Verdict,
@@ -217,24 +218,33 @@ fn recorder(
 /// The summary as `--json` prints it: one object, SI units and degrees as named.
 #[derive(Debug, serde::Serialize)]
 pub struct JsonSummary<'a> {
+    /// Where the scene came from.
     pub scene: &'a str,
+    /// The plant that ran.
     pub plant: &'static str,
+    /// The controller that ran.
     pub controller: &'static str,
     /// "completed", "fell", "at_rest" or "non_finite".
     pub ending: &'static str,
     /// Whether the scene's goal was met, and the rule (`goal`, with why it failed).
     pub success: bool,
+    /// The goal, as written.
     pub goal: &'a str,
+    /// When the cube fell, s; null if it did not.
     pub fell_at_s: Option<f64>,
     /// Where it went non-finite: time, step and what.
     pub non_finite: Option<(f64, u64, String)>,
+    /// Simulated time, s.
     pub duration_s: f64,
+    /// Tilt at the end, deg.
     pub final_tilt_deg: f64,
+    /// Largest tilt, deg.
     pub peak_tilt_deg: f64,
     /// "corner" or "edge A" (B, C): what the controller balances.
     pub balance: String,
     /// Distance from that balance (tilt for the corner, |theta| for an edge), deg.
     pub final_balance_error_deg: f64,
+    /// Largest distance from the balance, deg.
     pub peak_balance_error_deg: f64,
     /// Position of the corner O at the end (world, m): zero off the floor.
     pub final_position_m: [f64; 3],
@@ -243,16 +253,22 @@ pub struct JsonSummary<'a> {
     /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
     /// vertical, deg; null with the ideal state.
     pub estimation_rms_deg: Option<f64>,
+    /// Peak estimation angle, deg.
     pub estimation_peak_deg: Option<f64>,
     /// RMS distance from the balance (tilt on the corner) from min(1 s, half the run) on, deg;
     /// null with the ideal state.
     pub balance_rms_tilt_deg: Option<f64>,
+    /// Largest wheel speed, rad/s.
     pub peak_wheel_speed_rad_s: f64,
+    /// Largest |applied volts|, V.
     pub peak_volts: f64,
     /// Largest |E - E0 - W_motor - W_external|, J (null if non-finite).
     pub energy_residual_j: f64,
+    /// Each disturbance and how the cube came through it.
     pub disturbances: &'a [DisturbanceOutcome],
+    /// The CSV written, if any.
     pub csv: Option<String>,
+    /// The Rerun recording written, if any.
     pub recording: Option<String>,
 }
 

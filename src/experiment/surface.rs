@@ -7,6 +7,7 @@ use std::path::Path;
 use crate::control::fuzzy::{Defuzz, FuzzyEngine, OUTPUT_NAMES};
 use crate::error::Error;
 
+/// A gain correction tabulated over the error and error-change universes.
 pub struct Surface {
     /// Output index: 0 kp, 1 ki, 2 kd.
     pub output: usize,

@@ -100,9 +100,13 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
 
 /// The best settings found and how they were found.
 pub struct TuneResult {
+    /// The tuned controller.
     pub spec: ControllerSpec,
+    /// Its cost.
     pub cost: f64,
+    /// The cost of the starting gains.
     pub initial_cost: f64,
+    /// Runs the optimiser made.
     pub evaluations: usize,
 }
 

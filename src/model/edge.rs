@@ -22,6 +22,7 @@ use super::support::{self, Wheel};
 /// The constants of the pendulum on the edge along a wheel axis.
 #[derive(Debug, Clone, Copy)]
 pub struct EdgeModel {
+    /// The wheel on the edge axis.
     pub wheel: Wheel,
     /// Locked inertia about the edge, kg m^2.
     pub inertia: f64,
@@ -36,6 +37,7 @@ pub struct EdgeModel {
 pub type EdgeState = [f64; 4];
 
 impl EdgeModel {
+    /// The pendulum of `model` on the edge of `wheel`.
     pub fn new(model: &Model, wheel: Wheel) -> Self {
         let p = &model.params;
         Self {

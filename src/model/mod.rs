@@ -1,13 +1,14 @@
 //! The immutable model: parameters, frames, the motor law and the shared state type.
 
-pub mod brake;
-pub mod edge;
+pub(crate) mod brake;
+pub(crate) mod edge;
 pub mod frames;
 pub mod motor;
-pub mod params;
-pub mod state;
+pub(crate) mod params;
+pub(crate) mod state;
 pub mod support;
 
+pub use edge::EdgeModel;
 pub use motor::MotorOutput;
 pub use params::{Model, Params};
 pub use state::CubeState;

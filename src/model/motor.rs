@@ -61,7 +61,9 @@ pub const COULOMB_SMOOTHING: f64 = 0.01;
 pub struct Motors {
     /// Torque constant Kt (N m/A), back-EMF constant Kb (V s/rad), resistance (ohm).
     pub kt: f64,
+    /// V s/rad
     pub kb: f64,
+    /// ohm
     pub rm: f64,
     /// Supply limit, V.
     pub v_max: f64,
@@ -69,11 +71,13 @@ pub struct Motors {
     pub i_max: Option<f64>,
     /// Levels of the PWM over [-v_max, v_max]; `None` for continuous volts.
     pub pwm_levels: Option<u32>,
+    /// How each driver is wired to its wheel.
     pub wiring: [Wiring; 3],
     /// Factor on Kt and Kb (one physical constant), 1 when healthy.
     pub constant_factor: [f64; 3],
     /// Bearing friction on each rotor: viscous (N m s/rad) and Coulomb (N m).
     pub viscous: [f64; 3],
+    /// N m
     pub coulomb: [f64; 3],
     /// Rotors seized to the cube: the plants hold their speed relative to the cube at zero
     /// (a constraint, not a torque law; see [`crate::plant::lock`]).

@@ -65,6 +65,7 @@ pub const WHEEL_OFFSET_FRACTION: f64 = 0.3;
 /// Immutable model: parameters plus the constants every plant and controller shares.
 #[derive(Debug, Clone)]
 pub struct Model {
+    /// The physical parameters it was derived from.
     pub params: Params,
     /// Locked inertia about O in B, diag(Ix, Iy, Iz), kg m^2.
     pub j: Matrix3<f64>,

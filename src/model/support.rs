@@ -19,18 +19,24 @@ use super::state::CubeState;
 /// A wheel, as a scene names it (and the edge or face along its axis).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Wheel {
+    /// The wheel on body axis x.
     A,
+    /// The wheel on body axis y.
     B,
+    /// The wheel on body axis z.
     C,
 }
 
 impl Wheel {
+    /// The three wheels in order.
     pub const ALL: [Wheel; 3] = [Wheel::A, Wheel::B, Wheel::C];
 
+    /// 0, 1 or 2.
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// "A", "B" or "C".
     pub fn name(self) -> &'static str {
         ["A", "B", "C"][self.index()]
     }
@@ -69,6 +75,7 @@ pub enum Support {
 }
 
 impl Support {
+    /// The support as scenes name it.
     pub fn name(&self) -> &'static str {
         match self {
             Support::Pivot => "pivot",

@@ -1,7 +1,7 @@
 //! Numerics the model, the plants, sensing and sweeps share: a fixed-step integrator and the
 //! seeded random streams every draw of a run or a sweep comes from.
 
-pub mod random;
+pub(crate) mod random;
 
 /// One classic RK4 step of `x' = f(x)` over `dt` for a state held in a fixed-size array.
 pub fn rk4<const N: usize>(x: &[f64; N], dt: f64, f: impl Fn(&[f64; N]) -> [f64; N]) -> [f64; N] {

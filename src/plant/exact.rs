@@ -27,6 +27,7 @@ use crate::numerics::rk4;
 /// Integration state: [`CubeState::to_array`], then the motor work and the external work.
 const N: usize = STATE_LEN + 2;
 
+/// The exact rigid-body model of the cube and its wheels, integrated with RK4.
 pub struct ExactPlant {
     model: Model,
     /// The cube's inverse effective inertia under its support (free wheels), 1/(kg m^2).
@@ -40,6 +41,7 @@ pub struct ExactPlant {
 }
 
 impl ExactPlant {
+    /// The plant for this configuration (pivot or edge).
     pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
         let model = &config.model;
         let mut state = config.initial;

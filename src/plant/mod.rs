@@ -8,8 +8,11 @@
 //! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
 
 pub mod exact;
-pub mod paper;
-pub mod rapier;
+pub(crate) mod paper;
+pub(crate) mod rapier;
+
+pub use paper::PaperPlant;
+pub use rapier::{Form, RapierPlant};
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -24,11 +27,16 @@ pub enum BuildError {
         "the rapier plant cannot split the parameters into cube and wheels: {0} \
          (increase ix, iy, iz or decrease iw)"
     )]
+    /// The mass split between cube and wheels is impossible.
     MassSplit(String),
     #[error("the {plant} plant cannot model the {support} support ({why})")]
+    /// The plant does not model this support.
     Unsupported {
+        /// The plant asked for.
         plant: &'static str,
+        /// The support asked for.
         support: &'static str,
+        /// Why it cannot.
         why: &'static str,
     },
 }
@@ -37,12 +45,16 @@ pub enum BuildError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum PlantKind {
     #[default]
+    /// Rapier multibody.
     Rapier,
+    /// Exact rigid-body equations.
     Exact,
+    /// The paper's Lagrangian model.
     Paper,
 }
 
 impl PlantKind {
+    /// Every plant.
     pub const ALL: [PlantKind; 3] = [PlantKind::Rapier, PlantKind::Exact, PlantKind::Paper];
 
     /// Lower-case name used on the command line and in reports.
@@ -68,6 +80,7 @@ pub struct Wrench {
 
 impl Wrench {
     #[inline]
+    /// Whether the wrench is zero.
     pub fn is_zero(&self) -> bool {
         self.force == Vector3::zeros() && self.torque == Vector3::zeros()
     }
@@ -160,7 +173,9 @@ pub trait Plant {
 /// Everything needed to build any plant.
 #[derive(Debug, Clone)]
 pub struct PlantConfig {
+    /// The model to simulate.
     pub model: Model,
+    /// The starting state.
     pub initial: CubeState,
     /// What holds the cube up.
     pub support: Support,

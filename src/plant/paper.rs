@@ -26,6 +26,7 @@ use crate::numerics::rk4;
 /// external work.
 const N: usize = 14;
 
+/// The paper's Lagrangian model (eq. 11 as corrected), integrated with RK4.
 pub struct PaperPlant {
     model: Model,
     dt: f64,
@@ -38,6 +39,7 @@ pub struct PaperPlant {
 }
 
 impl PaperPlant {
+    /// The plant for this configuration (corner pivot only).
     pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
         if config.support != Support::Pivot {
             return Err(BuildError::Unsupported {

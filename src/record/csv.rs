@@ -26,12 +26,14 @@ alpha_deg,beta_deg,gamma_deg,tilt_deg,x_O,y_O,z_O,vx_O,vy_O,vz_O,contacts,Fn";
 /// Number of columns.
 const COLUMNS: usize = 52;
 
+/// Writes each record as a CSV row, to a partial file renamed when the run ends.
 pub struct CsvRecorder {
     file: AtomicFile,
     row: String,
 }
 
 impl CsvRecorder {
+    /// A recorder writing to `path` when finished.
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let mut file = AtomicFile::create(path)?;
         writeln!(file.writer()?, "{HEADER}")?;
@@ -41,6 +43,7 @@ impl CsvRecorder {
         })
     }
 
+    /// The final path.
     pub fn path(&self) -> &Path {
         self.file.path()
     }

@@ -185,8 +185,11 @@ pub fn check_outputs(inputs: &[PathBuf], outputs: &[(&str, &Path)]) -> Result<()
 #[derive(Debug, thiserror::Error)]
 #[error("{option} {}: {why}", path.display())]
 pub struct OutputError {
+    /// The option that named the path.
     pub option: String,
+    /// The path refused.
     pub path: PathBuf,
+    /// Why.
     pub why: String,
 }
 

@@ -280,22 +280,3 @@ impl Observer for MetricsObserver {
         Ok(())
     }
 }
-
-/// Computes the measures of a run from its records (the last record is the final state).
-pub fn measure(
-    model: &Model,
-    reference: &Reference,
-    records: &[StepRecord],
-    fell_at: Option<f64>,
-) -> RunMetrics {
-    let dt = match records {
-        [a, b, ..] => b.state.t - a.state.t,
-        _ => 0.0,
-    };
-    let steps = records.len().saturating_sub(1) as u64;
-    let mut observer = MetricsObserver::new(model, reference, steps, dt);
-    for r in records {
-        let _ = observer.observe(model, r);
-    }
-    observer.metrics(fell_at)
-}

@@ -1,15 +1,17 @@
 //! Observers of a run: files and summaries. They see each step's record and never steer.
 
-pub mod csv;
+pub(crate) mod csv;
 pub mod file;
-pub mod goal;
-pub mod lock;
-pub mod metrics;
-pub mod plot;
-pub mod recovery;
-pub mod summary;
-pub mod table;
+pub(crate) mod goal;
+pub(crate) mod lock;
+pub(crate) mod metrics;
+pub(crate) mod plot;
+pub(crate) mod recovery;
+pub(crate) mod summary;
+pub(crate) mod table;
 pub mod viewer;
 
 pub use csv::CsvRecorder;
+pub use lock::FolderLock;
+pub use recovery::DisturbanceOutcome;
 pub use summary::Summary;

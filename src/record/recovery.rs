@@ -25,13 +25,17 @@ pub const RECOVERY_DEG: f64 = 0.5;
 /// One disturbance's account, as `--json` prints it.
 #[derive(Debug, Clone, Serialize)]
 pub struct DisturbanceOutcome {
+    /// The kind of disturbance.
     pub kind: &'static str,
+    /// What it was, for people.
     pub label: String,
+    /// Start, s.
     pub start_s: f64,
     /// End of the disturbance, s (null for one that lasts to the end).
     pub end_s: Option<f64>,
     /// Whether the run was still going when the disturbance started (false after a fall).
     pub reached: bool,
+    /// Whether the error came back within its band.
     pub recovered: bool,
     /// From the start until the error stays within 2 % of its peak, s.
     pub recovery_time_s: Option<f64>,
@@ -41,8 +45,11 @@ pub struct DisturbanceOutcome {
     pub peak_error_deg: f64,
     /// Largest angle of the whole rotation from the reference (yaw included), deg.
     pub peak_attitude_error_deg: f64,
+    /// Largest tilt, deg, from the start.
     pub peak_tilt_deg: f64,
+    /// Largest wheel speed, rad/s, from the start.
     pub peak_wheel_speed_rad_s: f64,
+    /// Largest motor current, A, from the start.
     pub peak_current_a: f64,
 }
 

@@ -13,21 +13,27 @@ pub struct Summary {
     pub balance: Balance,
     /// Largest distance from the balance, rad ([`Balance::error`]), and the last.
     pub max_balance_error: f64,
+    /// Last distance from the balance, rad.
     pub last_balance_error: f64,
     /// Largest tilt, rad, and when, s.
     pub max_tilt: f64,
+    /// When the largest tilt was, s.
     pub max_tilt_at: f64,
     /// Largest wheel speed magnitude, rad/s.
     pub max_wheel_speed: f64,
     /// Largest |applied volts|, V.
     pub max_volts: f64,
+    /// The first state recorded.
     pub initial: Option<CubeState>,
+    /// Energy of the first state, J.
     pub initial_energy: f64,
+    /// Vertical angular momentum of the first state, N m s.
     pub initial_momentum: f64,
     /// Largest |E - E0 - W|, J, W the work of the motors and of the external disturbances.
     pub max_energy_residual: f64,
     /// Largest |Lz - Lz0|, N m s.
     pub max_momentum_drift: f64,
+    /// Fall or non-finite ending, if any.
     pub outcome: Option<Outcome>,
     /// The last state recorded (the last finite one if the run went non-finite).
     pub last: Option<CubeState>,
@@ -36,12 +42,17 @@ pub struct Summary {
     /// With real sensing: the estimate's tilt error (the angle between the true and the
     /// estimated vertical, rad) summed in square and its peak.
     pub sensing: bool,
+    /// Squared estimation errors summed, rad^2.
     pub estimation_sq: f64,
+    /// Largest estimation error, rad.
     pub estimation_peak: f64,
     /// Balance tilt (rad) summed in square from `balance_from` (s) on, and the count.
     pub balance_from: f64,
+    /// Squared balance tilts summed, rad^2.
     pub balance_sq: f64,
+    /// Records summed in `balance_sq`.
     pub balance_n: u64,
+    /// Records seen.
     pub records: u64,
 }
 

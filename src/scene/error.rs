@@ -6,24 +6,42 @@ use std::path::PathBuf;
 /// What is wrong with a scene.
 #[derive(Debug)]
 pub enum SceneError {
+    /// A file could not be read.
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         source: std::io::Error,
     },
+    /// The text is not valid RON for a scene.
     Syntax {
+        /// The file, for messages.
         source: String,
+        /// 1-based line.
         line: usize,
+        /// 1-based column.
         col: usize,
+        /// The parser's message.
         message: String,
     },
+    /// A field breaks a rule.
     Invalid {
+        /// The file, for messages.
         source: String,
+        /// The field, as a path (`controller.kp`).
         field: String,
+        /// The rule broken.
         rule: String,
+        /// Where the field is written; none for a default value.
         line: Option<usize>,
     },
     /// A command-line value that overrides a scene field breaks the field's rule.
-    Option { option: String, rule: String },
+    Option {
+        /// The option, as typed.
+        option: String,
+        /// The rule it breaks.
+        rule: String,
+    },
 }
 
 impl fmt::Display for SceneError {

@@ -47,6 +47,7 @@ pub struct SceneSpec {
     /// When the run stops before its duration: `[Fallen]` on a pivot or an edge, none on the
     /// floor, unless given.
     pub stop_when: Option<Vec<Stop>>,
+    /// Where the cube starts.
     pub initial: InitialSpec,
     /// Overrides of the paper's Table 1.
     pub params: Params,
@@ -110,21 +111,34 @@ impl Default for SceneSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PartialParams {
+    /// Total mass, kg.
     pub m: Option<f64>,
+    /// Distance from the corner to the centre of mass, m.
     pub l: Option<f64>,
+    /// kg m^2
     pub ix: Option<f64>,
+    /// kg m^2
     pub iy: Option<f64>,
+    /// kg m^2
     pub iz: Option<f64>,
+    /// Rotor inertia, kg m^2.
     pub iw: Option<f64>,
+    /// N m/A
     pub kt: Option<f64>,
+    /// V s/rad
     pub kb: Option<f64>,
+    /// ohm
     pub rm: Option<f64>,
+    /// m/s^2
     pub g: Option<f64>,
+    /// Supply, V.
     pub v_max: Option<f64>,
+    /// Driver current limit, A.
     pub i_max: Option<f64>,
 }
 
 impl PartialParams {
+    /// Whether no parameter is given.
     pub fn is_empty(&self) -> bool {
         *self == Self::default()
     }

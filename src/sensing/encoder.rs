@@ -22,6 +22,7 @@ pub enum SpeedFrom {
 pub struct EncoderSpec {
     /// Counts per revolution.
     pub counts_per_rev: u32,
+    /// How speed is computed from the counts.
     pub speed: SpeedFrom,
 }
 
@@ -59,6 +60,7 @@ pub struct Encoders {
 }
 
 impl Encoders {
+    /// Encoders for a physics step of `dt`, s.
     pub fn new(spec: EncoderSpec, dt: f64) -> Self {
         Self {
             spec,

@@ -28,10 +28,20 @@ pub enum EstimatorSpec {
     /// Gyro integral pulled towards the first IMU's accelerometer vertical, 1/s.
     Complementary(f64),
     /// The same with a gyro-bias integral: proportional gain (1/s), integral gain (1/s^2).
-    Mahony { kp: f64, ki: f64 },
+    Mahony {
+        /// 1/s
+        kp: f64,
+        /// 1/s^2
+        ki: f64,
+    },
     /// The vertical from all the accelerometers (at least four, not coplanar), the gyros
     /// averaged; gains as for Mahony.
-    MultiAccel { kp: f64, ki: f64 },
+    MultiAccel {
+        /// 1/s
+        kp: f64,
+        /// 1/s^2
+        ki: f64,
+    },
 }
 
 impl Default for EstimatorSpec {
@@ -49,6 +59,7 @@ impl EstimatorSpec {
         }
     }
 
+    /// The name in summaries.
     pub fn name(&self) -> &'static str {
         match self {
             EstimatorSpec::Complementary(_) => "complementary",
@@ -82,12 +93,14 @@ pub fn intercept_weights(positions: &[Vector3<f64>]) -> Option<Vec<f64>> {
 pub struct Estimator {
     kp: f64,
     ki: f64,
+    /// The attitude estimate.
     pub q: UnitQuaternion<f64>,
     /// The gyro-bias estimate (added to the gyros), rad/s.
     pub bias: Vector3<f64>,
 }
 
 impl Estimator {
+    /// An estimator starting from the attitude `initial`.
     pub fn new(spec: &EstimatorSpec, initial: UnitQuaternion<f64>) -> Self {
         let (kp, ki) = spec.gains();
         Self {

@@ -153,7 +153,9 @@ pub struct ImuSpec {
     pub orientation_deg: [f64; 3],
     /// A named part; `gyro`, `accel`, `rate_hz` and `latency_s` override its figures.
     pub part: Option<Part>,
+    /// Gyro figures.
     pub gyro: Option<AxisSpec>,
+    /// Accelerometer figures.
     pub accel: Option<AxisSpec>,
     /// Output rate, Hz.
     pub rate_hz: Option<f64>,
@@ -276,6 +278,7 @@ pub struct Imu {
 }
 
 impl Imu {
+    /// The IMU for a physics step of `dt` (s), its noise seeded by `seed` and its index.
     pub fn new(spec: &ImuSpec, dt: f64, seed: u64, index: u64) -> Self {
         let (g, a, rate, latency) = spec.resolved(dt);
         let every = ((1.0 / (rate * dt)).round() as u64).max(1);

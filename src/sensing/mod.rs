@@ -12,27 +12,32 @@
 //! The [`Sensor`] trait is what the simulation loop reads through: the noisy state of a scene's
 //! `sensor` field (state.rs), real sensing, or the ideal state.
 
-pub mod encoder;
-pub mod estimator;
-pub mod imu;
+pub(crate) mod encoder;
+pub(crate) mod estimator;
+pub(crate) mod imu;
 mod state;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
-use encoder::{EncoderSpec, Encoders};
-use estimator::{Estimator, EstimatorSpec};
-use imu::{Imu, ImuSpec};
+pub use encoder::SpeedFrom;
+pub use encoder::{EncoderSpec, Encoders};
+pub use estimator::intercept_weights;
+pub use estimator::{Estimator, EstimatorSpec};
+pub use imu::{AxisSpec, Part};
+pub use imu::{Imu, ImuSpec};
 pub use state::{Ideal, Raw, Sensor, SensorChain, SensorSpec};
 
 /// The sensors and the estimator of a scene.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensingSpec {
+    /// The IMUs on the cube.
     pub imus: Vec<ImuSpec>,
     /// Wheel encoders; the true speeds when absent.
     pub encoders: Option<EncoderSpec>,
+    /// The attitude estimator.
     pub estimator: EstimatorSpec,
 }
 

@@ -16,6 +16,7 @@ use crate::numerics::random::Stream;
 
 /// Turns the true state into the measurement the controller receives.
 pub trait Sensor {
+    /// What the controller reads this step, given the true state.
     fn measure(&mut self, truth: &CubeState) -> CubeState;
     /// The raw readings behind the last measurement, where there are any.
     fn raw(&self) -> Option<Raw> {
@@ -82,6 +83,7 @@ pub struct SensorSpec {
 }
 
 impl SensorSpec {
+    /// Whether this adds nothing to the true state.
     pub fn is_ideal(&self) -> bool {
         self.attitude.is_ideal() && self.body_rates.is_ideal() && self.wheel_speeds.is_ideal()
     }

@@ -66,7 +66,12 @@ pub enum MotorFault {
     /// Torque (and back-EMF) constant multiplied by this factor.
     Derate(f64),
     /// Bearing friction: viscous (N m s/rad) and Coulomb (N m).
-    Friction { viscous: f64, coulomb: f64 },
+    Friction {
+        /// N m s/rad
+        viscous: f64,
+        /// N m
+        coulomb: f64,
+    },
     /// The bearing seizes: the rotor stops against the cube at once (its momentum passes to
     /// the cube) and turns with it from then on.
     Seized,
@@ -84,35 +89,45 @@ pub enum DisturbanceSpec {
         /// N, in `frame`
         force: [f64; 3],
         #[serde(default)]
+        /// The frame of `force`.
         frame: Frame,
         #[serde(default)]
+        /// Where it acts.
         at: Point,
     },
     /// A blow: an impulse at the start of the step at `start`.
     Impulse {
+        /// s
         start: f64,
         /// N s, in `frame`
         impulse: [f64; 3],
         #[serde(default)]
+        /// The frame of `impulse`.
         frame: Frame,
         #[serde(default)]
+        /// Where it acts.
         at: Point,
     },
     /// A pure torque held over [start, start + duration).
     Torque {
+        /// s
         start: f64,
+        /// s
         duration: f64,
         /// N m, in `frame`
         torque: [f64; 3],
         #[serde(default)]
+        /// The frame of `torque`.
         frame: Frame,
     },
     /// Horizontal pushes at Poisson arrivals, `rate` per second from `start` to `end` (the
     /// end of the run if absent), each with a magnitude, a world azimuth and a duration drawn
     /// uniformly from its range.
     RandomPushes {
+        /// s
         start: f64,
         #[serde(default)]
+        /// s
         end: Option<f64>,
         /// arrivals per s
         rate: f64,
@@ -124,29 +139,40 @@ pub enum DisturbanceSpec {
         /// (min, max), s
         duration: (f64, f64),
         #[serde(default)]
+        /// Where the pushes act.
         at: Point,
     },
     /// The floor tilts: gravity turns by `angles_deg` (about world x, then world y), ramped
     /// in over `ramp` seconds from `start`.
     Tilt {
+        /// s
         start: f64,
+        /// About world x, then world y, deg.
         angles_deg: (f64, f64),
         #[serde(default)]
+        /// s
         ramp: f64,
     },
     /// A motor fault from `start`, for `duration` or to the end.
     Motor {
+        /// The wheel whose motor fails.
         wheel: Wheel,
+        /// s
         start: f64,
         #[serde(default)]
+        /// s; none for to the end.
         duration: Option<f64>,
+        /// What fails.
         fault: MotorFault,
     },
     /// The supply sags: the voltage limit drops to `v_max` from `start`.
     Supply {
+        /// s
         start: f64,
         #[serde(default)]
+        /// s; none for to the end.
         duration: Option<f64>,
+        /// The lowered supply, V.
         v_max: f64,
     },
 }
@@ -169,6 +195,7 @@ impl DisturbanceSpec {
         }
     }
 
+    /// When it starts, s.
     pub fn start(&self) -> f64 {
         match self {
             DisturbanceSpec::Push { start, .. }
@@ -292,6 +319,7 @@ pub struct Acting {
 /// The disturbances of a run.
 #[derive(Debug, Clone, Default)]
 pub struct Disturbances {
+    /// The single events, in time order.
     pub events: Vec<Event>,
 }
 
@@ -328,6 +356,7 @@ impl Disturbances {
         Self { events }
     }
 
+    /// Whether there is nothing to apply.
     pub fn is_empty(&self) -> bool {
         self.events.is_empty()
     }

@@ -4,8 +4,8 @@
 //! becomes volts that the plant applies for one step. Observers see every step's record and
 //! never steer the loop.
 
-pub mod actuator;
-pub mod disturbance;
+pub(crate) mod actuator;
+pub(crate) mod disturbance;
 
 use nalgebra::Vector3;
 
@@ -16,7 +16,7 @@ use crate::model::{CubeState, Model, MotorOutput, Support};
 use crate::plant::{Contact, Plant, PlantInput, PlantKind};
 pub use crate::sensing::{Ideal, Sensor};
 pub use actuator::ActuatorSpec;
-pub use disturbance::{DisturbanceSpec, Disturbances};
+pub use disturbance::{DisturbanceSpec, Disturbances, horizontal_push};
 
 /// What the external disturbances did at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -52,12 +52,14 @@ pub struct StepRecord {
     pub motor: MotorOutput,
     /// Motor work done on the rotors up to this state, J.
     pub motor_work: f64,
+    /// External forces and torques over the step.
     pub external: ExternalRecord,
     /// States of the ghost plants (driven by the same input), in the rig's order.
     pub ghosts: [Option<CubeState>; 2],
     /// Where the floor touched the cube over the step that led to `state` (the first
     /// `contact_count` entries).
     pub contacts: [Contact; MAX_CONTACTS],
+    /// How many entries of `contacts` are used.
     pub contact_count: usize,
     /// Wheel brake torques the controller engaged for the step, N m.
     pub brake: [f64; 3],
@@ -83,12 +85,25 @@ pub enum Ending {
     /// The cube fell at time `t`, s (on a pivot or an edge a vertex reached the floor, which
     /// those supports do not model; on the floor it came to lie on a face) and the scene
     /// stops there.
-    Fell { t: f64 },
+    Fell {
+        /// s
+        t: f64,
+    },
     /// The cube had been at rest since time `t`, s, and the scene stops there.
-    AtRest { t: f64 },
+    AtRest {
+        /// s
+        t: f64,
+    },
     /// The plant's state or the controller's command became NaN or infinite at step `step`,
     /// time `t`; the run stops before that step is recorded.
-    NonFinite { t: f64, step: u64, culprit: Culprit },
+    NonFinite {
+        /// s
+        t: f64,
+        /// The step that would have been recorded.
+        step: u64,
+        /// What became non-finite.
+        culprit: Culprit,
+    },
 }
 
 /// What produced a non-finite value.
@@ -112,9 +127,11 @@ impl std::fmt::Display for Culprit {
 /// The outcome of a run.
 #[derive(Debug, Clone, Copy)]
 pub struct Outcome {
+    /// How the run ended.
     pub ending: Ending,
     /// Steps taken.
     pub steps: u64,
+    /// The last state.
     pub final_state: CubeState,
 }
 
@@ -161,19 +178,25 @@ pub struct Rig {
     pub truth: Model,
     /// The model the controller and the allocation assume: the scene's nominal parameters.
     pub belief: Model,
+    /// The physics.
     pub plant: Box<dyn Plant>,
     /// Plants driven by the same input as `plant`, drawn as ghosts (at most two).
     pub ghosts: Vec<Box<dyn Plant>>,
+    /// What the controller reads.
     pub sensor: Box<dyn Sensor>,
+    /// The controller.
     pub controller: Box<dyn Controller>,
     /// The controller runs every `control_every`-th step; its command is held in between.
     pub control_every: u64,
     /// The wheel the controller is told has failed: the allocation uses the other two.
     pub failed_wheel: Option<usize>,
+    /// The actuator delay line.
     pub delay: actuator::Delay,
     /// Healthy motors of the true plant (with the drivers' PWM).
     pub motors: Motors,
+    /// The disturbances.
     pub disturbances: Disturbances,
+    /// Step, duration and stop rules.
     pub options: RunOptions,
 }
 
@@ -417,6 +440,7 @@ fn contacts_of(plant: &dyn Plant) -> ([Contact; MAX_CONTACTS], usize) {
 /// Keeps every record in memory (for experiments and tests).
 #[derive(Debug, Default)]
 pub struct Trajectory {
+    /// Every record of the run.
     pub records: Vec<StepRecord>,
 }
 

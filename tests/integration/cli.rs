@@ -523,7 +523,7 @@ fn a_missing_viewer_is_reported_once_and_the_file_is_still_complete() {
     assert!(o.status.success(), "{err}");
     assert_eq!(err.matches("live view off").count(), 1, "{err}");
     assert!(out.contains("completed"));
-    assert!(cubli::record::viewer::sinks::verify_rrd(&save).is_ok());
+    assert!(cubli::record::viewer::verify_rrd(&save).is_ok());
     assert!(start.elapsed().as_secs() < 60, "no hang");
 }
 
@@ -540,7 +540,7 @@ fn crosscheck_records_the_three_plants() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(out.contains("rerun "), "{out}");
-    assert!(cubli::record::viewer::sinks::verify_rrd(&save).unwrap() > 10);
+    assert!(cubli::record::viewer::verify_rrd(&save).unwrap() > 10);
 }
 
 #[test]

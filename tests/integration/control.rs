@@ -2,9 +2,9 @@
 //! allocation against the motor law, the LQR design, and closed-loop balance on every plant.
 
 use cubli::control::allocation;
-use cubli::control::fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 use cubli::control::lqr::{self, Lqr};
 use cubli::control::{Controller, ControllerKind, LqrSettings, Reference};
+use cubli::control::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::{Model, Params, frames, motor};
 use cubli::plant::PlantKind;

@@ -2,7 +2,7 @@
 //! hinge and the Rapier floor; the controllers holding the cube on its edge.
 
 use cubli::experiment::rig::{self, RigRequest};
-use cubli::model::edge::EdgeModel;
+use cubli::model::EdgeModel;
 use cubli::model::support::{self, Pose};
 use cubli::model::{CubeState, Floor, Model, Support, Wheel, frames};
 use cubli::plant::{self, PlantConfig, PlantKind};

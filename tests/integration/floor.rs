@@ -4,7 +4,7 @@
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::support::{self, Pose};
 use cubli::model::{CubeState, Floor, Model, Support, Wheel, frames};
-use cubli::plant::rapier::{Form, RapierPlant};
+use cubli::plant::{Form, RapierPlant};
 use cubli::plant::{Plant, PlantConfig};
 use cubli::scene;
 use cubli::sim::{self, Trajectory};

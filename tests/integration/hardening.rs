@@ -311,7 +311,7 @@ fn a_viewer_that_stops_reading_never_stalls_the_run() {
     let (code, out, err) = finish_within(child, Duration::from_secs(240));
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("completed:      50.0000 s"), "{out}");
-    assert!(cubli::record::viewer::sinks::verify_rrd(&save).unwrap() > 100);
+    assert!(cubli::record::viewer::verify_rrd(&save).unwrap() > 100);
     let notes = err.lines().filter(|l| l.contains("viewer")).count();
     assert_eq!(notes, 1, "one notice about the viewer: {err}");
 }
@@ -340,12 +340,12 @@ fn a_spawned_viewer_that_hangs_at_start_is_given_up() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let limit = cubli::record::viewer::sinks::SPAWN_TIMEOUT + Duration::from_secs(30);
+    let limit = cubli::record::viewer::SPAWN_TIMEOUT + Duration::from_secs(30);
     let (code, out, err) = finish_within(child, limit);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("completed"), "{out}");
     assert!(err.contains("did not listen"), "{err}");
-    assert!(cubli::record::viewer::sinks::verify_rrd(&save).is_ok());
+    assert!(cubli::record::viewer::verify_rrd(&save).is_ok());
 }
 
 #[test]

@@ -2,10 +2,10 @@
 
 use crate::common::*;
 use cubli::model::{CubeState, Model, Params, frames};
+use cubli::plant::PaperPlant;
 use cubli::plant::PlantKind;
+use cubli::plant::RapierPlant;
 use cubli::plant::exact;
-use cubli::plant::paper::PaperPlant;
-use cubli::plant::rapier::RapierPlant;
 use nalgebra::{Matrix3, Vector3};
 
 fn passive_fall_difference(substeps: usize) -> f64 {

@@ -10,7 +10,7 @@ use crate::common::scratch;
 use cubli::experiment::{RecordingRequest, RunRequest, run_scene};
 use cubli::model::frames;
 use cubli::plant::PlantKind;
-use cubli::record::viewer::sinks::verify_rrd;
+use cubli::record::viewer::verify_rrd;
 use cubli::scene;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::external::re_log_types::LogMsg;

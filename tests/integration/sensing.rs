@@ -3,8 +3,8 @@
 
 use cubli::model::{CubeState, Model, frames};
 use cubli::plant::PlantKind;
-use cubli::sensing::estimator::{self, Estimator, EstimatorSpec};
-use cubli::sensing::imu::{AxisSpec, Imu, ImuSpec};
+use cubli::sensing::{self, Estimator, EstimatorSpec};
+use cubli::sensing::{AxisSpec, Imu, ImuSpec};
 use nalgebra::{UnitQuaternion, Vector3};
 
 const DT: f64 = 1e-3;
@@ -119,7 +119,7 @@ fn the_multi_accelerometer_vertical_is_exact_where_one_accelerometer_is_not() {
     };
     let config = crate::common::config(&model, initial, DT, 4);
     let mut plant = crate::common::build(PlantKind::Exact, &config);
-    let specs = cubli::sensing::one_per_face(&model, cubli::sensing::imu::Part::Icm42688);
+    let specs = cubli::sensing::one_per_face(&model, cubli::sensing::Part::Icm42688);
     let perfect: Vec<ImuSpec> = specs.iter().map(|s| ImuSpec { part: None, ..*s }).collect();
     let mut imus: Vec<Imu> = perfect
         .iter()
@@ -127,7 +127,7 @@ fn the_multi_accelerometer_vertical_is_exact_where_one_accelerometer_is_not() {
         .map(|(k, s)| Imu::new(s, DT, 3, k as u64))
         .collect();
     let positions: Vec<Vector3<f64>> = imus.iter().map(|i| i.position).collect();
-    let w = estimator::intercept_weights(&positions).expect("six face centres span space");
+    let w = sensing::intercept_weights(&positions).expect("six face centres span space");
     let mut centre = Imu::new(
         &ImuSpec {
             position: model.r_c.into(),
@@ -168,7 +168,7 @@ fn the_multi_accelerometer_vertical_is_exact_where_one_accelerometer_is_not() {
 /// window; edge timing within one step per count.
 #[test]
 fn encoders_count_like_real_ones() {
-    use cubli::sensing::encoder::{EncoderSpec, Encoders, SpeedFrom};
+    use cubli::sensing::{EncoderSpec, Encoders, SpeedFrom};
     let speed = 50.0;
     for (from, tolerance) in [
         (SpeedFrom::Window(10), 1.0),

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use cubli::record::lock::FolderLock;
+use cubli::record::FolderLock;
 
 use crate::common::{
     assert_bad_input, cubli, finish_within, scratch, spawn_cubli, text, write_scene,

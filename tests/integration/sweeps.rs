@@ -343,7 +343,7 @@ fn record_failures_saves_each_fallen_trial_to_watch() {
     let first = out
         .join("failures")
         .join(expected.iter().find(|n| n.ends_with(".rrd")).unwrap());
-    assert!(cubli::record::viewer::sinks::verify_rrd(&first).unwrap() > 10);
+    assert!(cubli::record::viewer::verify_rrd(&first).unwrap() > 10);
 }
 
 #[test]
@@ -388,7 +388,7 @@ fn plot_draws_the_papers_figures_from_run_csvs() {
 
 #[test]
 fn a_limit_search_finds_the_largest_push_survived_to_its_tolerance() {
-    use cubli::experiment::sweep::{Sweep, run};
+    use cubli::experiment::sweep::{self, Sweep};
     use cubli::experiment::{RunRequest, run_scene};
     let dir = scratch("sweep-limit");
     small_sweep(&dir);
@@ -415,7 +415,7 @@ fn a_limit_search_finds_the_largest_push_survived_to_its_tolerance() {
     };
     for index in 0..sweep_.trials() {
         let trial = sweep_.trial(index);
-        let found = run::run_search(&sweep_, &trial).unwrap();
+        let found = sweep::run_search(&sweep_, &trial).unwrap();
         let limit = found.limit.unwrap();
         assert!(!found.beyond && found.runs > 5, "{found:?}");
         assert!(survives(&trial, limit), "trial {index}: {limit} N");

@@ -27,9 +27,13 @@ pub const MAX_TRIALS: u64 = 1 << 53;
 /// One trial's place in the sweep.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trial {
+    /// The trial number, 0-based.
     pub index: u64,
+    /// The grid case (one point of the grid axes).
     pub case: u64,
+    /// The replicate within the case (for random axes and seeds).
     pub sample: u64,
+    /// The controller of the trial.
     pub controller: ControllerKind,
     /// The value of each axis, in axis order.
     pub values: Vec<AxisValue>,
@@ -59,11 +63,14 @@ impl Trial {
 /// documentation for which trials those are).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// This shard, 0-based.
     pub index: u64,
+    /// How many shards there are.
     pub count: u64,
 }
 
 impl Shard {
+    /// The whole sweep as one shard.
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Parses `I/N` with 0 <= I < N.

@@ -16,11 +16,15 @@ use crate::record::lock::FolderLock;
 /// What `sweep.json` says of the rows beside it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// The sweep's name.
     pub sweep: String,
     /// Fingerprint of the sweep file and its base scene, hex.
     pub hash: String,
+    /// Trials in the whole sweep.
     pub trials: u64,
+    /// The shard this folder holds.
     pub shard: Shard,
+    /// The columns of trials.csv.
     pub columns: Vec<String>,
     /// The grid axes' paths (the ones with a survival rate per value).
     pub grid_axes: Vec<String>,
@@ -184,12 +188,15 @@ pub(crate) fn write_rows(
 /// How long one process took over its trials (summed over its resumed runs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TaskTiming {
+    /// The shard the task ran.
     pub shard: Shard,
     /// Trials (searches, for a limit sweep) this process ran, and the wall time they took, s.
     pub trials: u64,
+    /// Wall time, s.
     pub seconds: f64,
     /// Trials run at once.
     pub jobs: usize,
+    /// Throughput, trials per second.
     pub trials_per_second: f64,
 }
 
@@ -217,7 +224,9 @@ pub(crate) fn rate(trials: u64, seconds: f64) -> f64 {
 /// The tasks' timings and their total: what `summary.json` says to size the next array.
 #[derive(Debug, Clone, Serialize)]
 pub struct Timing {
+    /// One entry per task that ran.
     pub tasks: Vec<TaskTiming>,
+    /// Trials run over all tasks.
     pub trials: u64,
     /// Summed over the tasks, s (their wall times, which may have overlapped).
     pub task_seconds: f64,

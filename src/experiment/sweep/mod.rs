@@ -4,26 +4,33 @@
 //! would make its trials fail alike or its rows ambiguous (see [`Sweep::load`]).
 
 mod check;
-pub mod design;
-pub mod folder;
-pub mod merge;
-pub mod path;
-pub mod report;
-pub mod rows;
-pub mod run;
-pub mod spec;
-pub mod summary;
-pub mod trial;
+pub(crate) mod design;
+pub(crate) mod folder;
+pub(crate) mod merge;
+pub(crate) mod path;
+pub(crate) mod report;
+pub(crate) mod rows;
+pub(crate) mod run;
+pub(crate) mod spec;
+pub(crate) mod summary;
+pub(crate) mod trial;
 
 use std::path::{Path, PathBuf};
 
 use crate::scene::{self, Scene, SceneError, SceneSpec};
 use check::{Checker, NORMAL_BOUND};
+pub use design::Shard;
 pub use design::{Design, Trial};
+pub use folder::{Manifest, TaskTiming, Timing, outputs};
+pub use merge::merge;
+pub use report::summarise;
+pub use run::{Ran, SweepOptions, run};
 pub use spec::{Axis, AxisValue, SweepSpec, Values};
+pub use trial::{LimitOutcome, TrialOutcome, rerun_trial, run_search, run_trial, search_runs};
 
 /// A validated sweep.
 pub struct Sweep {
+    /// The sweep as written.
     pub spec: SweepSpec,
     /// Where the sweep came from, for messages.
     pub source: String,
@@ -252,7 +259,7 @@ impl Sweep {
             }
         }
         match &self.spec.limit {
-            Some(l) => worst * run::search_runs(l) as f64,
+            Some(l) => worst * search_runs(l) as f64,
             None => worst,
         }
     }

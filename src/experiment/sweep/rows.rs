@@ -13,8 +13,8 @@
 //! that the scene's goal was met), `error` (why a trial failed to run, quoted) and `check`.
 
 use super::design::{Design, Trial};
+use super::fingerprint;
 use super::spec::SweepSpec;
-use super::{fingerprint, run};
 
 /// The outcome columns of a trial run once.
 const TRIAL_COLUMNS: [&str; 14] = [
@@ -82,7 +82,11 @@ pub fn checksum(hash: &str, body: &str) -> String {
 }
 
 /// One CSV row of a trial run once; `hash` is the sweep's (hex, as in the manifest).
-pub fn trial_row(trial: &Trial, outcome: &Result<run::TrialOutcome, String>, hash: &str) -> String {
+pub fn trial_row(
+    trial: &Trial,
+    outcome: &Result<super::TrialOutcome, String>,
+    hash: &str,
+) -> String {
     let mut r = trial.row_start();
     match outcome {
         Ok(o) => r.push_str(&format!(
@@ -106,7 +110,11 @@ pub fn trial_row(trial: &Trial, outcome: &Result<run::TrialOutcome, String>, has
 }
 
 /// One CSV row of a limit search.
-pub fn limit_row(trial: &Trial, outcome: &Result<run::LimitOutcome, String>, hash: &str) -> String {
+pub fn limit_row(
+    trial: &Trial,
+    outcome: &Result<super::LimitOutcome, String>,
+    hash: &str,
+) -> String {
     let mut r = trial.row_start();
     match outcome {
         Ok(o) => r.push_str(&format!(",{},{},{},", cell(o.limit), o.beyond, o.runs)),

@@ -14,26 +14,26 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
-pub use super::design::Shard;
-pub use super::folder::{Manifest, TaskTiming, Timing, outputs, write_json};
+use super::design::Shard;
 use super::folder::{
-    TIMING_FILE, check_folder_outputs, own, read_timing, trusted_rows, write_rows,
+    Manifest, TIMING_FILE, TaskTiming, check_folder_outputs, own, read_timing, trusted_rows,
+    write_json, write_rows,
 };
-pub use super::merge::merge;
-pub use super::report::summarise;
-use super::trial::record_trial;
-pub use super::trial::{
-    LimitOutcome, TrialOutcome, rerun_trial, run_search, run_trial, search_runs,
-};
+use super::report::summarise;
+use super::trial::{record_trial, run_search, run_trial};
 use super::{Sweep, rows};
 use crate::error::Error;
 use crate::sim::Ending;
 
 /// How to run a sweep.
 pub struct SweepOptions {
+    /// Trials run at once (threads).
     pub jobs: usize,
+    /// The results folder.
     pub out: PathBuf,
+    /// The shard to run.
     pub shard: Shard,
+    /// Go on from the trusted rows already in the folder.
     pub resume: bool,
     /// Record each trial that fell (or went non-finite) to DIR/failures/trial-N.rrd and .csv.
     pub record_failures: bool,
@@ -43,6 +43,7 @@ pub struct SweepOptions {
 
 /// What a run of a sweep's shard did.
 pub struct Ran {
+    /// What the folder holds.
     pub manifest: Manifest,
     /// The summary of every row in the folder (written, with the report, before the folder
     /// is let go).

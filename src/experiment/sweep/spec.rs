@@ -39,7 +39,9 @@ use crate::plant::PlantKind;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum AxisValue {
+    /// A number.
     Number(f64),
+    /// A vector of numbers.
     Vector(Vec<f64>),
 }
 
@@ -79,13 +81,30 @@ impl std::fmt::Display for AxisValue {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Values {
     /// `count` evenly spaced values from `from` to `to`, both included.
-    Range { from: f64, to: f64, count: u64 },
+    Range {
+        /// First value.
+        from: f64,
+        /// Last value.
+        to: f64,
+        /// Values, evenly spaced.
+        count: u64,
+    },
     /// These values (numbers, or vectors for a vector field).
     List(Vec<AxisValue>),
     /// Drawn uniformly from [min, max).
-    Uniform { min: f64, max: f64 },
+    Uniform {
+        /// Least value.
+        min: f64,
+        /// Largest value.
+        max: f64,
+    },
     /// Drawn from a normal distribution.
-    Normal { mean: f64, sd: f64 },
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation.
+        sd: f64,
+    },
 }
 
 impl Values {
@@ -130,6 +149,7 @@ pub struct LimitSpec {
 pub struct Axis {
     /// The scene field, as the scene writes it.
     pub path: String,
+    /// The values the axis takes.
     pub values: Values,
 }
 
@@ -149,12 +169,14 @@ pub struct SweepSpec {
     #[serde(default)]
     pub duration: Option<f64>,
     #[serde(default)]
+    /// The seed the trials derive theirs from.
     pub seed: u64,
     /// Trials per grid cell and controller: the draws of the random axes, and replicates
     /// with their own seed (noise, random disturbances) whatever the axes.
     #[serde(default = "one")]
     pub samples: u64,
     #[serde(default)]
+    /// The fields varied, each over its values.
     pub axes: Vec<Axis>,
     /// Search each case for the largest value survived instead of running it once.
     #[serde(default)]

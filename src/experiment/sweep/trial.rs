@@ -2,7 +2,6 @@
 
 use std::path::Path;
 
-pub use super::design::Shard;
 use super::{Sweep, Trial};
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
@@ -15,17 +14,27 @@ use crate::sim::{self, Ending};
 /// How a trial went.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialOutcome {
+    /// How the run ended.
     pub ending: Ending,
     /// Whether the scene's goal was met ([`crate::record::goal`]).
     pub success: bool,
+    /// When it fell, s.
     pub fell_at_s: Option<f64>,
+    /// Largest tilt, deg.
     pub peak_tilt_deg: f64,
+    /// Tilt at the end, deg.
     pub final_tilt_deg: f64,
+    /// Whether the last disturbance was recovered from; none without disturbances.
     pub recovered: Option<bool>,
+    /// Recovery time (2 % of the peak), s.
     pub recovery_time_s: Option<f64>,
+    /// Recovery time (0.5 deg), s.
     pub recovery_time_0_5deg_s: Option<f64>,
+    /// Largest wheel speed, rad/s.
     pub peak_wheel_speed_rad_s: f64,
+    /// Largest motor current, A.
     pub peak_current_a: f64,
+    /// Motor energy used, J.
     pub energy_j: f64,
 }
 

@@ -78,6 +78,7 @@ pub fn max_linear_speed() -> f64 {
     rapier3d_f64::prelude::IntegrationParameters::default().max_linear_velocity()
 }
 
+/// The cube and its wheels in Rapier, on a ball joint, a hinge or the floor.
 pub struct RapierPlant {
     model: Model,
     support: Support,

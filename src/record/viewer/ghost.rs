@@ -19,6 +19,7 @@ pub enum GhostSource {
 pub struct Ghost {
     /// The plant it runs; `None` for the attitude estimate.
     pub kind: Option<PlantKind>,
+    /// Which plant the ghost runs.
     pub source: GhostSource,
 }
 

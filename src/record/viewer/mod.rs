@@ -6,9 +6,9 @@
 //! the physics; a live viewer gets each chunk as it is made.
 
 mod ghost;
-pub mod layout;
+pub(crate) mod layout;
 mod limits;
-pub mod sinks;
+pub(crate) mod sinks;
 
 pub use ghost::{Ghost, GhostSource};
 pub use limits::LIMIT_GAP_S;
@@ -27,7 +27,7 @@ use crate::record::file::Naming;
 use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 use layout::{SeriesSpec, f32x3, quat};
-pub use sinks::{DEFAULT_URL, Live};
+pub use sinks::{DEFAULT_URL, Live, SPAWN_TIMEOUT, verify_rrd, viewer_address};
 
 /// Rows buffered before they are sent.
 const CHUNK_ROWS: usize = 200;
@@ -325,7 +325,9 @@ impl Layout {
 
 /// Where the recording file goes.
 pub struct FileRequest<'a> {
+    /// Where the recording goes.
     pub path: &'a std::path::Path,
+    /// How the file is named and replaced.
     pub naming: Naming,
 }
 

@@ -39,6 +39,7 @@ const CLOSE_TIMEOUT: Duration = Duration::from_secs(3);
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Live {
     #[default]
+    /// Only the file.
     None,
     /// Start a viewer (`rerun` on PATH) and stream to it.
     Spawn,

@@ -17,7 +17,9 @@ use super::*;
 /// A rule a scene breaks: the field (as a path into the scene) and the rule in words.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Violation {
+    /// The field, as a path.
     pub field: String,
+    /// The rule it breaks.
     pub rule: String,
 }
 
