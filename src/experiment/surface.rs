@@ -13,7 +13,7 @@ pub struct Surface {
     pub output: usize,
     /// Grid values of e (and of ec: the same grid).
     pub grid: Vec<f64>,
-    /// `values[i][j]` at e = grid[i], ec = grid[j].
+    /// `values[i][j]` at e = `grid[i]`, ec = `grid[j]`.
     pub values: Vec<Vec<f64>>,
 }
 

@@ -1,6 +1,6 @@
 //! Sweeps: many trials of a scene over axes of its fields, for each of several controllers,
 //! in parallel on one machine or sharded across a batch scheduler's job array. The numbering
-//! of trials is [`design`]'s; a sweep is refused, before any trial runs, for anything that
+//! of trials is [`Design`]'s; a sweep is refused, before any trial runs, for anything that
 //! would make its trials fail alike or its rows ambiguous (see [`Sweep::load`]).
 
 mod check;

@@ -16,7 +16,7 @@ use crate::sim::{self, Ending};
 pub struct TrialOutcome {
     /// How the run ended.
     pub ending: Ending,
-    /// Whether the scene's goal was met ([`crate::record::goal`]).
+    /// Whether the scene's goal was met (the scene field `goal`).
     pub success: bool,
     /// When it fell, s.
     pub fell_at_s: Option<f64>,
