@@ -18,6 +18,7 @@ pub mod model;
 pub mod numerics;
 pub mod plant;
 pub mod record;
+mod rules;
 pub mod scene;
 pub mod sensing;
 pub mod sim;

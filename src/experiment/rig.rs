@@ -84,7 +84,8 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         failed_wheel: spec.failed_wheel.map(|w| w.index()),
         delay: Delay::new(spec.actuator.delay_steps),
         motors,
-        disturbances: Disturbances::new(&specs, &scene.truth, spec.seed, spec.duration),
+        disturbances: Disturbances::new(&specs, &scene.truth, spec.seed, spec.duration)
+            .map_err(|v| scene.error_at(&v.field, v.rule))?,
         options: RunOptions {
             steps: scene.steps(),
             dt: spec.dt,

@@ -12,6 +12,9 @@ use crate::model::motor::{Motors, Wiring};
 use crate::model::{Model, frames};
 use crate::numerics::random::Stream;
 use crate::plant::{Impulse, Wrench};
+use crate::rules::{
+    Violation, finite, finite3, non_negative, positive, range, start_time, violation,
+};
 
 /// The frame a force or torque is given in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -39,6 +42,22 @@ pub enum Point {
 }
 
 impl Point {
+    /// Checks that the point is on the cube: a vertex 0 to 7, a face 0 to 5, a finite point.
+    fn check(&self, field: &str) -> Result<(), Violation> {
+        match *self {
+            Point::Vertex(k) if k > 7 => Err(violation(
+                field.into(),
+                format!("a cube has vertices 0 to 7, got {k}"),
+            )),
+            Point::FaceCentre(k) if k > 5 => Err(violation(
+                field.into(),
+                format!("a cube has faces 0 to 5, got {k}"),
+            )),
+            Point::Body(b) => finite3(field, &b),
+            _ => Ok(()),
+        }
+    }
+
     /// The point in B, m.
     pub fn body(&self, model: &Model) -> Vector3<f64> {
         match *self {
@@ -222,18 +241,19 @@ pub fn horizontal_push(start: f64, force: f64, duration: f64, azimuth_deg: f64) 
     }
 }
 
-/// What one disturbance does, resolved for the run.
+/// What one disturbance does; `P` is where a force acts: a [`Point`] as the spec names it,
+/// then the body point (m) once the run's model is known.
 #[derive(Debug, Clone, PartialEq)]
-enum Effect {
+enum Effect<P> {
     Force {
         force: Vector3<f64>,
         frame: Frame,
-        point: Vector3<f64>,
+        point: P,
     },
     Blow {
         impulse: Vector3<f64>,
         frame: Frame,
-        point: Vector3<f64>,
+        point: P,
     },
     Torque {
         torque: Vector3<f64>,
@@ -252,9 +272,10 @@ enum Effect {
     },
 }
 
-/// One disturbance of the run: its kind, its time span and what it does.
+/// One disturbance of the run: its kind, its time span and what it does (at the body point
+/// `P`, m, once resolved).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Event {
+pub struct Event<P = Vector3<f64>> {
     /// Short name ("push", "motor", ...).
     pub kind: &'static str,
     /// What it is, for events and summaries.
@@ -263,7 +284,44 @@ pub struct Event {
     pub start: f64,
     /// End, s (the start for an impulse; infinite for one that lasts).
     pub end: f64,
-    effect: Effect,
+    effect: Effect<P>,
+}
+
+impl Event<Point> {
+    /// The event with its point on the cube of `model`.
+    fn on(self, model: &Model) -> Event {
+        let effect = match self.effect {
+            Effect::Force {
+                force,
+                frame,
+                point,
+            } => Effect::Force {
+                force,
+                frame,
+                point: point.body(model),
+            },
+            Effect::Blow {
+                impulse,
+                frame,
+                point,
+            } => Effect::Blow {
+                impulse,
+                frame,
+                point: point.body(model),
+            },
+            Effect::Torque { torque, frame } => Effect::Torque { torque, frame },
+            Effect::Tilt { angles, ramp } => Effect::Tilt { angles, ramp },
+            Effect::Motor { wheel, fault } => Effect::Motor { wheel, fault },
+            Effect::Supply { v_max } => Effect::Supply { v_max },
+        };
+        Event {
+            kind: self.kind,
+            label: self.label,
+            start: self.start,
+            end: self.end,
+            effect,
+        }
+    }
 }
 
 impl Event {
@@ -326,34 +384,28 @@ pub struct Disturbances {
 impl Disturbances {
     /// Resolves a scene's disturbances for `model` (the true one: points on the real cube),
     /// drawing random pushes from `seed` up to `duration` s.
-    pub fn new(specs: &[DisturbanceSpec], model: &Model, seed: u64, duration: f64) -> Self {
+    ///
+    /// Each spec is checked as it is read (a scene has checked its own already), except that
+    /// a start after the run is allowed: such a disturbance never acts. The first rule broken
+    /// is returned, its field named `disturbances[k]...`.
+    pub fn new(
+        specs: &[DisturbanceSpec],
+        model: &Model,
+        seed: u64,
+        duration: f64,
+    ) -> Result<Self, Violation> {
         let mut events = Vec::new();
         for (k, spec) in specs.iter().enumerate() {
-            match *spec {
-                DisturbanceSpec::RandomPushes {
-                    start,
-                    end,
-                    rate,
-                    force,
-                    azimuth_deg,
-                    duration: span,
-                    at,
-                } => {
+            match spec.plan(&format!("disturbances[{k}]"), f64::INFINITY)? {
+                Plan::Single(event) => events.push(event.on(model)),
+                Plan::Random { start, end, draws } => {
                     let end = end.unwrap_or(duration).min(duration);
                     let mut rng = Stream::new(seed, k as u64);
-                    let draws = RandomPushes {
-                        rate,
-                        force,
-                        azimuth_deg,
-                        span,
-                        point: at.body(model),
-                    };
-                    events.extend(draws.events(&mut rng, start, end));
+                    events.extend(draws.on(model).events(&mut rng, start, end));
                 }
-                _ => events.extend(single_event(spec, model)),
             }
         }
-        Self { events }
+        Ok(Self { events })
     }
 
     /// Whether there is nothing to apply.
@@ -463,118 +515,236 @@ fn length(v: &[f64; 3], digits: usize) -> String {
     crate::format::fixed(crate::format::norm3(v), digits)
 }
 
-/// The one event of a disturbance that is not drawn at random (`None` for random pushes).
-fn single_event(spec: &DisturbanceSpec, model: &Model) -> Option<Event> {
-    Some(match *spec {
-        DisturbanceSpec::Push {
-            start,
-            duration,
-            force,
-            frame,
-            at,
-        } => Event {
-            kind: "push",
-            label: format!("push of {} N for {duration} s", length(&force, 3)),
-            start,
-            end: start + duration,
-            effect: Effect::Force {
-                force: Vector3::from(force),
+/// A disturbance read from its spec and checked, before the run's model and seed are known.
+enum Plan {
+    /// One event, its point as the spec names it.
+    Single(Event<Point>),
+    /// Pushes to draw from `start` to `end` (s; the end of the run if none).
+    Random {
+        start: f64,
+        end: Option<f64>,
+        draws: RandomPushes<Point>,
+    },
+}
+
+impl DisturbanceSpec {
+    /// Checks the spec against its rules, `field` naming it in messages and `duration` (s)
+    /// being the run's.
+    pub fn check(&self, field: &str, duration: f64) -> Result<(), Violation> {
+        self.plan(field, duration).map(|_| ())
+    }
+
+    /// The one place a spec is taken apart: each variant's rules, then what it does.
+    fn plan(&self, field: &str, run: f64) -> Result<Plan, Violation> {
+        let f = |name: &str| format!("{field}.{name}");
+        start_time(&f("start"), self.start(), run)?;
+        let single = |kind, label, start, end, effect| {
+            Ok(Plan::Single(Event {
+                kind,
+                label,
+                start,
+                end,
+                effect,
+            }))
+        };
+        let until = |start: f64, d: Option<f64>| d.map(|d| start + d).unwrap_or(f64::INFINITY);
+        match *self {
+            DisturbanceSpec::Push {
+                start,
+                duration,
+                force,
                 frame,
-                point: at.body(model),
-            },
-        },
-        DisturbanceSpec::Impulse {
-            start,
-            impulse,
-            frame,
-            at,
-        } => Event {
-            kind: "impulse",
-            label: format!("blow of {} N s", length(&impulse, 4)),
-            start,
-            end: start,
-            effect: Effect::Blow {
-                impulse: Vector3::from(impulse),
+                at,
+            } => {
+                positive(&f("duration"), duration)?;
+                finite3(&f("force"), &force)?;
+                at.check(&f("at"))?;
+                single(
+                    "push",
+                    format!("push of {} N for {duration} s", length(&force, 3)),
+                    start,
+                    start + duration,
+                    Effect::Force {
+                        force: Vector3::from(force),
+                        frame,
+                        point: at,
+                    },
+                )
+            }
+            DisturbanceSpec::Impulse {
+                start,
+                impulse,
                 frame,
-                point: at.body(model),
-            },
-        },
-        DisturbanceSpec::Torque {
-            start,
-            duration,
-            torque,
-            frame,
-        } => Event {
-            kind: "torque",
-            label: format!(
-                "torque pulse of {} N m for {duration} s",
-                length(&torque, 4)
-            ),
-            start,
-            end: start + duration,
-            effect: Effect::Torque {
-                torque: Vector3::from(torque),
+                at,
+            } => {
+                finite3(&f("impulse"), &impulse)?;
+                at.check(&f("at"))?;
+                single(
+                    "impulse",
+                    format!("blow of {} N s", length(&impulse, 4)),
+                    start,
+                    start,
+                    Effect::Blow {
+                        impulse: Vector3::from(impulse),
+                        frame,
+                        point: at,
+                    },
+                )
+            }
+            DisturbanceSpec::Torque {
+                start,
+                duration,
+                torque,
                 frame,
-            },
-        },
-        DisturbanceSpec::Tilt {
-            start,
-            angles_deg,
-            ramp,
-        } => Event {
-            kind: "tilt",
-            label: format!(
-                "floor tilt of ({}, {}) deg over {ramp} s",
-                angles_deg.0, angles_deg.1
-            ),
-            start,
-            end: start + ramp,
-            effect: Effect::Tilt {
-                angles: (frames::to_rad(angles_deg.0), frames::to_rad(angles_deg.1)),
+            } => {
+                positive(&f("duration"), duration)?;
+                finite3(&f("torque"), &torque)?;
+                single(
+                    "torque",
+                    format!(
+                        "torque pulse of {} N m for {duration} s",
+                        length(&torque, 4)
+                    ),
+                    start,
+                    start + duration,
+                    Effect::Torque {
+                        torque: Vector3::from(torque),
+                        frame,
+                    },
+                )
+            }
+            DisturbanceSpec::RandomPushes {
+                start,
+                end,
+                rate,
+                force,
+                azimuth_deg,
+                duration: span,
+                at,
+            } => {
+                positive(&f("rate"), rate)?;
+                if let Some(e) = end {
+                    finite(&f("end"), e)?;
+                    if e <= start {
+                        return Err(violation(
+                            f("end"),
+                            format!("must be after the start ({start} s), got {e}"),
+                        ));
+                    }
+                }
+                range(&f("force"), force)?;
+                non_negative(&f("force"), force.0)?;
+                range(&f("azimuth_deg"), azimuth_deg)?;
+                range(&f("duration"), span)?;
+                positive(&f("duration"), span.0)?;
+                at.check(&f("at"))?;
+                Ok(Plan::Random {
+                    start,
+                    end,
+                    draws: RandomPushes {
+                        rate,
+                        force,
+                        azimuth_deg,
+                        span,
+                        point: at,
+                    },
+                })
+            }
+            DisturbanceSpec::Tilt {
+                start,
+                angles_deg,
                 ramp,
-            },
-        },
-        DisturbanceSpec::Motor {
-            wheel,
-            start,
-            duration,
-            fault,
-        } => Event {
-            kind: "motor",
-            label: format!("motor {} {}", wheel.name(), fault_text(&fault)),
-            start,
-            end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
-            effect: Effect::Motor {
-                wheel: wheel.index(),
+            } => {
+                finite(&f("angles_deg"), angles_deg.0)?;
+                finite(&f("angles_deg"), angles_deg.1)?;
+                non_negative(&f("ramp"), ramp)?;
+                single(
+                    "tilt",
+                    format!(
+                        "floor tilt of ({}, {}) deg over {ramp} s",
+                        angles_deg.0, angles_deg.1
+                    ),
+                    start,
+                    start + ramp,
+                    Effect::Tilt {
+                        angles: (frames::to_rad(angles_deg.0), frames::to_rad(angles_deg.1)),
+                        ramp,
+                    },
+                )
+            }
+            DisturbanceSpec::Motor {
+                wheel,
+                start,
+                duration,
                 fault,
-            },
-        },
-        DisturbanceSpec::Supply {
-            start,
-            duration,
-            v_max,
-        } => Event {
-            kind: "supply",
-            label: format!("supply sags to {v_max} V"),
-            start,
-            end: duration.map(|d| start + d).unwrap_or(f64::INFINITY),
-            effect: Effect::Supply { v_max },
-        },
-        DisturbanceSpec::RandomPushes { .. } => return None,
-    })
+            } => {
+                if let Some(d) = duration {
+                    positive(&f("duration"), d)?;
+                }
+                match fault {
+                    MotorFault::Derate(x) => non_negative(&f("fault"), x)?,
+                    MotorFault::Friction { viscous, coulomb } => {
+                        non_negative(&f("fault.viscous"), viscous)?;
+                        non_negative(&f("fault.coulomb"), coulomb)?;
+                    }
+                    MotorFault::Open | MotorFault::Short | MotorFault::Seized => {}
+                }
+                single(
+                    "motor",
+                    format!("motor {} {}", wheel.name(), fault_text(&fault)),
+                    start,
+                    until(start, duration),
+                    Effect::Motor {
+                        wheel: wheel.index(),
+                        fault,
+                    },
+                )
+            }
+            DisturbanceSpec::Supply {
+                start,
+                duration,
+                v_max,
+            } => {
+                if let Some(d) = duration {
+                    positive(&f("duration"), d)?;
+                }
+                positive(&f("v_max"), v_max)?;
+                single(
+                    "supply",
+                    format!("supply sags to {v_max} V"),
+                    start,
+                    until(start, duration),
+                    Effect::Supply { v_max },
+                )
+            }
+        }
+    }
 }
 
 /// Random pushes as drawn: arrivals at `rate` per second (a Poisson process), each push's
 /// force (N), azimuth (deg) and length (s) uniform within their ranges, all at one point.
-struct RandomPushes {
+struct RandomPushes<P> {
     rate: f64,
     force: (f64, f64),
     azimuth_deg: (f64, f64),
     span: (f64, f64),
-    point: Vector3<f64>,
+    point: P,
 }
 
-impl RandomPushes {
+impl RandomPushes<Point> {
+    /// The pushes at their point on the cube of `model`.
+    fn on(self, model: &Model) -> RandomPushes<Vector3<f64>> {
+        RandomPushes {
+            rate: self.rate,
+            force: self.force,
+            azimuth_deg: self.azimuth_deg,
+            span: self.span,
+            point: self.point.body(model),
+        }
+    }
+}
+
+impl RandomPushes<Vector3<f64>> {
     /// The pushes from `start` to `end`, s, drawn from `rng`.
     fn events(&self, rng: &mut Stream, start: f64, end: f64) -> Vec<Event> {
         let mut events = Vec::new();

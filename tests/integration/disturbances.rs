@@ -519,6 +519,7 @@ fn random_pushes_follow_the_seed_and_the_rate() {
             s.spec().seed,
             s.spec().duration,
         )
+        .unwrap()
         .events
     };
     let a = spec(4);

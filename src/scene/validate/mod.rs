@@ -2,79 +2,17 @@
 //! types (disturbances, sensing, controllers) live in their own files beside this one.
 
 mod controller;
-mod disturbance;
 mod sensing;
 
 use crate::model::{CubeState, Model, Params, Pose, Support};
 use crate::plant::PlantKind;
 use crate::sim::DisturbanceSpec;
 use controller::{validate_controller, validate_jump};
-use disturbance::validate_disturbance;
 use sensing::{validate_sensing, validate_sensor};
 
 use super::*;
-
-/// A rule a scene breaks: the field (as a path into the scene) and the rule in words.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Violation {
-    /// The field, as a path.
-    pub field: String,
-    /// The rule it breaks.
-    pub rule: String,
-}
-
-/// The violation of `rule` by `field`.
-pub(crate) fn violation(field: String, rule: String) -> Violation {
-    Violation { field, rule }
-}
-
-impl From<(String, String)> for Violation {
-    fn from((field, rule): (String, String)) -> Self {
-        Violation { field, rule }
-    }
-}
-
-pub(crate) fn finite(field: &str, v: f64) -> Result<(), Violation> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(violation(
-            field.into(),
-            format!("must be a finite number, got {v}"),
-        ))
-    }
-}
-
-pub(crate) fn positive(field: &str, v: f64) -> Result<(), Violation> {
-    finite(field, v)?;
-    if v > 0.0 {
-        Ok(())
-    } else {
-        Err(violation(
-            field.into(),
-            format!("must be positive, got {v}"),
-        ))
-    }
-}
-
-pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), Violation> {
-    finite(field, v)?;
-    if v >= 0.0 {
-        Ok(())
-    } else {
-        Err(violation(
-            field.into(),
-            format!("must not be negative, got {v}"),
-        ))
-    }
-}
-
-pub(crate) fn finite3(field: &str, v: &[f64; 3]) -> Result<(), Violation> {
-    for (i, x) in v.iter().enumerate() {
-        finite(&format!("{field}[{i}]"), *x)?;
-    }
-    Ok(())
-}
+pub use crate::rules::Violation;
+pub(crate) use crate::rules::{finite, finite3, non_negative, non_negative3, positive, violation};
 
 /// Checks the physical and numerical rules; returns the offending field and the rule.
 pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
@@ -140,7 +78,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
         ));
     }
     for (k, d) in spec.disturbances.iter().enumerate() {
-        validate_disturbance(&format!("disturbances[{k}]"), d, spec.duration)?;
+        d.check(&format!("disturbances[{k}]"), spec.duration)?;
     }
     for (name, signal) in spec.reference.signals() {
         for (field, v) in signal.numbers() {
@@ -231,37 +169,6 @@ pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
             support.name()
         )
     })
-}
-
-/// A start time within the run.
-pub(crate) fn start_time(field: &str, start: f64, duration: f64) -> Result<(), Violation> {
-    non_negative(field, start)?;
-    if start >= duration {
-        return Err(violation(
-            field.into(),
-            format!("starts at {start} s, at or after the end of the run ({duration} s)"),
-        ));
-    }
-    Ok(())
-}
-
-pub(crate) fn range(field: &str, r: (f64, f64)) -> Result<(), Violation> {
-    finite(field, r.0)?;
-    finite(field, r.1)?;
-    if r.0 > r.1 {
-        return Err(violation(
-            field.into(),
-            format!("needs min <= max, got ({}, {})", r.0, r.1),
-        ));
-    }
-    Ok(())
-}
-
-pub(crate) fn non_negative3(field: &str, v: &[f64; 3]) -> Result<(), Violation> {
-    for (i, x) in v.iter().enumerate() {
-        non_negative(&format!("{field}[{i}]"), *x)?;
-    }
-    Ok(())
 }
 
 pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
