@@ -3,9 +3,10 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 
-use super::body::pose_to_glam;
+use super::body::{from_glam, pose_to_glam};
 use crate::model::Model;
 use crate::model::support::Floor;
+use crate::plant::Contact;
 
 /// The floor and the cube's box: a half-space below z_W = 0 on the ground body and a cuboid of
 /// side s centred on the centre of mass with its faces normal to the wheel axes. Neither has
@@ -31,4 +32,35 @@ pub(super) fn add_floor(
         .restitution(floor.restitution)
         .density(0.0);
     world.insert_collider(cuboid, Some(cube))
+}
+
+impl super::RapierPlant {
+    /// The contact points and forces between the cube and the floor after the last step.
+    pub(super) fn read_contacts(&mut self) {
+        self.contacts.clear();
+        let Some(collider) = self.cube_collider else {
+            return;
+        };
+        for pair in self.world.contact_pairs_with(collider) {
+            let own = pair.collider1 == collider;
+            for m in pair.solver_manifolds() {
+                // The manifold's normal points from collider 1 to collider 2; the floor pushes
+                // the cube along -normal when the cube is collider 1.
+                let normal = from_glam(m.data.normal) * if own { -1.0 } else { 1.0 };
+                let shape_pose = self.world.colliders
+                    [if own { pair.collider1 } else { pair.collider2 }]
+                .position();
+                for p in &m.points {
+                    if p.data.impulse <= 0.0 {
+                        continue;
+                    }
+                    let local = if own { p.local_p1 } else { p.local_p2 };
+                    self.contacts.push(Contact {
+                        point: from_glam(shape_pose.transform_point(local)),
+                        force: normal * (p.data.impulse / self.dt),
+                    });
+                }
+            }
+        }
+    }
 }

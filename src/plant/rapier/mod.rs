@@ -38,7 +38,6 @@ use rapier3d_f64::prelude::*;
 use super::{BuildError, Contact, Plant, PlantConfig, PlantInput, PlantKind, lock};
 use crate::model::{CubeState, Model, MotorOutput, Support};
 use body::{from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
-use brake::hold;
 use floor::add_floor;
 
 /// How the cube carries its wheels.
@@ -443,35 +442,6 @@ impl RapierPlant {
         }
     }
 
-    /// The contact points and forces between the cube and the floor after the last step.
-    fn read_contacts(&mut self) {
-        self.contacts.clear();
-        let Some(collider) = self.cube_collider else {
-            return;
-        };
-        for pair in self.world.contact_pairs_with(collider) {
-            let own = pair.collider1 == collider;
-            for m in pair.solver_manifolds() {
-                // The manifold's normal points from collider 1 to collider 2; the floor pushes
-                // the cube along -normal when the cube is collider 1.
-                let normal = from_glam(m.data.normal) * if own { -1.0 } else { 1.0 };
-                let shape_pose = self.world.colliders
-                    [if own { pair.collider1 } else { pair.collider2 }]
-                .position();
-                for p in &m.points {
-                    if p.data.impulse <= 0.0 {
-                        continue;
-                    }
-                    let local = if own { p.local_p1 } else { p.local_p2 };
-                    self.contacts.push(Contact {
-                        point: from_glam(shape_pose.transform_point(local)),
-                        force: normal * (p.data.impulse / self.dt),
-                    });
-                }
-            }
-        }
-    }
-
     /// Total inertia about O in B of the rapier bodies with the wheels locked, computed from the
     /// mass properties rapier holds (colliders included, not from our split), kg m^2.
     pub fn locked_inertia_about_pivot(&self) -> Matrix3<f64> {
@@ -506,34 +476,6 @@ impl RapierPlant {
             .chain(self.wheels.iter())
             .map(|h| self.world.bodies[*h].mass_properties().local_mprops.mass())
             .sum()
-    }
-
-    /// Engages or releases the wheel brakes (holding torques, N m; zero releases).
-    fn set_brakes(&mut self, brake: &[f64; 3]) {
-        if *brake == self.brake {
-            return;
-        }
-        self.brake = *brake;
-        match self.mount {
-            Mount::Multibody {
-                joint, wheel_links, ..
-            } => {
-                if let Some((mb, _)) = self.world.multibody_joints.get_mut(joint) {
-                    for (j, id) in wheel_links.iter().enumerate() {
-                        if let Some(link) = mb.link_mut(*id) {
-                            hold(&mut link.joint.data, brake[j]);
-                        }
-                    }
-                }
-            }
-            Mount::Impulse { joints } => {
-                for (j, h) in joints.iter().enumerate() {
-                    if let Some(joint) = self.world.impulse_joints.get_mut(*h, true) {
-                        hold(&mut joint.data, brake[j]);
-                    }
-                }
-            }
-        }
     }
 }
 
