@@ -1,26 +1,32 @@
-//! Turns the body torque a controller wants into wheel voltages, shared by every controller.
+//! Turns the body torque a controller wants into wheel voltages, shared by every controller:
+//! the control crate's allocation (`cubli_control::allocation`, where the method is told) with
+//! the drive train of a model.
 //!
-//! The cube feels -A tau from rotor torques tau, so tau = -A^T tau_body (A is orthonormal);
-//! inverting eq. (8) gives v = Rm tau / Kt + Kb Omega.
-//!
-//! When that asks for more than the supply limit (or the driver current limit) allows, the
-//! torque is scaled down as a whole, so the cube still gets a torque in the direction asked
-//! for. Clipping each motor on its own would turn a large roll command into a yaw torque.
-//! Both ends of the voltage range bound the scale: a wheel beyond its no-load speed
-//! (|Kb Omega| > v_max) can only brake, so a scale that would need it to drive is refused
-//! rather than delivering a torque opposite to the one asked for.
-//!
-//! With a wheel known to have failed, the two others realise the tilt components (about x_B
-//! and y_B) exactly and the yaw is what follows: at upright two wheels span the horizontal
-//! plane, and tilt is what keeps the cube up.
+//! The cube feels -A tau from rotor torques tau, so tau = -A^T tau_body; the volts invert
+//! eq. (8), scaled as a whole to what the supply and the driver allow; with a failed wheel
+//! the other two realise the tilt components.
 
+use cubli_control::allocation::{self, Drive};
 use nalgebra::Vector3;
 
 use crate::model::Model;
 
+/// The drive train of `model`: wheel axes, motor constants, limits.
+pub fn drive(model: &Model) -> Drive<f64> {
+    let p = &model.params;
+    Drive {
+        a: model.a,
+        rm: p.rm,
+        kt: p.kt,
+        kb: p.kb,
+        v_max: p.v_max,
+        i_max: p.i_max,
+    }
+}
+
 /// Rotor torques (N m) that put `body_torque` (N m, about x_B, y_B, z_B) on the cube.
 pub fn rotor_torques(model: &Model, body_torque: &Vector3<f64>) -> Vector3<f64> {
-    -(model.a.transpose() * body_torque)
+    allocation::rotor_torques(&drive(model), body_torque)
 }
 
 /// Rotor torques (N m) of the two wheels other than `failed` that put the tilt components
@@ -30,57 +36,13 @@ pub fn rotor_torques_without(
     body_torque: &Vector3<f64>,
     failed: usize,
 ) -> Vector3<f64> {
-    let (k1, k2) = match failed {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
-    let (a1, a2) = (model.a.column(k1), model.a.column(k2));
-    // -(a1 tau1 + a2 tau2) = body torque, in x and y.
-    let m = nalgebra::Matrix2::new(-a1.x, -a2.x, -a1.y, -a2.y);
-    let mut tau = Vector3::zeros();
-    if let Some(inv) = m.try_inverse() {
-        let t = inv * nalgebra::Vector2::new(body_torque.x, body_torque.y);
-        tau[k1] = t.x;
-        tau[k2] = t.y;
-    }
-    tau
+    allocation::rotor_torques_without(&drive(model), body_torque, failed)
 }
 
-/// The scale s of the torques s tau: 1 if the volts that needs, within [-v_max, v_max] at
-/// wheel speeds `wheel_speed` (rad/s), and the driver current limit allow it; otherwise the
-/// value nearest 1 that both ends of the voltage range allow (above 1 when a wheel beyond its
-/// no-load speed must brake harder than asked: the direction is kept). A wheel that cannot
-/// follow the direction at all (beyond its no-load speed and asked to drive) is left out; the
-/// caller holds it at the supply limit nearest its back-EMF.
+/// The scale s of the torques s tau the supply and driver allow at `wheel_speed` (rad/s)
+/// (see `cubli_control::allocation::feasible_scale`).
 pub fn feasible_scale(model: &Model, tau: &Vector3<f64>, wheel_speed: &Vector3<f64>) -> f64 {
-    let p = &model.params;
-    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-    for j in 0..3 {
-        let drive = p.rm / p.kt * tau[j];
-        if drive == 0.0 {
-            continue;
-        }
-        let emf = p.kb * wheel_speed[j];
-        // v = s drive + emf must stay within [-v_max, v_max].
-        let (upper, lower) = if drive > 0.0 {
-            (p.v_max - emf, -p.v_max - emf)
-        } else {
-            (-p.v_max - emf, p.v_max - emf)
-        };
-        if upper / drive < 0.0 {
-            continue;
-        }
-        hi = hi.min(upper / drive);
-        lo = lo.max(lower / drive);
-        if let Some(i_max) = p.i_max {
-            hi = hi.min(p.kt * i_max / tau[j].abs());
-        }
-    }
-    if lo > hi {
-        return hi.min(1.0);
-    }
-    1.0f64.clamp(lo, hi)
+    allocation::feasible_scale(&drive(model), tau, wheel_speed)
 }
 
 /// Wheel voltages (V) that produce `body_torque` (N m) on the cube at the measured wheel
@@ -100,13 +62,5 @@ pub fn volts_for_body_torque_without(
     wheel_speed: &Vector3<f64>,
     failed: Option<usize>,
 ) -> Vector3<f64> {
-    let p = &model.params;
-    let tau = match failed {
-        None => rotor_torques(model, body_torque),
-        Some(f) => rotor_torques_without(model, body_torque, f),
-    };
-    let s = feasible_scale(model, &tau, wheel_speed);
-    // Volts within the supply: a wheel beyond its no-load speed is held at the limit nearest
-    // its back-EMF (the least braking it can get).
-    (tau * (s * p.rm / p.kt) + p.kb * wheel_speed).map(|v| v.clamp(-p.v_max, p.v_max))
+    allocation::volts_for_body_torque(&drive(model), body_torque, wheel_speed, failed)
 }

@@ -12,11 +12,12 @@ use nalgebra::{SMatrix, Vector3};
 
 use super::fuzzy_pid::FuzzyPid;
 use super::lqr::{self, LqrError, LqrSettings};
-use super::pid::{AxisState, PidSettings};
+use super::pid::PidSettings;
 use super::reference::Reference;
 use super::{Command, Controller, ControllerSpec, FuzzyEngine, Telemetry};
 use crate::model::edge::EdgeModel;
 use crate::model::{CubeState, Model, Wheel, support};
+use cubli_control::pid::AxisState;
 
 enum Law {
     Pid(PidSettings),
@@ -31,7 +32,7 @@ pub struct EdgeBalance {
     model: Model,
     wheel: Wheel,
     law: Law,
-    axis: AxisState,
+    axis: AxisState<f64>,
     telemetry: Telemetry,
 }
 
@@ -84,7 +85,7 @@ impl EdgeBalance {
             model: model.clone(),
             wheel,
             law,
-            axis: AxisState::default(),
+            axis: AxisState::at_rest(),
             telemetry: Telemetry::default(),
         }))
     }

@@ -2,14 +2,15 @@
 //! ke and kec onto the fuzzy universes; the rule base returns (dkp, dki, dkd), and
 //! kp = kp0 + ku_p dkp (likewise ki, kd), floored at zero, re-evaluated every step.
 
-use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
-
 use std::sync::Arc;
+
+use cubli_control::fuzzy::{Corrections, Inference};
+use cubli_control::fuzzy_pid::{self, FuzzyPidGains};
+use serde::{Deserialize, Serialize};
 
 use super::fuzzy::{Defuzz, FuzzyEngine};
 use super::fuzzy_table::GainTable;
-use super::pid::{AxisState, PidSettings, attitude_error};
+use super::pid::{PidSettings, reading};
 use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
 use crate::model::CubeState;
@@ -53,31 +54,61 @@ impl Default for FuzzyPidSettings {
     }
 }
 
-/// The paper's fuzzy self-tuning PID, one loop per axis: base gains corrected each step by the rule base.
+impl FuzzyPidSettings {
+    /// The gains as the control crate takes them.
+    pub fn gains(&self) -> FuzzyPidGains<f64> {
+        FuzzyPidGains {
+            base: self.base.gains(),
+            ke: self.ke,
+            kec: self.kec,
+            ku_p: self.ku_p,
+            ku_i: self.ku_i,
+            ku_d: self.ku_d,
+        }
+    }
+}
+
+/// Where the corrections come from: the engine (exact centroid, sampled or weighted average)
+/// or the table made of its exact centroid.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// The rule base, evaluated each time.
+    Engine(Box<Inference<f64>>),
+    /// Its tabulated centroid, shared between controllers.
+    Table(Arc<GainTable>),
+}
+
+impl Corrections<f64> for Source {
+    fn corrections(&self, e: f64, ec: f64) -> [f64; 3] {
+        match self {
+            Source::Engine(i) => i.corrections(e, ec),
+            Source::Table(t) => t.eval(e, ec),
+        }
+    }
+}
+
+/// The paper's fuzzy self-tuning PID, one loop per axis: the control crate's, with the scene's
+/// settings and reference.
 pub struct FuzzyPid {
     settings: FuzzyPidSettings,
-    engine: FuzzyEngine,
-    /// The tabulated corrections, when `defuzz` is `Table`.
-    table: Option<Arc<GainTable>>,
+    pid: fuzzy_pid::FuzzyPid<f64, Source>,
     reference: Reference,
-    axes: [AxisState; 3],
-    telemetry: Telemetry,
 }
 
 impl FuzzyPid {
     /// A controller with these settings, rule base and attitude reference.
     pub fn new(settings: FuzzyPidSettings, engine: FuzzyEngine, reference: Reference) -> Self {
-        let table = match settings.defuzz {
-            Defuzz::Table(cells) => Some(GainTable::shared(&engine, cells)),
-            _ => None,
+        let source = match settings.defuzz {
+            Defuzz::Table(cells) => Source::Table(GainTable::shared(&engine, cells)),
+            d => Source::Engine(Box::new(Inference {
+                engine: *engine.engine(),
+                defuzz: d.engine(),
+            })),
         };
         Self {
+            pid: fuzzy_pid::FuzzyPid::new(settings.gains(), source),
             settings,
-            engine,
-            table,
             reference,
-            axes: [AxisState::default(); 3],
-            telemetry: Telemetry::default(),
         }
     }
 
@@ -88,17 +119,7 @@ impl FuzzyPid {
 
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
-        let s = &self.settings;
-        let (x, y) = (s.ke[k] * e, s.kec[k] * ec);
-        let d = match &self.table {
-            Some(t) => t.eval(x, y),
-            None => self.engine.infer(x, y, s.defuzz),
-        };
-        [
-            (s.base.kp[k] + s.ku_p[k] * d[0]).max(0.0),
-            (s.base.ki[k] + s.ku_i[k] * d[1]).max(0.0),
-            (s.base.kd[k] + s.ku_d[k] * d[2]).max(0.0),
-        ]
+        self.pid.gains(k, e, ec)
     }
 }
 
@@ -108,22 +129,11 @@ impl Controller for FuzzyPid {
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
-        let e = attitude_error(&self.reference, measured);
-        let (tf, limit) = (self.settings.base.tf, self.settings.base.i_limit);
-        let mut u = Vector3::zeros();
-        for k in 0..3 {
-            let ec = self.axes[k].update_rate(e[k], dt, tf);
-            let [kp, ki, kd] = self.gains(k, e[k], ec);
-            let i = self.axes[k].integrate(ki, e[k], dt, limit);
-            u[k] = kp * e[k] + i + kd * ec;
-            self.telemetry.error[k] = e[k];
-            self.telemetry.error_rate[k] = ec;
-            self.telemetry.gains[k] = [kp, ki, kd];
-        }
-        Command::BodyTorque(u)
+        let m = reading(measured, dt);
+        Command::BodyTorque(self.pid.update(&m, &self.reference.at(measured.t)))
     }
 
     fn telemetry(&self) -> Option<&Telemetry> {
-        Some(&self.telemetry)
+        Some(self.pid.telemetry())
     }
 }

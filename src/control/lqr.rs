@@ -13,16 +13,14 @@
 //! Discretised with a zero-order hold over dt; the Riccati equation is solved by the doubling
 //! algorithm.
 
+use cubli_control::lqr::{self, NU, NX};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::pid::attitude_error;
+use super::pid::reading;
 use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
 use crate::model::{CubeState, Model};
-
-const NX: usize = 8;
-const NU: usize = 3;
 type MatX = SMatrix<f64, NX, NX>;
 type MatXU = SMatrix<f64, NX, NU>;
 type MatU = SMatrix<f64, NU, NU>;
@@ -159,12 +157,11 @@ pub fn discretise_any<const N: usize, const M: usize>(
     )
 }
 
-/// Full-state feedback u = -K (x - x_ref) on the linearised corner balance, applied in volts.
+/// Full-state feedback u = -K (x - x_ref) on the linearised corner balance: the control
+/// crate's, with the gain designed here.
 pub struct Lqr {
-    gain: SMatrix<f64, NU, NX>,
-    model: Model,
+    lqr: lqr::Lqr<f64>,
     reference: Reference,
-    telemetry: Telemetry,
 }
 
 impl Lqr {
@@ -200,16 +197,14 @@ impl Lqr {
         let r = MatU::identity() * s.r;
         let gain = dlqr(&ad, &bd, &q, &r)?;
         Ok(Self {
-            gain,
-            model: model.clone(),
+            lqr: lqr::Lqr::new(gain, model.a),
             reference,
-            telemetry: Telemetry::default(),
         })
     }
 
     /// The gain K of u = -K x, x = (theta error, w, w_b,x, w_b,y).
     pub fn gain(&self) -> &SMatrix<f64, NU, NX> {
-        &self.gain
+        self.lqr.gain()
     }
 }
 
@@ -218,26 +213,12 @@ impl Controller for Lqr {
         "lqr"
     }
 
-    fn update(&mut self, measured: &CubeState, _dt: f64) -> Command {
-        let e = attitude_error(&self.reference, measured);
-        let wb = self.model.a * measured.wheel_speed;
-        let x = SVector::<f64, NX>::from_column_slice(&[
-            -e.x,
-            -e.y,
-            -e.z,
-            measured.omega.x,
-            measured.omega.y,
-            measured.omega.z,
-            wb.x,
-            wb.y,
-        ]);
-        let u = -(self.gain * x);
-        self.telemetry.error = e;
-        self.telemetry.error_rate = -measured.omega;
-        Command::BodyTorque(Vector3::new(u[0], u[1], u[2]))
+    fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
+        let m = reading(measured, dt);
+        Command::BodyTorque(self.lqr.update(&m, &self.reference.at(measured.t)))
     }
 
     fn telemetry(&self) -> Option<&Telemetry> {
-        Some(&self.telemetry)
+        Some(self.lqr.telemetry())
     }
 }

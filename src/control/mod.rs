@@ -37,16 +37,9 @@ pub enum Command {
     BodyTorque(Vector3<f64>),
 }
 
-/// What a feedback controller reports about its last update, for logs and plots.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Telemetry {
-    /// Attitude errors e (reference - angle) per axis, rad.
-    pub error: Vector3<f64>,
-    /// Error rates ec per axis, rad/s.
-    pub error_rate: Vector3<f64>,
-    /// (kp, ki, kd) per axis in force at this step.
-    pub gains: [[f64; 3]; 3],
-}
+/// What a feedback controller reports about its last update, for logs and plots: errors
+/// (rad), error rates (rad/s) and the gains in force, per axis.
+pub type Telemetry = cubli_control::Telemetry<f64>;
 
 /// A discrete-time controller acting once per physics step.
 pub trait Controller {

@@ -4,10 +4,11 @@
 //! u = kp e + I + kd d, I += ki e dt clamped to +-i_limit, and d the derivative of e through a
 //! first-order filter of time constant tf. u is the body torque about x_B, y_B or z_B (N m).
 
-use nalgebra::Vector3;
+use cubli_control::Measured;
+use cubli_control::pid::{self, PidGains};
 use serde::{Deserialize, Serialize};
 
-use super::reference::{Reference, wrap_angle};
+use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
 use crate::model::CubeState;
 
@@ -42,54 +43,43 @@ impl Default for PidSettings {
     }
 }
 
-/// Error, filtered error rate and integral state of one axis.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct AxisState {
-    last_error: Option<f64>,
-    pub(crate) rate: f64,
-    pub(crate) integral: f64,
-}
-
-impl AxisState {
-    /// Updates the filtered derivative with the new error; returns it (rad/s).
-    pub(crate) fn update_rate(&mut self, error: f64, dt: f64, tf: f64) -> f64 {
-        let raw = match self.last_error {
-            Some(last) => (error - last) / dt,
-            None => 0.0,
-        };
-        self.last_error = Some(error);
-        self.rate = (tf * self.rate + dt * raw) / (tf + dt);
-        self.rate
-    }
-
-    /// Adds ki e dt to the integral term and clamps it; returns it (N m).
-    pub(crate) fn integrate(&mut self, ki: f64, error: f64, dt: f64, limit: f64) -> f64 {
-        self.integral = (self.integral + ki * error * dt).clamp(-limit, limit);
-        self.integral
+impl PidSettings {
+    /// The gains as the control crate takes them.
+    pub fn gains(&self) -> PidGains<f64> {
+        PidGains {
+            kp: self.kp,
+            ki: self.ki,
+            kd: self.kd,
+            tf: self.tf,
+            i_limit: self.i_limit,
+        }
     }
 }
 
-/// Errors of the three axes, rad: reference minus measured angle, yaw wrapped.
-pub(crate) fn attitude_error(reference: &Reference, measured: &CubeState) -> Vector3<f64> {
-    (reference.at(measured.t) - measured.angles()).map(wrap_angle)
+/// What the control crate's controllers read of `measured` with the control period `dt` (s):
+/// the attitude angles, body rates and wheel speeds.
+pub(crate) fn reading(measured: &CubeState, dt: f64) -> Measured<f64> {
+    Measured {
+        angles: measured.angles(),
+        omega: measured.omega,
+        wheel_speed: measured.wheel_speed,
+        dt,
+    }
 }
 
-/// The conventional PID, one loop per attitude axis, on the tilt error.
+/// The conventional PID, one loop per attitude axis, on the tilt error: the control crate's,
+/// with the scene's reference.
 pub struct Pid {
-    settings: PidSettings,
+    pid: pid::Pid<f64>,
     reference: Reference,
-    axes: [AxisState; 3],
-    telemetry: Telemetry,
 }
 
 impl Pid {
     /// A controller with these gains and attitude reference.
     pub fn new(settings: PidSettings, reference: Reference) -> Self {
         Self {
-            settings,
+            pid: pid::Pid::new(settings.gains()),
             reference,
-            axes: [AxisState::default(); 3],
-            telemetry: Telemetry::default(),
         }
     }
 }
@@ -100,22 +90,11 @@ impl Controller for Pid {
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
-        let s = &self.settings;
-        let e = attitude_error(&self.reference, measured);
-        let mut u = Vector3::zeros();
-        for k in 0..3 {
-            let axis = &mut self.axes[k];
-            let d = axis.update_rate(e[k], dt, s.tf);
-            let i = axis.integrate(s.ki[k], e[k], dt, s.i_limit);
-            u[k] = s.kp[k] * e[k] + i + s.kd[k] * d;
-            self.telemetry.error[k] = e[k];
-            self.telemetry.error_rate[k] = d;
-            self.telemetry.gains[k] = [s.kp[k], s.ki[k], s.kd[k]];
-        }
-        Command::BodyTorque(u)
+        let m = reading(measured, dt);
+        Command::BodyTorque(self.pid.update(&m, &self.reference.at(measured.t)))
     }
 
     fn telemetry(&self) -> Option<&Telemetry> {
-        Some(&self.telemetry)
+        Some(self.pid.telemetry())
     }
 }

@@ -1,0 +1,191 @@
+//! Defuzzification: the exact centroid of the aggregated set, MATLAB's sampled centroid and the
+//! paper's weighted average.
+
+use super::{Defuzz, MAX_TERMS, Variable};
+use crate::Real;
+
+/// Candidate breakpoints of an aggregated set: universe ends, term corners, clip crossings and
+/// crossings between the pieces of every pair of terms.
+const MAX_BREAKPOINTS: usize = 2 + MAX_TERMS * 6 + MAX_TERMS * (MAX_TERMS - 1) / 2 * 9;
+
+/// Breakpoints of at most four active sets (the usual case: each input activates two
+/// neighbouring terms), small enough that clearing them costs little.
+const FEW_BREAKPOINTS: usize = 2 + 4 * 6 + 6 * 9;
+
+/// The aggregated set and its slope at `y` inside a linear piece, over the active terms
+/// `active` only (the others add nothing). Inside a piece no two sets cross, so the largest
+/// set's slope is the aggregate's.
+fn aggregated_with_slope<T: Real>(
+    var: &Variable<T>,
+    levels: &[T; MAX_TERMS],
+    active: &[usize],
+    y: T,
+) -> (T, T) {
+    let mut best = (T::zero(), T::zero());
+    for &k in active {
+        let v = var.terms[k].clipped_with_slope(levels[k], y);
+        if v.0 > best.0 {
+            best = v;
+        }
+    }
+    best
+}
+
+/// The aggregated set at `y`: the max over terms of min(level, membership).
+pub(super) fn aggregated<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS], y: T) -> T {
+    let mut m = T::zero();
+    for (t, &l) in var.terms().iter().zip(levels) {
+        if l > T::zero() {
+            m = m.max(l.min(t.membership(y)));
+        }
+    }
+    m
+}
+
+/// The number the clip `levels` of `var`'s terms give under `defuzz`; zero when no rule fires.
+pub(super) fn defuzzify<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS], defuzz: Defuzz) -> T {
+    let zero = T::zero();
+    let fired = levels[..var.n].iter().any(|&l| l > zero);
+    if !fired {
+        // No rule fires (inputs are clamped, so only with gaps between sets): no correction.
+        return zero;
+    }
+    match defuzz {
+        Defuzz::WeightedAverage => {
+            let (mut num, mut den) = (zero, zero);
+            for (t, &l) in var.terms().iter().zip(levels) {
+                num += l * t.centre;
+                den += l;
+            }
+            num / den
+        }
+        Defuzz::Sampled(samples) => {
+            let samples = samples.max(2);
+            let (mut num, mut den) = (zero, zero);
+            for s in 0..samples {
+                let y =
+                    var.min + (var.max - var.min) * T::of(s as f64) / T::of((samples - 1) as f64);
+                let m = aggregated(var, levels, y);
+                num += m * y;
+                den += m;
+            }
+            if den > zero { num / den } else { zero }
+        }
+        Defuzz::Centroid => exact_centroid(var, levels),
+    }
+}
+
+/// A fixed-capacity list of breakpoints inside a universe, its ends included.
+struct Breakpoints<T, const N: usize> {
+    points: [T; N],
+    n: usize,
+    min: T,
+    max: T,
+}
+
+impl<T: Real, const N: usize> Breakpoints<T, N> {
+    fn new(min: T, max: T) -> Self {
+        let mut points = [T::zero(); N];
+        points[0] = min;
+        points[1] = max;
+        Self {
+            points,
+            n: 2,
+            min,
+            max,
+        }
+    }
+
+    /// Keeps `x` if it is strictly inside the universe (infinite corners fall out here).
+    fn push(&mut self, x: T) {
+        if x > self.min && x < self.max && self.n < N {
+            self.points[self.n] = x;
+            self.n += 1;
+        }
+    }
+}
+
+/// The centroid of the aggregated set, exact: between consecutive breakpoints the set is
+/// linear, so each interval's area and moment follow from its value and slope at the
+/// interval's middle (an interior point, which also makes vertical edges harmless).
+pub(super) fn exact_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
+    let active = levels[..var.n].iter().filter(|l| **l > T::zero()).count();
+    if active <= 4 {
+        centroid_with::<T, FEW_BREAKPOINTS>(var, levels)
+    } else {
+        centroid_with::<T, MAX_BREAKPOINTS>(var, levels)
+    }
+}
+
+/// [`exact_centroid`] with room for `N` breakpoints.
+fn centroid_with<T: Real, const N: usize>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
+    let zero = T::zero();
+    let mut bp = Breakpoints::<T, N>::new(var.min, var.max);
+    let mut on = [0usize; MAX_TERMS];
+    let mut n_on = 0;
+    // Where any active set is nonzero: outside, the aggregated set is zero and adds nothing.
+    let (mut support_lo, mut support_hi) = (T::INFINITY, -T::INFINITY);
+    for (k, t) in var.terms().iter().enumerate() {
+        if levels[k] > zero {
+            on[n_on] = k;
+            n_on += 1;
+            support_lo = support_lo.min(t.a);
+            support_hi = support_hi.max(t.d);
+        }
+    }
+    let on = &on[..n_on];
+    let active = |k: usize| levels[k] > zero;
+    for (k, t) in var.terms().iter().enumerate() {
+        if !active(k) {
+            continue;
+        }
+        let l = levels[k];
+        for x in [
+            t.a,
+            t.b,
+            t.c,
+            t.d,
+            t.a + l * (t.b - t.a),
+            t.d - l * (t.d - t.c),
+        ] {
+            bp.push(x);
+        }
+        for (m, u) in var.terms().iter().enumerate().skip(k + 1) {
+            if !active(m) {
+                continue;
+            }
+            // Two sets can cross only where both are nonzero: inside both supports.
+            let (lo, hi) = (t.a.max(u.a), t.d.min(u.d));
+            if lo >= hi {
+                continue;
+            }
+            for (s1, i1) in t.lines(l) {
+                for (s2, i2) in u.lines(levels[m]) {
+                    if s1 != s2 {
+                        let x = (i2 - i1) / (s1 - s2);
+                        if x > lo && x < hi {
+                            bp.push(x);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let n = bp.n;
+    let points = &mut bp.points[..n];
+    points.sort_unstable_by(T::total_cmp);
+    let (half, twelve) = (T::of(0.5), T::of(12.0));
+    let (mut area, mut moment) = (zero, zero);
+    for w in points.windows(2) {
+        let (x0, x1) = (w[0], w[1]);
+        let h = x1 - x0;
+        if h <= zero || x1 <= support_lo || x0 >= support_hi {
+            continue;
+        }
+        let mid = half * (x0 + x1);
+        let (mean, slope) = aggregated_with_slope(var, levels, on, mid);
+        area += h * mean;
+        moment += h * (mid * mean + slope * h * h / twelve);
+    }
+    if area > zero { moment / area } else { zero }
+}

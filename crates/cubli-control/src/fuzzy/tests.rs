@@ -1,0 +1,223 @@
+use std::vec;
+use std::vec::Vec;
+
+use super::centroid::{aggregated, exact_centroid};
+use super::*;
+
+/// The centroid the plain way: every set, every crossing, two interior samples per piece.
+fn reference_centroid(var: &Variable<f64>, levels: &[f64; MAX_TERMS]) -> f64 {
+    let mut points = vec![var.min, var.max];
+    for (k, t) in var.terms().iter().enumerate() {
+        let l = levels[k];
+        if l <= 0.0 {
+            continue;
+        }
+        points.extend([
+            t.a,
+            t.b,
+            t.c,
+            t.d,
+            t.a + l * (t.b - t.a),
+            t.d - l * (t.d - t.c),
+        ]);
+        for (m, u) in var.terms().iter().enumerate().skip(k + 1) {
+            if levels[m] <= 0.0 {
+                continue;
+            }
+            for (s1, i1) in t.lines(l) {
+                for (s2, i2) in u.lines(levels[m]) {
+                    if s1 != s2 {
+                        points.push((i2 - i1) / (s1 - s2));
+                    }
+                }
+            }
+        }
+    }
+    points.retain(|x| *x >= var.min && *x <= var.max);
+    points.sort_by(f64::total_cmp);
+    let (mut area, mut moment) = (0.0, 0.0);
+    for w in points.windows(2) {
+        let (x0, h) = (w[0], w[1] - w[0]);
+        if h <= 0.0 {
+            continue;
+        }
+        let f1 = aggregated(var, levels, x0 + h / 3.0);
+        let f2 = aggregated(var, levels, x0 + 2.0 * h / 3.0);
+        let mean = 0.5 * (f1 + f2);
+        area += h * mean;
+        moment += h * ((x0 + h / 2.0) * mean + (f2 - f1) * 3.0 / h * h * h / 12.0);
+    }
+    if area > 0.0 { moment / area } else { 0.0 }
+}
+
+/// The clip levels of every output at (e, ec).
+fn levels_at<T: Real>(eng: &Engine<T>, e: T, ec: T) -> [[T; MAX_TERMS]; 3] {
+    let z = T::zero();
+    let (mut mu_e, mut mu_ec) = ([z; MAX_TERMS], [z; MAX_TERMS]);
+    eng.e.memberships(e, &mut mu_e);
+    eng.ec.memberships(ec, &mut mu_ec);
+    let mut out = [[z; MAX_TERMS]; 3];
+    for (o, output) in out.iter_mut().zip(&eng.outputs) {
+        *o = eng.levels(output, &mu_e, &mu_ec);
+    }
+    out
+}
+
+#[test]
+fn fast_centroid_equals_the_plain_one() {
+    let eng = paper::<f64>();
+    let mut worst = 0.0f64;
+    for i in 0..=120 {
+        for j in 0..=120 {
+            let (e, ec) = (-6.0 + 0.1 * i as f64, -6.0 + 0.1 * j as f64);
+            let fast = eng.infer(e, ec, Defuzz::Centroid);
+            for (k, levels) in levels_at(&eng, e, ec).iter().enumerate() {
+                if levels.iter().all(|l| *l == 0.0) {
+                    continue;
+                }
+                let plain = reference_centroid(&eng.outputs[k].variable, levels);
+                worst = worst.max((fast[k] - plain).abs());
+                assert_eq!(fast[k], exact_centroid(&eng.outputs[k].variable, levels));
+            }
+        }
+    }
+    assert!(worst < 1e-12, "largest difference {worst}");
+}
+
+#[test]
+fn single_full_shoulder_centroid_is_two_thirds_into_the_last_spacing() {
+    let eng = paper::<f64>();
+    // e = -6, ec = -6 fires only NB x NB, whose kp rule is PB at full strength.
+    let out = eng.infer(-6.0, -6.0, Defuzz::Centroid);
+    assert!((out[0] - (2.0 + 2.0 / 3.0)).abs() < 1e-12, "{}", out[0]);
+    let wa = eng.infer(-6.0, -6.0, Defuzz::WeightedAverage);
+    assert!((wa[0] - 3.0).abs() < 1e-12);
+}
+
+/// Numbers out of a RON expression such as `Triangle(-6, -4, -2)` or `(-0.08, 0.08)`.
+fn numbers(text: &str) -> Vec<f64> {
+    text.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
+        .filter(|s| !s.is_empty() && *s != "-" && *s != "e")
+        .map(|s| s.parse().unwrap())
+        .collect()
+}
+
+fn shape_numbers(s: &Shape<f64>) -> (&'static str, Vec<f64>) {
+    match *s {
+        Shape::Triangle(a, b, c) => ("Triangle", vec![a, b, c]),
+        Shape::Trapezoid(a, b, c, d) => ("Trapezoid", vec![a, b, c, d]),
+        Shape::LeftShoulder(a, b) => ("LeftShoulder", vec![a, b]),
+        Shape::RightShoulder(a, b) => ("RightShoulder", vec![a, b]),
+    }
+}
+
+/// Checks a variable of the asset (its `universe:` and `terms:` text) against a constant.
+fn check_variable(text: &str, (universe, shapes): &paper::PaperVariable, what: &str) {
+    let u = &text[text.find("universe:").unwrap()..];
+    let u = numbers(&u[..u.find(')').unwrap()]);
+    assert_eq!(u, vec![universe.0, universe.1], "{what} universe");
+    let mut rest = &text[text.find("terms:").unwrap()..];
+    for (k, s) in shapes.iter().enumerate() {
+        let at = rest.find("shape: ").unwrap();
+        rest = &rest[at + 7..];
+        let end = rest.find(')').unwrap();
+        let (name, values) = shape_numbers(s);
+        assert!(rest.starts_with(name), "{what} term {k}: {}", &rest[..end]);
+        assert_eq!(numbers(&rest[name.len()..end]), values, "{what} term {k}");
+    }
+}
+
+/// The rule rows of an output section of the asset, as term indices.
+fn rule_rows(text: &str) -> Vec<Vec<u8>> {
+    let r = &text[text.find("rules: [").unwrap() + 8..];
+    r.lines()
+        .map(str::trim)
+        .filter(|l| l.starts_with('['))
+        .take(7)
+        .map(|l| {
+            l[1..l.find(']').unwrap()]
+                .split(',')
+                .map(|c| c.trim().trim_matches('"'))
+                .map(|c| paper::LABELS.iter().position(|n| *n == c).unwrap() as u8)
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn the_constant_rule_base_equals_the_asset_cell_by_cell() {
+    let text = include_str!("../../../../assets/fuzzy-pid.ron");
+    // The asset parses as RON (so the text read below is the file's meaning, not a comment).
+    let _: ron::Value = ron::from_str(text).unwrap();
+    let section = |from: &str, to: &str| {
+        let a = text.find(from).unwrap();
+        &text[a..a + text[a..].find(to).unwrap()]
+    };
+    check_variable(section("e: (", "ec: ("), &PAPER_E, "e");
+    check_variable(section("ec: (", "outputs:"), &PAPER_E, "ec");
+    let outputs = [("kp: (", "ki: ("), ("ki: (", "kd: ("), ("kd: (", "\n)")];
+    for (k, (from, to)) in outputs.iter().enumerate() {
+        let s = section(from, to);
+        check_variable(s, &PAPER_OUTPUTS[k], from);
+        let rows = rule_rows(s);
+        assert_eq!(rows.len(), 7);
+        for (i, row) in rows.iter().enumerate() {
+            assert_eq!(row.as_slice(), PAPER_RULES[k][i], "{from} row {i}");
+        }
+    }
+}
+
+#[test]
+fn refusals_name_what_does_not_fit() {
+    let t = Shape::Triangle(0.0, 1.0, 2.0);
+    assert_eq!(
+        Variable::<f64>::from_shapes(0.0, 0.0, &[t]),
+        Err(FuzzyError::Universe)
+    );
+    assert_eq!(
+        Variable::<f64>::from_shapes(0.0, 2.0, &[t; MAX_TERMS + 1]),
+        Err(FuzzyError::TermCount(MAX_TERMS + 1))
+    );
+    assert_eq!(
+        Variable::<f64>::from_shapes(0.0, 2.0, &[t, Shape::Triangle(1.0, 0.5, 2.0)]),
+        Err(FuzzyError::Corners(1))
+    );
+    let v = Variable::from_shapes(0.0, 2.0, &[t]).unwrap();
+    let mut rules = [[0u8; MAX_TERMS]; MAX_TERMS];
+    rules[0][0] = 1;
+    assert_eq!(
+        Engine::new(v, v, [(v, rules), (v, rules), (v, rules)]),
+        Err(FuzzyError::Rule(0, 0, 0))
+    );
+}
+
+/// The f32 engine against the f64 one over the whole input square: every output within a
+/// bound of its universe's width. The centroid is a ratio of sums of about a hundred products
+/// of numbers of order one; each carries f32's relative rounding (6e-8), so the result
+/// should stay within a few 1e-6 of the width (a crossing moved by rounding moves its piece
+/// by as little).
+#[test]
+fn f32_and_f64_inference_agree() {
+    let (e64, e32) = (paper::<f64>(), paper::<f32>());
+    let mut worst = [0.0f64; 3];
+    for i in 0..=240 {
+        for j in 0..=240 {
+            let (e, ec) = (-6.0 + 0.05 * i as f64, -6.0 + 0.05 * j as f64);
+            for d in [
+                Defuzz::Centroid,
+                Defuzz::WeightedAverage,
+                Defuzz::Sampled(101),
+            ] {
+                let a = e64.infer(e, ec, d);
+                let b = e32.infer(e as f32, ec as f32, d);
+                for k in 0..3 {
+                    let (lo, hi) = e64.output(k).universe();
+                    worst[k] = worst[k].max((a[k] - b[k] as f64).abs() / (hi - lo));
+                }
+            }
+        }
+    }
+    for w in worst {
+        assert!(w < 1e-5, "relative differences {worst:?}");
+    }
+}

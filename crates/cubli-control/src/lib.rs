@@ -1,0 +1,111 @@
+//! The cube's controllers as they run on the robot and in the simulator: one source, generic
+//! over the scalar ([`Real`]: `f32` on a Cortex-M4F, `f64` in the simulator), `#![no_std]`,
+//! no allocation, no `unsafe`.
+//!
+//! | item | what it is | reads | returns | bytes (f32 / f64) |
+//! |---|---|---|---|---|
+//! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 152 / 304 |
+//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1496 / 2624 with its engine |
+//! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
+//! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
+//! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
+//!
+//! (Sizes as `tests/sizes.rs` measures them; the exact centroid also takes up to 3 kB of
+//! stack in f64 when more than four output sets fire, 0.6 kB otherwise.)
+//!
+//! No update panics: float arithmetic does not, every index is a constant or bounded by a
+//! check made when the object was built (a rule naming a missing term, more than
+//! [`fuzzy::MAX_TERMS`] terms, a universe that is not a range are refused then, with a
+//! [`fuzzy::FuzzyError`]), and inputs outside the fuzzy universes are clamped onto them. The
+//! caller keeps `dt` positive and the gains finite; the simulator's scene validation does.
+//!
+//! A firmware main loop, at 1 kHz:
+//!
+//! ```
+//! use cubli_control::allocation::{Drive, volts_for_body_torque};
+//! use cubli_control::fuzzy::{Defuzz, Inference, paper};
+//! use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
+//! use cubli_control::pid::PidGains;
+//! use cubli_control::Measured;
+//! use nalgebra::{Matrix3, Vector3};
+//!
+//! let base = PidGains { kp: [16.0f32; 3], ki: [2.0; 3], kd: [1.3; 3], tf: 0.002, i_limit: 0.5 };
+//! let gains = FuzzyPidGains { base, ke: [69.0; 3], kec: [6.0; 3], ku_p: [1.0; 3],
+//!     ku_i: [5.0; 3], ku_d: [0.1; 3] };
+//! let mut ctrl = FuzzyPid::new(gains, Inference { engine: paper::<f32>(), defuzz: Defuzz::Centroid });
+//! let drive = Drive { a: Matrix3::identity(), rm: 1.9, kt: 0.0335, kb: 0.0335, v_max: 12.0, i_max: None };
+//! for _tick in 0..3 {
+//!     // On the robot: the estimator's attitude and rates, the encoders' wheel speeds.
+//!     let m = Measured { angles: Vector3::new(0.01, -0.02, 0.0), omega: Vector3::zeros(),
+//!         wheel_speed: Vector3::zeros(), dt: 1e-3 };
+//!     let torque = ctrl.update(&m, &Vector3::zeros());
+//!     let volts = volts_for_body_torque(&drive, &torque, &m.wheel_speed, None);
+//!     // Write `volts` to the three motor drivers' PWM.
+//!     assert!(volts.iter().all(|v| v.abs() <= 12.0));
+//! }
+//! ```
+
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(not(any(feature = "std", feature = "libm")))]
+compile_error!(
+    "cubli-control needs its float functions from somewhere: the `libm` feature (a target \
+     without std, such as thumbv7em-none-eabihf) or `std`"
+);
+
+#[cfg(test)]
+extern crate std;
+
+pub mod allocation;
+pub mod fuzzy;
+pub mod fuzzy_pid;
+pub mod lqr;
+pub mod pid;
+mod real;
+
+use nalgebra::Vector3;
+
+pub use real::Real;
+
+/// What a controller reads each step: what the estimator and the encoders give on the robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured<T> {
+    /// Attitude angles (alpha, beta, gamma) of the paper, rad.
+    pub angles: Vector3<T>,
+    /// Body rates about x_B, y_B, z_B, rad/s.
+    pub omega: Vector3<T>,
+    /// Wheel speeds relative to the cube, rad/s.
+    pub wheel_speed: Vector3<T>,
+    /// The control period, s (positive).
+    pub dt: T,
+}
+
+/// What a feedback controller reports about its last update, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Telemetry<T> {
+    /// Attitude errors e (reference - angle) per axis, rad.
+    pub error: Vector3<T>,
+    /// Error rates ec per axis, rad/s.
+    pub error_rate: Vector3<T>,
+    /// (kp, ki, kd) per axis in force at this step.
+    pub gains: [[T; 3]; 3],
+}
+
+impl<T: Real> Default for Telemetry<T> {
+    fn default() -> Self {
+        Self::zero()
+    }
+}
+
+impl<T: Real> Telemetry<T> {
+    /// All zero.
+    pub fn zero() -> Self {
+        Self {
+            error: Vector3::zeros(),
+            error_rate: Vector3::zeros(),
+            gains: [[T::zero(); 3]; 3],
+        }
+    }
+}

@@ -1,0 +1,117 @@
+//! A discrete parallel PID per attitude axis with a filtered derivative and a clamped integral.
+//!
+//! For each axis, with e = reference - angle (rad; wrapped to the short way round):
+//! u = kp e + I + kd d, I += ki e dt clamped to +-i_limit, and d the derivative of e through a
+//! first-order filter of time constant tf. u is the body torque about x_B, y_B or z_B (N m).
+
+use nalgebra::Vector3;
+
+use crate::{Measured, Real, Telemetry};
+
+/// Gains per axis (alpha, beta, gamma).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidGains<T> {
+    /// Proportional gains, N m/rad.
+    pub kp: [T; 3],
+    /// Integral gains, N m/(rad s).
+    pub ki: [T; 3],
+    /// Derivative gains, N m s/rad.
+    pub kd: [T; 3],
+    /// Derivative filter time constant, s (0: the raw difference).
+    pub tf: T,
+    /// Anti-windup: the integral term is clamped to this magnitude, N m.
+    pub i_limit: T,
+}
+
+/// Error, filtered error rate and integral state of one axis (three scalars and a flag).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisState<T> {
+    last_error: Option<T>,
+    rate: T,
+    integral: T,
+}
+
+impl<T: Real> AxisState<T> {
+    /// An axis at rest: no previous error, zero rate and integral.
+    pub fn at_rest() -> Self {
+        Self {
+            last_error: None,
+            rate: T::zero(),
+            integral: T::zero(),
+        }
+    }
+
+    /// Updates the filtered derivative with the new error (rad) over `dt` (s); returns it
+    /// (rad/s). The first update has no previous error and gives zero.
+    pub fn update_rate(&mut self, error: T, dt: T, tf: T) -> T {
+        let raw = match self.last_error {
+            Some(last) => (error - last) / dt,
+            None => T::zero(),
+        };
+        self.last_error = Some(error);
+        self.rate = (tf * self.rate + dt * raw) / (tf + dt);
+        self.rate
+    }
+
+    /// Adds ki e dt to the integral term and clamps it to +-`limit`; returns it (N m).
+    pub fn integrate(&mut self, ki: T, error: T, dt: T, limit: T) -> T {
+        self.integral = (self.integral + ki * error * dt).clamp(-limit, limit);
+        self.integral
+    }
+}
+
+/// `x` (rad) wrapped into [-pi, pi).
+pub fn wrap_angle<T: Real>(x: T) -> T {
+    let (pi, tau) = (T::pi(), T::two_pi());
+    let r = (x + pi) % tau;
+    // rem_euclid: the remainder taken towards minus infinity.
+    let r = if r < T::zero() { r + tau.abs() } else { r };
+    r - pi
+}
+
+/// Errors of the three axes, rad: `reference` minus the measured angles, wrapped.
+pub fn attitude_error<T: Real>(reference: &Vector3<T>, angles: &Vector3<T>) -> Vector3<T> {
+    (reference - angles).map(wrap_angle)
+}
+
+/// The conventional PID, one loop per attitude axis, on the attitude error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid<T> {
+    gains: PidGains<T>,
+    axes: [AxisState<T>; 3],
+    telemetry: Telemetry<T>,
+}
+
+impl<T: Real> Pid<T> {
+    /// A controller with these gains, at rest.
+    pub fn new(gains: PidGains<T>) -> Self {
+        Self {
+            gains,
+            axes: [AxisState::at_rest(); 3],
+            telemetry: Telemetry::zero(),
+        }
+    }
+
+    /// The body torque (N m) for the step that starts at `m`, towards the attitude
+    /// `reference` (rad).
+    pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
+        let g = &self.gains;
+        let e = attitude_error(reference, &m.angles);
+        let mut u = Vector3::zeros();
+        for k in 0..3 {
+            let axis = &mut self.axes[k];
+            let d = axis.update_rate(e[k], m.dt, g.tf);
+            let i = axis.integrate(g.ki[k], e[k], m.dt, g.i_limit);
+            u[k] = g.kp[k] * e[k] + i + g.kd[k] * d;
+            self.telemetry.error[k] = e[k];
+            self.telemetry.error_rate[k] = d;
+            self.telemetry.gains[k] = [g.kp[k], g.ki[k], g.kd[k]];
+        }
+        u
+    }
+
+    /// The internals of the last update.
+    pub fn telemetry(&self) -> &Telemetry<T> {
+        &self.telemetry
+    }
+}

@@ -1,0 +1,54 @@
+//! The scalar the control code computes in: `f32` (what a Cortex-M4F's FPU does in hardware)
+//! or `f64` (the simulator's).
+
+use core::cmp::Ordering;
+
+use nalgebra::RealField;
+
+/// A real number type the control code is generic over: nalgebra's `RealField` (arithmetic,
+/// `min`/`max`/`clamp`, and `sqrt` and the trigonometry from the standard library with the
+/// `std` feature, from libm without) plus what the code needs beyond it.
+pub trait Real: RealField + Copy {
+    /// Positive infinity: the outer corners of a shoulder set.
+    const INFINITY: Self;
+    /// `x` rounded to this type (exact for `f64`).
+    fn of(x: f64) -> Self;
+    /// This value as `f64` (exact).
+    fn to_f64(self) -> f64;
+    /// Whether this is NaN.
+    fn is_nan(self) -> bool;
+    /// The IEEE total order, as `f64::total_cmp`: sorts breakpoints without a panic on NaN.
+    fn total_cmp(&self, other: &Self) -> Ordering;
+}
+
+impl Real for f64 {
+    const INFINITY: Self = f64::INFINITY;
+    fn of(x: f64) -> Self {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn is_nan(self) -> bool {
+        f64::is_nan(self)
+    }
+    fn total_cmp(&self, other: &Self) -> Ordering {
+        f64::total_cmp(self, other)
+    }
+}
+
+impl Real for f32 {
+    const INFINITY: Self = f32::INFINITY;
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    fn is_nan(self) -> bool {
+        f32::is_nan(self)
+    }
+    fn total_cmp(&self, other: &Self) -> Ordering {
+        f32::total_cmp(self, other)
+    }
+}

@@ -1,0 +1,27 @@
+//! The state each controller keeps, in bytes (the crate docs quote these).
+
+use core::mem::size_of;
+
+use cubli_control::fuzzy::{Engine, Inference};
+use cubli_control::fuzzy_pid::FuzzyPid;
+use cubli_control::lqr::Lqr;
+use cubli_control::pid::Pid;
+
+#[test]
+fn state_sizes() {
+    let sizes = [
+        ("Pid<f32>", size_of::<Pid<f32>>(), size_of::<Pid<f64>>()),
+        (
+            "FuzzyPid<Inference>",
+            size_of::<FuzzyPid<f32, Inference<f32>>>(),
+            size_of::<FuzzyPid<f64, Inference<f64>>>(),
+        ),
+        ("Lqr", size_of::<Lqr<f32>>(), size_of::<Lqr<f64>>()),
+        ("Engine", size_of::<Engine<f32>>(), size_of::<Engine<f64>>()),
+    ];
+    for (name, a, b) in sizes {
+        println!("{name}: {a} B in f32, {b} B in f64");
+        // Nothing but scalars, flags and small indices: f64 at most twice f32, plus padding.
+        assert!(b <= 2 * a + 16, "{name}");
+    }
+}
