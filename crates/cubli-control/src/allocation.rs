@@ -36,6 +36,7 @@ pub struct Drive<T> {
 }
 
 /// Rotor torques (N m) that put `body_torque` (N m, about x_B, y_B, z_B) on the cube.
+#[inline]
 pub fn rotor_torques<T: Real>(drive: &Drive<T>, body_torque: &Vector3<T>) -> Vector3<T> {
     -(drive.a.transpose() * body_torque)
 }
@@ -71,6 +72,7 @@ pub fn rotor_torques_without<T: Real>(
 /// no-load speed must brake harder than asked: the direction is kept). A wheel that cannot
 /// follow the direction at all (beyond its no-load speed and asked to drive) is left out; the
 /// caller holds it at the supply limit nearest its back-EMF.
+#[inline]
 pub fn feasible_scale<T: Real>(drive: &Drive<T>, tau: &Vector3<T>, wheel_speed: &Vector3<T>) -> T {
     let p = drive;
     let zero = T::zero();
@@ -105,6 +107,7 @@ pub fn feasible_scale<T: Real>(drive: &Drive<T>, tau: &Vector3<T>, wheel_speed: 
 /// Wheel voltages (V) that produce `body_torque` (N m) on the cube at the measured wheel
 /// speeds `wheel_speed` (rad/s), scaled as a whole to what the supply and driver allow, without
 /// the wheel `failed` (if any), tilt before yaw.
+#[inline]
 pub fn volts_for_body_torque<T: Real>(
     drive: &Drive<T>,
     body_torque: &Vector3<T>,

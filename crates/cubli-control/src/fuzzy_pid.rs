@@ -52,11 +52,13 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
     }
 
     /// The source of its corrections.
+    #[inline]
     pub fn corrections(&self) -> &C {
         &self.corrections
     }
 
     /// The gains (kp, ki, kd) of axis `k` (0 to 2) for error `e` (rad) and rate `ec` (rad/s).
+    #[inline]
     pub fn gains(&self, k: usize, e: T, ec: T) -> [T; 3] {
         let s = &self.gains;
         let k = k.min(2);
@@ -72,6 +74,7 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
 
     /// The body torque (N m) for the step that starts at `m`, towards the attitude
     /// `reference` (rad).
+    #[inline]
     pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let e = attitude_error(reference, &m.angles);
         let (tf, limit) = (self.gains.base.tf, self.gains.base.i_limit);
@@ -89,6 +92,7 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
     }
 
     /// The internals of the last update.
+    #[inline]
     pub fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }

@@ -39,6 +39,7 @@ impl<T: Real> Lqr<T> {
 
     /// The body torque (N m) for the step that starts at `m`, towards the attitude
     /// `reference` (rad).
+    #[inline]
     pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let e = attitude_error(reference, &m.angles);
         let wb = self.a * m.wheel_speed;
@@ -52,6 +53,7 @@ impl<T: Real> Lqr<T> {
     }
 
     /// The internals of the last update.
+    #[inline]
     pub fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }

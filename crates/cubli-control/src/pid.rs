@@ -43,6 +43,7 @@ impl<T: Real> AxisState<T> {
 
     /// Updates the filtered derivative with the new error (rad) over `dt` (s); returns it
     /// (rad/s). The first update has no previous error and gives zero.
+    #[inline]
     pub fn update_rate(&mut self, error: T, dt: T, tf: T) -> T {
         let raw = match self.last_error {
             Some(last) => (error - last) / dt,
@@ -54,6 +55,7 @@ impl<T: Real> AxisState<T> {
     }
 
     /// Adds ki e dt to the integral term and clamps it to +-`limit`; returns it (N m).
+    #[inline]
     pub fn integrate(&mut self, ki: T, error: T, dt: T, limit: T) -> T {
         self.integral = (self.integral + ki * error * dt).clamp(-limit, limit);
         self.integral
@@ -61,6 +63,7 @@ impl<T: Real> AxisState<T> {
 }
 
 /// `x` (rad) wrapped into [-pi, pi).
+#[inline]
 pub fn wrap_angle<T: Real>(x: T) -> T {
     let (pi, tau) = (T::pi(), T::two_pi());
     let r = (x + pi) % tau;
@@ -70,6 +73,7 @@ pub fn wrap_angle<T: Real>(x: T) -> T {
 }
 
 /// Errors of the three axes, rad: `reference` minus the measured angles, wrapped.
+#[inline]
 pub fn attitude_error<T: Real>(reference: &Vector3<T>, angles: &Vector3<T>) -> Vector3<T> {
     (reference - angles).map(wrap_angle)
 }
@@ -94,6 +98,7 @@ impl<T: Real> Pid<T> {
 
     /// The body torque (N m) for the step that starts at `m`, towards the attitude
     /// `reference` (rad).
+    #[inline]
     pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let g = &self.gains;
         let e = attitude_error(reference, &m.angles);
@@ -111,6 +116,7 @@ impl<T: Real> Pid<T> {
     }
 
     /// The internals of the last update.
+    #[inline]
     pub fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }

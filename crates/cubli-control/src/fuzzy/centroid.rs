@@ -15,6 +15,7 @@ const FEW_BREAKPOINTS: usize = 2 + 4 * 6 + 6 * 9;
 /// The aggregated set and its slope at `y` inside a linear piece, over the active terms
 /// `active` only (the others add nothing). Inside a piece no two sets cross, so the largest
 /// set's slope is the aggregate's.
+#[inline]
 fn aggregated_with_slope<T: Real>(
     var: &Variable<T>,
     levels: &[T; MAX_TERMS],
@@ -32,6 +33,7 @@ fn aggregated_with_slope<T: Real>(
 }
 
 /// The aggregated set at `y`: the max over terms of min(level, membership).
+#[inline]
 pub(super) fn aggregated<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS], y: T) -> T {
     let mut m = T::zero();
     for (t, &l) in var.terms().iter().zip(levels) {
@@ -43,6 +45,7 @@ pub(super) fn aggregated<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS], y:
 }
 
 /// The number the clip `levels` of `var`'s terms give under `defuzz`; zero when no rule fires.
+#[inline]
 pub(super) fn defuzzify<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS], defuzz: Defuzz) -> T {
     let zero = T::zero();
     let fired = levels[..var.n].iter().any(|&l| l > zero);

@@ -121,6 +121,7 @@ impl<T: Real> Term<T> {
     }
 
     /// The membership of `x`, 0 to 1.
+    #[inline]
     pub fn membership(&self, x: T) -> T {
         let (zero, one) = (T::zero(), T::one());
         if x < self.a || x > self.d {
@@ -137,6 +138,7 @@ impl<T: Real> Term<T> {
     }
 
     /// The membership clipped at `level`, and its slope, at `x` inside a linear piece.
+    #[inline]
     fn clipped_with_slope(&self, level: T, x: T) -> (T, T) {
         let (zero, one) = (T::zero(), T::one());
         let (m, slope) = if x < self.a || x > self.d {
@@ -264,6 +266,7 @@ impl<T: Real> Variable<T> {
     }
 
     /// The memberships of `x` (clamped onto the universe) in each term.
+    #[inline]
     fn memberships(&self, x: T, out: &mut [T; MAX_TERMS]) {
         let x = x.clamp(self.min, self.max);
         for (o, t) in out.iter_mut().zip(self.terms()) {
@@ -366,6 +369,7 @@ impl<T: Real> Engine<T> {
     }
 
     /// Infers (dkp, dki, dkd) for inputs already scaled onto their universes (clamped there).
+    #[inline]
     pub fn infer(&self, e: T, ec: T, defuzz: Defuzz) -> [T; 3] {
         let zero = T::zero();
         let mut mu_e = [zero; MAX_TERMS];
@@ -381,6 +385,7 @@ impl<T: Real> Engine<T> {
     }
 
     /// The clip level of each of `out`'s terms: the max over rules of min(mu_e, mu_ec).
+    #[inline]
     fn levels(
         &self,
         out: &Output<T>,
@@ -389,16 +394,16 @@ impl<T: Real> Engine<T> {
     ) -> [T; MAX_TERMS] {
         let zero = T::zero();
         let mut levels = [zero; MAX_TERMS];
-        for (i, &me) in mu_e[..self.e.n].iter().enumerate() {
+        for (row, &me) in out.rules.iter().zip(&mu_e[..self.e.n]) {
             if me == zero {
                 continue;
             }
-            for (j, &mec) in mu_ec[..self.ec.n].iter().enumerate() {
+            for (&rule, &mec) in row.iter().zip(&mu_ec[..self.ec.n]) {
                 if mec == zero {
                     continue;
                 }
                 let w = me.min(mec);
-                let k = usize::from(out.rules[i][j]);
+                let k = usize::from(rule);
                 if w > levels[k] {
                     levels[k] = w;
                 }
@@ -425,6 +430,7 @@ pub struct Inference<T> {
 }
 
 impl<T: Real> Corrections<T> for Inference<T> {
+    #[inline]
     fn corrections(&self, e: T, ec: T) -> [T; 3] {
         self.engine.infer(e, ec, self.defuzz)
     }
