@@ -6,6 +6,7 @@
 //! eq. (8), scaled as a whole to what the supply and the driver allow; with a failed wheel
 //! the other two realise the tilt components.
 
+use cubli_control::Real;
 use cubli_control::allocation::{self, Drive};
 use nalgebra::Vector3;
 
@@ -53,6 +54,19 @@ pub fn volts_for_body_torque(
     wheel_speed: &Vector3<f64>,
 ) -> Vector3<f64> {
     volts_for_body_torque_without(model, body_torque, wheel_speed, None)
+}
+
+/// [`volts_for_body_torque_without`] computed in `T` (the torque and speeds rounded to it, the
+/// volts widened back).
+pub fn volts_in<T: Real>(
+    model: &Model,
+    body_torque: &Vector3<f64>,
+    wheel_speed: &Vector3<f64>,
+    failed: Option<usize>,
+) -> Vector3<f64> {
+    let d = drive(model).cast::<T>();
+    let (t, w) = (body_torque.map(T::of), wheel_speed.map(T::of));
+    allocation::volts_for_body_torque(&d, &t, &w, failed).map(T::to_f64)
 }
 
 /// [`volts_for_body_torque`] without the wheel `failed` (if any), tilt before yaw.

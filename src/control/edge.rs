@@ -129,7 +129,7 @@ impl Controller for EdgeBalance {
         Command::BodyTorque(u * self.axis())
     }
 
-    fn telemetry(&self) -> Option<&Telemetry> {
-        Some(&self.telemetry)
+    fn telemetry(&self) -> Option<Telemetry> {
+        Some(self.telemetry)
     }
 }

@@ -4,13 +4,14 @@
 
 use std::sync::Arc;
 
+use cubli_control::Real;
 use cubli_control::fuzzy::{Corrections, Inference};
 use cubli_control::fuzzy_pid::{self, FuzzyPidGains};
 use serde::{Deserialize, Serialize};
 
 use super::fuzzy::{Defuzz, FuzzyEngine};
 use super::fuzzy_table::GainTable;
-use super::pid::{PidSettings, reading};
+use super::pid::{PidSettings, reading, target};
 use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
 use crate::model::CubeState;
@@ -69,44 +70,45 @@ impl FuzzyPidSettings {
 }
 
 /// Where the corrections come from: the engine (exact centroid, sampled or weighted average)
-/// or the table made of its exact centroid.
+/// or the table made of its exact centroid (read in f64, then rounded to `T`).
 #[derive(Debug, Clone)]
-pub enum Source {
+pub enum Source<T> {
     /// The rule base, evaluated each time.
-    Engine(Box<Inference<f64>>),
+    Engine(Box<Inference<T>>),
     /// Its tabulated centroid, shared between controllers.
     Table(Arc<GainTable>),
 }
 
-impl Corrections<f64> for Source {
-    fn corrections(&self, e: f64, ec: f64) -> [f64; 3] {
+impl<T: Real> Corrections<T> for Source<T> {
+    #[inline]
+    fn corrections(&self, e: T, ec: T) -> [T; 3] {
         match self {
             Source::Engine(i) => i.corrections(e, ec),
-            Source::Table(t) => t.eval(e, ec),
+            Source::Table(t) => t.eval(e.to_f64(), ec.to_f64()).map(T::of),
         }
     }
 }
 
-/// The paper's fuzzy self-tuning PID, one loop per axis: the control crate's, with the scene's
-/// settings and reference.
-pub struct FuzzyPid {
+/// The paper's fuzzy self-tuning PID, one loop per axis: the control crate's in `T`, with the
+/// scene's settings and reference.
+pub struct FuzzyPid<T = f64> {
     settings: FuzzyPidSettings,
-    pid: fuzzy_pid::FuzzyPid<f64, Source>,
+    pid: fuzzy_pid::FuzzyPid<T, Source<T>>,
     reference: Reference,
 }
 
-impl FuzzyPid {
+impl<T: Real> FuzzyPid<T> {
     /// A controller with these settings, rule base and attitude reference.
     pub fn new(settings: FuzzyPidSettings, engine: FuzzyEngine, reference: Reference) -> Self {
         let source = match settings.defuzz {
             Defuzz::Table(cells) => Source::Table(GainTable::shared(&engine, cells)),
             d => Source::Engine(Box::new(Inference {
-                engine: *engine.engine(),
+                engine: engine.engine().cast(),
                 defuzz: d.engine(),
             })),
         };
         Self {
-            pid: fuzzy_pid::FuzzyPid::new(settings.gains(), source),
+            pid: fuzzy_pid::FuzzyPid::new(settings.gains().cast(), source),
             settings,
             reference,
         }
@@ -119,21 +121,22 @@ impl FuzzyPid {
 
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
-        self.pid.gains(k, e, ec)
+        self.pid.gains(k, T::of(e), T::of(ec)).map(T::to_f64)
     }
 }
 
-impl Controller for FuzzyPid {
+impl<T: Real> Controller for FuzzyPid<T> {
     fn name(&self) -> &'static str {
         "fuzzy-pid"
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
         let m = reading(measured, dt);
-        Command::BodyTorque(self.pid.update(&m, &self.reference.at(measured.t)))
+        let u = self.pid.update(&m, &target(&self.reference, measured.t));
+        Command::BodyTorque(u.map(T::to_f64))
     }
 
-    fn telemetry(&self) -> Option<&Telemetry> {
-        Some(self.pid.telemetry())
+    fn telemetry(&self) -> Option<Telemetry> {
+        Some(self.pid.telemetry().to_f64())
     }
 }

@@ -272,7 +272,7 @@ impl Controller for JumpUp {
         }
     }
 
-    fn telemetry(&self) -> Option<&Telemetry> {
+    fn telemetry(&self) -> Option<Telemetry> {
         match self.phase {
             Phase::HoldEdge | Phase::SpinCorner => self.edge_controller.telemetry(),
             Phase::HoldCorner => self.corner_controller.telemetry(),

@@ -13,11 +13,12 @@
 //! Discretised with a zero-order hold over dt; the Riccati equation is solved by the doubling
 //! algorithm.
 
+use cubli_control::Real;
 use cubli_control::lqr::{self, NU, NX};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::pid::reading;
+use super::pid::{reading, target};
 use super::reference::Reference;
 use super::{Command, Controller, Telemetry};
 use crate::model::{CubeState, Model};
@@ -159,12 +160,13 @@ pub fn discretise_any<const N: usize, const M: usize>(
 
 /// Full-state feedback u = -K (x - x_ref) on the linearised corner balance: the control
 /// crate's, with the gain designed here.
-pub struct Lqr {
-    lqr: lqr::Lqr<f64>,
+pub struct Lqr<T = f64> {
+    gain: SMatrix<f64, NU, NX>,
+    lqr: lqr::Lqr<T>,
     reference: Reference,
 }
 
-impl Lqr {
+impl<T: Real> Lqr<T> {
     /// Designs the controller for `model` at step `dt` (s).
     pub fn new(
         settings: &LqrSettings,
@@ -197,28 +199,30 @@ impl Lqr {
         let r = MatU::identity() * s.r;
         let gain = dlqr(&ad, &bd, &q, &r)?;
         Ok(Self {
-            lqr: lqr::Lqr::new(gain, model.a),
+            gain,
+            lqr: lqr::Lqr::new(gain.map(T::of), model.a.map(T::of)),
             reference,
         })
     }
 
     /// The gain K of u = -K x, x = (theta error, w, w_b,x, w_b,y).
     pub fn gain(&self) -> &SMatrix<f64, NU, NX> {
-        self.lqr.gain()
+        &self.gain
     }
 }
 
-impl Controller for Lqr {
+impl<T: Real> Controller for Lqr<T> {
     fn name(&self) -> &'static str {
         "lqr"
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
         let m = reading(measured, dt);
-        Command::BodyTorque(self.lqr.update(&m, &self.reference.at(measured.t)))
+        let u = self.lqr.update(&m, &target(&self.reference, measured.t));
+        Command::BodyTorque(u.map(T::to_f64))
     }
 
-    fn telemetry(&self) -> Option<&Telemetry> {
-        Some(self.lqr.telemetry())
+    fn telemetry(&self) -> Option<Telemetry> {
+        Some(self.lqr.telemetry().to_f64())
     }
 }

@@ -14,6 +14,7 @@ pub(crate) mod open_loop;
 pub(crate) mod pid;
 pub(crate) mod reference;
 
+use cubli_control::Real;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +50,7 @@ pub trait Controller {
     /// step, s.
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command;
     /// The internals of the last update, where the controller has any.
-    fn telemetry(&self) -> Option<&Telemetry> {
+    fn telemetry(&self) -> Option<Telemetry> {
         None
     }
     /// The wheel brakes the last update engaged: the most torque each may hold, N m.
@@ -59,6 +60,25 @@ pub trait Controller {
     /// The stage a supervisory controller is in, for logs.
     fn phase(&self) -> Option<Phase> {
         None
+    }
+}
+
+/// The arithmetic a controller and its allocation run in: the simulator's f64, or the f32 of
+/// a Cortex-M4F's FPU (the control crate's same code, instantiated in f32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Precision {
+    /// Double precision.
+    #[default]
+    F64,
+    /// Single precision: the measured state and the reference are rounded to f32 on the way
+    /// in, the body torque and the volts widened on the way out.
+    F32,
+}
+
+impl Precision {
+    /// Whether this is the default, f64.
+    pub fn is_f64(&self) -> bool {
+        *self == Precision::F64
     }
 }
 
@@ -155,9 +175,24 @@ impl ControllerSpec {
         }
     }
 
-    /// Builds the controller for `model` at step `dt` (s) tracking `reference`; `engine` is
-    /// the compiled rule base of a fuzzy PID.
+    /// Builds the controller for `model` at step `dt` (s) tracking `reference`, computing in
+    /// `precision`; `engine` is the compiled rule base of a fuzzy PID.
     pub fn build(
+        &self,
+        model: &Model,
+        reference: Reference,
+        dt: f64,
+        precision: Precision,
+        engine: impl FnOnce() -> FuzzyEngine,
+    ) -> Result<Box<dyn Controller>, BuildError> {
+        match precision {
+            Precision::F64 => self.build_in::<f64>(model, reference, dt, engine),
+            Precision::F32 => self.build_in::<f32>(model, reference, dt, engine),
+        }
+    }
+
+    /// [`ControllerSpec::build`] in the scalar `T`.
+    fn build_in<T: Real>(
         &self,
         model: &Model,
         reference: Reference,
@@ -166,9 +201,11 @@ impl ControllerSpec {
     ) -> Result<Box<dyn Controller>, BuildError> {
         Ok(match self {
             ControllerSpec::OpenLoop(s) => Box::new(OpenLoop::new(s.clone())),
-            ControllerSpec::Pid(s) => Box::new(Pid::new(*s, reference)),
-            ControllerSpec::FuzzyPid(s) => Box::new(FuzzyPid::new(s.clone(), engine(), reference)),
-            ControllerSpec::Lqr(s) => Box::new(Lqr::new(s, model, reference, dt)?),
+            ControllerSpec::Pid(s) => Box::new(Pid::<T>::new(*s, reference)),
+            ControllerSpec::FuzzyPid(s) => {
+                Box::new(FuzzyPid::<T>::new(s.clone(), engine(), reference))
+            }
+            ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
             ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
         })
     }

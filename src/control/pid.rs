@@ -4,8 +4,9 @@
 //! u = kp e + I + kd d, I += ki e dt clamped to +-i_limit, and d the derivative of e through a
 //! first-order filter of time constant tf. u is the body torque about x_B, y_B or z_B (N m).
 
-use cubli_control::Measured;
 use cubli_control::pid::{self, PidGains};
+use cubli_control::{Measured, Real};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::reference::Reference;
@@ -56,45 +57,51 @@ impl PidSettings {
     }
 }
 
-/// What the control crate's controllers read of `measured` with the control period `dt` (s):
-/// the attitude angles, body rates and wheel speeds.
-pub(crate) fn reading(measured: &CubeState, dt: f64) -> Measured<f64> {
+/// What the control crate's controllers read of `measured` with the control period `dt` (s),
+/// in `T`: the attitude angles, body rates and wheel speeds.
+pub(crate) fn reading<T: Real>(measured: &CubeState, dt: f64) -> Measured<T> {
     Measured {
-        angles: measured.angles(),
-        omega: measured.omega,
-        wheel_speed: measured.wheel_speed,
-        dt,
+        angles: measured.angles().map(T::of),
+        omega: measured.omega.map(T::of),
+        wheel_speed: measured.wheel_speed.map(T::of),
+        dt: T::of(dt),
     }
 }
 
-/// The conventional PID, one loop per attitude axis, on the tilt error: the control crate's,
-/// with the scene's reference.
-pub struct Pid {
-    pid: pid::Pid<f64>,
+/// The reference at time `t` (s), in `T`.
+pub(crate) fn target<T: Real>(reference: &Reference, t: f64) -> Vector3<T> {
+    reference.at(t).map(T::of)
+}
+
+/// The conventional PID, one loop per attitude axis, on the tilt error: the control crate's in
+/// `T`, with the scene's reference.
+pub struct Pid<T = f64> {
+    pid: pid::Pid<T>,
     reference: Reference,
 }
 
-impl Pid {
+impl<T: Real> Pid<T> {
     /// A controller with these gains and attitude reference.
     pub fn new(settings: PidSettings, reference: Reference) -> Self {
         Self {
-            pid: pid::Pid::new(settings.gains()),
+            pid: pid::Pid::new(settings.gains().cast()),
             reference,
         }
     }
 }
 
-impl Controller for Pid {
+impl<T: Real> Controller for Pid<T> {
     fn name(&self) -> &'static str {
         "pid"
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
         let m = reading(measured, dt);
-        Command::BodyTorque(self.pid.update(&m, &self.reference.at(measured.t)))
+        let u = self.pid.update(&m, &target(&self.reference, measured.t));
+        Command::BodyTorque(u.map(T::to_f64))
     }
 
-    fn telemetry(&self) -> Option<&Telemetry> {
-        Some(self.pid.telemetry())
+    fn telemetry(&self) -> Option<Telemetry> {
+        Some(self.pid.telemetry().to_f64())
     }
 }

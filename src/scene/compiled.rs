@@ -139,12 +139,22 @@ impl Scene {
                 .and_then(|c| {
                     Ok(match c {
                         Some(c) => Box::new(c) as Box<dyn Controller>,
-                        None => {
-                            spec.build(&self.model, self.spec.reference, dt, FuzzyEngine::paper)?
-                        }
+                        None => spec.build(
+                            &self.model,
+                            self.spec.reference,
+                            dt,
+                            self.spec.precision,
+                            FuzzyEngine::paper,
+                        )?,
                     })
                 }),
-            Balance::Corner => spec.build(&self.model, self.spec.reference, dt, engine),
+            Balance::Corner => spec.build(
+                &self.model,
+                self.spec.reference,
+                dt,
+                self.spec.precision,
+                engine,
+            ),
         };
         built.map_err(|e| {
             let field = self.field_of(spec);
@@ -176,7 +186,13 @@ impl Scene {
             .map_err(|e| design(e.into()))?
             .ok_or_else(|| design(crate::control::BuildError::JumpUpNeedsScene))?;
         let corner = catch
-            .build(&self.model, self.spec.reference, dt, engine)
+            .build(
+                &self.model,
+                self.spec.reference,
+                dt,
+                self.spec.precision,
+                engine,
+            )
             .map_err(design)?;
         let brake = self
             .spec

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{ControllerSpec, Reference};
+use crate::control::{ControllerSpec, Precision, Reference};
 use crate::model::{Params, Pose, Stop, Support};
 use crate::plant::PlantKind;
 use crate::sensing::SensingSpec;
@@ -77,6 +77,10 @@ pub struct SceneSpec {
     /// What counts as success (see `record::goal`): no fall, balanced at the end within
     /// `final_error_deg`, the supervisor's `stages` reached.
     pub goal: crate::record::goal::GoalSpec,
+    /// The arithmetic of the controller and its allocation: `F64` (default) or `F32`, the
+    /// control crate's code as a Cortex-M4F runs it.
+    #[serde(skip_serializing_if = "Precision::is_f64")]
+    pub precision: Precision,
 }
 
 impl Default for SceneSpec {
@@ -102,6 +106,7 @@ impl Default for SceneSpec {
             true_params: PartialParams::default(),
             failed_wheel: None,
             goal: Default::default(),
+            precision: Precision::F64,
         }
     }
 }

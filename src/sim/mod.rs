@@ -9,7 +9,7 @@ pub(crate) mod disturbance;
 
 use nalgebra::Vector3;
 
-use crate::control::{Command, Controller, Telemetry, allocation};
+use crate::control::{Command, Controller, Precision, Telemetry, allocation};
 use crate::model::motor::Motors;
 use crate::model::support::{REST_RATE, REST_SPEED, REST_TIME};
 use crate::model::{CubeState, Model, MotorOutput, Support};
@@ -190,6 +190,8 @@ pub struct Rig {
     pub control_every: u64,
     /// The wheel the controller is told has failed: the allocation uses the other two.
     pub failed_wheel: Option<usize>,
+    /// The arithmetic of the allocation (the controller's own is chosen when it is built).
+    pub precision: Precision,
     /// The actuator delay line.
     pub delay: actuator::Delay,
     /// Healthy motors of the true plant (with the drivers' PWM).
@@ -218,6 +220,7 @@ impl Rig {
             controller,
             control_every: 1,
             failed_wheel: None,
+            precision: Precision::F64,
             delay: actuator::Delay::new(0),
             disturbances: Disturbances::default(),
             options,
@@ -310,7 +313,7 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
             raw: rig.sensor.raw(),
             commanded_volts: commanded,
             body_torque,
-            telemetry: rig.controller.telemetry().copied(),
+            telemetry: rig.controller.telemetry(),
             motor,
             motor_work,
             external,
@@ -351,15 +354,16 @@ fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3
     let every = rig.control_every as f64;
     match rig.controller.update(measured, rig.options.dt * every) {
         Command::Volts(v) => (v, None),
-        Command::BodyTorque(t) => (
-            allocation::volts_for_body_torque_without(
-                &rig.belief,
-                &t,
-                &measured.wheel_speed,
-                rig.failed_wheel,
-            ),
-            Some(t),
-        ),
+        Command::BodyTorque(t) => {
+            let (w, failed) = (&measured.wheel_speed, rig.failed_wheel);
+            let volts = match rig.precision {
+                Precision::F64 => {
+                    allocation::volts_for_body_torque_without(&rig.belief, &t, w, failed)
+                }
+                Precision::F32 => allocation::volts_in::<f32>(&rig.belief, &t, w, failed),
+            };
+            (volts, Some(t))
+        }
     }
 }
 

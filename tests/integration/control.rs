@@ -196,7 +196,7 @@ fn lqr_design_stabilises_the_linearisation_and_solves_the_riccati_equation() {
     assert!(open.iter().any(|l| l.re > 1.0));
     let dt = 1e-3;
     let (ad, bd) = lqr::discretise(&a, &b, dt);
-    let ctrl = Lqr::new(&LqrSettings::default(), &model, Reference::default(), dt).unwrap();
+    let ctrl = Lqr::<f64>::new(&LqrSettings::default(), &model, Reference::default(), dt).unwrap();
     let k = ctrl.gain();
     let closed = (ad - bd * k).complex_eigenvalues();
     let radius = closed.iter().map(|l| l.norm()).fold(0.0, f64::max);

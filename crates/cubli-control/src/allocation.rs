@@ -35,6 +35,21 @@ pub struct Drive<T> {
     pub i_max: Option<T>,
 }
 
+impl<T: Real> Drive<T> {
+    /// The drive train in another scalar type, every number rounded to it.
+    pub fn cast<U: Real>(&self) -> Drive<U> {
+        let c = |x: T| U::of(x.to_f64());
+        Drive {
+            a: self.a.map(c),
+            rm: c(self.rm),
+            kt: c(self.kt),
+            kb: c(self.kb),
+            v_max: c(self.v_max),
+            i_max: self.i_max.map(c),
+        }
+    }
+}
+
 /// Rotor torques (N m) that put `body_torque` (N m, about x_B, y_B, z_B) on the cube.
 #[inline]
 pub fn rotor_torques<T: Real>(drive: &Drive<T>, body_torque: &Vector3<T>) -> Vector3<T> {

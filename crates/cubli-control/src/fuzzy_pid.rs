@@ -25,6 +25,21 @@ pub struct FuzzyPidGains<T> {
     pub ku_d: [T; 3],
 }
 
+impl<T: Real> FuzzyPidGains<T> {
+    /// The gains in another scalar type, each rounded to it.
+    pub fn cast<U: Real>(&self) -> FuzzyPidGains<U> {
+        let c = |v: [T; 3]| v.map(|x| U::of(x.to_f64()));
+        FuzzyPidGains {
+            base: self.base.cast(),
+            ke: c(self.ke),
+            kec: c(self.kec),
+            ku_p: c(self.ku_p),
+            ku_i: c(self.ku_i),
+            ku_d: c(self.ku_d),
+        }
+    }
+}
+
 /// The fuzzy self-tuning PID, one loop per axis, its corrections from `C` (an
 /// [`Inference`](crate::fuzzy::Inference) or a table of one).
 #[derive(Debug, Clone)]

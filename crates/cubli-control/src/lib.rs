@@ -4,8 +4,8 @@
 //!
 //! | item | what it is | reads | returns | bytes (f32 / f64) |
 //! |---|---|---|---|---|
-//! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 152 / 304 |
-//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1496 / 2624 with its engine |
+//! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 164 / 328 |
+//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1504 / 2648 with its engine |
 //! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
@@ -100,6 +100,16 @@ impl<T: Real> Default for Telemetry<T> {
 }
 
 impl<T: Real> Telemetry<T> {
+    /// The same figures in f64 (exact).
+    pub fn to_f64(&self) -> Telemetry<f64> {
+        let w = |v: &Vector3<T>| v.map(T::to_f64);
+        Telemetry {
+            error: w(&self.error),
+            error_rate: w(&self.error_rate),
+            gains: self.gains.map(|g| g.map(T::to_f64)),
+        }
+    }
+
     /// All zero.
     pub fn zero() -> Self {
         Self {

@@ -23,12 +23,28 @@ pub struct PidGains<T> {
     pub i_limit: T,
 }
 
-/// Error, filtered error rate and integral state of one axis (three scalars and a flag).
+impl<T: Real> PidGains<T> {
+    /// The gains in another scalar type, each rounded to it.
+    pub fn cast<U: Real>(&self) -> PidGains<U> {
+        let c = |x: T| U::of(x.to_f64());
+        PidGains {
+            kp: self.kp.map(c),
+            ki: self.ki.map(c),
+            kd: self.kd.map(c),
+            tf: c(self.tf),
+            i_limit: c(self.i_limit),
+        }
+    }
+}
+
+/// Error, filtered error rate and integral state of one axis (four scalars and a flag).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisState<T> {
     last_error: Option<T>,
     rate: T,
     integral: T,
+    /// What rounding took from the integral's last additions (compensated sums only).
+    carry: T,
 }
 
 impl<T: Real> AxisState<T> {
@@ -38,6 +54,7 @@ impl<T: Real> AxisState<T> {
             last_error: None,
             rate: T::zero(),
             integral: T::zero(),
+            carry: T::zero(),
         }
     }
 
@@ -54,10 +71,22 @@ impl<T: Real> AxisState<T> {
         self.rate
     }
 
-    /// Adds ki e dt to the integral term and clamps it to +-`limit`; returns it (N m).
+    /// Adds ki e dt to the integral term and clamps it to +-`limit`; returns it (N m). In a
+    /// [compensated](Real::COMPENSATED) scalar the addition is Kahan's.
     #[inline]
     pub fn integrate(&mut self, ki: T, error: T, dt: T, limit: T) -> T {
-        self.integral = (self.integral + ki * error * dt).clamp(-limit, limit);
+        let step = ki * error * dt;
+        if T::COMPENSATED {
+            let y = step - self.carry;
+            let sum = self.integral + y;
+            self.carry = (sum - self.integral) - y;
+            self.integral = sum.clamp(-limit, limit);
+            if self.integral != sum {
+                self.carry = T::zero();
+            }
+        } else {
+            self.integral = (self.integral + step).clamp(-limit, limit);
+        }
         self.integral
     }
 }
@@ -119,5 +148,33 @@ impl<T: Real> Pid<T> {
     #[inline]
     pub fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The integral of a small steady error over ten minutes at 1 kHz.
+    fn integral<T: Real>(minutes: f64) -> f64 {
+        let mut axis = AxisState::<T>::at_rest();
+        let (ki, e, dt, limit) = (T::of(2.0), T::of(1e-4), T::of(1e-3), T::of(0.5));
+        let mut i = T::zero();
+        for _ in 0..(minutes * 60_000.0) as u64 {
+            i = axis.integrate(ki, e, dt, limit);
+        }
+        i.to_f64()
+    }
+
+    #[test]
+    fn a_long_f32_integral_keeps_its_small_increments() {
+        let (wide, narrow) = (integral::<f64>(10.0), integral::<f32>(10.0));
+        let exact = 2.0 * 1e-4 * 600.0;
+        std::println!("integral over 10 min: f64 {wide}, f32 {narrow}, exact {exact}");
+        assert!((wide - exact).abs() < 1e-9 * exact);
+        // Each increment (2e-7) is about 30 ulp of the sum it joins; summed plainly the f32
+        // rounding piles up in one direction (percent of the sum). Compensated, what is lost
+        // in one addition is carried into the next.
+        assert!((narrow - exact).abs() < 1e-6 * exact, "f32 {narrow}");
     }
 }

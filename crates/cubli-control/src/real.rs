@@ -11,6 +11,10 @@ use nalgebra::RealField;
 pub trait Real: RealField + Copy {
     /// Positive infinity: the outer corners of a shoulder set.
     const INFINITY: Self;
+    /// Whether long running sums (a PID's integral) carry their rounding error forward
+    /// (Kahan): in f32, where an increment of 1e-7 on a sum of 0.1 loses percent over minutes;
+    /// not in f64, whose results stay those of the plain sum.
+    const COMPENSATED: bool;
     /// `x` rounded to this type (exact for `f64`).
     fn of(x: f64) -> Self;
     /// This value as `f64` (exact).
@@ -23,6 +27,7 @@ pub trait Real: RealField + Copy {
 
 impl Real for f64 {
     const INFINITY: Self = f64::INFINITY;
+    const COMPENSATED: bool = false;
     fn of(x: f64) -> Self {
         x
     }
@@ -39,6 +44,7 @@ impl Real for f64 {
 
 impl Real for f32 {
     const INFINITY: Self = f32::INFINITY;
+    const COMPENSATED: bool = true;
     fn of(x: f64) -> Self {
         x as f32
     }

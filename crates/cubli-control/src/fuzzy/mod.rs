@@ -120,6 +120,18 @@ impl<T: Real> Term<T> {
         Ok(Term { a, b, c, d, centre })
     }
 
+    /// The term in another scalar type, each corner rounded to it.
+    pub fn cast<U: Real>(&self) -> Term<U> {
+        let c = |x: T| U::of(x.to_f64());
+        Term {
+            a: c(self.a),
+            b: c(self.b),
+            c: c(self.c),
+            d: c(self.d),
+            centre: c(self.centre),
+        }
+    }
+
     /// The membership of `x`, 0 to 1.
     #[inline]
     pub fn membership(&self, x: T) -> T {
@@ -222,6 +234,27 @@ impl<T: Real> Variable<T> {
             terms[k] = Term::new(*s, min, max, k)?;
         }
         Self::new(min, max, &terms[..shapes.len()])
+    }
+
+    /// The variable in another scalar type, every number rounded to it.
+    pub fn cast<U: Real>(&self) -> Variable<U> {
+        let zero = U::zero();
+        let mut terms = [Term {
+            a: zero,
+            b: zero,
+            c: zero,
+            d: zero,
+            centre: zero,
+        }; MAX_TERMS];
+        for (t, s) in terms.iter_mut().zip(self.terms()) {
+            *t = s.cast();
+        }
+        Variable {
+            min: U::of(self.min.to_f64()),
+            max: U::of(self.max.to_f64()),
+            terms,
+            n: self.n,
+        }
     }
 
     /// The universe (min, max).
@@ -346,6 +379,24 @@ impl<T: Real> Engine<T> {
             ec,
             outputs: [out(a), out(b), out(c)],
         })
+    }
+
+    /// The rule base in another scalar type (an f64 rule file run in f32), every number
+    /// rounded to it; the rules are the same.
+    pub fn cast<U: Real>(&self) -> Engine<U> {
+        let out = |o: &Output<T>| Output {
+            variable: o.variable.cast(),
+            rules: o.rules,
+        };
+        Engine {
+            e: self.e.cast(),
+            ec: self.ec.cast(),
+            outputs: [
+                out(&self.outputs[0]),
+                out(&self.outputs[1]),
+                out(&self.outputs[2]),
+            ],
+        }
     }
 
     /// The e input.

@@ -217,6 +217,7 @@ fn f32_and_f64_inference_agree() {
             }
         }
     }
+    std::println!("f32 against f64, largest difference over the universe width: {worst:?}");
     for w in worst {
         assert!(w < 1e-5, "relative differences {worst:?}");
     }
