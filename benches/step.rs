@@ -134,10 +134,90 @@ fn sensing(c: &mut Criterion) {
     }
 }
 
+/// The control crate's updates on their own, in f32 and in f64: what a firmware pays.
+fn crate_updates(c: &mut Criterion) {
+    crate_updates_in::<f32>(c, "f32");
+    crate_updates_in::<f64>(c, "f64");
+}
+
+fn crate_updates_in<T: cubli_control::Real>(c: &mut Criterion, name: &str) {
+    use cubli_control::allocation::{Drive, volts_for_body_torque};
+    use cubli_control::fuzzy::{Defuzz as D, Inference, paper};
+    use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
+    use cubli_control::pid::{Pid, PidGains};
+    use cubli_control::{Measured, lqr::Lqr};
+    let t = |x: f64| T::of(x);
+    let base = PidGains {
+        kp: [t(16.0); 3],
+        ki: [t(2.0); 3],
+        kd: [t(1.3); 3],
+        tf: t(0.002),
+        i_limit: t(0.5),
+    };
+    let gains = FuzzyPidGains {
+        base,
+        ke: [t(69.0); 3],
+        kec: [t(6.0); 3],
+        ku_p: [t(1.0); 3],
+        ku_i: [t(5.0); 3],
+        ku_d: [t(0.1); 3],
+    };
+    let inference = Inference {
+        engine: paper::<T>(),
+        defuzz: D::Centroid,
+    };
+    let mut fuzzy = FuzzyPid::new(gains, inference);
+    let mut pid = Pid::new(base);
+    let mut lqr = Lqr::new(
+        nalgebra::SMatrix::from_element(t(0.1)),
+        nalgebra::Matrix3::identity(),
+    );
+    let drive = Drive {
+        a: nalgebra::Matrix3::identity(),
+        rm: t(1.9),
+        kt: t(0.0335),
+        kb: t(0.0335),
+        v_max: t(12.0),
+        i_max: None,
+    };
+    let zero = Vector3::zeros();
+    let mut k = 0u32;
+    let mut measured = move || {
+        k = k.wrapping_add(1);
+        let a = t(0.05 * (f64::from(k) * 0.01).sin());
+        Measured {
+            angles: Vector3::new(a, t(-0.04), t(0.1)),
+            omega: Vector3::new(t(0.2), a, t(0.0)),
+            wheel_speed: Vector3::new(t(10.0), t(-5.0), a),
+            dt: t(1e-3),
+        }
+    };
+    c.bench_function(&format!("control crate: fuzzy-pid update, {name}"), |b| {
+        b.iter(|| black_box(fuzzy.update(black_box(&measured()), &zero)))
+    });
+    c.bench_function(&format!("control crate: pid update, {name}"), |b| {
+        b.iter(|| black_box(pid.update(black_box(&measured()), &zero)))
+    });
+    c.bench_function(&format!("control crate: lqr update, {name}"), |b| {
+        b.iter(|| black_box(lqr.update(black_box(&measured()), &zero)))
+    });
+    c.bench_function(&format!("control crate: allocation, {name}"), |b| {
+        b.iter(|| {
+            let m = measured();
+            black_box(volts_for_body_torque(
+                &drive,
+                black_box(&m.angles),
+                &m.wheel_speed,
+                None,
+            ))
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     // Criterion's own plots need system fonts, which a fresh machine lacks.
     config = Criterion::default().without_plots();
-    targets = control, physics, supports, sensing
+    targets = control, physics, supports, sensing, crate_updates
 }
 criterion_main!(benches);
