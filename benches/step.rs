@@ -5,6 +5,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use cubli::control::Precision::F64;
 use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::control::{Defuzz, FuzzyEngine};
 use cubli::model::frames;
@@ -106,7 +107,7 @@ fn sensing(c: &mut Criterion) {
         let scene = scene::load(std::path::Path::new(&path)).expect("the shipped scene loads");
         let spec = scene.spec().sensors.clone().expect("a sensing scene");
         let mut chain =
-            cubli::sensing::Sensing::new(&spec, scene.model(), 1e-3, 1, scene.initial());
+            cubli::sensing::Sensing::new(&spec, scene.model(), 1e-3, 1, scene.initial(), F64);
         let mut state = *scene.initial();
         let mut k = 0u64;
         let mut perfect = spec.clone();
@@ -114,7 +115,7 @@ fn sensing(c: &mut Criterion) {
             imu.part = None;
         }
         let mut bare =
-            cubli::sensing::Sensing::new(&perfect, scene.model(), 1e-3, 1, scene.initial());
+            cubli::sensing::Sensing::new(&perfect, scene.model(), 1e-3, 1, scene.initial(), F64);
         let mut s2 = *scene.initial();
         c.bench_function(&format!("sensing step, {name}, perfect IMUs"), |b| {
             b.iter(|| {

@@ -59,6 +59,7 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
             spec.dt,
             spec.seed,
             &scene.initial,
+            spec.precision,
         ))
     } else if spec.sensor.is_ideal() {
         Box::new(Ideal)

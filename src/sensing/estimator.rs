@@ -1,4 +1,6 @@
-//! Attitude estimators: what the controller reads instead of the true attitude.
+//! Attitude estimators: what the controller reads instead of the true attitude. The filter is
+//! the control crate's (`cubli_control::estimator`); this file holds the scene's settings and
+//! the multi-accelerometer weights, computed once.
 //!
 //! All three integrate the gyros and pull the estimated vertical towards a measured one, the
 //! nonlinear complementary filter of Mahony, Hamel and Pflimlin (2008): with u_m the measured
@@ -19,8 +21,11 @@
 //! by the positions: the dynamic terms cancel exactly. Yaw is not observed by any of them (the
 //! estimate keeps the gyro's).
 
+use cubli_control::estimator;
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
+
+use crate::control::Precision;
 
 /// Which estimator runs and its gains.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,50 +94,59 @@ pub fn intercept_weights(positions: &[Vector3<f64>]) -> Option<Vec<f64>> {
     Some((0..n).map(|j| w[(0, j)]).collect())
 }
 
-/// The filter at run time.
-pub struct Estimator {
-    kp: f64,
-    ki: f64,
-    /// The attitude estimate.
-    pub q: UnitQuaternion<f64>,
-    /// The gyro-bias estimate (added to the gyros), rad/s.
-    pub bias: Vector3<f64>,
+/// The filter at run time: the control crate's, in f64 or f32.
+pub enum Estimator {
+    /// In f64.
+    F64(estimator::Estimator<f64>),
+    /// In f32: the samples rounded on the way in, the estimate widened on the way out.
+    F32(estimator::Estimator<f32>),
 }
 
 impl Estimator {
-    /// An estimator starting from the attitude `initial`.
-    pub fn new(spec: &EstimatorSpec, initial: UnitQuaternion<f64>) -> Self {
+    /// An estimator of `spec` computing in `precision`, starting from the attitude `initial`.
+    pub fn new(spec: &EstimatorSpec, initial: UnitQuaternion<f64>, precision: Precision) -> Self {
         let (kp, ki) = spec.gains();
-        Self {
-            kp,
-            ki,
-            q: initial,
-            bias: Vector3::zeros(),
+        match precision {
+            Precision::F64 => Estimator::F64(estimator::Estimator::new(kp, ki, initial)),
+            Precision::F32 => Estimator::F32(estimator::Estimator::new(
+                kp as f32,
+                ki as f32,
+                initial.cast::<f32>(),
+            )),
         }
     }
 
-    /// One update from the gyro rate `gyro` (B, rad/s) and the measured specific force of a
-    /// point at rest `f` (B, m/s^2; `None` or zero: no correction) taken now. Returns the
-    /// attitude estimate for now and the bias-corrected body rate; the estimate then moves on
-    /// by `dt` (s) for the next update.
+    /// One update from the fused gyro rate (B, rad/s) and specific force of a point at rest
+    /// (B, m/s^2), as `cubli_control::estimator::Estimator::update`.
     pub fn update(
         &mut self,
         gyro: &Vector3<f64>,
         f: Option<&Vector3<f64>>,
         dt: f64,
     ) -> (UnitQuaternion<f64>, Vector3<f64>) {
-        let now = self.q;
-        let rate = gyro + self.bias;
-        let mut w = rate;
-        if let Some(f) = f
-            && let Some(up) = f.try_normalize(1e-9)
-        {
-            let estimated = self.q.inverse_transform_vector(&Vector3::z());
-            let e = up.cross(&estimated);
-            w += self.kp * e;
-            self.bias += self.ki * e * dt;
+        match self {
+            Estimator::F64(e) => e.update(gyro, f, dt),
+            Estimator::F32(e) => {
+                let f = f.map(|f| f.cast::<f32>());
+                let (q, rate) = e.update(&gyro.cast::<f32>(), f.as_ref(), dt as f32);
+                (q.cast::<f64>(), rate.cast::<f64>())
+            }
         }
-        self.q *= UnitQuaternion::from_scaled_axis(w * dt);
-        (now, rate)
+    }
+
+    /// The attitude estimate.
+    pub fn attitude(&self) -> UnitQuaternion<f64> {
+        match self {
+            Estimator::F64(e) => *e.attitude(),
+            Estimator::F32(e) => e.attitude().cast::<f64>(),
+        }
+    }
+
+    /// The gyro-bias estimate (added to the gyros), rad/s.
+    pub fn bias(&self) -> Vector3<f64> {
+        match self {
+            Estimator::F64(e) => *e.bias(),
+            Estimator::F32(e) => e.bias().cast::<f64>(),
+        }
     }
 }

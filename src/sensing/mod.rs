@@ -17,8 +17,11 @@ pub(crate) mod estimator;
 pub(crate) mod imu;
 mod state;
 
+use cubli_control::estimator::{ImuSample, fuse};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+
+use crate::control::Precision;
 
 use crate::model::{CubeState, Model};
 pub use encoder::SpeedFrom;
@@ -72,12 +75,21 @@ pub struct Sensing {
     spec: EstimatorSpec,
     last: Option<CubeState>,
     raw: Option<Raw>,
+    /// This step's samples in B, one per IMU (kept to reuse its room).
+    samples: Vec<ImuSample<f64>>,
 }
 
 impl Sensing {
     /// The chain of `spec` for `model` at step `dt` (s); noise streams from `seed`.
-    /// `initial` is where the estimator starts.
-    pub fn new(spec: &SensingSpec, model: &Model, dt: f64, seed: u64, initial: &CubeState) -> Self {
+    /// `initial` is where the estimator starts; it computes in `precision`.
+    pub fn new(
+        spec: &SensingSpec,
+        model: &Model,
+        dt: f64,
+        seed: u64,
+        initial: &CubeState,
+        precision: Precision,
+    ) -> Self {
         let imus: Vec<Imu> = spec
             .imus
             .iter()
@@ -98,10 +110,11 @@ impl Sensing {
             imus,
             weights,
             encoders: spec.encoders.map(|e| Encoders::new(e, dt)),
-            estimator: Estimator::new(&spec.estimator, initial.q),
+            estimator: Estimator::new(&spec.estimator, initial.q, precision),
             spec: spec.estimator,
             last: None,
             raw: None,
+            samples: Vec::with_capacity(spec.imus.len()),
         }
     }
 
@@ -116,30 +129,32 @@ impl Sensing {
             None => (Vector3::zeros(), Vector3::zeros()),
         };
         let f_o = truth.q.inverse_transform_vector(&(a_o - self.gravity));
-        let multi = matches!(self.spec, EstimatorSpec::MultiAccel { .. });
-        let mut gyro = Vector3::zeros();
-        let mut force = None;
-        let mut intercept = Vector3::zeros();
-        for (k, imu) in self.imus.iter_mut().enumerate() {
+        self.samples.clear();
+        for imu in self.imus.iter_mut() {
             let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
-            let (g, a) = (imu.to_body(&g), imu.to_body(&a));
-            if k == 0 {
-                self.raw = Some(Raw { gyro: g, accel: a });
-            }
-            gyro += g;
-            match &self.weights {
-                Some(w) if multi => intercept += w[k] * a,
-                _ if k == 0 => force = Some(a),
-                _ => {}
-            }
+            let sample = ImuSample {
+                gyro: imu.to_body(&g),
+                accel: imu.to_body(&a),
+            };
+            self.samples.push(sample);
         }
-        if multi {
-            force = self.weights.as_ref().map(|_| intercept);
+        if let Some(first) = self.samples.first() {
+            self.raw = Some(Raw {
+                gyro: first.gyro,
+                accel: first.accel,
+            });
         }
+        let multi = matches!(self.spec, EstimatorSpec::MultiAccel { .. });
+        let (gyro, force) = match (&self.weights, multi) {
+            (Some(w), true) => fuse(&self.samples, Some(w), self.inv_count),
+            // Accelerometers that do not span space give no vertical (validation refuses them).
+            (None, true) => (fuse(&self.samples, None, self.inv_count).0, None),
+            _ => fuse(&self.samples, None, self.inv_count),
+        };
         let gyro = if self.imus.is_empty() {
             truth.omega
         } else {
-            gyro * self.inv_count
+            gyro
         };
         (gyro, force)
     }

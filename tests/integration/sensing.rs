@@ -1,6 +1,7 @@
 //! The sensing chain on its own against the truth: bias convergence, the steady error the
 //! noise densities predict, and the multi-accelerometer vertical exact where one IMU's is not.
 
+use cubli::control::Precision::F64;
 use cubli::model::{CubeState, Model, frames};
 use cubli::plant::PlantKind;
 use cubli::sensing::{self, Estimator, EstimatorSpec};
@@ -32,7 +33,7 @@ fn at_rest(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 fn mahony_learns_a_gyro_bias_and_holds_the_attitude() {
     let q = frames::quat_from_angles(&Vector3::new(0.05, -0.03, 0.2));
     let bias = Vector3::new(0.01, -0.02, 0.005);
-    let mut e = Estimator::new(&EstimatorSpec::Mahony { kp: 2.0, ki: 0.5 }, q);
+    let mut e = Estimator::new(&EstimatorSpec::Mahony { kp: 2.0, ki: 0.5 }, q, F64);
     let f = at_rest(&q);
     let mut worst_late = 0.0f64;
     for k in 0..60_000 {
@@ -44,7 +45,7 @@ fn mahony_learns_a_gyro_bias_and_holds_the_attitude() {
     // The tilt bias components are observed (the yaw component about the vertical is not).
     let up = q.inverse_transform_vector(&Vector3::z());
     let tilt_part = |v: Vector3<f64>| v - up * up.dot(&v);
-    let left = (tilt_part(e.bias) + tilt_part(bias)).norm() / tilt_part(bias).norm();
+    let left = (tilt_part(e.bias()) + tilt_part(bias)).norm() / tilt_part(bias).norm();
     eprintln!(
         "mahony: bias learnt to {left:.2e} of its tilt part, tilt error {:.2e} deg after 50 s",
         frames::to_deg(worst_late)
@@ -52,7 +53,7 @@ fn mahony_learns_a_gyro_bias_and_holds_the_attitude() {
     assert!(left < 1e-3, "bias left {left}");
     assert!(frames::to_deg(worst_late) < 1e-3);
     // Without the integral the same bias leaves a standing error of |b| / kp.
-    let mut c = Estimator::new(&EstimatorSpec::Complementary(2.0), q);
+    let mut c = Estimator::new(&EstimatorSpec::Complementary(2.0), q, F64);
     let mut last = q;
     for _ in 0..20_000 {
         last = c.update(&bias, Some(&f), DT).0;
@@ -83,7 +84,7 @@ fn the_steady_error_under_noise_is_what_the_densities_predict() {
     };
     let mut imu = Imu::new(&spec, DT, 11, 0);
     let q = UnitQuaternion::identity();
-    let mut e = Estimator::new(&EstimatorSpec::Complementary(kp), q);
+    let mut e = Estimator::new(&EstimatorSpec::Complementary(kp), q, F64);
     let f = at_rest(&q);
     let (mut sq, mut n) = (0.0, 0u64);
     for k in 0..400_000 {
