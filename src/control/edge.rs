@@ -1,5 +1,6 @@
 //! Balance on an edge: the scene's PID, fuzzy PID or LQR acting on the one angle theta about
-//! the edge (model::edge), through the one wheel on that axis.
+//! the edge (model::edge), through the one wheel on that axis. The laws are the control
+//! crate's (`cubli_control::edge`); this file designs the LQR gain and reads the edge angle.
 //!
 //! The error is e = -theta (the balance is the reference) and ec its filtered rate; the laws
 //! take the settings of the x axis (PID gains, fuzzy scales) or, for the LQR, the x weights on
@@ -10,30 +11,22 @@
 
 use nalgebra::{SMatrix, Vector3};
 
-use super::fuzzy_pid::FuzzyPid;
+use cubli_control::Real;
+use cubli_control::edge::{self, EdgeMeasured, Law};
+
+use super::fuzzy_pid::{FuzzyPid, Source};
 use super::lqr::{self, LqrError, LqrSettings};
-use super::pid::PidSettings;
 use super::reference::Reference;
 use super::{Command, Controller, ControllerSpec, FuzzyEngine, Telemetry};
 use crate::model::edge::EdgeModel;
 use crate::model::{CubeState, Model, Wheel, support};
-use cubli_control::pid::AxisState;
 
-enum Law {
-    Pid(PidSettings),
-    /// The corner's fuzzy PID, asked for the gains of its x axis.
-    FuzzyPid(Box<FuzzyPid>),
-    /// u = -K (theta, theta', Omega_j).
-    Lqr(SMatrix<f64, 1, 3>),
-}
-
-pub struct EdgeBalance {
+/// A balance on the edge along `wheel`: the control crate's in `T`, with the edge's geometry.
+pub struct EdgeBalance<T: Real = f64> {
     name: &'static str,
     model: Model,
     wheel: Wheel,
-    law: Law,
-    axis: AxisState<f64>,
-    telemetry: Telemetry,
+    balance: edge::EdgeBalance<T, Source<T>>,
 }
 
 /// The LQR gain K of u = -K (theta, theta', Omega_j) for the edge along `wheel`.
@@ -57,7 +50,7 @@ pub fn lqr_gain(
     lqr::dlqr(&ad, &bd, &q, &SMatrix::<f64, 1, 1>::new(s.r))
 }
 
-impl EdgeBalance {
+impl<T: Real> EdgeBalance<T> {
     /// The feedback controller of `spec` balancing on the edge along `wheel` at step `dt`
     /// (s); `None` for an open-loop spec, which needs no balance point.
     pub fn new(
@@ -68,25 +61,22 @@ impl EdgeBalance {
         engine: impl FnOnce() -> FuzzyEngine,
     ) -> Result<Option<Self>, LqrError> {
         let (law, name) = match spec {
-            ControllerSpec::Pid(s) => (Law::Pid(*s), "pid"),
-            ControllerSpec::FuzzyPid(s) => (
-                Law::FuzzyPid(Box::new(FuzzyPid::new(
-                    s.clone(),
-                    engine(),
-                    Reference::default(),
-                ))),
-                "fuzzy-pid",
-            ),
-            ControllerSpec::Lqr(s) => (Law::Lqr(lqr_gain(s, model, wheel, dt)?), "lqr"),
+            ControllerSpec::Pid(s) => (Law::Pid(s.gains().cast()), "pid"),
+            ControllerSpec::FuzzyPid(s) => {
+                let f = FuzzyPid::<T>::new(s.clone(), engine(), Reference::default());
+                (Law::FuzzyPid(f.into_inner()), "fuzzy-pid")
+            }
+            ControllerSpec::Lqr(s) => {
+                let k = lqr_gain(s, model, wheel, dt)?;
+                (Law::Lqr(k.map(T::of)), "lqr")
+            }
             ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => return Ok(None),
         };
         Ok(Some(Self {
             name,
             model: model.clone(),
             wheel,
-            law,
-            axis: AxisState::at_rest(),
-            telemetry: Telemetry::default(),
+            balance: edge::EdgeBalance::new(law),
         }))
     }
 
@@ -96,40 +86,23 @@ impl EdgeBalance {
     }
 }
 
-impl Controller for EdgeBalance {
+impl<T: Real> Controller for EdgeBalance<T> {
     fn name(&self) -> &'static str {
         self.name
     }
 
     fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
-        let theta = support::edge_angle(&self.model, self.wheel, &measured.q);
-        let rate = measured.omega.dot(&self.axis());
-        let e = -theta;
-        let (u, gains) = match &self.law {
-            Law::Pid(s) => {
-                let ec = self.axis.update_rate(e, dt, s.tf);
-                let i = self.axis.integrate(s.ki[0], e, dt, s.i_limit);
-                (s.kp[0] * e + i + s.kd[0] * ec, [s.kp[0], s.ki[0], s.kd[0]])
-            }
-            Law::FuzzyPid(f) => {
-                let base = &f.settings().base;
-                let ec = self.axis.update_rate(e, dt, base.tf);
-                let [kp, ki, kd] = f.gains(0, e, ec);
-                let i = self.axis.integrate(ki, e, dt, base.i_limit);
-                (kp * e + i + kd * ec, [kp, ki, kd])
-            }
-            Law::Lqr(k) => {
-                let x = Vector3::new(theta, rate, measured.wheel_speed[self.wheel.index()]);
-                ((-(k * x))[0], [k[0], 0.0, k[1]])
-            }
+        let m = EdgeMeasured {
+            theta: T::of(support::edge_angle(&self.model, self.wheel, &measured.q)),
+            rate: T::of(measured.omega.dot(&self.axis())),
+            wheel_speed: T::of(measured.wheel_speed[self.wheel.index()]),
+            dt: T::of(dt),
         };
-        self.telemetry.error = Vector3::new(e, 0.0, 0.0);
-        self.telemetry.error_rate = Vector3::new(-rate, 0.0, 0.0);
-        self.telemetry.gains[0] = gains;
+        let u = self.balance.update(&m).to_f64();
         Command::BodyTorque(u * self.axis())
     }
 
     fn telemetry(&self) -> Option<Telemetry> {
-        Some(self.telemetry)
+        Some(self.balance.telemetry().to_f64())
     }
 }

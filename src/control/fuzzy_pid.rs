@@ -119,6 +119,11 @@ impl<T: Real> FuzzyPid<T> {
         &self.settings
     }
 
+    /// The control crate's controller inside.
+    pub fn into_inner(self) -> fuzzy_pid::FuzzyPid<T, Source<T>> {
+        self.pid
+    }
+
     /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
     pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
         self.pid.gains(k, T::of(e), T::of(ec)).map(T::to_f64)

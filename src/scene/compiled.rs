@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::control::edge::EdgeBalance;
 use crate::control::fuzzy::FuzzyEngine;
 use crate::control::jump::{JumpSettings, JumpUp};
-use crate::control::{Controller, ControllerKind, ControllerSpec};
+use crate::control::{Controller, ControllerKind, ControllerSpec, Precision};
 use crate::model::{Balance, CubeState, Model, Pose, Stop, Support};
 use crate::plant::PlantConfig;
 
@@ -134,20 +134,27 @@ impl Scene {
             return self.build_jump(j, dt);
         }
         let built = match self.balance() {
-            Balance::Edge(w) => (EdgeBalance::new(spec, &self.model, w, dt, engine))
-                .map_err(crate::control::BuildError::from)
-                .and_then(|c| {
-                    Ok(match c {
-                        Some(c) => Box::new(c) as Box<dyn Controller>,
-                        None => spec.build(
-                            &self.model,
-                            self.spec.reference,
-                            dt,
-                            self.spec.precision,
-                            FuzzyEngine::paper,
-                        )?,
+            Balance::Edge(w) => {
+                let edge = match self.spec.precision {
+                    Precision::F64 => EdgeBalance::<f64>::new(spec, &self.model, w, dt, engine)
+                        .map(|c| c.map(|c| Box::new(c) as Box<dyn Controller>)),
+                    Precision::F32 => EdgeBalance::<f32>::new(spec, &self.model, w, dt, engine)
+                        .map(|c| c.map(|c| Box::new(c) as Box<dyn Controller>)),
+                };
+                edge.map_err(crate::control::BuildError::from)
+                    .and_then(|c| {
+                        Ok(match c {
+                            Some(c) => c,
+                            None => spec.build(
+                                &self.model,
+                                self.spec.reference,
+                                dt,
+                                self.spec.precision,
+                                FuzzyEngine::paper,
+                            )?,
+                        })
                     })
-                }),
+            }
             Balance::Corner => spec.build(
                 &self.model,
                 self.spec.reference,
@@ -182,7 +189,7 @@ impl Scene {
                 format!("the jump-up's catching controller: {e}"),
             )
         };
-        let edge = EdgeBalance::new(&catch, &self.model, j.edge, dt, engine)
+        let edge = EdgeBalance::<f64>::new(&catch, &self.model, j.edge, dt, engine)
             .map_err(|e| design(e.into()))?
             .ok_or_else(|| design(crate::control::BuildError::JumpUpNeedsScene))?;
         let corner = catch

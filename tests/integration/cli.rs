@@ -371,15 +371,6 @@ fn negative_gains_and_bad_references_are_rejected() {
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],
         ),
-        (
-            "f32-edge.ron",
-            "(\n  support: Edge(A),\n  initial: (pose: Edge(A, 3.0)),\n  precision: F32,\n)",
-            vec![
-                "f32-edge.ron:4:",
-                "precision",
-                "edge balance runs in f64 only",
-            ],
-        ),
     ];
     assert_scene_rejected(&cases);
 }

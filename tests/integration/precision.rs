@@ -73,7 +73,12 @@ fn f32_control_follows_f64_on_the_shipped_scenes() {
         "| scene | controller | largest attitude difference, deg | settling f64 / f32, s | final tilt f64 / f32, deg | push limit f64 / f32, N |"
     );
     println!("|---|---|---:|---:|---:|---:|");
-    for name in ["paper-balance", "push-recovery", "sensing-multi-accel"] {
+    for name in [
+        "paper-balance",
+        "push-recovery",
+        "sensing-multi-accel",
+        "edge-balance",
+    ] {
         let (s64, s32) = (shipped(name, false), shipped(name, true));
         for kind in ControllerKind::FEEDBACK {
             let (a, end_a) = run(&s64, kind, None);
@@ -122,4 +127,18 @@ fn f32_control_follows_f64_on_the_shipped_scenes() {
             assert!(apart < 0.05, "{name} {}: {apart} deg apart", kind.name());
         }
     }
+}
+
+#[test]
+fn the_jump_up_is_refused_in_f32_naming_the_field() {
+    let path = format!("{}/scenes/jump-up.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let at = text.find("\n(\n").unwrap() + 3;
+    let text = format!("{}    precision: F32,\n{}", &text[..at], &text[at..]);
+    let message = match scene::parse(&text, &path) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(message.contains("field `precision`"), "{message}");
+    assert!(message.contains("jump-up runs in f64 only"), "{message}");
 }

@@ -59,6 +59,7 @@ compile_error!(
 extern crate std;
 
 pub mod allocation;
+pub mod edge;
 pub mod estimator;
 pub mod fuzzy;
 pub mod fuzzy_pid;

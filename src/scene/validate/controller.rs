@@ -128,29 +128,20 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
     Ok(())
 }
 
-/// `precision: F32` runs the control crate's corner controllers (PID, fuzzy PID, LQR) and the
-/// allocation in f32; the edge laws and the jump-up are still the simulator's, in f64.
+/// `precision: F32` runs the control crate's controllers (PID, fuzzy PID, LQR, on the corner
+/// or an edge), the allocation and the estimator in f32; the jump-up supervisor is still the
+/// simulator's, in f64.
 pub(crate) fn validate_precision(spec: &SceneSpec) -> Result<(), Violation> {
     use crate::control::Precision;
-    if spec.precision == Precision::F64 {
-        return Ok(());
-    }
-    let edge = matches!(spec.support, Support::Edge(_))
-        || matches!(spec.initial.pose, crate::model::Pose::Edge(..));
     let jump = std::iter::once(&spec.controller)
         .chain(&spec.alternatives)
         .any(|c| matches!(c, ControllerSpec::JumpUp(_)));
-    if edge || jump {
+    if spec.precision == Precision::F32 && jump {
         return Err(violation(
             "precision".into(),
-            format!(
-                "F32 runs the corner's pid, fuzzy-pid and lqr from the control crate; {} in f64 only",
-                if jump {
-                    "the jump-up runs"
-                } else {
-                    "the edge balance runs"
-                }
-            ),
+            "F32 runs the pid, fuzzy-pid and lqr of the control crate; the jump-up runs in f64 \
+             only"
+                .into(),
         ));
     }
     Ok(())
