@@ -19,7 +19,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::Real;
 
-/// The filter: its gains, the attitude estimate and the gyro-bias estimate (11 scalars).
+/// The filter: its gains, the attitude estimate and the gyro-bias estimate (9 scalars).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimator<T: Real> {
     kp: T,

@@ -8,6 +8,9 @@
 //! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1504 / 2648 with its engine |
 //! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
+//! | [`edge::EdgeBalance`] | the PID, fuzzy PID or LQR on the angle about an edge | [`edge::EdgeMeasured`] | torque about the edge, N m | as the corner's law |
+//! | [`estimator::Estimator`] | Mahony's complementary filter (ki = 0: the plain complementary filter) | fused gyro rate, specific force | attitude, bias-corrected rate | 36 / 72 |
+//! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
 //!
 //! (Sizes as `tests/sizes.rs` measures them; the exact centroid also takes up to 3 kB of

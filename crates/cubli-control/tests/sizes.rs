@@ -25,3 +25,11 @@ fn state_sizes() {
         assert!(b <= 2 * a + 16, "{name}");
     }
 }
+
+#[test]
+fn estimator_size() {
+    use cubli_control::estimator::Estimator;
+    let (a, b) = (size_of::<Estimator<f32>>(), size_of::<Estimator<f64>>());
+    println!("Estimator: {a} B in f32, {b} B in f64");
+    assert!(b <= 2 * a + 16);
+}
