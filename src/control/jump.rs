@@ -15,15 +15,14 @@
 //! mass rises by l - d, so Iw |Omega_j| sqrt 2 >= sqrt(2 (k . J k) m g (l - d)). The corner
 //! controller catches it within `catch_corner_deg` of upright.
 
+use cubli_control::Real;
+use cubli_control::jump::{self, Step};
 use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{Command, Controller, ControllerKind, Telemetry};
 use crate::model::brake::BrakeSpec;
 use crate::model::{CubeState, Model, Wheel, support};
-
-/// Time constant of a spin-up once the torque limit no longer binds, s.
-const SPIN_TIME: f64 = 0.02;
 
 /// How a scene sets up the jump.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,48 +62,7 @@ impl Default for JumpSettings {
     }
 }
 
-/// Where the jump is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
-    /// Spinning up the wheel that lifts the cube onto its edge.
-    SpinEdge,
-    /// Braked: rising onto the edge.
-    BrakeEdge,
-    /// Balancing on the edge.
-    HoldEdge,
-    /// Spinning up the other two wheels for the corner.
-    SpinCorner,
-    /// Braked: rising onto the corner.
-    BrakeCorner,
-    /// Balancing on the corner.
-    HoldCorner,
-}
-
-impl Phase {
-    /// The stage as logs and `--json` name it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::SpinEdge => "spin-up for the edge",
-            Phase::BrakeEdge => "brake: rising to the edge",
-            Phase::HoldEdge => "balancing on the edge",
-            Phase::SpinCorner => "spin-up for the corner",
-            Phase::BrakeCorner => "brake: rising to the corner",
-            Phase::HoldCorner => "balancing on the corner",
-        }
-    }
-}
-
-impl std::fmt::Display for Phase {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl Serialize for Phase {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.name())
-    }
-}
+pub use cubli_control::jump::Phase;
 
 /// The least wheel speeds the two stages need by energy (rad/s): (wheel E for the edge, each
 /// other wheel for the corner).
@@ -125,22 +83,17 @@ fn corner_axis(model: &Model, edge: Wheel) -> Unit<Vector3<f64>> {
     Unit::new_normalize(support::axis(model, edge).cross(&Vector3::z()))
 }
 
-/// The jump-up supervisor: from a face onto an edge, then onto the corner, by braking spun-up wheels.
-pub struct JumpUp {
+/// The jump-up supervisor: from a face onto an edge, then onto the corner, by braking spun-up
+/// wheels. The control crate's (`cubli_control::jump`), with the scene's catching controllers.
+pub struct JumpUp<T: Real = f64> {
+    supervisor: jump::Supervisor<T>,
     settings: JumpSettings,
     model: Model,
-    brake: BrakeSpec,
     edge_controller: Box<dyn Controller>,
     corner_controller: Box<dyn Controller>,
-    phase: Phase,
-    /// When the phase began, s.
-    since: f64,
-    /// Wheel speed targets of the current spin-up, rad/s.
-    target: Vector3<f64>,
-    brakes: [f64; 3],
 }
 
-impl JumpUp {
+impl<T: Real> JumpUp<T> {
     /// A supervisor for this model and these settings, starting in its first stage.
     pub fn new(
         settings: JumpSettings,
@@ -149,131 +102,73 @@ impl JumpUp {
         edge_controller: Box<dyn Controller>,
         corner_controller: Box<dyn Controller>,
     ) -> Self {
+        let p = &model.params;
+        let s = &settings;
+        let t = T::of;
+        let crate_settings = jump::JumpSettings {
+            edge: s.edge.index(),
+            edge_speed: t(s.edge_speed),
+            corner_speed: t(s.corner_speed),
+            spin_torque: t(s.spin_torque),
+            catch_edge: t(s.catch_edge_deg.to_radians()),
+            catch_corner: t(s.catch_corner_deg.to_radians()),
+            hold_s: t(s.hold_s),
+            settled: t(0.5f64.to_radians()),
+            a: model.a.map(t),
+            corner_axis: corner_axis(model, s.edge).into_inner().map(t),
+            iw: t(p.iw),
+            rm: t(p.rm),
+            kt: t(p.kt),
+            kb: t(p.kb),
+            brake_torque: t(brake.torque),
+            brake_engage_s: t(brake.engage_s),
+        };
         Self {
+            supervisor: jump::Supervisor::new(crate_settings),
             settings,
             model: model.clone(),
-            brake,
             edge_controller,
             corner_controller,
-            phase: Phase::SpinEdge,
-            since: 0.0,
-            target: Vector3::zeros(),
-            brakes: [0.0; 3],
         }
     }
 
     /// The stage the jump is in.
     pub fn phase(&self) -> Phase {
-        self.phase
-    }
-
-    fn enter(&mut self, phase: Phase, t: f64) {
-        self.phase = phase;
-        self.since = t;
-    }
-
-    /// Volts that put rotor torque `tau` (N m) on wheels spinning at `speed` (rad/s).
-    fn volts_for(&self, tau: &Vector3<f64>, speed: &Vector3<f64>) -> Vector3<f64> {
-        let p = &self.model.params;
-        tau * (p.rm / p.kt) + speed * p.kb
-    }
-
-    /// Torques that bring the wheels in `mask` to their targets, no more than the spin torque.
-    fn spin(&self, s: &CubeState, mask: [bool; 3]) -> Vector3<f64> {
-        let limit = self.settings.spin_torque;
-        Vector3::from_fn(|j, _| {
-            if mask[j] {
-                (self.model.params.iw * (self.target[j] - s.wheel_speed[j]) / SPIN_TIME)
-                    .clamp(-limit, limit)
-            } else {
-                0.0
-            }
-        })
-    }
-
-    fn reached(&self, s: &CubeState, mask: [bool; 3]) -> bool {
-        (0..3).all(|j| {
-            !mask[j] || (s.wheel_speed[j] - self.target[j]).abs() < 0.01 * self.target[j].abs()
-        })
+        self.supervisor.phase()
     }
 }
 
-impl Controller for JumpUp {
+impl<T: Real> Controller for JumpUp<T> {
     fn name(&self) -> &'static str {
         "jump-up"
     }
 
     fn update(&mut self, s: &CubeState, dt: f64) -> Command {
-        let e = self.settings.edge.index();
-        let others = [e != 0, e != 1, e != 2];
-        let only_edge = [e == 0, e == 1, e == 2];
-        let theta = support::edge_angle(&self.model, self.settings.edge, &s.q);
-        let axis_e = self.model.a.column(e).into_owned();
-        if self.phase == Phase::SpinEdge && self.target == Vector3::zeros() {
-            // Turn towards the edge balance: momentum along -sign(theta) a_E.
-            self.target[e] = -theta.signum() * self.settings.edge_speed;
-        }
-        match self.phase {
-            Phase::SpinEdge if self.reached(s, only_edge) => self.enter(Phase::BrakeEdge, s.t),
-            Phase::BrakeEdge if theta.abs() < self.settings.catch_edge_deg.to_radians() => {
-                self.enter(Phase::HoldEdge, s.t)
-            }
-            Phase::HoldEdge
-                if s.t - self.since >= self.settings.hold_s
-                    && theta.abs() < 0.5f64.to_radians() =>
-            {
-                let k = corner_axis(&self.model, self.settings.edge);
-                let (a, speed) = (self.model.a, self.settings.corner_speed);
-                self.target = Vector3::from_fn(|j, _| {
-                    if others[j] {
-                        speed * a.column(j).dot(&k).signum()
-                    } else {
-                        0.0
-                    }
-                });
-                self.enter(Phase::SpinCorner, s.t)
-            }
-            Phase::SpinCorner if self.reached(s, others) => self.enter(Phase::BrakeCorner, s.t),
-            Phase::BrakeCorner if s.tilt() < self.settings.catch_corner_deg.to_radians() => {
-                self.enter(Phase::HoldCorner, s.t)
-            }
-            _ => {}
-        }
-        let since = s.t - self.since;
-        self.brakes = [0.0; 3];
-        match self.phase {
-            Phase::SpinEdge => {
-                let tau = self.spin(s, only_edge);
-                Command::Volts(self.volts_for(&tau, &s.wheel_speed))
-            }
-            Phase::BrakeEdge => {
-                self.brakes[e] = self.brake.holding(since);
-                Command::Volts(Vector3::zeros())
-            }
-            Phase::HoldEdge => self.edge_controller.update(s, dt),
-            Phase::SpinCorner => {
+        let m = jump::JumpMeasured {
+            t: T::of(s.t),
+            theta: T::of(support::edge_angle(&self.model, self.settings.edge, &s.q)),
+            tilt: T::of(s.tilt()),
+            wheel_speed: s.wheel_speed.map(T::of),
+        };
+        match self.supervisor.update(&m) {
+            Step::Volts(v) => Command::Volts(v.map(T::to_f64)),
+            Step::Edge => self.edge_controller.update(s, dt),
+            Step::EdgeAndSpin => {
                 // The edge controller keeps wheel E; the spin-up drives the other two.
-                let mut tau = self.spin(s, others);
-                if let Command::BodyTorque(u) = self.edge_controller.update(s, dt) {
-                    tau[e] = -u.dot(&axis_e);
-                }
-                Command::Volts(self.volts_for(&tau, &s.wheel_speed))
+                let edge = match self.edge_controller.update(s, dt) {
+                    Command::BodyTorque(u) => Some(u.map(T::of)),
+                    Command::Volts(_) => None,
+                };
+                let speed = s.wheel_speed.map(T::of);
+                let v = self.supervisor.spin_with_edge(edge.as_ref(), &speed);
+                Command::Volts(v.map(T::to_f64))
             }
-            Phase::BrakeCorner => {
-                let holding = self.brake.holding(since);
-                for (b, free) in self.brakes.iter_mut().zip(others) {
-                    if free {
-                        *b = holding;
-                    }
-                }
-                Command::Volts(Vector3::zeros())
-            }
-            Phase::HoldCorner => self.corner_controller.update(s, dt),
+            Step::Corner => self.corner_controller.update(s, dt),
         }
     }
 
     fn telemetry(&self) -> Option<Telemetry> {
-        match self.phase {
+        match self.phase() {
             Phase::HoldEdge | Phase::SpinCorner => self.edge_controller.telemetry(),
             Phase::HoldCorner => self.corner_controller.telemetry(),
             _ => None,
@@ -281,10 +176,10 @@ impl Controller for JumpUp {
     }
 
     fn brakes(&self) -> [f64; 3] {
-        self.brakes
+        self.supervisor.brakes().map(T::to_f64)
     }
 
     fn phase(&self) -> Option<Phase> {
-        Some(self.phase)
+        Some(self.phase())
     }
 }

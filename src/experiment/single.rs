@@ -249,7 +249,7 @@ pub struct JsonSummary<'a> {
     /// Position of the corner O at the end (world, m): zero off the floor.
     pub final_position_m: [f64; 3],
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
-    pub stages: Vec<(f64, crate::control::Phase)>,
+    pub stages: Vec<(f64, &'static str)>,
     /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
     /// vertical, deg; null with the ideal state.
     pub estimation_rms_deg: Option<f64>,
@@ -310,7 +310,7 @@ impl RunReport {
             final_balance_error_deg: frames::to_deg(s.last_balance_error),
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
             final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
-            stages: s.phases.clone(),
+            stages: s.phases.iter().map(|(t, p)| (*t, p.name())).collect(),
             estimation_rms_deg: s.estimation().map(|e| frames::to_deg(e.0)),
             estimation_peak_deg: s.estimation().map(|e| frames::to_deg(e.1)),
             balance_rms_tilt_deg: s.estimation().and(s.balance_rms()).map(frames::to_deg),

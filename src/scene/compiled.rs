@@ -178,6 +178,18 @@ impl Scene {
     /// The jump-up supervisor with the scene's brake and its catching controllers: the
     /// scene's settings of `j.catch`, on the edge and on the corner.
     fn build_jump(&self, j: &JumpSettings, dt: f64) -> Result<Box<dyn Controller>, SceneError> {
+        match self.spec.precision {
+            Precision::F64 => self.build_jump_in::<f64>(j, dt),
+            Precision::F32 => self.build_jump_in::<f32>(j, dt),
+        }
+    }
+
+    /// [`Scene::build_jump`] in the scalar `T`.
+    fn build_jump_in<T: cubli_control::Real>(
+        &self,
+        j: &JumpSettings,
+        dt: f64,
+    ) -> Result<Box<dyn Controller>, SceneError> {
         let catch = self.controller_spec(Some(j.catch));
         let engine = || match &catch {
             ControllerSpec::FuzzyPid(s) => self.engine(&s.rules),
@@ -189,7 +201,7 @@ impl Scene {
                 format!("the jump-up's catching controller: {e}"),
             )
         };
-        let edge = EdgeBalance::<f64>::new(&catch, &self.model, j.edge, dt, engine)
+        let edge = EdgeBalance::<T>::new(&catch, &self.model, j.edge, dt, engine)
             .map_err(|e| design(e.into()))?
             .ok_or_else(|| design(crate::control::BuildError::JumpUpNeedsScene))?;
         let corner = catch
@@ -206,7 +218,7 @@ impl Scene {
             .actuator
             .brake
             .ok_or_else(|| self.error_at("actuator.brake", "a jump-up needs brakes".into()))?;
-        Ok(Box::new(JumpUp::new(
+        Ok(Box::new(JumpUp::<T>::new(
             *j,
             &self.model,
             brake,

@@ -129,16 +129,43 @@ fn f32_control_follows_f64_on_the_shipped_scenes() {
     }
 }
 
+/// The jump-up in f32: the supervisor and its catching laws all from the control crate.
 #[test]
-fn the_jump_up_is_refused_in_f32_naming_the_field() {
-    let path = format!("{}/scenes/jump-up.ron", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let at = text.find("\n(\n").unwrap() + 3;
-    let text = format!("{}    precision: F32,\n{}", &text[..at], &text[at..]);
-    let message = match scene::parse(&text, &path) {
-        Ok(_) => panic!("accepted"),
-        Err(e) => e.to_string(),
+fn the_jump_up_in_f32_reaches_the_corner_as_in_f64() {
+    let run = |f32: bool| {
+        let scene = shipped("jump-up", f32);
+        let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
+        let mut summary = cubli::record::Summary::default();
+        let mut traj = Trajectory::default();
+        sim::run(&mut rig, &mut [&mut summary, &mut traj]).unwrap();
+        let states: Vec<_> = traj.records.iter().map(|r| r.state).collect();
+        (summary, states)
     };
-    assert!(message.contains("field `precision`"), "{message}");
-    assert!(message.contains("jump-up runs in f64 only"), "{message}");
+    let ((a, sa), (b, sb)) = (run(false), run(true));
+    let names = |s: &cubli::record::Summary| s.phases.iter().map(|p| p.1).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b));
+    let apart = sa
+        .iter()
+        .zip(&sb)
+        .map(|(x, y)| frames::to_deg(x.q.angle_to(&y.q)))
+        .fold(0.0, f64::max);
+    let tilt = |s: &[cubli::model::CubeState]| frames::to_deg(s.last().unwrap().tilt());
+    let stages = |s: &cubli::record::Summary| {
+        s.phases
+            .iter()
+            .map(|p| format!("{:.3}", p.0))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "| jump-up | jump-up (lqr catching) | {apart:.2e} | stages at {} / {} s | {:.5} / {:.5} | |",
+        stages(&a),
+        stages(&b),
+        tilt(&sa),
+        tilt(&sb)
+    );
+    for (p, q) in a.phases.iter().zip(&b.phases) {
+        assert!((p.0 - q.0).abs() <= 2e-3, "{}: {} and {} s", p.1, p.0, q.0);
+    }
+    assert!((tilt(&sa) - tilt(&sb)).abs() < 0.05, "final tilts");
 }

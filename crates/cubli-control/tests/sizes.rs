@@ -33,3 +33,11 @@ fn estimator_size() {
     println!("Estimator: {a} B in f32, {b} B in f64");
     assert!(b <= 2 * a + 16);
 }
+
+#[test]
+fn supervisor_size() {
+    use cubli_control::jump::Supervisor;
+    let (a, b) = (size_of::<Supervisor<f32>>(), size_of::<Supervisor<f64>>());
+    println!("Supervisor: {a} B in f32, {b} B in f64");
+    assert!(b <= 2 * a + 16);
+}

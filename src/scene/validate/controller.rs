@@ -127,22 +127,3 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
     }
     Ok(())
 }
-
-/// `precision: F32` runs the control crate's controllers (PID, fuzzy PID, LQR, on the corner
-/// or an edge), the allocation and the estimator in f32; the jump-up supervisor is still the
-/// simulator's, in f64.
-pub(crate) fn validate_precision(spec: &SceneSpec) -> Result<(), Violation> {
-    use crate::control::Precision;
-    let jump = std::iter::once(&spec.controller)
-        .chain(&spec.alternatives)
-        .any(|c| matches!(c, ControllerSpec::JumpUp(_)));
-    if spec.precision == Precision::F32 && jump {
-        return Err(violation(
-            "precision".into(),
-            "F32 runs the pid, fuzzy-pid and lqr of the control crate; the jump-up runs in f64 \
-             only"
-                .into(),
-        ));
-    }
-    Ok(())
-}

@@ -7,7 +7,7 @@ mod sensing;
 use crate::model::{CubeState, Model, Params, Pose, Support};
 use crate::plant::PlantKind;
 use crate::sim::DisturbanceSpec;
-use controller::{validate_controller, validate_jump, validate_precision};
+use controller::{validate_controller, validate_jump};
 use sensing::{validate_sensing, validate_sensor};
 
 use super::*;
@@ -44,7 +44,6 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
     validate_jump(spec)?;
-    validate_precision(spec)?;
     for (k, c) in spec.alternatives.iter().enumerate() {
         validate_controller(&format!("alternatives[{k}]"), c)?;
         if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
