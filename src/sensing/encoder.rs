@@ -1,6 +1,8 @@
 //! Wheel encoders: a count of 2 pi / N steps of the rotor's angle relative to the cube, and a
-//! speed made from the counts as a real encoder interface makes it.
+//! speed made from the counts as a real encoder interface makes it (the control crate's
+//! `cubli_control::encoder`).
 
+use cubli_control::encoder::{self, PeriodSpeed, WindowSpeed};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -41,18 +43,17 @@ fn floor(y: f64) -> f64 {
     if r > y { r - 1.0 } else { r }
 }
 
-/// The three encoders at run time.
+/// The three encoders at run time: counts made from the true angles (and, for edge timing,
+/// the edge times a capture timer would give), speeds by the control crate's counters.
 pub struct Encoders {
     spec: EncoderSpec,
     /// One count, rad, and counts per radian.
     count: f64,
     per_count: f64,
     dt: f64,
-    /// Counts of the last `window + 1` steps, oldest first.
-    history: std::collections::VecDeque<[i64; 3]>,
-    /// Per wheel: the last count, when it changed (s), and the period between the last two
-    /// changes (s) with its sign.
-    last: [(i64, f64, f64); 3],
+    window: Option<WindowSpeed<f64>>,
+    /// Made at the first read, from the counts there.
+    period: Option<PeriodSpeed<f64>>,
     /// The angles at the previous read, rad.
     previous: Vector3<f64>,
     t: f64,
@@ -62,13 +63,21 @@ pub struct Encoders {
 impl Encoders {
     /// Encoders for a physics step of `dt`, s.
     pub fn new(spec: EncoderSpec, dt: f64) -> Self {
+        let count = std::f64::consts::TAU / f64::from(spec.counts_per_rev.max(1));
+        let window = match spec.speed {
+            SpeedFrom::Window(n) => {
+                let n = (n as usize).clamp(1, encoder::MAX_WINDOW);
+                Some(WindowSpeed::new(n, count, dt).expect("a window within its bounds"))
+            }
+            SpeedFrom::EdgeTiming(_) => None,
+        };
         Self {
             spec,
-            count: std::f64::consts::TAU / f64::from(spec.counts_per_rev.max(1)),
+            count,
             per_count: f64::from(spec.counts_per_rev.max(1)) / std::f64::consts::TAU,
             dt,
-            history: std::collections::VecDeque::new(),
-            last: [(0, 0.0, 0.0); 3],
+            window,
+            period: None,
             previous: Vector3::zeros(),
             t: 0.0,
             started: false,
@@ -81,43 +90,27 @@ impl Encoders {
         let counted = Vector3::from_fn(|j, _| counts[j] as f64 * self.count);
         if !self.started {
             self.started = true;
-            self.last = counts.map(|c| (c, f64::NEG_INFINITY, 0.0));
+            if let SpeedFrom::EdgeTiming(timeout) = self.spec.speed {
+                self.period = Some(PeriodSpeed::new(counts, self.count, timeout));
+            }
             self.previous = *angle;
         }
-        let speed = match self.spec.speed {
-            SpeedFrom::Window(n) => {
-                let n = n.max(1) as usize;
-                self.history.push_back(counts);
-                while self.history.len() > n + 1 {
-                    self.history.pop_front();
-                }
-                let first = self.history[0];
-                let span = (self.history.len() - 1).max(1) as f64 * self.dt;
-                Vector3::from_fn(|j, _| (counts[j] - first[j]) as f64 * self.count / span)
-            }
-            SpeedFrom::EdgeTiming(timeout) => Vector3::from_fn(|j, _| {
-                let (c, at, period) = &mut self.last[j];
-                if counts[j] != *c {
-                    let steps = counts[j] - *c;
+        let speed = match (&mut self.window, &mut self.period) {
+            (Some(w), _) => w.update(counts),
+            (None, Some(p)) => Vector3::from_fn(|j, _| {
+                let edge = if counts[j] != p.count(j) {
                     // The newest boundary crossed, and when: linear in the step.
+                    let steps = counts[j] - p.count(j);
                     let boundary = if steps > 0 { counts[j] } else { counts[j] + 1 } as f64;
                     let (a0, a1) = (self.previous[j], angle[j]);
                     let frac = ((boundary * self.count - a0) / (a1 - a0)).clamp(0.0, 1.0);
-                    let edge = self.t - self.dt + frac * self.dt;
-                    *period = if at.is_finite() {
-                        (edge - *at) / steps as f64
-                    } else {
-                        0.0
-                    };
-                    *c = counts[j];
-                    *at = edge;
-                }
-                if *period == 0.0 || self.t - *at > timeout {
-                    0.0
+                    self.t - self.dt + frac * self.dt
                 } else {
-                    self.count / *period
-                }
+                    0.0
+                };
+                p.update(j, counts[j], edge, self.t)
             }),
+            (None, None) => Vector3::zeros(),
         };
         self.previous = *angle;
         self.t += self.dt;

@@ -371,6 +371,15 @@ fn negative_gains_and_bad_references_are_rejected() {
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],
         ),
+        (
+            "window.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1))],\n    encoders: (counts_per_rev: 2048, speed: Window(65)),\n  ),\n)",
+            vec![
+                "window.ron:4:",
+                "sensors.encoders.speed",
+                "at most 64 steps, got 65",
+            ],
+        ),
     ];
     assert_scene_rejected(&cases);
 }

@@ -10,6 +10,7 @@
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
 //! | [`edge::EdgeBalance`] | the PID, fuzzy PID or LQR on the angle about an edge | [`edge::EdgeMeasured`] | torque about the edge, N m | as the corner's law |
 //! | [`estimator::Estimator`] | Mahony's complementary filter (ki = 0: the plain complementary filter) | fused gyro rate, specific force | attitude, bias-corrected rate | 36 / 72 |
+//! | [`encoder`] | wheel speeds from counts: a window of periods, or the time between edges | counts, edge times | rad/s | window 1.6 kB |
 //! | [`jump::Supervisor`] | the jump-up's stages, spin-ups and brakes | [`jump::JumpMeasured`] | volts, brakes, or the law to run | 144 / 272 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
@@ -64,6 +65,7 @@ extern crate std;
 
 pub mod allocation;
 pub mod edge;
+pub mod encoder;
 pub mod estimator;
 pub mod fuzzy;
 pub mod fuzzy_pid;

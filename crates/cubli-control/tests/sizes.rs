@@ -41,3 +41,15 @@ fn supervisor_size() {
     println!("Supervisor: {a} B in f32, {b} B in f64");
     assert!(b <= 2 * a + 16);
 }
+
+#[test]
+fn encoder_sizes() {
+    use cubli_control::encoder::{PeriodSpeed, WindowSpeed};
+    let w = (size_of::<WindowSpeed<f32>>(), size_of::<WindowSpeed<f64>>());
+    let p = (size_of::<PeriodSpeed<f32>>(), size_of::<PeriodSpeed<f64>>());
+    println!(
+        "WindowSpeed: {} / {} B, PeriodSpeed: {} / {} B",
+        w.0, w.1, p.0, p.1
+    );
+    assert!(w.1 <= w.0 + 16 && p.1 <= 2 * p.0);
+}

@@ -72,6 +72,15 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
                     "the window needs at least 1 step".into(),
                 ));
             }
+            SpeedFrom::Window(n) if n as usize > cubli_control::encoder::MAX_WINDOW => {
+                return Err(violation(
+                    "sensors.encoders.speed".into(),
+                    format!(
+                        "the window spans at most {} steps, got {n}",
+                        cubli_control::encoder::MAX_WINDOW
+                    ),
+                ));
+            }
             SpeedFrom::EdgeTiming(t) => positive("sensors.encoders.speed", t)?,
             _ => {}
         }
