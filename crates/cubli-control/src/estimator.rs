@@ -64,9 +64,8 @@ impl<T: Real> Estimator<T> {
         let now = self.q;
         let rate = gyro + self.bias;
         let mut w = rate;
-        if let Some(f) = f
-            && let Some(up) = f.try_normalize(T::of(1e-9))
-        {
+        // (Nested rather than a let chain: the Cortex-M build's compiler predates them.)
+        if let Some(up) = f.and_then(|f| f.try_normalize(T::of(1e-9))) {
             let estimated = self.q.inverse_transform_vector(&Vector3::z());
             let e = up.cross(&estimated);
             w += e * self.kp;
