@@ -91,10 +91,16 @@ impl<T: Real> AxisState<T> {
     }
 }
 
-/// `x` (rad) wrapped into [-pi, pi).
+/// `x` (rad) wrapped into [-pi, pi). In a [compensated](Real::COMPENSATED) scalar an angle
+/// already there is returned as it is: passing 0.05 rad through x + pi - pi in f32 rounds it
+/// to a multiple of 2.4e-7 rad, which the derivative (divided by a 1 ms step) turns into
+/// 2.4e-4 rad/s of noise.
 #[inline]
 pub fn wrap_angle<T: Real>(x: T) -> T {
     let (pi, tau) = (T::pi(), T::two_pi());
+    if T::COMPENSATED && x >= -pi && x < pi {
+        return x;
+    }
     let r = (x + pi) % tau;
     // rem_euclid: the remainder taken towards minus infinity.
     let r = if r < T::zero() { r + tau.abs() } else { r };

@@ -11,9 +11,9 @@ use nalgebra::RealField;
 pub trait Real: RealField + Copy {
     /// Positive infinity: the outer corners of a shoulder set.
     const INFINITY: Self;
-    /// Whether long running computations guard against their rounding: a PID's integral
-    /// carries its rounding error forward (Kahan), the estimator's quaternion is renormalised
-    /// every update. In f32, where an increment of 1e-7 on a sum of 0.1 loses a few tenths of
+    /// Whether computations guard against their rounding: a PID's integral carries its
+    /// rounding error forward (Kahan), the estimator's quaternion is renormalised every
+    /// update, an angle already within [-pi, pi) is not wrapped through pi. In f32, where an increment of 1e-7 on a sum of 0.1 loses a few tenths of
     /// a percent in ten minutes and the quaternion's norm drifts 0.7 %; not in f64, whose
     /// results stay those of the plain code.
     const COMPENSATED: bool;
