@@ -202,6 +202,44 @@ fn crate_updates_in<T: cubli_control::Real>(c: &mut Criterion, name: &str) {
     c.bench_function(&format!("control crate: lqr update, {name}"), |b| {
         b.iter(|| black_box(lqr.update(black_box(&measured()), &zero)))
     });
+    let mut estimator = cubli_control::estimator::Estimator::new(
+        t(2.0),
+        t(0.1),
+        nalgebra::UnitQuaternion::identity(),
+    );
+    let up = Vector3::new(t(0.1), t(-0.2), t(9.8));
+    c.bench_function(&format!("control crate: estimator update, {name}"), |b| {
+        b.iter(|| {
+            let m = measured();
+            black_box(estimator.update(black_box(&m.omega), Some(&up), m.dt))
+        })
+    });
+    let mut window = cubli_control::encoder::WindowSpeed::new(5, t(0.003), t(1e-3)).unwrap();
+    let mut ticks = 0i64;
+    c.bench_function(
+        &format!("control crate: encoder window speed, {name}"),
+        |b| {
+            b.iter(|| {
+                ticks += 3;
+                black_box(window.update(black_box([ticks, -ticks, 2 * ticks])))
+            })
+        },
+    );
+    let mut edge = cubli_control::edge::EdgeBalance::new(
+        cubli_control::edge::Law::<T, Inference<T>>::Pid(base),
+    );
+    c.bench_function(&format!("control crate: edge pid update, {name}"), |b| {
+        b.iter(|| {
+            let m = measured();
+            let e = cubli_control::edge::EdgeMeasured {
+                theta: m.angles.x,
+                rate: m.omega.x,
+                wheel_speed: m.wheel_speed.x,
+                dt: m.dt,
+            };
+            black_box(edge.update(black_box(&e)))
+        })
+    });
     c.bench_function(&format!("control crate: allocation, {name}"), |b| {
         b.iter(|| {
             let m = measured();
