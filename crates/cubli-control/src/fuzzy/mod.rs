@@ -103,6 +103,19 @@ pub struct Term<T> {
 }
 
 impl<T: Real> Term<T> {
+    /// A placeholder for the unused slots of a variable (never read: a variable reads only
+    /// its first n terms).
+    fn unused() -> Self {
+        let zero = T::zero();
+        Term {
+            a: zero,
+            b: zero,
+            c: zero,
+            d: zero,
+            centre: zero,
+        }
+    }
+
     /// Term `k` of a variable on [min, max] with this shape; refused unless its corners are
     /// numbers in increasing order.
     pub fn new(shape: Shape<T>, min: T, max: T, k: usize) -> Result<Self, FuzzyError> {
@@ -200,15 +213,7 @@ impl<T: Real> Variable<T> {
     pub fn new(min: T, max: T, terms: &[Term<T>]) -> Result<Self, FuzzyError> {
         check_universe(min, max)?;
         check_count(terms.len())?;
-        let zero = T::zero();
-        let blank = Term {
-            a: zero,
-            b: zero,
-            c: zero,
-            d: zero,
-            centre: zero,
-        };
-        let mut all = [blank; MAX_TERMS];
+        let mut all = [Term::unused(); MAX_TERMS];
         all[..terms.len()].copy_from_slice(terms);
         Ok(Self {
             min,
@@ -222,14 +227,7 @@ impl<T: Real> Variable<T> {
     pub fn from_shapes(min: T, max: T, shapes: &[Shape<T>]) -> Result<Self, FuzzyError> {
         check_universe(min, max)?;
         check_count(shapes.len())?;
-        let zero = T::zero();
-        let mut terms = [Term {
-            a: zero,
-            b: zero,
-            c: zero,
-            d: zero,
-            centre: zero,
-        }; MAX_TERMS];
+        let mut terms = [Term::unused(); MAX_TERMS];
         for (k, s) in shapes.iter().enumerate() {
             terms[k] = Term::new(*s, min, max, k)?;
         }
@@ -238,14 +236,7 @@ impl<T: Real> Variable<T> {
 
     /// The variable in another scalar type, every number rounded to it.
     pub fn cast<U: Real>(&self) -> Variable<U> {
-        let zero = U::zero();
-        let mut terms = [Term {
-            a: zero,
-            b: zero,
-            c: zero,
-            d: zero,
-            centre: zero,
-        }; MAX_TERMS];
+        let mut terms = [Term::unused(); MAX_TERMS];
         for (t, s) in terms.iter_mut().zip(self.terms()) {
             *t = s.cast();
         }
