@@ -93,21 +93,18 @@ mod tests {
         assert_ne!(Stream::new(7, 1).next_u64(), Stream::new(8, 1).next_u64());
         let mut s = Stream::new(1, 0);
         let n = 20_000;
-        let (mut sum, mut sq) = (0.0, 0.0);
-        for _ in 0..n {
-            let z = s.normal();
-            sum += z;
-            sq += z * z;
+        // Mean and variance of n draws.
+        let mut moments = |draw: fn(&mut Stream) -> f64| {
+            let (mut sum, mut sq) = (0.0, 0.0);
+            for _ in 0..n {
+                let z = draw(&mut s);
+                sum += z;
+                sq += z * z;
+            }
+            (sum / n as f64, sq / n as f64)
+        };
+        for (mean, var) in [moments(Stream::normal), moments(Stream::fast_normal)] {
+            assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05);
         }
-        let mean = sum / n as f64;
-        assert!(mean.abs() < 0.03 && (sq / n as f64 - 1.0).abs() < 0.05);
-        let (mut sum, mut sq) = (0.0, 0.0);
-        for _ in 0..n {
-            let z = s.fast_normal();
-            sum += z;
-            sq += z * z;
-        }
-        let mean = sum / n as f64;
-        assert!(mean.abs() < 0.03 && (sq / n as f64 - 1.0).abs() < 0.05);
     }
 }

@@ -38,7 +38,7 @@ pub struct Drive<T> {
 impl<T: Real> Drive<T> {
     /// The drive train in another scalar type, every number rounded to it.
     pub fn cast<U: Real>(&self) -> Drive<U> {
-        let c = |x: T| U::of(x.to_f64());
+        let c = T::cast::<U>;
         Drive {
             a: self.a.map(c),
             rm: c(self.rm),

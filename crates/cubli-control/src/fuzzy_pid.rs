@@ -28,7 +28,7 @@ pub struct FuzzyPidGains<T> {
 impl<T: Real> FuzzyPidGains<T> {
     /// The gains in another scalar type, each rounded to it.
     pub fn cast<U: Real>(&self) -> FuzzyPidGains<U> {
-        let c = |v: [T; 3]| v.map(|x| U::of(x.to_f64()));
+        let c = |v: [T; 3]| v.map(T::cast::<U>);
         FuzzyPidGains {
             base: self.base.cast(),
             ke: c(self.ke),

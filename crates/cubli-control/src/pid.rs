@@ -26,7 +26,7 @@ pub struct PidGains<T> {
 impl<T: Real> PidGains<T> {
     /// The gains in another scalar type, each rounded to it.
     pub fn cast<U: Real>(&self) -> PidGains<U> {
-        let c = |x: T| U::of(x.to_f64());
+        let c = T::cast::<U>;
         PidGains {
             kp: self.kp.map(c),
             ki: self.ki.map(c),

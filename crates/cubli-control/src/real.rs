@@ -21,6 +21,10 @@ pub trait Real: RealField + Copy {
     fn of(x: f64) -> Self;
     /// This value as `f64` (exact).
     fn to_f64(self) -> f64;
+    /// This value in another scalar type, rounded to it (through f64, exact for both).
+    fn cast<U: Real>(self) -> U {
+        U::of(self.to_f64())
+    }
     /// Whether this is NaN.
     fn is_nan(self) -> bool;
     /// The IEEE total order, as `f64::total_cmp`: sorts breakpoints without a panic on NaN.

@@ -135,7 +135,7 @@ impl<T: Real> Term<T> {
 
     /// The term in another scalar type, each corner rounded to it.
     pub fn cast<U: Real>(&self) -> Term<U> {
-        let c = |x: T| U::of(x.to_f64());
+        let c = T::cast::<U>;
         Term {
             a: c(self.a),
             b: c(self.b),
@@ -241,8 +241,8 @@ impl<T: Real> Variable<T> {
             *t = s.cast();
         }
         Variable {
-            min: U::of(self.min.to_f64()),
-            max: U::of(self.max.to_f64()),
+            min: self.min.cast(),
+            max: self.max.cast(),
             terms,
             n: self.n,
         }
