@@ -56,6 +56,10 @@ pub enum Error {
         /// The CSV kept with the rows up to the last finite state.
         kept: Option<PathBuf>,
     },
+    /// The controller outside the simulator failed (did not start, stopped answering,
+    /// refused the configuration).
+    #[error("{0}")]
+    Link(String),
     /// The work asked for is estimated to be too large, and was not allowed.
     #[error("{0}")]
     TooLarge(String),
@@ -87,7 +91,10 @@ impl Error {
             | Error::Output(_)
             | Error::TooLarge(_)
             | Error::CreateOutput { .. } => 2,
-            Error::WriteOutput { .. } | Error::Recording(_) | Error::NonFinite { .. } => 1,
+            Error::WriteOutput { .. }
+            | Error::Recording(_)
+            | Error::NonFinite { .. }
+            | Error::Link(_) => 1,
         }
     }
 }

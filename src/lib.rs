@@ -14,6 +14,7 @@ pub mod error;
 pub mod experiment;
 pub mod format;
 pub mod input;
+pub mod link;
 pub mod model;
 pub mod numerics;
 pub mod plant;

@@ -215,6 +215,54 @@ pub enum DefuzzArg {
     WeightedAverage,
 }
 
+/// A controller outside the simulator, in the loop.
+#[derive(clap::Args, Default)]
+pub struct RemoteArgs {
+    /// Processor in the loop: run this firmware ELF on an emulated STM32F405 (QEMU's
+    /// netduinoplus2) as the controller, in lockstep.
+    #[arg(long, value_name = "FIRMWARE.elf", group = "remote")]
+    pub pil: Option<PathBuf>,
+    /// Hardware in the loop: the firmware on a board at this serial device (default 115200
+    /// baud).
+    #[arg(long, value_name = "DEVICE[,BAUD]", group = "remote")]
+    pub pil_serial: Option<String>,
+    /// Software in the loop: start this command (through the shell) and speak the step
+    /// protocol over its standard input and output.
+    #[arg(long, value_name = "COMMAND", group = "remote")]
+    pub controller_process: Option<String>,
+}
+
+impl RemoteArgs {
+    /// The controller asked for: a missing ELF or device is bad input (exit 2), a missing
+    /// emulator a failure (exit 1).
+    pub fn remote(&self) -> Result<Option<cubli::link::Remote>, Error> {
+        use cubli::link::Remote;
+        if let Some(elf) = &self.pil {
+            if !elf.is_file() {
+                return Err(Error::Usage(format!(
+                    "--pil: {} is not a file (build the firmware: see README, Processor in the loop)",
+                    elf.display()
+                )));
+            }
+            cubli::link::check_emulator().map_err(Error::Link)?;
+            return Ok(Some(Remote::Emulated(elf.clone())));
+        }
+        if let Some(arg) = &self.pil_serial {
+            let remote = Remote::serial(arg).map_err(Error::Usage)?;
+            if let Remote::Serial(dev, _) = &remote
+                && !dev.exists()
+            {
+                return Err(Error::Usage(format!(
+                    "--pil-serial: {} does not exist",
+                    dev.display()
+                )));
+            }
+            return Ok(Some(remote));
+        }
+        Ok(self.controller_process.clone().map(Remote::Process))
+    }
+}
+
 /// Work that would take long or write much.
 #[derive(clap::Args)]
 pub struct LargeArgs {
@@ -303,6 +351,9 @@ pub fn print_text(report: &cubli::experiment::RunReport, csv: Option<&Path>) {
     emit(&format!("goal:           {}\n", report.verdict.reason));
     for d in &report.disturbances {
         emit(&disturbance_line(d));
+    }
+    if let Some(link) = &report.link {
+        emit(&format!("link:           {link}\n"));
     }
     if let Some(path) = csv {
         emit(&format!("trajectory:     {}\n", path.display()));

@@ -7,8 +7,8 @@ use cubli::experiment::{self, RunRequest, budget};
 use cubli::record::file;
 
 use super::common::{
-    ControllerArg, LargeArgs, PlantArg, RerunArgs, admit, emit, load_for, note, print_text,
-    push_arg,
+    ControllerArg, LargeArgs, PlantArg, RemoteArgs, RerunArgs, admit, emit, load_for, note,
+    print_text, push_arg,
 };
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
@@ -47,6 +47,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
+    pub remote: RemoteArgs,
+    #[command(flatten)]
     pub large: LargeArgs,
 }
 
@@ -63,8 +65,10 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         realtime,
         push,
         json,
+        remote,
         large,
     } = args;
+    let remote = remote.remote()?;
     let scene = load_for(scene.as_deref(), duration)?;
     if let Some(p) = push.iter().find(|p| p.start() >= scene.spec().duration) {
         return Err(Error::Usage(format!(
@@ -103,6 +107,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         csv: csv.clone(),
         recording,
         disturbances: push,
+        remote,
     };
     let controller_text = if spec == cubli::control::ControllerSpec::default() {
         "no controller (open loop at 0 V)".to_string()

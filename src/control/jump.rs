@@ -157,7 +157,7 @@ impl<T: Real> Controller for JumpUp<T> {
                 // The edge controller keeps wheel E; the spin-up drives the other two.
                 let edge = match self.edge_controller.update(s, dt) {
                     Command::BodyTorque(u) => Some(u.map(T::of)),
-                    Command::Volts(_) => None,
+                    Command::Volts(_) | Command::Allocated { .. } => None,
                 };
                 let speed = s.wheel_speed.map(T::of);
                 let v = self.supervisor.spin_with_edge(edge.as_ref(), &speed);

@@ -36,6 +36,14 @@ pub enum Command {
     Volts(Vector3<f64>),
     /// Torque on the cube about x_B, y_B, z_B, N m, realised by [`allocation`].
     BodyTorque(Vector3<f64>),
+    /// Wheel voltages (V) the controller allocated itself for the body torque (N m) it
+    /// wanted: a controller outside the simulator.
+    Allocated {
+        /// V
+        volts: Vector3<f64>,
+        /// N m
+        torque: Vector3<f64>,
+    },
 }
 
 /// What a feedback controller reports about its last update, for logs and plots: errors
@@ -59,6 +67,11 @@ pub trait Controller {
     }
     /// The stage a supervisory controller is in, for logs.
     fn phase(&self) -> Option<Phase> {
+        None
+    }
+    /// Why the controller can no longer give commands (a controller outside the simulator
+    /// that stopped answering); the run ends there.
+    fn fault(&self) -> Option<String> {
         None
     }
 }

@@ -58,14 +58,15 @@ impl PidSettings {
 }
 
 /// What the control crate's controllers read of `measured` with the control period `dt` (s),
-/// in `T`: the attitude angles, body rates and wheel speeds.
+/// in `T`: the attitude angles (computed in `T` from the attitude rounded to it, as a board
+/// computes them from its estimate), body rates and wheel speeds.
 pub(crate) fn reading<T: Real>(measured: &CubeState, dt: f64) -> Measured<T> {
-    Measured {
-        angles: measured.angles().map(T::of),
-        omega: measured.omega.map(T::of),
-        wheel_speed: measured.wheel_speed.map(T::of),
-        dt: T::of(dt),
-    }
+    Measured::from_attitude(
+        &measured.q.cast::<T>(),
+        measured.omega.map(T::of),
+        measured.wheel_speed.map(T::of),
+        T::of(dt),
+    )
 }
 
 /// The reference at time `t` (s), in `T`.

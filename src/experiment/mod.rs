@@ -27,9 +27,25 @@ pub fn simulate_to_the_end(rig: &mut Rig) -> (Trajectory, Outcome) {
     (trajectory, outcome)
 }
 
-/// Runs the rig keeping every record in memory. A state that turns non-finite is an error.
+/// The error of a run whose controller outside the simulator failed: why, and when.
+pub(crate) fn lost(rig: &Rig, ending: Ending) -> Option<Error> {
+    let Ending::Lost { t, step } = ending else {
+        return None;
+    };
+    let why = rig.controller.fault().unwrap_or_default();
+    Some(Error::Link(format!(
+        "{why}; the run stopped at t = {} s (step {step})",
+        crate::format::num(t)
+    )))
+}
+
+/// Runs the rig keeping every record in memory. A state that turns non-finite, or a
+/// controller outside the simulator that fails, is an error.
 pub fn simulate(rig: &mut Rig) -> Result<(Trajectory, Outcome), Error> {
     let (trajectory, outcome) = simulate_to_the_end(rig);
+    if let Some(e) = lost(rig, outcome.ending) {
+        return Err(e);
+    }
     match outcome.ending {
         Ending::NonFinite { t, step, culprit } => Err(Error::NonFinite {
             t,

@@ -4,6 +4,7 @@
 
 use crate::control::ControllerSpec;
 use crate::error::Error;
+use crate::link::{self, HostSensing, Remote, Session};
 use crate::model::Stop;
 use crate::model::motor::Motors;
 use crate::plant::{self, PlantKind};
@@ -27,6 +28,8 @@ pub struct RigRequest {
     pub through_floor: bool,
     /// Disturbances added to the scene's (from the command line).
     pub extra_disturbances: Vec<DisturbanceSpec>,
+    /// A controller outside the simulator instead of the simulator's own.
+    pub remote: Option<Remote>,
 }
 
 /// Builds the rig of `scene` as `request` asks.
@@ -51,8 +54,8 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .controller
         .clone()
         .unwrap_or_else(|| spec.controller.clone());
-    let controller = scene.build_controller(&controller_spec)?;
-    let sensor: Box<dyn Sensor> = if let Some(sensing) = &spec.sensors {
+    let mut controller = scene.build_controller(&controller_spec)?;
+    let mut sensor: Box<dyn Sensor> = if let Some(sensing) = &spec.sensors {
         Box::new(Sensing::new(
             sensing,
             &scene.model,
@@ -66,6 +69,13 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
     } else {
         Box::new(SensorChain::new(&spec.sensor, spec.seed, spec.dt))
     };
+    let mut handle = None;
+    if let Some(remote) = &request.remote {
+        let halves = connect(scene, &controller_spec, remote, sensor, controller.name())?;
+        sensor = Box::new(halves.sensor);
+        controller = Box::new(halves.controller);
+        handle = Some(halves.handle);
+    }
     let mut motors = Motors::healthy(&scene.truth.params);
     motors.pwm_levels = spec.actuator.pwm_levels;
     let specs: Vec<DisturbanceSpec> = spec
@@ -95,5 +105,44 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
             stop_when_fallen: !request.through_floor && stops.contains(&Stop::Fallen),
             stop_at_rest: stops.contains(&Stop::AtRest),
         },
+        link: handle,
     })
+}
+
+/// The sensor and controller halves of `remote` running `spec`, configured: the host keeps
+/// the sensors up to the estimator when the peer estimates, else its whole `sensor`.
+fn connect(
+    scene: &Scene,
+    spec: &ControllerSpec,
+    remote: &Remote,
+    sensor: Box<dyn Sensor>,
+    name: &'static str,
+) -> Result<link::Halves, Error> {
+    let s = &scene.spec;
+    let estimate = remote.estimates() && s.sensors.is_some();
+    let config = link::of_scene(scene, spec, estimate)
+        .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
+    let host = match (&s.sensors, estimate) {
+        (Some(sensing), true) => HostSensing::Readings(Box::new(Sensing::new(
+            sensing,
+            &scene.model,
+            s.dt,
+            s.seed,
+            &scene.initial,
+            s.precision,
+        ))),
+        _ => HostSensing::State(sensor),
+    };
+    let mut session = Session::new(remote.open()?, remote.describe());
+    if matches!(remote, Remote::Emulated(_)) {
+        session.count_instructions(link::EMULATED_TICK_INSTRUCTIONS);
+    }
+    session.configure(&config)?;
+    Ok(link::pair(
+        session,
+        host,
+        s.reference,
+        s.control_every.max(1),
+        name,
+    ))
 }

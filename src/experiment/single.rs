@@ -65,6 +65,8 @@ pub struct RunRequest {
     pub recording: Option<RecordingRequest>,
     /// Disturbances added to the scene's (`--push`).
     pub disturbances: Vec<DisturbanceSpec>,
+    /// A controller outside the simulator (`--pil`, `--pil-serial`, `--controller-process`).
+    pub remote: Option<crate::link::Remote>,
 }
 
 /// What a run produced.
@@ -81,9 +83,11 @@ pub struct RunReport {
     pub notices: Vec<String>,
     /// Why the recording could not be finished, if it could not.
     pub recording_failure: Option<String>,
-    /// The run went non-finite: the error to end with, after the summary (of the run up to
-    /// its last finite state) is shown.
+    /// The run went non-finite, or its controller outside the simulator failed: the error to
+    /// end with, after the summary (of the run up to its last recorded state) is shown.
     pub non_finite: Option<Error>,
+    /// What the link to a controller outside the simulator counted.
+    pub link: Option<crate::link::LinkStats>,
 }
 
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
@@ -107,6 +111,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             controller: Some(spec.clone()),
             ghosts: ghost.into_iter().collect(),
             extra_disturbances: request.disturbances.clone(),
+            remote: request.remote.clone(),
             ..RigRequest::default()
         },
     )?;
@@ -148,8 +153,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             culprit,
             kept: request.csv.clone(),
         }),
-        _ => None,
+        _ => super::lost(&rig, outcome.ending),
     };
+    let link = rig.link.as_ref().map(|l| l.stats());
     let last = summary.last.unwrap_or(outcome.final_state);
     let stages: Vec<&str> = summary.phases.iter().map(|p| p.1.name()).collect();
     let verdict = scene.goal(spec.kind()).judge(
@@ -165,6 +171,7 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         notices,
         recording_failure,
         non_finite,
+        link,
     })
 }
 
@@ -270,6 +277,9 @@ pub struct JsonSummary<'a> {
     pub csv: Option<String>,
     /// The Rerun recording written, if any.
     pub recording: Option<String>,
+    /// What the link to a controller outside the simulator counted.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<crate::link::LinkStats>,
 }
 
 impl RunReport {
@@ -320,6 +330,7 @@ impl RunReport {
             disturbances: &self.disturbances,
             csv: csv.map(|p| p.display().to_string()),
             recording: self.recording.as_ref().map(|p| p.display().to_string()),
+            link: self.link,
         };
         serde_json::to_string_pretty(&json).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }

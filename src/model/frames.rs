@@ -2,7 +2,7 @@
 //!
 //! This is the one place where degrees become radians and back.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Radians from degrees: the single conversion point used by scenes and reports.
 pub fn to_rad(deg: f64) -> f64 {
@@ -47,12 +47,7 @@ pub fn quat_from_angles(angles: &Vector3<f64>) -> UnitQuaternion<f64> {
 /// Attitude angles (alpha, beta, gamma) in radians of a body-to-world rotation,
 /// the inverse of [`quat_from_angles`] with beta in [-90, 90] deg.
 pub fn angles_from_quat(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let r: Rotation3<f64> = q.to_rotation_matrix();
-    let m = r.matrix();
-    let beta = (-m[(2, 0)]).clamp(-1.0, 1.0).asin();
-    let alpha = m[(2, 1)].atan2(m[(2, 2)]);
-    let gamma = m[(1, 0)].atan2(m[(0, 0)]);
-    Vector3::new(alpha, beta, gamma)
+    cubli_control::attitude_angles(q)
 }
 
 /// Tilt in radians: the angle between the main diagonal z_B and the vertical.
@@ -66,6 +61,7 @@ pub fn tilt(q: &UnitQuaternion<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Rotation3;
 
     #[test]
     fn tbf_is_ry_rx_product_and_orthonormal() {

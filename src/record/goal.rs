@@ -87,6 +87,7 @@ impl Goal {
         let failure = match ending {
             Ending::Fell { t } => Some(format!("the cube fell at {t:.3} s")),
             Ending::NonFinite { t, .. } => Some(format!("the state became non-finite at {t:.3} s")),
+            Ending::Lost { t, .. } => Some(format!("the controller gave no command at {t:.3} s")),
             _ if final_error_deg.is_nan() || final_error_deg > self.final_error_deg => {
                 Some(format!(
                     "{} deg from the balance at the end, more than {} deg",

@@ -151,7 +151,9 @@ impl fmt::Display for Summary {
             return writeln!(f, "run did not finish");
         };
         let s = match outcome.ending {
-            Ending::NonFinite { .. } => self.last.as_ref().unwrap_or(&outcome.final_state),
+            Ending::NonFinite { .. } | Ending::Lost { .. } => {
+                self.last.as_ref().unwrap_or(&outcome.final_state)
+            }
             _ => &outcome.final_state,
         };
         let a = s.angles().map(frames::to_deg);
@@ -173,6 +175,12 @@ impl fmt::Display for Summary {
                 f,
                 "stopped:        {culprit} became non-finite at t = {t:.6} s (step {step}); \
                  the values below are of the last finite state, t = {:.6} s",
+                s.t
+            )?,
+            Ending::Lost { t, step } => writeln!(
+                f,
+                "stopped:        the controller gave no command at t = {t:.6} s (step {step}); \
+                 the values below are of the last recorded state, t = {:.6} s",
                 s.t
             )?,
         }

@@ -160,21 +160,56 @@ impl Sensing {
     }
 }
 
+/// What the sensors give at one step, before the estimator: the fused IMU reading and the
+/// encoders' wheel angles and speeds (the true ones without encoders).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    /// The fused gyro rate, B, rad/s.
+    pub gyro: Vector3<f64>,
+    /// The fused specific force of a point at rest, B, m/s^2 (none: no vertical measured).
+    pub force: Option<Vector3<f64>>,
+    /// Wheel angles, rad.
+    pub wheel_angle: Vector3<f64>,
+    /// Wheel speeds, rad/s.
+    pub wheel_speed: Vector3<f64>,
+}
+
+impl Sensing {
+    /// The sensors' reading of `truth`, for an estimator elsewhere (a board in the loop).
+    pub fn read(&mut self, truth: &CubeState) -> Reading {
+        let (gyro, force) = self.readings(truth);
+        self.last = Some(*truth);
+        let (wheel_angle, wheel_speed) = match &mut self.encoders {
+            Some(e) => e.read(&truth.wheel_angle),
+            None => (truth.wheel_angle, truth.wheel_speed),
+        };
+        Reading {
+            gyro,
+            force,
+            wheel_angle,
+            wheel_speed,
+        }
+    }
+
+    /// The estimator's settings.
+    pub fn estimator(&self) -> &EstimatorSpec {
+        &self.spec
+    }
+}
+
 impl Sensor for Sensing {
     fn raw(&self) -> Option<Raw> {
         self.raw
     }
 
     fn measure(&mut self, truth: &CubeState) -> CubeState {
-        let (gyro, force) = self.readings(truth);
-        let (q, rate) = self.estimator.update(&gyro, force.as_ref(), self.dt);
-        self.last = Some(*truth);
+        let r = self.read(truth);
+        let (q, rate) = self.estimator.update(&r.gyro, r.force.as_ref(), self.dt);
         let mut m = *truth;
         m.q = q;
         m.omega = rate;
-        if let Some(e) = &mut self.encoders {
-            (m.wheel_angle, m.wheel_speed) = e.read(&truth.wheel_angle);
-        }
+        m.wheel_angle = r.wheel_angle;
+        m.wheel_speed = r.wheel_speed;
         m
     }
 }

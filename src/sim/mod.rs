@@ -104,6 +104,15 @@ pub enum Ending {
         /// What became non-finite.
         culprit: Culprit,
     },
+    /// The controller outside the simulator stopped answering (or refused a frame for good)
+    /// at step `step`, time `t`; the run stops before that step is recorded and the
+    /// controller's [`Controller::fault`] says why.
+    Lost {
+        /// s
+        t: f64,
+        /// The step that got no command.
+        step: u64,
+    },
 }
 
 /// What produced a non-finite value.
@@ -168,6 +177,7 @@ impl Ending {
             Ending::Fell { .. } => "fell",
             Ending::AtRest { .. } => "at_rest",
             Ending::NonFinite { .. } => "non_finite",
+            Ending::Lost { .. } => "lost",
         }
     }
 }
@@ -200,6 +210,8 @@ pub struct Rig {
     pub disturbances: Disturbances,
     /// Step, duration and stop rules.
     pub options: RunOptions,
+    /// The link to a controller outside the simulator, when one is in the loop.
+    pub link: Option<crate::link::LinkHandle>,
 }
 
 impl Rig {
@@ -224,6 +236,7 @@ impl Rig {
             delay: actuator::Delay::new(0),
             disturbances: Disturbances::default(),
             options,
+            link: None,
         }
     }
 }
@@ -261,6 +274,9 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
                 h
             }
         };
+        if rig.controller.fault().is_some() {
+            break Ending::Lost { t: state.t, step };
+        }
         if !(commanded.iter().chain(body_torque.iter().flatten())).all(|x| x.is_finite()) {
             break Ending::NonFinite {
                 t: state.t,
@@ -354,6 +370,7 @@ fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3
     let every = rig.control_every as f64;
     match rig.controller.update(measured, rig.options.dt * every) {
         Command::Volts(v) => (v, None),
+        Command::Allocated { volts, torque } => (volts, Some(torque)),
         Command::BodyTorque(t) => {
             let (w, failed) = (&measured.wheel_speed, rig.failed_wheel);
             let volts = match rig.precision {

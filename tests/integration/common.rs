@@ -2,6 +2,7 @@
 
 use cubli::model::{CubeState, Model, frames};
 use cubli::plant::{self, Plant, PlantConfig, PlantKind};
+use cubli::scene::{self, Scene};
 use nalgebra::Vector3;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -176,4 +177,20 @@ pub fn finish_within(mut child: Child, limit: Duration) -> (i32, String, String)
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// A shipped scene, with `precision: F32` added when `f32`, lasting `duration` s if given.
+pub fn shipped_for(name: &str, f32: bool, duration: Option<f64>) -> Scene {
+    let path = format!("{}/scenes/{name}.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text = if f32 {
+        let at = text
+            .find("\n(\n")
+            .expect("a scene opens with a lone parenthesis")
+            + 3;
+        format!("{}    precision: F32,\n{}", &text[..at], &text[at..])
+    } else {
+        text
+    };
+    scene::parse_with(&text, &path, duration).unwrap()
 }

@@ -10,6 +10,7 @@ mod floor;
 mod hardening;
 mod jump;
 mod physics;
+mod pil;
 mod precision;
 mod recording;
 mod sensing;

@@ -8,24 +8,10 @@ use cubli::experiment::compare;
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::frames;
 use cubli::plant::PlantKind;
-use cubli::scene::{self, Scene};
-use cubli::sim::{self, Ending, Trajectory, horizontal_push};
+use cubli::scene::Scene;
 
-/// A shipped scene, with `precision: F32` added when `f32`, lasting `duration` s if given.
-fn shipped_for(name: &str, f32: bool, duration: Option<f64>) -> Scene {
-    let path = format!("{}/scenes/{name}.ron", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let text = if f32 {
-        let at = text
-            .find("\n(\n")
-            .expect("a scene opens with a lone parenthesis")
-            + 3;
-        format!("{}    precision: F32,\n{}", &text[..at], &text[at..])
-    } else {
-        text
-    };
-    scene::parse_with(&text, &path, duration).unwrap()
-}
+use super::common::shipped_for;
+use cubli::sim::{self, Ending, Trajectory, horizontal_push};
 
 /// A shipped scene as it is, in f64 or f32.
 fn shipped(name: &str, f32: bool) -> Scene {

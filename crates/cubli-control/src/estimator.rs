@@ -15,9 +15,23 @@
 //! once, off line: the simulator's `intercept_weights`). Yaw is not observed (the estimate
 //! keeps the gyro's).
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::Real;
+
+/// The rotation of the scaled axis `v` (rad): nalgebra's `UnitQuaternion::from_scaled_axis`,
+/// operation for operation, with the sine and cosine of [`Real::sin_cos_portable`].
+fn rotation<T: Real>(v: Vector3<T>) -> UnitQuaternion<T> {
+    let half = v / T::of(2.0);
+    let nn = half.norm_squared();
+    let eps = T::default_epsilon();
+    if nn <= eps * eps {
+        return UnitQuaternion::identity();
+    }
+    let n = nn.sqrt();
+    let (sin, cos) = n.sin_cos_portable();
+    UnitQuaternion::new_unchecked(Quaternion::from_parts(cos, half * (sin / n)))
+}
 
 /// The filter: its gains, the attitude estimate and the gyro-bias estimate (9 scalars).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,7 +85,7 @@ impl<T: Real> Estimator<T> {
             w += e * self.kp;
             self.bias += e * self.ki * dt;
         }
-        self.q *= UnitQuaternion::from_scaled_axis(w * dt);
+        self.q *= rotation(w * dt);
         if T::COMPENSATED {
             self.q.renormalize();
         }

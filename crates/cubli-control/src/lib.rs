@@ -74,9 +74,22 @@ pub mod lqr;
 pub mod pid;
 mod real;
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 pub use real::Real;
+
+/// The attitude angles (alpha, beta, gamma), rad, of a body-to-world rotation `q`:
+/// R = Rz(gamma) Ry(beta) Rx(alpha), beta in [-pi/2, pi/2]; what a law reads of an estimator's
+/// quaternion (the simulator's angles are this function in f64).
+pub fn attitude_angles<T: Real>(q: &UnitQuaternion<T>) -> Vector3<T> {
+    let r = q.to_rotation_matrix();
+    let m = r.matrix();
+    let one = T::one();
+    let beta = (-m[(2, 0)]).clamp(-one, one).asin_portable();
+    let alpha = m[(2, 1)].atan2_portable(m[(2, 2)]);
+    let gamma = m[(1, 0)].atan2_portable(m[(0, 0)]);
+    Vector3::new(alpha, beta, gamma)
+}
 
 /// What a controller reads each step: what the estimator and the encoders give on the robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -89,6 +102,24 @@ pub struct Measured<T> {
     pub wheel_speed: Vector3<T>,
     /// The control period, s (positive).
     pub dt: T,
+}
+
+impl<T: Real> Measured<T> {
+    /// What a law reads of the attitude `q`, body rate `omega` (rad/s) and wheel speeds
+    /// (rad/s) with the control period `dt` (s): the angles computed in `T` from `q`.
+    pub fn from_attitude(
+        q: &UnitQuaternion<T>,
+        omega: Vector3<T>,
+        wheel_speed: Vector3<T>,
+        dt: T,
+    ) -> Self {
+        Self {
+            angles: attitude_angles(q),
+            omega,
+            wheel_speed,
+            dt,
+        }
+    }
 }
 
 /// What a feedback controller reports about its last update, for logs and plots.

@@ -3,7 +3,7 @@
 
 use core::cmp::Ordering;
 
-use nalgebra::RealField;
+use nalgebra::{ComplexField, RealField};
 
 /// A real number type the control code is generic over: nalgebra's `RealField` (arithmetic,
 /// `min`/`max`/`clamp`, and `sqrt` and the trigonometry from the standard library with the
@@ -29,6 +29,15 @@ pub trait Real: RealField + Copy {
     fn is_nan(self) -> bool;
     /// The IEEE total order, as `f64::total_cmp`: sorts breakpoints without a panic on NaN.
     fn total_cmp(&self, other: &Self) -> Ordering;
+    /// (sin, cos). In f32 from the libm crate on every target, so that the simulator's f32
+    /// and a board's give the same bits (the platform's sinf, a different algorithm, differs
+    /// from it in the last place now and then); in f64 nalgebra's, so the simulator's f64
+    /// results stay what they were.
+    fn sin_cos_portable(self) -> (Self, Self);
+    /// asin, from the same source as [`Real::sin_cos_portable`].
+    fn asin_portable(self) -> Self;
+    /// atan2(self, x), from the same source as [`Real::sin_cos_portable`].
+    fn atan2_portable(self, x: Self) -> Self;
 }
 
 impl Real for f64 {
@@ -46,6 +55,15 @@ impl Real for f64 {
     fn total_cmp(&self, other: &Self) -> Ordering {
         f64::total_cmp(self, other)
     }
+    fn sin_cos_portable(self) -> (Self, Self) {
+        (ComplexField::sin(self), ComplexField::cos(self))
+    }
+    fn asin_portable(self) -> Self {
+        ComplexField::asin(self)
+    }
+    fn atan2_portable(self, x: Self) -> Self {
+        RealField::atan2(self, x)
+    }
 }
 
 impl Real for f32 {
@@ -62,5 +80,14 @@ impl Real for f32 {
     }
     fn total_cmp(&self, other: &Self) -> Ordering {
         f32::total_cmp(self, other)
+    }
+    fn sin_cos_portable(self) -> (Self, Self) {
+        (libm_math::sinf(self), libm_math::cosf(self))
+    }
+    fn asin_portable(self) -> Self {
+        libm_math::asinf(self)
+    }
+    fn atan2_portable(self, x: Self) -> Self {
+        libm_math::atan2f(self, x)
     }
 }

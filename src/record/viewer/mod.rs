@@ -670,6 +670,12 @@ impl Observer for RerunRecorder {
                 "ERROR",
                 format!("{culprit} became non-finite at t = {t:.6} s (step {step}): run stopped"),
             ),
+            Ending::Lost { t, step } => (
+                "ERROR",
+                format!(
+                    "the controller gave no command at t = {t:.6} s (step {step}): run stopped"
+                ),
+            ),
         };
         self.event(outcome.steps, outcome.final_state.t, level, text);
         if let Some(live) = self.live.take()

@@ -133,6 +133,21 @@ impl<T: Real> Term<T> {
         Ok(Term { a, b, c, d, centre })
     }
 
+    /// The shape this term was made from (a trapezoid with a one-point top reads back as
+    /// the triangle it equals): `Term::new(t.shape(), min, max, k)` rebuilds `t`.
+    pub fn shape(&self) -> Shape<T> {
+        let inf = T::INFINITY;
+        if self.a == -inf {
+            Shape::LeftShoulder(self.c, self.d)
+        } else if self.d == inf {
+            Shape::RightShoulder(self.a, self.b)
+        } else if self.b == self.c {
+            Shape::Triangle(self.a, self.b, self.d)
+        } else {
+            Shape::Trapezoid(self.a, self.b, self.c, self.d)
+        }
+    }
+
     /// The term in another scalar type, each corner rounded to it.
     pub fn cast<U: Real>(&self) -> Term<U> {
         let c = T::cast::<U>;

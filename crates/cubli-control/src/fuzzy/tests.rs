@@ -222,3 +222,23 @@ fn f32_and_f64_inference_agree() {
         assert!(w < 1e-5, "relative differences {worst:?}");
     }
 }
+
+#[test]
+fn every_term_of_the_paper_rebuilds_from_its_shape() {
+    let eng = paper::<f64>();
+    for v in [
+        eng.e(),
+        eng.ec(),
+        eng.output(0),
+        eng.output(1),
+        eng.output(2),
+    ] {
+        let (min, max) = v.universe();
+        for (k, t) in v.terms().iter().enumerate() {
+            assert_eq!(Term::new(t.shape(), min, max, k), Ok(*t));
+        }
+    }
+    let flat_top = Term::new(Shape::Trapezoid(-1.0, 0.5, 0.5, 2.0), -3.0, 3.0, 0).unwrap();
+    assert_eq!(flat_top.shape(), Shape::Triangle(-1.0, 0.5, 2.0));
+    assert_eq!(Term::new(flat_top.shape(), -3.0, 3.0, 0), Ok(flat_top));
+}

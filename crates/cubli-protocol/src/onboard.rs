@@ -1,0 +1,309 @@
+//! The controller's side of the protocol: a configuration frame builds the control crate's
+//! estimator, law and allocation in f32; each step frame runs them and gives the reply. The
+//! firmware's main loop is a [`crate::Decoder`] feeding [`Onboard::handle`]; the simulator
+//! runs the same code in-process to check its link without a board.
+//!
+//! A step computes exactly what the simulator computes with `precision: F32`: the estimator
+//! on the fused reading, the attitude angles from the quaternion, the law, and the
+//! allocation on the measured wheel speeds, each in single precision.
+
+use cubli_control::allocation::{self, Drive};
+use cubli_control::estimator::Estimator;
+use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Shape, Variable};
+use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
+use cubli_control::lqr::Lqr;
+use cubli_control::pid::{Pid, PidGains};
+use cubli_control::{Measured, Telemetry};
+use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
+
+use crate::frame::{FrameError, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode};
+use crate::message::{self, Config, Input, Law, Ready, Refusal, RefusalCode, Reply, Step};
+
+/// A law, built.
+#[allow(clippy::large_enum_variant)]
+enum Running {
+    Pid(Pid<f32>),
+    FuzzyPid(FuzzyPid<f32, Inference<f32>>),
+    Lqr(Lqr<f32>),
+}
+
+impl Running {
+    fn update(&mut self, m: &Measured<f32>, r: &Vector3<f32>) -> (Vector3<f32>, Telemetry<f32>) {
+        match self {
+            Running::Pid(c) => (c.update(m, r), *c.telemetry()),
+            Running::FuzzyPid(c) => (c.update(m, r), *c.telemetry()),
+            Running::Lqr(c) => (c.update(m, r), *c.telemetry()),
+        }
+    }
+}
+
+/// Everything a configuration builds.
+struct Configured {
+    drive: Drive<f32>,
+    failed: Option<usize>,
+    dt: f32,
+    control_dt: f32,
+    estimator: Option<Estimator<f32>>,
+    law: Running,
+}
+
+fn vector(x: [f32; 3]) -> Vector3<f32> {
+    Vector3::new(x[0], x[1], x[2])
+}
+
+fn quaternion(q: [f32; 4]) -> UnitQuaternion<f32> {
+    UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+fn wxyz(q: &UnitQuaternion<f32>) -> [f32; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+fn pid_gains(g: &[f32]) -> PidGains<f32> {
+    let three = |k: usize| [g[k], g[k + 1], g[k + 2]];
+    PidGains {
+        kp: three(0),
+        ki: three(3),
+        kd: three(6),
+        tf: g[9],
+        i_limit: g[10],
+    }
+}
+
+fn variable(v: &message::Variable) -> Result<Variable<f32>, FuzzyError> {
+    let mut shapes = [Shape::Triangle(0.0, 0.0, 0.0); message::MAX_TERMS];
+    let n = usize::from(v.n).min(message::MAX_TERMS);
+    for (s, (tag, c)) in shapes.iter_mut().zip(&v.terms).take(n) {
+        *s = match tag {
+            0 => Shape::Triangle(c[0], c[1], c[2]),
+            1 => Shape::Trapezoid(c[0], c[1], c[2], c[3]),
+            2 => Shape::LeftShoulder(c[0], c[1]),
+            // Any other tag: refused below as a bad corner order would be.
+            3 => Shape::RightShoulder(c[0], c[1]),
+            _ => Shape::Triangle(1.0, 0.0, -1.0),
+        };
+    }
+    Variable::from_shapes(v.min, v.max, &shapes[..n])
+}
+
+fn engine(rules: &message::Rules) -> Result<Engine<f32>, FuzzyError> {
+    let v = &rules.variables;
+    let out = |k: usize| -> Result<(Variable<f32>, RuleTable), FuzzyError> {
+        Ok((variable(&v[2 + k])?, rules.rules[k]))
+    };
+    Engine::new(
+        variable(&v[0])?,
+        variable(&v[1])?,
+        [out(0)?, out(1)?, out(2)?],
+    )
+}
+
+/// Why a configuration cannot run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BadConfig;
+
+impl Configured {
+    fn new(c: &Config) -> Result<Self, BadConfig> {
+        let d = &c.drive;
+        let numbers = [d.rm, d.kt, d.kb, d.v_max, c.dt, c.control_dt];
+        if numbers.iter().any(|x| !(x.is_finite() && *x > 0.0)) || d.i_max.is_nan() {
+            return Err(BadConfig);
+        }
+        let failed = match d.failed_wheel {
+            255 => None,
+            w @ 0..=2 => Some(usize::from(w)),
+            _ => return Err(BadConfig),
+        };
+        let law = match &c.law {
+            Law::Pid(g) => Running::Pid(Pid::new(pid_gains(g))),
+            Law::FuzzyPid {
+                gains,
+                defuzz,
+                samples,
+                rules,
+            } => {
+                let three = |k: usize| [gains[k], gains[k + 1], gains[k + 2]];
+                let g = FuzzyPidGains {
+                    base: pid_gains(&gains[..11]),
+                    ke: three(11),
+                    kec: three(14),
+                    ku_p: three(17),
+                    ku_i: three(20),
+                    ku_d: three(23),
+                };
+                let defuzz = match (defuzz, samples) {
+                    (0, _) => Defuzz::Centroid,
+                    (1, n) if *n >= 2 => Defuzz::Sampled(usize::from(*n)),
+                    (2, _) => Defuzz::WeightedAverage,
+                    _ => return Err(BadConfig),
+                };
+                let engine = engine(rules).map_err(|_| BadConfig)?;
+                Running::FuzzyPid(FuzzyPid::new(g, Inference { engine, defuzz }))
+            }
+            Law::Lqr { k, a } => Running::Lqr(Lqr::new(
+                SMatrix::from_row_slice(k),
+                Matrix3::from_column_slice(a),
+            )),
+        };
+        let estimator = match c.input {
+            Input::Measured => None,
+            Input::Estimated { kp, ki, q0 } => Some(Estimator::new(kp, ki, quaternion(q0))),
+        };
+        Ok(Self {
+            drive: Drive {
+                a: Matrix3::from_column_slice(&d.a),
+                rm: d.rm,
+                kt: d.kt,
+                kb: d.kb,
+                v_max: d.v_max,
+                i_max: d.i_max.is_finite().then_some(d.i_max),
+            },
+            failed,
+            dt: c.dt,
+            control_dt: c.control_dt,
+            estimator,
+            law,
+        })
+    }
+}
+
+/// The controller behind the protocol: unconfigured until a configuration frame comes.
+#[derive(Default)]
+pub struct Onboard {
+    configured: Option<Configured>,
+    last: Option<(u16, Reply)>,
+    ready: Ready,
+    out: OutFrame,
+}
+
+/// Room for the one frame a handled frame answers with.
+struct OutFrame([u8; MAX_FRAME]);
+
+impl Default for OutFrame {
+    fn default() -> Self {
+        Self([0; MAX_FRAME])
+    }
+}
+
+impl Onboard {
+    /// A controller whose replies count `ready.ticks` at `ready.clock_hz`.
+    pub fn new(ready: Ready) -> Self {
+        Self {
+            ready,
+            ..Self::default()
+        }
+    }
+
+    /// Whether a configuration has been taken.
+    pub fn is_configured(&self) -> bool {
+        self.configured.is_some()
+    }
+
+    /// The answer to a received frame (or to a frame the decoder refused): the bytes to
+    /// send. `ticks` runs the step's computation and returns the ticks it took (the firmware
+    /// reads its cycle counter around it; pass `|f| { f(); 0 }` where nothing counts).
+    pub fn handle(
+        &mut self,
+        frame: Result<Received<'_>, FrameError>,
+        ticks: impl FnOnce(&mut dyn FnMut()) -> u32,
+    ) -> &[u8] {
+        let f = match frame {
+            Ok(f) => f,
+            Err(e) => {
+                let code = match e {
+                    FrameError::Crc { .. } => RefusalCode::Crc,
+                    FrameError::Version { .. } => RefusalCode::Version,
+                    FrameError::Length { .. } => RefusalCode::Length,
+                    FrameError::Kind { .. } => RefusalCode::Kind,
+                };
+                return self.refuse(code, e.seq());
+            }
+        };
+        match f.kind {
+            Kind::Config => {
+                let Ok(config) = Config::decode(f.payload) else {
+                    return self.refuse(RefusalCode::Length, f.seq);
+                };
+                match Configured::new(&config) {
+                    Ok(c) => {
+                        self.configured = Some(c);
+                        self.last = None;
+                        let payload = self.ready.encode();
+                        self.send(Kind::Ready, f.seq, &payload)
+                    }
+                    Err(BadConfig) => self.refuse(RefusalCode::Config, f.seq),
+                }
+            }
+            Kind::Step => {
+                let Ok(step) = Step::decode(f.payload) else {
+                    return self.refuse(RefusalCode::Length, f.seq);
+                };
+                // (A match guard, not a let chain: the Cortex-M build's compiler predates them.)
+                match self.last {
+                    Some((seq, reply)) if seq == f.seq => {
+                        return self.send(Kind::Reply, seq, &reply.encode());
+                    }
+                    _ => {}
+                }
+                let Some(c) = self.configured.as_mut() else {
+                    return self.refuse(RefusalCode::NotConfigured, f.seq);
+                };
+                let held = self.last.map(|(_, r)| r).unwrap_or_default();
+                let mut reply = held;
+                let n = ticks(&mut || reply = c.step(&step, &held));
+                reply.ticks = n;
+                self.last = Some((f.seq, reply));
+                self.send(Kind::Reply, f.seq, &reply.encode())
+            }
+            Kind::Ready | Kind::Reply | Kind::Refused => self.refuse(RefusalCode::Kind, f.seq),
+        }
+    }
+
+    fn refuse(&mut self, code: RefusalCode, seq: u16) -> &[u8] {
+        let payload = Refusal {
+            code,
+            version: VERSION,
+            seq,
+        }
+        .encode();
+        self.send(Kind::Refused, seq, &payload)
+    }
+
+    fn send(&mut self, kind: Kind, seq: u16, payload: &[u8]) -> &[u8] {
+        debug_assert!(payload.len() <= MAX_PAYLOAD);
+        let n = encode(kind, seq, payload, &mut self.out.0).unwrap_or(0);
+        &self.out.0[..n]
+    }
+}
+
+impl Configured {
+    /// One step: the estimator (if any) every step, the law and the allocation when the step
+    /// asks for them (else the `held` command stays).
+    fn step(&mut self, s: &Step, held: &Reply) -> Reply {
+        let (q, rate) = match &mut self.estimator {
+            Some(e) => {
+                let force = s.force.map(vector);
+                e.update(&vector(s.omega), force.as_ref(), self.dt)
+            }
+            None => (quaternion(s.q), vector(s.omega)),
+        };
+        let mut reply = *held;
+        reply.q = wxyz(&q);
+        reply.rate = rate.into();
+        if s.control {
+            let wheel = vector(s.wheel_speed);
+            let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
+            let (torque, t) = self.law.update(&m, &vector(s.reference));
+            let volts =
+                allocation::volts_for_body_torque(&self.drive, &torque, &wheel, self.failed);
+            reply.volts = volts.into();
+            reply.torque = torque.into();
+            reply.error = t.error.into();
+            reply.error_rate = t.error_rate.into();
+            for (k, g) in t.gains.iter().enumerate() {
+                reply.gains[3 * k..3 * k + 3].copy_from_slice(g);
+            }
+        }
+        reply
+    }
+}

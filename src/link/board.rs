@@ -1,0 +1,212 @@
+//! The controller outside the simulator as the loop's sensor and controller: the sensor half
+//! sends each step's readings and keeps the reply; the controller half gives the reply's
+//! command. Both hold the one session.
+
+use std::sync::{Arc, Mutex};
+
+use cubli_control::Real;
+use cubli_protocol::message::{Reply, Step};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use super::session::{LinkError, LinkStats, Session};
+use crate::control::{Command, Controller, Reference, Telemetry};
+use crate::model::CubeState;
+use crate::sensing::{Raw, Sensing, Sensor};
+
+/// The session and what its last exchange gave.
+struct Shared {
+    session: Session,
+    reply: Reply,
+    failure: Option<String>,
+}
+
+/// A handle on the link that outlives the run, to read its counters afterwards.
+#[derive(Clone)]
+pub struct LinkHandle(Arc<Mutex<Shared>>);
+
+impl LinkHandle {
+    /// What the link counted.
+    pub fn stats(&self) -> LinkStats {
+        self.0.lock().map(|s| s.session.stats()).unwrap_or_default()
+    }
+
+    /// Why the link failed, if it did.
+    pub fn failure(&self) -> Option<String> {
+        self.0.lock().ok().and_then(|s| s.failure.clone())
+    }
+}
+
+/// What the host measures before the peer: the scene's sensing up to the estimator (the
+/// peer estimates), or a state sensor (the peer reads the measured state).
+pub enum HostSensing {
+    /// IMUs and encoders; the peer runs the estimator.
+    Readings(Box<Sensing>),
+    /// The measured state (ideal, noisy, or estimated here).
+    State(Box<dyn Sensor>),
+}
+
+/// The sensor half: sends each step's readings, returns what the peer's law reads.
+pub struct RemoteSensor {
+    host: HostSensing,
+    shared: Arc<Mutex<Shared>>,
+    reference: Reference,
+    control_every: u64,
+    step: u64,
+}
+
+/// The controller half: the command of the last reply.
+pub struct RemoteController {
+    shared: Arc<Mutex<Shared>>,
+    name: &'static str,
+}
+
+/// The two halves of a peer in the loop, and the handle that reads its counters.
+pub struct Halves {
+    /// What the loop reads through.
+    pub sensor: RemoteSensor,
+    /// What gives the loop its commands.
+    pub controller: RemoteController,
+    /// The counters.
+    pub handle: LinkHandle,
+}
+
+/// The halves for `session`: `control_every` as the rig's, `reference` the scene's, `name`
+/// the controller's in reports.
+pub fn pair(
+    session: Session,
+    host: HostSensing,
+    reference: Reference,
+    control_every: u64,
+    name: &'static str,
+) -> Halves {
+    let shared = Arc::new(Mutex::new(Shared {
+        session,
+        reply: Reply::default(),
+        failure: None,
+    }));
+    Halves {
+        sensor: RemoteSensor {
+            host,
+            shared: shared.clone(),
+            reference,
+            control_every: control_every.max(1),
+            step: 0,
+        },
+        controller: RemoteController {
+            shared: shared.clone(),
+            name,
+        },
+        handle: LinkHandle(shared),
+    }
+}
+
+fn f32s(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn widen(v: [f32; 3]) -> Vector3<f64> {
+    Vector3::new(v[0].to_f64(), v[1].to_f64(), v[2].to_f64())
+}
+
+impl Sensor for RemoteSensor {
+    fn raw(&self) -> Option<Raw> {
+        match &self.host {
+            HostSensing::Readings(s) => s.raw(),
+            HostSensing::State(s) => s.raw(),
+        }
+    }
+
+    fn measure(&mut self, truth: &CubeState) -> CubeState {
+        let control = self.step.is_multiple_of(self.control_every);
+        self.step += 1;
+        let reference = crate::control::pid::target::<f32>(&self.reference, truth.t);
+        let (step, mut measured, estimated) = match &mut self.host {
+            HostSensing::Readings(s) => {
+                let r = s.read(truth);
+                let mut m = *truth;
+                m.wheel_angle = r.wheel_angle;
+                m.wheel_speed = r.wheel_speed;
+                let step = Step {
+                    control,
+                    reference: reference.into(),
+                    q: [0.0; 4],
+                    omega: f32s(&r.gyro),
+                    force: r.force.as_ref().map(f32s),
+                    wheel_speed: f32s(&r.wheel_speed),
+                };
+                (step, m, true)
+            }
+            HostSensing::State(s) => {
+                let m = s.measure(truth);
+                let q = m.q.cast::<f32>();
+                let step = Step {
+                    control,
+                    reference: reference.into(),
+                    q: [q.w, q.i, q.j, q.k],
+                    omega: f32s(&m.omega),
+                    force: None,
+                    wheel_speed: f32s(&m.wheel_speed),
+                };
+                (step, m, false)
+            }
+        };
+        let Ok(mut shared) = self.shared.lock() else {
+            return measured;
+        };
+        if shared.failure.is_some() {
+            return measured;
+        }
+        match shared.session.step(&step, self.step - 1) {
+            Ok(reply) => {
+                shared.reply = reply;
+                if estimated {
+                    let [w, i, j, k] = reply.q.map(f32::to_f64);
+                    measured.q = UnitQuaternion::new_unchecked(Quaternion::new(w, i, j, k));
+                    measured.omega = widen(reply.rate);
+                }
+            }
+            Err(e) => shared.failure = Some(e.to_string()),
+        }
+        measured
+    }
+}
+
+impl Controller for RemoteController {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn update(&mut self, _measured: &CubeState, _dt: f64) -> Command {
+        match self.shared.lock() {
+            Ok(s) if s.failure.is_none() => Command::Allocated {
+                volts: widen(s.reply.volts),
+                torque: widen(s.reply.torque),
+            },
+            _ => Command::Volts(Vector3::zeros()),
+        }
+    }
+
+    fn telemetry(&self) -> Option<Telemetry> {
+        let s = self.shared.lock().ok()?;
+        let r = &s.reply;
+        let mut gains = [[0.0; 3]; 3];
+        for (k, g) in gains.iter_mut().enumerate() {
+            *g = [0, 1, 2].map(|i| r.gains[3 * k + i].to_f64());
+        }
+        Some(Telemetry {
+            error: widen(r.error),
+            error_rate: widen(r.error_rate),
+            gains,
+        })
+    }
+
+    fn fault(&self) -> Option<String> {
+        self.shared.lock().ok().and_then(|s| s.failure.clone())
+    }
+}
+
+impl From<LinkError> for crate::error::Error {
+    fn from(e: LinkError) -> Self {
+        crate::error::Error::Link(e.to_string())
+    }
+}

@@ -1,0 +1,146 @@
+//! A scene's controller as a configuration frame: the same numbers, rounded to f32 the same
+//! way, that the simulator's `precision: F32` runs with, so a board computes what it computes.
+
+use cubli_control::Real;
+use cubli_control::fuzzy::{Engine, Shape, Variable};
+use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules};
+
+use crate::control::{ControllerSpec, Defuzz, Lqr, allocation};
+use crate::model::Balance;
+use crate::scene::Scene;
+
+/// The configuration of `spec` on `scene`, the board estimating the attitude when
+/// `estimate` (the scene has sensors). `Err` names what the protocol cannot carry.
+pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<Config, String> {
+    if !matches!(scene.balance(), Balance::Corner) {
+        return Err("a controller outside the simulator balances on the corner only (this scene balances on an edge)".into());
+    }
+    let s = &scene.spec;
+    let dt = s.dt * s.control_every.max(1) as f64;
+    let law = match spec {
+        ControllerSpec::Pid(p) => Law::Pid(pid(&p.gains().cast())),
+        ControllerSpec::FuzzyPid(f) => {
+            let g = f.gains().cast::<f32>();
+            let mut gains = [0.0f32; 26];
+            gains[..11].copy_from_slice(&pid(&g.base));
+            for (k, x) in [g.ke, g.kec, g.ku_p, g.ku_i, g.ku_d].iter().enumerate() {
+                gains[11 + 3 * k..14 + 3 * k].copy_from_slice(x);
+            }
+            let (defuzz, samples) = match f.defuzz {
+                Defuzz::Centroid => (0, 0),
+                Defuzz::Sampled(n) => (
+                    1,
+                    u16::try_from(n).map_err(|_| "a sampled centroid of more than 65535 points")?,
+                ),
+                Defuzz::WeightedAverage => (2, 0),
+                Defuzz::Table(_) => {
+                    return Err(
+                        "defuzz: Table is computed by the simulator; use Centroid on a board"
+                            .into(),
+                    );
+                }
+            };
+            Law::FuzzyPid {
+                gains,
+                defuzz,
+                samples,
+                rules: rules(&scene.engine(&f.rules).engine().cast::<f32>()),
+            }
+        }
+        ControllerSpec::Lqr(l) => {
+            let lqr =
+                Lqr::<f64>::new(l, &scene.model, s.reference, dt).map_err(|e| e.to_string())?;
+            let k = lqr.gain().map(f32::of);
+            let mut rows = [0.0f32; 24];
+            for (i, x) in rows.iter_mut().enumerate() {
+                *x = k[(i / 8, i % 8)];
+            }
+            Law::Lqr {
+                k: rows,
+                a: columns(&scene.model.a.map(f32::of)),
+            }
+        }
+        other => {
+            return Err(format!(
+                "the {} controller runs only in the simulator; outside it: pid, fuzzy-pid or lqr",
+                other.kind().name()
+            ));
+        }
+    };
+    let d = allocation::drive(&scene.model).cast::<f32>();
+    let input = match (&s.sensors, estimate) {
+        (Some(sensing), true) => {
+            let (kp, ki) = sensing.estimator.gains();
+            let q = scene.initial.q.cast::<f32>();
+            Input::Estimated {
+                kp: kp as f32,
+                ki: ki as f32,
+                q0: [q.w, q.i, q.j, q.k],
+            }
+        }
+        _ => Input::Measured,
+    };
+    Ok(Config {
+        drive: Drive {
+            a: columns(&d.a),
+            rm: d.rm,
+            kt: d.kt,
+            kb: d.kb,
+            v_max: d.v_max,
+            i_max: d.i_max.unwrap_or(f32::INFINITY),
+            failed_wheel: s.failed_wheel.map(|w| w.index() as u8).unwrap_or(255),
+        },
+        dt: s.dt as f32,
+        control_dt: f32::of(dt),
+        input,
+        law,
+    })
+}
+
+fn pid(g: &cubli_control::pid::PidGains<f32>) -> [f32; 11] {
+    let mut out = [0.0; 11];
+    out[..3].copy_from_slice(&g.kp);
+    out[3..6].copy_from_slice(&g.ki);
+    out[6..9].copy_from_slice(&g.kd);
+    out[9] = g.tf;
+    out[10] = g.i_limit;
+    out
+}
+
+fn columns(a: &nalgebra::Matrix3<f32>) -> [f32; 9] {
+    let mut out = [0.0; 9];
+    out.copy_from_slice(a.as_slice());
+    out
+}
+
+fn variable(v: &Variable<f32>) -> message::Variable {
+    let (min, max) = v.universe();
+    let mut out = message::Variable {
+        min,
+        max,
+        n: v.terms().len() as u8,
+        terms: [(0, [0.0; 4]); message::MAX_TERMS],
+    };
+    for (o, t) in out.terms.iter_mut().zip(v.terms()) {
+        *o = match t.shape() {
+            Shape::Triangle(a, b, c) => (0, [a, b, c, 0.0]),
+            Shape::Trapezoid(a, b, c, d) => (1, [a, b, c, d]),
+            Shape::LeftShoulder(c, d) => (2, [c, d, 0.0, 0.0]),
+            Shape::RightShoulder(a, b) => (3, [a, b, 0.0, 0.0]),
+        };
+    }
+    out
+}
+
+fn rules(e: &Engine<f32>) -> Rules {
+    Rules {
+        variables: [
+            variable(e.e()),
+            variable(e.ec()),
+            variable(e.output(0)),
+            variable(e.output(1)),
+            variable(e.output(2)),
+        ],
+        rules: [*e.rules(0), *e.rules(1), *e.rules(2)],
+    }
+}

@@ -1,0 +1,218 @@
+//! Controllers outside the simulator, in the loop through the step protocol
+//! (crates/cubli-protocol): the firmware on an emulated STM32F405 (processor in the loop), on
+//! a real board over a serial port (hardware in the loop), or any program over its standard
+//! input and output (software in the loop). In lockstep: each physics step the simulator's
+//! sensors give the readings, the peer gives the command, the plant applies it.
+
+mod board;
+mod config;
+mod session;
+mod transport;
+
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub use board::{Halves, HostSensing, LinkHandle, RemoteController, RemoteSensor, pair};
+pub use config::of_scene;
+pub use session::{CONFIG_TIMEOUT, LinkError, LinkStats, STEP_TIMEOUT, Session};
+pub use transport::Transport;
+
+/// The emulator, as found on the path (or named by `CUBLI_QEMU`).
+pub const QEMU: &str = "qemu-system-arm";
+/// The emulated clock: QEMU runs one instruction per nanosecond with `-icount shift=0`, and
+/// its STM32F405 counts SysTick at the 168 MHz system clock, so a tick is 1e9 / 168e6
+/// instructions.
+pub const EMULATED_TICK_INSTRUCTIONS: f64 = 1e9 / 168e6;
+
+/// Where the controller is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Remote {
+    /// A firmware ELF run on QEMU's netduinoplus2 (an STM32F405).
+    Emulated(PathBuf),
+    /// A board on a serial device at a baud rate.
+    Serial(PathBuf, u32),
+    /// A program started with this shell command line, spoken to over its stdin and stdout.
+    Process(String),
+    /// The firmware's code (`cubli_protocol::Onboard`) on a thread of this process, over a
+    /// socket pair: the link and the protocol checked without a board.
+    InProcess,
+}
+
+impl Remote {
+    /// How messages name the peer.
+    pub fn describe(&self) -> String {
+        match self {
+            Remote::Emulated(elf) => format!("the emulated board running {}", elf.display()),
+            Remote::Serial(dev, baud) => format!("the board on {} at {baud} baud", dev.display()),
+            Remote::Process(cmd) => format!("the controller process '{cmd}'"),
+            Remote::InProcess => "the in-process board".into(),
+        }
+    }
+
+    /// Whether the peer runs the estimator (a firmware does; a process reads the state).
+    pub fn estimates(&self) -> bool {
+        !matches!(self, Remote::Process(_))
+    }
+
+    /// Parses `DEVICE[,BAUD]` (115200 baud by default).
+    pub fn serial(arg: &str) -> Result<Self, String> {
+        let (dev, baud) = match arg.rsplit_once(',') {
+            Some((d, b)) => (
+                d,
+                b.trim()
+                    .parse::<u32>()
+                    .map_err(|_| format!("--pil-serial: '{b}' is not a baud rate"))?,
+            ),
+            None => (arg, 115_200),
+        };
+        Ok(Remote::Serial(PathBuf::from(dev), baud))
+    }
+
+    /// Starts or opens the peer: the pipe to it, not yet configured.
+    pub fn open(&self) -> Result<Transport, LinkError> {
+        let io = |source| LinkError::Io {
+            what: self.describe(),
+            source,
+        };
+        match self {
+            Remote::Emulated(elf) => emulate(elf).map_err(io),
+            Remote::Serial(dev, baud) => transport::serial(dev, *baud).map_err(io),
+            Remote::Process(cmd) => process(cmd).map_err(io),
+            Remote::InProcess => in_process().map_err(io),
+        }
+    }
+}
+
+/// The emulator to run: `CUBLI_QEMU` or [`QEMU`] on the path.
+pub fn qemu_program() -> PathBuf {
+    std::env::var_os("CUBLI_QEMU")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(QEMU))
+}
+
+/// Whether the emulator can be started; else the message that says how to install it.
+pub fn check_emulator() -> Result<(), String> {
+    let program = qemu_program();
+    match Command::new(&program)
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+    {
+        Ok(_) => Ok(()),
+        Err(e) => Err(format!(
+            "cannot start {} ({e}): --pil needs QEMU's Arm system emulator; on Debian or Ubuntu: \
+             apt-get install qemu-system-arm",
+            program.display()
+        )),
+    }
+}
+
+/// Starts QEMU on `elf` with its USART1 connected to a socket of ours.
+fn emulate(elf: &Path) -> std::io::Result<Transport> {
+    let listener = TcpListener::bind("127.0.0.1:0")?;
+    let port = listener.local_addr()?.port();
+    listener.set_nonblocking(true)?;
+    let mut child = Command::new(qemu_program())
+        .args([
+            "-machine",
+            "netduinoplus2",
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+        ])
+        // One instruction per virtual nanosecond: the SysTick counts in the replies are
+        // instruction counts, the same on every run.
+        .args(["-icount", "shift=0"])
+        .arg("-serial")
+        .arg(format!("tcp:127.0.0.1:{port},nodelay=on"))
+        .arg("-kernel")
+        .arg(elf)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()?;
+    let start = Instant::now();
+    let stream = loop {
+        match listener.accept() {
+            Ok((s, _)) => break s,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+            Err(e) => return Err(e),
+        }
+        if let Some(status) = child.try_wait()? {
+            let mut text = String::new();
+            if let Some(mut err) = child.stderr.take() {
+                use std::io::Read;
+                let _ = err.read_to_string(&mut text);
+            }
+            return Err(std::io::Error::other(format!(
+                "the emulator exited ({status}) before connecting: {}",
+                text.trim()
+            )));
+        }
+        if start.elapsed() > CONFIG_TIMEOUT * 5 {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(std::io::ErrorKind::TimedOut.into());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    stream.set_nonblocking(false)?;
+    Transport::tcp(stream, Some(child))
+}
+
+/// Runs the firmware's code on a thread, answering over one end of a socket pair until the
+/// other end closes.
+fn in_process() -> std::io::Result<Transport> {
+    use std::io::{Read, Write};
+    use std::os::fd::AsRawFd;
+    use std::os::unix::net::UnixStream;
+    let (host, mut board) = UnixStream::pair()?;
+    std::thread::spawn(move || {
+        let mut decoder = cubli_protocol::Decoder::new();
+        let mut onboard = cubli_protocol::Onboard::new(Default::default());
+        let mut buf = [0u8; 512];
+        while let Ok(n) = board.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            for &b in &buf[..n] {
+                if let Some(frame) = decoder.push(b) {
+                    let out = onboard.handle(frame, |f| {
+                        f();
+                        0
+                    });
+                    if board.write_all(out).is_err() {
+                        return;
+                    }
+                }
+            }
+        }
+    });
+    let fd = host.as_raw_fd();
+    let writer = host.try_clone()?;
+    Ok(Transport::new(Box::new(host), fd, Box::new(writer), None))
+}
+
+/// Starts `cmd` through the shell, its stdin and stdout the pipe (its stderr stays ours).
+fn process(cmd: &str) -> std::io::Result<Transport> {
+    use std::os::fd::AsRawFd;
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()?;
+    let stdout = child.stdout.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
+    let stdin = child.stdin.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
+    let fd = stdout.as_raw_fd();
+    Ok(Transport::new(
+        Box::new(stdout),
+        fd,
+        Box::new(stdin),
+        Some(child),
+    ))
+}

@@ -1,0 +1,370 @@
+//! The host's side of the step protocol: the configuration handshake, then one step and its
+//! reply at a time, resending what the peer refused or did not answer.
+
+use std::time::{Duration, Instant};
+
+use cubli_protocol::message::{Config, Ready, Reply, Step};
+use cubli_protocol::{Decoder, Kind, MAX_FRAME, Refusal, RefusalCode, VERSION, encode};
+
+use super::transport::Transport;
+
+/// How long the peer has to answer the configuration, in all.
+pub const CONFIG_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long one step may wait for its reply before the peer counts as stopped.
+pub const STEP_TIMEOUT: Duration = Duration::from_secs(2);
+/// How often the configuration is sent again while unanswered (a board still booting drops
+/// what it gets before its serial port is on).
+const CONFIG_RETRY: Duration = Duration::from_millis(200);
+/// How many times a refused or damaged step is sent again before giving up.
+const RETRIES: u32 = 3;
+
+/// What the link counted over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LinkStats {
+    /// Step frames exchanged.
+    pub steps: u64,
+    /// How many times the configuration was sent (more than once: a board still booting).
+    pub config_sent: u64,
+    /// Frames sent again (unanswered configurations, refused or damaged steps).
+    pub resent: u64,
+    /// Frames refused: by the peer (a refusal frame) or by the host (a damaged reply).
+    pub refused: u64,
+    /// The peer's ticks per step: count, sum and largest (steps that ran the law only).
+    pub tick_steps: u64,
+    /// Sum of the ticks.
+    pub ticks: u64,
+    /// Largest ticks of one step.
+    pub ticks_max: u32,
+    /// Wall time spent waiting for replies, s.
+    pub wait_s: f64,
+    /// Instructions per tick where the peer is emulated (QEMU counts instructions exactly).
+    pub instructions_per_tick: Option<f64>,
+}
+
+impl LinkStats {
+    /// The mean ticks per step that ran the law.
+    pub fn mean_ticks(&self) -> Option<f64> {
+        (self.tick_steps > 0).then(|| self.ticks as f64 / self.tick_steps as f64)
+    }
+}
+
+impl std::fmt::Display for LinkStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} steps exchanged, {} resent, {} refused; {:.1} us per exchange",
+            self.steps,
+            self.resent,
+            self.refused,
+            1e6 * self.wait_s / self.steps.max(1) as f64
+        )?;
+        match (self.mean_ticks(), self.instructions_per_tick) {
+            (Some(m), Some(k)) => write!(
+                f,
+                "; {:.0} instructions per control step (largest {:.0})",
+                m * k,
+                f64::from(self.ticks_max) * k
+            ),
+            (Some(m), None) => write!(
+                f,
+                "; {m:.0} cycles per control step (largest {})",
+                self.ticks_max
+            ),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Why the link failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The peer gave no ready frame in time.
+    #[error("{what} did not answer the configuration within {} s", CONFIG_TIMEOUT.as_secs())]
+    NoAnswer {
+        /// The peer, as the message names it.
+        what: String,
+    },
+    /// The peer stopped answering.
+    #[error("{what} stopped answering at step {step} (no reply within {} s)", STEP_TIMEOUT.as_secs())]
+    Stopped {
+        /// The peer.
+        what: String,
+        /// The step that got no answer.
+        step: u64,
+    },
+    /// The peer closed the pipe.
+    #[error("{what} closed the connection at step {step}{}", status.as_ref().map(|s| format!(" ({s})")).unwrap_or_default())]
+    Closed {
+        /// The peer.
+        what: String,
+        /// The step.
+        step: u64,
+        /// How its process ended, if known.
+        status: Option<String>,
+    },
+    /// The peer speaks another protocol version.
+    #[error("{what} speaks protocol version {theirs}; this simulator speaks version {VERSION}")]
+    Version {
+        /// The peer.
+        what: String,
+        /// Its version.
+        theirs: u8,
+    },
+    /// The peer refused a frame for good.
+    #[error("{what} refused {frame}: {why}")]
+    Refused {
+        /// The peer.
+        what: String,
+        /// Which frame.
+        frame: String,
+        /// Its reason.
+        why: &'static str,
+    },
+    /// The pipe failed.
+    #[error("the link to {what} failed: {source}")]
+    Io {
+        /// The peer.
+        what: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+}
+
+fn reason(code: RefusalCode) -> &'static str {
+    match code {
+        RefusalCode::Crc => "bad CRC",
+        RefusalCode::Version => "wrong protocol version",
+        RefusalCode::Length => "a payload of the wrong length",
+        RefusalCode::Kind => "a frame kind it does not take",
+        RefusalCode::NotConfigured => "a step before the configuration",
+        RefusalCode::Config => "a configuration it cannot run",
+        RefusalCode::Other => "an unknown reason",
+    }
+}
+
+/// What one wait for a frame gave.
+enum Heard {
+    Frame(Kind, u16, Vec<u8>),
+    Damaged,
+    Nothing,
+}
+
+/// One peer, configured or not.
+pub struct Session {
+    transport: Transport,
+    what: String,
+    decoder: Decoder,
+    buf: Vec<u8>,
+    at: usize,
+    filled: usize,
+    seq: u16,
+    out: Vec<u8>,
+    stats: LinkStats,
+}
+
+impl Session {
+    /// A session over `transport` with the peer called `what` in messages.
+    pub fn new(transport: Transport, what: impl Into<String>) -> Self {
+        Self {
+            transport,
+            what: what.into(),
+            decoder: Decoder::new(),
+            buf: vec![0; 4096],
+            at: 0,
+            filled: 0,
+            seq: 0,
+            out: vec![0; MAX_FRAME],
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// What the link counted so far.
+    pub fn stats(&self) -> LinkStats {
+        self.stats
+    }
+
+    /// Counts the peer's ticks as `k` instructions each (an emulated peer).
+    pub fn count_instructions(&mut self, k: f64) {
+        self.stats.instructions_per_tick = Some(k);
+    }
+
+    fn io(&self, source: std::io::Error) -> LinkError {
+        LinkError::Io {
+            what: self.what.clone(),
+            source,
+        }
+    }
+
+    fn send(&mut self, kind: Kind, seq: u16, payload: &[u8]) -> Result<(), LinkError> {
+        let n = encode(kind, seq, payload, &mut self.out).expect("payloads fit a frame");
+        let frame = self.out[..n].to_vec();
+        self.transport.send(&frame).map_err(|e| self.io(e))
+    }
+
+    /// Waits until `deadline` for the next frame.
+    fn hear(&mut self, deadline: Instant, step: u64) -> Result<Heard, LinkError> {
+        loop {
+            while self.at < self.filled {
+                let b = self.buf[self.at];
+                self.at += 1;
+                match self.decoder.push(b) {
+                    Some(Ok(f)) => return Ok(Heard::Frame(f.kind, f.seq, f.payload.to_vec())),
+                    Some(Err(_)) => return Ok(Heard::Damaged),
+                    None => {}
+                }
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(Heard::Nothing);
+            }
+            match self.transport.receive(&mut self.buf, left) {
+                Ok(0) => {
+                    let status = self.transport.exited().map(|s| s.to_string());
+                    return Err(LinkError::Closed {
+                        what: self.what.clone(),
+                        step,
+                        status,
+                    });
+                }
+                Ok(n) => {
+                    self.at = 0;
+                    self.filled = n;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => return Ok(Heard::Nothing),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.io(e)),
+            }
+        }
+    }
+
+    fn refusal(&self, payload: &[u8], frame: &str) -> LinkError {
+        match Refusal::decode(payload) {
+            Ok(r) if r.code == RefusalCode::Version => LinkError::Version {
+                what: self.what.clone(),
+                theirs: r.version,
+            },
+            Ok(r) => LinkError::Refused {
+                what: self.what.clone(),
+                frame: frame.into(),
+                why: reason(r.code),
+            },
+            Err(_) => LinkError::Refused {
+                what: self.what.clone(),
+                frame: frame.into(),
+                why: "a refusal it could not state",
+            },
+        }
+    }
+
+    /// Sends the configuration until it is taken (within [`CONFIG_TIMEOUT`]).
+    pub fn configure(&mut self, config: &Config) -> Result<Ready, LinkError> {
+        let mut payload = vec![0u8; cubli_protocol::MAX_PAYLOAD];
+        let payload = config
+            .encode(&mut payload)
+            .expect("a configuration fits a frame")
+            .to_vec();
+        let start = Instant::now();
+        let seq = self.next_seq();
+        let mut sent = 0u64;
+        while start.elapsed() < CONFIG_TIMEOUT {
+            if sent > 0 {
+                self.stats.resent += 1;
+            }
+            self.send(Kind::Config, seq, &payload)?;
+            sent += 1;
+            self.stats.config_sent = sent;
+            let deadline = (Instant::now() + CONFIG_RETRY).min(start + CONFIG_TIMEOUT);
+            loop {
+                match self.hear(deadline, 0)? {
+                    Heard::Frame(Kind::Ready, s, p) if s == seq => {
+                        return Ready::decode(&p).map_err(|_| LinkError::Refused {
+                            what: self.what.clone(),
+                            frame: "the configuration".into(),
+                            why: "a ready frame of the wrong length came back",
+                        });
+                    }
+                    Heard::Frame(Kind::Refused, _, p) => {
+                        let e = self.refusal(&p, "the configuration");
+                        match Refusal::decode(&p) {
+                            Ok(r) if r.code == RefusalCode::Crc => break,
+                            _ => return Err(e),
+                        }
+                    }
+                    Heard::Frame(..) => {}
+                    Heard::Damaged => self.stats.refused += 1,
+                    Heard::Nothing => break,
+                }
+            }
+        }
+        Err(LinkError::NoAnswer {
+            what: self.what.clone(),
+        })
+    }
+
+    fn next_seq(&mut self) -> u16 {
+        self.seq = self.seq.wrapping_add(1);
+        self.seq
+    }
+
+    /// Exchanges one step for its reply: a refused or damaged frame is sent again (the peer
+    /// answers a repeated sequence number with its last reply); `step` names it in errors.
+    pub fn step(&mut self, s: &Step, step: u64) -> Result<Reply, LinkError> {
+        let seq = self.next_seq();
+        let payload = s.encode();
+        let started = Instant::now();
+        let mut tries = 0;
+        let reply = 'send: loop {
+            if tries > RETRIES {
+                return Err(LinkError::Refused {
+                    what: self.what.clone(),
+                    frame: format!("step {step} {} times", RETRIES + 1),
+                    why: "damaged frames",
+                });
+            }
+            if tries > 0 {
+                self.stats.resent += 1;
+            }
+            tries += 1;
+            self.send(Kind::Step, seq, &payload)?;
+            let deadline = Instant::now() + STEP_TIMEOUT;
+            loop {
+                match self.hear(deadline, step)? {
+                    Heard::Frame(Kind::Reply, s, p) if s == seq => match Reply::decode(&p) {
+                        Ok(r) => break 'send r,
+                        Err(_) => {
+                            self.stats.refused += 1;
+                            continue 'send;
+                        }
+                    },
+                    Heard::Frame(Kind::Refused, _, p) => {
+                        self.stats.refused += 1;
+                        match Refusal::decode(&p) {
+                            Ok(r) if r.code == RefusalCode::Crc => continue 'send,
+                            _ => return Err(self.refusal(&p, &format!("step {step}"))),
+                        }
+                    }
+                    // A late answer to an earlier frame.
+                    Heard::Frame(..) => {}
+                    Heard::Damaged => {
+                        self.stats.refused += 1;
+                        continue 'send;
+                    }
+                    Heard::Nothing => {
+                        return Err(LinkError::Stopped {
+                            what: self.what.clone(),
+                            step,
+                        });
+                    }
+                }
+            }
+        };
+        self.stats.wait_s += started.elapsed().as_secs_f64();
+        self.stats.steps += 1;
+        if s.control && reply.ticks > 0 {
+            self.stats.tick_steps += 1;
+            self.stats.ticks += u64::from(reply.ticks);
+            self.stats.ticks_max = self.stats.ticks_max.max(reply.ticks);
+        }
+        Ok(reply)
+    }
+}
