@@ -109,7 +109,12 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         disturbances: push,
         remote,
     };
-    let controller_text = if spec == cubli::control::ControllerSpec::default() {
+    let controller_text = if let Some(r) = &request.remote {
+        match r {
+            cubli::link::Remote::Process(_) => r.describe(),
+            _ => format!("{} on {}", spec.kind().name(), r.describe()),
+        }
+    } else if spec == cubli::control::ControllerSpec::default() {
         "no controller (open loop at 0 V)".to_string()
     } else {
         spec.kind().name().to_string()

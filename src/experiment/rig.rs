@@ -71,7 +71,11 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
     };
     let mut handle = None;
     if let Some(remote) = &request.remote {
-        let halves = connect(scene, &controller_spec, remote, sensor, controller.name())?;
+        let name = match remote {
+            Remote::Process(_) => "process",
+            _ => controller.name(),
+        };
+        let halves = connect(scene, &controller_spec, remote, sensor, name)?;
         sensor = Box::new(halves.sensor);
         controller = Box::new(halves.controller);
         handle = Some(halves.handle);

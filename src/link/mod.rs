@@ -115,7 +115,9 @@ fn emulate(elf: &Path) -> std::io::Result<Transport> {
     let listener = TcpListener::bind("127.0.0.1:0")?;
     let port = listener.local_addr()?.port();
     listener.set_nonblocking(true)?;
+    use std::os::unix::process::CommandExt;
     let mut child = Command::new(qemu_program())
+        .process_group(0)
         .args([
             "-machine",
             "netduinoplus2",
@@ -194,25 +196,25 @@ fn in_process() -> std::io::Result<Transport> {
     });
     let fd = host.as_raw_fd();
     let writer = host.try_clone()?;
-    Ok(Transport::new(Box::new(host), fd, Box::new(writer), None))
+    let write_fd = writer.as_raw_fd();
+    Transport::new(Box::new(host), fd, Box::new(writer), write_fd, None)
 }
 
 /// Starts `cmd` through the shell, its stdin and stdout the pipe (its stderr stays ours).
 fn process(cmd: &str) -> std::io::Result<Transport> {
     use std::os::fd::AsRawFd;
+    use std::os::unix::process::CommandExt;
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(cmd)
+        // Its own process group, ended as a whole with the run (the shell's children too).
+        .process_group(0)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()?;
     let stdout = child.stdout.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
     let stdin = child.stdin.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
     let fd = stdout.as_raw_fd();
-    Ok(Transport::new(
-        Box::new(stdout),
-        fd,
-        Box::new(stdin),
-        Some(child),
-    ))
+    let write_fd = stdin.as_raw_fd();
+    Transport::new(Box::new(stdout), fd, Box::new(stdin), write_fd, Some(child))
 }

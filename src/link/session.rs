@@ -93,7 +93,7 @@ pub enum LinkError {
         step: u64,
     },
     /// The peer closed the pipe.
-    #[error("{what} closed the connection at step {step}{}", status.as_ref().map(|s| format!(" ({s})")).unwrap_or_default())]
+    #[error("{what} closed the connection at step {step}{}", status.as_ref().map(|s| format!("; {s}")).unwrap_or_default())]
     Closed {
         /// The peer.
         what: String,
@@ -195,10 +195,27 @@ impl Session {
         }
     }
 
+    /// Sends a frame within [`STEP_TIMEOUT`].
     fn send(&mut self, kind: Kind, seq: u16, payload: &[u8]) -> Result<(), LinkError> {
+        self.send_within(kind, seq, payload, STEP_TIMEOUT)
+    }
+
+    fn send_within(
+        &mut self,
+        kind: Kind,
+        seq: u16,
+        payload: &[u8],
+        timeout: Duration,
+    ) -> Result<(), LinkError> {
         let n = encode(kind, seq, payload, &mut self.out).expect("payloads fit a frame");
         let frame = self.out[..n].to_vec();
-        self.transport.send(&frame).map_err(|e| self.io(e))
+        match self.transport.send(&frame, timeout) {
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Err(LinkError::Stopped {
+                what: self.what.clone(),
+                step: self.stats.steps,
+            }),
+            r => r.map_err(|e| self.io(e)),
+        }
     }
 
     /// Waits until `deadline` for the next frame.
@@ -219,11 +236,17 @@ impl Session {
             }
             match self.transport.receive(&mut self.buf, left) {
                 Ok(0) => {
-                    let status = self.transport.exited().map(|s| s.to_string());
                     return Err(LinkError::Closed {
                         what: self.what.clone(),
                         step,
-                        status,
+                        status: self.transport.exit_report(),
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {
+                    return Err(LinkError::Closed {
+                        what: self.what.clone(),
+                        step,
+                        status: self.transport.exit_report(),
                     });
                 }
                 Ok(n) => {
@@ -270,7 +293,11 @@ impl Session {
             if sent > 0 {
                 self.stats.resent += 1;
             }
-            self.send(Kind::Config, seq, &payload)?;
+            let left = CONFIG_TIMEOUT.saturating_sub(start.elapsed());
+            match self.send_within(Kind::Config, seq, &payload, left) {
+                Err(LinkError::Stopped { .. }) => break,
+                r => r?,
+            }
             sent += 1;
             self.stats.config_sent = sent;
             let deadline = (Instant::now() + CONFIG_RETRY).min(start + CONFIG_TIMEOUT);

@@ -13,23 +13,57 @@ pub struct Transport {
     reader: Box<dyn Read + Send>,
     fd: RawFd,
     writer: Box<dyn Write + Send>,
+    write_fd: RawFd,
     child: Option<Child>,
 }
 
+/// Waits until `fd` is ready for `events` or `timeout` passes (`TimedOut`).
+fn wait(fd: RawFd, events: libc::c_short, timeout: Duration) -> std::io::Result<()> {
+    let mut fds = libc::pollfd {
+        fd,
+        events,
+        revents: 0,
+    };
+    let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
+    // SAFETY: `fds` is one valid pollfd for the duration of the call.
+    match unsafe { libc::poll(&mut fds, 1, ms) } {
+        0 => Err(std::io::ErrorKind::TimedOut.into()),
+        n if n < 0 => Err(std::io::Error::last_os_error()),
+        _ => Ok(()),
+    }
+}
+
+/// Makes writes to `fd` return at once when the peer reads nothing (a full pipe), so that
+/// [`Transport::send`] can give up in time instead of blocking.
+fn non_blocking(fd: RawFd) -> std::io::Result<()> {
+    // SAFETY: F_GETFL and F_SETFL on a descriptor this transport holds open.
+    unsafe {
+        let flags = libc::fcntl(fd, libc::F_GETFL);
+        if flags < 0 || libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
 impl Transport {
-    /// A pipe reading `reader` (whose descriptor is `fd`) and writing `writer`, owning `child`.
+    /// A pipe reading `reader` (whose descriptor is `fd`) and writing `writer` (descriptor
+    /// `write_fd`), owning `child`.
     pub fn new(
         reader: Box<dyn Read + Send>,
         fd: RawFd,
         writer: Box<dyn Write + Send>,
+        write_fd: RawFd,
         child: Option<Child>,
-    ) -> Self {
-        Self {
+    ) -> std::io::Result<Self> {
+        non_blocking(write_fd)?;
+        Ok(Self {
             reader,
             fd,
             writer,
+            write_fd,
             child,
-        }
+        })
     }
 
     /// A TCP connection (to an emulator's serial port).
@@ -37,44 +71,78 @@ impl Transport {
         stream.set_nodelay(true)?;
         let fd = stream.as_raw_fd();
         let writer = stream.try_clone()?;
-        Ok(Self::new(Box::new(stream), fd, Box::new(writer), child))
+        let write_fd = writer.as_raw_fd();
+        Self::new(Box::new(stream), fd, Box::new(writer), write_fd, child)
     }
 
-    /// Writes all of `bytes`.
-    pub fn send(&mut self, bytes: &[u8]) -> std::io::Result<()> {
-        self.writer.write_all(bytes)?;
-        self.writer.flush()
+    /// Writes all of `bytes` within `timeout` (`TimedOut` when the peer takes nothing in).
+    pub fn send(&mut self, bytes: &[u8], timeout: Duration) -> std::io::Result<()> {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            match self.writer.write(rest) {
+                Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+                Ok(n) => rest = &rest[n..],
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    let left = deadline.saturating_duration_since(std::time::Instant::now());
+                    wait(self.write_fd, libc::POLLOUT, left)?;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
     }
 
     /// Reads what is there into `buf` within `timeout`: Ok(0) at the end of the stream,
     /// `TimedOut` if nothing came.
     pub fn receive(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
-        let mut fds = libc::pollfd {
-            fd: self.fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-        // SAFETY: `fds` is one valid pollfd for the duration of the call.
-        let n = unsafe { libc::poll(&mut fds, 1, ms) };
-        match n {
-            0 => Err(std::io::ErrorKind::TimedOut.into()),
-            n if n < 0 => Err(std::io::Error::last_os_error()),
-            _ => self.reader.read(buf),
+        wait(self.fd, libc::POLLIN, timeout)?;
+        match self.reader.read(buf) {
+            // A socket shares its non-blocking flag with its writing clone.
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                Err(std::io::ErrorKind::Interrupted.into())
+            }
+            r => r,
         }
     }
 
-    /// Whether the process behind the pipe has exited, and how.
-    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
-        self.child
-            .as_mut()
-            .and_then(|c| c.try_wait().ok().flatten())
+    /// How the process behind the pipe ended (waiting up to half a second for it), with what
+    /// it wrote to its standard error where that was kept.
+    pub fn exit_report(&mut self) -> Option<String> {
+        let c = self.child.as_mut()?;
+        let start = std::time::Instant::now();
+        let status = loop {
+            match c.try_wait() {
+                Ok(Some(s)) => break s,
+                Ok(None) if start.elapsed() < Duration::from_millis(500) => {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                _ => return None,
+            }
+        };
+        let mut text = String::new();
+        if let Some(mut err) = c.stderr.take() {
+            let _ = err.read_to_string(&mut text);
+        }
+        let text = text.trim();
+        Some(if text.is_empty() {
+            format!("it exited: {status}")
+        } else {
+            format!("it exited: {status}: {text}")
+        })
     }
 }
 
 impl Drop for Transport {
     fn drop(&mut self) {
         if let Some(c) = self.child.as_mut() {
+            // Every peer process is started as the leader of its own group: ending the group
+            // ends what a controller process's shell started too.
+            if let Ok(pid) = i32::try_from(c.id()) {
+                // SAFETY: a signal to the group this transport's child leads.
+                unsafe { libc::kill(-pid, libc::SIGKILL) };
+            }
             let _ = c.kill();
             let _ = c.wait();
         }
@@ -122,5 +190,6 @@ pub fn serial(device: &std::path::Path, baud: u32) -> std::io::Result<Transport>
         libc::tcflush(fd, libc::TCIOFLUSH);
     }
     let writer = file.try_clone()?;
-    Ok(Transport::new(Box::new(file), fd, Box::new(writer), None))
+    let write_fd = writer.as_raw_fd();
+    Transport::new(Box::new(file), fd, Box::new(writer), write_fd, None)
 }

@@ -104,3 +104,203 @@ fn the_emulated_board_equals_the_f32_simulation() {
         assert_equal_to_f32(Remote::Emulated(elf), "emulated");
     }
 }
+
+/// The reference client's command line.
+fn pd_client() -> String {
+    format!(
+        "python3 {}/crates/cubli-protocol/clients/pd_client.py",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+#[test]
+fn the_python_reference_client_balances_the_paper_experiment() {
+    let scene = shipped_for("paper-balance", false, None);
+    let dir = scratch("pil-process");
+    let (csv, report) = csv_of(&scene, Some(Remote::Process(pd_client())), &dir, "pd");
+    assert!(report.verdict.success, "{}", report.verdict.reason);
+    assert_eq!(csv.lines().count(), 1002);
+    let link = report.link.unwrap();
+    let step_resends = link.resent - (link.config_sent - 1);
+    assert_eq!((link.steps, step_resends, link.refused), (1001, 0, 0));
+}
+
+/// A peer written in Python from `body` (after the reference client's framing functions).
+fn peer(dir: &Path, name: &str, body: &str) -> String {
+    let client = std::fs::read_to_string(format!(
+        "{}/crates/cubli-protocol/clients/pd_client.py",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let framing = &client[..client.find("drive, volts, torque").unwrap()];
+    let path = dir.join(format!("{name}.py"));
+    std::fs::write(&path, format!("{framing}\n{body}\n")).unwrap();
+    format!("python3 {}", path.display())
+}
+
+/// Runs the binary on paper-balance with `args`; (exit code, stdout, stderr).
+fn run_cubli(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cubli"))
+        .args(["run", "--no-rerun"])
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (
+        out.status.code().unwrap_or(-1),
+        text(&out.stdout),
+        text(&out.stderr),
+    )
+}
+
+#[test]
+fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
+    let dir = scratch("pil-faults");
+    // Answers the configuration, then only the first 40 steps, then is silent.
+    let silent = peer(
+        &dir,
+        "silent",
+        "n = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    elif n < 40:\n        n += 1\n        send(0x82, seq, bytes(128))",
+    );
+    // Every reply damaged: its CRC wrong.
+    let damaging = peer(
+        &dir,
+        "damaging",
+        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        body = struct.pack('<BBHH', 1, 0x82, seq, 128) + bytes(128)\n        OUT.write(b'\\xb1\\xc0' + body + b'\\0\\0\\0\\0'); OUT.flush()",
+    );
+    // Another protocol version.
+    let other = peer(
+        &dir,
+        "version",
+        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    send(0xE0, seq, struct.pack('<BBH', 2, 9, seq))",
+    );
+    let csv = dir.join("kept.csv");
+    let csv_arg = csv.display().to_string();
+    let cases: [(&str, Vec<&str>, i32, &str); 5] = [
+        (
+            "silent",
+            vec!["--controller-process", &silent, "--csv", &csv_arg],
+            1,
+            "stopped answering at step 40",
+        ),
+        (
+            "no answer",
+            vec!["--controller-process", "sleep 30"],
+            1,
+            "did not answer the configuration within 2 s",
+        ),
+        (
+            "damaged",
+            vec!["--controller-process", &damaging],
+            1,
+            "refused step 0 4 times: damaged frames",
+        ),
+        (
+            "version",
+            vec!["--controller-process", &other],
+            1,
+            "speaks protocol version 9; this simulator speaks version 1",
+        ),
+        (
+            "no elf",
+            vec!["--pil", "no-such.elf"],
+            2,
+            "--pil: no-such.elf is not a file",
+        ),
+    ];
+    for (what, args, code, needle) in cases {
+        let started = std::time::Instant::now();
+        let (got, _, err) = run_cubli(&args, &[]);
+        assert_eq!(got, code, "{what}: {err}");
+        assert!(err.contains(needle), "{what}: {err}");
+        assert_eq!(
+            err.lines().filter(|l| l.starts_with("error:")).count(),
+            1,
+            "{what}: {err}"
+        );
+        assert!(
+            started.elapsed().as_secs() < 10,
+            "{what}: took {:?}",
+            started.elapsed()
+        );
+    }
+    // The silent peer's run kept its 40 rows, whole, under the final name only.
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.lines().count(), 41, "header and 40 rows");
+    assert!(rows.ends_with('\n'));
+    assert_eq!(super::common::partials(&dir), Vec::<String>::new());
+}
+
+#[test]
+fn a_missing_emulator_says_how_to_install_it() {
+    let elf = env!("CARGO_BIN_EXE_cubli");
+    let (code, _, err) = run_cubli(&["--pil", elf], &[("CUBLI_QEMU", "/no/such/qemu")]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("apt-get install qemu-system-arm"), "{err}");
+}
+
+#[test]
+fn an_emulator_that_cannot_run_the_file_is_reported() {
+    if firmware().is_none() {
+        return;
+    }
+    // The host's own binary is no Arm image: the emulator refuses it and exits.
+    let (code, _, err) = run_cubli(&["--pil", env!("CARGO_BIN_EXE_cubli")], &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("closed the connection") && err.contains("it exited"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_serial_path_reaches_the_emulated_board_through_a_pseudo_terminal() {
+    let Some(elf) = firmware() else {
+        return;
+    };
+    let dir = scratch("pil-serial");
+    let tty = dir.join("board-tty");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .unwrap()
+        .port();
+    // socat: a pseudo-terminal on one side, on the other a TCP port the emulator connects to.
+    let mut socat = std::process::Command::new("socat")
+        .arg(format!("pty,raw,echo=0,link={}", tty.display()))
+        .arg(format!("tcp-listen:{port},bind=127.0.0.1,reuseaddr"))
+        .spawn()
+        .expect("socat (Debian: apt-get install socat)");
+    let started = std::time::Instant::now();
+    while !tty.exists() && started.elapsed().as_secs() < 5 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let mut qemu = std::process::Command::new("qemu-system-arm")
+        .args([
+            "-machine",
+            "netduinoplus2",
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+        ])
+        .args(["-icount", "shift=0", "-serial"])
+        .arg(format!("tcp:127.0.0.1:{port},nodelay=on"))
+        .arg("-kernel")
+        .arg(&elf)
+        .spawn()
+        .unwrap();
+    let f32 = shipped_for("paper-balance", true, Some(0.3));
+    let f64 = shipped_for("paper-balance", false, Some(0.3));
+    let (want, _) = csv_of(&f32, None, &dir, "sim");
+    let remote = Remote::serial(&format!("{},115200", tty.display())).unwrap();
+    let (got, report) = csv_of(&f64, Some(remote), &dir, "serial");
+    let _ = (qemu.kill(), socat.kill(), qemu.wait(), socat.wait());
+    assert!(report.link.unwrap().steps == 301);
+    assert!(
+        got == want,
+        "{}",
+        first_difference(&want, &got).unwrap_or_default()
+    );
+}
