@@ -7,7 +7,7 @@ use cubli::control::ControllerKind;
 use cubli::error::Error;
 use cubli::experiment::{budget, compare};
 
-use super::common::{ControllerArg, LargeArgs, PlantArg, admit, emit, load};
+use super::common::{ControllerArg, LargeArgs, PlantArg, RemoteArgs, admit, emit, load};
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
 #[derive(clap::Args)]
@@ -21,6 +21,8 @@ pub struct CompareArgs {
     #[arg(long, value_enum)]
     pub plant: Option<PlantArg>,
     #[command(flatten)]
+    pub remote: RemoteArgs,
+    #[command(flatten)]
     pub large: LargeArgs,
 }
 
@@ -30,14 +32,16 @@ pub fn run(args: CompareArgs) -> Result<(), Error> {
         scene,
         controllers,
         plant,
+        remote,
         large,
     } = args;
+    let remote = remote.remote()?;
     let scene = load(scene.as_deref())?;
     let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
     let work = budget::compare(&scene, kind, &kinds);
     admit(&work, &large)?;
-    let results = compare::compare(&scene, kind, &kinds)?;
+    let results = compare::compare(&scene, kind, &kinds, remote.as_ref())?;
     let mut text = format!("# {} on the {} plant\n\n", scene.source(), kind.name());
     text += &compare::Overview(&results).to_string();
     for r in &results {

@@ -6,7 +6,8 @@ use cubli::error::Error;
 use cubli::experiment::{self, budget};
 
 use super::common::{
-    LargeArgs, admit, at_least_one, cores, emit, note, print_text, say, shard_arg, whole_number,
+    LargeArgs, RemoteArgs, admit, at_least_one, cores, emit, note, print_text, say, shard_arg,
+    whole_number,
 };
 
 /// The `sweep` command's arguments.
@@ -44,12 +45,14 @@ pub struct SweepArgs {
     pub csv: Option<PathBuf>,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub remote: RemoteArgs,
 }
 
 /// The `sweep` command.
 pub fn run(args: SweepArgs) -> Result<(), Error> {
     use cubli::experiment::sweep::{self, Sweep};
-    let sweep = Sweep::load(&args.sweep)?;
+    let sweep = Sweep::load(&args.sweep)?.on(args.remote.remote()?);
     for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
     }

@@ -5,6 +5,7 @@ use std::fmt::{self, Write as _};
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
 use crate::experiment::rig::{self, RigRequest};
+use crate::link::Remote;
 use crate::model::Balance;
 use crate::plant::PlantKind;
 use crate::record::metrics::{MetricsObserver, RunMetrics};
@@ -15,6 +16,8 @@ use crate::sim::{self, Ending};
 pub struct Evaluation {
     /// The controller run.
     pub kind: ControllerKind,
+    /// Its name in tables: the kind's, or where it ran outside the simulator.
+    pub label: String,
     /// What the run balances: the corner's angles, or the edge angle theta in the first
     /// column (its size as the tilt).
     pub balance: Balance,
@@ -22,11 +25,17 @@ pub struct Evaluation {
     pub metrics: RunMetrics,
     /// How the run ended; a non-finite run is measured up to its last finite state.
     pub ending: Ending,
+    /// Why its controller outside the simulator failed, if it did.
+    pub lost: Option<String>,
 }
 
 impl Evaluation {
-    /// The error to end the command with when this run went non-finite.
+    /// The error to end the command with when this run went non-finite, or its controller
+    /// outside the simulator failed.
     pub fn non_finite(&self) -> Option<Error> {
+        if let Some(why) = &self.lost {
+            return Some(Error::Link(why.clone()));
+        }
         match self.ending {
             Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
                 t,
@@ -46,11 +55,22 @@ pub fn evaluate(
     plant: PlantKind,
     spec: &ControllerSpec,
 ) -> Result<Evaluation, Error> {
+    evaluate_on(scene, plant, spec, None)
+}
+
+/// [`evaluate`] with the controller outside the simulator where `remote` says.
+pub fn evaluate_on(
+    scene: &Scene,
+    plant: PlantKind,
+    spec: &ControllerSpec,
+    remote: Option<&Remote>,
+) -> Result<Evaluation, Error> {
     let mut rig = rig::build(
         scene,
         &RigRequest {
             plant: Some(plant),
             controller: Some(spec.clone()),
+            remote: remote.cloned(),
             ..RigRequest::default()
         },
     )?;
@@ -71,7 +91,14 @@ pub fn evaluate(
         Ending::Fell { t } => Some(t),
         _ => None,
     };
+    let label = match remote {
+        None => spec.kind().name().to_string(),
+        Some(Remote::Process(cmd)) => format!("process '{cmd}'"),
+        Some(_) => format!("{} on the board", spec.kind().name()),
+    };
     Ok(Evaluation {
+        lost: super::lost(&rig, outcome.ending).map(|e| e.to_string()),
+        label,
         balance: scene.balance(),
         kind: spec.kind(),
         metrics: observer.metrics(fell_at),
@@ -79,16 +106,31 @@ pub fn evaluate(
     })
 }
 
-/// Runs each controller kind with the scene's settings for it.
+/// Runs each controller kind with the scene's settings for it: in the simulator, or each on
+/// the board `remote` names; a controller process runs once more, beside the built-in ones.
 pub fn compare(
     scene: &Scene,
     plant: PlantKind,
     kinds: &[ControllerKind],
+    remote: Option<&Remote>,
 ) -> Result<Vec<Evaluation>, Error> {
-    kinds
+    let (board, process) = match remote {
+        Some(r @ Remote::Process(_)) => (None, Some(r)),
+        r => (r, None),
+    };
+    let mut out: Vec<Evaluation> = kinds
         .iter()
-        .map(|k| evaluate(scene, plant, &scene.controller_spec(Some(*k))))
-        .collect()
+        .map(|k| evaluate_on(scene, plant, &scene.controller_spec(Some(*k)), board))
+        .collect::<Result<_, _>>()?;
+    if let Some(p) = process {
+        out.push(evaluate_on(
+            scene,
+            plant,
+            &scene.controller_spec(None),
+            Some(p),
+        )?);
+    }
+    Ok(out)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -102,7 +144,7 @@ pub struct Table<'a>(pub &'a Evaluation);
 impl fmt::Display for Table<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let m = &self.0.metrics;
-        writeln!(f, "### {}\n", self.0.kind.name())?;
+        writeln!(f, "### {}\n", self.0.label)?;
         if let Some(t) = m.fell_at {
             writeln!(f, "**fell**: a vertex reached the floor at t = {t:.3} s\n")?;
         }
@@ -191,12 +233,13 @@ impl fmt::Display for Overview<'_> {
             let fell = match (m.fell_at, e.ending) {
                 (Some(t), _) => format!(" (fell at {t:.3} s)"),
                 (_, Ending::NonFinite { t, .. }) => format!(" (non-finite at {t:.6} s)"),
+                (_, Ending::Lost { t, .. }) => format!(" (no command from {t:.6} s)"),
                 _ => String::new(),
             };
             writeln!(
                 f,
                 "| {}{} | {} | {} | {} | {:.5} | {:.4} | {:.1} / {:.1} | {:.2} | {:.3} | {:.2} | {:.3} |",
-                e.kind.name(),
+                e.label,
                 fell,
                 opt(m.settling_all(), 3),
                 opt(m.axes[3].settling, 3),

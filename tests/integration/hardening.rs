@@ -372,9 +372,13 @@ fn compare_holds_no_more_memory_for_a_longer_run() {
             .unwrap();
         let kinds = [cubli::control::ControllerKind::Lqr];
         peak_bytes_during(|| {
-            let results =
-                cubli::experiment::compare::compare(&scene, cubli::plant::PlantKind::Exact, &kinds)
-                    .unwrap();
+            let results = cubli::experiment::compare::compare(
+                &scene,
+                cubli::plant::PlantKind::Exact,
+                &kinds,
+                None,
+            )
+            .unwrap();
             assert!(results[0].metrics.fell_at.is_none());
         })
     };

@@ -48,6 +48,8 @@ pub struct Sweep {
     pub files: Vec<PathBuf>,
     /// The sweep file's text.
     pub text: String,
+    /// The controller outside the simulator every trial runs with (`None`: the simulator's).
+    pub remote: Option<crate::link::Remote>,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of text (not for security).
@@ -63,6 +65,17 @@ pub fn fingerprint(parts: &[&str]) -> u64 {
 }
 
 impl Sweep {
+    /// The sweep with every trial's controller outside the simulator where `remote` says; its
+    /// results are another sweep's (the hash changes), so they are never resumed into or
+    /// merged with the simulator's.
+    pub fn on(mut self, remote: Option<crate::link::Remote>) -> Self {
+        if let Some(r) = &remote {
+            self.hash = fingerprint(&[&self.hash.to_string(), &r.describe()]);
+        }
+        self.remote = remote;
+        self
+    }
+
     /// Reads and validates a sweep file; errors name the file, line and field. Refused up
     /// front: a plant the base scene's support cannot have, two axes (or an axis and the
     /// limit) on one field in any spelling, an axis on `seed` (each trial's seed is the
@@ -146,6 +159,7 @@ impl Sweep {
             design,
             files,
             text: text.clone(),
+            remote: None,
         };
         sweep.check_first_trial(&invalid)?;
         Ok(sweep)

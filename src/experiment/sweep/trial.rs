@@ -123,6 +123,7 @@ pub(crate) fn run_trial_at(
             &RigRequest {
                 plant: sweep.spec.plant,
                 controller: Some(spec),
+                remote: sweep.remote.clone(),
                 ..RigRequest::default()
             },
         )
@@ -142,6 +143,9 @@ pub(crate) fn run_trial_at(
         .on(scene.balance());
         let outcome = sim::run(&mut rig, &mut [&mut summary, &mut recovery, &mut metrics])
             .map_err(|e| e.to_string())?;
+        if let Some(e) = crate::experiment::lost(&rig, outcome.ending) {
+            return Err(e.to_string());
+        }
         let m = metrics.metrics(None);
         let first = recovery.outcomes().into_iter().next();
         let last = summary.last.unwrap_or(outcome.final_state);
