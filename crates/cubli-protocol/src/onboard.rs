@@ -307,3 +307,94 @@ impl Configured {
         reply
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Decoder;
+    use crate::message::Drive;
+
+    /// The frames `bytes` decode to, as (kind, seq, payload).
+    fn answers(
+        board: &mut Onboard,
+        kind: Kind,
+        seq: u16,
+        payload: &[u8],
+    ) -> (Kind, u16, std::vec::Vec<u8>) {
+        let mut frame = [0u8; MAX_FRAME];
+        let n = encode(kind, seq, payload, &mut frame).unwrap();
+        let mut d = Decoder::new();
+        let mut got = None;
+        for &b in &frame[..n] {
+            if let Some(f) = d.push(b) {
+                let out = board.handle(f, |f| {
+                    f();
+                    7
+                });
+                let mut back = Decoder::new();
+                for &c in out {
+                    if let Some(Ok(r)) = back.push(c) {
+                        got = Some((r.kind, r.seq, r.payload.to_vec()));
+                    }
+                }
+            }
+        }
+        got.expect("one answer")
+    }
+
+    fn config() -> Config {
+        Config {
+            drive: Drive {
+                a: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                rm: 1.9,
+                kt: 0.0335,
+                kb: 0.0335,
+                v_max: 24.0,
+                i_max: f32::INFINITY,
+                failed_wheel: 255,
+            },
+            dt: 1e-3,
+            control_dt: 1e-3,
+            input: Input::Measured,
+            law: Law::Pid([10.0, 10.0, 5.0, 50.0, 50.0, 20.0, 1.0, 1.0, 0.5, 0.0, 1.0]),
+        }
+    }
+
+    #[test]
+    fn steps_before_the_configuration_are_refused_and_a_repeated_step_is_not_recomputed() {
+        let mut board = Onboard::new(Ready::default());
+        let step = Step {
+            control: true,
+            q: [0.9999, 0.01, 0.0, 0.0],
+            ..Step::default()
+        };
+        let (kind, seq, p) = answers(&mut board, Kind::Step, 1, &step.encode());
+        assert_eq!((kind, seq), (Kind::Refused, 1));
+        assert_eq!(
+            Refusal::decode(&p).unwrap().code,
+            RefusalCode::NotConfigured
+        );
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let mut bad = config();
+        bad.drive.failed_wheel = 3;
+        let (kind, _, p) = answers(&mut board, Kind::Config, 2, bad.encode(&mut buf).unwrap());
+        assert_eq!(kind, Kind::Refused);
+        assert_eq!(Refusal::decode(&p).unwrap().code, RefusalCode::Config);
+        let (kind, _, _) = answers(
+            &mut board,
+            Kind::Config,
+            3,
+            config().encode(&mut buf).unwrap(),
+        );
+        assert_eq!(kind, Kind::Ready);
+        // The integral moves the command from step to step; the same sequence number again
+        // gets the same reply, the next one a new one.
+        let first = answers(&mut board, Kind::Step, 4, &step.encode());
+        let again = answers(&mut board, Kind::Step, 4, &step.encode());
+        let next = answers(&mut board, Kind::Step, 5, &step.encode());
+        assert_eq!(first, again);
+        let volts = |p: &[u8]| Reply::decode(p).unwrap().volts;
+        assert_ne!(volts(&first.2), volts(&next.2));
+        assert_eq!(Reply::decode(&first.2).unwrap().ticks, 7);
+    }
+}
