@@ -16,7 +16,7 @@ use core::panic::PanicInfo;
 
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
-use cortex_m_rt::entry;
+use cortex_m_rt::{entry, exception};
 use cubli_protocol::message::Ready;
 use cubli_protocol::{Decoder, Onboard};
 
@@ -53,6 +53,14 @@ fn main() -> ! {
             });
             serial.write_all(out);
         }
+    }
+}
+
+/// Every interrupt lands here (no device crate names them): USART1's is the only one enabled.
+#[exception]
+unsafe fn DefaultHandler(irqn: i16) {
+    if irqn == usart::IRQ {
+        usart::on_interrupt();
     }
 }
 
