@@ -110,14 +110,12 @@ pub fn check_emulator() -> Result<(), String> {
     }
 }
 
-/// Starts QEMU on `elf` with its USART1 connected to a socket of ours.
-fn emulate(elf: &Path) -> std::io::Result<Transport> {
-    let listener = TcpListener::bind("127.0.0.1:0")?;
-    let port = listener.local_addr()?.port();
-    listener.set_nonblocking(true)?;
+/// The emulator's command for `elf` with USART1 on the character device `serial` (e.g.
+/// `tcp:127.0.0.1:PORT`), in its own process group: what `--pil` runs.
+pub fn emulator(elf: &Path, serial: &str) -> Command {
     use std::os::unix::process::CommandExt;
-    let mut child = Command::new(qemu_program())
-        .process_group(0)
+    let mut c = Command::new(qemu_program());
+    c.process_group(0)
         .args([
             "-machine",
             "netduinoplus2",
@@ -130,9 +128,18 @@ fn emulate(elf: &Path) -> std::io::Result<Transport> {
         // instruction counts, the same on every run.
         .args(["-icount", "shift=0"])
         .arg("-serial")
-        .arg(format!("tcp:127.0.0.1:{port},nodelay=on"))
+        .arg(format!("{serial},nodelay=on"))
         .arg("-kernel")
-        .arg(elf)
+        .arg(elf);
+    c
+}
+
+/// Starts QEMU on `elf` with its USART1 connected to a socket of ours.
+fn emulate(elf: &Path) -> std::io::Result<Transport> {
+    let listener = TcpListener::bind("127.0.0.1:0")?;
+    let port = listener.local_addr()?.port();
+    listener.set_nonblocking(true)?;
+    let mut child = emulator(elf, &format!("tcp:127.0.0.1:{port}"))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

@@ -276,19 +276,7 @@ fn the_serial_path_reaches_the_emulated_board_through_a_pseudo_terminal() {
     while !tty.exists() && started.elapsed().as_secs() < 5 {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    let mut qemu = std::process::Command::new("qemu-system-arm")
-        .args([
-            "-machine",
-            "netduinoplus2",
-            "-display",
-            "none",
-            "-monitor",
-            "none",
-        ])
-        .args(["-icount", "shift=0", "-serial"])
-        .arg(format!("tcp:127.0.0.1:{port},nodelay=on"))
-        .arg("-kernel")
-        .arg(&elf)
+    let mut qemu = cubli::link::emulator(&elf, &format!("tcp:127.0.0.1:{port}"))
         .spawn()
         .unwrap();
     let f32 = shipped_for("paper-balance", true, Some(0.3));
