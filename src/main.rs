@@ -23,7 +23,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// On SIGINT, SIGTERM or SIGHUP: removes this process's temporary files and exits with
+/// On SIGINT, SIGTERM or SIGHUP: removes this process's temporary files, ends the emulators
+/// and controller processes it started, and exits with
 /// 128 + the signal. Finished outputs, and files of earlier runs, are untouched.
 fn remove_temporaries_on_signal() {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
@@ -33,6 +34,7 @@ fn remove_temporaries_on_signal() {
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
             let (n, _held) = file::remove_temporaries();
+            cubli::link::end_peers();
             say(&format!(
                 "\ninterrupted: {n} unfinished output file{} removed; finished files are untouched",
                 if n == 1 { "" } else { "s" }

@@ -17,6 +17,20 @@ pub struct Transport {
     child: Option<Child>,
 }
 
+/// The process groups of the peers running now, ended by [`end_peers`] when the process is
+/// interrupted (an exit from a signal runs no destructor).
+static PEERS: std::sync::Mutex<Vec<i32>> = std::sync::Mutex::new(Vec::new());
+
+/// Ends every peer process (emulator, controller process) of this process, with its group.
+pub fn end_peers() {
+    if let Ok(peers) = PEERS.lock() {
+        for &pid in peers.iter() {
+            // SAFETY: signals to process groups this process started and has not reaped.
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
+        }
+    }
+}
+
 /// Waits until `fd` is ready for `events` or `timeout` passes (`TimedOut`).
 fn wait(fd: RawFd, events: libc::c_short, timeout: Duration) -> std::io::Result<()> {
     let mut fds = libc::pollfd {
@@ -57,6 +71,9 @@ impl Transport {
         child: Option<Child>,
     ) -> std::io::Result<Self> {
         non_blocking(write_fd)?;
+        if let (Some(c), Ok(mut peers)) = (&child, PEERS.lock()) {
+            peers.extend(i32::try_from(c.id()));
+        }
         Ok(Self {
             reader,
             fd,
@@ -137,6 +154,9 @@ impl Transport {
 impl Drop for Transport {
     fn drop(&mut self) {
         if let Some(c) = self.child.as_mut() {
+            if let (Ok(pid), Ok(mut peers)) = (i32::try_from(c.id()), PEERS.lock()) {
+                peers.retain(|p| *p != pid);
+            }
             // Every peer process is started as the leader of its own group: ending the group
             // ends what a controller process's shell started too.
             if let Ok(pid) = i32::try_from(c.id()) {
