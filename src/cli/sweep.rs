@@ -44,9 +44,9 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FILE", requires = "trial")]
     pub csv: Option<PathBuf>,
     #[command(flatten)]
-    pub large: LargeArgs,
-    #[command(flatten)]
     pub remote: RemoteArgs,
+    #[command(flatten)]
+    pub large: LargeArgs,
 }
 
 /// The `sweep` command.
