@@ -2,7 +2,7 @@
 //! disturbances, wired into a [`Rig`] that every command and test uses, so that whatever a
 //! scene adds acts in all of them.
 
-use crate::control::ControllerSpec;
+use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
 use crate::link::{self, HostSensing, Remote, Session};
 use crate::model::Stop;
@@ -124,6 +124,13 @@ fn connect(
 ) -> Result<link::Halves, Error> {
     let s = &scene.spec;
     let estimate = remote.estimates() && s.sensors.is_some();
+    // A process runs its own law: the configuration's is the scene's, or the PID defaults
+    // where the scene's controller is not a feedback law (it may ignore either).
+    let fallback = crate::control::ControllerSpec::Pid(Default::default());
+    let spec = match (remote, spec.kind()) {
+        (Remote::Process(_), k) if !ControllerKind::FEEDBACK.contains(&k) => &fallback,
+        _ => spec,
+    };
     let config = link::of_scene(scene, spec, estimate)
         .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
     let host = match (&s.sensors, estimate) {

@@ -67,6 +67,12 @@ impl Remote {
             ),
             None => (arg, 115_200),
         };
+        if !transport::BAUD_RATES.contains(&baud) {
+            return Err(format!(
+                "--pil-serial: {baud} baud is not one of {:?}",
+                transport::BAUD_RATES
+            ));
+        }
         Ok(Remote::Serial(PathBuf::from(dev), baud))
     }
 

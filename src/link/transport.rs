@@ -169,6 +169,27 @@ impl Drop for Transport {
     }
 }
 
+/// The rates a serial device is opened at, baud.
+pub const BAUD_RATES: [u32; 8] = [9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600];
+
+/// The termios speed of `baud`, if it is one of [`BAUD_RATES`].
+fn speed(baud: u32) -> Option<libc::speed_t> {
+    let speeds = [
+        libc::B9600,
+        libc::B19200,
+        libc::B38400,
+        libc::B57600,
+        libc::B115200,
+        libc::B230400,
+        libc::B460800,
+        libc::B921600,
+    ];
+    BAUD_RATES
+        .iter()
+        .position(|b| *b == baud)
+        .map(|k| speeds[k])
+}
+
 /// Opens a serial device raw at `baud` (8 data bits, no parity, one stop bit, no flow
 /// control).
 pub fn serial(device: &std::path::Path, baud: u32) -> std::io::Result<Transport> {
@@ -177,22 +198,12 @@ pub fn serial(device: &std::path::Path, baud: u32) -> std::io::Result<Transport>
         .write(true)
         .open(device)?;
     let fd = file.as_raw_fd();
-    let speed = match baud {
-        9600 => libc::B9600,
-        19200 => libc::B19200,
-        38400 => libc::B38400,
-        57600 => libc::B57600,
-        115200 => libc::B115200,
-        230400 => libc::B230400,
-        460800 => libc::B460800,
-        921600 => libc::B921600,
-        _ => {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                format!("{baud} baud is not a standard rate"),
-            ));
-        }
-    };
+    let speed = speed(baud).ok_or_else(|| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{baud} baud is not a standard rate"),
+        )
+    })?;
     // SAFETY: `t` is a termios the calls fill and read; `fd` is open for the whole block.
     unsafe {
         let mut t: libc::termios = std::mem::zeroed();

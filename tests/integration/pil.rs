@@ -178,7 +178,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     );
     let csv = dir.join("kept.csv");
     let csv_arg = csv.display().to_string();
-    let cases: [(&str, Vec<&str>, i32, &str); 5] = [
+    let cases: [(&str, Vec<&str>, i32, &str); 7] = [
         (
             "silent",
             vec!["--controller-process", &silent, "--csv", &csv_arg],
@@ -208,6 +208,18 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
             vec!["--pil", "no-such.elf"],
             2,
             "--pil: no-such.elf is not a file",
+        ),
+        (
+            "baud",
+            vec!["--pil-serial", "/dev/null,12"],
+            2,
+            "12 baud is not one of",
+        ),
+        (
+            "edge",
+            vec!["scenes/edge-balance.ron", "--controller-process", "true"],
+            2,
+            "balances on the corner only",
         ),
     ];
     for (what, args, code, needle) in cases {
