@@ -169,10 +169,10 @@ pub struct Rules {
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Law {
-    /// The PID per axis: kp[3], ki[3], kd[3], tf, i_limit.
+    /// The PID per axis: `kp[3], ki[3], kd[3], tf, i_limit`.
     Pid([f32; 11]),
-    /// The fuzzy self-tuning PID: the PID's 11 base gains, then ke[3], kec[3], ku_p[3],
-    /// ku_i[3], ku_d[3]; the defuzzifier (0 exact centroid, 1 sampled at `samples` points, 2
+    /// The fuzzy self-tuning PID: the PID's 11 base gains, then `ke[3], kec[3], ku_p[3],
+    /// ku_i[3], ku_d[3]`; the defuzzifier (0 exact centroid, 1 sampled at `samples` points, 2
     /// weighted average); the rule base.
     FuzzyPid {
         /// Base gains and scales, 26 values.
