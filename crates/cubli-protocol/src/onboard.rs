@@ -78,8 +78,8 @@ fn variable(v: &message::Variable) -> Result<Variable<f32>, FuzzyError> {
             0 => Shape::Triangle(c[0], c[1], c[2]),
             1 => Shape::Trapezoid(c[0], c[1], c[2], c[3]),
             2 => Shape::LeftShoulder(c[0], c[1]),
-            // Any other tag: refused below as a bad corner order would be.
             3 => Shape::RightShoulder(c[0], c[1]),
+            // Any other tag: corners out of order, which the variable refuses below.
             _ => Shape::Triangle(1.0, 0.0, -1.0),
         };
     }
