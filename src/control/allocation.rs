@@ -10,6 +10,7 @@ use cubli_control::Real;
 use cubli_control::allocation::{self, Drive};
 use nalgebra::Vector3;
 
+use super::Saturation;
 use crate::model::Model;
 
 /// The drive train of `model`: wheel axes, motor constants, limits.
@@ -56,17 +57,18 @@ pub fn volts_for_body_torque(
     volts_for_body_torque_without(model, body_torque, wheel_speed, None)
 }
 
-/// [`volts_for_body_torque_without`] computed in `T` (the torque and speeds rounded to it, the
-/// volts widened back).
+/// [`volts_for_body_torque_without`] with the saturation rule `saturation`, computed in `T`
+/// (the torque and speeds rounded to it, the volts widened back; exact in f64).
 pub fn volts_in<T: Real>(
     model: &Model,
     body_torque: &Vector3<f64>,
     wheel_speed: &Vector3<f64>,
     failed: Option<usize>,
+    saturation: Saturation,
 ) -> Vector3<f64> {
     let d = drive(model).cast::<T>();
     let (t, w) = (body_torque.map(T::of), wheel_speed.map(T::of));
-    allocation::volts_for_body_torque(&d, &t, &w, failed).map(T::to_f64)
+    allocation::volts_saturating(&d, &t, &w, failed, saturation.rule()).map(T::to_f64)
 }
 
 /// [`volts_for_body_torque`] without the wheel `failed` (if any), tilt before yaw.

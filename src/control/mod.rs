@@ -95,6 +95,33 @@ impl Precision {
     }
 }
 
+/// What the allocation gives up when a controller asks for more torque than the supply and
+/// the driver allow (scene field `saturation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Saturation {
+    /// The whole torque scaled down, its direction kept (the default).
+    #[default]
+    Scale,
+    /// The tilt part (about x_B, y_B) first, scaled alone if it does not fit; the yaw part
+    /// gets what is left.
+    TiltFirst,
+}
+
+impl Saturation {
+    /// Whether this is the default, `Scale`.
+    pub fn is_scale(&self) -> bool {
+        *self == Saturation::Scale
+    }
+
+    /// The control crate's rule.
+    pub fn rule(self) -> cubli_control::allocation::Saturation {
+        match self {
+            Saturation::Scale => cubli_control::allocation::Saturation::Scale,
+            Saturation::TiltFirst => cubli_control::allocation::Saturation::TiltFirst,
+        }
+    }
+}
+
 /// The kinds of controller, as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ControllerKind {

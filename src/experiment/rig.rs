@@ -98,6 +98,7 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         control_every: spec.control_every.max(1),
         failed_wheel: spec.failed_wheel.map(|w| w.index()),
         precision: spec.precision,
+        saturation: spec.saturation,
         delay: Delay::new(spec.actuator.delay_steps),
         motors,
         disturbances: Disturbances::new(&specs, &scene.truth, spec.seed, spec.duration)

@@ -89,6 +89,7 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
             v_max: d.v_max,
             i_max: d.i_max.unwrap_or(f32::INFINITY),
             failed_wheel: s.failed_wheel.map(|w| w.index() as u8).unwrap_or(255),
+            saturation: u8::from(!s.saturation.is_scale()),
         },
         dt: s.dt as f32,
         control_dt: f32::of(dt),

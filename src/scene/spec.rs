@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{ControllerSpec, Precision, Reference};
+use crate::control::{ControllerSpec, Precision, Reference, Saturation};
 use crate::model::{Params, Pose, Stop, Support};
 use crate::plant::PlantKind;
 use crate::sensing::SensingSpec;
@@ -81,6 +81,10 @@ pub struct SceneSpec {
     /// control crate's code as a Cortex-M4F runs it.
     #[serde(skip_serializing_if = "Precision::is_f64")]
     pub precision: Precision,
+    /// What the allocation gives up first when the asked torque does not fit: `Scale`
+    /// (default: the whole torque, its direction kept) or `TiltFirst` (yaw before tilt).
+    #[serde(skip_serializing_if = "Saturation::is_scale")]
+    pub saturation: Saturation,
 }
 
 impl Default for SceneSpec {
@@ -107,6 +111,7 @@ impl Default for SceneSpec {
             failed_wheel: None,
             goal: Default::default(),
             precision: Precision::F64,
+            saturation: Saturation::Scale,
         }
     }
 }

@@ -9,7 +9,7 @@ pub(crate) mod disturbance;
 
 use nalgebra::Vector3;
 
-use crate::control::{Command, Controller, Precision, Telemetry, allocation};
+use crate::control::{Command, Controller, Precision, Saturation, Telemetry, allocation};
 use crate::model::motor::Motors;
 use crate::model::support::{REST_RATE, REST_SPEED, REST_TIME};
 use crate::model::{CubeState, Model, MotorOutput, Support};
@@ -202,6 +202,8 @@ pub struct Rig {
     pub failed_wheel: Option<usize>,
     /// The arithmetic of the allocation (the controller's own is chosen when it is built).
     pub precision: Precision,
+    /// What the allocation gives up first when the asked torque does not fit.
+    pub saturation: Saturation,
     /// The actuator delay line.
     pub delay: actuator::Delay,
     /// Healthy motors of the true plant (with the drivers' PWM).
@@ -233,6 +235,7 @@ impl Rig {
             control_every: 1,
             failed_wheel: None,
             precision: Precision::F64,
+            saturation: Saturation::Scale,
             delay: actuator::Delay::new(0),
             disturbances: Disturbances::default(),
             options,
@@ -372,12 +375,10 @@ fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3
         Command::Volts(v) => (v, None),
         Command::Allocated { volts, torque } => (volts, Some(torque)),
         Command::BodyTorque(t) => {
-            let (w, failed) = (&measured.wheel_speed, rig.failed_wheel);
+            let (w, failed, rule) = (&measured.wheel_speed, rig.failed_wheel, rig.saturation);
             let volts = match rig.precision {
-                Precision::F64 => {
-                    allocation::volts_for_body_torque_without(&rig.belief, &t, w, failed)
-                }
-                Precision::F32 => allocation::volts_in::<f32>(&rig.belief, &t, w, failed),
+                Precision::F64 => allocation::volts_in::<f64>(&rig.belief, &t, w, failed, rule),
+                Precision::F32 => allocation::volts_in::<f32>(&rig.belief, &t, w, failed, rule),
             };
             (volts, Some(t))
         }

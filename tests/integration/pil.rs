@@ -304,3 +304,26 @@ fn the_serial_path_reaches_the_emulated_board_through_a_pseudo_terminal() {
         first_difference(&want, &got).unwrap_or_default()
     );
 }
+
+/// paper-balance with `lines` added at its top level.
+fn paper_balance_with(lines: &str) -> Scene {
+    let path = format!("{}/scenes/paper-balance.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let at = text.find("\n(\n").unwrap() + 3;
+    let text = format!("{}{lines}{}", &text[..at], &text[at..]);
+    cubli::scene::parse_with(&text, &path, Some(1.0)).unwrap()
+}
+
+#[test]
+fn tilt_first_saturation_runs_the_same_on_the_board_as_in_f32() {
+    let dir = scratch("pil-tilt-first");
+    let sim = paper_balance_with("    precision: F32,\n    saturation: TiltFirst,\n");
+    let board = paper_balance_with("    saturation: TiltFirst,\n");
+    let scale = paper_balance_with("    precision: F32,\n");
+    let (want, _) = csv_of(&sim, None, &dir, "sim");
+    let (got, _) = csv_of(&board, Some(Remote::InProcess), &dir, "board");
+    let (other, _) = csv_of(&scale, None, &dir, "scale");
+    assert!(got == want, "{}", first_difference(&want, &got).unwrap_or_default());
+    // The paper's start saturates the motors: the two rules part.
+    assert!(want != other);
+}

@@ -120,6 +120,9 @@ pub struct Drive {
     pub i_max: f32,
     /// The wheel that failed (0, 1, 2), 255 for none.
     pub failed_wheel: u8,
+    /// What the allocation gives up first when the torque does not fit: 0 the whole torque
+    /// scaled, 1 yaw before tilt.
+    pub saturation: u8,
 }
 
 /// What the host sends each step, and what the controller does before its law.
@@ -224,6 +227,7 @@ impl Config {
         w.f32s(&d.a);
         w.f32s(&[d.rm, d.kt, d.kb, d.v_max, d.i_max]);
         w.u8(d.failed_wheel);
+        w.u8(d.saturation);
         w.f32s(&[self.dt, self.control_dt]);
         match self.input {
             Input::Measured => w.u8(0),
@@ -275,6 +279,7 @@ impl Config {
         let a = r.f32s::<9>()?;
         let [rm, kt, kb, v_max, i_max] = r.f32s::<5>()?;
         let failed_wheel = r.u8()?;
+        let saturation = r.u8()?;
         let [dt, control_dt] = r.f32s::<2>()?;
         let input = match r.u8()? {
             0 => Input::Measured,
@@ -337,6 +342,7 @@ impl Config {
                 v_max,
                 i_max,
                 failed_wheel,
+                saturation,
             },
             dt,
             control_dt,
@@ -601,6 +607,7 @@ mod tests {
             v_max: 24.0,
             i_max: f32::INFINITY,
             failed_wheel: 255,
+            saturation: 1,
         };
         let laws = [
             Law::Pid([0.5; 11]),
@@ -682,6 +689,7 @@ mod tests {
                 v_max: 1.0,
                 i_max: 1.0,
                 failed_wheel: 0,
+                saturation: 0,
             },
             dt: 1e-3,
             control_dt: 1e-3,

@@ -7,7 +7,7 @@
 //! on the fused reading, the attitude angles from the quaternion, the law, and the
 //! allocation on the measured wheel speeds, each in single precision.
 
-use cubli_control::allocation::{self, Drive};
+use cubli_control::allocation::{self, Drive, Saturation};
 use cubli_control::estimator::Estimator;
 use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Shape, Variable};
 use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
@@ -41,6 +41,7 @@ impl Running {
 struct Configured {
     drive: Drive<f32>,
     failed: Option<usize>,
+    saturation: Saturation,
     dt: f32,
     control_dt: f32,
     estimator: Option<Estimator<f32>>,
@@ -114,6 +115,11 @@ impl Configured {
             w @ 0..=2 => Some(usize::from(w)),
             _ => return Err(BadConfig),
         };
+        let saturation = match d.saturation {
+            0 => Saturation::Scale,
+            1 => Saturation::TiltFirst,
+            _ => return Err(BadConfig),
+        };
         let law = match &c.law {
             Law::Pid(g) => Running::Pid(Pid::new(pid_gains(g))),
             Law::FuzzyPid {
@@ -159,6 +165,7 @@ impl Configured {
                 i_max: d.i_max.is_finite().then_some(d.i_max),
             },
             failed,
+            saturation,
             dt: c.dt,
             control_dt: c.control_dt,
             estimator,
@@ -294,8 +301,13 @@ impl Configured {
             let wheel = vector(s.wheel_speed);
             let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
             let (torque, t) = self.law.update(&m, &vector(s.reference));
-            let volts =
-                allocation::volts_for_body_torque(&self.drive, &torque, &wheel, self.failed);
+            let volts = allocation::volts_saturating(
+                &self.drive,
+                &torque,
+                &wheel,
+                self.failed,
+                self.saturation,
+            );
             reply.volts = volts.into();
             reply.torque = torque.into();
             reply.error = t.error.into();
@@ -352,6 +364,7 @@ mod tests {
                 v_max: 24.0,
                 i_max: f32::INFINITY,
                 failed_wheel: 255,
+                saturation: 0,
             },
             dt: 1e-3,
             control_dt: 1e-3,
