@@ -142,10 +142,13 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             .unwrap_or_default(),
         source,
     })?;
-    let (recording, notices, recording_failure) = match recorder {
+    let (recording, mut notices, recording_failure) = match recorder {
         Some(r) => (r.saved, r.notices, r.failure),
         None => (None, vec![], None),
     };
+    if let Some(n) = current_note(&scene, summary.max_current) {
+        notices.push(n);
+    }
     let non_finite = match outcome.ending {
         Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
             t,
@@ -172,6 +175,24 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         recording_failure,
         non_finite,
         link,
+    })
+}
+
+/// A current above which a run with no driver limit is told it asks more than a cube's
+/// drivers give, A.
+const UNLIMITED_CURRENT_NOTE_A: f64 = 20.0;
+
+/// The note for a run that drew over [`UNLIMITED_CURRENT_NOTE_A`] with no current limit in
+/// its scene: the tuned gains assume an unlimited current, and a newcomer takes it for what a
+/// cube can do.
+fn current_note(scene: &Scene, peak_a: f64) -> Option<String> {
+    (scene.truth.params.i_max.is_none() && peak_a > UNLIMITED_CURRENT_NOTE_A).then(|| {
+        format!(
+            "{}: the motors drew up to {} A; the scene sets no driver current limit (params.i_max), \
+             and real drivers give some 5 to 20 A (scenes/paper-balance-10a.ron runs through 10 A)",
+            scene.source(),
+            crate::format::num(peak_a)
+        )
     })
 }
 

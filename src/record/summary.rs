@@ -23,6 +23,8 @@ pub struct Summary {
     pub max_wheel_speed: f64,
     /// Largest |applied volts|, V.
     pub max_volts: f64,
+    /// Largest motor current magnitude, A.
+    pub max_current: f64,
     /// The first state recorded.
     pub initial: Option<CubeState>,
     /// Energy of the first state, J.
@@ -94,6 +96,7 @@ impl Observer for Summary {
         }
         self.max_wheel_speed = self.max_wheel_speed.max(s.wheel_speed.amax());
         self.max_volts = self.max_volts.max(r.motor.volts.amax());
+        self.max_current = self.max_current.max(r.motor.current.amax());
         let residual = (energy - self.initial_energy - r.motor_work - r.external.work).abs();
         self.max_energy_residual = max_or_nan(self.max_energy_residual, residual);
         self.max_momentum_drift = max_or_nan(

@@ -323,7 +323,11 @@ fn tilt_first_saturation_runs_the_same_on_the_board_as_in_f32() {
     let (want, _) = csv_of(&sim, None, &dir, "sim");
     let (got, _) = csv_of(&board, Some(Remote::InProcess), &dir, "board");
     let (other, _) = csv_of(&scale, None, &dir, "scale");
-    assert!(got == want, "{}", first_difference(&want, &got).unwrap_or_default());
+    assert!(
+        got == want,
+        "{}",
+        first_difference(&want, &got).unwrap_or_default()
+    );
     // The paper's start saturates the motors: the two rules part.
     assert!(want != other);
 }
