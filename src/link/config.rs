@@ -17,7 +17,42 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
     }
     let s = &scene.spec;
     let dt = s.dt * s.control_every.max(1) as f64;
-    let law = match spec {
+    let law = law(scene, spec, dt)?;
+    let d = allocation::drive(&scene.model).cast::<f32>();
+    let input = match (&s.sensors, estimate) {
+        (Some(sensing), true) => {
+            let (kp, ki) = sensing.estimator.gains();
+            let q = scene.initial.q.cast::<f32>();
+            Input::Estimated {
+                kp: kp as f32,
+                ki: ki as f32,
+                q0: [q.w, q.i, q.j, q.k],
+            }
+        }
+        _ => Input::Measured,
+    };
+    Ok(Config {
+        drive: Drive {
+            a: columns(&d.a),
+            rm: d.rm,
+            kt: d.kt,
+            kb: d.kb,
+            v_max: d.v_max,
+            i_max: d.i_max.unwrap_or(f32::INFINITY),
+            failed_wheel: s.failed_wheel.map(|w| w.index() as u8).unwrap_or(255),
+            saturation: u8::from(!s.saturation.is_scale()),
+        },
+        dt: s.dt as f32,
+        control_dt: f32::of(dt),
+        input,
+        law,
+    })
+}
+
+/// The law of `spec` on `scene` at the control period `dt` (s), its numbers in f32.
+fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
+    let s = &scene.spec;
+    Ok(match spec {
         ControllerSpec::Pid(p) => Law::Pid(pid(&p.gains().cast())),
         ControllerSpec::FuzzyPid(f) => {
             let g = f.gains().cast::<f32>();
@@ -66,35 +101,6 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
                 other.kind().name()
             ));
         }
-    };
-    let d = allocation::drive(&scene.model).cast::<f32>();
-    let input = match (&s.sensors, estimate) {
-        (Some(sensing), true) => {
-            let (kp, ki) = sensing.estimator.gains();
-            let q = scene.initial.q.cast::<f32>();
-            Input::Estimated {
-                kp: kp as f32,
-                ki: ki as f32,
-                q0: [q.w, q.i, q.j, q.k],
-            }
-        }
-        _ => Input::Measured,
-    };
-    Ok(Config {
-        drive: Drive {
-            a: columns(&d.a),
-            rm: d.rm,
-            kt: d.kt,
-            kb: d.kb,
-            v_max: d.v_max,
-            i_max: d.i_max.unwrap_or(f32::INFINITY),
-            failed_wheel: s.failed_wheel.map(|w| w.index() as u8).unwrap_or(255),
-            saturation: u8::from(!s.saturation.is_scale()),
-        },
-        dt: s.dt as f32,
-        control_dt: f32::of(dt),
-        input,
-        law,
     })
 }
 
