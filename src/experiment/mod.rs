@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod budget;
+pub mod capture;
 pub mod compare;
 pub mod crosscheck;
 pub mod plot_runs;

@@ -669,3 +669,31 @@ fn a_seized_wheel_stops_at_once_and_hands_its_momentum_to_the_cube() {
         report.summary.max_energy_residual
     );
 }
+
+#[test]
+fn the_one_dimensional_capture_reference_has_the_cubes_geometry_and_ranks_its_forms() {
+    use cubli::experiment::capture::{Capture, Form};
+    let scene = cubli::scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/push-once.ron"
+    )))
+    .unwrap();
+    let (mut least, mut most) = (f64::INFINITY, 0.0f64);
+    for k in 0..24 {
+        let c = Capture::new(scene.model(), (15.0 * k as f64).to_radians());
+        least = least.min(c.fall_angle());
+        most = most.max(c.fall_angle());
+        let zero_yaw = c.limit(0.1, Form::ZeroYaw);
+        let yaw_free = c.limit(0.1, Form::YawFree);
+        // Every motor at full voltage puts at least the torque along the axis that the
+        // direction-keeping scale does.
+        assert!(
+            zero_yaw > 5.0 && zero_yaw <= yaw_free + 0.01,
+            "{k}: {zero_yaw} {yaw_free}"
+        );
+    }
+    // Tipping towards an edge, a vertex meets the floor at atan(1/sqrt 2) = 35.26 deg; towards
+    // a face at acos(1/sqrt 3) = 54.74 deg (the diagonal's angle when the cube lies on it).
+    assert!((least - (1.0 / 2f64.sqrt()).atan()).abs() < 1e-9, "{least}");
+    assert!((most - (1.0 / 3f64.sqrt()).acos()).abs() < 1e-9, "{most}");
+}
