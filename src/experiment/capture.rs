@@ -108,12 +108,11 @@ impl Capture {
                 // tau_j = s c_j; wheel j needs V_j = Rm s c_j / Kt + Kb Omega_j within the
                 // supply (and s |c_j| within the current limit): the largest s all allow.
                 let mut s = f64::INFINITY;
-                for j in 0..3 {
-                    let c = self.c[j];
+                for (&c, &w) in self.c.iter().zip(omega) {
                     if c.abs() < 1e-12 {
                         continue;
                     }
-                    let room = (p.v_max * c.signum() - p.kb * omega[j]) * p.kt / (p.rm * c);
+                    let room = (p.v_max * c.signum() - p.kb * w) * p.kt / (p.rm * c);
                     s = s.min(room);
                     if let Some(i) = p.i_max {
                         s = s.min(p.kt * i / c.abs());
