@@ -220,7 +220,8 @@ pub fn maps(
     root.present().map_err(failed)
 }
 
-/// Closed curves in polar form: (angle in degrees, radius) per series, with rings.
+/// Closed curves in polar form: (angle in degrees, radius) per series, with rings and the
+/// directions labelled every 30 deg.
 pub fn polar(
     path: &Path,
     title: &str,
@@ -234,7 +235,7 @@ pub fn polar(
         .iter()
         .flat_map(|s| s.points.iter().map(|p| p.1))
         .fold(1e-9f64, f64::max)
-        * 1.1;
+        * 1.2;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (FAMILY, 20))
         .margin(20)
@@ -261,6 +262,25 @@ pub fn polar(
             .map_err(failed)?;
         r += ring_step;
     }
+    // Direction labels every 30 deg, in degrees from world x, just inside the frame.
+    for k in 0..12 {
+        let deg = 30.0 * k as f64;
+        let a = deg.to_radians();
+        let at = 0.95 * r_max;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("{deg:.0}\u{b0}"),
+                (at * a.cos() - 0.03 * r_max, at * a.sin() + 0.02 * r_max),
+                (FAMILY, 13).into_font().color(&RGBColor(90, 90, 90)),
+            )))
+            .map_err(failed)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(0.0, 0.0), (0.88 * r_max * a.cos(), 0.88 * r_max * a.sin())],
+                RGBColor(230, 230, 230),
+            ))
+            .map_err(failed)?;
+    }
     for (k, s) in series.iter().enumerate() {
         let c = colour(&s.name, k);
         let mut pts: Vec<(f64, f64)> = s
@@ -282,6 +302,7 @@ pub fn polar(
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .label_font((FAMILY, 15))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
