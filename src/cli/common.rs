@@ -259,6 +259,13 @@ impl RemoteArgs {
             }
             return Ok(Some(remote));
         }
+        if let Some(cmd) = &self.controller_process
+            && cmd.trim().is_empty()
+        {
+            return Err(Error::Usage(
+                "--controller-process: the command is empty".into(),
+            ));
+        }
         Ok(self.controller_process.clone().map(Remote::Process))
     }
 }

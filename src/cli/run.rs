@@ -77,7 +77,14 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
             scene.spec().duration
         )));
     }
-    file::check_outputs(scene.files(), &rerun.outputs(&csv))?;
+    let inputs: Vec<PathBuf> = (scene.files().iter().cloned())
+        .chain(
+            remote
+                .iter()
+                .filter_map(|r| r.input_file().map(Path::to_path_buf)),
+        )
+        .collect();
+    file::check_outputs(&inputs, &rerun.outputs(&csv))?;
     if rerun.no_rerun && ghost.is_some() {
         note("--ghost is ignored with --no-rerun: the ghost is drawn only in the recording");
     }

@@ -51,6 +51,14 @@ impl Remote {
         }
     }
 
+    /// The file the peer is read from (the firmware ELF), which no output may overwrite.
+    pub fn input_file(&self) -> Option<&Path> {
+        match self {
+            Remote::Emulated(elf) => Some(elf),
+            _ => None,
+        }
+    }
+
     /// Whether the peer runs the estimator (a firmware does; a process reads the state).
     pub fn estimates(&self) -> bool {
         !matches!(self, Remote::Process(_))

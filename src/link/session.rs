@@ -214,6 +214,11 @@ impl Session {
                 what: self.what.clone(),
                 step: self.stats.steps,
             }),
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(LinkError::Closed {
+                what: self.what.clone(),
+                step: self.stats.steps,
+                status: self.transport.exit_report(),
+            }),
             r => r.map_err(|e| self.io(e)),
         }
     }

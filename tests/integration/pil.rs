@@ -178,7 +178,10 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     );
     let csv = dir.join("kept.csv");
     let csv_arg = csv.display().to_string();
-    let cases: [(&str, Vec<&str>, i32, &str); 7] = [
+    let elf = dir.join("board.elf");
+    std::fs::write(&elf, b"not an image").unwrap();
+    let elf_arg = elf.display().to_string();
+    let cases: [(&str, Vec<&str>, i32, &str); 10] = [
         (
             "silent",
             vec!["--controller-process", &silent, "--csv", &csv_arg],
@@ -216,6 +219,24 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
             "12 baud is not one of",
         ),
         (
+            "empty",
+            vec!["--controller-process", " "],
+            2,
+            "the command is empty",
+        ),
+        (
+            "exits",
+            vec!["--controller-process", "exit 3"],
+            1,
+            "closed the connection at step 0; it exited: exit status: 3",
+        ),
+        (
+            "elf as output",
+            vec!["--pil", &elf_arg, "--csv", &elf_arg],
+            2,
+            "refusing to overwrite it",
+        ),
+        (
             "edge",
             vec!["scenes/edge-balance.ron", "--controller-process", "true"],
             2,
@@ -243,6 +264,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     assert_eq!(rows.lines().count(), 41, "header and 40 rows");
     assert!(rows.ends_with('\n'));
     assert_eq!(super::common::partials(&dir), Vec::<String>::new());
+    assert_eq!(std::fs::read(&elf).unwrap(), b"not an image");
 }
 
 #[test]
