@@ -125,6 +125,24 @@ pub struct Drive {
     pub saturation: u8,
 }
 
+#[cfg(test)]
+impl Drive {
+    /// Wheel axes along B, the paper's motors, 24 V, no current limit, no failed wheel, the
+    /// whole torque scaled: a drive for tests.
+    pub(crate) fn sample() -> Self {
+        Drive {
+            a: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            rm: 1.9,
+            kt: 0.0335,
+            kb: 0.0335,
+            v_max: 24.0,
+            i_max: f32::INFINITY,
+            failed_wheel: 255,
+            saturation: 0,
+        }
+    }
+}
+
 /// What the host sends each step, and what the controller does before its law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Input {
@@ -600,14 +618,8 @@ mod tests {
     #[test]
     fn every_message_round_trips() {
         let drive = Drive {
-            a: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            rm: 1.9,
-            kt: 0.0335,
-            kb: 0.0335,
-            v_max: 24.0,
-            i_max: f32::INFINITY,
-            failed_wheel: 255,
             saturation: 1,
+            ..Drive::sample()
         };
         let laws = [
             Law::Pid([0.5; 11]),

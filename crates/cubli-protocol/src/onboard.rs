@@ -356,16 +356,7 @@ mod tests {
 
     fn config() -> Config {
         Config {
-            drive: Drive {
-                a: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-                rm: 1.9,
-                kt: 0.0335,
-                kb: 0.0335,
-                v_max: 24.0,
-                i_max: f32::INFINITY,
-                failed_wheel: 255,
-                saturation: 0,
-            },
+            drive: Drive::sample(),
             dt: 1e-3,
             control_dt: 1e-3,
             input: Input::Measured,
