@@ -100,12 +100,14 @@ pub fn pair(
     }
 }
 
+/// `v` rounded to f32 by the cast `precision: F32` rounds with.
 fn f32s(v: &Vector3<f64>) -> [f32; 3] {
-    [v.x as f32, v.y as f32, v.z as f32]
+    v.cast::<f32>().into()
 }
 
+/// A reply's f32 vector, widened (exactly).
 fn widen(v: [f32; 3]) -> Vector3<f64> {
-    Vector3::new(v[0].to_f64(), v[1].to_f64(), v[2].to_f64())
+    Vector3::from(v).cast()
 }
 
 impl Sensor for RemoteSensor {
