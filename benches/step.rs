@@ -240,6 +240,20 @@ fn crate_updates_in<T: cubli_control::Real>(c: &mut Criterion, name: &str) {
             black_box(edge.update(black_box(&e)))
         })
     });
+    let gains = cubli_control::recovery::RecoveryGains {
+        lambda: t(7.5),
+        // Below the measured divergence: the law is in force at every update.
+        engage: t(0.01),
+        release: t(0.005),
+        band: t(0.1),
+        yaw_budget: t(1.0),
+        capture: t(0.02),
+    };
+    let mut recovery = cubli_control::recovery::Recovery::new(gains, drive);
+    c.bench_function(
+        &format!("control crate: recovery update (in force), {name}"),
+        |b| b.iter(|| black_box(recovery.update(black_box(&measured())))),
+    );
     c.bench_function(&format!("control crate: allocation, {name}"), |b| {
         b.iter(|| {
             let m = measured();

@@ -6,6 +6,7 @@ mod check;
 mod common;
 mod compare;
 mod crosscheck;
+mod limit;
 mod merge;
 mod plot;
 mod run;
@@ -61,6 +62,11 @@ pub enum Command {
     Merge(merge::MergeArgs),
     /// Validate a scene and print it with every parameter resolved.
     Check(check::CheckArgs),
+    /// The capture limit of each direction of a push-limit sweep: the largest push some
+    /// admissible voltage history survives, by optimisation on the exact plant (L-BFGS over
+    /// piecewise-constant volts, then the LQR; a bisection on the push), beside the 1-D
+    /// references; writes the limits and their voltage histories as JSON.
+    Limit(limit::LimitArgs),
 }
 
 /// Runs a command.
@@ -76,6 +82,7 @@ pub fn dispatch(command: Command) -> Result<(), Error> {
         Command::Plot(args) => plot::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Check(args) => check::run(args),
+        Command::Limit(args) => limit::run(args),
     }
 }
 

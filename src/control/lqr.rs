@@ -160,6 +160,7 @@ pub fn discretise_any<const N: usize, const M: usize>(
 
 /// Full-state feedback u = -K (x - x_ref) on the linearised corner balance: the control
 /// crate's, with the gain designed here.
+#[derive(Clone)]
 pub struct Lqr<T = f64> {
     gain: SMatrix<f64, NU, NX>,
     lqr: lqr::Lqr<T>,

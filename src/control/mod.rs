@@ -12,6 +12,7 @@ pub mod jump;
 pub mod lqr;
 pub(crate) mod open_loop;
 pub(crate) mod pid;
+pub(crate) mod recovery;
 pub(crate) mod reference;
 
 use cubli_control::Real;
@@ -25,8 +26,9 @@ pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
 pub use fuzzy_table::GainTable;
 pub use jump::Phase;
 pub use lqr::{Lqr, LqrSettings};
-pub use open_loop::{OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
+pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
 pub use pid::{Pid, PidSettings};
+pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
 
 /// What a controller asks for.

@@ -93,3 +93,45 @@ impl Controller for Replay {
         Command::Volts(v)
     }
 }
+
+/// One controller from `from` until `until` (s), another before and after: a catch found
+/// offline (`cubli limit`'s witnesses) replayed, the balance controller around it.
+pub struct Handover {
+    first: Box<dyn Controller>,
+    from: f64,
+    until: f64,
+    then: Box<dyn Controller>,
+}
+
+impl Handover {
+    /// `first` over [`from`, `until`) s, `then` outside it.
+    pub fn new(
+        first: Box<dyn Controller>,
+        from: f64,
+        until: f64,
+        then: Box<dyn Controller>,
+    ) -> Self {
+        Self {
+            first,
+            from,
+            until,
+            then,
+        }
+    }
+}
+
+impl Controller for Handover {
+    fn name(&self) -> &'static str {
+        self.then.name()
+    }
+
+    fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
+        // The same half microsecond of slack as a schedule's own segments.
+        let t = measured.t + 5e-7;
+        if t >= self.from && t < self.until {
+            self.first.update(measured, dt)
+        } else {
+            self.then.update(measured, dt)
+        }
+    }
+}

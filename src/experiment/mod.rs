@@ -5,6 +5,7 @@ pub mod budget;
 pub mod capture;
 pub mod compare;
 pub mod crosscheck;
+pub mod limit;
 pub mod plot_runs;
 pub mod rig;
 pub mod single;

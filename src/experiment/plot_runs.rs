@@ -65,6 +65,7 @@ impl Run {
             name: name.to_string(),
             points: self.rows.iter().map(|r| (r[t], scale(r[k]))).collect(),
             intervals: Vec::new(),
+            dashed: false,
         }
     }
 }

@@ -180,6 +180,10 @@ impl Controller for RemoteController {
 
     fn update(&mut self, _measured: &CubeState, _dt: f64) -> Command {
         match self.shared.lock() {
+            // A torque of NaN: the volts come from the recovery law, not an allocation.
+            Ok(s) if s.failure.is_none() && s.reply.torque.iter().any(|t| t.is_nan()) => {
+                Command::Volts(widen(s.reply.volts))
+            }
             Ok(s) if s.failure.is_none() => Command::Allocated {
                 volts: widen(s.reply.volts),
                 torque: widen(s.reply.torque),

@@ -31,6 +31,17 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
         }
         _ => Input::Measured,
     };
+    let recovery = s.recovery.map(|r| {
+        let g = r.gains::<f32>(&scene.model);
+        [
+            g.lambda,
+            g.engage,
+            g.release,
+            g.band,
+            g.yaw_budget,
+            g.capture,
+        ]
+    });
     Ok(Config {
         drive: Drive {
             a: columns(&d.a),
@@ -46,6 +57,7 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
         control_dt: f32::of(dt),
         input,
         law,
+        recovery,
     })
 }
 

@@ -28,6 +28,7 @@ use crate::numerics::rk4;
 const N: usize = STATE_LEN + 2;
 
 /// The exact rigid-body model of the cube and its wheels, integrated with RK4.
+#[derive(Clone)]
 pub struct ExactPlant {
     model: Model,
     /// The cube's inverse effective inertia under its support (free wheels), 1/(kg m^2).

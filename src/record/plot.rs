@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 /// The embedded font (DejaVu Sans, assets/DejaVuSans-LICENSE.txt).
@@ -62,6 +63,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Error bars (x, low, high), drawn as vertical whiskers (a rate's 95 % interval).
     pub intervals: Vec<(f64, f64, f64)>,
+    /// Drawn dashed, in black and greys: a reference, not a measured series (polar only).
+    pub dashed: bool,
 }
 
 fn bounds(series: &[Series], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
@@ -294,11 +297,27 @@ pub fn polar(
         if let Some(first) = pts.first().copied() {
             pts.push(first);
         }
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-            .map_err(failed)?
-            .label(s.name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+        if s.dashed {
+            // The first reference black, the others in lighter greys.
+            let d = series[..k].iter().filter(|s| s.dashed).count() as u8;
+            let grey = d.saturating_mul(70).min(160);
+            let c = RGBColor(grey, grey, grey);
+            chart
+                .draw_series(DashedLineSeries::new(pts, 8, 5, c.stroke_width(2)))
+                .map_err(failed)?
+                .label(s.name.as_str())
+                .legend(move |(x, y)| {
+                    DashedPathElement::new(vec![(x, y), (x + 24, y)], 6, 3, c.stroke_width(2))
+                });
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+                .map_err(failed)?
+                .label(s.name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
+                });
+        }
     }
     chart
         .configure_series_labels()

@@ -155,13 +155,15 @@ impl Scene {
                         })
                     })
             }
-            Balance::Corner => spec.build(
-                &self.model,
-                self.spec.reference,
-                dt,
-                self.spec.precision,
-                engine,
-            ),
+            Balance::Corner => spec
+                .build(
+                    &self.model,
+                    self.spec.reference,
+                    dt,
+                    self.spec.precision,
+                    engine,
+                )
+                .map(|c| self.with_recovery(c)),
         };
         built.map_err(|e| {
             let field = self.field_of(spec);
@@ -173,6 +175,16 @@ impl Scene {
                 rule: format!("the controller design failed: {e}"),
             }
         })
+    }
+
+    /// `balance` behind the scene's recovery law, if it has one.
+    fn with_recovery(&self, balance: Box<dyn Controller>) -> Box<dyn Controller> {
+        use crate::control::Recovery;
+        match (&self.spec.recovery, self.spec.precision) {
+            (None, _) => balance,
+            (Some(r), Precision::F64) => Box::new(Recovery::<f64>::new(r, &self.model, balance)),
+            (Some(r), Precision::F32) => Box::new(Recovery::<f32>::new(r, &self.model, balance)),
+        }
     }
 
     /// The jump-up supervisor with the scene's brake and its catching controllers: the
@@ -212,6 +224,7 @@ impl Scene {
                 self.spec.precision,
                 engine,
             )
+            .map(|c| self.with_recovery(c))
             .map_err(design)?;
         let brake = self
             .spec

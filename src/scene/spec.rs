@@ -85,6 +85,10 @@ pub struct SceneSpec {
     /// (default: the whole torque, its direction kept) or `TiltFirst` (yaw before tilt).
     #[serde(skip_serializing_if = "Saturation::is_scale")]
     pub saturation: Saturation,
+    /// A recovery law in front of the balance controller: every motor at full voltage against
+    /// the unstable mode while its divergence is large (none by default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recovery: Option<crate::control::RecoverySettings>,
 }
 
 impl Default for SceneSpec {
@@ -112,6 +116,7 @@ impl Default for SceneSpec {
             goal: Default::default(),
             precision: Precision::F64,
             saturation: Saturation::Scale,
+            recovery: None,
         }
     }
 }

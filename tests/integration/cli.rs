@@ -380,6 +380,30 @@ fn negative_gains_and_bad_references_are_rejected() {
                 "at most 64 steps, got 65",
             ],
         ),
+        (
+            "recovery-release.ron",
+            "(\n  controller: Lqr(),\n  recovery: (engage: 0.4, release: 0.5),\n)",
+            vec![
+                "recovery-release.ron:3:",
+                "recovery.release",
+                "below recovery.engage",
+            ],
+        ),
+        (
+            "recovery-band.ron",
+            "(\n  controller: Lqr(),\n  recovery: (band: 1.5),\n)",
+            vec!["recovery.band", "between 0 and 1"],
+        ),
+        (
+            "recovery-edge.ron",
+            "(\n  support: Edge(A),\n  initial: (pose: Edge(A, 3.0)),\n  controller: Lqr(),\n  recovery: (),\n)",
+            vec!["recovery", "not the pivot"],
+        ),
+        (
+            "recovery-open-loop.ron",
+            "(\n  recovery: (),\n)",
+            vec!["recovery", "open-loop"],
+        ),
     ];
     assert_scene_rejected(&cases);
 }

@@ -9,6 +9,7 @@ mod edge;
 mod floor;
 mod hardening;
 mod jump;
+mod limit;
 mod physics;
 mod pil;
 mod precision;

@@ -12,11 +12,13 @@ use cubli::scene::Scene;
 use super::common::{scratch, shipped_for};
 
 /// The scenes of the equality check, with the duration each runs (push-recovery's first push
-/// comes at 1 s and its second at 4 s, so it runs 4.5 s).
-const SCENES: [(&str, f64); 3] = [
+/// comes at 1 s and its second at 4 s, so it runs 4.5 s; push-catch's recovery law hands back
+/// to the LQR within 1 s of its push at 0.5 s).
+const SCENES: [(&str, f64); 4] = [
     ("paper-balance", 1.0),
     ("push-recovery", 4.5),
     ("sensing-mahony", 1.0),
+    ("push-catch", 1.5),
 ];
 
 /// The CSV of `scene` run with `remote` as its controller (the simulator's own when `None`),

@@ -13,6 +13,7 @@
 //! | [`encoder`] | wheel speeds from counts: a window of periods, or the time between edges | counts, edge times | rad/s | window 1.6 kB |
 //! | [`jump::Supervisor`] | the jump-up's stages, spin-ups and brakes | [`jump::JumpMeasured`] | volts, brakes, or the law to run | 144 / 272 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
+//! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
 //!
 //! (Sizes as `tests/sizes.rs` measures them; the exact centroid also takes up to 3 kB of
@@ -73,6 +74,7 @@ pub mod jump;
 pub mod lqr;
 pub mod pid;
 mod real;
+pub mod recovery;
 
 use nalgebra::{UnitQuaternion, Vector3};
 

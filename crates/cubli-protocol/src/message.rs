@@ -93,6 +93,11 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    /// Whether every byte has been read.
+    pub fn at_end(&self) -> bool {
+        self.at == self.data.len()
+    }
+
     /// Refuses bytes left over.
     pub fn end(self) -> Result<(), Malformed> {
         if self.at == self.data.len() {
@@ -227,6 +232,10 @@ pub struct Config {
     pub input: Input,
     /// The law.
     pub law: Law,
+    /// The recovery law in front of it (lambda 1/s, engage rad/s, release rad/s, band,
+    /// yaw budget rad/s with infinity for none, capture bound rad/s), if any: a block after the law, absent when
+    /// `None`, so that a configuration without one is what it was before recovery existed.
+    pub recovery: Option<[f32; 6]>,
 }
 
 fn law_tag(law: &Law) -> u8 {
@@ -287,6 +296,10 @@ impl Config {
                 w.f32s(k);
                 w.f32s(a);
             }
+        }
+        if let Some(r) = &self.recovery {
+            w.u8(1);
+            w.f32s(r);
         }
         w.finish()
     }
@@ -350,6 +363,14 @@ impl Config {
             },
             _ => return Err(Malformed),
         };
+        let recovery = if r.at_end() {
+            None
+        } else {
+            match r.u8()? {
+                1 => Some(r.f32s::<6>()?),
+                _ => return Err(Malformed),
+            }
+        };
         r.end()?;
         Ok(Config {
             drive: Drive {
@@ -366,6 +387,7 @@ impl Config {
             control_dt,
             input,
             law,
+            recovery,
         })
     }
 }
@@ -642,19 +664,23 @@ mod tests {
                 q0: [1.0, 0.0, 0.0, 0.0],
             },
         ];
+        let recoveries = [None, Some([7.5, 0.4, 0.2, 0.1, f32::INFINITY, 5.2])];
         for law in laws {
             for input in inputs {
-                let c = Config {
-                    drive,
-                    dt: 1e-3,
-                    control_dt: 2e-3,
-                    input,
-                    law,
-                };
-                let mut buf = [0u8; crate::MAX_PAYLOAD];
-                let bytes = c.encode(&mut buf).unwrap();
-                assert_eq!(Config::decode(bytes), Ok(c));
-                assert_eq!(Config::decode(&bytes[..bytes.len() - 1]), Err(Malformed));
+                for recovery in recoveries {
+                    let c = Config {
+                        drive,
+                        dt: 1e-3,
+                        control_dt: 2e-3,
+                        input,
+                        law,
+                        recovery,
+                    };
+                    let mut buf = [0u8; crate::MAX_PAYLOAD];
+                    let bytes = c.encode(&mut buf).unwrap();
+                    assert_eq!(Config::decode(bytes), Ok(c));
+                    assert_eq!(Config::decode(&bytes[..bytes.len() - 1]), Err(Malformed));
+                }
             }
         }
         let s = Step {
@@ -716,6 +742,7 @@ mod tests {
                 samples: 0,
                 rules,
             },
+            recovery: Some([0.0; 6]),
         };
         let mut buf = [0u8; crate::MAX_PAYLOAD];
         assert!(c.encode(&mut buf).is_some());

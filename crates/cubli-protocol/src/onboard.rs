@@ -13,6 +13,7 @@ use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Sha
 use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
 use cubli_control::lqr::Lqr;
 use cubli_control::pid::{Pid, PidGains};
+use cubli_control::recovery::{Recovery, RecoveryGains};
 use cubli_control::{Measured, Telemetry};
 use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
 
@@ -46,6 +47,7 @@ struct Configured {
     control_dt: f32,
     estimator: Option<Estimator<f32>>,
     law: Running,
+    recovery: Option<Recovery<f32>>,
 }
 
 fn vector(x: [f32; 3]) -> Vector3<f32> {
@@ -155,15 +157,40 @@ impl Configured {
             Input::Measured => None,
             Input::Estimated { kp, ki, q0 } => Some(Estimator::new(kp, ki, quaternion(q0))),
         };
+        let drive = Drive {
+            a: Matrix3::from_column_slice(&d.a),
+            rm: d.rm,
+            kt: d.kt,
+            kb: d.kb,
+            v_max: d.v_max,
+            i_max: d.i_max.is_finite().then_some(d.i_max),
+        };
+        let recovery = match c.recovery {
+            None => None,
+            Some([lambda, engage, release, band, yaw_budget, capture]) => {
+                let ok = [lambda, engage, release, capture]
+                    .iter()
+                    .all(|x| x.is_finite() && *x > 0.0)
+                    && release < engage
+                    && (0.0..=1.0).contains(&band)
+                    && yaw_budget >= 0.0;
+                if !ok {
+                    return Err(BadConfig);
+                }
+                let gains = RecoveryGains {
+                    lambda,
+                    engage,
+                    release,
+                    band,
+                    yaw_budget,
+                    capture,
+                };
+                Some(Recovery::new(gains, drive))
+            }
+        };
         Ok(Self {
-            drive: Drive {
-                a: Matrix3::from_column_slice(&d.a),
-                rm: d.rm,
-                kt: d.kt,
-                kb: d.kb,
-                v_max: d.v_max,
-                i_max: d.i_max.is_finite().then_some(d.i_max),
-            },
+            drive,
+            recovery,
             failed,
             saturation,
             dt: c.dt,
@@ -308,8 +335,17 @@ impl Configured {
                 self.failed,
                 self.saturation,
             );
-            reply.volts = volts.into();
-            reply.torque = torque.into();
+            // The law runs every step so that its filters follow the state it takes over.
+            match self.recovery.as_mut().and_then(|r| r.update(&m)) {
+                Some(v) => {
+                    reply.volts = v.into();
+                    reply.torque = [f32::NAN; 3];
+                }
+                None => {
+                    reply.volts = volts.into();
+                    reply.torque = torque.into();
+                }
+            }
             reply.error = t.error.into();
             reply.error_rate = t.error_rate.into();
             for (k, g) in t.gains.iter().enumerate() {
@@ -361,6 +397,7 @@ mod tests {
             control_dt: 1e-3,
             input: Input::Measured,
             law: Law::Pid([10.0, 10.0, 5.0, 50.0, 50.0, 20.0, 1.0, 1.0, 0.5, 0.0, 1.0]),
+            recovery: None,
         }
     }
 

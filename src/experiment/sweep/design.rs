@@ -294,6 +294,7 @@ mod tests {
                 },
             }],
             limit: None,
+            reference: None,
         };
         Design::new(&spec).unwrap()
     }

@@ -34,6 +34,81 @@ pub struct Manifest {
     /// The path a limit search varies, if the sweep is one.
     #[serde(default)]
     pub limit_path: Option<String>,
+    /// The optimised limits the sweep compares its limits with, if it names them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Reference>,
+}
+
+/// The optimised limit of each direction (from `cubli limit`), carried in the manifest so that
+/// a folder summarises alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reference {
+    /// The file, as the sweep names it.
+    pub file: String,
+    /// The azimuth axis's path.
+    pub axis: String,
+    /// Per direction: azimuth (deg), optimised limit, 1-D zero yaw, 1-D yaw free (N).
+    pub directions: Vec<ReferenceLimit>,
+}
+
+/// One direction's limits, N.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceLimit {
+    /// Degrees from world x.
+    pub azimuth_deg: f64,
+    /// The optimised 3-D limit.
+    pub optimised_n: f64,
+    /// The 1-D reference with zero yaw.
+    pub zero_yaw_n: f64,
+    /// The 1-D reference with the yaw free.
+    pub yaw_free_n: f64,
+}
+
+impl Reference {
+    /// The reference `file` holds (`report`) for the sweep `spec`, or why it does not fit: it
+    /// must be of the same push and hold every direction of the sweep's azimuth axis.
+    pub fn of(
+        spec: &super::SweepSpec,
+        file: &str,
+        report: &crate::experiment::limit::LimitReport,
+    ) -> Result<Self, String> {
+        let Some(limit) = &spec.limit else {
+            return Err("needs a limit search".into());
+        };
+        if report.path != limit.path {
+            return Err(format!(
+                "{file} is the limit of `{}`, the sweep searches `{}`",
+                report.path, limit.path
+            ));
+        }
+        let axis = limit.path.replace(".force.magnitude", ".force.azimuth_deg");
+        let Some(values) = spec.axes.iter().find(|a| a.path == axis).map(|a| &a.values) else {
+            return Err(format!("needs an axis over `{axis}`"));
+        };
+        let directions: Vec<ReferenceLimit> = report
+            .directions
+            .iter()
+            .map(|d| ReferenceLimit {
+                azimuth_deg: d.azimuth_deg,
+                optimised_n: d.optimised_n,
+                zero_yaw_n: d.zero_yaw_n,
+                yaw_free_n: d.yaw_free_n,
+            })
+            .collect();
+        for k in 0..values.grid_len().unwrap_or(0) {
+            let Some(v) = values.grid_value(k).and_then(|v| v.number()) else {
+                continue;
+            };
+            if !directions.iter().any(|d| (d.azimuth_deg - v).abs() < 1e-9) {
+                return Err(format!("{file} has no limit for the direction {v} deg"));
+            }
+        }
+        Ok(Self {
+            file: file.to_string(),
+            axis,
+            directions,
+        })
+    }
 }
 
 impl Manifest {
@@ -48,6 +123,7 @@ impl Manifest {
             grid_axes: sweep.grid_axes(),
             sweep_file: sweep.text.clone(),
             limit_path: sweep.spec.limit.as_ref().map(|l| l.path.clone()),
+            reference: sweep.reference.clone(),
         }
     }
 }

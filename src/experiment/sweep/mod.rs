@@ -50,6 +50,8 @@ pub struct Sweep {
     pub text: String,
     /// The controller outside the simulator every trial runs with (`None`: the simulator's).
     pub remote: Option<crate::link::Remote>,
+    /// The optimised limits the sweep's `reference` names, per direction.
+    pub reference: Option<folder::Reference>,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of text (not for security).
@@ -76,6 +78,16 @@ impl Sweep {
         self
     }
 
+    /// The error of `field` of the sweep file breaking `rule`, at its line.
+    pub fn error_at(&self, field: &str, rule: &str) -> SceneError {
+        SceneError::Invalid {
+            source: self.source.clone(),
+            line: scene::locate_field(&self.text, field),
+            field: field.to_string(),
+            rule: rule.to_string(),
+        }
+    }
+
     /// Reads and validates a sweep file; errors name the file, line and field. Refused up
     /// front: a plant the base scene's support cannot have, two axes (or an axis and the
     /// limit) on one field in any spelling, an axis on `seed` (each trial's seed is the
@@ -83,9 +95,18 @@ impl Sweep {
     /// fraction for a whole number, a number for a vector), any probed value that makes the
     /// scene invalid, and a first trial whose rig cannot be built for a controller.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::load_with(path, true)
+    }
+
+    /// [`Sweep::load`], reading its `reference` only when `reference` (`cubli limit` writes
+    /// the file a sweep's reference names, so it loads the sweep without it).
+    pub fn load_with(path: &Path, reference: bool) -> Result<Self, SceneError> {
         let source = path.display().to_string();
         let text = scene::read_text(path)?;
-        let spec: SweepSpec = scene::read_ron(&text, &source)?;
+        let mut spec: SweepSpec = scene::read_ron(&text, &source)?;
+        if !reference {
+            spec.reference = None;
+        }
         let invalid = |field: &str, rule: String| SceneError::Invalid {
             source: source.clone(),
             line: scene::locate_field(&text, field),
@@ -148,8 +169,35 @@ impl Sweep {
             .unwrap_or_else(|| "sweep".into());
         let mut files = vec![path.to_path_buf()];
         files.extend(base.files.iter().cloned());
+        let mut reference_text = String::new();
+        let reference = match &spec.reference {
+            None => None,
+            Some(r) => {
+                let file = path
+                    .parent()
+                    .map(|d| d.join(r))
+                    .unwrap_or_else(|| PathBuf::from(r));
+                reference_text = crate::input::read_text(&file, crate::input::TABLE_LIMIT)
+                    .map_err(|e| {
+                        invalid("reference", format!("cannot read {}: {e}", file.display()))
+                    })?;
+                let report: crate::experiment::limit::LimitReport =
+                    serde_json::from_str(&reference_text).map_err(|e| {
+                        invalid(
+                            "reference",
+                            format!("{} is not a `cubli limit` result: {e}", file.display()),
+                        )
+                    })?;
+                files.push(file);
+                Some(
+                    folder::Reference::of(&spec, r, &report)
+                        .map_err(|why| invalid("reference", why))?,
+                )
+            }
+        };
         let sweep = Self {
-            hash: fingerprint(&[&text, &base_text]),
+            reference,
+            hash: fingerprint(&[&text, &base_text, &reference_text]),
             spec,
             source: source.clone(),
             name,

@@ -86,6 +86,7 @@ fn per_controller<'a>(points: impl Iterator<Item = (&'a String, f64, f64)>) -> V
             name,
             points,
             intervals: Vec::new(),
+            dashed: false,
         })
         .collect()
 }
@@ -215,6 +216,7 @@ pub fn plots(
                     .map(|(az, m)| (az as f64 * 1e-6, m))
                     .collect(),
                 intervals: Vec::new(),
+                dashed: false,
             })
             .collect();
         out.push(envelope(dir, manifest, &series)?);
@@ -247,11 +249,25 @@ pub fn limit_plots(
             )
         })?);
         if axis.path.ends_with(".azimuth_deg") {
-            let least = per_controller(
+            let mut least = per_controller(
                 axis.values
                     .iter()
                     .filter_map(|(v, c, _, least)| Some((c, v.number()?, (*least)?))),
             );
+            if let Some(r) = manifest.reference.as_ref().filter(|r| r.axis == axis.path) {
+                let curve = |name: &str, pick: fn(&super::folder::ReferenceLimit) -> f64| Series {
+                    name: name.into(),
+                    points: r
+                        .directions
+                        .iter()
+                        .map(|d| (d.azimuth_deg, pick(d)))
+                        .collect(),
+                    intervals: Vec::new(),
+                    dashed: true,
+                };
+                least.push(curve("optimised (exact plant)", |d| d.optimised_n));
+                least.push(curve("1-D zero yaw", |d| d.zero_yaw_n));
+            }
             out.push(envelope(dir, manifest, &least)?);
         }
     }
@@ -313,8 +329,13 @@ pub fn summarise(
     let trials = dir.join("trials.csv");
     let rows = super::summary::Rows::read(&trials).map_err(Error::write_output(&trials))?;
     if let Some(path) = &manifest.limit_path {
-        let limits =
-            super::summary::LimitSummary::of(&manifest.sweep, path, &rows, &manifest.grid_axes);
+        let limits = super::summary::LimitSummary::of(
+            &manifest.sweep,
+            path,
+            &rows,
+            &manifest.grid_axes,
+            manifest.reference.as_ref(),
+        );
         write_json(&dir.join("summary.json"), &with_timing(&limits, &timing))?;
         let pictures = super::report::limit_plots(dir, manifest, &limits)?;
         super::report::html(

@@ -27,7 +27,9 @@
 //! With `limit: (path: "disturbances[0].force.magnitude", low: 0.0, high: 30.0,
 //! tolerance: 0.1)`, each case and controller is not run once but searched by bisection for
 //! the largest value of that path the cube survives (the push-recovery envelope over the
-//! directions of an azimuth axis, say).
+//! directions of an azimuth axis, say). With `reference: "../../assets/limits/push-limit.json"`
+//! (what `cubli limit` wrote for the same push), the summary gives each controller's limit per
+//! direction as a share of the optimised one, and the envelope draws the optimised limit.
 
 use serde::{Deserialize, Serialize};
 
@@ -181,6 +183,10 @@ pub struct SweepSpec {
     /// Search each case for the largest value survived instead of running it once.
     #[serde(default)]
     pub limit: Option<LimitSpec>,
+    /// With a limit search over a push's azimuth: the optimised limits (`cubli limit`'s JSON,
+    /// relative to the sweep file) each controller's limit is compared with.
+    #[serde(default)]
+    pub reference: Option<String>,
 }
 
 fn all_feedback() -> Vec<ControllerKind> {

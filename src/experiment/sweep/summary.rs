@@ -350,10 +350,140 @@ pub struct LimitSummary {
     pub searches: u64,
     pub controllers: Vec<ControllerLimits>,
     pub axes: Vec<AxisLimits>,
+    /// Per direction, each controller's least limit against the optimised limit of the
+    /// sweep's `reference`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub against_optimised: Option<AgainstOptimised>,
+}
+
+/// The limits of a sweep against the optimised ones (`cubli limit`).
+#[derive(Debug, Clone, Serialize)]
+pub struct AgainstOptimised {
+    /// The reference file, as the sweep names it.
+    pub reference: String,
+    pub directions: Vec<DirectionRatio>,
+    /// Per controller, the least ratio over the directions.
+    pub least_ratio: BTreeMap<String, f64>,
+}
+
+/// One direction: the references (N) and each controller's least limit (N) and its ratio to
+/// the optimised limit.
+#[derive(Debug, Clone, Serialize)]
+pub struct DirectionRatio {
+    pub azimuth_deg: f64,
+    pub optimised_n: f64,
+    pub zero_yaw_n: f64,
+    pub yaw_free_n: f64,
+    pub controllers: BTreeMap<String, ControllerRatio>,
+}
+
+/// A controller's limit in one direction, N, and its share of the optimised limit.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ControllerRatio {
+    pub limit_n: Option<f64>,
+    pub ratio: Option<f64>,
+}
+
+impl AgainstOptimised {
+    fn of(reference: &super::folder::Reference, axes: &[AxisLimits]) -> Option<Self> {
+        let axis = axes.iter().find(|a| a.path == reference.axis)?;
+        let mut least_ratio: BTreeMap<String, f64> = BTreeMap::new();
+        let directions = reference
+            .directions
+            .iter()
+            .filter_map(|r| {
+                let controllers: BTreeMap<String, ControllerRatio> = axis
+                    .values
+                    .iter()
+                    .filter(|(v, ..)| v.number().is_some_and(|x| (x - r.azimuth_deg).abs() < 1e-9))
+                    .map(|(_, c, _, least)| {
+                        let ratio = least.map(|l| l / r.optimised_n);
+                        if let Some(q) = ratio {
+                            let e = least_ratio.entry(c.clone()).or_insert(q);
+                            *e = e.min(q);
+                        }
+                        (
+                            c.clone(),
+                            ControllerRatio {
+                                limit_n: *least,
+                                ratio,
+                            },
+                        )
+                    })
+                    .collect();
+                (!controllers.is_empty()).then_some(DirectionRatio {
+                    azimuth_deg: r.azimuth_deg,
+                    optimised_n: r.optimised_n,
+                    zero_yaw_n: r.zero_yaw_n,
+                    yaw_free_n: r.yaw_free_n,
+                    controllers,
+                })
+            })
+            .collect();
+        Some(Self {
+            reference: reference.file.clone(),
+            directions,
+            least_ratio,
+        })
+    }
+
+    /// One row per direction: the references, then each controller's limit and ratio.
+    fn table(&self) -> Table {
+        let names: Vec<String> = self
+            .directions
+            .first()
+            .map(|d| d.controllers.keys().cloned().collect())
+            .unwrap_or_default();
+        let mut columns: Vec<(String, crate::record::table::Align)> = vec![
+            ("azimuth (deg)".into(), Right),
+            ("optimised (N)".into(), Right),
+            ("1-D zero yaw (N)".into(), Right),
+            ("1-D yaw free (N)".into(), Right),
+        ];
+        columns.extend(
+            names
+                .iter()
+                .map(|n| (format!("{n} (N, / optimised)"), Right)),
+        );
+        let cols: Vec<(&str, crate::record::table::Align)> =
+            columns.iter().map(|(n, a)| (n.as_str(), *a)).collect();
+        let mut t = Table::new(
+            format!(
+                "Limit per direction against the optimised limit ({})",
+                self.reference
+            ),
+            &cols,
+        );
+        for d in &self.directions {
+            let mut row = vec![
+                crate::format::num(d.azimuth_deg),
+                format!("{:.2}", d.optimised_n),
+                format!("{:.2}", d.zero_yaw_n),
+                format!("{:.2}", d.yaw_free_n),
+            ];
+            for n in &names {
+                row.push(match d.controllers.get(n) {
+                    Some(ControllerRatio {
+                        limit_n: Some(l),
+                        ratio: Some(q),
+                    }) => format!("{l:.2} ({q:.3})"),
+                    _ => "none found".into(),
+                });
+            }
+            t.row(row);
+        }
+        t
+    }
 }
 
 impl LimitSummary {
-    pub fn of(sweep: &str, path: &str, rows: &Rows, axes: &[String]) -> Self {
+    pub fn of(
+        sweep: &str,
+        path: &str,
+        rows: &Rows,
+        axes: &[String],
+        reference: Option<&super::folder::Reference>,
+    ) -> Self {
         let (ci, li, bi, ei) = (
             rows.col("controller"),
             rows.col("limit"),
@@ -388,7 +518,7 @@ impl LimitSummary {
                 }
             })
             .collect();
-        let axes = axes
+        let axes: Vec<AxisLimits> = axes
             .iter()
             .filter_map(|a| {
                 let k = rows.col(a)?;
@@ -420,6 +550,7 @@ impl LimitSummary {
             path: path.into(),
             searches: rows.rows.len() as u64,
             controllers,
+            against_optimised: reference.and_then(|r| AgainstOptimised::of(r, &axes)),
             axes,
         }
     }
@@ -485,6 +616,9 @@ impl LimitSummary {
                 ]);
             }
             out.push(t);
+        }
+        if let Some(a) = &self.against_optimised {
+            out.push(a.table());
         }
         out
     }

@@ -44,6 +44,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
     validate_jump(spec)?;
+    validate_recovery(spec)?;
     for (k, c) in spec.alternatives.iter().enumerate() {
         validate_controller(&format!("alternatives[{k}]"), c)?;
         if spec.alternatives[..k].iter().any(|o| o.kind() == c.kind()) {
@@ -333,4 +334,53 @@ pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
         );
     }
     out
+}
+
+/// The recovery law: thresholds that hand back below where they take over, and a corner
+/// balance with a feedback controller to hand back to.
+fn validate_recovery(spec: &SceneSpec) -> Result<(), Violation> {
+    let Some(r) = &spec.recovery else {
+        return Ok(());
+    };
+    positive("recovery.engage", r.engage)?;
+    positive("recovery.release", r.release)?;
+    if let Some(b) = r.yaw_budget {
+        non_negative("recovery.yaw_budget", b)?;
+    }
+    if r.release >= r.engage {
+        return Err(violation(
+            "recovery.release".into(),
+            format!(
+                "must be below recovery.engage ({}), got {}",
+                r.engage, r.release
+            ),
+        ));
+    }
+    if !(0.0..=1.0).contains(&r.band) {
+        return Err(violation(
+            "recovery.band".into(),
+            format!("must be between 0 and 1, got {}", r.band),
+        ));
+    }
+    let kind = spec.controller.kind();
+    // A jump-up puts it in front of its corner catch.
+    if kind == crate::control::ControllerKind::JumpUp {
+        return Ok(());
+    }
+    if spec.support != Support::Pivot {
+        return Err(violation(
+            "recovery".into(),
+            "the recovery law catches the cube on its corner; the support is not the pivot".into(),
+        ));
+    }
+    if !crate::control::ControllerKind::FEEDBACK.contains(&kind) {
+        return Err(violation(
+            "recovery".into(),
+            format!(
+                "needs a balance controller to hand back to (PID, fuzzy PID or LQR), not {}",
+                kind.name()
+            ),
+        ));
+    }
+    Ok(())
 }
