@@ -3,9 +3,10 @@
 //! plant.
 //!
 //! The history: piecewise-constant volts per wheel over `pieces` pieces of `piece_s` from the
-//! push's first step, V_j = v_max sin(z_j) (within the supply by construction; the driver
-//! clamps the current where the scene has a limit, as it does for every controller), then the
-//! scene's LQR with tilt-first saturation to the end of the scene. For one push F, L-BFGS
+//! push's first step, V_j = v_max sin(z_j) (within the supply by construction), then the
+//! scene's LQR with tilt-first saturation to the end of the scene. Where the driver limits the
+//! current the pieces are currents instead, i_j = i_max sin(z_j) driven as Rm i + Kb Omega
+//! within the supply: volts far beyond the current limit's clamp leave the objective flat. For one push F, L-BFGS
 //! (argmin; forward-difference gradient, each piece's difference run from a checkpoint at its
 //! start) minimises
 //!
