@@ -84,18 +84,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
     let started = std::time::Instant::now();
     // Each direction is written as it ends (the whole file replaced at once), so that an
     // interrupted search keeps what it found; the final file lists them in the sweep's order.
-    let done = std::sync::Mutex::new(LimitReport {
-        sweep: sweep.name.clone(),
-        path: sweep
-            .spec
-            .limit
-            .as_ref()
-            .map(|l| l.path.clone())
-            .unwrap_or_default(),
-        duration_s: axes.duration_s,
-        settings,
-        directions: Vec::new(),
-    });
+    let done = std::sync::Mutex::new(LimitReport::empty(&sweep, &axes, settings));
     let written = std::sync::Mutex::new(Ok(()));
     let progress = |d: &limit::DirectionLimit| {
         say(&format!(

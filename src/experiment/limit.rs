@@ -652,6 +652,18 @@ impl LimitReport {
             })
             .collect::<Result<Vec<_>, String>>()?;
         Ok(Self {
+            directions,
+            ..Self::empty(sweep, axes, settings)
+        })
+    }
+
+    /// The report of `sweep` with no direction yet.
+    pub fn empty(
+        sweep: &crate::experiment::sweep::Sweep,
+        axes: &PushAxes,
+        settings: LimitSettings,
+    ) -> Self {
+        Self {
             sweep: sweep.name.clone(),
             path: sweep
                 .spec
@@ -661,8 +673,8 @@ impl LimitReport {
                 .unwrap_or_default(),
             duration_s: axes.duration_s,
             settings,
-            directions,
-        })
+            directions: Vec::new(),
+        }
     }
 }
 

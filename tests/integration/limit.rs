@@ -138,3 +138,47 @@ fn a_reference_of_another_push_is_refused_with_its_field() {
         "{message}"
     );
 }
+
+#[test]
+fn the_limit_command_refuses_bad_input_with_exit_2() {
+    use crate::common::{assert_bad_input, cubli, scratch};
+    let out = scratch("limit-cli").join("limit.json");
+    let out = out.to_str().unwrap();
+    let sweep = "scenes/sweeps/push-limit.ron";
+    assert_bad_input(
+        &cubli(&["limit", sweep, "--directions", "7", "--out", out]),
+        &["--directions", "7 is not a direction"],
+    );
+    assert_bad_input(
+        &cubli(&[
+            "limit",
+            "scenes/sweeps/region-of-attraction.ron",
+            "--out",
+            out,
+        ]),
+        &[
+            "region-of-attraction.ron",
+            "`limit`",
+            "limit sweep over a push",
+        ],
+    );
+    assert_bad_input(&cubli(&["limit", sweep, "--pieces", "0"]), &["--pieces"]);
+    // The sweep's own scene is an input: never overwritten.
+    let before = std::fs::read_to_string("scenes/push-once.ron").unwrap();
+    assert_bad_input(
+        &cubli(&[
+            "limit",
+            sweep,
+            "--directions",
+            "0",
+            "--out",
+            "scenes/push-once.ron",
+        ]),
+        &["--out", "refusing to overwrite"],
+    );
+    assert_eq!(
+        std::fs::read_to_string("scenes/push-once.ron").unwrap(),
+        before
+    );
+    assert!(!Path::new(out).exists());
+}
