@@ -9,6 +9,15 @@ use cubli::experiment::sweep::Sweep;
 
 use super::common::{at_least_one, emit, positive_number, say};
 
+/// What takes over after the pieces.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum TailArg {
+    /// The scene's LQR, tilt first.
+    Lqr,
+    /// The same behind the recovery law.
+    Recovery,
+}
+
 /// The `limit` command's arguments.
 #[derive(clap::Args)]
 pub struct LimitArgs {
@@ -44,6 +53,10 @@ pub struct LimitArgs {
     #[arg(long, value_name = "N", default_value_t = LimitSettings::default().iterations,
           value_parser = at_least_one)]
     pub iterations: u64,
+    /// What takes over after the pieces: `lqr` (the scene's, tilt first) or `recovery` (the
+    /// same behind the recovery law with its defaults).
+    #[arg(long, value_enum, default_value_t = TailArg::Lqr)]
+    pub tail: TailArg,
     /// Bisection tolerance on the push, N.
     #[arg(long, value_name = "N", default_value_t = LimitSettings::default().tolerance_n,
           value_parser = positive_number)]
@@ -75,6 +88,10 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         starts: args.starts as usize,
         iterations: args.iterations,
         tolerance_n: args.tolerance,
+        tail: match args.tail {
+            TailArg::Lqr => limit::Tail::Lqr,
+            TailArg::Recovery => limit::Tail::Recovery,
+        },
         ..LimitSettings::default()
     };
     let out = args

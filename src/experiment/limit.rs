@@ -6,7 +6,9 @@
 //! push's first step, V_j = v_max sin(z_j) (within the supply by construction), then the
 //! scene's LQR with tilt-first saturation to the end of the scene. Where the driver limits the
 //! current the pieces are currents instead, i_j = i_max sin(z_j) driven as Rm i + Kb Omega
-//! within the supply: volts far beyond the current limit's clamp leave the objective flat. For one push F, L-BFGS
+//! within the supply: volts far beyond the current limit's clamp leave the objective flat.
+//! With [`Tail::Recovery`] the recovery law stands in front of that LQR. The first start after
+//! the last witness is always the recovery law's own history, each piece's commands averaged. For one push F, L-BFGS
 //! (argmin; forward-difference gradient, each piece's difference run from a checkpoint at its
 //! start) minimises
 //!
@@ -61,6 +63,20 @@ pub struct LimitSettings {
     /// Time after the push's start the objective covers, s (the witness check covers the
     /// whole scene).
     pub follow_s: f64,
+    /// What takes over after the pieces.
+    #[serde(default)]
+    pub tail: Tail,
+}
+
+/// What takes over after the pieces: any controller is an admissible continuation, and a
+/// better one can only raise the limit found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Tail {
+    /// The scene's LQR, tilt first.
+    #[default]
+    Lqr,
+    /// The same with the recovery law (its defaults) in front of it.
+    Recovery,
 }
 
 impl Default for LimitSettings {
@@ -72,6 +88,7 @@ impl Default for LimitSettings {
             iterations: 40,
             tolerance_n: 0.05,
             follow_s: 1.0,
+            tail: Tail::Lqr,
         }
     }
 }
@@ -108,6 +125,35 @@ const MARGIN: f64 = 0.05;
 /// Forward-difference step in z.
 const FD_STEP: f64 = 1e-6;
 
+/// The controller after the pieces: the LQR, tilt first, with the recovery law in front of
+/// it or not; both run every step, as in a run.
+#[derive(Clone)]
+struct Continuation {
+    lqr: Lqr,
+    law: Option<cubli_control::recovery::Recovery<f64>>,
+}
+
+impl Continuation {
+    /// The volts at `state` (true state: ideal sensors), for the nominal model `belief`.
+    fn volts(&mut self, belief: &Model, dt: f64, state: &CubeState) -> Vector3<f64> {
+        let lqr = match self.lqr.update(state, dt) {
+            Command::BodyTorque(t) => allocation::volts_in::<f64>(
+                belief,
+                &t,
+                &state.wheel_speed,
+                None,
+                Saturation::TiltFirst,
+            ),
+            Command::Volts(v) | Command::Allocated { volts: v, .. } => v,
+        };
+        let m = crate::control::pid::reading::<f64>(state, dt);
+        match self.law.as_mut().and_then(|l| l.update(&m)) {
+            Some(v) => v,
+            None => lqr,
+        }
+    }
+}
+
 /// The push of one scene, ready to be caught: the exact plant at the push's first step, the
 /// disturbances, the LQR that takes over.
 #[derive(Clone)]
@@ -117,7 +163,7 @@ pub struct Case {
     motors: Motors,
     disturbances: Disturbances,
     gravity: Vector3<f64>,
-    lqr: Lqr,
+    tail: Continuation,
     dt: f64,
     /// The plant at the push's first step.
     start: ExactPlant,
@@ -126,6 +172,8 @@ pub struct Case {
     /// Steps from the push's start to the end of the scene.
     steps: u64,
     piece_steps: u64,
+    /// Pieces of the history.
+    pieces: usize,
     follow_steps: u64,
     h0: f64,
 }
@@ -153,6 +201,16 @@ impl Case {
         let dt = spec.dt;
         let lqr = Lqr::<f64>::new(&lqr, &scene.model, spec.reference, dt)
             .map_err(|e| format!("{}: {e}", scene.source()))?;
+        let law = || {
+            cubli_control::recovery::Recovery::<f64>::new(
+                crate::control::RecoverySettings::default().gains(&scene.model),
+                allocation::drive(&scene.model),
+            )
+        };
+        let tail = Continuation {
+            lqr,
+            law: (settings.tail == Tail::Recovery).then(law),
+        };
         let mut plant = ExactPlant::new(&scene.plant_config()).map_err(|e| e.to_string())?;
         let truth = scene.truth.clone();
         let mut motors = Motors::healthy(&truth.params);
@@ -166,20 +224,21 @@ impl Case {
             truth,
             motors,
             disturbances,
-            lqr,
+            tail,
             dt,
             start: plant.clone(),
             start_step: 0,
             steps: 0,
             piece_steps: (settings.piece_s / dt).round().max(1.0) as u64,
+            pieces: settings.pieces,
             follow_steps: (settings.follow_s / dt).round() as u64,
             h0,
         };
         // Up to the push the LQR holds the cube (at rest upright it does nothing).
         let start_step = (push_start / dt).round() as u64;
-        let mut lqr = case.lqr.clone();
+        let mut tail = case.tail.clone();
         for step in 0..start_step {
-            case.step(&mut plant, &mut lqr, step, None);
+            case.step(&mut plant, &mut tail, step, None);
         }
         case.start = plant;
         case.start_step = start_step;
@@ -199,19 +258,18 @@ impl Case {
 
     /// One step from `plant`'s state, absolute step `step`: the piece's command when given
     /// (see [`applied`]), else the LQR.
-    fn step(&self, plant: &mut ExactPlant, lqr: &mut Lqr, step: u64, volts: Option<Vector3<f64>>) {
+    fn step(
+        &self,
+        plant: &mut ExactPlant,
+        tail: &mut Continuation,
+        step: u64,
+        volts: Option<Vector3<f64>>,
+    ) {
         let state = plant.state();
-        let volts = volts.map(|c| applied(&self.truth, &c, &state.wheel_speed));
-        let volts = volts.unwrap_or_else(|| match lqr.update(&state, self.dt) {
-            Command::BodyTorque(t) => allocation::volts_in::<f64>(
-                &self.belief,
-                &t,
-                &state.wheel_speed,
-                None,
-                Saturation::TiltFirst,
-            ),
-            Command::Volts(v) | Command::Allocated { volts: v, .. } => v,
-        });
+        let volts = match volts {
+            Some(c) => applied(&self.truth, &c, &state.wheel_speed),
+            None => tail.volts(&self.belief, self.dt, &state),
+        };
         let acting = self.disturbances.at(
             step as f64 * self.dt,
             self.dt,
@@ -227,6 +285,42 @@ impl Case {
             gravity: acting.gravity,
             brake: [0.0; 3],
         });
+    }
+
+    /// The recovery law's own history (its defaults, in front of the LQR with tilt-first
+    /// saturation) over the pieces, each piece's commands averaged, in z: a start whose run
+    /// is close to a controller's, which the search can only improve on.
+    fn law_start(&self) -> Vec<f64> {
+        use crate::control::RecoverySettings;
+        let p = &self.truth.params;
+        let mut law = Continuation {
+            lqr: self.tail.lqr.clone(),
+            law: Some(cubli_control::recovery::Recovery::<f64>::new(
+                RecoverySettings::default().gains(&self.belief),
+                allocation::drive(&self.belief),
+            )),
+        };
+        let mut plant = self.start.clone();
+        let mut tail = self.tail.clone();
+        let mut sums = vec![Vector3::zeros(); self.pieces];
+        for k in 0..self.pieces as u64 * self.piece_steps {
+            let state = plant.state();
+            let volts = law.volts(&self.belief, self.dt, &state);
+            // The command that drives these volts: themselves, or the current they make.
+            let command = match p.i_max {
+                None => volts,
+                Some(i) => ((volts - state.wheel_speed * p.kb) / p.rm).map(|x| x.clamp(-i, i)),
+            };
+            sums[(k / self.piece_steps) as usize] += command;
+            self.step(&mut plant, &mut tail, self.start_step + k, Some(command));
+        }
+        let scale = p.i_max.unwrap_or(p.v_max);
+        sums.iter()
+            .flat_map(|s| {
+                let c = s / (self.piece_steps as f64 * scale);
+                [c.x, c.y, c.z].map(|x| x.clamp(-0.999, 0.999).asin())
+            })
+            .collect()
     }
 
     /// The objective's term of one state.
@@ -246,7 +340,7 @@ impl Case {
         mut checkpoints: Option<&mut Vec<(ExactPlant, f64)>>,
         cost_before: f64,
     ) -> Outcome {
-        let mut lqr = self.lqr.clone();
+        let mut tail = self.tail.clone();
         let mut cost = cost_before;
         let mut fell = false;
         let weight = 1.0 / self.follow_steps.max(1) as f64;
@@ -269,7 +363,7 @@ impl Case {
             }
             self.step(
                 &mut plant,
-                &mut lqr,
+                &mut tail,
                 self.start_step + k,
                 volts.get(piece).copied(),
             );
@@ -452,7 +546,11 @@ impl Search<'_> {
     ) -> Result<Option<Vec<f64>>, String> {
         let scene = (self.scene_at)(force)?;
         let case = Case::new(&scene, &self.settings, self.push)?;
-        let starts = warm.cloned().into_iter().chain(self.starts(&scene.truth));
+        let starts = warm
+            .cloned()
+            .into_iter()
+            .chain(std::iter::once(case.law_start()))
+            .chain(self.starts(&scene.truth));
         for z0 in starts {
             let z = optimise(&case, z0, self.settings.iterations, evaluations);
             evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -461,6 +559,28 @@ impl Search<'_> {
             }
         }
         Ok(None)
+    }
+
+    /// A witness (commands per piece, as a report holds them) for a push of `force` N,
+    /// searched from `warm` (the same) first: the history optimised near a shipped limit.
+    pub fn witness_near(
+        &self,
+        force: f64,
+        warm: &[[f64; 3]],
+    ) -> Result<Option<Vec<[f64; 3]>>, String> {
+        let scene = (self.scene_at)(force)?;
+        let p = &scene.truth.params;
+        let scale = p.i_max.unwrap_or(p.v_max);
+        let z: Vec<f64> = warm
+            .iter()
+            .flatten()
+            .map(|c| (c / scale).clamp(-1.0, 1.0).asin())
+            .collect();
+        let evaluations = std::sync::atomic::AtomicU64::new(0);
+        let case = Case::new(&scene, &self.settings, self.push)?;
+        Ok(self
+            .witness(force, Some(&z), &evaluations)?
+            .map(|z| case.volts(&z).iter().map(|v| [v.x, v.y, v.z]).collect()))
     }
 
     /// The limit of this direction.
@@ -715,15 +835,16 @@ impl LimitReport {
 }
 
 /// The rig of `scene` (its push at the witnessed magnitude or any other) on the exact plant
-/// with the witness `witness` of `d` (volts, or currents with a current limit, per piece of
-/// `piece_s` s from the start of push `push`) replayed open loop, then the scene's LQR with
-/// tilt-first saturation: the search's own set-up, built the way every run is built, to check
-/// a witness independently.
+/// with the witness `witness` (volts, or currents with a current limit, per piece of `piece_s`
+/// s from the start of push `push`) replayed open loop, then the scene's LQR with tilt-first
+/// saturation (behind the recovery law for [`Tail::Recovery`]): the search's own set-up, built
+/// the way every run is built, to check a witness independently.
 pub fn replay(
     scene: &Scene,
     push: usize,
     witness: &[[f64; 3]],
     piece_s: f64,
+    tail: Tail,
 ) -> Result<crate::sim::Rig, crate::error::Error> {
     use crate::control::{Handover, OpenLoop, OpenLoopSettings, VoltageSegment};
     use crate::experiment::rig::{self, RigRequest};
@@ -759,11 +880,19 @@ pub fn replay(
         }),
     };
     let until = start + witness.len() as f64 * piece_s;
-    let lqr = std::mem::replace(
+    let mut then = std::mem::replace(
         &mut rig.controller,
         Box::new(OpenLoop::new(Default::default())),
     );
-    rig.controller = Box::new(Handover::new(first, start, until, lqr));
+    if tail == Tail::Recovery {
+        let law = crate::control::RecoverySettings::default();
+        then = Box::new(crate::control::Recovery::<f64>::new(
+            &law,
+            &scene.model,
+            then,
+        ));
+    }
+    rig.controller = Box::new(Handover::new(first, start, until, then));
     rig.saturation = Saturation::TiltFirst;
     Ok(rig)
 }

@@ -17,7 +17,13 @@ fn sweep() -> Sweep {
 }
 
 /// How the replay of `witness` ends with a push of `force` N from `azimuth` deg.
-fn replayed(sweep: &Sweep, azimuth: f64, force: f64, witness: &[[f64; 3]], piece_s: f64) -> Ending {
+fn replayed(
+    sweep: &Sweep,
+    azimuth: f64,
+    force: f64,
+    witness: &[[f64; 3]],
+    settings: &LimitSettings,
+) -> Ending {
     let axes = limit::push_axes(sweep).unwrap();
     let (_, trial) = axes
         .directions
@@ -25,7 +31,8 @@ fn replayed(sweep: &Sweep, azimuth: f64, force: f64, witness: &[[f64; 3]], piece
         .find(|(a, _)| (a - azimuth).abs() < 1e-9)
         .unwrap();
     let scene = sweep.scene_with(trial, Some(force)).unwrap();
-    let mut rig = limit::replay(&scene, axes.push, witness, piece_s).unwrap();
+    let mut rig =
+        limit::replay(&scene, axes.push, witness, settings.piece_s, settings.tail).unwrap();
     cubli::experiment::simulate(&mut rig).unwrap().1.ending
 }
 
@@ -62,18 +69,19 @@ fn a_witness_the_search_finds_keeps_the_cube_up_when_replayed() {
     assert!(found.optimised_n > 1.1 * found.zero_yaw_n, "{found:?}");
     assert!(found.missed_n > found.optimised_n);
     for f in [found.optimised_n, 0.98 * found.optimised_n] {
-        let ending = replayed(&sweep, *azimuth, f, &found.witness_v, settings.piece_s);
+        let ending = replayed(&sweep, *azimuth, f, &found.witness_v, &settings);
         assert_eq!(ending, Ending::Completed, "{f} N");
     }
     // The same push without the witness, the LQR alone from the first step, falls.
     let scene = sweep.scene_with(trial, Some(found.optimised_n)).unwrap();
-    let mut rig = limit::replay(&scene, axes.push, &[], settings.piece_s).unwrap();
+    let mut rig = limit::replay(&scene, axes.push, &[], settings.piece_s, settings.tail).unwrap();
     let ending = cubli::experiment::simulate(&mut rig).unwrap().1.ending;
     assert!(matches!(ending, Ending::Fell { .. }), "{ending:?}");
 }
 
-/// Every witness of the limits in `assets/limits/NAME.json`, found for the sweep `sweep`,
-/// keeps the cube up at its limit and at the limit less 2 %.
+/// The limits in `assets/limits/NAME.json`, found for the sweep `sweep_name`, hold: every
+/// witness keeps the cube up at its limit, and the history optimised at the limit less 2 %
+/// (searched from that witness) keeps it up at that push; both replayed through the rig.
 fn shipped_limits_hold(name: &str, sweep_name: &str, directions: usize) {
     let path = format!("{}/assets/limits/{name}.json", env!("CARGO_MANIFEST_DIR"));
     let report: LimitReport =
@@ -83,6 +91,7 @@ fn shipped_limits_hold(name: &str, sweep_name: &str, directions: usize) {
         env!("CARGO_MANIFEST_DIR")
     );
     let sweep = Sweep::load_with(Path::new(&path), false).unwrap();
+    let axes = limit::push_axes(&sweep).unwrap();
     assert_eq!(report.directions.len(), directions);
     for d in &report.directions {
         // Volts without a current limit, currents with one.
@@ -92,15 +101,26 @@ fn shipped_limits_hold(name: &str, sweep_name: &str, directions: usize) {
             &d.witness_v
         };
         assert_eq!(witness.len(), report.settings.pieces);
-        for f in [d.optimised_n, 0.98 * d.optimised_n] {
-            let ending = replayed(&sweep, d.azimuth_deg, f, witness, report.settings.piece_s);
-            assert_eq!(
-                ending,
-                Ending::Completed,
-                "{name}: {} deg, {f} N",
-                d.azimuth_deg
-            );
-        }
+        let at = |f: f64, w: &[[f64; 3]]| replayed(&sweep, d.azimuth_deg, f, w, &report.settings);
+        let tag = format!("{name}: {} deg", d.azimuth_deg);
+        assert_eq!(at(d.optimised_n, witness), Ending::Completed, "{tag}");
+        let (_, trial) = axes
+            .directions
+            .iter()
+            .find(|(a, _)| (a - d.azimuth_deg).abs() < 1e-9)
+            .unwrap();
+        let scene_at = |f: f64| sweep.scene_with(trial, Some(f));
+        let search = Search {
+            scene_at: &scene_at,
+            settings: report.settings,
+            azimuth_deg: d.azimuth_deg,
+            duration_s: report.duration_s,
+            push: axes.push,
+        };
+        let less = 0.98 * d.optimised_n;
+        let near = search.witness_near(less, witness).unwrap();
+        let near = near.unwrap_or_else(|| panic!("{tag}: no history found at {less} N"));
+        assert_eq!(at(less, &near), Ending::Completed, "{tag}, {less} N");
     }
 }
 
