@@ -335,8 +335,7 @@ mod budget_tests {
         // Spinning the way the free law would push it: the yaw torque is cut to zero.
         let v = r.update(&tipping(-wz)).unwrap();
         assert!(yaw(&v) * (-wz).signum() <= 1e-9, "{v}");
-        // The tilt torque left still opposes s, and is the most of any with that yaw: the
-        // wheel turned back is the one with the least tilt per yaw.
+        // The tilt torque left still opposes s.
         let s = r.last_divergence();
         assert!(-(diagonal() * v).dot(&s) < 0.0, "{v}");
         // Spinning the other way, nothing changes.
