@@ -94,14 +94,23 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         },
         ..LimitSettings::default()
     };
-    let out = args
-        .out
-        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-limit.json", sweep.name)));
+    let out = match args.out {
+        Some(out) => out,
+        None => {
+            let dir = PathBuf::from("runs");
+            std::fs::create_dir_all(&dir).map_err(Error::create_output(&dir))?;
+            dir.join(format!("{}-limit.json", sweep.name))
+        }
+    };
     cubli::record::file::check_outputs(&sweep.files, &[("--out", out.as_path())])?;
     let started = std::time::Instant::now();
     // Each direction is written as it ends (the whole file replaced at once), so that an
     // interrupted search keeps what it found; the final file lists them in the sweep's order.
     let done = std::sync::Mutex::new(LimitReport::empty(&sweep, &axes, settings));
+    // Fail on an unusable path before the search, not after it.
+    if let Ok(empty) = done.lock() {
+        write(&out, &empty)?;
+    }
     let written = std::sync::Mutex::new(Ok(()));
     let progress = |d: &limit::DirectionLimit| {
         say(&format!(

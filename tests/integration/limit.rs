@@ -183,6 +183,12 @@ fn the_limit_command_refuses_bad_input_with_exit_2() {
         ],
     );
     assert_bad_input(&cubli(&["limit", sweep, "--pieces", "0"]), &["--pieces"]);
+    // An output folder that does not exist is refused before the search.
+    let missing = scratch("limit-cli").join("missing/limit.json");
+    assert_bad_input(
+        &cubli(&["limit", sweep, "--out", missing.to_str().unwrap()]),
+        &["--out", "does not exist"],
+    );
     // The sweep's own scene is an input: never overwritten.
     let before = std::fs::read_to_string("scenes/push-once.ron").unwrap();
     assert_bad_input(
