@@ -146,12 +146,20 @@ impl Continuation {
             ),
             Command::Volts(v) | Command::Allocated { volts: v, .. } => v,
         };
-        let m = crate::control::pid::reading::<f64>(state, dt);
-        match self.law.as_mut().and_then(|l| l.update(&m)) {
-            Some(v) => v,
-            None => lqr,
-        }
+        let law = self
+            .law
+            .as_mut()
+            .and_then(|l| l.update(&crate::control::pid::reading::<f64>(state, dt)));
+        law.unwrap_or(lqr)
     }
+}
+
+/// The recovery law with its defaults for the nominal model `belief`.
+fn default_law(belief: &Model) -> cubli_control::recovery::Recovery<f64> {
+    cubli_control::recovery::Recovery::new(
+        crate::control::RecoverySettings::default().gains(belief),
+        allocation::drive(belief),
+    )
 }
 
 /// The push of one scene, ready to be caught: the exact plant at the push's first step, the
@@ -201,15 +209,9 @@ impl Case {
         let dt = spec.dt;
         let lqr = Lqr::<f64>::new(&lqr, &scene.model, spec.reference, dt)
             .map_err(|e| format!("{}: {e}", scene.source()))?;
-        let law = || {
-            cubli_control::recovery::Recovery::<f64>::new(
-                crate::control::RecoverySettings::default().gains(&scene.model),
-                allocation::drive(&scene.model),
-            )
-        };
         let tail = Continuation {
             lqr,
-            law: (settings.tail == Tail::Recovery).then(law),
+            law: (settings.tail == Tail::Recovery).then(|| default_law(&scene.model)),
         };
         let mut plant = ExactPlant::new(&scene.plant_config()).map_err(|e| e.to_string())?;
         let truth = scene.truth.clone();
@@ -291,14 +293,10 @@ impl Case {
     /// saturation) over the pieces, each piece's commands averaged, in z: a start whose run
     /// is close to a controller's, which the search can only improve on.
     fn law_start(&self) -> Vec<f64> {
-        use crate::control::RecoverySettings;
         let p = &self.truth.params;
         let mut law = Continuation {
             lqr: self.tail.lqr.clone(),
-            law: Some(cubli_control::recovery::Recovery::<f64>::new(
-                RecoverySettings::default().gains(&self.belief),
-                allocation::drive(&self.belief),
-            )),
+            law: Some(default_law(&self.belief)),
         };
         let mut plant = self.start.clone();
         let mut tail = self.tail.clone();

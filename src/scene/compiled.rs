@@ -155,15 +155,7 @@ impl Scene {
                         })
                     })
             }
-            Balance::Corner => spec
-                .build(
-                    &self.model,
-                    self.spec.reference,
-                    dt,
-                    self.spec.precision,
-                    engine,
-                )
-                .map(|c| self.with_recovery(c)),
+            Balance::Corner => self.corner(spec, dt, engine),
         };
         built.map_err(|e| {
             let field = self.field_of(spec);
@@ -175,6 +167,24 @@ impl Scene {
                 rule: format!("the controller design failed: {e}"),
             }
         })
+    }
+
+    /// The corner controller of `spec` at the control period `dt` (s), behind the scene's
+    /// recovery law if it has one.
+    fn corner(
+        &self,
+        spec: &ControllerSpec,
+        dt: f64,
+        engine: impl FnOnce() -> FuzzyEngine,
+    ) -> Result<Box<dyn Controller>, crate::control::BuildError> {
+        spec.build(
+            &self.model,
+            self.spec.reference,
+            dt,
+            self.spec.precision,
+            engine,
+        )
+        .map(|c| self.with_recovery(c))
     }
 
     /// `balance` behind the scene's recovery law, if it has one.
@@ -216,16 +226,7 @@ impl Scene {
         let edge = EdgeBalance::<T>::new(&catch, &self.model, j.edge, dt, engine)
             .map_err(|e| design(e.into()))?
             .ok_or_else(|| design(crate::control::BuildError::JumpUpNeedsScene))?;
-        let corner = catch
-            .build(
-                &self.model,
-                self.spec.reference,
-                dt,
-                self.spec.precision,
-                engine,
-            )
-            .map(|c| self.with_recovery(c))
-            .map_err(design)?;
+        let corner = self.corner(&catch, dt, engine).map_err(design)?;
         let brake = self
             .spec
             .actuator
