@@ -52,8 +52,9 @@ pub enum Command {
 /// (rad), error rates (rad/s) and the gains in force, per axis.
 pub type Telemetry = cubli_control::Telemetry<f64>;
 
-/// A discrete-time controller acting once per physics step.
-pub trait Controller {
+/// A discrete-time controller acting once per physics step. `Send`, so that many rigs step
+/// in parallel.
+pub trait Controller: Send {
     /// Short name used in reports.
     fn name(&self) -> &'static str;
     /// The command for the step that starts at the measured state `measured`; `dt` is the

@@ -143,7 +143,8 @@ impl PlantInput {
 }
 
 /// A simulated cube. Advances in fixed steps of `dt` with the input held over the step.
-pub trait Plant {
+/// `Send`, so that many rigs step in parallel.
+pub trait Plant: Send {
     /// Which plant this is.
     fn kind(&self) -> PlantKind;
     /// The model the plant runs (the scene's true parameters).

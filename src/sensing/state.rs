@@ -14,8 +14,9 @@ use serde::{Deserialize, Serialize};
 use crate::model::{CubeState, frames};
 use crate::numerics::random::Stream;
 
-/// Turns the true state into the measurement the controller receives.
-pub trait Sensor {
+/// Turns the true state into the measurement the controller receives. `Send`, like the plant
+/// and the controller, so that many rigs step in parallel.
+pub trait Sensor: Send {
     /// What the controller reads this step, given the true state.
     fn measure(&mut self, truth: &CubeState) -> CubeState;
     /// The raw readings behind the last measurement, where there are any.

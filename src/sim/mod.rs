@@ -253,41 +253,99 @@ impl Rig {
 /// state is recorded too (with the command the controller would give there), so a run of N
 /// steps yields N + 1 records. An observer error stops the run and is returned.
 pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Result<Outcome> {
-    let options = rig.options;
-    let dt = options.dt;
-    let gravity = rig.truth.gravity_world();
-    let mut step = 0u64;
-    let mut held: Option<(Vector3<f64>, Option<Vector3<f64>>)> = None;
-    let mut rest_since: Option<f64> = None;
+    let mut stepper = Stepper::default();
     let ending = loop {
+        if let Err(ending) = stepper.sense(rig) {
+            break ending;
+        }
+        if let Some(ending) = stepper.act(rig, None, observers)? {
+            break ending;
+        }
+    };
+    finish(rig, observers, ending, stepper.step)
+}
+
+/// A run in progress, one step at a time: [`run`] is a loop over it, and a caller that
+/// chooses each command itself (a learning environment) drives it the same way, so both see
+/// the same physics, sensors, drivers and disturbances.
+///
+/// A step is [`Stepper::sense`] (the state through the sensors) and then [`Stepper::act`]
+/// (the command applied for one step, the record to the observers).
+#[derive(Debug, Default)]
+pub struct Stepper {
+    step: u64,
+    held: Option<(Vector3<f64>, Option<Vector3<f64>>)>,
+    rest_since: Option<f64>,
+    sensed: Option<(CubeState, CubeState)>,
+}
+
+impl Stepper {
+    /// The index of the next step to take.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Whether the controller acts at the next step (it runs every `control_every` steps and
+    /// its command is held in between).
+    pub fn controls(&self, rig: &Rig) -> bool {
+        self.step.is_multiple_of(rig.control_every)
+    }
+
+    /// Reads the plant's state through the sensors and returns what the controller is given
+    /// (the measured state); the run ends here if the state is not finite.
+    pub fn sense(&mut self, rig: &mut Rig) -> Result<CubeState, Ending> {
         let state = rig.plant.state();
         if !state.is_finite() {
-            break Ending::NonFinite {
+            return Err(Ending::NonFinite {
                 t: state.t,
-                step,
+                step: self.step,
                 culprit: Culprit::Plant(rig.plant.kind()),
-            };
+            });
         }
         let measured = rig.sensor.measure(&state);
-        let (commanded, body_torque) = match held {
+        self.sensed = Some((state, measured));
+        Ok(measured)
+    }
+
+    /// Takes the step sensed last: the controller's command (or `command`, volts, when the
+    /// caller chooses it; either is held between control steps), the drivers, the
+    /// disturbances, the plant; then the record to every observer. Returns how the run ends
+    /// at this record, if it does (then no step was taken from it).
+    ///
+    /// # Panics
+    /// If called without [`Stepper::sense`] before it.
+    pub fn act(
+        &mut self,
+        rig: &mut Rig,
+        command: Option<Vector3<f64>>,
+        observers: &mut [&mut dyn Observer],
+    ) -> std::io::Result<Option<Ending>> {
+        let (state, measured) = self.sensed.take().expect("Stepper::act follows sense");
+        let step = self.step;
+        let dt = rig.options.dt;
+        let gravity = rig.truth.gravity_world();
+        let (commanded, body_torque) = match self.held {
             Some(h) if !step.is_multiple_of(rig.control_every) => h,
             _ => {
-                let h = command(rig, &measured);
-                held = Some(h);
+                let h = match command {
+                    Some(v) => (v, None),
+                    None => self::command(rig, &measured),
+                };
+                self.held = Some(h);
                 h
             }
         };
         if rig.controller.fault().is_some() {
-            break Ending::Lost { t: state.t, step };
+            return Ok(Some(Ending::Lost { t: state.t, step }));
         }
         if !(commanded.iter().chain(body_torque.iter().flatten())).all(|x| x.is_finite()) {
-            break Ending::NonFinite {
+            return Ok(Some(Ending::NonFinite {
                 t: state.t,
                 step,
                 culprit: Culprit::Controller(rig.controller.name()),
-            };
+            }));
         }
-        let end = ending_at(rig, &state, step, &mut rest_since);
+        let end = ending_at(rig, &state, step, &mut self.rest_since);
         let acting = (!rig.disturbances.is_empty())
             .then(|| (rig.disturbances).at(step as f64 * dt, dt, &state.q, rig.motors, gravity));
         let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
@@ -341,12 +399,21 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
         for o in observers.iter_mut() {
             o.observe(&rig.truth, &record)?;
         }
-        if let Some(ending) = end {
-            break ending;
+        if end.is_none() {
+            self.step += 1;
         }
-        step += 1;
-    };
-    finish(rig, observers, ending, step)
+        Ok(end)
+    }
+
+    /// Tells every observer how the run ended.
+    pub fn finish(
+        &self,
+        rig: &Rig,
+        observers: &mut [&mut dyn Observer],
+        ending: Ending,
+    ) -> std::io::Result<Outcome> {
+        finish(rig, observers, ending, self.step)
+    }
 }
 
 /// Tells every observer how the run ended, after `steps` steps.
@@ -487,5 +554,15 @@ impl Trajectory {
             .iter()
             .map(|r| r.commanded_volts)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_rig_moves_between_threads() {
+        fn send<T: Send>() {}
+        send::<super::Rig>();
+        send::<super::Stepper>();
     }
 }
