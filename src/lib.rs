@@ -9,6 +9,7 @@
 //! - [`sensing`] holds what the controller reads: the noisy state, IMUs, encoders, estimators;
 //! - [`experiment`] assembles runs from the above (single runs, cross-validation).
 
+pub mod cli;
 pub mod control;
 pub mod error;
 pub mod experiment;

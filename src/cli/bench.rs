@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use cubli::error::Error;
-use cubli::experiment::{self, budget};
+use crate::error::Error;
+use crate::experiment::{self, budget};
 
 use super::common::{LargeArgs, admit, emit, load_for};
 

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use cubli::error::Error;
-use cubli::scene;
+use crate::error::Error;
+use crate::scene;
 
 use super::common::{emit, load};
 
@@ -19,7 +19,7 @@ pub fn run(args: CheckArgs) -> Result<(), Error> {
     let CheckArgs { scene } = args;
     let scene = load(scene.as_deref())?;
     // The plant and every controller the scene names must be buildable.
-    cubli::plant::build(scene.spec().plant, &scene.plant_config())?;
+    crate::plant::build(scene.spec().plant, &scene.plant_config())?;
     for spec in std::iter::once(&scene.spec().controller).chain(&scene.spec().alternatives) {
         scene.build_controller(spec)?;
     }

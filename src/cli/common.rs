@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
 
-use cubli::control::ControllerKind;
-use cubli::error::Error;
-use cubli::experiment::{self, RecordingRequest, budget};
-use cubli::plant::PlantKind;
-use cubli::record::file::Naming;
-use cubli::record::viewer::{DEFAULT_URL, Live};
-use cubli::scene;
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{self, RecordingRequest, budget};
+use crate::plant::PlantKind;
+use crate::record::file::Naming;
+use crate::record::viewer::{DEFAULT_URL, Live};
+use crate::scene;
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum PlantArg {
@@ -33,26 +33,27 @@ impl From<PlantArg> for PlantKind {
     }
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ControllerArg {
-    /// The paper's fuzzy self-tuning PID.
-    FuzzyPid,
-    /// A PID per attitude axis.
-    Pid,
-    /// Discrete LQR on the linearised exact model, with wheel-speed feedback.
-    Lqr,
-    /// The scene's open-loop voltages.
-    OpenLoop,
-}
+/// A controller kind named on the command line: fuzzy-pid (the paper's fuzzy self-tuning
+/// PID), pid (a PID per attitude axis), lqr (discrete LQR on the linearised exact model),
+/// open-loop (the scene's voltages), or a kind registered by the program.
+#[derive(Clone, Copy)]
+pub struct ControllerArg(ControllerKind);
 
 impl From<ControllerArg> for ControllerKind {
     fn from(c: ControllerArg) -> Self {
-        match c {
-            ControllerArg::FuzzyPid => ControllerKind::FuzzyPid,
-            ControllerArg::Pid => ControllerKind::Pid,
-            ControllerArg::Lqr => ControllerKind::Lqr,
-            ControllerArg::OpenLoop => ControllerKind::OpenLoop,
+        c.0
+    }
+}
+
+/// Parses `--controller` (the jump-up is a scene's controller, not one to swap in).
+pub fn controller_arg(s: &str) -> Result<ControllerArg, String> {
+    match ControllerKind::parse(s) {
+        Some(ControllerKind::JumpUp) | None => {
+            let mut known = vec!["fuzzy-pid", "pid", "lqr", "open-loop"];
+            known.extend(crate::control::registry::kinds().map(|k| k.0));
+            Err(format!("expected one of {}", known.join(", ")))
         }
+        Some(k) => Ok(ControllerArg(k)),
     }
 }
 
@@ -163,7 +164,7 @@ pub fn positive_number(s: &str) -> Result<f64, String> {
 }
 
 /// `T,FORCE_N,DURATION_S[,AZIMUTH_DEG]`: a horizontal push at the top vertex.
-pub fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
+pub fn push_arg(s: &str) -> Result<crate::sim::DisturbanceSpec, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if !(3..=4).contains(&parts.len()) {
         return Err(format!(
@@ -188,17 +189,17 @@ pub fn push_arg(s: &str) -> Result<cubli::sim::DisturbanceSpec, String> {
     if v[2] <= 0.0 {
         return Err(format!("DURATION_S must be above 0, got {}", v[2]));
     }
-    Ok(cubli::sim::horizontal_push(v[0], v[1], v[2], v[3]))
+    Ok(crate::sim::horizontal_push(v[0], v[1], v[2], v[3]))
 }
 
 /// `I/N`: a shard of a sweep.
-pub fn shard_arg(s: &str) -> Result<cubli::experiment::sweep::Shard, String> {
-    cubli::experiment::sweep::Shard::parse(s)
+pub fn shard_arg(s: &str) -> Result<crate::experiment::sweep::Shard, String> {
+    crate::experiment::sweep::Shard::parse(s)
 }
 
 /// A viewer URL with a host and port.
 pub fn viewer_url(s: &str) -> Result<String, String> {
-    cubli::record::viewer::viewer_address(s).map(|_| s.to_string())
+    crate::record::viewer::viewer_address(s).map(|_| s.to_string())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -235,8 +236,8 @@ pub struct RemoteArgs {
 impl RemoteArgs {
     /// The controller asked for: a missing ELF or device is bad input (exit 2), a missing
     /// emulator a failure (exit 1).
-    pub fn remote(&self) -> Result<Option<cubli::link::Remote>, Error> {
-        use cubli::link::Remote;
+    pub fn remote(&self) -> Result<Option<crate::link::Remote>, Error> {
+        use crate::link::Remote;
         if let Some(elf) = &self.pil {
             if !elf.is_file() {
                 return Err(Error::Usage(format!(
@@ -244,7 +245,7 @@ impl RemoteArgs {
                     elf.display()
                 )));
             }
-            cubli::link::check_emulator().map_err(Error::Link)?;
+            crate::link::check_emulator().map_err(Error::Link)?;
             return Ok(Some(Remote::Emulated(elf.clone())));
         }
         if let Some(arg) = &self.pil_serial {
@@ -294,7 +295,7 @@ pub fn emit(text: &str) {
 
 /// One line of the summary for a disturbance: whether the run reached it, and which of the
 /// two recovery criteria it met.
-pub fn disturbance_line(d: &cubli::record::DisturbanceOutcome) -> String {
+pub fn disturbance_line(d: &crate::record::DisturbanceOutcome) -> String {
     let head = format!("disturbance:    {} at {:.3} s: ", d.label, d.start_s);
     if !d.reached {
         return format!("{head}not reached: the run had ended (the cube had fallen) before it\n");
@@ -353,7 +354,7 @@ pub fn admit(work: &budget::Work, large: &LargeArgs) -> Result<(), Error> {
 }
 
 /// A run's summary as text: the summary, its goal, its disturbances and its files.
-pub fn print_text(report: &cubli::experiment::RunReport, csv: Option<&Path>) {
+pub fn print_text(report: &crate::experiment::RunReport, csv: Option<&Path>) {
     emit(&report.summary.to_string());
     emit(&format!("goal:           {}\n", report.verdict.reason));
     for d in &report.disturbances {

@@ -3,11 +3,13 @@
 
 use std::path::PathBuf;
 
-use cubli::control::ControllerKind;
-use cubli::error::Error;
-use cubli::experiment::{budget, compare};
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{budget, compare};
 
-use super::common::{ControllerArg, LargeArgs, PlantArg, RemoteArgs, admit, emit, load};
+use super::common::{
+    ControllerArg, LargeArgs, PlantArg, RemoteArgs, admit, controller_arg, emit, load,
+};
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
 #[derive(clap::Args)]
@@ -15,7 +17,8 @@ pub struct CompareArgs {
     /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
     pub scene: Option<PathBuf>,
     /// Controllers to compare, comma-separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values = ["fuzzy-pid", "pid", "lqr"])]
+    #[arg(long, value_parser = controller_arg, value_delimiter = ',', value_name = "KIND",
+          default_values = ["fuzzy-pid", "pid", "lqr"])]
     pub controllers: Vec<ControllerArg>,
     /// Plant to use instead of the scene's own.
     #[arg(long, value_enum)]

@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use cubli::error::Error;
-use cubli::experiment::{self, budget};
-use cubli::record::file::{self, Naming};
+use crate::error::Error;
+use crate::experiment::{self, budget};
+use crate::record::file::{self, Naming};
 
 use super::common::{LargeArgs, RerunArgs, admit, emit, load, note};
 

@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use cubli::error::Error;
-use cubli::experiment::limit::{self, LimitReport, LimitSettings};
-use cubli::experiment::sweep::Sweep;
+use crate::error::Error;
+use crate::experiment::limit::{self, LimitReport, LimitSettings};
+use crate::experiment::sweep::Sweep;
 
 use super::common::{at_least_one, emit, positive_number, say};
 
@@ -75,7 +75,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
                     sweep.source,
                     axes.directions
                         .iter()
-                        .map(|(a, _)| cubli::format::num(*a))
+                        .map(|(a, _)| crate::format::num(*a))
                         .collect::<Vec<_>>()
                         .join(", ")
                 )));
@@ -102,7 +102,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
             dir.join(format!("{}-limit.json", sweep.name))
         }
     };
-    cubli::record::file::check_outputs(&sweep.files, &[("--out", out.as_path())])?;
+    crate::record::file::check_outputs(&sweep.files, &[("--out", out.as_path())])?;
     let started = std::time::Instant::now();
     // Each direction is written as it ends (the whole file replaced at once), so that an
     // interrupted search keeps what it found; the final file lists them in the sweep's order.
@@ -115,7 +115,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
     let progress = |d: &limit::DirectionLimit| {
         say(&format!(
             "{:>7} deg: {:.2} N ({} runs, {:.0} s)",
-            cubli::format::num(d.azimuth_deg),
+            crate::format::num(d.azimuth_deg),
             d.optimised_n,
             d.evaluations,
             started.elapsed().as_secs_f64()
@@ -144,7 +144,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
 /// Writes `report` to `path` whole.
 fn write(path: &std::path::Path, report: &LimitReport) -> Result<(), Error> {
     use std::io::Write;
-    cubli::record::file::write_whole(path, |w| {
+    crate::record::file::write_whole(path, |w| {
         serde_json::to_writer_pretty(&mut *w, report)?;
         writeln!(w)
     })

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use cubli::error::Error;
+use crate::error::Error;
 
 use super::common::emit;
 
@@ -26,7 +26,7 @@ pub fn run(args: MergeArgs) -> Result<(), Error> {
             out.display()
         )));
     }
-    let (_, summary) = cubli::experiment::sweep::merge(&shards, &out)?;
+    let (_, summary) = crate::experiment::sweep::merge(&shards, &out)?;
     emit(&summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
     Ok(())

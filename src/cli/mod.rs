@@ -1,5 +1,7 @@
 //! The command line: one `Args` struct and one file per command, the flag groups they share
-//! in `common`, and `dispatch`, which hands each command to its file.
+//! in `common`, and `dispatch`, which hands each command to its file. [`main`] is the
+//! binary's; a program of its own controllers calls [`main_with`] with their registry, and has
+//! the whole command line with them.
 
 mod bench;
 mod check;
@@ -14,11 +16,70 @@ mod surface;
 mod sweep;
 mod tune;
 
+use std::process::ExitCode;
+
 use clap::{Parser, Subcommand};
 
-use cubli::error::Error;
+use crate::control::registry::{self, Registry};
+use crate::error::Error;
+use crate::record::file;
 
-pub use common::say;
+use common::say;
+
+/// The `cubli` command line on this process's arguments: parses them, runs the command and
+/// maps its error to a message and an exit code (2 for bad input, 1 for a failed run).
+pub fn main() -> ExitCode {
+    main_with(Registry::new())
+}
+
+/// [`main`] with the controller kinds of `registry` beside the built-in ones: `--controller
+/// NAME`, `Custom(name: "NAME", ...)` in scenes, sweeps, compare, tune and recordings take
+/// them. Call it once, from `main`.
+///
+/// ```no_run
+/// use cubli::control::registry::Registry;
+/// # fn build(_: &(), _: &cubli::control::registry::Context)
+/// #     -> Result<Box<dyn cubli::control::Controller>, String> { unimplemented!() }
+/// fn main() -> std::process::ExitCode {
+///     cubli::cli::main_with(Registry::new().register("my-pd", "a PD on the tilt", build))
+/// }
+/// ```
+pub fn main_with(registry: Registry) -> ExitCode {
+    if registry::install(registry).is_err() {
+        say("error: the controller registry was installed twice; call main_with once");
+        return ExitCode::from(1);
+    }
+    remove_temporaries_on_signal();
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            say(&format!("error: {e}"));
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: removes this process's temporary files, ends the emulators
+/// and controller processes it started, and exits with
+/// 128 + the signal. Finished outputs, and files of earlier runs, are untouched.
+fn remove_temporaries_on_signal() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let (n, _held) = file::remove_temporaries();
+            crate::link::end_peers();
+            say(&format!(
+                "\ninterrupted: {n} unfinished output file{} removed; finished files are untouched",
+                if n == 1 { "" } else { "s" }
+            ));
+            std::process::exit(128 + signal);
+        }
+    });
+}
 
 /// Simulator of a cube that balances on one corner with three reaction wheels.
 ///
@@ -26,13 +87,13 @@ pub use common::say;
 /// Without a SCENE argument, the embedded scenes/paper-balance.ron is used.
 #[derive(Parser)]
 #[command(name = "cubli", version, about, long_about)]
-pub struct Cli {
+struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    command: Command,
 }
 
 #[derive(Subcommand)]
-pub enum Command {
+enum Command {
     /// Run a scene and print a summary (final attitude, largest tilt, floor contact).
     ///
     /// A fall is a result: the run stops when a vertex reaches the floor and exits 0.
@@ -70,7 +131,7 @@ pub enum Command {
 }
 
 /// Runs a command.
-pub fn dispatch(command: Command) -> Result<(), Error> {
+fn dispatch(command: Command) -> Result<(), Error> {
     match command {
         Command::Run(args) => run::run(args),
         Command::Crosscheck(args) => crosscheck::run(args),

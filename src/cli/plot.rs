@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use cubli::error::Error;
-use cubli::record::file;
+use crate::error::Error;
+use crate::record::file;
 
 use super::common::emit;
 
@@ -23,10 +23,10 @@ pub struct PlotArgs {
 pub fn run(args: PlotArgs) -> Result<(), Error> {
     let PlotArgs { csvs, out } = args;
     std::fs::create_dir_all(&out).map_err(Error::create_output(&out))?;
-    let outputs = cubli::experiment::plot_runs::outputs(&csvs, &out);
+    let outputs = crate::experiment::plot_runs::outputs(&csvs, &out);
     let named: Vec<(&str, &Path)> = outputs.iter().map(|p| ("--out", p.as_path())).collect();
     file::check_outputs(&csvs, &named)?;
-    for p in cubli::experiment::plot_runs::plot(&csvs, &out)? {
+    for p in crate::experiment::plot_runs::plot(&csvs, &out)? {
         emit(&format!("figure: {}\n", p.display()));
     }
     Ok(())

@@ -2,13 +2,13 @@
 
 use std::path::{Path, PathBuf};
 
-use cubli::error::Error;
-use cubli::experiment::{self, RunRequest, budget};
-use cubli::record::file;
+use crate::error::Error;
+use crate::experiment::{self, RunRequest, budget};
+use crate::record::file;
 
 use super::common::{
-    ControllerArg, LargeArgs, PlantArg, RemoteArgs, RerunArgs, admit, emit, load_for, note,
-    print_text, push_arg,
+    ControllerArg, LargeArgs, PlantArg, RemoteArgs, RerunArgs, admit, controller_arg, emit,
+    load_for, note, print_text, push_arg,
 };
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
@@ -24,7 +24,7 @@ pub struct RunArgs {
     pub duration: Option<f64>,
     /// Controller to use instead of the scene's own (settings from the scene if it has
     /// them, else the built-in tuned defaults).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = controller_arg, value_name = "KIND")]
     pub controller: Option<ControllerArg>,
     /// Write the trajectory, one row per step, to this CSV file.
     #[arg(long, value_name = "FILE")]
@@ -42,7 +42,7 @@ pub struct RunArgs {
     /// steps that start in [T, T + DURATION_S). Repeatable.
     #[arg(long, value_name = "T,FORCE_N,DURATION_S[,AZIMUTH_DEG]", value_parser = push_arg,
           allow_hyphen_values = true)]
-    pub push: Vec<cubli::sim::DisturbanceSpec>,
+    pub push: Vec<crate::sim::DisturbanceSpec>,
     /// Print the summary as one JSON object on standard output, and nothing else there.
     #[arg(long)]
     pub json: bool,
@@ -118,10 +118,10 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     };
     let controller_text = if let Some(r) = &request.remote {
         match r {
-            cubli::link::Remote::Process(_) => r.describe(),
+            crate::link::Remote::Process(_) => r.describe(),
             _ => format!("{} on {}", spec.kind().name(), r.describe()),
         }
-    } else if spec == cubli::control::ControllerSpec::default() {
+    } else if spec == crate::control::ControllerSpec::default() {
         "no controller (open loop at 0 V)".to_string()
     } else {
         spec.kind().name().to_string()
@@ -150,9 +150,9 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
 /// Prints a run's summary (or its JSON), its goal, its disturbances and its files.
 fn print_report(
     report: &experiment::RunReport,
-    scene: &cubli::scene::Scene,
-    kind: cubli::plant::PlantKind,
-    controller: cubli::control::ControllerKind,
+    scene: &crate::scene::Scene,
+    kind: crate::plant::PlantKind,
+    controller: crate::control::ControllerKind,
     csv: Option<&Path>,
     json: bool,
 ) {

@@ -3,11 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use cubli::control::Defuzz;
-use cubli::error::Error;
-use cubli::experiment::{budget, surface};
-use cubli::record::file;
-use cubli::scene;
+use crate::control::Defuzz;
+use crate::error::Error;
+use crate::experiment::{budget, surface};
+use crate::record::file;
+use crate::scene;
 
 use super::common::{DefuzzArg, LargeArgs, SurfaceOutput, admit, emit, positive_number};
 
@@ -50,7 +50,7 @@ pub fn run(args: SurfaceArgs) -> Result<(), Error> {
     file::check_outputs(&inputs, &outputs)?;
     let engine = match &rules {
         Some(p) => scene::load_rules(p)?,
-        None => cubli::control::FuzzyEngine::paper(),
+        None => crate::control::FuzzyEngine::paper(),
     };
     let defuzz = match defuzz {
         DefuzzArg::Centroid => Defuzz::Centroid,

@@ -2,8 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
-use cubli::error::Error;
-use cubli::experiment::{self, budget};
+use crate::error::Error;
+use crate::experiment::{self, budget};
 
 use super::common::{
     LargeArgs, RemoteArgs, admit, at_least_one, cores, emit, note, print_text, say, shard_arg,
@@ -25,7 +25,7 @@ pub struct SweepArgs {
     /// number for each shard.
     #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = shard_arg,
           conflicts_with = "trial")]
-    pub shard: Option<cubli::experiment::sweep::Shard>,
+    pub shard: Option<crate::experiment::sweep::Shard>,
     /// Continue the sweep whose results are in --out: rows that verify are kept, the others
     /// and the missing trials are run.
     #[arg(long, requires = "out")]
@@ -51,7 +51,7 @@ pub struct SweepArgs {
 
 /// The `sweep` command.
 pub fn run(args: SweepArgs) -> Result<(), Error> {
-    use cubli::experiment::sweep::{self, Sweep};
+    use crate::experiment::sweep::{self, Sweep};
     let sweep = Sweep::load(&args.sweep)?.on(args.remote.remote()?);
     for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
@@ -116,7 +116,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
 
 /// `sweep --trial N`: one trial run again, as `run` would run its scene.
 fn rerun_trial(
-    sweep: &cubli::experiment::sweep::Sweep,
+    sweep: &crate::experiment::sweep::Sweep,
     index: u64,
     save: Option<&Path>,
     csv: Option<&Path>,
@@ -146,7 +146,7 @@ fn rerun_trial(
         if values.is_empty() { "" } else { "; " },
         values.join(", ")
     ));
-    let report = cubli::experiment::sweep::rerun_trial(sweep, &trial, save, csv)?;
+    let report = crate::experiment::sweep::rerun_trial(sweep, &trial, save, csv)?;
     print_text(&report, csv);
     match report.recording_failure {
         Some(why) => Err(Error::Recording(why)),

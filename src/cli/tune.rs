@@ -3,12 +3,14 @@
 
 use std::path::PathBuf;
 
-use cubli::control::ControllerKind;
-use cubli::error::Error;
-use cubli::experiment::{budget, compare, tune};
-use cubli::scene;
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{budget, compare, tune};
+use crate::scene;
 
-use super::common::{ControllerArg, LargeArgs, PlantArg, admit, at_least_two, emit, load};
+use super::common::{
+    ControllerArg, LargeArgs, PlantArg, admit, at_least_two, controller_arg, emit, load,
+};
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
 #[derive(clap::Args)]
@@ -16,7 +18,7 @@ pub struct TuneArgs {
     /// Scene file (RON). Default: the embedded scenes/paper-balance.ron.
     pub scene: Option<PathBuf>,
     /// Controller to tune (starting from the scene's settings for it).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = controller_arg, value_name = "KIND")]
     pub controller: ControllerArg,
     /// Number of runs of the scene the search may spend (at least 2).
     #[arg(long, default_value_t = 400, allow_negative_numbers = true,

@@ -70,7 +70,10 @@ impl<T: Real> EdgeBalance<T> {
                 let k = lqr_gain(s, model, wheel, dt)?;
                 (Law::Lqr(k.map(T::of)), "lqr")
             }
-            ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => return Ok(None),
+            // A registered kind balances the edge itself, from the state it is given.
+            ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Custom(_) => {
+                return Ok(None);
+            }
         };
         Ok(Some(Self {
             name,

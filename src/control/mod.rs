@@ -14,6 +14,7 @@ pub(crate) mod open_loop;
 pub(crate) mod pid;
 pub(crate) mod recovery;
 pub(crate) mod reference;
+pub mod registry;
 
 use cubli_control::Real;
 use nalgebra::Vector3;
@@ -126,7 +127,7 @@ impl Saturation {
 }
 
 /// The kinds of controller, as named on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControllerKind {
     /// Fixed voltages or a schedule of them.
     OpenLoop,
@@ -138,6 +139,63 @@ pub enum ControllerKind {
     Lqr,
     /// The jump-up supervisor.
     JumpUp,
+    /// A kind added through the [`registry`], by its registered name.
+    Custom(&'static str),
+}
+
+/// How a kind is written in files: the built-in ones by variant, an added one as
+/// `Custom("name")`, resolved against the [`registry`] when read.
+#[derive(Serialize, Deserialize)]
+enum KindName {
+    OpenLoop,
+    Pid,
+    FuzzyPid,
+    Lqr,
+    JumpUp,
+    Custom(String),
+}
+
+impl TryFrom<KindName> for ControllerKind {
+    type Error = String;
+    fn try_from(k: KindName) -> Result<Self, String> {
+        Ok(match k {
+            KindName::OpenLoop => Self::OpenLoop,
+            KindName::Pid => Self::Pid,
+            KindName::FuzzyPid => Self::FuzzyPid,
+            KindName::Lqr => Self::Lqr,
+            KindName::JumpUp => Self::JumpUp,
+            KindName::Custom(name) => {
+                Self::Custom(registry::find(&name).ok_or_else(|| registry::unknown(&name))?)
+            }
+        })
+    }
+}
+
+impl From<ControllerKind> for KindName {
+    fn from(k: ControllerKind) -> Self {
+        match k {
+            ControllerKind::OpenLoop => Self::OpenLoop,
+            ControllerKind::Pid => Self::Pid,
+            ControllerKind::FuzzyPid => Self::FuzzyPid,
+            ControllerKind::Lqr => Self::Lqr,
+            ControllerKind::JumpUp => Self::JumpUp,
+            ControllerKind::Custom(name) => Self::Custom(name.to_string()),
+        }
+    }
+}
+
+impl Serialize for ControllerKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        KindName::from(*self).serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for ControllerKind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        KindName::deserialize(d)?
+            .try_into()
+            .map_err(serde::de::Error::custom)
+    }
 }
 
 impl ControllerKind {
@@ -148,6 +206,15 @@ impl ControllerKind {
         ControllerKind::Lqr,
     ];
 
+    /// The kinds the library has itself.
+    pub const BUILT_IN: [ControllerKind; 5] = [
+        ControllerKind::OpenLoop,
+        ControllerKind::Pid,
+        ControllerKind::FuzzyPid,
+        ControllerKind::Lqr,
+        ControllerKind::JumpUp,
+    ];
+
     /// The name on the command line and in tables.
     pub fn name(self) -> &'static str {
         match self {
@@ -156,20 +223,23 @@ impl ControllerKind {
             ControllerKind::FuzzyPid => "fuzzy-pid",
             ControllerKind::Lqr => "lqr",
             ControllerKind::JumpUp => "jump-up",
+            ControllerKind::Custom(name) => name,
         }
     }
 
-    /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`).
+    /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`, `jump-up`, or a
+    /// registered kind's).
     pub fn parse(name: &str) -> Option<Self> {
-        [
-            Self::OpenLoop,
-            Self::Pid,
-            Self::FuzzyPid,
-            Self::Lqr,
-            Self::JumpUp,
-        ]
-        .into_iter()
-        .find(|k| k.name() == name)
+        Self::BUILT_IN
+            .into_iter()
+            .find(|k| k.name() == name)
+            .or_else(|| registry::find(name).map(Self::Custom))
+    }
+
+    /// Whether the kind is a feedback law that balances the cube (a built-in one of
+    /// [`ControllerKind::FEEDBACK`], or an added one).
+    pub fn is_feedback(self) -> bool {
+        Self::FEEDBACK.contains(&self) || matches!(self, Self::Custom(_))
     }
 
     /// The settings this kind uses when a scene carries none.
@@ -180,8 +250,23 @@ impl ControllerKind {
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
             ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
+            ControllerKind::Custom(name) => ControllerSpec::Custom(CustomSpec {
+                name: name.to_string(),
+                settings: serde_json::Value::Null,
+            }),
         }
     }
+}
+
+/// A registered kind's settings as a scene writes them:
+/// `Custom(name: "my-pd", settings: (kp: 12.0))`; absent settings are the kind's defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CustomSpec {
+    /// The registered name.
+    pub name: String,
+    /// The settings, read into the kind's own type when validated and built.
+    #[serde(default)]
+    pub settings: serde_json::Value,
 }
 
 /// A controller with its settings, as a scene names it.
@@ -198,6 +283,8 @@ pub enum ControllerSpec {
     /// The jump from a face to the edge and on to the corner (built by the scene, which
     /// holds the brake and the catching controllers' settings).
     JumpUp(jump::JumpSettings),
+    /// A kind added through the [`registry`].
+    Custom(CustomSpec),
 }
 
 impl Default for ControllerSpec {
@@ -215,6 +302,9 @@ impl ControllerSpec {
             ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
             ControllerSpec::Lqr(_) => ControllerKind::Lqr,
             ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
+            ControllerSpec::Custom(c) => {
+                ControllerKind::Custom(registry::find(&c.name).unwrap_or("unregistered"))
+            }
         }
     }
 
@@ -229,8 +319,8 @@ impl ControllerSpec {
         engine: impl FnOnce() -> FuzzyEngine,
     ) -> Result<Box<dyn Controller>, BuildError> {
         match precision {
-            Precision::F64 => self.build_in::<f64>(model, reference, dt, engine),
-            Precision::F32 => self.build_in::<f32>(model, reference, dt, engine),
+            Precision::F64 => self.build_in::<f64>(model, reference, dt, precision, engine),
+            Precision::F32 => self.build_in::<f32>(model, reference, dt, precision, engine),
         }
     }
 
@@ -240,6 +330,7 @@ impl ControllerSpec {
         model: &Model,
         reference: Reference,
         dt: f64,
+        precision: Precision,
         engine: impl FnOnce() -> FuzzyEngine,
     ) -> Result<Box<dyn Controller>, BuildError> {
         Ok(match self {
@@ -250,6 +341,15 @@ impl ControllerSpec {
             }
             ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
             ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
+            ControllerSpec::Custom(c) => {
+                let cx = registry::Context {
+                    model,
+                    reference,
+                    dt,
+                    precision,
+                };
+                registry::build(&c.name, &c.settings, &cx).map_err(BuildError::Custom)?
+            }
         })
     }
 }
@@ -264,4 +364,7 @@ pub enum BuildError {
     /// [`crate::scene::Scene::build_controller`].
     #[error("a jump-up is built by its scene (it needs the brake and the catching controllers)")]
     JumpUpNeedsScene,
+    /// A registered kind's constructor refused its settings.
+    #[error("{0}")]
+    Custom(String),
 }

@@ -56,6 +56,8 @@ fn controller_step_seconds(spec: &ControllerSpec) -> f64 {
         ControllerSpec::Lqr(_) => 0.2e-6,
         ControllerSpec::Pid(_) | ControllerSpec::OpenLoop(_) => 0.1e-6,
         ControllerSpec::JumpUp(_) => 3.0e-6,
+        // Unknown: taken as a fuzzy PID's, the costliest built-in law.
+        ControllerSpec::Custom(_) => 3.0e-6,
     }
 }
 

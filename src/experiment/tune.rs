@@ -60,6 +60,9 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
             s.ku_d[2],
         ],
         ControllerSpec::Lqr(s) => vec![s.q_angle[0], s.q_angle[2], s.q_rate[0], s.q_rate[2]],
+        ControllerSpec::Custom(c) => custom_settings(c)
+            .map(|v| positive_leaves(&v))
+            .unwrap_or_default(),
         ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => vec![],
     };
     // Zero gains become small positive ones so that the search can move them.
@@ -94,7 +97,47 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
             s.q_rate = xyz(e[2], e[3]);
             ControllerSpec::Lqr(s)
         }
+        ControllerSpec::Custom(c) => {
+            let mut settings = custom_settings(c).unwrap_or_default();
+            set_positive_leaves(&mut settings, &mut e.iter().copied());
+            ControllerSpec::Custom(crate::control::CustomSpec {
+                name: c.name.clone(),
+                settings,
+            })
+        }
         ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => template.clone(),
+    }
+}
+
+/// A registered kind's settings with its defaults filled in.
+fn custom_settings(c: &crate::control::CustomSpec) -> Option<serde_json::Value> {
+    crate::control::registry::check(&c.name, &c.settings).ok()
+}
+
+/// The positive numbers of a registered kind's settings, in document order: the gains a
+/// search may scale (zeros, negatives and integers stay as they are).
+fn positive_leaves(v: &serde_json::Value) -> Vec<f64> {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) if n.is_f64() => n.as_f64().filter(|x| *x > 0.0).into_iter().collect(),
+        Value::Array(a) => a.iter().flat_map(positive_leaves).collect(),
+        Value::Object(m) => m.values().flat_map(positive_leaves).collect(),
+        _ => vec![],
+    }
+}
+
+/// Sets the leaves [`positive_leaves`] reads, in the same order, from `values`.
+fn set_positive_leaves(v: &mut serde_json::Value, values: &mut impl Iterator<Item = f64>) {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) if n.as_f64().is_some_and(|x| x > 0.0) && n.is_f64() => {
+            if let Some(x) = values.next().and_then(serde_json::Number::from_f64) {
+                *n = x;
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(|x| set_positive_leaves(x, values)),
+        Value::Object(m) => m.values_mut().for_each(|x| set_positive_leaves(x, values)),
+        _ => {}
     }
 }
 
@@ -164,7 +207,7 @@ pub fn tune(
     from_defaults: bool,
     on_eval: &dyn Fn(usize, f64),
 ) -> Result<TuneResult, Error> {
-    if !ControllerKind::FEEDBACK.contains(&kind) {
+    if !kind.is_feedback() {
         return Err(Error::Usage(
             "tune needs a feedback controller: pid, fuzzy-pid or lqr".into(),
         ));
@@ -180,6 +223,12 @@ pub fn tune(
         scene.controller_spec(Some(kind))
     };
     let x0 = to_vector(&template);
+    if x0.is_empty() {
+        return Err(Error::Usage(format!(
+            "tune: the {} controller has no positive numeric settings to search",
+            kind.name()
+        )));
+    }
     let initial_cost = objective(&evaluate(scene, plant, &template)?.metrics);
     let problem = Problem {
         scene,

@@ -14,6 +14,7 @@ mod physics;
 mod pil;
 mod precision;
 mod recording;
+mod registry;
 mod sensing;
 mod sweep_trust;
 mod sweeps;

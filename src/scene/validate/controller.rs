@@ -60,6 +60,16 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
                 ));
             }
         }
+        ControllerSpec::Custom(c) => {
+            let (part, why) = match crate::control::registry::find(&c.name) {
+                None => ("name", crate::control::registry::unknown(&c.name)),
+                Some(_) => match crate::control::registry::check(&c.name, &c.settings) {
+                    Ok(_) => return Ok(()),
+                    Err(why) => ("settings", why),
+                },
+            };
+            return Err(violation(format!("{field}.{part}"), why));
+        }
         ControllerSpec::Lqr(s) => {
             non_negative3(&format!("{field}.q_angle"), &s.q_angle)?;
             non_negative3(&format!("{field}.q_rate"), &s.q_rate)?;

@@ -373,7 +373,7 @@ fn validate_recovery(spec: &SceneSpec) -> Result<(), Violation> {
             "the recovery law catches the cube on its corner; the support is not the pivot".into(),
         ));
     }
-    if !crate::control::ControllerKind::FEEDBACK.contains(&kind) {
+    if !kind.is_feedback() {
         return Err(violation(
             "recovery".into(),
             format!(
