@@ -60,6 +60,10 @@ pub enum Error {
     /// refused the configuration).
     #[error("{0}")]
     Link(String),
+    /// The caller asked the run to stop (a sweep from Python on Ctrl-C); what was finished
+    /// is kept.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
     /// The work asked for is estimated to be too large, and was not allowed.
     #[error("{0}")]
     TooLarge(String),
@@ -94,7 +98,8 @@ impl Error {
             Error::WriteOutput { .. }
             | Error::Recording(_)
             | Error::NonFinite { .. }
-            | Error::Link(_) => 1,
+            | Error::Link(_)
+            | Error::Interrupted(_) => 1,
         }
     }
 }

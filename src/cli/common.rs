@@ -183,13 +183,7 @@ pub fn push_arg(s: &str) -> Result<crate::sim::DisturbanceSpec, String> {
             .filter(|x| x.is_finite())
             .ok_or_else(|| format!("{name} must be a finite number, got {p:?}"))?;
     }
-    if v[0] < 0.0 {
-        return Err(format!("T must not be negative, got {}", v[0]));
-    }
-    if v[2] <= 0.0 {
-        return Err(format!("DURATION_S must be above 0, got {}", v[2]));
-    }
-    Ok(crate::sim::horizontal_push(v[0], v[1], v[2], v[3]))
+    crate::sim::checked_push(v[0], v[1], v[2], v[3])
 }
 
 /// `I/N`: a shard of a sweep.

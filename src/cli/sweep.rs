@@ -99,6 +99,7 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
         resume: args.resume,
         record_failures: args.record_failures,
         progress: Box::new(bar),
+        stop: None,
     };
     let ran = sweep::run(&sweep, &options)?;
     for n in &ran.notes {

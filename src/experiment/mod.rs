@@ -60,4 +60,6 @@ pub fn simulate(rig: &mut Rig) -> Result<(Trajectory, Outcome), Error> {
 }
 
 pub use crosscheck::{Crosscheck, Drive, crosscheck};
-pub use single::{RecordingRequest, RunReport, RunRequest, run_scene, utc_stamp};
+pub use single::{
+    RecordingRequest, RunReport, RunRequest, rerun_recorder, run_scene, run_scene_with, utc_stamp,
+};

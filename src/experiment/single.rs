@@ -93,6 +93,18 @@ pub struct RunReport {
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
 /// state is reported in [`RunReport::non_finite`], and the CSV keeps the rows written before it.
 pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error> {
+    run_scene_with(scene, request, None, &mut [])
+}
+
+/// [`run_scene`] with the scene's controller replaced by `controller` when given (one the
+/// library does not build: a Python callable, say), and `extra` observing every step beside
+/// the run's own recorders (an observer's error stops the run and is returned).
+pub fn run_scene_with(
+    scene: &Scene,
+    request: &RunRequest,
+    controller: Option<Box<dyn crate::control::Controller>>,
+    extra: &mut [&mut dyn Observer],
+) -> Result<RunReport, Error> {
     let scene = match request.duration {
         Some(d) => scene.with_duration(d).map_err(Error::Usage)?,
         None => scene.clone(),
@@ -115,6 +127,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
             ..RigRequest::default()
         },
     )?;
+    if let Some(c) = controller {
+        rig.controller = c;
+    }
     let mut recorder = recorder(&scene, request, &spec, &rig)?;
     let mut summary = Summary {
         balance: scene.balance(),
@@ -131,6 +146,9 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
         }
         if let Some(r) = recorder.as_mut() {
             observers.push(r);
+        }
+        for o in extra.iter_mut() {
+            observers.push(&mut **o);
         }
         sim::run(&mut rig, &mut observers)
     };
@@ -203,44 +221,51 @@ fn recorder(
     spec: &crate::control::ControllerSpec,
     rig: &crate::sim::Rig,
 ) -> Result<Option<RerunRecorder>, Error> {
-    Ok(match &request.recording {
-        Some(r) => {
-            let mut ghosts = match r.ghost {
-                Some(g) => vec![Ghost {
-                    kind: Some(g),
-                    source: GhostSource::Stepped(0),
-                }],
-                None => vec![],
-            };
-            if scene.spec.sensors.is_some() {
-                ghosts.push(Ghost::estimate());
-            }
-            let options = RecorderOptions {
-                log_every: r.log_every,
-                realtime: r.realtime,
-                with_controller: spec.kind() != ControllerKind::OpenLoop,
-                measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
-                disturbances: rig.disturbances.events.clone(),
-                floating: scene.spec.support.is_floating(),
-                raw: scene.spec.sensors.is_some(),
-            };
-            Some(
-                RerunRecorder::new(
-                    &scene.truth,
-                    scene.spec.reference,
-                    options,
-                    Some(FileRequest {
-                        path: &r.save,
-                        naming: r.naming,
-                    }),
-                    &r.live,
-                    ghosts,
-                )
-                .map_err(Error::create_output(&r.save))?,
-            )
-        }
-        None => None,
-    })
+    (request.recording.as_ref())
+        .map(|r| rerun_recorder(scene, r, spec.kind(), rig))
+        .transpose()
+}
+
+/// The recorder of a run of `scene` on `rig` under `controller`, with the layout every run
+/// has: the cube, its wheels, the controller's internals and the disturbances, the estimate
+/// and a ghost where there are.
+pub fn rerun_recorder(
+    scene: &Scene,
+    r: &RecordingRequest,
+    controller: ControllerKind,
+    rig: &crate::sim::Rig,
+) -> Result<RerunRecorder, Error> {
+    let mut ghosts = match r.ghost {
+        Some(g) => vec![Ghost {
+            kind: Some(g),
+            source: GhostSource::Stepped(0),
+        }],
+        None => vec![],
+    };
+    if scene.spec.sensors.is_some() {
+        ghosts.push(Ghost::estimate());
+    }
+    let options = RecorderOptions {
+        log_every: r.log_every,
+        realtime: r.realtime,
+        with_controller: controller != ControllerKind::OpenLoop,
+        measured: !scene.spec.sensor.is_ideal() || scene.spec.sensors.is_some(),
+        disturbances: rig.disturbances.events.clone(),
+        floating: scene.spec.support.is_floating(),
+        raw: scene.spec.sensors.is_some(),
+    };
+    RerunRecorder::new(
+        &scene.truth,
+        scene.spec.reference,
+        options,
+        Some(FileRequest {
+            path: &r.save,
+            naming: r.naming,
+        }),
+        &r.live,
+        ghosts,
+    )
+    .map_err(Error::create_output(&r.save))
 }
 
 /// The summary as `--json` prints it: one object, SI units and degrees as named.

@@ -1,6 +1,6 @@
 //! Observers of a run: files and summaries. They see each step's record and never steer.
 
-pub(crate) mod csv;
+pub mod csv;
 pub mod file;
 pub(crate) mod goal;
 pub(crate) mod lock;

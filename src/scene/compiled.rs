@@ -35,6 +35,11 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The text the scene was read from (where its fields' lines are found).
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
     /// Where the scene came from, for messages and file names.
     pub fn source(&self) -> &str {
         &self.source

@@ -16,7 +16,7 @@ use crate::model::{CubeState, Model, MotorOutput, Support};
 use crate::plant::{Contact, Plant, PlantInput, PlantKind};
 pub use crate::sensing::{Ideal, Sensor};
 pub use actuator::ActuatorSpec;
-pub use disturbance::{DisturbanceSpec, Disturbances, horizontal_push};
+pub use disturbance::{DisturbanceSpec, Disturbances, checked_push, horizontal_push};
 
 /// What the external disturbances did at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -265,6 +265,15 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
     finish(rig, observers, ending, stepper.step)
 }
 
+/// A command chosen outside the loop (by a learning agent, say) for one control period.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct External {
+    /// Wheel voltages before the drivers, V.
+    pub volts: Vector3<f64>,
+    /// The most torque each wheel's brake may hold, N m (0: released).
+    pub brakes: [f64; 3],
+}
+
 /// A run in progress, one step at a time: [`run`] is a loop over it, and a caller that
 /// chooses each command itself (a learning environment) drives it the same way, so both see
 /// the same physics, sensors, drivers and disturbances.
@@ -275,6 +284,8 @@ pub fn run(rig: &mut Rig, observers: &mut [&mut dyn Observer]) -> std::io::Resul
 pub struct Stepper {
     step: u64,
     held: Option<(Vector3<f64>, Option<Vector3<f64>>)>,
+    /// The brakes of the last command given from outside, held with it.
+    held_brakes: Option<[f64; 3]>,
     rest_since: Option<f64>,
     sensed: Option<(CubeState, CubeState)>,
 }
@@ -307,8 +318,8 @@ impl Stepper {
         Ok(measured)
     }
 
-    /// Takes the step sensed last: the controller's command (or `command`, volts, when the
-    /// caller chooses it; either is held between control steps), the drivers, the
+    /// Takes the step sensed last: the controller's command (or `command` when the caller
+    /// chooses it; either is held between control steps), the drivers, the
     /// disturbances, the plant; then the record to every observer. Returns how the run ends
     /// at this record, if it does (then no step was taken from it).
     ///
@@ -317,7 +328,7 @@ impl Stepper {
     pub fn act(
         &mut self,
         rig: &mut Rig,
-        command: Option<Vector3<f64>>,
+        command: Option<&External>,
         observers: &mut [&mut dyn Observer],
     ) -> std::io::Result<Option<Ending>> {
         let (state, measured) = self.sensed.take().expect("Stepper::act follows sense");
@@ -327,8 +338,9 @@ impl Stepper {
         let (commanded, body_torque) = match self.held {
             Some(h) if !step.is_multiple_of(rig.control_every) => h,
             _ => {
+                self.held_brakes = command.map(|c| c.brakes);
                 let h = match command {
-                    Some(v) => (v, None),
+                    Some(c) => (c.volts, None),
                     None => self::command(rig, &measured),
                 };
                 self.held = Some(h);
@@ -349,7 +361,7 @@ impl Stepper {
         let acting = (!rig.disturbances.is_empty())
             .then(|| (rig.disturbances).at(step as f64 * dt, dt, &state.q, rig.motors, gravity));
         let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
-        let brake = rig.controller.brakes();
+        let brake = self.held_brakes.unwrap_or_else(|| rig.controller.brakes());
         let motor_work = rig.plant.motor_work();
         // Ghost states at the start of the step, like the plant's.
         let ghosts: [Option<CubeState>; 2] =
@@ -436,7 +448,7 @@ fn finish(
 
 /// The controller's command for `measured`, in volts (a body torque allocated to the wheels,
 /// with the torque beside it).
-fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3<f64>>) {
+pub fn command(rig: &mut Rig, measured: &CubeState) -> (Vector3<f64>, Option<Vector3<f64>>) {
     let every = rig.control_every as f64;
     match rig.controller.update(measured, rig.options.dt * every) {
         Command::Volts(v) => (v, None),

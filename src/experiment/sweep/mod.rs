@@ -7,7 +7,7 @@ mod check;
 pub(crate) mod design;
 pub(crate) mod folder;
 pub(crate) mod merge;
-pub(crate) mod path;
+pub mod path;
 pub(crate) mod report;
 pub(crate) mod rows;
 pub(crate) mod run;
@@ -344,6 +344,22 @@ impl Sweep {
         spec.seed = trial.seed;
         scene::from_spec(spec, &self.base_text, &self.base.source).map_err(|e| e.to_string())
     }
+}
+
+/// `scene` with each field of `fields` set (by the paths sweeps use) and validated, as a trial
+/// of a sweep would be: a bad path or value is an error on that field, with its line in the
+/// scene's text where the field is written.
+pub fn with_fields(scene: &Scene, fields: &[(&str, AxisValue)]) -> Result<Scene, SceneError> {
+    let mut json =
+        serde_json::to_value(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
+    for (p, v) in fields {
+        let norm = path::normalise(p).map_err(|e| scene.error_at(p, e))?;
+        path::set(&mut json, &norm, v).map_err(|e| scene.error_at(&norm, e))?;
+    }
+    let field = fields.last().map(|f| f.0).unwrap_or("");
+    let spec: SceneSpec =
+        serde_json::from_value(json).map_err(|e| scene.error_at(field, e.to_string()))?;
+    scene::from_spec(spec, scene.text(), scene.source())
 }
 
 /// The paths of the grid axes of `spec`.

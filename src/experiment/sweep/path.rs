@@ -97,6 +97,18 @@ pub enum FieldKind {
 
 /// The kind of the field at `path` in `root`.
 pub fn kind(root: &Value, path: &str) -> Result<FieldKind, String> {
+    Ok(match get(root, path)? {
+        Value::Number(n) if n.is_f64() => FieldKind::Real,
+        Value::Number(_) => FieldKind::Integer,
+        Value::Null => FieldKind::Unset,
+        Value::Array(a) if a.iter().all(Value::is_number) => FieldKind::Vector(a.len()),
+        _ => return Err(format!("`{path}` is not a number or a vector of numbers")),
+    })
+}
+
+/// The value of the field at `path` in `root` (a vector's `.magnitude` and `.azimuth_deg`
+/// computed from it).
+pub fn get(root: &Value, path: &str) -> Result<Value, String> {
     let steps = parse(path)?;
     let mut node = root;
     for (k, step) in steps.iter().enumerate() {
@@ -109,11 +121,17 @@ pub fn kind(root: &Value, path: &str) -> Result<FieldKind, String> {
         let last = k + 1 == steps.len();
         node = match (step, node) {
             (Step::Field(f), n) if last && (f == "magnitude" || f == "azimuth_deg") => {
-                return if as_vector(n).is_some() {
-                    Ok(FieldKind::Real)
+                let v =
+                    as_vector(n).ok_or_else(|| format!("`{path}`: `.{f}` needs a three-vector"))?;
+                let x = if f == "magnitude" {
+                    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
                 } else {
-                    Err(format!("`{path}`: `.{f}` needs a three-vector"))
+                    crate::model::frames::to_deg(v[1].atan2(v[0]))
                 };
+                // Always a real, even when whole: the kind of the field is real.
+                return Ok(serde_json::Number::from_f64(x)
+                    .map(Value::Number)
+                    .unwrap_or(Value::Null));
             }
             (Step::Field(f), Value::Object(map)) => map
                 .get(f)
@@ -124,13 +142,7 @@ pub fn kind(root: &Value, path: &str) -> Result<FieldKind, String> {
             _ => return Err(format!("`{path}`: no such field")),
         };
     }
-    Ok(match node {
-        Value::Number(n) if n.is_f64() => FieldKind::Real,
-        Value::Number(_) => FieldKind::Integer,
-        Value::Null => FieldKind::Unset,
-        Value::Array(a) if a.iter().all(Value::is_number) => FieldKind::Vector(a.len()),
-        _ => return Err(format!("`{path}` is not a number or a vector of numbers")),
-    })
+    Ok(node.clone())
 }
 
 /// Whether `node` is an enum variant's wrapper (`{"Push": {...}}`) that `next` looks inside.

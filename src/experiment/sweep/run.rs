@@ -39,6 +39,9 @@ pub struct SweepOptions {
     pub record_failures: bool,
     /// Called after each row with (rows done, rows of the shard, survived so far).
     pub progress: Box<dyn Fn(u64, u64, u64) + Sync>,
+    /// Set from outside to stop: no trial starts after it, the rows finished in order are
+    /// kept (a later `resume` goes on from them) and the run returns [`Error::Interrupted`].
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// What a run of a sweep's shard did.
@@ -203,6 +206,9 @@ fn write_trials(
                 todo.par_iter()
                     .enumerate()
                     .for_each_with(send, |send, (k, index)| {
+                        if stopped(options) {
+                            return;
+                        }
                         let (row, ok) =
                             trial_row(sweep, options, &manifest.hash, &failures, *index);
                         let _ = send.send((k, row, ok));
@@ -222,7 +228,18 @@ fn write_trials(
         }
         file.flush()
     });
-    written.map_err(write_error)
+    written.map_err(write_error)?;
+    if stopped(options) {
+        return Err(Error::Interrupted(format!(
+            "the rows finished in order are kept in {}",
+            trials_path.display()
+        )));
+    }
+    Ok(())
+}
+
+fn stopped(options: &SweepOptions) -> bool {
+    (options.stop.as_ref()).is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
 }
 
 /// Runs trial `index` (a search, in a limit sweep) and returns its row and whether it

@@ -18,7 +18,7 @@ use crate::numerics::random::Stream;
 use crate::plant::{Impulse, Wrench};
 use crate::rules::Violation;
 use spec::Plan;
-pub use spec::{DisturbanceSpec, Frame, MotorFault, Point, Wheel, horizontal_push};
+pub use spec::{DisturbanceSpec, Frame, MotorFault, Point, Wheel, checked_push, horizontal_push};
 
 /// What one disturbance does; `P` is where a force acts: a [`Point`] as the spec names it,
 /// then the body point (m) once the run's model is known.

@@ -222,6 +222,28 @@ impl DisturbanceSpec {
     }
 }
 
+/// [`horizontal_push`] of finite values with a start at or after 0 and a duration above 0, or
+/// which value is wrong (named as `--push` names them: T, FORCE_N, DURATION_S, AZIMUTH_DEG).
+pub fn checked_push(
+    start: f64,
+    force: f64,
+    duration: f64,
+    azimuth_deg: f64,
+) -> Result<DisturbanceSpec, String> {
+    let values = [start, force, duration, azimuth_deg];
+    let names = ["T", "FORCE_N", "DURATION_S", "AZIMUTH_DEG"];
+    if let Some((v, name)) = values.iter().zip(names).find(|(v, _)| !v.is_finite()) {
+        return Err(format!("{name} must be a finite number, got {v}"));
+    }
+    if start < 0.0 {
+        return Err(format!("T must not be negative, got {start}"));
+    }
+    if duration <= 0.0 {
+        return Err(format!("DURATION_S must be above 0, got {duration}"));
+    }
+    Ok(horizontal_push(start, force, duration, azimuth_deg))
+}
+
 /// A horizontal push as `cubli run --push T,FORCE_N,DURATION_S[,AZIMUTH_DEG]` gives it: at the
 /// top vertex, fixed in the world at the azimuth from world x towards world y.
 pub fn horizontal_push(start: f64, force: f64, duration: f64, azimuth_deg: f64) -> DisturbanceSpec {

@@ -1,0 +1,1 @@
+from cubli._cubli import *  # noqa

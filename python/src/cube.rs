@@ -1,0 +1,344 @@
+//! One environment's cube: a scene's rig stepped one control period at a time with the
+//! agent's volts (and brakes), through the same loop, sensors, drivers and disturbances as
+//! every run of the simulator. Pure Rust: the Python classes only move arrays in and out.
+
+use nalgebra::Vector3;
+
+use cubli::control::ControllerKind;
+use cubli::experiment::rig::{self, RigRequest};
+use cubli::experiment::sweep::{self, AxisValue};
+use cubli::model::{Balance, CubeState};
+use cubli::record::viewer::RerunRecorder;
+use cubli::scene::{Scene, SceneError};
+use cubli::sim::{self, Ending, External, Observer, Rig, StepRecord, Stepper};
+
+/// Length of an observation.
+pub const OBSERVATION_LEN: usize = 9;
+
+/// What the agent is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Observe {
+    /// The controller's measured state (the estimate, with `sensors` in the scene): attitude
+    /// alpha, beta, gamma (rad), body rates (rad/s), wheel speeds (rad/s).
+    Measured,
+    /// The raw readings (needs `sensors`): gyro (rad/s), specific force (m/s^2), wheel
+    /// speeds from the encoders (rad/s).
+    Raw,
+}
+
+/// What is asked of the agent, and how it is scored.
+#[derive(Debug, Clone)]
+pub struct Task {
+    /// The scene each episode starts from (its fields set anew at every reset).
+    pub scene: Scene,
+    /// What the agent is given.
+    pub observe: Observe,
+    /// Whether the action has three brake channels after the three volts (the jump-up).
+    pub brakes: bool,
+    /// The balance error that costs the whole step's reward, rad.
+    pub error_scale: f64,
+    /// The controller whose action [`Cube::baseline_action`] gives.
+    pub baseline: ControllerKind,
+}
+
+impl Task {
+    /// Length of an action.
+    pub fn action_len(&self) -> usize {
+        if self.brakes { 6 } else { 3 }
+    }
+}
+
+/// What one step did, for `info`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepInfo {
+    /// s
+    pub t: f64,
+    /// rad
+    pub tilt: f64,
+    /// Distance from the balance (tilt for the corner, |theta| for an edge), rad.
+    pub balance_error: f64,
+    /// rad/s
+    pub wheel_speed: [f64; 3],
+    /// A, over the last physics step.
+    pub current: [f64; 3],
+    /// V applied over the last physics step.
+    pub volts: [f64; 3],
+    /// Bit k set while the scene's disturbance k acts.
+    pub active: u64,
+}
+
+/// Keeps the last record.
+#[derive(Default)]
+struct Last(Option<StepRecord>);
+
+impl Observer for Last {
+    fn observe(&mut self, _: &cubli::model::Model, record: &StepRecord) -> std::io::Result<()> {
+        self.0 = Some(*record);
+        Ok(())
+    }
+}
+
+/// One episode in progress.
+pub struct Cube {
+    scene: Scene,
+    rig: Rig,
+    stepper: Stepper,
+    measured: CubeState,
+    last: Last,
+    recorder: Option<RerunRecorder>,
+    ended: Option<Ending>,
+    started_fallen: bool,
+    balance: Balance,
+    error_scale: f64,
+    observe: Observe,
+    brakes: bool,
+    brake_torque: f64,
+}
+
+impl Cube {
+    /// A new episode of `task` with `fields` set (paths as sweeps take them) and `seed` as the
+    /// scene's seed (its sensors' noise, its random disturbances).
+    pub fn new(task: &Task, fields: &[(String, AxisValue)], seed: u64) -> Result<Self, SceneError> {
+        let mut all: Vec<(&str, AxisValue)> = fields
+            .iter()
+            .map(|(p, v)| (p.as_str(), v.clone()))
+            .collect();
+        all.push(("seed", AxisValue::Number(seed as f64)));
+        let scene = sweep::with_fields(&task.scene, &all)?;
+        Self::of_scene(task, scene)
+    }
+
+    fn of_scene(task: &Task, scene: Scene) -> Result<Self, SceneError> {
+        let request = RigRequest {
+            controller: Some(scene.controller_spec(Some(task.baseline))),
+            ..RigRequest::default()
+        };
+        let mut rig = rig::build(&scene, &request).map_err(|e| match e {
+            cubli::error::Error::Scene(s) => s,
+            e => scene.error_at("controller", e.to_string()),
+        })?;
+        // Episodes end by the fall rule or by the caller's step limit, not by the scene's
+        // duration or rest.
+        rig.options.steps = u64::MAX;
+        rig.options.stop_at_rest = false;
+        let mut stepper = Stepper::default();
+        let measured = stepper
+            .sense(&mut rig)
+            .map_err(|e| scene.error_at("initial", format!("the initial state is {}", e.name())))?;
+        // A cube that starts on a face (the jump-up) has not fallen by lying there.
+        let started_fallen = rig.options.support.fallen(&rig.truth, &rig.plant.state());
+        let brake_torque = scene.spec().actuator.brake.map(|b| b.torque).unwrap_or(0.0);
+        Ok(Self {
+            balance: scene.balance(),
+            stepper,
+            measured,
+            last: Last::default(),
+            recorder: None,
+            ended: None,
+            started_fallen,
+            error_scale: task.error_scale,
+            observe: task.observe,
+            brakes: task.brakes,
+            brake_torque,
+            scene,
+            rig,
+        })
+    }
+
+    /// Records every physics step of the episode to `recorder` from now on.
+    pub fn record(
+        &mut self,
+        recording: &cubli::experiment::RecordingRequest,
+    ) -> Result<(), String> {
+        let r = cubli::experiment::rerun_recorder(
+            &self.scene,
+            recording,
+            ControllerKind::Custom("agent"),
+            &self.rig,
+        )
+        .map_err(|e| e.to_string())?;
+        self.recorder = Some(r);
+        Ok(())
+    }
+
+    /// Ends the recording, if there is one, and returns where it went.
+    pub fn finish_recording(&mut self) -> Option<std::path::PathBuf> {
+        let mut r = self.recorder.take()?;
+        let outcome = sim::Outcome {
+            ending: self.ended.unwrap_or(Ending::Completed),
+            steps: self.stepper.step(),
+            final_state: self.rig.plant.state(),
+        };
+        let _ = r.finish(&self.rig.truth, &outcome);
+        r.saved.clone()
+    }
+
+    /// The scene of this episode.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Applies `action` (in [-1, 1], scaled to the supply; brake channels engage above 0)
+    /// for one control period; returns the reward and whether the episode ended.
+    pub fn step(&mut self, action: &[f32]) -> (f64, bool) {
+        if self.ended.is_some() {
+            return (0.0, true);
+        }
+        let v_max = self.rig.truth.params.v_max;
+        let a = |k: usize| f64::from(action[k]).clamp(-1.0, 1.0);
+        let mut external = External {
+            volts: Vector3::new(a(0), a(1), a(2)) * v_max,
+            brakes: [0.0; 3],
+        };
+        if self.brakes {
+            for k in 0..3 {
+                external.brakes[k] = if a(3 + k) > 0.0 {
+                    self.brake_torque
+                } else {
+                    0.0
+                };
+            }
+        }
+        loop {
+            let mut observers: Vec<&mut dyn Observer> = vec![&mut self.last];
+            if let Some(r) = self.recorder.as_mut() {
+                observers.push(r);
+            }
+            match self
+                .stepper
+                .act(&mut self.rig, Some(&external), &mut observers)
+            {
+                Ok(Some(end)) => {
+                    self.ended = Some(end);
+                    break;
+                }
+                Ok(None) => {}
+                Err(_) => {
+                    // Only the recorder fails; the episode goes on without it.
+                    self.recorder = None;
+                }
+            }
+            match self.stepper.sense(&mut self.rig) {
+                Ok(m) => self.measured = m,
+                Err(end) => {
+                    self.ended = Some(end);
+                    break;
+                }
+            }
+            if self.stepper.controls(&self.rig) {
+                break;
+            }
+        }
+        let state = self.rig.plant.state();
+        let fell = self.rig.options.stop_when_fallen
+            && !self.started_fallen
+            && self.rig.options.support.fallen(&self.rig.truth, &state);
+        if fell && self.ended.is_none() {
+            self.ended = Some(Ending::Fell { t: state.t });
+        }
+        let e = self.balance.error(&self.rig.truth, &state);
+        let effort: f64 =
+            action.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() / action.len() as f64;
+        let reward = if state.is_finite() {
+            1.0 - (e / self.error_scale).powi(2) - 1e-3 * effort
+        } else {
+            -1.0
+        };
+        (reward, self.ended.is_some())
+    }
+
+    /// The observation at the current state.
+    pub fn observation(&self, out: &mut [f32]) {
+        let m = &self.measured;
+        let values: [f64; OBSERVATION_LEN] = match (self.observe, self.rig.sensor.raw()) {
+            (Observe::Raw, Some(raw)) => [
+                raw.gyro.x,
+                raw.gyro.y,
+                raw.gyro.z,
+                raw.accel.x,
+                raw.accel.y,
+                raw.accel.z,
+                m.wheel_speed.x,
+                m.wheel_speed.y,
+                m.wheel_speed.z,
+            ],
+            _ => {
+                let a = m.angles();
+                [
+                    a.x,
+                    a.y,
+                    a.z,
+                    m.omega.x,
+                    m.omega.y,
+                    m.omega.z,
+                    m.wheel_speed.x,
+                    m.wheel_speed.y,
+                    m.wheel_speed.z,
+                ]
+            }
+        };
+        for (o, v) in out.iter_mut().zip(values) {
+            *o = v as f32;
+        }
+    }
+
+    /// What the step did, for `info`.
+    pub fn info(&self) -> StepInfo {
+        let state = self.rig.plant.state();
+        let (current, volts, active) = match &self.last.0 {
+            Some(r) => (
+                r.motor.current.into(),
+                r.motor.volts.into(),
+                r.external.active,
+            ),
+            None => ([0.0; 3], [0.0; 3], 0),
+        };
+        StepInfo {
+            t: state.t,
+            tilt: state.tilt(),
+            balance_error: self.balance.error(&self.rig.truth, &state),
+            wheel_speed: state.wheel_speed.into(),
+            current,
+            volts,
+            active,
+        }
+    }
+
+    /// How the episode ended, if it has.
+    pub fn ended(&self) -> Option<Ending> {
+        self.ended
+    }
+
+    /// The action the baseline controller would take at the current measured state (its
+    /// volts over the supply, clipped to [-1, 1]; its brakes as +-1).
+    pub fn baseline_action(&mut self) -> Vec<f32> {
+        let (volts, _) = sim::command(&mut self.rig, &self.measured);
+        let v_max = self.rig.truth.params.v_max;
+        let mut out: Vec<f32> = volts
+            .iter()
+            .map(|v| (v / v_max).clamp(-1.0, 1.0) as f32)
+            .collect();
+        if self.brakes {
+            let b = self.rig.controller.brakes();
+            out.extend(b.iter().map(|t| if *t > 0.0 { 1.0f32 } else { -1.0 }));
+        }
+        out
+    }
+
+    /// The true state now.
+    pub fn state(&self) -> CubeState {
+        self.rig.plant.state()
+    }
+
+    /// The true model.
+    pub fn model(&self) -> &cubli::model::Model {
+        &self.rig.truth
+    }
+
+    /// The scene's disturbances as they will act in this episode: (start s, end s, what).
+    pub fn events(&self) -> Vec<(f64, f64, String)> {
+        (self.rig.disturbances.events.iter())
+            .map(|e| (e.start, e.end, e.label.clone()))
+            .collect()
+    }
+}
