@@ -1,1 +1,28 @@
-from cubli._cubli import *  # noqa
+"""cubli: the simulator of a cube that balances on one corner with three reaction wheels.
+
+The same validated physics, sensors, drivers and disturbances as the ``cubli`` command line,
+as a Python package:
+
+- :func:`load_scene` / :class:`Scene`: scenes read and set by the paths sweeps use;
+- :func:`run`: one run, its summary (the fields of ``cubli run --json``) and its trajectory
+  (NumPy arrays named like the CSV columns), with a built-in or a Python controller;
+- :func:`sweep`: a sweep file's trials, as a dict of arrays or a pandas DataFrame;
+- Gymnasium environments ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0`` and
+  ``cubli/JumpUp-v0`` (registered on import; see :mod:`cubli.envs`).
+"""
+
+from ._cubli import CSV_COLUMNS, STATE_FIELDS, Scene, default_scene, load_scene
+from ._api import RunResult, run, sweep
+from . import envs
+
+__all__ = [
+    "CSV_COLUMNS",
+    "STATE_FIELDS",
+    "RunResult",
+    "Scene",
+    "default_scene",
+    "envs",
+    "load_scene",
+    "run",
+    "sweep",
+]

@@ -99,12 +99,11 @@ impl Cube {
     /// A new episode of `task` with `fields` set (paths as sweeps take them) and `seed` as the
     /// scene's seed (its sensors' noise, its random disturbances).
     pub fn new(task: &Task, fields: &[(String, AxisValue)], seed: u64) -> Result<Self, SceneError> {
-        let mut all: Vec<(&str, AxisValue)> = fields
+        let all: Vec<(&str, AxisValue)> = fields
             .iter()
             .map(|(p, v)| (p.as_str(), v.clone()))
             .collect();
-        all.push(("seed", AxisValue::Number(seed as f64)));
-        let scene = sweep::with_fields(&task.scene, &all)?;
+        let scene = sweep::with_fields(&task.scene, &all, Some(seed))?;
         Self::of_scene(task, scene)
     }
 

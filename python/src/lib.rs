@@ -115,7 +115,7 @@ impl PyScene {
     /// Sets a field (validated with the whole scene; on error the scene is unchanged).
     fn set(&mut self, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let v = axis_value(value)?;
-        self.scene = sweep::with_fields(&self.scene, &[(path, v)]).map_err(scene_error)?;
+        self.scene = sweep::with_fields(&self.scene, &[(path, v)], None).map_err(scene_error)?;
         Ok(())
     }
 
@@ -123,7 +123,7 @@ impl PyScene {
     fn with_values(&self, values: Vec<(String, Bound<'_, PyAny>)>) -> PyResult<Self> {
         let f = fields(&values)?;
         let refs: Vec<(&str, AxisValue)> = f.iter().map(|(p, v)| (p.as_str(), v.clone())).collect();
-        sweep::with_fields(&self.scene, &refs)
+        sweep::with_fields(&self.scene, &refs, None)
             .map(|scene| Self { scene })
             .map_err(scene_error)
     }

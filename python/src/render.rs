@@ -32,7 +32,7 @@ struct Camera {
 impl Camera {
     fn new(model: &Model, state: &CubeState, width: u32, height: u32) -> Self {
         let target = Point3::from(state.position) + Vector3::new(0.0, 0.0, 0.55 * model.params.l);
-        let eye = target + 4.2 * model.params.l * Vector3::new(0.78, -0.52, 0.34).normalize();
+        let eye = target + 4.2 * model.params.l * Vector3::new(0.78, -0.52, 0.55).normalize();
         let forward = (target - eye).normalize();
         // Rotation taking camera axes (x right, y down, z forward) to world axes.
         let right = forward.cross(&Vector3::z()).normalize();
@@ -45,6 +45,12 @@ impl Camera {
             focal: 1.1 * f64::from(height.min(width)),
             centre: (f64::from(width) / 2.0, f64::from(height) / 2.0),
         }
+    }
+
+    /// Whether a pixel lies within a picture's size of the picture.
+    fn near_view(&self, (x, y): (i32, i32)) -> bool {
+        let (w, h) = (2.0 * self.centre.0, 2.0 * self.centre.1);
+        (-w..2.0 * w).contains(&f64::from(x)) && (-h..2.0 * h).contains(&f64::from(y))
     }
 
     /// Pixel and depth of a world point (None behind the camera).
@@ -64,17 +70,34 @@ fn floor<DB: DrawingBackend>(
     model: &Model,
 ) {
     let step = model.side / 2.0;
-    let n = 8;
-    let span = step * n as f64;
-    let colour = RGBColor(200, 204, 210);
+    let n = 4;
+    let span = step * f64::from(n);
+    let colour = RGBColor(196, 200, 208);
+    // Lines in short pieces, each drawn only when both ends are well in front of the camera.
+    let pieces = 16;
     for k in -n..=n {
         let u = step * f64::from(k);
-        for (a, b) in [
-            (Point3::new(u, -span, 0.0), Point3::new(u, span, 0.0)),
-            (Point3::new(-span, u, 0.0), Point3::new(span, u, 0.0)),
-        ] {
-            if let (Some((pa, _)), Some((pb, _))) = (cam.project(&a), cam.project(&b)) {
-                let _ = root.draw(&PathElement::new(vec![pa, pb], colour));
+        for along_x in [true, false] {
+            for p in 0..pieces {
+                let at = |f: f64| {
+                    let w = -span + 2.0 * span * f / f64::from(pieces);
+                    if along_x {
+                        Point3::new(w, u, 0.0)
+                    } else {
+                        Point3::new(u, w, 0.0)
+                    }
+                };
+                let (a, b) = (
+                    cam.project(&at(f64::from(p))),
+                    cam.project(&at(f64::from(p + 1))),
+                );
+                if let (Some((pa, da)), Some((pb, db))) = (a, b)
+                    && da.min(db) > 0.2 * span
+                    && cam.near_view(pa)
+                    && cam.near_view(pb)
+                {
+                    let _ = root.draw(&PathElement::new(vec![pa, pb], colour));
+                }
             }
         }
     }
@@ -100,7 +123,8 @@ fn cube<DB: DrawingBackend>(
             let centre = pts.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 4.0;
             let sign = if s == 1 { 1.0 } else { -1.0 };
             let normal = state.q * (sign * model.a.column(i).into_owned());
-            let facing = (cam.eye.coords - centre).dot(&normal) > 0.0;
+            // Faces seen edge-on are left out: their sliver draws as a stray line.
+            let facing = (cam.eye.coords - centre).normalize().dot(&normal) > 0.02;
             if facing {
                 let depth = (cam.view * (Point3::from(centre) - cam.eye)).z;
                 faces.push((depth, i, s, pts, centre, normal));

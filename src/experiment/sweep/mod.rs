@@ -346,10 +346,15 @@ impl Sweep {
     }
 }
 
-/// `scene` with each field of `fields` set (by the paths sweeps use) and validated, as a trial
-/// of a sweep would be: a bad path or value is an error on that field, with its line in the
-/// scene's text where the field is written.
-pub fn with_fields(scene: &Scene, fields: &[(&str, AxisValue)]) -> Result<Scene, SceneError> {
+/// `scene` with each field of `fields` set (by the paths sweeps use), and its seed when given
+/// (a whole u64, which a number field would round), validated as a trial of a sweep is: a bad
+/// path or value is an error on that field, with its line in the scene's text where the field
+/// is written.
+pub fn with_fields(
+    scene: &Scene,
+    fields: &[(&str, AxisValue)],
+    seed: Option<u64>,
+) -> Result<Scene, SceneError> {
     let mut json =
         serde_json::to_value(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
     for (p, v) in fields {
@@ -357,8 +362,11 @@ pub fn with_fields(scene: &Scene, fields: &[(&str, AxisValue)]) -> Result<Scene,
         path::set(&mut json, &norm, v).map_err(|e| scene.error_at(&norm, e))?;
     }
     let field = fields.last().map(|f| f.0).unwrap_or("");
-    let spec: SceneSpec =
+    let mut spec: SceneSpec =
         serde_json::from_value(json).map_err(|e| scene.error_at(field, e.to_string()))?;
+    if let Some(s) = seed {
+        spec.seed = s;
+    }
     scene::from_spec(spec, scene.text(), scene.source())
 }
 

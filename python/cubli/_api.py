@@ -1,0 +1,153 @@
+"""Runs and sweeps: thin wrappers over the extension, which releases the GIL while it steps."""
+
+from __future__ import annotations
+
+import csv as _csv
+import json
+import os
+from typing import Any, Callable, Dict, NamedTuple, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _cubli
+from ._cubli import Scene
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+class RunResult(NamedTuple):
+    """What :func:`run` returns: unpack it as ``summary, trajectory = cubli.run(...)``."""
+
+    summary: Dict[str, Any]
+    """The fields ``cubli run --json`` prints (ending, success, peak tilt, ...)."""
+    trajectory: Dict[str, np.ndarray]
+    """One float64 array per CSV column (``cubli.CSV_COLUMNS``), one entry per record."""
+
+
+def _scene(scene: Union[Scene, PathLike]) -> Scene:
+    if isinstance(scene, Scene):
+        return scene
+    return _cubli.load_scene(os.fspath(scene))
+
+
+def run(
+    scene: Union[Scene, PathLike],
+    controller: Union[None, str, Callable[[np.ndarray], Sequence[float]]] = None,
+    plant: Optional[str] = None,
+    duration: Optional[float] = None,
+    pushes: Sequence[Sequence[float]] = (),
+    record: Optional[PathLike] = None,
+    csv: Optional[PathLike] = None,
+) -> RunResult:
+    """Runs a scene, as ``cubli run`` does.
+
+    Args:
+        scene: a :class:`Scene` or the path of a scene file.
+        controller: None for the scene's own; a name (``"fuzzy-pid"``, ``"pid"``, ``"lqr"``,
+            ``"open-loop"``); or a callable ``f(state) -> volts`` called at every control
+            step with the measured state as a float64 array laid out as
+            ``cubli.STATE_FIELDS`` (t s; quaternion w, x, y, z; body rates rad/s; wheel
+            speeds rad/s; alpha, beta, gamma rad) and returning three wheel voltages (V,
+            clipped to the supply by the drivers). Each call costs a few microseconds of
+            Python on top of the callable's own work (README, "Python"). An exception in it
+            ends the run and is raised again.
+        plant: ``"rapier"``, ``"exact"`` or ``"paper"`` instead of the scene's.
+        duration: simulated seconds instead of the scene's.
+        pushes: horizontal pushes added to the scene's disturbances, each
+            ``(t_s, force_n, duration_s[, azimuth_deg])`` as ``--push`` takes them.
+        record: write the Rerun recording (every step) to this .rrd file.
+        csv: also write the trajectory CSV here.
+
+    Returns:
+        ``RunResult(summary, trajectory)``. A fall is a result, not an error.
+
+    Raises:
+        ValueError: bad input (a scene field, a push, a name), with the file, line and field.
+        RuntimeError: the run failed (its recording could not be written).
+        KeyboardInterrupt: Ctrl-C; the run stops within a few thousand steps.
+    """
+    s = _scene(scene)
+    full = []
+    for p in pushes:
+        p = tuple(float(x) for x in p)
+        if len(p) == 3:
+            p = p + (0.0,)
+        if len(p) != 4:
+            raise ValueError(f"push {p}: expected (t_s, force_n, duration_s[, azimuth_deg])")
+        full.append(p)
+    text, columns = _cubli.run(
+        s,
+        controller,
+        plant,
+        duration,
+        full,
+        None if record is None else os.fspath(record),
+        None if csv is None else os.fspath(csv),
+    )
+    return RunResult(json.loads(text), columns)
+
+
+def _number(text: str) -> Optional[float]:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _integer(text: str) -> Optional[int]:
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
+def sweep(
+    path: PathLike,
+    jobs: Optional[int] = None,
+    out: Optional[PathLike] = None,
+    as_frame: Optional[bool] = None,
+):
+    """Runs a sweep file, as ``cubli sweep`` does, and returns its trials.
+
+    Args:
+        path: the sweep file (RON).
+        jobs: trials at once (default: every core).
+        out: the results folder (default: a fresh folder in the temporary directory); it
+            holds trials.csv, summary.json and the report as the binary writes them.
+        as_frame: a pandas DataFrame (default when pandas is installed) or a dict of arrays
+            (numeric columns float64, the others str; empty cells NaN or "").
+
+    Raises:
+        ValueError: a bad sweep file, with its file, line and field.
+        KeyboardInterrupt: Ctrl-C; no trial starts after it, the finished ones stay in out.
+    """
+    folder = _cubli.sweep(os.fspath(path), jobs, None if out is None else os.fspath(out))
+    with open(os.path.join(folder, "trials.csv"), newline="") as f:
+        rows = list(_csv.reader(f))
+    header, body = rows[0], rows[1:]
+    table: Dict[str, np.ndarray] = {}
+    for k, name in enumerate(header):
+        cells = [r[k] for r in body]
+        numbers = [_number(c) for c in cells]
+        filled = [c for c in cells if c != ""]
+        whole = [_integer(c) for c in cells]
+        if filled and len(filled) == len(cells) and all(w is not None for w in whole):
+            big = max(whole) > np.iinfo(np.int64).max
+            table[name] = np.array(whole, dtype=np.uint64 if big else np.int64)
+        elif filled and all(n is not None for n, c in zip(numbers, cells) if c != ""):
+            table[name] = np.array([np.nan if n is None else n for n in numbers], dtype=np.float64)
+        elif all(c in ("true", "false", "") for c in cells) and filled:
+            table[name] = np.array([c == "true" for c in cells])
+        else:
+            table[name] = np.array(cells, dtype=str)
+    if as_frame is None or as_frame:
+        try:
+            import pandas as pd
+        except ImportError:
+            if as_frame:
+                raise
+            return table
+        frame = pd.DataFrame(table)
+        frame.attrs["folder"] = os.fspath(folder)
+        return frame
+    return table

@@ -1,0 +1,393 @@
+"""Gymnasium environments of the cube: ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0`` and
+``cubli/JumpUp-v0``, registered on import.
+
+Every environment is a scene (a shipped default, or ``scene=`` of your own): plant, support,
+sensors, drivers, disturbances and model mismatch all come from it, and one environment step
+is one control period of the scene (``dt * control_every``; 4 ms in the defaults).
+
+Observation (float32, 9): what the robot's controller would have. The measured state (the
+estimate, with ``sensors`` in the scene): alpha, beta, gamma (rad), body rates (rad/s), wheel
+speeds (rad/s). With ``observe="raw"`` (needs ``sensors``): gyro (rad/s), specific force
+(m/s^2), encoder wheel speeds (rad/s).
+
+Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
+the jump-up adds three brake channels (a brake holds the scene's brake torque while its
+channel is above 0).
+
+Reward per step: ``1 - (e / e_ref)**2 - 0.001 * mean(action**2)``, where e is the distance
+from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
+edge) and e_ref is 10 deg (Balance, EdgeBalance) or 54.7 deg (JumpUp: a face); -1 if the state
+went non-finite.
+
+Termination: the scene's stop rule says the cube fell (a vertex reached the floor on the pivot
+or the edge; lying on a face on the floor, unless the episode started there, as the jump-up
+does), or the state went non-finite. Truncation: ``max_episode_steps`` (1000 by default;
+``gymnasium.make`` adds the TimeLimit wrapper).
+
+Resets draw from the environment's ``np_random`` only: the initial attitude (Balance: alpha
+and beta uniform in +-``init_deg`` about the scene's, 5 deg; EdgeBalance: the angle about the
+edge, +-3 deg; JumpUp: nothing), the fields of ``randomize`` and the scene's seed (sensor
+noise, random disturbances). So ``reset(seed=s)`` repeats an episode bit for bit.
+
+``info``: t (s), tilt_deg, balance_error_deg, wheel_speed (rad/s), current (A), volts (V),
+disturbances_active (indices of the scene's disturbances acting), ending; after a reset also
+the episode's disturbance events (start s, end s, label).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _cubli
+from ._cubli import Scene
+
+#: Settings of each task: its default scene, reward scale, brake channels, baseline, draws.
+TASKS: Dict[str, Dict[str, Any]] = {
+    "balance": {"scene": "balance", "error_scale_deg": 10.0, "brakes": False, "baseline": "lqr", "init_deg": 5.0},
+    "edge-balance": {"scene": "edge-balance", "error_scale_deg": 10.0, "brakes": False, "baseline": "lqr", "init_deg": 3.0},
+    "jump-up": {
+        "scene": "jump-up",
+        "error_scale_deg": math.degrees(math.acos(1.0 / math.sqrt(3.0))),
+        "brakes": True,
+        "baseline": "jump-up",
+        "init_deg": 0.0,
+    },
+}
+
+Randomize = Dict[str, Union[float, Sequence[float], Tuple[Any, ...]]]
+
+
+def _load(scene: Union[None, Scene, str, "os.PathLike[str]"], default: str) -> Scene:
+    if scene is None:
+        return _cubli.default_scene(default)
+    if isinstance(scene, Scene):
+        return scene
+    return _cubli.load_scene(os.fspath(scene))
+
+
+class _Draws:
+    """What a reset draws, from one generator, in a fixed order: the initial state, then each
+    randomized field in the order given, then the scene's seed."""
+
+    def __init__(self, task: str, scene: Scene, init_deg: Optional[float], randomize: Optional[Randomize]):
+        self.task = task
+        self.init_deg = TASKS[task]["init_deg"] if init_deg is None else float(init_deg)
+        if not (self.init_deg >= 0.0 and math.isfinite(self.init_deg)):
+            raise ValueError(f"init_deg must be a finite number at or above 0, got {init_deg}")
+        if task == "balance":
+            self.attitude = [float(x) for x in scene.get("initial.attitude_deg")]
+        elif task == "edge-balance":
+            pose = scene.get("initial.pose")
+            if not (isinstance(pose, dict) and "Edge" in pose):
+                raise ValueError(f"{scene.source}: the edge task needs `initial.pose: Edge(wheel, deg)`")
+            self.edge_deg = float(pose["Edge"][1])
+        self.fields: List[Tuple[str, Tuple[Any, ...]]] = []
+        for path, spec in (randomize or {}).items():
+            rule = self._rule(path, spec)
+            for probe in self._probes(rule):
+                scene.with_values([(path, probe)])  # raises ValueError with file, line, field
+            self.fields.append((path, rule))
+
+    @staticmethod
+    def _rule(path: str, spec: Any) -> Tuple[Any, ...]:
+        if isinstance(spec, (int, float)):
+            return ("constant", float(spec))
+        if isinstance(spec, tuple) and spec and isinstance(spec[0], str):
+            kind = spec[0]
+            if kind in ("uniform", "normal") and len(spec) == 3:
+                a, b = float(spec[1]), float(spec[2])
+                if not (math.isfinite(a) and math.isfinite(b)):
+                    raise ValueError(f"randomize[{path!r}]: {spec}: bounds must be finite")
+                if kind == "uniform" and a > b:
+                    raise ValueError(f"randomize[{path!r}]: {spec}: low above high")
+                if kind == "normal" and b < 0:
+                    raise ValueError(f"randomize[{path!r}]: {spec}: negative standard deviation")
+                return (kind, a, b)
+            if kind == "choice" and len(spec) == 2 and len(spec[1]) > 0:
+                return ("choice", list(spec[1]))
+        if isinstance(spec, (list, np.ndarray)):
+            return ("constant", [float(x) for x in spec])
+        raise ValueError(
+            f"randomize[{path!r}]: {spec!r}: expected a value, ('uniform', low, high), "
+            "('normal', mean, sd) or ('choice', [values])"
+        )
+
+    @staticmethod
+    def _probes(rule: Tuple[Any, ...]) -> List[Any]:
+        kind = rule[0]
+        if kind == "constant":
+            return [rule[1]]
+        if kind == "uniform":
+            return [rule[1], rule[2]]
+        if kind == "normal":
+            return [rule[1]]
+        return list(rule[1])
+
+    def draw(self, rng: np.random.Generator) -> Tuple[List[Tuple[str, Any]], int]:
+        out: List[Tuple[str, Any]] = []
+        if self.task == "balance" and self.init_deg > 0:
+            a, b = rng.uniform(-self.init_deg, self.init_deg, size=2)
+            out.append(("initial.attitude_deg", [self.attitude[0] + a, self.attitude[1] + b, self.attitude[2]]))
+        elif self.task == "edge-balance" and self.init_deg > 0:
+            out.append(("initial.pose[1]", self.edge_deg + rng.uniform(-self.init_deg, self.init_deg)))
+        for path, rule in self.fields:
+            kind = rule[0]
+            if kind == "constant":
+                value = rule[1]
+            elif kind == "uniform":
+                value = float(rng.uniform(rule[1], rule[2]))
+            elif kind == "normal":
+                value = float(rng.normal(rule[1], rule[2]))
+            else:
+                value = rule[1][int(rng.integers(len(rule[1])))]
+            out.append((path, value))
+        seed = int(rng.integers(0, 2**63 - 1))
+        return out, seed
+
+
+def _spaces(cubes: "_cubli.Cubes") -> Tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, shape=(cubes.observation_len,), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(cubes.action_len,), dtype=np.float32)
+    return obs, act
+
+
+class CubliEnv(gym.Env):
+    """One cube (see the module's documentation for observation, action, reward, termination,
+    seeding and info).
+
+    Args:
+        task: ``"balance"``, ``"edge-balance"`` or ``"jump-up"``.
+        scene: a :class:`cubli.Scene` or a scene file instead of the task's default.
+        render_mode: ``"rgb_array"`` (uint8 pictures, ``width`` x ``height``) or ``"rerun"``
+            (each episode to ``record_dir/episode-N.rrd`` and, with ``connect``, to a live
+            viewer at that Rerun URL).
+        observe: ``"measured"`` or ``"raw"``.
+        randomize: ``{path: rule}`` over scene fields as sweeps name them; a rule is a
+            value, ``("uniform", low, high)``, ``("normal", mean, sd)`` or
+            ``("choice", [values])``; checked against the scene when the env is made.
+        init_deg: the initial attitude's spread (default 5 deg for the corner, 3 deg for the
+            edge, 0 for the jump-up).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
+
+    def __init__(
+        self,
+        task: str = "balance",
+        scene: Union[None, Scene, str, "os.PathLike[str]"] = None,
+        render_mode: Optional[str] = None,
+        observe: str = "measured",
+        randomize: Optional[Randomize] = None,
+        init_deg: Optional[float] = None,
+        width: int = 480,
+        height: int = 360,
+        record_dir: Union[str, "os.PathLike[str]"] = "runs",
+        connect: Optional[str] = None,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
+        t = TASKS[task]
+        self.scene = _load(scene, t["scene"])
+        self._draws = _Draws(task, self.scene, init_deg, randomize)
+        self._cubes = _cubli.Cubes(
+            self.scene, 1, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
+        )
+        self.observation_space, self.action_space = _spaces(self._cubes)
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        self.record_dir, self.connect = os.fspath(record_dir), connect
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / (self.scene.dt * self.scene.control_every)))
+        self._obs = np.zeros((1, self._cubes.observation_len), dtype=np.float32)
+        self._reward = np.zeros(1, dtype=np.float64)
+        self._terminated = np.zeros(1, dtype=bool)
+        self._active = np.ones(1, dtype=bool)
+        self._episode = 0
+        self._ready = False
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        fields, scene_seed = self._draws.draw(self.np_random)
+        self._cubes.reset([(0, fields, scene_seed)], self._obs)
+        self._ready = True
+        if self.render_mode == "rerun":
+            os.makedirs(self.record_dir, exist_ok=True)
+            self._episode += 1
+            path = os.path.join(self.record_dir, f"{self.scene.name}-episode-{self._episode}.rrd")
+            self._cubes.record(0, path, self.connect)
+        info = self._cubes.info(0)
+        info["events"] = self._cubes.events(0)
+        return self._obs[0].copy(), info
+
+    def step(self, action):
+        if not self._ready:
+            raise gym.error.ResetNeeded("call reset before step")
+        a = np.asarray(action, dtype=np.float32).reshape(1, self._cubes.action_len)
+        self._cubes.step(a, self._active, self._obs, self._reward, self._terminated)
+        return self._obs[0].copy(), float(self._reward[0]), bool(self._terminated[0]), False, self._cubes.info(0)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            if not self._ready:
+                raise gym.error.ResetNeeded("call reset before render")
+            return self._cubes.render(0, self.width, self.height)
+        return None
+
+    def baseline_action(self) -> np.ndarray:
+        """The action the scene's baseline controller (the LQR; the jump-up supervisor) would
+        take now."""
+        out = np.zeros((1, self._cubes.action_len), dtype=np.float32)
+        self._cubes.baseline_actions(out)
+        return out[0]
+
+    def close(self):
+        if self._ready:
+            self._cubes.finish_recording(0)
+        super().close()
+
+
+class CubliVectorEnv(VectorEnv):
+    """``num_envs`` cubes stepped in Rust, in parallel, with NumPy arrays in and out.
+
+    Sub-environment i is seeded as Gymnasium's own vector environments do: ``reset(seed=s)``
+    seeds it with ``s + i``, so it equals a single :class:`CubliEnv` reset with that seed, step
+    for step. Autoreset is ``NEXT_STEP``: the step after an episode ends resets that cube (its
+    action is ignored, its reward 0). With ``copy=False`` the returned arrays are the env's own
+    buffers, overwritten by the next step (no copies at all).
+
+    Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
+    picture of each cube) and ``max_episode_steps`` (default 1000).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        task: str = "balance",
+        scene: Union[None, Scene, str, "os.PathLike[str]"] = None,
+        max_episode_steps: Optional[int] = 1000,
+        render_mode: Optional[str] = None,
+        observe: str = "measured",
+        randomize: Optional[Randomize] = None,
+        init_deg: Optional[float] = None,
+        width: int = 240,
+        height: int = 180,
+        copy: bool = True,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
+        t = TASKS[task]
+        self.num_envs = int(num_envs)
+        self.scene = _load(scene, t["scene"])
+        self._draws = _Draws(task, self.scene, init_deg, randomize)
+        self._cubes = _cubli.Cubes(
+            self.scene, self.num_envs, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
+        )
+        self.single_observation_space, self.single_action_space = _spaces(self._cubes)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        self.max_episode_steps = max_episode_steps
+        self.copy = copy
+        n = self.num_envs
+        self._obs = np.zeros((n, self._cubes.observation_len), dtype=np.float32)
+        self._rewards = np.zeros(n, dtype=np.float64)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._rngs: List[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
+        self._ready = False
+
+    def _out(self, *arrays):
+        return tuple(a.copy() for a in arrays) if self.copy else arrays
+
+    def reset(self, *, seed: Union[None, int, Sequence[Optional[int]]] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        n = self.num_envs
+        if seed is None:
+            seeds: List[Optional[int]] = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"{len(seeds)} seeds for {n} environments")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        self._cubes.reset([(i, *self._draws.draw(self._rngs[i])) for i in range(n)], self._obs)
+        self._steps[:] = 0
+        self._autoreset[:] = False
+        self._ready = True
+        (obs,) = self._out(self._obs)
+        return obs, {}
+
+    def step(self, actions):
+        if not self._ready:
+            raise gym.error.ResetNeeded("call reset before step")
+        actions = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, self._cubes.action_len)
+        again = np.flatnonzero(self._autoreset)
+        active = ~self._autoreset
+        if again.size:
+            self._cubes.reset([(int(i), *self._draws.draw(self._rngs[i])) for i in again], self._obs)
+        self._cubes.step(actions, active, self._obs, self._rewards, self._terminated)
+        if again.size:
+            self._rewards[again] = 0.0
+            self._terminated[again] = False
+            self._steps[again] = 0
+        self._steps[active] += 1
+        if self.max_episode_steps is None:
+            self._truncated[:] = False
+        else:
+            np.logical_and(self._steps >= self.max_episode_steps, ~self._terminated, out=self._truncated)
+            self._truncated[again] = False
+        np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+        obs, rewards, terminated, truncated = self._out(self._obs, self._rewards, self._terminated, self._truncated)
+        return obs, rewards, terminated, truncated, {}
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return tuple(self._cubes.render(i, self.width, self.height) for i in range(self.num_envs))
+
+    def baseline_actions(self) -> np.ndarray:
+        """Each cube's baseline controller's action now (see :meth:`CubliEnv.baseline_action`)."""
+        out = np.zeros((self.num_envs, self._cubes.action_len), dtype=np.float32)
+        self._cubes.baseline_actions(out)
+        return out
+
+    def info(self, i: int) -> Dict[str, Any]:
+        """Cube i's ``info`` as the single env gives it."""
+        return self._cubes.info(i)
+
+
+def _register() -> None:
+    for name, task in (("Balance-v0", "balance"), ("EdgeBalance-v0", "edge-balance"), ("JumpUp-v0", "jump-up")):
+        env_id = f"cubli/{name}"
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point="cubli.envs:CubliEnv",
+            vector_entry_point="cubli.envs:CubliVectorEnv",
+            max_episode_steps=1000,
+            kwargs={"task": task},
+        )
+
+
+_register()
