@@ -14,10 +14,10 @@ Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``pa
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
 channel is above 0).
 
-Reward per step: ``1 - (e / e_ref)**2 - 0.001 * mean(action**2)``, where e is the distance
+Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(action**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
 edge) and e_ref is 10 deg (Balance, EdgeBalance) or 54.7 deg (JumpUp: a face); -1 if the state
-went non-finite.
+went non-finite. It is never below -0.001 while the cube is up, so falling never pays.
 
 Termination: the scene's stop rule says the cube fell (a vertex reached the floor on the pivot
 or the edge; lying on a face on the floor, unless the episode started there, as the jump-up
@@ -135,10 +135,11 @@ class _Draws:
     def draw(self, rng: np.random.Generator) -> Tuple[List[Tuple[str, Any]], int]:
         out: List[Tuple[str, Any]] = []
         if self.task == "balance" and self.init_deg > 0:
-            a, b = rng.uniform(-self.init_deg, self.init_deg, size=2)
-            out.append(("initial.attitude_deg", [self.attitude[0] + a, self.attitude[1] + b, self.attitude[2]]))
+            a, b = rng.random(2).tolist()
+            d, at = self.init_deg, self.attitude
+            out.append(("initial.attitude_deg", [at[0] + d * (2.0 * a - 1.0), at[1] + d * (2.0 * b - 1.0), at[2]]))
         elif self.task == "edge-balance" and self.init_deg > 0:
-            out.append(("initial.pose[1]", self.edge_deg + rng.uniform(-self.init_deg, self.init_deg)))
+            out.append(("initial.pose[1]", self.edge_deg + (2.0 * rng.random() - 1.0) * self.init_deg))
         for path, rule in self.fields:
             kind = rule[0]
             if kind == "constant":

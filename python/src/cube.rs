@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use cubli::control::ControllerKind;
+use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::experiment::sweep::{self, AxisValue};
 use cubli::model::{Balance, CubeState};
@@ -31,6 +31,8 @@ pub enum Observe {
 pub struct Task {
     /// The scene each episode starts from (its fields set anew at every reset).
     pub scene: Scene,
+    /// Its spec as JSON, where each reset's fields are set.
+    pub json: serde_json::Value,
     /// What the agent is given.
     pub observe: Observe,
     /// Whether the action has three brake channels after the three volts (the jump-up).
@@ -93,6 +95,8 @@ pub struct Cube {
     observe: Observe,
     brakes: bool,
     brake_torque: f64,
+    /// The baseline controller's kind until it is built into the rig.
+    baseline: Option<ControllerKind>,
 }
 
 impl Cube {
@@ -103,13 +107,15 @@ impl Cube {
             .iter()
             .map(|(p, v)| (p.as_str(), v.clone()))
             .collect();
-        let scene = sweep::with_fields(&task.scene, &all, Some(seed))?;
+        let scene = sweep::with_fields_on(&task.scene, task.json.clone(), &all, Some(seed))?;
         Self::of_scene(task, scene)
     }
 
     fn of_scene(task: &Task, scene: Scene) -> Result<Self, SceneError> {
+        // No controller until the baseline is asked for: its design (an LQR's Riccati
+        // iteration) would cost more than the rest of a reset.
         let request = RigRequest {
-            controller: Some(scene.controller_spec(Some(task.baseline))),
+            controller: Some(ControllerSpec::default()),
             ..RigRequest::default()
         };
         let mut rig = rig::build(&scene, &request).map_err(|e| match e {
@@ -139,6 +145,7 @@ impl Cube {
             observe: task.observe,
             brakes: task.brakes,
             brake_torque,
+            baseline: Some(task.baseline),
             scene,
             rig,
         })
@@ -238,8 +245,9 @@ impl Cube {
         let e = self.balance.error(&self.rig.truth, &state);
         let effort: f64 =
             action.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() / action.len() as f64;
+        // Bounded below by the effort term: staying up never scores less than falling.
         let reward = if state.is_finite() {
-            1.0 - (e / self.error_scale).powi(2) - 1e-3 * effort
+            1.0 - (e / self.error_scale).min(1.0).powi(2) - 1e-3 * effort
         } else {
             -1.0
         };
@@ -310,7 +318,11 @@ impl Cube {
 
     /// The action the baseline controller would take at the current measured state (its
     /// volts over the supply, clipped to [-1, 1]; its brakes as +-1).
-    pub fn baseline_action(&mut self) -> Vec<f32> {
+    pub fn baseline_action(&mut self) -> Result<Vec<f32>, SceneError> {
+        if let Some(kind) = self.baseline.take() {
+            let spec = self.scene.controller_spec(Some(kind));
+            self.rig.controller = self.scene.build_controller(&spec)?;
+        }
         let (volts, _) = sim::command(&mut self.rig, &self.measured);
         let v_max = self.rig.truth.params.v_max;
         let mut out: Vec<f32> = volts
@@ -321,7 +333,7 @@ impl Cube {
             let b = self.rig.controller.brakes();
             out.extend(b.iter().map(|t| if *t > 0.0 { 1.0f32 } else { -1.0 }));
         }
-        out
+        Ok(out)
     }
 
     /// The true state now.

@@ -541,6 +541,8 @@ impl PyCubes {
         }
         Ok(Self {
             task: Task {
+                json: serde_json::to_value(scene.scene.spec())
+                    .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
                 scene: scene.scene.clone(),
                 observe,
                 brakes,
@@ -700,13 +702,14 @@ impl PyCubes {
             self.cubes
                 .par_iter_mut()
                 .zip(out.par_chunks_mut(a_len))
-                .for_each(|(c, o)| {
+                .try_for_each(|(c, o)| {
                     if let Some(c) = c.as_mut() {
-                        o.copy_from_slice(&c.baseline_action());
+                        o.copy_from_slice(&c.baseline_action()?);
                     }
+                    Ok(())
                 })
-        });
-        Ok(())
+        })
+        .map_err(scene_error)
     }
 
     /// A picture of cube `i`, height x width x 3 (RGB, uint8).

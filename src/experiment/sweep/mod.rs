@@ -355,8 +355,18 @@ pub fn with_fields(
     fields: &[(&str, AxisValue)],
     seed: Option<u64>,
 ) -> Result<Scene, SceneError> {
-    let mut json =
-        serde_json::to_value(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
+    let json = serde_json::to_value(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
+    with_fields_on(scene, json, fields, seed)
+}
+
+/// [`with_fields`] on `json`, the scene's spec as JSON already (for callers that set fields of
+/// one scene many times).
+pub fn with_fields_on(
+    scene: &Scene,
+    mut json: serde_json::Value,
+    fields: &[(&str, AxisValue)],
+    seed: Option<u64>,
+) -> Result<Scene, SceneError> {
     for (p, v) in fields {
         let norm = path::normalise(p).map_err(|e| scene.error_at(p, e))?;
         path::set(&mut json, &norm, v).map_err(|e| scene.error_at(&norm, e))?;

@@ -1,0 +1,68 @@
+"""Steps per second: the single env from a Python loop, the native vector env at 1, 64 and
+4096 cubes, and Gymnasium's MuJoCo InvertedPendulum-v5 from the same loop when it is installed
+(pip install "gymnasium[mujoco]"). Two workloads: random actions with resets (the usual
+benchmark; a cube under random volts falls in some 20 steps, so resets weigh), and a still
+cube (init_deg=0, zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one
+core. Prints a markdown table.
+
+    python python/benches/speed.py
+"""
+
+import os
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import cubli  # noqa: F401  (registers the environments)
+
+
+def single(env, seconds=3.0, random=True):
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    acts = rng.uniform(-1, 1, (4096,) + env.action_space.shape).astype(np.float32)
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for k in range(1000):
+            _, _, term, trunc, _ = env.step(acts[k] if random else zero)
+            if term or trunc:
+                env.reset()
+        n += 1000
+    return n / (time.perf_counter() - start)
+
+
+def vector(num_envs, seconds=3.0, random=True, **kwargs):
+    env = gym.make_vec("cubli/Balance-v0", num_envs=num_envs, **kwargs)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (8,) + env.action_space.shape).astype(np.float32)
+    if not random:
+        acts[:] = 0.0
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        env.step(acts[n % 8])
+        n += 1
+    return n * num_envs / (time.perf_counter() - start)
+
+
+def main():
+    threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
+    rows = []
+    for random, label in ((True, "random actions, resets"), (False, "still cube, stepping only")):
+        kwargs = {} if random else {"init_deg": 0.0}
+        rows.append((f"cubli Balance-v0 single env ({label})", single(gym.make("cubli/Balance-v0", **kwargs), random=random)))
+        for n in (1, 64, 4096):
+            rows.append((f"cubli vector env, {n} cubes ({label})", vector(n, random=random, **kwargs)))
+    try:
+        rows.append(("MuJoCo InvertedPendulum-v5 single env (random actions, resets)", single(gym.make("InvertedPendulum-v5"))))
+    except Exception as e:  # not installed
+        print(f"MuJoCo: {e}", file=sys.stderr)
+    print(f"| env ({threads} threads) | steps/s |\n|---|---:|")
+    for name, rate in rows:
+        print(f"| {name} | {rate:,.0f} |")
+
+
+if __name__ == "__main__":
+    main()

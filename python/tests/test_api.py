@@ -1,0 +1,111 @@
+"""The package's scenes, runs and sweeps against the command line's."""
+
+import csv
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+import cubli
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return {name: np.array([float(r[k]) for r in rows[1:]]) for k, name in enumerate(rows[0])}
+
+
+def test_fields_read_and_set_by_sweep_paths(root):
+    scene = cubli.load_scene(root / "scenes" / "paper-balance.ron")
+    assert scene.get("initial.attitude_deg") == [5.0, -5.0, 10.0]
+    assert scene.get("initial.attitude_deg[2]") == 10.0
+    scene.set("true_params.m", 1.5)
+    assert scene.get("true_params.m") == 1.5
+    scene.set("initial.attitude_deg", [1.0, 2.0, 3.0])
+    assert scene.get("initial.attitude_deg.1") == 2.0
+    pushed = cubli.load_scene(root / "scenes" / "push-once.ron")
+    pushed.set("disturbances[0].force.magnitude", 3.0)
+    assert math.isclose(pushed.get("disturbances[0].force.magnitude"), 3.0)
+
+
+def test_bad_paths_and_values_raise_with_file_line_and_field(root):
+    path = root / "scenes" / "paper-balance.ron"
+    scene = cubli.load_scene(path)
+    with pytest.raises(ValueError, match=r"paper-balance\.ron: field `true_params\.mm` .*no field `mm`"):
+        scene.set("true_params.mm", 1.0)
+    line = next(k for k, l in enumerate(path.read_text().splitlines(), 1) if "v_max" in l)
+    with pytest.raises(ValueError, match=rf"paper-balance\.ron:{line}: field `params\.v_max`: must be positive"):
+        scene.set("params.v_max", -1.0)
+    assert scene.get("params.v_max") == 24.0, "a refused value leaves the scene as it was"
+    with pytest.raises(ValueError, match="index 7 of a list of 3"):
+        scene.get("initial.attitude_deg[7]")
+    with pytest.raises(ValueError, match=r"missing\.ron"):
+        cubli.load_scene(root / "scenes" / "missing.ron")
+    with pytest.raises(ValueError, match="DURATION_S must be above 0"):
+        cubli.run(scene, pushes=[(0.1, 5.0, 0.0)])
+    with pytest.raises(ValueError, match="plant"):
+        cubli.run(scene, plant="bullet")
+
+
+@pytest.mark.parametrize("name", ["paper-balance.ron", "push-once.ron", "sensing-mahony.ron"])
+def test_the_trajectory_equals_the_binarys_csv(root, binary, tmp_path, name):
+    path = root / "scenes" / name
+    out = tmp_path / "run.csv"
+    done = subprocess.run(
+        [binary, "run", path, "--no-rerun", "--csv", out, "--json"], capture_output=True, text=True, check=True
+    )
+    expected = read_csv(out)
+    summary, trajectory = cubli.run(cubli.load_scene(path))
+    assert list(trajectory) == list(expected) == list(cubli.CSV_COLUMNS)
+    for column, values in expected.items():
+        assert np.array_equal(trajectory[column], values, equal_nan=True), column
+    import json
+
+    binary_summary = json.loads(done.stdout)
+    for key in ("ending", "success", "peak_tilt_deg", "final_tilt_deg", "peak_volts", "energy_residual_j"):
+        assert summary[key] == binary_summary[key], key
+
+
+def test_a_python_controller_is_called_each_control_step_and_its_errors_are_raised():
+    scene = cubli.default_scene("balance")
+    scene.set("initial.attitude_deg", [4.0, -3.0, 0.0])
+    lqr_summary, lqr = cubli.run(scene, controller="lqr", duration=2.0)
+    assert lqr_summary["ending"] == "completed"
+    dt = scene.dt
+    volts = np.stack([lqr["vcA"], lqr["vcB"], lqr["vcC"]], axis=1)
+    calls = []
+
+    def replay(state):
+        calls.append(state[0])
+        return volts[int(round(state[0] / dt))]
+
+    summary, trajectory = cubli.run(scene, controller=replay, duration=2.0)
+    assert summary["controller"] == "python"
+    # Called at every control step (every 4th physics step here), with the state at its time.
+    assert len(calls) == int(round(2.0 / dt / scene.control_every)) + 1
+    assert np.allclose(np.diff(calls), dt * scene.control_every)
+    # The LQR's commands given back from Python drive the plant to the same states.
+    for column in ("qw", "qx", "qy", "qz", "OmA", "OmB", "OmC"):
+        assert np.array_equal(trajectory[column], lqr[column]), column
+    with pytest.raises(ZeroDivisionError):
+        cubli.run(scene, controller=lambda s: [1 / 0, 0, 0], duration=0.1)
+    with pytest.raises(ValueError, match="3 volts"):
+        cubli.run(scene, controller=lambda s: [0.0, 0.0], duration=0.1)
+
+
+def test_a_sweep_returns_its_trials(root, tmp_path):
+    sweep = tmp_path / "sweep.ron"
+    sweep.write_text(
+        f'(scene: "{root}/scenes/gym/balance.ron", controllers: [Lqr, Pid], duration: Some(1.0),\n'
+        ' axes: [(path: "initial.attitude_deg.0", values: List([2.0, 6.0, 10.0]))])\n'
+    )
+    trials = cubli.sweep(sweep, jobs=2, out=tmp_path / "out", as_frame=False)
+    assert len(trials["trial"]) == 6
+    assert set(trials["controller"]) == {"lqr", "pid"}
+    assert trials["survived"].dtype == bool
+    assert (tmp_path / "out" / "summary.json").exists()
+    bad = tmp_path / "bad.ron"
+    bad.write_text(sweep.read_text().replace("initial.attitude_deg.0", "initial.attitude_dgg.0"))
+    with pytest.raises(ValueError, match=r"bad\.ron:2: field `axes\[0\]\.path`"):
+        cubli.sweep(bad)
