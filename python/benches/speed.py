@@ -3,7 +3,7 @@
 (pip install "gymnasium[mujoco]"). Two workloads: random actions with resets (the usual
 benchmark; a cube under random volts falls in some 20 steps, so resets weigh), and a still
 cube (init_deg=0, zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one
-core. Prints a markdown table.
+core. Then the cost of a Python controller in cubli.run. Prints markdown tables.
 
     python python/benches/speed.py
 """
@@ -47,6 +47,28 @@ def vector(num_envs, seconds=3.0, random=True, **kwargs):
     return n * num_envs / (time.perf_counter() - start)
 
 
+def controller_cost(repeats=3):
+    """Microseconds per step of cubli.run on the exact plant (20 s at 1 kHz, the controller every
+    step) under the built-in LQR and under Python callables: the difference is a call's cost."""
+    scene = cubli.default_scene("balance")
+    scene.set("control_every", 1)
+    zeros = [0.0, 0.0, 0.0]
+    out = []
+    for name, c in (
+        ("built-in open loop (0 V)", "open-loop"),
+        ("built-in LQR", "lqr"),
+        ("Python callable returning a list", lambda state: zeros),
+        ("Python callable with NumPy arithmetic", lambda state: -0.0 * state[11:14]),
+    ):
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            _, trajectory = cubli.run(scene, controller=c, duration=20.0)
+            best = min(best, (time.perf_counter() - start) / len(trajectory["t"]))
+        out.append((name, best * 1e6))
+    return out
+
+
 def main():
     threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
     rows = []
@@ -62,6 +84,9 @@ def main():
     print(f"| env ({threads} threads) | steps/s |\n|---|---:|")
     for name, rate in rows:
         print(f"| {name} | {rate:,.0f} |")
+    print("\n| cubli.run controller (exact plant, every step) | us per step, best of 3 |\n|---|---:|")
+    for name, us in controller_cost():
+        print(f"| {name} | {us:.2f} |")
 
 
 if __name__ == "__main__":

@@ -109,3 +109,60 @@ def test_a_sweep_returns_its_trials(root, tmp_path):
     bad.write_text(sweep.read_text().replace("initial.attitude_deg.0", "initial.attitude_dgg.0"))
     with pytest.raises(ValueError, match=r"bad\.ron:2: field `axes\[0\]\.path`"):
         cubli.sweep(bad)
+
+
+def test_a_recording_is_written(tmp_path):
+    path = tmp_path / "run.rrd"
+    summary, _ = cubli.run(cubli.default_scene("balance"), duration=0.2, record=path)
+    assert summary["recording"] == str(path)
+    assert path.stat().st_size > 1000
+
+
+def test_the_gil_is_released_while_rust_steps():
+    import threading
+
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(1)
+
+    scene = cubli.default_scene("paper-balance")  # Rapier: some seconds of stepping
+    t = threading.Thread(target=count)
+    t.start()
+    before = len(ticks)
+    cubli.run(scene, duration=2.0)
+    during = len(ticks) - before
+    stop.set()
+    t.join()
+    assert during > 1000, f"the other thread ran {during} times while the run stepped"
+
+
+@pytest.mark.parametrize("call", ["run", "sweep"])
+def test_ctrl_c_stops_a_long_call(root, tmp_path, call):
+    import signal
+    import sys
+    import time
+
+    if call == "run":
+        code = f"import cubli; cubli.run(cubli.load_scene({str(root / 'scenes' / 'paper-balance.ron')!r}), duration=600.0)"
+    else:
+        sweep = tmp_path / "long.ron"
+        sweep.write_text(
+            f'(scene: "{root}/scenes/paper-balance.ron", controllers: [Lqr], duration: Some(20.0),\n'
+            ' axes: [(path: "initial.attitude_deg.0", values: Range(from: 0.0, to: 10.0, count: 40))])\n'
+        )
+        code = f"import cubli; cubli.sweep({str(sweep)!r}, out={str(tmp_path / 'out')!r})"
+    child = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    assert child.poll() is None, child.stderr.read()
+    sent = time.perf_counter()
+    child.send_signal(signal.SIGINT)
+    _, err = child.communicate(timeout=60)
+    waited = time.perf_counter() - sent
+    assert "KeyboardInterrupt" in err, err
+    assert waited < 30, f"stopped {waited:.1f} s after Ctrl-C"
+    if call == "sweep":
+        rows = (tmp_path / "out" / "trials.csv").read_text().splitlines()
+        assert len(rows) < 41, "no trial started after Ctrl-C"
