@@ -155,6 +155,19 @@ class _Draws:
         return out, seed
 
 
+def _cubes(task: str, scene, count: int, observe: str, randomize, init_deg) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
+    """The task's scene, its reset draws and ``count`` cubes of it: what both env classes hold."""
+    if task not in TASKS:
+        raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+    t = TASKS[task]
+    scene = _load(scene, t["scene"])
+    draws = _Draws(task, scene, init_deg, randomize)
+    cubes = _cubli.Cubes(
+        scene, count, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
+    )
+    return scene, draws, cubes
+
+
 def _spaces(cubes: "_cubli.Cubes") -> Tuple[spaces.Box, spaces.Box]:
     obs = spaces.Box(-np.inf, np.inf, shape=(cubes.observation_len,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(cubes.action_len,), dtype=np.float32)
@@ -194,16 +207,9 @@ class CubliEnv(gym.Env):
         record_dir: Union[str, "os.PathLike[str]"] = "runs",
         connect: Optional[str] = None,
     ):
-        if task not in TASKS:
-            raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
-        t = TASKS[task]
-        self.scene = _load(scene, t["scene"])
-        self._draws = _Draws(task, self.scene, init_deg, randomize)
-        self._cubes = _cubli.Cubes(
-            self.scene, 1, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
-        )
+        self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg)
         self.observation_space, self.action_space = _spaces(self._cubes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
@@ -286,19 +292,12 @@ class CubliVectorEnv(VectorEnv):
         height: int = 180,
         copy: bool = True,
     ):
-        if task not in TASKS:
-            raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
-        t = TASKS[task]
         self.num_envs = int(num_envs)
-        self.scene = _load(scene, t["scene"])
-        self._draws = _Draws(task, self.scene, init_deg, randomize)
-        self._cubes = _cubli.Cubes(
-            self.scene, self.num_envs, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
-        )
+        self.scene, self._draws, self._cubes = _cubes(task, scene, self.num_envs, observe, randomize, init_deg)
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
