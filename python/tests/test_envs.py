@@ -132,3 +132,17 @@ def test_rerun_rendering_writes_each_episode(tmp_path):
     files = sorted(p.name for p in tmp_path.glob("*.rrd"))
     assert len(files) == 2, files
     assert all((tmp_path / f).stat().st_size > 1000 for f in files)
+
+
+@pytest.mark.parametrize("task,steps", [("jump-up", 1500), ("edge-balance", 1000)])
+def test_the_baseline_through_the_env_does_the_task(task, steps):
+    """The jump-up's supervisor, its volts and brakes passed through the action, jumps from the
+    face to the corner in 6 s; the edge LQR holds the edge."""
+    env = CubliEnv(task=task)
+    env.reset(seed=0)
+    for _ in range(steps):
+        _, _, terminated, _, info = env.step(env.baseline_action())
+        assert not terminated
+    assert info["balance_error_deg"] < 2.0, info
+    if task == "jump-up":
+        assert info["tilt_deg"] < 2.0, "on the corner, not only on the edge"
