@@ -270,7 +270,9 @@ class CubliVectorEnv(VectorEnv):
     seeds it with ``s + i``, so it equals a single :class:`CubliEnv` reset with that seed, step
     for step. Autoreset is ``NEXT_STEP``: the step after an episode ends resets that cube (its
     action is ignored, its reward 0). With ``copy=False`` the returned arrays are the env's own
-    buffers, overwritten by the next step (no copies at all).
+    buffers, overwritten by the next step (no copies at all). ``info`` holds the single env's
+    numbers as arrays over the cubes (``disturbances_active`` as bit masks), each with its
+    ``_key`` mask; ``with_info=False`` leaves it empty.
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
     picture of each cube) and ``max_episode_steps`` (default 1000).
@@ -291,6 +293,7 @@ class CubliVectorEnv(VectorEnv):
         width: int = 240,
         height: int = 180,
         copy: bool = True,
+        with_info: bool = True,
     ):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
@@ -305,6 +308,7 @@ class CubliVectorEnv(VectorEnv):
         self.width, self.height = int(width), int(height)
         self.max_episode_steps = max_episode_steps
         self.copy = copy
+        self.with_info = with_info
         n = self.num_envs
         self._obs = np.zeros((n, self._cubes.observation_len), dtype=np.float32)
         self._rewards = np.zeros(n, dtype=np.float64)
@@ -335,7 +339,7 @@ class CubliVectorEnv(VectorEnv):
         self._autoreset[:] = False
         self._ready = True
         (obs,) = self._out(self._obs)
-        return obs, {}
+        return obs, self._infos()
 
     def step(self, actions):
         if not self._ready:
@@ -358,7 +362,17 @@ class CubliVectorEnv(VectorEnv):
             self._truncated[again] = False
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
         obs, rewards, terminated, truncated = self._out(self._obs, self._rewards, self._terminated, self._truncated)
-        return obs, rewards, terminated, truncated, {}
+        return obs, rewards, terminated, truncated, self._infos()
+
+    def _infos(self) -> Dict[str, np.ndarray]:
+        """The cubes' infos as arrays, each with its Gymnasium mask (every entry present)."""
+        if not self.with_info:
+            return {}
+        infos = self._cubes.infos()
+        everywhere = np.ones(self.num_envs, dtype=bool)
+        for key in list(infos):
+            infos["_" + key] = everywhere
+        return infos
 
     def render(self):
         if self.render_mode != "rgb_array":

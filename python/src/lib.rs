@@ -680,6 +680,36 @@ impl PyCubes {
         Ok(d)
     }
 
+    /// Every cube's `info` at once, as arrays (a cube not reset reads zeros): t (s),
+    /// tilt_deg, balance_error_deg, wheel_speed, current, volts (N x 3), disturbances_active
+    /// (N, bit k set while disturbance k acts).
+    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.cubes.len();
+        let all: Vec<cube::StepInfo> = (self.cubes.iter())
+            .map(|c| c.as_ref().map(Cube::info).unwrap_or_default())
+            .collect();
+        let deg = cubli::model::frames::to_deg;
+        let column = |f: &dyn Fn(&cube::StepInfo) -> f64| all.iter().map(f).collect::<Vec<f64>>();
+        let triple = |f: &dyn Fn(&cube::StepInfo) -> [f64; 3]| -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+            PyArray1::from_vec(py, all.iter().flat_map(f).collect()).reshape([n, 3])
+        };
+        let d = PyDict::new(py);
+        d.set_item("t", PyArray1::from_vec(py, column(&|s| s.t)))?;
+        d.set_item("tilt_deg", PyArray1::from_vec(py, column(&|s| deg(s.tilt))))?;
+        d.set_item(
+            "balance_error_deg",
+            PyArray1::from_vec(py, column(&|s| deg(s.balance_error))),
+        )?;
+        d.set_item("wheel_speed", triple(&|s| s.wheel_speed)?)?;
+        d.set_item("current", triple(&|s| s.current)?)?;
+        d.set_item("volts", triple(&|s| s.volts)?)?;
+        d.set_item(
+            "disturbances_active",
+            PyArray1::from_vec(py, all.iter().map(|s| s.active).collect()),
+        )?;
+        Ok(d)
+    }
+
     /// The disturbances of cube `i`'s episode: (start s, end s, label).
     fn events(&mut self, i: usize) -> PyResult<Vec<(f64, f64, String)>> {
         Ok(self.cube(i)?.events())

@@ -95,13 +95,15 @@ def test_the_vector_env_equals_single_envs_step_for_step(env_id):
     resets = 0
     for _ in range(steps):
         actions = rng.uniform(-1, 1, vec.action_space.shape).astype(np.float32)
-        obs, rew, term, trunc, _ = vec.step(actions)
+        obs, rew, term, trunc, infos = vec.step(actions)
         for i, e in enumerate(singles):
             if pending[i]:  # NEXT_STEP autoreset: this step resets sub-env i
-                o, _ = e.reset()
+                o, info = e.reset()
                 r, te, tr = 0.0, False, False
             else:
-                o, r, te, tr, _ = e.step(actions[i])
+                o, r, te, tr, info = e.step(actions[i])
+            assert infos["tilt_deg"][i] == info["tilt_deg"]
+            assert np.array_equal(infos["current"][i], info["current"])
             resets += pending[i]
             pending[i] = te or tr
             assert np.array_equal(obs[i], o)
