@@ -97,6 +97,7 @@ pub struct Cube {
     brake_torque: f64,
     /// The baseline controller's kind until it is built into the rig.
     baseline: Option<ControllerKind>,
+    info: StepInfo,
 }
 
 impl Cube {
@@ -133,7 +134,7 @@ impl Cube {
         // A cube that starts on a face (the jump-up) has not fallen by lying there.
         let started_fallen = rig.options.support.fallen(&rig.truth, &rig.plant.state());
         let brake_torque = scene.spec().actuator.brake.map(|b| b.torque).unwrap_or(0.0);
-        Ok(Self {
+        let mut cube = Self {
             balance: scene.balance(),
             stepper,
             measured,
@@ -146,9 +147,12 @@ impl Cube {
             brakes: task.brakes,
             brake_torque,
             baseline: Some(task.baseline),
+            info: StepInfo::default(),
             scene,
             rig,
-        })
+        };
+        cube.info = cube.measure_info();
+        Ok(cube)
     }
 
     /// Records every physics step of the episode to `recorder` from now on.
@@ -251,6 +255,7 @@ impl Cube {
         } else {
             -1.0
         };
+        self.info = self.measure_info();
         (reward, self.ended.is_some())
     }
 
@@ -289,8 +294,13 @@ impl Cube {
         }
     }
 
-    /// What the step did, for `info`.
+    /// What the last step did, for `info`.
     pub fn info(&self) -> StepInfo {
+        self.info
+    }
+
+    /// [`Cube::info`] worked out (at the end of each step, where cubes step in parallel).
+    fn measure_info(&self) -> StepInfo {
         let state = self.rig.plant.state();
         let (current, volts, active) = match &self.last.0 {
             Some(r) => (
