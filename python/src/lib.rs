@@ -363,6 +363,12 @@ fn run<'py>(
         .map(|p| cubli::sim::checked_push(p.0, p.1, p.2, p.3))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| PyValueError::new_err(format!("push: {e}")))?;
+    // Never an input as an output, nor one output twice, as on the command line.
+    let outputs: Vec<(&str, &std::path::Path)> = [("csv", &csv), ("record", &record)]
+        .into_iter()
+        .filter_map(|(name, p)| p.as_deref().map(|p| (name, p)))
+        .collect();
+    cubli::record::file::check_outputs(scene.files(), &outputs).map_err(|e| run_error(e.into()))?;
     let request = RunRequest {
         plant,
         duration,
@@ -761,11 +767,14 @@ impl PyCubes {
         PyArray1::from_vec(py, pixels).reshape([height as usize, width as usize, 3])
     }
 
-    /// Records cube `i`'s episode to the .rrd file `path` (and a viewer at `connect`, a
-    /// Rerun URL), from now until its next reset or `finish_recording`.
+    /// Records cube `i`'s episode to the .rrd file `path` (a free variant of it if the name is
+    /// taken) and a viewer at `connect` (a Rerun URL), until its next reset or
+    /// `finish_recording`.
     #[pyo3(signature = (i, path, connect=None))]
     fn record(&mut self, i: usize, path: PathBuf, connect: Option<String>) -> PyResult<()> {
         let mut r = RecordingRequest::file(&path);
+        // The environments name their episodes' files: an earlier file of that name stays.
+        r.naming = cubli::record::file::Naming::Fresh;
         if let Some(url) = connect {
             r.live = cubli::record::viewer::Live::Connect(url);
         }

@@ -166,3 +166,15 @@ def test_ctrl_c_stops_a_long_call(root, tmp_path, call):
     if call == "sweep":
         rows = (tmp_path / "out" / "trials.csv").read_text().splitlines()
         assert len(rows) < 41, "no trial started after Ctrl-C"
+
+
+def test_an_input_is_never_an_output(root, tmp_path):
+    scene_path = tmp_path / "scene.ron"
+    scene_path.write_text((root / "scenes" / "gym" / "balance.ron").read_text())
+    before = scene_path.read_text()
+    scene = cubli.load_scene(scene_path)
+    with pytest.raises(ValueError, match="csv"):
+        cubli.run(scene, duration=0.1, csv=scene_path)
+    with pytest.raises(ValueError):
+        cubli.run(scene, duration=0.1, csv=tmp_path / "a.csv", record=tmp_path / "a.csv")
+    assert scene_path.read_text() == before

@@ -148,3 +148,12 @@ def test_the_baseline_through_the_env_does_the_task(task, steps):
     assert info["balance_error_deg"] < 2.0, info
     if task == "jump-up":
         assert info["tilt_deg"] < 2.0, "on the corner, not only on the edge"
+
+
+def test_episode_recordings_never_replace_earlier_files(tmp_path):
+    for _ in range(2):
+        env = CubliEnv(render_mode="rerun", record_dir=tmp_path)
+        env.reset(seed=0)
+        env.step(env.baseline_action())
+        env.close()
+    assert len(list(tmp_path.glob("*.rrd"))) == 2
