@@ -151,7 +151,7 @@ impl Cube {
             scene,
             rig,
         };
-        cube.info = cube.measure_info();
+        cube.info = cube.info_at(&cube.rig.plant.state());
         Ok(cube)
     }
 
@@ -209,35 +209,42 @@ impl Cube {
                 };
             }
         }
-        loop {
+        let mut recorder_failed = false;
+        {
             let mut observers: Vec<&mut dyn Observer> = vec![&mut self.last];
             if let Some(r) = self.recorder.as_mut() {
                 observers.push(r);
             }
-            match self
-                .stepper
-                .act(&mut self.rig, Some(&external), &mut observers)
-            {
-                Ok(Some(end)) => {
-                    self.ended = Some(end);
+            loop {
+                match self
+                    .stepper
+                    .act(&mut self.rig, Some(&external), &mut observers)
+                {
+                    Ok(Some(end)) => {
+                        self.ended = Some(end);
+                        break;
+                    }
+                    Ok(None) => {}
+                    Err(_) => {
+                        // Only the recorder fails; the episode goes on without it.
+                        recorder_failed = true;
+                        observers.truncate(1);
+                    }
+                }
+                match self.stepper.sense(&mut self.rig) {
+                    Ok(m) => self.measured = m,
+                    Err(end) => {
+                        self.ended = Some(end);
+                        break;
+                    }
+                }
+                if self.stepper.controls(&self.rig) {
                     break;
                 }
-                Ok(None) => {}
-                Err(_) => {
-                    // Only the recorder fails; the episode goes on without it.
-                    self.recorder = None;
-                }
             }
-            match self.stepper.sense(&mut self.rig) {
-                Ok(m) => self.measured = m,
-                Err(end) => {
-                    self.ended = Some(end);
-                    break;
-                }
-            }
-            if self.stepper.controls(&self.rig) {
-                break;
-            }
+        }
+        if recorder_failed {
+            self.recorder = None;
         }
         let state = self.rig.plant.state();
         let fell = self.rig.options.stop_when_fallen
@@ -246,7 +253,8 @@ impl Cube {
         if fell && self.ended.is_none() {
             self.ended = Some(Ending::Fell { t: state.t });
         }
-        let e = self.balance.error(&self.rig.truth, &state);
+        self.info = self.info_at(&state);
+        let e = self.info.balance_error;
         let effort: f64 =
             action.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() / action.len() as f64;
         // Bounded below by the effort term: staying up never scores less than falling.
@@ -255,7 +263,6 @@ impl Cube {
         } else {
             -1.0
         };
-        self.info = self.measure_info();
         (reward, self.ended.is_some())
     }
 
@@ -299,9 +306,9 @@ impl Cube {
         self.info
     }
 
-    /// [`Cube::info`] worked out (at the end of each step, where cubes step in parallel).
-    fn measure_info(&self) -> StepInfo {
-        let state = self.rig.plant.state();
+    /// [`Cube::info`] at `state`, the plant's now (worked out at the end of each step, where
+    /// cubes step in parallel).
+    fn info_at(&self, state: &CubeState) -> StepInfo {
         let (current, volts, active) = match &self.last.0 {
             Some(r) => (
                 r.motor.current.into(),
@@ -313,7 +320,7 @@ impl Cube {
         StepInfo {
             t: state.t,
             tilt: state.tilt(),
-            balance_error: self.balance.error(&self.rig.truth, &state),
+            balance_error: self.balance.error(&self.rig.truth, state),
             wheel_speed: state.wheel_speed.into(),
             current,
             volts,

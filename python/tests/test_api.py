@@ -38,6 +38,8 @@ def test_bad_paths_and_values_raise_with_file_line_and_field(root):
     with pytest.raises(ValueError, match=rf"paper-balance\.ron:{line}: field `params\.v_max`: must be positive"):
         scene.set("params.v_max", -1.0)
     assert scene.get("params.v_max") == 24.0, "a refused value leaves the scene as it was"
+    with pytest.raises(ValueError, match=r"field `params\.m`.*must be finite, got NaN"):
+        scene.set("params.m", float("nan"))
     with pytest.raises(ValueError, match="index 7 of a list of 3"):
         scene.get("initial.attitude_deg[7]")
     with pytest.raises(ValueError, match=r"missing\.ron"):

@@ -369,6 +369,9 @@ pub fn with_fields_on(
 ) -> Result<Scene, SceneError> {
     for (p, v) in fields {
         let norm = path::normalise(p).map_err(|e| scene.error_at(p, e))?;
+        if !v.is_finite() {
+            return Err(scene.error_at(&norm, format!("must be finite, got {v}")));
+        }
         path::set(&mut json, &norm, v).map_err(|e| scene.error_at(&norm, e))?;
     }
     let field = fields.last().map(|f| f.0).unwrap_or("");
