@@ -64,6 +64,10 @@ pub enum Error {
     /// is kept.
     #[error("interrupted: {0}")]
     Interrupted(String),
+    /// Some trials of a sweep could not run (their rows name why); the others' results are
+    /// written.
+    #[error("{0}")]
+    TrialsFailed(String),
     /// The work asked for is estimated to be too large, and was not allowed.
     #[error("{0}")]
     TooLarge(String),
@@ -99,6 +103,7 @@ impl Error {
             | Error::Recording(_)
             | Error::NonFinite { .. }
             | Error::Link(_)
+            | Error::TrialsFailed(_)
             | Error::Interrupted(_) => 1,
         }
     }

@@ -17,6 +17,12 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// A number the user wrote, as a scene would write it: the shortest text that reads back to
+/// it (`1e308`, `0.1`, `3.0`), never three hundred digits.
+pub fn written(v: f64) -> String {
+    format!("{v:?}")
+}
+
 /// `v` with `digits` decimals, or in scientific notation when it is too large or too small
 /// for that to read well (a blown-up run's 1e308 V, say).
 pub fn fixed(v: f64, digits: usize) -> String {

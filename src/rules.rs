@@ -28,7 +28,7 @@ pub(crate) fn finite(field: &str, v: f64) -> Result<(), Violation> {
     } else {
         Err(violation(
             field.into(),
-            format!("must be a finite number, got {v}"),
+            format!("must be a finite number, got {}", crate::format::written(v)),
         ))
     }
 }
@@ -41,7 +41,7 @@ pub(crate) fn positive(field: &str, v: f64) -> Result<(), Violation> {
     } else {
         Err(violation(
             field.into(),
-            format!("must be positive, got {v}"),
+            format!("must be positive, got {}", crate::format::written(v)),
         ))
     }
 }
@@ -54,7 +54,7 @@ pub(crate) fn non_negative(field: &str, v: f64) -> Result<(), Violation> {
     } else {
         Err(violation(
             field.into(),
-            format!("must not be negative, got {v}"),
+            format!("must not be negative, got {}", crate::format::written(v)),
         ))
     }
 }

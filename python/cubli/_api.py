@@ -38,6 +38,7 @@ def run(
     pushes: Sequence[Sequence[float]] = (),
     record: Optional[PathLike] = None,
     csv: Optional[PathLike] = None,
+    allow_large: bool = False,
 ) -> RunResult:
     """Runs a scene, as ``cubli run`` does.
 
@@ -57,12 +58,16 @@ def run(
             ``(t_s, force_n, duration_s[, azimuth_deg])`` as ``--push`` takes them.
         record: write the Rerun recording (every step) to this .rrd file.
         csv: also write the trajectory CSV here.
+        allow_large: go ahead with a run estimated to take over 30 minutes, to write over
+            10 GB or to hold over 8 GB (its trajectory arrays included), which is refused
+            otherwise, as on the command line; a long run warns.
 
     Returns:
         ``RunResult(summary, trajectory)``. A fall is a result, not an error.
 
     Raises:
-        ValueError: bad input (a scene field, a push, a name), with the file, line and field.
+        ValueError: bad input (a scene field, a push, a name), with the file, line and field;
+            or work refused as too large, with the estimate.
         RuntimeError: the run failed (its recording could not be written).
         KeyboardInterrupt: Ctrl-C; the run stops within a few thousand steps.
     """
@@ -83,6 +88,7 @@ def run(
         full,
         None if record is None else os.fspath(record),
         None if csv is None else os.fspath(csv),
+        allow_large,
     )
     return RunResult(json.loads(text), columns)
 

@@ -59,6 +59,7 @@ def run(
     pushes: Sequence[Tuple[float, float, float, float]],
     record: Optional[str],
     csv: Optional[str],
+    allow_large: bool = False,
 ) -> Tuple[str, Dict[str, npt.NDArray[np.float64]]]: ...
 def sweep(path: str, jobs: Optional[int] = None, out: Optional[str] = None) -> str: ...
 
@@ -73,6 +74,7 @@ class Cubes:
         brakes: bool = False,
         error_scale_deg: float = 10.0,
         baseline: str = "lqr",
+        allow_large: bool = False,
     ) -> None: ...
     @property
     def observation_len(self) -> int: ...

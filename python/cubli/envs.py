@@ -12,12 +12,15 @@ speeds (rad/s). With ``observe="raw"`` (needs ``sensors``): gyro (rad/s), specif
 
 Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
-channel is above 0).
+channel is above 0). Any float is accepted and acts as ``c = clip(action, -1, 1)``, a NaN
+entry as 0 (no volts, brake off).
 
-Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(action**2)``, where e is the distance
+Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(c**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
-edge) and e_ref is 10 deg (Balance, EdgeBalance) or 54.7 deg (JumpUp: a face); -1 if the state
-went non-finite. It is never below -0.001 while the cube is up, so falling never pays.
+edge), e_ref is 10 deg (Balance, EdgeBalance) or 54.7 deg (JumpUp: a face), and c is the
+clipped action with a NaN entry counted as 1 (asking beyond the supply costs what full scale
+costs, no more). It lies in [-0.001, 1] while the state is finite, whatever the action, so
+falling never pays; it is -1 on the step the state went non-finite (which ends the episode).
 
 Termination: the scene's stop rule says the cube fell (a vertex reached the floor on the pivot
 or the edge; lying on a face on the floor, unless the episode started there, as the jump-up
@@ -65,6 +68,10 @@ TASKS: Dict[str, Dict[str, Any]] = {
 
 Randomize = Dict[str, Union[float, Sequence[float], Tuple[Any, ...]]]
 
+#: A ``("normal", mean, sd)`` draw is truncated to ``mean +- NORMAL_REACH * sd`` (drawn again
+#: beyond it), and both ends are checked against the scene when the env is made.
+NORMAL_REACH = 4.0
+
 
 def _load(scene: Union[None, Scene, str, "os.PathLike[str]"], default: str) -> Scene:
     if scene is None:
@@ -91,7 +98,16 @@ class _Draws:
                 raise ValueError(f"{scene.source}: the edge task needs `initial.pose: Edge(wheel, deg)`")
             self.edge_deg = float(pose["Edge"][1])
         self.fields: List[Tuple[str, Tuple[Any, ...]]] = []
+        drawn = {"seed": "the scene's seed is drawn at every reset from the env's np_random (seed the env: reset(seed=...))"}
+        if self.init_deg > 0 and task == "balance":
+            drawn["initial.attitude_deg"] = f"the start is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
+        if self.init_deg > 0 and task == "edge-balance":
+            drawn["initial.pose"] = f"the edge angle is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
         for path, spec in (randomize or {}).items():
+            norm = path.replace("[", ".").replace("]", "").replace("..", ".")
+            for over, why in drawn.items():
+                if norm == over or norm.startswith(over + "."):
+                    raise ValueError(f"randomize[{path!r}]: the env sets this field: {why}")
             rule = self._rule(path, spec)
             for probe in self._probes(rule):
                 scene.with_values([(path, probe)])  # raises ValueError with file, line, field
@@ -129,7 +145,8 @@ class _Draws:
         if kind == "uniform":
             return [rule[1], rule[2]]
         if kind == "normal":
-            return [rule[1]]
+            m, sd = rule[1], rule[2]
+            return [m - NORMAL_REACH * sd, m, m + NORMAL_REACH * sd]
         return list(rule[1])
 
     def draw(self, rng: np.random.Generator) -> Tuple[List[Tuple[str, Any]], int]:
@@ -147,7 +164,10 @@ class _Draws:
             elif kind == "uniform":
                 value = float(rng.uniform(rule[1], rule[2]))
             elif kind == "normal":
+                # Truncated to the reach checked at construction: drawn again beyond it.
                 value = float(rng.normal(rule[1], rule[2]))
+                while abs(value - rule[1]) > NORMAL_REACH * rule[2]:
+                    value = float(rng.normal(rule[1], rule[2]))
             else:
                 value = rule[1][int(rng.integers(len(rule[1])))]
             out.append((path, value))
@@ -155,7 +175,9 @@ class _Draws:
         return out, seed
 
 
-def _cubes(task: str, scene, count: int, observe: str, randomize, init_deg) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
+def _cubes(
+    task: str, scene, count: int, observe: str, randomize, init_deg, allow_large: bool = False
+) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
     """The task's scene, its reset draws and ``count`` cubes of it: what both env classes hold."""
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
@@ -163,9 +185,28 @@ def _cubes(task: str, scene, count: int, observe: str, randomize, init_deg) -> T
     scene = _load(scene, t["scene"])
     draws = _Draws(task, scene, init_deg, randomize)
     cubes = _cubli.Cubes(
-        scene, count, observe=observe, brakes=t["brakes"], error_scale_deg=t["error_scale_deg"], baseline=t["baseline"]
+        scene,
+        count,
+        observe=observe,
+        brakes=t["brakes"],
+        error_scale_deg=t["error_scale_deg"],
+        baseline=t["baseline"],
+        allow_large=allow_large,
     )
     return scene, draws, cubes
+
+
+def _actions(action: Any, shape: Tuple[int, ...]) -> np.ndarray:
+    """``action`` as a contiguous float32 array of ``shape``, or a ValueError that says what an
+    action is."""
+    what = "an action" if len(shape) == 1 else f"actions for {shape[0]} cubes"
+    try:
+        a = np.ascontiguousarray(action, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what}: expected floats of shape {shape}, got {action!r} ({e})") from None
+    if a.shape != shape:
+        raise ValueError(f"{what}: expected shape {shape} (floats, [-1, 1] over the supply), got shape {a.shape}")
+    return a
 
 
 def _spaces(cubes: "_cubli.Cubes") -> Tuple[spaces.Box, spaces.Box]:
@@ -186,8 +227,11 @@ class CubliEnv(gym.Env):
             viewer at that Rerun URL).
         observe: ``"measured"`` or ``"raw"``.
         randomize: ``{path: rule}`` over scene fields as sweeps name them; a rule is a
-            value, ``("uniform", low, high)``, ``("normal", mean, sd)`` or
-            ``("choice", [values])``; checked against the scene when the env is made.
+            value, ``("uniform", low, high)``, ``("normal", mean, sd)`` (truncated to
+            mean +- ``NORMAL_REACH`` sd) or ``("choice", [values])``; every value a rule can
+            draw (both ends of a range, each choice) is checked against the scene when the
+            env is made. Fields the env draws itself (``seed``; the start while ``init_deg``
+            is above 0) are refused.
         init_deg: the initial attitude's spread (default 5 deg for the corner, 3 deg for the
             edge, 0 for the jump-up).
     """
@@ -239,7 +283,7 @@ class CubliEnv(gym.Env):
     def step(self, action):
         if not self._ready:
             raise gym.error.ResetNeeded("call reset before step")
-        a = np.asarray(action, dtype=np.float32).reshape(1, self._cubes.action_len)
+        a = _actions(action, (self._cubes.action_len,)).reshape(1, -1)
         self._cubes.step(a, self._active, self._obs, self._reward, self._terminated)
         return self._obs[0].copy(), float(self._reward[0]), bool(self._terminated[0]), False, self._cubes.info(0)
 
@@ -275,7 +319,9 @@ class CubliVectorEnv(VectorEnv):
     ``_key`` mask; ``with_info=False`` leaves it empty.
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
-    picture of each cube) and ``max_episode_steps`` (default 1000).
+    picture of each cube) and ``max_episode_steps`` (default 1000). So many cubes that they
+    would hold over 8 GB are refused (a ValueError with the estimate) unless
+    ``allow_large=True``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 50}
@@ -294,13 +340,16 @@ class CubliVectorEnv(VectorEnv):
         height: int = 180,
         copy: bool = True,
         with_info: bool = True,
+        allow_large: bool = False,
     ):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
-        self.scene, self._draws, self._cubes = _cubes(task, scene, self.num_envs, observe, randomize, init_deg)
+        self.scene, self._draws, self._cubes = _cubes(
+            task, scene, self.num_envs, observe, randomize, init_deg, allow_large
+        )
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -344,7 +393,7 @@ class CubliVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._ready:
             raise gym.error.ResetNeeded("call reset before step")
-        actions = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, self._cubes.action_len)
+        actions = _actions(actions, (self.num_envs, self._cubes.action_len))
         again = np.flatnonzero(self._autoreset)
         active = ~self._autoreset
         if again.size:

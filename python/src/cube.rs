@@ -195,7 +195,7 @@ impl Cube {
             return (0.0, true);
         }
         let v_max = self.rig.truth.params.v_max;
-        let a = |k: usize| f64::from(action[k]).clamp(-1.0, 1.0);
+        let a = |k: usize| clipped(action[k]);
         let mut external = External {
             volts: Vector3::new(a(0), a(1), a(2)) * v_max,
             brakes: [0.0; 3],
@@ -255,8 +255,7 @@ impl Cube {
         }
         self.info = self.info_at(&state);
         let e = self.info.balance_error;
-        let effort: f64 =
-            action.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() / action.len() as f64;
+        let effort: f64 = action.iter().map(|x| effort(*x)).sum::<f64>() / action.len() as f64;
         // Bounded below by the effort term: staying up never scores less than falling.
         let reward = if state.is_finite() {
             1.0 - (e / self.error_scale).min(1.0).powi(2) - 1e-3 * effort
@@ -369,4 +368,16 @@ impl Cube {
             .map(|e| (e.start, e.end, e.label.clone()))
             .collect()
     }
+}
+
+/// An action entry as it acts: clipped to [-1, 1], a NaN read as 0 (no volts, brake off).
+fn clipped(x: f32) -> f64 {
+    let x = f64::from(x);
+    if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) }
+}
+
+/// An action entry's effort: the square of what acts, a NaN as much as full scale, so that the
+/// reward is finite and never pays for asking beyond the supply.
+fn effort(x: f32) -> f64 {
+    if x.is_nan() { 1.0 } else { clipped(x).powi(2) }
 }

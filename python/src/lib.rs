@@ -61,14 +61,17 @@ fn run_error(e: cubli::error::Error) -> PyErr {
     }
 }
 
-/// A number or a sequence of numbers, as a field takes it.
+/// A number, a sequence of numbers or the name of a choice (`"Exact"`), as a field takes it.
 fn axis_value(v: &Bound<'_, PyAny>) -> PyResult<AxisValue> {
     if let Ok(x) = v.extract::<f64>() {
         return Ok(AxisValue::Number(x));
     }
+    if let Ok(name) = v.extract::<String>() {
+        return Ok(AxisValue::Name(name));
+    }
     v.extract::<Vec<f64>>().map(AxisValue::Vector).map_err(|_| {
         PyValueError::new_err(format!(
-            "{v}: a field takes a number or a sequence of numbers"
+            "{v}: a field takes a number, a sequence of numbers or the name of a choice"
         ))
     })
 }
@@ -258,13 +261,25 @@ impl Controller for PyController {
         let reply = Python::attach(|py| -> PyResult<[f64; 3]> {
             let state = PyArray1::from_slice(py, &state_array(measured));
             let out = self.f.call1(py, (state,))?;
-            let v: Vec<f64> = out.extract(py)?;
-            <[f64; 3]>::try_from(v.as_slice()).map_err(|_| {
+            let wrong = |got: String| {
                 PyValueError::new_err(format!(
-                    "the controller returned {} values, not 3 volts",
-                    v.len()
+                    "the controller must return three wheel voltages as floats (a sequence \
+                     or array of 3 numbers, V); it returned {got}"
                 ))
-            })
+            };
+            let bound = out.bind(py);
+            if bound.is_instance_of::<pyo3::types::PyString>() {
+                return Err(wrong(format!("the string {bound}")));
+            }
+            let v: Vec<f64> = bound.extract().map_err(|_| {
+                wrong(
+                    bound
+                        .repr()
+                        .map(|r| r.to_string())
+                        .unwrap_or_else(|_| "something else".into()),
+                )
+            })?;
+            <[f64; 3]>::try_from(v.as_slice()).map_err(|_| wrong(format!("{} values", v.len())))
         });
         match reply {
             Ok(v) => Command::Volts(Vector3::from(v)),
@@ -337,8 +352,69 @@ fn controller_kind(name: &str) -> PyResult<ControllerKind> {
 }
 
 /// Runs a scene; returns the summary as `--json` prints it and the CSV's columns.
+/// Time of one call of a Python controller, s (measured on the reference machine, rounded up).
+const PY_CALL_SECONDS: f64 = 10e-6;
+
+/// Refuses (a `ValueError` naming the limit) a run the command line would refuse for its time,
+/// disk or memory: the run, its outputs, the trajectory arrays it returns and the calls of a
+/// Python controller; a warning when it is long.
+#[allow(clippy::too_many_arguments)]
+fn admit_run(
+    scene: &Scene,
+    plant: Option<PlantKind>,
+    kind: Option<ControllerKind>,
+    callable: bool,
+    duration: Option<f64>,
+    csv: Option<&std::path::Path>,
+    record: Option<&std::path::Path>,
+    allow_large: bool,
+) -> PyResult<()> {
+    use cubli::experiment::budget;
+    let scene = match duration {
+        Some(d) => scene
+            .with_duration(d)
+            .map_err(|e| PyValueError::new_err(format!("duration: {e}")))?,
+        None => scene.clone(),
+    };
+    let rows = scene.steps() + 1;
+    let spec = scene.controller_spec(kind);
+    let recording = record.map(RecordingRequest::file);
+    let mut work = budget::single_run(
+        &scene,
+        plant.unwrap_or(scene.spec().plant),
+        &spec,
+        None,
+        None,
+        csv,
+        recording.as_ref(),
+    )
+    .holding(
+        "the returned trajectory",
+        rows.saturating_mul((csv::COLUMNS * std::mem::size_of::<f64>()) as u64),
+    )
+    .advising("Shorten the run (duration=), enlarge `dt`, record less");
+    if callable {
+        let calls = scene.steps() / scene.spec().control_every.max(1);
+        work = work.and(budget::Work::seconds_of(
+            &format!("{calls} calls of the Python controller"),
+            calls as f64 * PY_CALL_SECONDS,
+        ));
+    }
+    match work.admit(allow_large) {
+        Ok(Some(note)) => Python::attach(|py| {
+            let warnings = py.import("warnings")?;
+            warnings.call_method1("warn", (note,))?;
+            Ok(())
+        }),
+        Ok(None) => Ok(()),
+        Err(e) => Err(PyValueError::new_err(
+            e.to_string().replace("--allow-large", "allow_large=True"),
+        )),
+    }
+}
+
 #[pyfunction]
-#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None))]
+#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false))]
 #[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
@@ -349,6 +425,7 @@ fn run<'py>(
     pushes: Vec<(f64, f64, f64, f64)>,
     record: Option<PathBuf>,
     csv: Option<PathBuf>,
+    allow_large: bool,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let scene = &scene.scene;
     let error = Arc::new(Mutex::new(None));
@@ -369,6 +446,16 @@ fn run<'py>(
         .filter_map(|(name, p)| p.as_deref().map(|p| (name, p)))
         .collect();
     cubli::record::file::check_outputs(scene.files(), &outputs).map_err(|e| run_error(e.into()))?;
+    admit_run(
+        scene,
+        plant,
+        kind,
+        callable.is_some(),
+        duration,
+        csv.as_deref(),
+        record.as_deref(),
+        allow_large,
+    )?;
     let request = RunRequest {
         plant,
         duration,
@@ -417,7 +504,7 @@ fn run<'py>(
         )));
     }
     let kind = plant.unwrap_or(scene.spec().plant);
-    let json = report.to_json(scene, kind, named, csv.as_deref());
+    let json = report.to_json(scene, kind, named.name(), csv.as_deref());
     let dict = PyDict::new(py);
     for (k, name) in csv::HEADER.split(',').enumerate() {
         let column: Vec<f64> = columns.0.iter().map(|row| row[k]).collect();
@@ -481,13 +568,48 @@ fn run_sweep(
     Ok(out)
 }
 
-/// N cubes of one task, stepped together (in parallel above a few).
-// Unsendable: a rig may hold a live viewer's channel, which is not Sync; Python uses the cubes
-// from the thread that made them (vector environments step them here, in parallel).
-#[pyclass(name = "Cubes", module = "cubli._cubli", unsendable)]
+/// Memory one cube holds, bytes, rounded up: its rig (the exact plant's state or Rapier's
+/// multibody world, the controller, the sensors) and its observation rows.
+fn cube_bytes(plant: PlantKind) -> u64 {
+    match plant {
+        PlantKind::Rapier => 64_000,
+        PlantKind::Exact | PlantKind::Paper => 8_000,
+    }
+}
+
+/// Time to build one cube at a reset, s, rounded up.
+const CUBE_RESET_SECONDS: f64 = 50e-6;
+
+/// Refuses, as the command line refuses large work, `count` cubes of `scene` that would not fit
+/// in memory (a `ValueError` naming the limit and `allow_large=True`).
+fn admit_cubes(scene: &Scene, count: usize, allow_large: bool) -> PyResult<()> {
+    use cubli::experiment::budget::Work;
+    let each = cube_bytes(scene.spec().plant);
+    let work = Work::seconds_of(
+        &format!("building {count} cubes"),
+        count as f64 * CUBE_RESET_SECONDS,
+    )
+    .holding(
+        &format!("{count} cubes (about {} kB each)", each / 1000),
+        (count as u64).saturating_mul(each),
+    )
+    .advising("Step fewer cubes (num_envs)");
+    match work.admit(allow_large) {
+        Ok(_) => Ok(()),
+        Err(e) => Err(PyValueError::new_err(
+            e.to_string().replace("--allow-large", "allow_large=True"),
+        )),
+    }
+}
+
+/// N cubes of one task, stepped together (in parallel above a few). Usable from any Python
+/// thread, one call at a time (Python's borrow of the object makes each call exclusive), and
+/// dropped from any: a rig may hold a live viewer's channel, which is not Sync, so the cubes
+/// sit behind a mutex that exclusive calls pass without locking.
+#[pyclass(name = "Cubes", module = "cubli._cubli")]
 struct PyCubes {
     task: Task,
-    cubes: Vec<Option<Cube>>,
+    cubes: Mutex<Vec<Option<Cube>>>,
 }
 
 /// A reset: the cube, its fields (path, value) and its seed.
@@ -497,8 +619,15 @@ type Reset<'py> = (usize, Vec<(String, Bound<'py, PyAny>)>, u64);
 const PARALLEL_FROM: usize = 8;
 
 impl PyCubes {
-    fn cube(&mut self, i: usize) -> PyResult<&mut Cube> {
+    /// The cubes, for a call that holds the object exclusively.
+    fn cubes(&mut self) -> &mut Vec<Option<Cube>> {
         self.cubes
+            .get_mut()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn cube(&mut self, i: usize) -> PyResult<&mut Cube> {
+        self.cubes()
             .get_mut(i)
             .and_then(Option::as_mut)
             .ok_or_else(|| PyIndexError::new_err(format!("cube {i} is not reset")))
@@ -508,7 +637,8 @@ impl PyCubes {
 #[pymethods]
 impl PyCubes {
     #[new]
-    #[pyo3(signature = (scene, count, observe="measured", brakes=false, error_scale_deg=10.0, baseline="lqr"))]
+    #[pyo3(signature = (scene, count, observe="measured", brakes=false, error_scale_deg=10.0, baseline="lqr", allow_large=false))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         scene: &PyScene,
         count: usize,
@@ -516,7 +646,9 @@ impl PyCubes {
         brakes: bool,
         error_scale_deg: f64,
         baseline: &str,
+        allow_large: bool,
     ) -> PyResult<Self> {
+        admit_cubes(&scene.scene, count, allow_large)?;
         let observe = match observe {
             "measured" => Observe::Measured,
             "raw" if scene.scene.spec().sensors.is_some() => Observe::Raw,
@@ -555,7 +687,7 @@ impl PyCubes {
                 error_scale: cubli::model::frames::to_rad(error_scale_deg),
                 baseline,
             },
-            cubes: (0..count).map(|_| None).collect(),
+            cubes: Mutex::new((0..count).map(|_| None).collect()),
         })
     }
 
@@ -577,7 +709,7 @@ impl PyCubes {
         items: Vec<Reset<'_>>,
         mut obs: PyReadwriteArray2<'_, f32>,
     ) -> PyResult<()> {
-        let n = self.cubes.len();
+        let n = self.cubes().len();
         let mut jobs = Vec::with_capacity(items.len());
         for (i, f, seed) in &items {
             if *i >= n {
@@ -597,10 +729,10 @@ impl PyCubes {
         for (i, cube) in built {
             let cube = cube.map_err(scene_error)?;
             cube.observation(&mut obs[i * OBSERVATION_LEN..(i + 1) * OBSERVATION_LEN]);
-            if let Some(old) = self.cubes[i].as_mut() {
+            if let Some(old) = self.cubes()[i].as_mut() {
                 old.finish_recording();
             }
-            self.cubes[i] = Some(cube);
+            self.cubes()[i] = Some(cube);
         }
         Ok(())
     }
@@ -617,7 +749,7 @@ impl PyCubes {
         mut rewards: PyReadwriteArray1<'_, f64>,
         mut terminated: PyReadwriteArray1<'_, bool>,
     ) -> PyResult<()> {
-        let n = self.cubes.len();
+        let n = self.cubes().len();
         let a_len = self.task.action_len();
         let bad =
             |what: &str| PyValueError::new_err(format!("{what}: wrong shape or not contiguous"));
@@ -634,7 +766,7 @@ impl PyCubes {
         {
             return Err(bad("arrays"));
         }
-        if let Some(i) = (0..n).find(|i| active[*i] && self.cubes[*i].is_none()) {
+        if let Some(i) = (0..n).find(|i| active[*i] && self.cubes()[*i].is_none()) {
             return Err(PyIndexError::new_err(format!("cube {i} is not reset")));
         }
         let one = |(cube, (a, on)): (&mut Option<Cube>, (&[f32], &bool))| {
@@ -646,7 +778,7 @@ impl PyCubes {
         };
         let stepped: Vec<Option<(f64, bool, [f32; OBSERVATION_LEN])>> = py.detach(|| {
             let work = self
-                .cubes
+                .cubes()
                 .par_iter_mut()
                 .zip(actions.par_chunks(a_len).zip(active.par_iter()));
             if n >= PARALLEL_FROM {
@@ -689,9 +821,10 @@ impl PyCubes {
     /// Every cube's `info` at once, as arrays (a cube not reset reads zeros): t (s),
     /// tilt_deg, balance_error_deg, wheel_speed, current, volts (N x 3), disturbances_active
     /// (N, bit k set while disturbance k acts).
-    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let n = self.cubes.len();
-        let all: Vec<cube::StepInfo> = (self.cubes.iter())
+    fn infos<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let cubes = self.cubes();
+        let n = cubes.len();
+        let all: Vec<cube::StepInfo> = (cubes.iter())
             .map(|c| c.as_ref().map(Cube::info).unwrap_or_default())
             .collect();
         let deg = cubli::model::frames::to_deg;
@@ -731,11 +864,11 @@ impl PyCubes {
         let out = out
             .as_slice_mut()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        if out.len() != self.cubes.len() * a_len {
+        if out.len() != self.cubes().len() * a_len {
             return Err(PyValueError::new_err("out: wrong shape"));
         }
         py.detach(|| {
-            self.cubes
+            self.cubes()
                 .par_iter_mut()
                 .zip(out.par_chunks_mut(a_len))
                 .try_for_each(|(c, o)| {
@@ -796,7 +929,7 @@ impl PyCubes {
 
 impl Drop for PyCubes {
     fn drop(&mut self) {
-        for c in self.cubes.iter_mut().flatten() {
+        for c in self.cubes().iter_mut().flatten() {
             c.finish_recording();
         }
     }

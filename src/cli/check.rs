@@ -18,10 +18,12 @@ pub struct CheckArgs {
 pub fn run(args: CheckArgs) -> Result<(), Error> {
     let CheckArgs { scene } = args;
     let scene = load(scene.as_deref())?;
-    // The plant and every controller the scene names must be buildable.
+    // The plant and every controller the scene names must be buildable: its own to run, the
+    // alternatives designed (the rules about the controller that runs hold when one is run).
     crate::plant::build(scene.spec().plant, &scene.plant_config())?;
-    for spec in std::iter::once(&scene.spec().controller).chain(&scene.spec().alternatives) {
-        scene.build_controller(spec)?;
+    scene.build_controller(&scene.spec().controller)?;
+    for spec in &scene.spec().alternatives {
+        scene.design_controller(spec)?;
     }
     emit(&format!("# {} is valid; resolved:\n", scene.source()));
     let text = scene::to_ron(&scene.spec());

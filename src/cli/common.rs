@@ -240,6 +240,8 @@ impl RemoteArgs {
                 )));
             }
             crate::link::check_emulator().map_err(Error::Link)?;
+            crate::link::check_firmware(elf)
+                .map_err(|why| Error::Usage(format!("--pil: {}: {why}", elf.display())))?;
             return Ok(Some(Remote::Emulated(elf.clone())));
         }
         if let Some(arg) = &self.pil_serial {

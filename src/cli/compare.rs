@@ -42,7 +42,7 @@ pub fn run(args: CompareArgs) -> Result<(), Error> {
     let scene = load(scene.as_deref())?;
     let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
-    let work = budget::compare(&scene, kind, &kinds);
+    let work = budget::compare(&scene, kind, &kinds, remote.as_ref());
     admit(&work, &large)?;
     let results = compare::compare(&scene, kind, &kinds, remote.as_ref())?;
     let mut text = format!("# {} on the {} plant\n\n", scene.source(), kind.name());

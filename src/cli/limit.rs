@@ -7,7 +7,7 @@ use crate::error::Error;
 use crate::experiment::limit::{self, LimitReport, LimitSettings};
 use crate::experiment::sweep::Sweep;
 
-use super::common::{at_least_one, emit, positive_number, say};
+use super::common::{LargeArgs, admit, at_least_one, cores, emit, positive_number, say};
 
 /// What takes over after the pieces.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -61,6 +61,11 @@ pub struct LimitArgs {
     #[arg(long, value_name = "N", default_value_t = LimitSettings::default().tolerance_n,
           value_parser = positive_number)]
     pub tolerance: f64,
+    /// Print each push tried (one line per bisection step), besides each direction's end.
+    #[arg(long, short)]
+    pub verbose: bool,
+    #[command(flatten)]
+    pub large: LargeArgs,
 }
 
 /// The `limit` command.
@@ -94,6 +99,8 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         },
         ..LimitSettings::default()
     };
+    limit::check_settings(&sweep, &axes, &settings)
+        .map_err(|(flag, rule)| Error::Usage(format!("{flag}: {rule}")))?;
     let out = match args.out {
         Some(out) => out,
         None => {
@@ -103,16 +110,41 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         }
     };
     crate::record::file::check_outputs(&sweep.files, &[("--out", out.as_path())])?;
+    let fresh = LimitReport::empty(&sweep, &axes, settings);
+    let kept = kept_directions(&out, &fresh)?;
+    let wanted = |az: f64| {
+        (args.directions.as_ref()).is_none_or(|o| o.iter().any(|x| (x - az).abs() < 1e-9))
+    };
+    let todo = axes
+        .directions
+        .iter()
+        .filter(|(az, _)| wanted(*az) && !kept.iter().any(|k| (k.azimuth_deg - az).abs() < 1e-9))
+        .count();
+    admit(
+        &limit::work(&sweep, &axes, &settings, todo, cores()),
+        &args.large,
+    )?;
+    say(&format!(
+        "limit of {}: {todo} directions to search{} on up to {} cores into {}",
+        sweep.source,
+        if kept.is_empty() {
+            String::new()
+        } else {
+            format!(", {} kept from {}", kept.len(), out.display())
+        },
+        cores(),
+        out.display()
+    ));
     let started = std::time::Instant::now();
-    // Each direction is written as it ends (the whole file replaced at once), so that an
-    // interrupted search keeps what it found; the final file lists them in the sweep's order.
-    let done = std::sync::Mutex::new(LimitReport::empty(&sweep, &axes, settings));
-    // Fail on an unusable path before the search, not after it.
-    if let Ok(empty) = done.lock() {
-        write(&out, &empty)?;
-    }
+    // Each direction is written as it ends (the whole file replaced at once, never with fewer
+    // directions than it held), so that an interrupted search keeps what it found and a
+    // second run goes on from it; the final file lists them in the sweep's order.
+    let done = std::sync::Mutex::new(LimitReport {
+        directions: kept.clone(),
+        ..fresh
+    });
     let written = std::sync::Mutex::new(Ok(()));
-    let progress = |d: &limit::DirectionLimit| {
+    let direction = |d: &limit::DirectionLimit| {
         say(&format!(
             "{:>7} deg: {:.2} N ({} runs, {:.0} s)",
             crate::format::num(d.azimuth_deg),
@@ -122,23 +154,73 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         ));
         if let (Ok(mut partial), Ok(mut status)) = (done.lock(), written.lock()) {
             partial.directions.push(d.clone());
+            partial.sort(&axes);
             if status.is_ok() {
                 *status = write(&out, &partial);
             }
         }
+    };
+    let tried = |az: f64, f: f64, caught: bool| {
+        say(&format!(
+            "{:>7} deg: {} N {} ({:.0} s)",
+            crate::format::num(az),
+            crate::format::num(f),
+            if caught { "caught" } else { "not caught" },
+            started.elapsed().as_secs_f64()
+        ));
+    };
+    let progress = limit::Progress {
+        direction: &direction,
+        tried: args
+            .verbose
+            .then_some(&tried as &(dyn Fn(f64, f64, bool) + Sync)),
     };
     let report = LimitReport::of(
         &sweep,
         &axes,
         settings,
         args.directions.as_deref(),
-        &progress,
+        &kept,
+        progress,
     )
     .map_err(Error::Usage)?;
+    if let Ok(status) = written.into_inner() {
+        status?;
+    }
     write(&out, &report)?;
     emit(&report.table().markdown());
     emit(&format!("limits and witnesses: {}\n", out.display()));
     Ok(())
+}
+
+/// The directions a result already at `out` holds that the search `fresh` goes on from: none
+/// when there is no file; an error, before any work, when it holds something else (another
+/// search, other settings, another cube), which only a result at least as complete may
+/// replace.
+fn kept_directions(
+    out: &std::path::Path,
+    fresh: &LimitReport,
+) -> Result<Vec<limit::DirectionLimit>, Error> {
+    if !out.is_file() {
+        return Ok(Vec::new());
+    }
+    let refuse = |why: String| {
+        Error::Usage(format!(
+            "--out {}: {why}; it is replaced only by a result of the same search, which goes \
+             on from it: choose another file, or remove this one",
+            out.display()
+        ))
+    };
+    let text = crate::input::read_text(out, crate::input::TABLE_LIMIT)
+        .map_err(|e| refuse(format!("cannot be read ({e})")))?;
+    let old: LimitReport = serde_json::from_str(&text).map_err(|e| {
+        refuse(format!(
+            "holds something other than a `cubli limit` result ({e})"
+        ))
+    })?;
+    old.continues_as(fresh)
+        .map_err(|why| refuse(format!("holds a limit search that differs: {why}")))?;
+    Ok(old.directions)
 }
 
 /// Writes `report` to `path` whole.

@@ -29,5 +29,5 @@ pub fn run(args: MergeArgs) -> Result<(), Error> {
     let (_, summary) = crate::experiment::sweep::merge(&shards, &out)?;
     emit(&summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
-    Ok(())
+    summary.all_ran(&out)
 }

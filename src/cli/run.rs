@@ -102,6 +102,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         &scene,
         kind,
         &spec,
+        remote.as_ref(),
         ghost.map(Into::into),
         csv.as_deref(),
         recording.as_ref(),
@@ -117,10 +118,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         remote,
     };
     let controller_text = if let Some(r) = &request.remote {
-        match r {
-            crate::link::Remote::Process(_) => r.describe(),
-            _ => format!("{} on {}", spec.kind().name(), r.describe()),
-        }
+        r.label(spec.kind())
     } else if spec == crate::control::ControllerSpec::default() {
         "no controller (open loop at 0 V)".to_string()
     } else {
@@ -137,7 +135,11 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     for n in &report.notices {
         note(n);
     }
-    print_report(&report, &scene, kind, spec.kind(), csv.as_deref(), json);
+    let label = match &request.remote {
+        Some(r) => r.label(spec.kind()),
+        None => spec.kind().name().to_string(),
+    };
+    print_report(&report, &scene, kind, &label, csv.as_deref(), json);
     if let Some(e) = report.non_finite {
         return Err(e);
     }
@@ -152,7 +154,7 @@ fn print_report(
     report: &experiment::RunReport,
     scene: &crate::scene::Scene,
     kind: crate::plant::PlantKind,
-    controller: crate::control::ControllerKind,
+    controller: &str,
     csv: Option<&Path>,
     json: bool,
 ) {

@@ -112,10 +112,11 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
     ));
     emit(&ran.summary.to_string());
     emit(&format!("\nresults: {}\n", out.display()));
-    Ok(())
+    ran.summary.all_ran(&out)
 }
 
-/// `sweep --trial N`: one trial run again, as `run` would run its scene.
+/// `sweep --trial N`: one trial run again, as `run` would run its scene, on what ran the
+/// sweep.
 fn rerun_trial(
     sweep: &crate::experiment::sweep::Sweep,
     index: u64,
@@ -142,13 +143,16 @@ fn rerun_trial(
         sweep.source,
         trial.case,
         trial.sample,
-        trial.controller.name(),
+        trial.label,
         trial.seed,
         if values.is_empty() { "" } else { "; " },
         values.join(", ")
     ));
     let report = crate::experiment::sweep::rerun_trial(sweep, &trial, save, csv)?;
     print_text(&report, csv);
+    if let Some(e) = report.non_finite {
+        return Err(e);
+    }
     match report.recording_failure {
         Some(why) => Err(Error::Recording(why)),
         None => Ok(()),

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use crate::control::{ControllerKind, ControllerSpec, Defuzz};
 use crate::error::Error;
 use crate::experiment::RecordingRequest;
+use crate::link::Remote;
 use crate::plant::PlantKind;
 use crate::scene::Scene;
 
@@ -59,6 +60,40 @@ fn controller_step_seconds(spec: &ControllerSpec) -> f64 {
         // Unknown: taken as a fuzzy PID's, the costliest built-in law.
         ControllerSpec::Custom(_) => 3.0e-6,
     }
+}
+
+/// Time of one step's exchange with a controller outside the simulator, s, rounded up: a
+/// board at a serial port is bound by its baud rate (a step frame and its reply at 10 bits a
+/// byte, 8N1) and a USB adapter's latency; QEMU's emulated USART takes the bytes one per turn
+/// of its main loop (2 to 12 ms an exchange, whatever the computation); a process answers
+/// over pipes in tens of microseconds.
+pub fn exchange_seconds(remote: &Remote) -> f64 {
+    use cubli_protocol::message::{Reply, Step};
+    use cubli_protocol::{HEADER, TRAILER};
+    let bytes = (2 * (HEADER + TRAILER) + Step::SIZE + Reply::SIZE) as f64;
+    match remote {
+        Remote::Emulated(_) => 12e-3,
+        Remote::Serial(_, baud) => bytes * 10.0 / f64::from(*baud) + 1e-3,
+        Remote::Process(_) => 100e-6,
+        Remote::InProcess => 20e-6,
+    }
+}
+
+/// The exchanges of `runs` runs of `scene` with `remote` (one per control step).
+pub fn link(scene: &Scene, remote: Option<&Remote>, runs: u64) -> Work {
+    let Some(remote) = remote else {
+        return Work::default();
+    };
+    let exchanges = (scene.steps() / scene.spec.control_every.max(1)) as f64 * runs as f64;
+    let each = exchange_seconds(remote);
+    Work::seconds_of(
+        &format!(
+            "{exchanges} exchanges with {} (~{} ms each)",
+            remote.describe(),
+            crate::format::num(each * 1e3)
+        ),
+        exchanges * each,
+    )
 }
 
 /// Bytes of a recording of `rows` rows.
@@ -235,18 +270,19 @@ pub fn recording(request: Option<&RecordingRequest>, rows: u64) -> Work {
     }
 }
 
-/// `run`: the scene on `plant` under `spec`, a ghost plant driven by the same volts, the CSV
-/// and the recording.
+/// `run`: the scene on `plant` under `spec` (or `remote`), a ghost plant driven by the same
+/// volts, the CSV and the recording.
 pub fn single_run(
     scene: &Scene,
     plant: PlantKind,
     spec: &ControllerSpec,
+    remote: Option<&Remote>,
     ghost: Option<PlantKind>,
     csv: Option<&Path>,
     record: Option<&RecordingRequest>,
 ) -> Work {
     let rows = scene.steps() + 1;
-    let mut work = Work::runs(scene, plant, spec, 1);
+    let mut work = Work::runs(scene, plant, spec, 1).and(link(scene, remote, 1));
     if let Some(g) = ghost {
         work = work.and(Work::runs(scene, g, &ControllerSpec::default(), 1));
     }
@@ -285,12 +321,24 @@ pub fn bench(scene: &Scene) -> Work {
         .recording(&std::env::temp_dir().join("bench.rrd"), scene.steps() + 1)
 }
 
-/// `compare`: one run per controller.
-pub fn compare(scene: &Scene, plant: PlantKind, controllers: &[ControllerKind]) -> Work {
+/// `compare`: one run per controller (each on the board `remote` names), and one more for a
+/// controller process.
+pub fn compare(
+    scene: &Scene,
+    plant: PlantKind,
+    controllers: &[ControllerKind],
+    remote: Option<&Remote>,
+) -> Work {
+    let (board, process) = match remote {
+        Some(r @ Remote::Process(_)) => (None, Some(r)),
+        r => (r, None),
+    };
     controllers
         .iter()
         .map(|k| Work::runs(scene, plant, &scene.controller_spec(Some(*k)), 1))
         .fold(Work::default(), Work::and)
+        .and(link(scene, board, controllers.len() as u64))
+        .and(link(scene, process, 1))
 }
 
 /// A sweep's `trials`, each taking at most `per_trial` s, on `jobs` cores.

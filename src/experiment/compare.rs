@@ -93,8 +93,7 @@ pub fn evaluate_on(
     };
     let label = match remote {
         None => spec.kind().name().to_string(),
-        Some(Remote::Process(cmd)) => format!("process '{cmd}'"),
-        Some(_) => format!("{} on the board", spec.kind().name()),
+        Some(r) => r.label(spec.kind()),
     };
     Ok(Evaluation {
         lost: super::lost(&rig, outcome.ending).map(|e| e.to_string()),

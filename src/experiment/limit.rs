@@ -118,6 +118,95 @@ pub struct DirectionLimit {
     pub evaluations: u64,
 }
 
+/// Cost of one step of a case (the exact plant and the LQR), s, on the reference machine.
+const CASE_STEP_SECONDS: f64 = 0.8e-6;
+/// Share of the most plant runs a witness may take that it takes (measured: the shipped 24 V
+/// search took 110 000 to 200 000 runs a direction, about 9 witnesses each).
+const RUNS_SHARE: f64 = 0.25;
+
+/// Why `settings` cannot run on the push of `sweep` as asked, as (flag, rule): a piece must be a
+/// whole number of the scene's steps (what runs is what the report records) and the pieces
+/// must end within the scene.
+pub fn check_settings(
+    sweep: &crate::experiment::sweep::Sweep,
+    axes: &PushAxes,
+    settings: &LimitSettings,
+) -> Result<(), (String, String)> {
+    let spec = sweep.base.spec();
+    let num = crate::format::num;
+    let steps = settings.piece_s / spec.dt;
+    let whole = steps.round();
+    if !(whole >= 1.0 && (steps - whole).abs() <= 1e-9 * whole) {
+        let below = (whole.min(steps.floor())).max(1.0);
+        return Err((
+            "--piece-ms".into(),
+            format!(
+                "a piece must be a whole number of the scene's steps (dt = {} ms), got {} ms; \
+                 {} ms or {} ms are",
+                num(spec.dt * 1e3),
+                num(settings.piece_s * 1e3),
+                num(below * spec.dt * 1e3),
+                num((below + 1.0) * spec.dt * 1e3)
+            ),
+        ));
+    }
+    let start = spec.disturbances.get(axes.push).map_or(0.0, |d| d.start());
+    let after = spec.duration - start;
+    let pieces = settings.pieces as f64 * whole * spec.dt;
+    if pieces > after + 1e-9 {
+        return Err((
+            "--pieces".into(),
+            format!(
+                "{} pieces of {} ms take {} s, past the end of the scene ({} s after the push's start)",
+                settings.pieces,
+                num(settings.piece_s * 1e3),
+                num(pieces),
+                num(after)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// What searching `directions` directions of `axes` with `settings` is estimated to cost on
+/// `cores` cores: per direction, the witnesses a search tries (the bracket and one per halving
+/// of its last 10 % down to the tolerance, or to the spacing of the numbers there), each
+/// L-BFGS from every start with its gradients' runs, at [`RUNS_SHARE`] of the most.
+pub fn work(
+    sweep: &crate::experiment::sweep::Sweep,
+    axes: &PushAxes,
+    settings: &LimitSettings,
+    directions: usize,
+    cores: usize,
+) -> crate::experiment::budget::Work {
+    let spec = sweep.base.spec();
+    let azimuth = axes.directions.first().map_or(0.0, |d| d.0);
+    let f0 = Capture::new(&sweep.base.truth, crate::model::frames::to_rad(azimuth))
+        .limit(axes.duration_s, Form::ZeroYaw)
+        .max(1.0);
+    let halvings = (0.1 * f0 / settings.tolerance_n)
+        .log2()
+        .ceil()
+        .clamp(0.0, 64.0);
+    let witnesses = 4.0 + halvings;
+    let calls = (settings.starts + 2) as f64 * 4.0 * settings.iterations as f64;
+    let runs = witnesses * RUNS_SHARE * calls * (1.0 + 3.0 * settings.pieces as f64);
+    let steps = (settings.follow_s / spec.dt).max(1.0);
+    let per_direction = runs * steps * CASE_STEP_SECONDS;
+    let parallel = directions.min(cores).max(1) as f64;
+    crate::experiment::budget::Work::seconds_of(
+        &format!(
+            "{directions} directions of about {} plant runs each on {} cores",
+            crate::format::num(runs.round()),
+            parallel
+        ),
+        per_direction * directions as f64 / parallel,
+    )
+    .advising(
+        "Search fewer --directions, fewer --pieces, --starts or --iterations, a larger --tolerance",
+    )
+}
+
 /// Fraction of full voltage the open-loop starts use (inside the range, where sin has slope).
 const START_FRACTION: f64 = 0.95;
 /// The margin below which the objective counts a vertex as too low, as a fraction of h_0.
@@ -495,6 +584,8 @@ pub struct Search<'a> {
     pub duration_s: f64,
     /// The push's disturbance index.
     pub push: usize,
+    /// Hears of each push tried: (azimuth deg, push N, whether a witness was found).
+    pub tried: Option<&'a (dyn Fn(f64, f64, bool) + Sync)>,
 }
 
 impl Search<'_> {
@@ -553,8 +644,14 @@ impl Search<'_> {
             let z = optimise(&case, z0, self.settings.iterations, evaluations);
             evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             if case.caught(&case.volts(&z)) {
+                if let Some(tried) = self.tried {
+                    tried(self.azimuth_deg, force, true);
+                }
                 return Ok(Some(z));
             }
+        }
+        if let Some(tried) = self.tried {
+            tried(self.azimuth_deg, force, false);
         }
         Ok(None)
     }
@@ -615,6 +712,10 @@ impl Search<'_> {
         let (mut lo, mut hi) = (lo.unwrap_or((0.0, Vec::new())), hi.unwrap_or(f));
         while hi - lo.0 > tol {
             let mid = 0.5 * (lo.0 + hi);
+            // Below the spacing of the numbers there the interval no longer shrinks.
+            if mid <= lo.0 || mid >= hi {
+                break;
+            }
             match self.witness(mid, Some(&lo.1), &evaluations)? {
                 Some(z) => lo = (mid, z),
                 None => hi = mid,
@@ -678,6 +779,10 @@ pub struct LimitReport {
     pub duration_s: f64,
     /// How hard the search tried.
     pub settings: LimitSettings,
+    /// What it was computed for (see [`basis`]); a sweep that takes the report as its
+    /// `reference` must have the same.
+    #[serde(default, skip_serializing_if = "Basis::is_empty")]
+    pub basis: Basis,
     /// Per direction, in the sweep's order.
     pub directions: Vec<DirectionLimit>,
 }
@@ -692,6 +797,13 @@ pub struct PushAxes {
     pub duration_s: f64,
 }
 
+/// The disturbance index K of a path `disturbances[K].force.magnitude`.
+pub fn push_index(path: &str) -> Option<usize> {
+    path.strip_prefix("disturbances[")
+        .and_then(|p| p.strip_suffix("].force.magnitude"))
+        .and_then(|k| k.parse::<usize>().ok())
+}
+
 /// The push of `sweep`, or why it is not a limit sweep over one push's azimuth (as (field,
 /// rule)).
 pub fn push_axes(sweep: &crate::experiment::sweep::Sweep) -> Result<PushAxes, (String, String)> {
@@ -703,12 +815,7 @@ pub fn push_axes(sweep: &crate::experiment::sweep::Sweep) -> Result<PushAxes, (S
             "the capture limit needs a limit sweep over a push's magnitude",
         );
     };
-    let Some(index) = limit
-        .path
-        .strip_prefix("disturbances[")
-        .and_then(|p| p.strip_suffix("].force.magnitude"))
-        .and_then(|k| k.parse::<usize>().ok())
-    else {
+    let Some(index) = push_index(&limit.path) else {
         return refuse("limit.path", "must be disturbances[K].force.magnitude");
     };
     let azimuth = format!("disturbances[{index}].force.azimuth_deg");
@@ -738,22 +845,35 @@ pub fn push_axes(sweep: &crate::experiment::sweep::Sweep) -> Result<PushAxes, (S
     })
 }
 
+/// What a limit search tells as it goes.
+#[derive(Clone, Copy)]
+pub struct Progress<'a> {
+    /// Hears of each direction as it ends.
+    pub direction: &'a (dyn Fn(&DirectionLimit) + Sync),
+    /// Hears of each push tried: (azimuth deg, push N, whether a witness was found).
+    pub tried: Option<&'a (dyn Fn(f64, f64, bool) + Sync)>,
+}
+
 impl LimitReport {
-    /// Searches every direction of `axes` (those in `only`, when given), in parallel;
-    /// `progress` hears of each direction as it ends.
+    /// Searches every direction of `axes` (those in `only`, when given) that `kept` (found
+    /// before, by the same search) does not hold, in parallel; the report holds both, in the
+    /// sweep's order.
     pub fn of(
         sweep: &crate::experiment::sweep::Sweep,
         axes: &PushAxes,
         settings: LimitSettings,
         only: Option<&[f64]>,
-        progress: &(dyn Fn(&DirectionLimit) + Sync),
+        kept: &[DirectionLimit],
+        progress: Progress<'_>,
     ) -> Result<Self, String> {
+        let same = |a: f64, b: f64| (a - b).abs() < 1e-9;
         let chosen: Vec<_> = axes
             .directions
             .iter()
-            .filter(|(az, _)| only.is_none_or(|o| o.iter().any(|x| (x - az).abs() < 1e-9)))
+            .filter(|(az, _)| only.is_none_or(|o| o.iter().any(|x| same(*x, *az))))
+            .filter(|(az, _)| !kept.iter().any(|k| same(k.azimuth_deg, *az)))
             .collect();
-        let directions = chosen
+        let found = chosen
             .par_iter()
             .map(|(az, trial)| {
                 let scene_at = |f: f64| sweep.scene_with(trial, Some(f));
@@ -763,16 +883,28 @@ impl LimitReport {
                     azimuth_deg: *az,
                     duration_s: axes.duration_s,
                     push: axes.push,
+                    tried: progress.tried,
                 }
                 .run()?;
-                progress(&limit);
+                (progress.direction)(&limit);
                 Ok(limit)
             })
             .collect::<Result<Vec<_>, String>>()?;
-        Ok(Self {
-            directions,
-            ..Self::empty(sweep, axes, settings)
-        })
+        let mut report = Self::empty(sweep, axes, settings);
+        report.directions = kept.iter().chain(&found).cloned().collect();
+        report.sort(axes);
+        Ok(report)
+    }
+
+    /// The directions in the order of the sweep's azimuth axis.
+    pub fn sort(&mut self, axes: &PushAxes) {
+        let place = |az: f64| {
+            axes.directions
+                .iter()
+                .position(|(a, _)| (a - az).abs() < 1e-9)
+                .unwrap_or(usize::MAX)
+        };
+        self.directions.sort_by_key(|d| place(d.azimuth_deg));
     }
 
     /// The report of `sweep` with no direction yet.
@@ -791,8 +923,168 @@ impl LimitReport {
                 .unwrap_or_default(),
             duration_s: axes.duration_s,
             settings,
+            basis: basis(&sweep.base, axes.push),
             directions: Vec::new(),
         }
+    }
+
+    /// Why this report cannot be continued as the search `other` (same sweep and push, same
+    /// settings, computed for the same cube and push), if it cannot; a report written before
+    /// reports carried their basis is continued on the rest alone, and gets `other`'s.
+    pub fn continues_as(&self, other: &LimitReport) -> Result<(), String> {
+        if self.path != other.path {
+            return Err(format!(
+                "it is the limit of `{}`, not `{}`",
+                self.path, other.path
+            ));
+        }
+        if self.settings != other.settings {
+            return Err(format!(
+                "it was searched with other settings ({}), not {}",
+                settings_text(&self.settings),
+                settings_text(&other.settings)
+            ));
+        }
+        if !self.basis.is_empty() {
+            differs(&self.basis, &other.basis)?;
+        }
+        Ok(())
+    }
+}
+
+/// The settings as the command line gives them.
+fn settings_text(s: &LimitSettings) -> String {
+    format!(
+        "--pieces {} --piece-ms {} --starts {} --iterations {} --tolerance {} --tail {}",
+        s.pieces,
+        crate::format::num(s.piece_s * 1e3),
+        s.starts,
+        s.iterations,
+        crate::format::num(s.tolerance_n),
+        match s.tail {
+            Tail::Lqr => "lqr",
+            Tail::Recovery => "recovery",
+        }
+    )
+}
+
+/// What a limit was computed for: the fields of the scene that set it, by path, as the scene
+/// writes them (the true cube's parameters with its supply `v_max` and current limit `i_max`,
+/// the model the tail's LQR is designed for and its settings, the step, the duration, the
+/// start, the PWM, and the push but for its magnitude and direction; the search runs on the
+/// exact plant with the true state, no sensing and no delay, whatever the sweep's plant).
+pub type Basis = std::collections::BTreeMap<String, serde_json::Value>;
+
+/// The basis of `scene`'s limit for push `push` (a disturbance index).
+pub fn basis(scene: &Scene, push: usize) -> Basis {
+    let spec = scene.spec();
+    let mut out = Basis::new();
+    let mut put = |prefix: &str, v: serde_json::Value| flatten(prefix, v, &mut out);
+    put(
+        "params",
+        serde_json::to_value(scene.truth.params).unwrap_or_default(),
+    );
+    // The tail after the pieces: the scene's LQR, designed for the model it believes.
+    put(
+        "belief",
+        serde_json::to_value(scene.model.params).unwrap_or_default(),
+    );
+    put(
+        "lqr",
+        serde_json::to_value(scene.controller_spec(Some(ControllerKind::Lqr))).unwrap_or_default(),
+    );
+    put("dt", spec.dt.into());
+    put("duration", spec.duration.into());
+    put(
+        "initial",
+        serde_json::to_value(spec.initial).unwrap_or_default(),
+    );
+    put(
+        "actuator.pwm_levels",
+        serde_json::to_value(spec.actuator.pwm_levels).unwrap_or_default(),
+    );
+    if let Some(crate::sim::DisturbanceSpec::Push {
+        start,
+        duration,
+        frame,
+        at,
+        ..
+    }) = spec.disturbances.get(push)
+    {
+        let d = format!("disturbances[{push}]");
+        put(&format!("{d}.start"), (*start).into());
+        put(&format!("{d}.duration"), (*duration).into());
+        put(
+            &format!("{d}.frame"),
+            serde_json::to_value(frame).unwrap_or_default(),
+        );
+        put(
+            &format!("{d}.at"),
+            serde_json::to_value(at).unwrap_or_default(),
+        );
+    }
+    out
+}
+
+/// `v`'s leaves under `prefix` (objects by field; arrays and others whole).
+fn flatten(prefix: &str, v: serde_json::Value, out: &mut Basis) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, v) in m {
+                flatten(&format!("{prefix}.{k}"), v, out);
+            }
+        }
+        v => {
+            out.insert(prefix.to_string(), v);
+        }
+    }
+}
+
+/// The fields where `found` (what a limit was computed for) differs from `wanted` (the scene
+/// it is put to), numbers to 1 part in 10^9, the true cube's first.
+pub fn differs(found: &Basis, wanted: &Basis) -> Result<(), String> {
+    fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+        use serde_json::Value;
+        match (a, b) {
+            (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+                (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
+                _ => x == y,
+            },
+            (Value::Array(x), Value::Array(y)) => {
+                x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same(a, b))
+            }
+            (a, b) => a == b,
+        }
+    }
+    let text = |v: Option<&serde_json::Value>| {
+        v.map(|v| v.to_string())
+            .unwrap_or_else(|| "(not set)".into())
+    };
+    let mut keys: Vec<&String> = found.keys().chain(wanted.keys()).collect();
+    keys.sort_by_key(|k| (!k.starts_with("params."), k.as_str()));
+    keys.dedup();
+    let differing: Vec<String> = keys
+        .into_iter()
+        .filter(|k| !matches!((found.get(*k), wanted.get(*k)), (Some(a), Some(b)) if same(a, b)))
+        .map(|k| {
+            format!(
+                "`{k}` = {} (the scene: {})",
+                text(found.get(k)),
+                text(wanted.get(k))
+            )
+        })
+        .collect();
+    match differing.len() {
+        0 => Ok(()),
+        n => Err(format!(
+            "it was computed for {}{}",
+            differing[..n.min(4)].join(", "),
+            if n > 4 {
+                format!(" and {} more", n - 4)
+            } else {
+                String::new()
+            }
+        )),
     }
 }
 

@@ -50,10 +50,17 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .map(|g| plant::build(*g, &config))
         .collect::<Result<Vec<_>, _>>()?;
     let stops = scene.stops();
-    let controller_spec = request
+    let mut controller_spec = request
         .controller
         .clone()
         .unwrap_or_else(|| spec.controller.clone());
+    // A process runs a law of its own: its configuration is the scene's, or the PID defaults
+    // where the scene's controller is not a feedback law (it may ignore either).
+    if matches!(request.remote, Some(Remote::Process(_)))
+        && !ControllerKind::FEEDBACK.contains(&controller_spec.kind())
+    {
+        controller_spec = ControllerSpec::Pid(Default::default());
+    }
     let mut controller = scene.build_controller(&controller_spec)?;
     let mut sensor: Box<dyn Sensor> = if let Some(sensing) = &spec.sensors {
         Box::new(Sensing::new(
@@ -125,13 +132,6 @@ fn connect(
 ) -> Result<link::Halves, Error> {
     let s = &scene.spec;
     let estimate = remote.estimates() && s.sensors.is_some();
-    // A process runs its own law: the configuration's is the scene's, or the PID defaults
-    // where the scene's controller is not a feedback law (it may ignore either).
-    let fallback = crate::control::ControllerSpec::Pid(Default::default());
-    let spec = match (remote, spec.kind()) {
-        (Remote::Process(_), k) if !ControllerKind::FEEDBACK.contains(&k) => &fallback,
-        _ => spec,
-    };
     let config = link::of_scene(scene, spec, estimate)
         .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
     let host = match (&s.sensors, estimate) {

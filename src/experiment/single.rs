@@ -275,8 +275,9 @@ pub struct JsonSummary<'a> {
     pub scene: &'a str,
     /// The plant that ran.
     pub plant: &'static str,
-    /// The controller that ran.
-    pub controller: &'static str,
+    /// What computed the command: the simulator's controller by kind, or the process, the
+    /// emulated board or the board that ran (see [`crate::link::Remote::label`]).
+    pub controller: &'a str,
     /// "completed", "fell", "at_rest" or "non_finite".
     pub ending: &'static str,
     /// Whether the scene's goal was met, and the rule (`goal`, with why it failed).
@@ -329,12 +330,12 @@ pub struct JsonSummary<'a> {
 }
 
 impl RunReport {
-    /// The report as one JSON object.
+    /// The report as one JSON object; `controller` names what computed the command.
     pub fn to_json(
         &self,
         scene: &Scene,
         plant: PlantKind,
-        controller: ControllerKind,
+        controller: &str,
         csv: Option<&std::path::Path>,
     ) -> String {
         let s = &self.summary;
@@ -344,7 +345,7 @@ impl RunReport {
         let json = JsonSummary {
             scene: &scene.source,
             plant: plant.name(),
-            controller: controller.name(),
+            controller,
             ending: ending.name(),
             success: self.verdict.success,
             goal: &self.verdict.reason,

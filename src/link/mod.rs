@@ -51,6 +51,21 @@ impl Remote {
         }
     }
 
+    /// What computed the command of a run whose configuration names `law`, as summaries,
+    /// tables and `trials.csv` name it: a process runs a law of its own, a board the law it
+    /// was configured with.
+    pub fn label(&self, law: crate::control::ControllerKind) -> String {
+        let law = law.name();
+        match self {
+            Remote::Emulated(elf) => {
+                format!("{law} on the emulated STM32F405 running {}", elf.display())
+            }
+            Remote::Serial(dev, _) => format!("{law} on the board at {}", dev.display()),
+            Remote::Process(cmd) => format!("process '{cmd}'"),
+            Remote::InProcess => format!("{law} on the in-process board"),
+        }
+    }
+
     /// The file the peer is read from (the firmware ELF), which no output may overwrite.
     pub fn input_file(&self) -> Option<&Path> {
         match self {
@@ -104,6 +119,75 @@ pub fn qemu_program() -> PathBuf {
     std::env::var_os("CUBLI_QEMU")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(QEMU))
+}
+
+/// The STM32F405's flash, where a firmware's code and vector table are loaded.
+const FLASH: std::ops::Range<u32> = 0x0800_0000..0x0810_0000;
+
+/// Why `path` is not a firmware the emulated board can run, if it is not: a 32-bit
+/// little-endian Arm ELF executable whose entry point (a Thumb address) lies in the flash of an
+/// STM32F405, inside a segment loaded there from the file. Checked before the emulator starts,
+/// which would otherwise lock up on such a file.
+pub fn check_firmware(path: &Path) -> Result<(), String> {
+    let bytes = crate::input::read_bytes(path, crate::input::TEXT_LIMIT)
+        .map_err(|e| format!("cannot read it: {e}"))?;
+    let u16_at = |k: usize| {
+        bytes
+            .get(k..k + 2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+    };
+    let u32_at = |k: usize| {
+        bytes
+            .get(k..k + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    };
+    if bytes.len() < 52 || bytes[..4] != *b"\x7fELF" {
+        return Err(format!("is not an ELF file ({} bytes)", bytes.len()));
+    }
+    if bytes[4] != 1 || bytes[5] != 1 {
+        return Err("is not a 32-bit little-endian ELF (a Cortex-M firmware is)".into());
+    }
+    if u16_at(18) != Some(40) {
+        return Err(format!(
+            "is an ELF for another machine (e_machine {}), not Arm",
+            u16_at(18).unwrap_or(0)
+        ));
+    }
+    if u16_at(16) != Some(2) {
+        return Err("is not an executable ELF (a firmware is linked to one)".into());
+    }
+    let entry = u32_at(24).unwrap_or(0);
+    if entry & 1 == 0 || !FLASH.contains(&(entry & !1)) {
+        return Err(format!(
+            "has its entry point at {entry:#010x}, not a Thumb address in the STM32F405's flash \
+             ({:#010x} to {:#010x})",
+            FLASH.start, FLASH.end
+        ));
+    }
+    let (phoff, phentsize, phnum) = (
+        u32_at(28).unwrap_or(0) as usize,
+        usize::from(u16_at(42).unwrap_or(0)),
+        usize::from(u16_at(44).unwrap_or(0)),
+    );
+    let loaded = (0..phnum).any(|k| {
+        let h = phoff + k * phentsize;
+        let (Some(kind), Some(offset), Some(paddr), Some(size)) =
+            (u32_at(h), u32_at(h + 4), u32_at(h + 12), u32_at(h + 16))
+        else {
+            return false;
+        };
+        kind == 1
+            && (offset as usize).saturating_add(size as usize) <= bytes.len()
+            && (paddr..paddr.saturating_add(size)).contains(&(entry & !1))
+    });
+    if !loaded {
+        return Err(
+            "has no segment loaded into flash from the file that holds its entry point \
+             (truncated?)"
+                .into(),
+        );
+    }
+    Ok(())
 }
 
 /// Whether the emulator can be started; else the message that says how to install it.
@@ -169,6 +253,8 @@ fn emulate(elf: &Path) -> std::io::Result<Transport> {
             let mut text = String::new();
             if let Some(mut err) = child.stderr.take() {
                 use std::io::Read;
+                // What the group left running is ended first: it may hold the pipe open.
+                transport::end_group(&mut child);
                 let _ = err.read_to_string(&mut text);
             }
             return Err(std::io::Error::other(format!(
@@ -177,8 +263,7 @@ fn emulate(elf: &Path) -> std::io::Result<Transport> {
             )));
         }
         if start.elapsed() > CONFIG_TIMEOUT * 5 {
-            let _ = child.kill();
-            let _ = child.wait();
+            transport::end_group(&mut child);
             return Err(std::io::ErrorKind::TimedOut.into());
         }
         std::thread::sleep(Duration::from_millis(5));

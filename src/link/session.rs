@@ -25,7 +25,8 @@ pub struct LinkStats {
     pub steps: u64,
     /// How many times the configuration was sent (more than once: a board still booting).
     pub config_sent: u64,
-    /// Frames sent again (unanswered configurations, refused or damaged steps).
+    /// Steps sent again (refused or damaged); the configuration's repeats while the peer
+    /// starts are in `config_sent`.
     pub resent: u64,
     /// Frames refused: by the peer (a refusal frame) or by the host (a damaged reply).
     pub refused: u64,
@@ -58,6 +59,13 @@ impl std::fmt::Display for LinkStats {
             self.refused,
             1e6 * self.wait_s / self.steps.max(1) as f64
         )?;
+        if self.config_sent > 1 {
+            write!(
+                f,
+                "; the configuration sent {} times while the peer started",
+                self.config_sent
+            )?;
+        }
         match (self.mean_ticks(), self.instructions_per_tick) {
             (Some(m), Some(k)) => write!(
                 f,
@@ -79,10 +87,13 @@ impl std::fmt::Display for LinkStats {
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
     /// The peer gave no ready frame in time.
-    #[error("{what} did not answer the configuration within {} s", CONFIG_TIMEOUT.as_secs())]
+    #[error("{what} did not answer the configuration within {} s{}", CONFIG_TIMEOUT.as_secs(),
+            heard.as_ref().map(|h| format!("; it sent {h}")).unwrap_or_else(|| "; it sent nothing".into()))]
     NoAnswer {
         /// The peer, as the message names it.
         what: String,
+        /// What came back instead, if anything.
+        heard: Option<String>,
     },
     /// The peer stopped answering.
     #[error("{what} stopped answering at step {step} (no reply within {} s)", STEP_TIMEOUT.as_secs())]
@@ -117,8 +128,8 @@ pub enum LinkError {
         what: String,
         /// Which frame.
         frame: String,
-        /// Its reason.
-        why: &'static str,
+        /// Its reason, or what came back.
+        why: String,
     },
     /// The pipe failed.
     #[error("the link to {what} failed: {source}")]
@@ -145,8 +156,24 @@ fn reason(code: RefusalCode) -> &'static str {
 /// What one wait for a frame gave.
 enum Heard {
     Frame(Kind, u16, Vec<u8>),
-    Damaged,
+    Damaged(cubli_protocol::FrameError),
     Nothing,
+}
+
+/// A frame that could not be read, as messages name it.
+fn damage(e: &cubli_protocol::FrameError) -> String {
+    use cubli_protocol::FrameError;
+    match e {
+        FrameError::Crc { .. } => "a frame with a bad CRC".into(),
+        FrameError::Version { got, .. } => format!("a frame of protocol version {got}"),
+        FrameError::Length { .. } => "a frame header with a length over the largest payload".into(),
+        FrameError::Kind { .. } => "a frame of a kind the protocol does not have".into(),
+    }
+}
+
+/// A frame of the wrong kind or sequence, as messages name it.
+fn unexpected(kind: Kind, seq: u16, payload: &[u8]) -> String {
+    format!("a {kind:?} frame (sequence {seq}, {} bytes)", payload.len())
 }
 
 /// One peer, configured or not.
@@ -231,7 +258,7 @@ impl Session {
                 self.at += 1;
                 match self.decoder.push(b) {
                     Some(Ok(f)) => return Ok(Heard::Frame(f.kind, f.seq, f.payload.to_vec())),
-                    Some(Err(_)) => return Ok(Heard::Damaged),
+                    Some(Err(e)) => return Ok(Heard::Damaged(e)),
                     None => {}
                 }
             }
@@ -274,12 +301,12 @@ impl Session {
             Ok(r) => LinkError::Refused {
                 what: self.what.clone(),
                 frame: frame.into(),
-                why: reason(r.code),
+                why: reason(r.code).into(),
             },
             Err(_) => LinkError::Refused {
                 what: self.what.clone(),
                 frame: frame.into(),
-                why: "a refusal it could not state",
+                why: format!("a refusal it could not state ({} bytes)", payload.len()),
             },
         }
     }
@@ -294,10 +321,10 @@ impl Session {
         let start = Instant::now();
         let seq = self.next_seq();
         let mut sent = 0u64;
+        let mut heard = None;
+        // Sent again while unanswered (a board booting): counted in `config_sent`, apart from
+        // the resends of damaged frames.
         while start.elapsed() < CONFIG_TIMEOUT {
-            if sent > 0 {
-                self.stats.resent += 1;
-            }
             let left = CONFIG_TIMEOUT.saturating_sub(start.elapsed());
             match self.send_within(Kind::Config, seq, &payload, left) {
                 Err(LinkError::Stopped { .. }) => break,
@@ -312,7 +339,11 @@ impl Session {
                         return Ready::decode(&p).map_err(|_| LinkError::Refused {
                             what: self.what.clone(),
                             frame: "the configuration".into(),
-                            why: "a ready frame of the wrong length came back",
+                            why: format!(
+                                "a ready frame of {} bytes came back (one is {})",
+                                p.len(),
+                                Ready::SIZE
+                            ),
                         });
                     }
                     Heard::Frame(Kind::Refused, _, p) => {
@@ -322,14 +353,24 @@ impl Session {
                             _ => return Err(e),
                         }
                     }
-                    Heard::Frame(..) => {}
-                    Heard::Damaged => self.stats.refused += 1,
+                    Heard::Frame(k, s, p) => heard = Some(unexpected(k, s, &p)),
+                    Heard::Damaged(cubli_protocol::FrameError::Version { got, .. }) => {
+                        return Err(LinkError::Version {
+                            what: self.what.clone(),
+                            theirs: got,
+                        });
+                    }
+                    Heard::Damaged(e) => {
+                        self.stats.refused += 1;
+                        heard = Some(damage(&e));
+                    }
                     Heard::Nothing => break,
                 }
             }
         }
         Err(LinkError::NoAnswer {
             what: self.what.clone(),
+            heard,
         })
     }
 
@@ -345,12 +386,13 @@ impl Session {
         let payload = s.encode();
         let started = Instant::now();
         let mut tries = 0;
+        let mut last = String::new();
         let reply = 'send: loop {
             if tries > RETRIES {
                 return Err(LinkError::Refused {
                     what: self.what.clone(),
                     frame: format!("step {step} {} times", RETRIES + 1),
-                    why: "damaged frames",
+                    why: format!("what came back could not be read; the last: {last}"),
                 });
             }
             if tries > 0 {
@@ -365,20 +407,36 @@ impl Session {
                         Ok(r) => break 'send r,
                         Err(_) => {
                             self.stats.refused += 1;
+                            last = format!(
+                                "a reply of {} bytes (one is {}: another version of the \
+                                 protocol?)",
+                                p.len(),
+                                Reply::SIZE
+                            );
                             continue 'send;
                         }
                     },
                     Heard::Frame(Kind::Refused, _, p) => {
                         self.stats.refused += 1;
                         match Refusal::decode(&p) {
-                            Ok(r) if r.code == RefusalCode::Crc => continue 'send,
+                            Ok(r) if r.code == RefusalCode::Crc => {
+                                last = "a refusal of the step as damaged (bad CRC)".into();
+                                continue 'send;
+                            }
                             _ => return Err(self.refusal(&p, &format!("step {step}"))),
                         }
                     }
                     // A late answer to an earlier frame.
                     Heard::Frame(..) => {}
-                    Heard::Damaged => {
+                    Heard::Damaged(cubli_protocol::FrameError::Version { got, .. }) => {
+                        return Err(LinkError::Version {
+                            what: self.what.clone(),
+                            theirs: got,
+                        });
+                    }
+                    Heard::Damaged(e) => {
                         self.stats.refused += 1;
+                        last = damage(&e);
                         continue 'send;
                     }
                     Heard::Nothing => {

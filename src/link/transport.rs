@@ -31,6 +31,18 @@ pub fn end_peers() {
     }
 }
 
+/// Ends `child` and everything it started: every peer process is started as the leader of its
+/// own group (a controller process's shell, a wrapper around the emulator), and the whole
+/// group is ended, then the leader reaped.
+pub(crate) fn end_group(child: &mut std::process::Child) {
+    if let Ok(pid) = i32::try_from(child.id()) {
+        // SAFETY: a signal to the group this process started `child` to lead.
+        unsafe { libc::kill(-pid, libc::SIGKILL) };
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 /// Waits until `fd` is ready for `events` or `timeout` passes (`TimedOut`).
 fn wait(fd: RawFd, events: libc::c_short, timeout: Duration) -> std::io::Result<()> {
     let mut fds = libc::pollfd {
@@ -157,14 +169,7 @@ impl Drop for Transport {
             if let (Ok(pid), Ok(mut peers)) = (i32::try_from(c.id()), PEERS.lock()) {
                 peers.retain(|p| *p != pid);
             }
-            // Every peer process is started as the leader of its own group: ending the group
-            // ends what a controller process's shell started too.
-            if let Ok(pid) = i32::try_from(c.id()) {
-                // SAFETY: a signal to the group this transport's child leads.
-                unsafe { libc::kill(-pid, libc::SIGKILL) };
-            }
-            let _ = c.kill();
-            let _ = c.wait();
+            end_group(c);
         }
     }
 }

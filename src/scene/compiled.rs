@@ -124,9 +124,27 @@ impl Scene {
             .unwrap_or_else(|| kind.default_spec())
     }
 
-    /// Builds a controller for this scene's model, step and reference. A design that fails
-    /// (an LQR whose Riccati iteration does not converge) names the scene and the field.
+    /// Builds a controller to run in this scene, for its model, step and reference: the
+    /// scene's rules about the controller hold for this one (the scene was validated with its
+    /// own), and a design that fails (an LQR whose Riccati iteration does not converge) names
+    /// the scene and the field.
     pub fn build_controller(
+        &self,
+        spec: &ControllerSpec,
+    ) -> Result<Box<dyn Controller>, SceneError> {
+        if let Err(v) = super::validate::recovery_rule(&self.spec, spec.kind()) {
+            return Err(self.error_at(
+                &v.field,
+                format!("{} (the controller asked to run)", v.rule),
+            ));
+        }
+        self.design_controller(spec)
+    }
+
+    /// Designs the controller `spec` for this scene (as [`Scene::build_controller`] without
+    /// the rules about the controller that runs): settings that only a supervisor runs, such
+    /// as a jump-up's catching controllers among the alternatives, are checked so.
+    pub fn design_controller(
         &self,
         spec: &ControllerSpec,
     ) -> Result<Box<dyn Controller>, SceneError> {

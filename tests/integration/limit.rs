@@ -61,6 +61,7 @@ fn a_witness_the_search_finds_keeps_the_cube_up_when_replayed() {
         azimuth_deg: *azimuth,
         duration_s: axes.duration_s,
         push: axes.push,
+        tried: None,
     }
     .run()
     .unwrap();
@@ -116,6 +117,7 @@ fn shipped_limits_hold(name: &str, sweep_name: &str, directions: usize) {
             azimuth_deg: d.azimuth_deg,
             duration_s: report.duration_s,
             push: axes.push,
+            tried: None,
         };
         let less = 0.98 * d.optimised_n;
         let near = search.witness_near(less, witness).unwrap();
@@ -207,4 +209,202 @@ fn the_limit_command_refuses_bad_input_with_exit_2() {
         before
     );
     assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn a_limit_search_that_would_not_end_or_records_what_did_not_run_is_refused() {
+    use crate::common::{assert_bad_input, cubli, scratch};
+    let dir = scratch("limit-bounded");
+    let out = dir.join("limit.json");
+    let out = out.to_str().unwrap();
+    let sweep = "scenes/sweeps/push-limit.ron";
+    let cases: [(&[&str], &[&str]); 4] = [
+        (
+            &["--piece-ms", "0.3"],
+            &[
+                "--piece-ms",
+                "whole number of the scene's steps",
+                "1 ms or 2 ms",
+            ],
+        ),
+        (
+            &["--piece-ms", "1e300"],
+            &["--pieces", "past the end of the scene"],
+        ),
+        (
+            &["--pieces", "1000000000"],
+            &["--pieces", "past the end of the scene"],
+        ),
+        (
+            &["--tolerance", "1e-300"],
+            &["refusing to start", "--allow-large"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let mut all = vec!["limit", sweep, "--out", out];
+        all.extend_from_slice(args);
+        assert_bad_input(&cubli(&all), needles);
+        assert!(!Path::new(out).exists(), "{args:?}: nothing written");
+    }
+}
+
+#[test]
+fn a_limit_search_goes_on_from_its_file_and_never_replaces_it_with_less() {
+    use crate::common::{assert_bad_input, cubli, scratch, text};
+    let dir = scratch("limit-resume");
+    let out = dir.join("limit.json");
+    let out_arg = out.to_str().unwrap();
+    let coarse = [
+        "--pieces",
+        "10",
+        "--piece-ms",
+        "30",
+        "--starts",
+        "1",
+        "--iterations",
+        "5",
+        "--tolerance",
+        "1",
+    ];
+    let search = |directions: &str| {
+        let mut args = vec![
+            "limit",
+            "scenes/sweeps/push-limit.ron",
+            "--out",
+            out_arg,
+            "--directions",
+            directions,
+        ];
+        args.extend_from_slice(&coarse);
+        cubli(&args)
+    };
+    let o = search("0");
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("limit of scenes/sweeps/push-limit.ron: 1 directions"),
+        "{err}"
+    );
+    assert!(err.contains("      0 deg:"), "a line per direction: {err}");
+    let first: LimitReport = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(first.directions.len(), 1);
+    assert!(
+        first.basis.contains_key("params.v_max"),
+        "{:?}",
+        first.basis
+    );
+    // A second direction: the first is kept as found, not searched again.
+    let o = search("0,30");
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("1 directions to search, 1 kept"), "{err}");
+    let both: LimitReport = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let azimuths: Vec<f64> = both.directions.iter().map(|d| d.azimuth_deg).collect();
+    assert_eq!(azimuths, vec![0.0, 30.0]);
+    assert_eq!(
+        both.directions[0].evaluations,
+        first.directions[0].evaluations
+    );
+    assert_eq!(
+        both.directions[0].optimised_n,
+        first.directions[0].optimised_n
+    );
+    // Other settings never replace it, and it is left as it was.
+    let before = std::fs::read(&out).unwrap();
+    assert_bad_input(
+        &cubli(&[
+            "limit",
+            "scenes/sweeps/push-limit.ron",
+            "--out",
+            out_arg,
+            "--directions",
+            "0",
+        ]),
+        &["--out", "other settings", "choose another file"],
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}
+
+#[test]
+fn a_reference_that_does_not_describe_its_sweep_is_refused_with_its_field() {
+    let dir = crate::common::scratch("limit-reference-basis");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let shipped: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{root}/assets/limits/push-limit.json")).unwrap(),
+    )
+    .unwrap();
+    let sweep = |name: &str, scene: &str, reference: &str| {
+        let path = dir.join(name);
+        std::fs::write(
+            &path,
+            format!(
+                "(\n    scene: \"{root}/scenes/{scene}\",\n    limit: (path: \"disturbances[0].force.magnitude\", low: 0.0, high: 30.0, tolerance: 0.1),\n    reference: \"{reference}\",\n    axes: [(path: \"disturbances[0].force.azimuth_deg\", values: Range(from: 0.0, to: 345.0, count: 24))],\n)\n"
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let refused = |path: &Path, needles: &[&str]| {
+        let message = Sweep::load(path).err().expect("refused").to_string();
+        assert!(message.contains("`reference`"), "{message}");
+        for n in needles {
+            assert!(message.contains(n), "expected {n:?} in {message}");
+        }
+    };
+    // The 10 A limits for the 24 V sweep.
+    let p = sweep(
+        "24v.ron",
+        "push-once.ron",
+        &format!("{root}/assets/limits/push-limit-10a.json"),
+    );
+    refused(&p, &["does not describe this sweep", "params.i_max"]);
+    // The 24 V limits for a push of another duration.
+    let other = std::fs::read_to_string(format!("{root}/scenes/push-once.ron"))
+        .unwrap()
+        .replace(
+            "Push(start: 1.0, duration: 0.1,",
+            "Push(start: 1.0, duration: 0.05,",
+        );
+    std::fs::write(dir.join("short.ron"), other).unwrap();
+    let path = dir.join("short-sweep.ron");
+    std::fs::write(
+        &path,
+        std::fs::read_to_string(sweep("x.ron", "push-once.ron", "r.json"))
+            .unwrap()
+            .replace(&format!("{root}/scenes/push-once.ron"), "short.ron")
+            .replace("r.json", &format!("{root}/assets/limits/push-limit.json")),
+    )
+    .unwrap();
+    refused(&path, &["disturbances[0].duration"]);
+    // Limits that are no push, a direction twice, no basis at all.
+    let edited = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut r = shipped.clone();
+        edit(&mut r);
+        let file = dir.join(format!("{name}.json"));
+        std::fs::write(&file, r.to_string()).unwrap();
+        sweep(
+            &format!("{name}.ron"),
+            "push-once.ron",
+            file.to_str().unwrap(),
+        )
+    };
+    refused(
+        &edited("negative", &|r| {
+            r["directions"][3]["optimised_n"] = (-2.0).into()
+        }),
+        &["directions[3].optimised_n", "above 0 N"],
+    );
+    refused(
+        &edited("twice", &|r| {
+            let first = r["directions"][0].clone();
+            r["directions"].as_array_mut().unwrap().push(first)
+        }),
+        &["directions[24].azimuth_deg", "listed twice"],
+    );
+    refused(
+        &edited("unsaid", &|r| {
+            r.as_object_mut().unwrap().remove("basis");
+        }),
+        &["does not say what it was computed for"],
+    );
 }

@@ -76,8 +76,7 @@ fn assert_equal_to_f32(remote: Remote, tag: &str) {
             want.lines().count() - 1,
             "{name}: one exchange per row"
         );
-        let step_resends = link.resent - (link.config_sent - 1);
-        assert_eq!((step_resends, link.refused), (0, 0), "{name}: {link}");
+        assert_eq!((link.resent, link.refused), (0, 0), "{name}: {link}");
         assert!(
             got == want,
             "{name} through {tag}: {}",
@@ -123,8 +122,7 @@ fn the_python_reference_client_balances_the_paper_experiment() {
     assert!(report.verdict.success, "{}", report.verdict.reason);
     assert_eq!(csv.lines().count(), 1002);
     let link = report.link.unwrap();
-    let step_resends = link.resent - (link.config_sent - 1);
-    assert_eq!((link.steps, step_resends, link.refused), (1001, 0, 0));
+    assert_eq!((link.steps, link.resent, link.refused), (1001, 0, 0));
 }
 
 /// A peer written in Python from `body` (after the reference client's framing functions).
@@ -180,9 +178,20 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     );
     let csv = dir.join("kept.csv");
     let csv_arg = csv.display().to_string();
+    // A firmware as an output: the real one where there is one (a file that is none is refused
+    // before any output is looked at).
     let elf = dir.join("board.elf");
-    std::fs::write(&elf, b"not an image").unwrap();
+    let image = match firmware() {
+        Some(f) => std::fs::read(f).unwrap(),
+        None => b"not an image".to_vec(),
+    };
+    std::fs::write(&elf, &image).unwrap();
     let elf_arg = elf.display().to_string();
+    let (elf_code, elf_needle) = match (firmware(), cubli::link::check_emulator()) {
+        (Some(_), _) => (2, "refusing to overwrite it"),
+        (None, Ok(())) => (2, "is not an ELF file"),
+        (None, Err(_)) => (1, "--pil needs QEMU"),
+    };
     let cases: [(&str, Vec<&str>, i32, &str); 10] = [
         (
             "silent",
@@ -200,7 +209,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
             "damaged",
             vec!["--controller-process", &damaging],
             1,
-            "refused step 0 4 times: damaged frames",
+            "refused step 0 4 times: what came back could not be read; the last: a frame with a bad CRC",
         ),
         (
             "version",
@@ -235,8 +244,8 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         (
             "elf as output",
             vec!["--pil", &elf_arg, "--csv", &elf_arg],
-            2,
-            "refusing to overwrite it",
+            elf_code,
+            elf_needle,
         ),
         (
             "edge",
@@ -266,7 +275,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     assert_eq!(rows.lines().count(), 41, "header and 40 rows");
     assert!(rows.ends_with('\n'));
     assert_eq!(super::common::partials(&dir), Vec::<String>::new());
-    assert_eq!(std::fs::read(&elf).unwrap(), b"not an image");
+    assert_eq!(std::fs::read(&elf).unwrap(), image);
 }
 
 #[test]
@@ -278,17 +287,34 @@ fn a_missing_emulator_says_how_to_install_it() {
 }
 
 #[test]
-fn an_emulator_that_cannot_run_the_file_is_reported() {
+fn a_file_that_is_not_a_firmware_is_refused_before_the_emulator_starts() {
     if firmware().is_none() {
         return;
     }
-    // The host's own binary is no Arm image: the emulator refuses it and exits.
-    let (code, _, err) = run_cubli(&["--pil", env!("CARGO_BIN_EXE_cubli")], &[]);
-    assert_eq!(code, 1, "{err}");
-    assert!(
-        err.contains("closed the connection") && err.contains("it exited"),
-        "{err}"
-    );
+    let dir = scratch("pil-not-firmware");
+    let write = |name: &str, bytes: &[u8]| {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        p.display().to_string()
+    };
+    let elf = std::fs::read(firmware().unwrap()).unwrap();
+    let cases = [
+        (write("empty.elf", b""), "is not an ELF file (0 bytes)"),
+        (write("text.elf", b"hello, board\n"), "is not an ELF file"),
+        (
+            env!("CARGO_BIN_EXE_cubli").to_string(),
+            "is not a 32-bit little-endian ELF",
+        ),
+        (write("cut.elf", &elf[..600]), "(truncated?)"),
+    ];
+    for (file, needle) in cases {
+        let (code, _, err) = run_cubli(&["--pil", &file], &[]);
+        assert_eq!(code, 2, "{file}: {err}");
+        assert!(
+            err.contains(needle) && !err.contains("Lockup"),
+            "{file}: {err}"
+        );
+    }
 }
 
 #[test]

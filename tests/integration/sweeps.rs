@@ -292,7 +292,7 @@ fn bad_sweeps_and_shards_are_named_with_file_line_and_field() {
 }
 
 #[test]
-fn a_trial_that_cannot_run_is_recorded_with_its_reason_and_the_sweep_goes_on() {
+fn a_trial_that_cannot_run_is_recorded_with_its_reason_and_fails_the_sweep_at_its_end() {
     let dir = scratch("sweep-failed");
     small_sweep(&dir);
     // Each value alone is valid; together they make the centre of mass too far out.
@@ -302,7 +302,14 @@ fn a_trial_that_cannot_run_is_recorded_with_its_reason_and_the_sweep_goes_on() {
         "(\n  scene: \"base.ron\",\n  controllers: [Pid],\n  duration: Some(1.2),\n  axes: [\n    (path: \"params.m\", values: List([1.4, 1.8])),\n    (path: \"params.l\", values: List([0.135, 0.14])),\n  ],\n)",
     );
     let out = dir.join("out");
-    sweep(&["sweep", &f, "--out", out.to_str().unwrap()]);
+    // It goes on to the end and then says so: exit 1, the count and the first reason.
+    let o = cubli(&["sweep", &f, "--out", out.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("1 trials could not run") && err.contains("m l^2"),
+        "{err}"
+    );
     let body = rows(&out);
     assert_eq!(body.lines().count(), 5);
     let failed: Vec<&str> = body.lines().filter(|l| l.contains(",failed,")).collect();

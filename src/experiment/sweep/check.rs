@@ -284,6 +284,9 @@ fn check_list(v: &[AxisValue], kind: FieldKind) -> Result<Vec<AxisValue>, String
             (AxisValue::Vector(x), FieldKind::Vector(n)) if x.len() != n => {
                 return Err(format!("go to a vector of {n}, got one of {}", x.len()));
             }
+            (AxisValue::Name(x), FieldKind::Integer | FieldKind::Real | FieldKind::Vector(_)) => {
+                return Err(format!("go to a number or a vector, got the name {x}"));
+            }
             _ => {}
         }
     }

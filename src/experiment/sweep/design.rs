@@ -35,6 +35,9 @@ pub struct Trial {
     pub sample: u64,
     /// The controller of the trial.
     pub controller: ControllerKind,
+    /// What computes its command, as `trials.csv` and the summaries name it: the kind's name,
+    /// or the process or board outside the simulator that runs it.
+    pub label: String,
     /// The value of each axis, in axis order.
     pub values: Vec<AxisValue>,
     /// The scene seed of the trial (noise and random disturbances).
@@ -49,7 +52,7 @@ impl Trial {
             self.index,
             self.case,
             self.sample,
-            self.controller.name()
+            super::rows::text_cell(&self.label)
         );
         for v in &self.values {
             r.push_str(&format!(",{v}"));
@@ -117,6 +120,7 @@ fn gcd(mut a: u64, mut b: u64) -> u64 {
 pub struct Design {
     axes: Vec<Values>,
     controllers: Vec<ControllerKind>,
+    labels: Vec<String>,
     seed: u64,
     samples: u64,
     cells: u64,
@@ -161,11 +165,22 @@ impl Design {
         Ok(Self {
             axes: spec.axes.iter().map(|a| a.values.clone()).collect(),
             controllers: spec.controllers.clone(),
+            labels: spec
+                .controllers
+                .iter()
+                .map(|c| c.name().to_string())
+                .collect(),
             seed: spec.seed,
             samples: spec.samples,
             cells,
             trials,
         })
+    }
+
+    /// The design with each controller named by `label` (what computes its command).
+    pub fn labelled(mut self, label: impl Fn(ControllerKind) -> String) -> Self {
+        self.labels = self.controllers.iter().map(|c| label(*c)).collect();
+        self
     }
 
     /// Grid cells (1 without grid axes).
@@ -266,6 +281,7 @@ impl Design {
             case,
             sample,
             controller: self.controllers[c as usize],
+            label: self.labels[c as usize].clone(),
             values,
             seed: Stream::new(self.seed, 2 * case + 1).next_u64(),
         }

@@ -65,22 +65,94 @@ pub struct ReferenceLimit {
 }
 
 impl Reference {
-    /// The reference `file` holds (`report`) for the sweep `spec`, or why it does not fit: it
-    /// must be of the same push and hold every direction of the sweep's azimuth axis.
+    /// The reference `file` holds (`report`) for the sweep `spec` on its scene `base`, or why
+    /// it does not fit: it must be of the same push, computed for the same cube and push (its
+    /// basis, see [`crate::experiment::limit::basis`]), hold each direction of the sweep's
+    /// azimuth axis once, and every limit in it must be a finite push above zero.
     pub fn of(
         spec: &super::SweepSpec,
+        base: &crate::scene::Scene,
         file: &str,
         report: &crate::experiment::limit::LimitReport,
     ) -> Result<Self, String> {
-        let Some(limit) = &spec.limit else {
+        use crate::experiment::limit;
+        let Some(spec_limit) = &spec.limit else {
             return Err("needs a limit search".into());
         };
-        if report.path != limit.path {
+        if report.path != spec_limit.path {
             return Err(format!(
                 "{file} is the limit of `{}`, the sweep searches `{}`",
-                report.path, limit.path
+                report.path, spec_limit.path
             ));
         }
+        let Some(push) = limit::push_index(&spec_limit.path) else {
+            return Err(format!(
+                "the sweep searches `{}`, not a push's magnitude",
+                spec_limit.path
+            ));
+        };
+        if report.basis.is_empty() {
+            return Err(format!(
+                "{file} does not say what it was computed for (supply, current limit, push, \
+                 cube); compute it again with `cubli limit SWEEP --out {file}`, which keeps \
+                 the directions it holds"
+            ));
+        }
+        let wanted = limit::basis(base, push);
+        limit::differs(&report.basis, &wanted)
+            .map_err(|why| format!("{file} does not describe this sweep: {why}"))?;
+        let touches = |path: &str| {
+            wanted.keys().any(|k| {
+                k == path
+                    || k.strip_prefix(path)
+                        .is_some_and(|r| r.starts_with(['.', '[']))
+                    || path
+                        .strip_prefix(k.as_str())
+                        .is_some_and(|r| r.starts_with(['.', '[']))
+            })
+        };
+        if let Some(a) = spec.axes.iter().find(|a| touches(&a.path)) {
+            return Err(format!(
+                "the axis over `{}` changes what {file} was computed for; a reference holds \
+                 for one cube and push",
+                a.path
+            ));
+        }
+        for (k, d) in report.directions.iter().enumerate() {
+            let at = |field: &str| format!("{file}: directions[{k}].{field}");
+            if !d.azimuth_deg.is_finite() {
+                return Err(format!(
+                    "{}: must be finite, got {}",
+                    at("azimuth_deg"),
+                    d.azimuth_deg
+                ));
+            }
+            if !(d.optimised_n.is_finite() && d.optimised_n > 0.0) {
+                return Err(format!(
+                    "{}: must be a push above 0 N, got {}",
+                    at("optimised_n"),
+                    d.optimised_n
+                ));
+            }
+            for (field, v) in [("zero_yaw_n", d.zero_yaw_n), ("yaw_free_n", d.yaw_free_n)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!(
+                        "{}: must be a push of 0 N or more, got {v}",
+                        at(field)
+                    ));
+                }
+            }
+            if let Some(j) = (report.directions[..k].iter())
+                .position(|e| (e.azimuth_deg - d.azimuth_deg).abs() < 1e-9)
+            {
+                return Err(format!(
+                    "{}: {} deg is listed twice (directions[{j}] too)",
+                    at("azimuth_deg"),
+                    d.azimuth_deg
+                ));
+            }
+        }
+        let limit = spec_limit;
         let axis = limit.path.replace(".force.magnitude", ".force.azimuth_deg");
         let Some(values) = spec.axes.iter().find(|a| a.path == axis).map(|a| &a.values) else {
             return Err(format!("needs an axis over `{axis}`"));

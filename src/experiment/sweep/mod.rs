@@ -69,10 +69,21 @@ pub fn fingerprint(parts: &[&str]) -> u64 {
 impl Sweep {
     /// The sweep with every trial's controller outside the simulator where `remote` says; its
     /// results are another sweep's (the hash changes), so they are never resumed into or
-    /// merged with the simulator's.
+    /// merged with the simulator's. A board runs each controller it is configured with; a
+    /// process runs a law of its own whatever the configuration names, so each case runs it
+    /// once (as the first of the sweep's controllers, whose settings it is sent), not once per
+    /// controller under names it does not compute.
     pub fn on(mut self, remote: Option<crate::link::Remote>) -> Self {
         if let Some(r) = &remote {
             self.hash = fingerprint(&[&self.hash.to_string(), &r.describe()]);
+            if matches!(r, crate::link::Remote::Process(_)) {
+                self.spec.controllers.truncate(1);
+                if let Ok(d) = Design::new(&self.spec) {
+                    self.design = d;
+                }
+            }
+            let label = r.clone();
+            self.design = self.design.clone().labelled(move |k| label.label(k));
         }
         self.remote = remote;
         self
@@ -190,7 +201,7 @@ impl Sweep {
                     })?;
                 files.push(file);
                 Some(
-                    folder::Reference::of(&spec, r, &report)
+                    folder::Reference::of(&spec, &base, r, &report)
                         .map_err(|why| invalid("reference", why))?,
                 )
             }
@@ -283,7 +294,15 @@ impl Sweep {
             self.spec
                 .controllers
                 .iter()
-                .map(|k| Work::runs(&scene, plant, &scene.controller_spec(Some(*k)), 1).seconds())
+                .map(|k| {
+                    Work::runs(&scene, plant, &scene.controller_spec(Some(*k)), 1)
+                        .and(crate::experiment::budget::link(
+                            &scene,
+                            self.remote.as_ref(),
+                            1,
+                        ))
+                        .seconds()
+                })
                 .reduce(f64::max)
         };
         let mut trial = self.trial(0);

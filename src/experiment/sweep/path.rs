@@ -209,6 +209,22 @@ fn set_at(node: &mut Value, steps: &[Step], path: &str, value: &AxisValue) -> Re
                 Ok(())
             }
             (AxisValue::Vector(_), _) => Err(format!("`{path}` is not a vector")),
+            (AxisValue::Name(n), _)
+                if !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') =>
+            {
+                Err(format!("`{path}`: {n:?} is not the name of a choice"))
+            }
+            (AxisValue::Name(n), Value::String(_) | Value::Null) => {
+                *node = Value::String(n.clone());
+                Ok(())
+            }
+            (AxisValue::Name(n), Value::Object(m)) if m.len() == 1 => Err(format!(
+                "`{path}` is a choice with settings ({}); set its fields by path, not the name {n}",
+                m.keys().next().map(String::as_str).unwrap_or_default()
+            )),
+            (AxisValue::Name(n), _) => Err(format!(
+                "`{path}` takes a number or a vector, not the name {n}"
+            )),
         };
     };
     if is_variant(node, step)

@@ -70,6 +70,15 @@ fn quoted(why: &str) -> String {
     )
 }
 
+/// Text as one cell: as it is when plain, else quoted as [`quoted`] does.
+pub fn text_cell(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r', '\0']) {
+        quoted(text)
+    } else {
+        text.to_string()
+    }
+}
+
 /// Ends a row's body with its check cell and a newline.
 fn seal(body: String, hash: &str) -> String {
     let check = checksum(hash, &body);

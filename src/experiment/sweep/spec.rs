@@ -36,8 +36,9 @@ use serde::{Deserialize, Serialize};
 use crate::control::ControllerKind;
 use crate::plant::PlantKind;
 
-/// One value of a list axis: a number, or a vector for a field that takes one (a mounting
-/// point, an initial attitude).
+/// One value of a list axis: a number, a vector for a field that takes one (a mounting
+/// point, an initial attitude), or the name of a choice for a field that is one (`plant:
+/// Exact`, a wheel `A`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum AxisValue {
@@ -45,6 +46,8 @@ pub enum AxisValue {
     Number(f64),
     /// A vector of numbers.
     Vector(Vec<f64>),
+    /// The name of a choice, as the scene writes it.
+    Name(String),
 }
 
 impl AxisValue {
@@ -52,7 +55,7 @@ impl AxisValue {
     pub fn number(&self) -> Option<f64> {
         match self {
             AxisValue::Number(v) => Some(*v),
-            AxisValue::Vector(_) => None,
+            AxisValue::Vector(_) | AxisValue::Name(_) => None,
         }
     }
 
@@ -61,6 +64,7 @@ impl AxisValue {
         match self {
             AxisValue::Number(v) => v.is_finite(),
             AxisValue::Vector(v) => v.iter().all(|x| x.is_finite()),
+            AxisValue::Name(_) => true,
         }
     }
 }
@@ -75,6 +79,7 @@ impl std::fmt::Display for AxisValue {
                 let parts: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
                 write!(f, "[{}]", parts.join(" "))
             }
+            AxisValue::Name(n) => f.write_str(n),
         }
     }
 }

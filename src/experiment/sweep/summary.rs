@@ -147,7 +147,10 @@ pub struct AxisSummary {
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepSummary {
     pub sweep: String,
+    /// Rows, the trials that could not run included.
     pub trials: u64,
+    /// Trials that could not run (counted apart from every rate).
+    pub failed: u64,
     pub controllers: Vec<ControllerSummary>,
     pub axes: Vec<AxisSummary>,
 }
@@ -164,6 +167,7 @@ impl SweepSummary {
             return Self {
                 sweep: sweep.into(),
                 trials: 0,
+                failed: 0,
                 controllers: vec![],
                 axes: vec![],
             };
@@ -178,12 +182,13 @@ impl SweepSummary {
             e.2 += u64::from(r.get(ei).is_some_and(|s| s == "failed"));
             e.3 += u64::from(Rows::flag(r, gi));
         }
-        let controllers = per
+        // A trial that could not run is no outcome: the rates count only the trials that ran.
+        let controllers: Vec<ControllerSummary> = per
             .into_iter()
             .map(|(c, (n, s, f, g))| ControllerSummary {
                 controller: c,
-                rate: Rate::new(s, n),
-                success: Rate::new(g, n),
+                rate: Rate::new(s, n - f),
+                success: Rate::new(g, n - f),
                 failed: f,
             })
             .collect();
@@ -192,7 +197,11 @@ impl SweepSummary {
             .filter_map(|a| {
                 let k = rows.col(a)?;
                 let mut by: BTreeMap<(String, String), (AxisCell, u64, u64)> = BTreeMap::new();
-                for r in &rows.rows {
+                for r in rows
+                    .rows
+                    .iter()
+                    .filter(|r| r.get(ei).is_none_or(|s| s != "failed"))
+                {
                     let v = r.get(k).cloned().unwrap_or_default();
                     let x = AxisCell::of(&v);
                     let c = r.get(ci).cloned().unwrap_or_default();
@@ -214,6 +223,7 @@ impl SweepSummary {
         Self {
             sweep: sweep.into(),
             trials: rows.rows.len() as u64,
+            failed: controllers.iter().map(|c| c.failed).sum(),
             controllers,
             axes,
         }
@@ -289,6 +299,14 @@ fn markdown(f: &mut fmt::Formatter<'_>, tables: &[Table]) -> fmt::Result {
 impl fmt::Display for SweepSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "# sweep {}: {} trials\n", self.sweep, self.trials)?;
+        if self.failed > 0 {
+            writeln!(
+                f,
+                "{} trials could not run (their reasons are in trials.csv, column error); \
+                 the rates count only the trials that ran\n",
+                self.failed
+            )?;
+        }
         markdown(f, &self.tables())
     }
 }
@@ -297,6 +315,39 @@ impl fmt::Display for SweepSummary {
 pub enum Summarised {
     Survival(SweepSummary),
     Limits(LimitSummary),
+}
+
+impl Summarised {
+    /// Trials (or searches) that could not run: a sweep with any has not measured what it
+    /// was asked to.
+    pub fn failed(&self) -> u64 {
+        match self {
+            Summarised::Survival(s) => s.failed,
+            Summarised::Limits(l) => l.controllers.iter().map(|c| c.failed).sum(),
+        }
+    }
+
+    /// An error when some trials of the folder `out` could not run, naming how many and the
+    /// first reason in its `trials.csv`.
+    pub fn all_ran(&self, out: &Path) -> Result<(), crate::error::Error> {
+        let n = self.failed();
+        if n == 0 {
+            return Ok(());
+        }
+        let path = out.join("trials.csv");
+        let first = Rows::read(&path).ok().and_then(|rows| {
+            let k = rows.col("error")?;
+            rows.rows
+                .iter()
+                .find_map(|r| r.get(k).filter(|s| !s.is_empty()).cloned())
+        });
+        Err(crate::error::Error::TrialsFailed(format!(
+            "{n} trials could not run (their reasons are in {}, column error; the results count \
+             only the trials that ran); the first: {}",
+            path.display(),
+            first.unwrap_or_default()
+        )))
+    }
 }
 
 impl fmt::Display for Summarised {
@@ -631,6 +682,14 @@ impl fmt::Display for LimitSummary {
             "# sweep {}: {} limit searches of {}\n",
             self.sweep, self.searches, self.path
         )?;
+        let failed: u64 = self.controllers.iter().map(|c| c.failed).sum();
+        if failed > 0 {
+            writeln!(
+                f,
+                "{failed} searches could not run (their reasons are in trials.csv, column \
+                 error); the limits are those of the searches that ran\n"
+            )?;
+        }
         markdown(f, &self.tables())
     }
 }

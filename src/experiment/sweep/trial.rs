@@ -190,8 +190,9 @@ pub(crate) fn run_trial_at(
     }
 }
 
-/// Runs a trial again with a recording (`save`) and its trajectory (`csv`): the same seed
-/// gives the same run. Both outputs are checked against the sweep's inputs first.
+/// Runs a trial again with a recording (`save`) and its trajectory (`csv`), on what ran the
+/// sweep (the simulator's controller, or the same process or board): the same seed gives the
+/// same run. Both outputs are checked against the sweep's inputs first.
 pub fn rerun_trial(
     sweep: &Sweep,
     trial: &Trial,
@@ -211,6 +212,7 @@ pub fn rerun_trial(
         controller: Some(trial.controller),
         csv: csv.map(Path::to_path_buf),
         recording: save.map(RecordingRequest::file),
+        remote: sweep.remote.clone(),
         ..RunRequest::default()
     };
     run_scene(&scene, &request)
@@ -221,6 +223,11 @@ pub(crate) fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(
     let save = dir.join(format!("trial-{}.rrd", trial.index));
     let csv = dir.join(format!("trial-{}.csv", trial.index));
     let report = rerun_trial(sweep, trial, Some(&save), Some(&csv)).map_err(|e| e.to_string())?;
+    // A trial that went non-finite is recorded up to its last finite state; a lost link
+    // recorded nothing of what ran the sweep.
+    if let Some(e @ Error::Link(_)) = report.non_finite {
+        return Err(e.to_string());
+    }
     match report.recording_failure {
         Some(why) => Err(why),
         None => Ok(()),

@@ -4,6 +4,7 @@
 mod controller;
 mod sensing;
 
+use crate::control::ControllerKind;
 use crate::model::{CubeState, Model, Params, Pose, Support};
 use crate::plant::PlantKind;
 use crate::sim::DisturbanceSpec;
@@ -362,9 +363,15 @@ fn validate_recovery(spec: &SceneSpec) -> Result<(), Violation> {
             format!("must be between 0 and 1, got {}", r.band),
         ));
     }
-    let kind = spec.controller.kind();
-    // A jump-up puts it in front of its corner catch.
-    if kind == crate::control::ControllerKind::JumpUp {
+    recovery_rule(spec, spec.controller.kind())
+}
+
+/// The recovery law's rules about the controller `kind` behind it, checked against the
+/// controller that will run (the scene's own, `--controller`, a sweep's or compare's): a
+/// corner balance with a feedback law to hand back to.
+pub(crate) fn recovery_rule(spec: &SceneSpec, kind: ControllerKind) -> Result<(), Violation> {
+    if spec.recovery.is_none() || kind == ControllerKind::JumpUp {
+        // A jump-up puts it in front of its corner catch.
         return Ok(());
     }
     if spec.support != Support::Pivot {
