@@ -92,8 +92,10 @@ def test_a_python_controller_is_called_each_control_step_and_its_errors_are_rais
         assert np.array_equal(trajectory[column], lqr[column]), column
     with pytest.raises(ZeroDivisionError):
         cubli.run(scene, controller=lambda s: [1 / 0, 0, 0], duration=0.1)
-    with pytest.raises(ValueError, match="3 volts"):
-        cubli.run(scene, controller=lambda s: [0.0, 0.0], duration=0.1)
+    # A reply that is not three numbers says what a reply is.
+    for reply, got in [([0.0, 0.0], "2 values"), (None, "None"), ("1,2,3", "the string 1,2,3")]:
+        with pytest.raises(ValueError, match=rf"must return three wheel voltages as floats.*returned {got}"):
+            cubli.run(scene, controller=lambda s, r=reply: r, duration=0.1)
 
 
 def test_a_sweep_returns_its_trials(root, tmp_path):
@@ -180,3 +182,25 @@ def test_an_input_is_never_an_output(root, tmp_path):
     with pytest.raises(ValueError):
         cubli.run(scene, duration=0.1, csv=tmp_path / "a.csv", record=tmp_path / "a.csv")
     assert scene_path.read_text() == before
+
+
+def test_choices_are_set_by_name_and_numbers_are_told_as_written(root):
+    scene = cubli.load_scene(root / "scenes" / "paper-balance.ron")
+    scene.set("plant", "Exact")
+    assert scene.plant == "exact"
+    with pytest.raises(ValueError, match="plant"):
+        scene.set("plant", "Bullet")
+    with pytest.raises(ValueError, match=r"takes a number or a vector, not the name Heavy"):
+        scene.set("params.m", "Heavy")
+    for path in ("params.m", "params.l", "true_params.m"):
+        with pytest.raises(ValueError) as e:
+            scene.set(path, 1e308)
+        assert "0" * 20 not in str(e.value), str(e.value)
+    with pytest.raises(ValueError, match=r"dt = 1e308 s"):
+        scene.set("dt", 1e308)
+
+
+def test_runs_too_large_for_the_machine_are_refused_up_front():
+    scene = cubli.default_scene("balance")
+    with pytest.raises(ValueError, match=r"refusing to start.*returned trajectory.*allow_large=True"):
+        cubli.run(scene, duration=1e6)

@@ -72,6 +72,109 @@ def test_bad_randomisation_is_refused_when_the_env_is_made():
         CubliEnv(randomize={"true_params.m": ("uniform", 2.0, 1.0)})
     with pytest.raises(ValueError, match="needs `sensors`"):
         CubliEnv(observe="raw")
+    # Every value a rule can draw is checked, a normal's reach too.
+    with pytest.raises(ValueError, match=r"field `true_params\.m`.*must be positive"):
+        CubliEnv(randomize={"true_params.m": ("normal", 1.4, 0.4)})
+    CubliEnv(randomize={"true_params.m": ("normal", 1.4, 0.05)})
+    # Fields the env draws itself are refused, not silently overridden.
+    with pytest.raises(ValueError, match=r"randomize\['seed'\]: the env sets this field"):
+        CubliEnv(randomize={"seed": 5})
+    with pytest.raises(ValueError, match=r"the env sets this field.*init_deg=0"):
+        CubliEnv(randomize={"initial.attitude_deg[0]": ("uniform", -1.0, 1.0)})
+    CubliEnv(init_deg=0, randomize={"initial.attitude_deg[0]": ("uniform", -1.0, 1.0)})
+    with pytest.raises(ValueError, match=r"refusing to start.*allow_large=True"):
+        CubliVectorEnv(num_envs=10**9)
+
+
+def test_normal_draws_stay_within_their_checked_reach():
+    from cubli.envs import NORMAL_REACH
+
+    env = CubliEnv(randomize={"true_params.m": ("normal", 1.4, 0.05)})
+    masses = []
+    for s in range(200):
+        env.reset(seed=s)
+        masses.append(env._cubes.scene(0).get("true_params.m"))
+    assert max(abs(m - 1.4) for m in masses) <= NORMAL_REACH * 0.05
+    assert np.std(masses) > 0.03
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_the_reward_is_finite_and_follows_one_rule_for_every_action(vector):
+    """An action acts clipped, a NaN as 0; its penalty is that of what acts (a NaN as full
+    scale): so 1e3 scores as 1.0 does, and no action gives a non-finite reward."""
+
+    def step(action):
+        if vector:
+            env = CubliVectorEnv(num_envs=2)
+            env.reset(seed=3)
+            # Sub-env 0 is seeded as the single env: the same start, the same rule.
+            obs, r, term, _, _ = env.step(np.array([action, action], dtype=np.float32))
+            return obs[0], float(r[0]), bool(term[0])
+        env = CubliEnv()
+        env.reset(seed=3)
+        obs, r, term, _, _ = env.step(np.array(action, dtype=np.float32))
+        return obs, r, term
+
+    inf, nan = float("inf"), float("nan")
+    full = step([1.0, -1.0, 1.0])
+    for big in ([1e3, -1e3, 1e3], [inf, -inf, inf]):
+        got = step(big)
+        assert np.array_equal(got[0], full[0]) and got[1] == full[1], (big, got, full)
+    zero = step([0.0, 0.0, 0.0])
+    got = step([nan, nan, nan])
+    assert np.array_equal(got[0], zero[0]), "a NaN entry acts as 0 V"
+    assert got[1] == pytest.approx(zero[1] - 1e-3), "and costs what full scale costs"
+    assert not got[2]
+    for action in ([nan, 1.0, -inf], [1e30, nan, 0.0]):
+        _, r, term = step(action)
+        assert np.isfinite(r) and -0.001 <= r <= 1.0 and not term
+
+
+def test_actions_of_the_wrong_shape_say_what_an_action_is():
+    env = CubliEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"an action: expected shape \(3,\).*got shape \(2,\)"):
+        env.step(np.zeros(2, dtype=np.float32))
+    with pytest.raises(ValueError, match=r"an action: expected floats of shape \(3,\)"):
+        env.step(["a", "b", "c"])
+    venv = CubliVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions for 2 cubes: expected shape \(2, 3\)"):
+        venv.step(np.zeros(3, dtype=np.float32))
+
+
+def test_an_env_can_be_used_and_dropped_on_another_thread(tmp_path):
+    import gc
+    import threading
+
+    env = CubliEnv(render_mode="rerun", record_dir=tmp_path)
+    env.reset(seed=0)
+    errors = []
+
+    def use():
+        try:
+            for _ in range(20):
+                env.step(env.action_space.sample())
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    t = threading.Thread(target=use)
+    t.start()
+    t.join()
+    assert not errors, errors
+    holder = [env]
+    del env
+
+    def drop():
+        holder.clear()
+        gc.collect()
+
+    t = threading.Thread(target=drop)
+    t.start()
+    t.join()
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names and not [n for n in names if "partial" in n], names
+
 
 
 def test_raw_observations_are_the_imu_and_encoders(root):

@@ -121,6 +121,9 @@ pub fn qemu_program() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(QEMU))
 }
 
+/// Bytes of a firmware file read for its ELF and program headers.
+const HEADERS_READ: u64 = 64 * 1024;
+
 /// The STM32F405's flash, where a firmware's code and vector table are loaded.
 const FLASH: std::ops::Range<u32> = 0x0800_0000..0x0810_0000;
 
@@ -129,8 +132,17 @@ const FLASH: std::ops::Range<u32> = 0x0800_0000..0x0810_0000;
 /// STM32F405, inside a segment loaded there from the file. Checked before the emulator starts,
 /// which would otherwise lock up on such a file.
 pub fn check_firmware(path: &Path) -> Result<(), String> {
-    let bytes = crate::input::read_bytes(path, crate::input::TEXT_LIMIT)
+    use std::io::Read;
+    // The headers lie at the start; a firmware with its debug information may be large.
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read it: {e}"))?;
+    if !meta.is_file() {
+        return Err("is not a regular file".into());
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(HEADERS_READ).read_to_end(&mut bytes))
         .map_err(|e| format!("cannot read it: {e}"))?;
+    let length = meta.len();
     let u16_at = |k: usize| {
         bytes
             .get(k..k + 2)
@@ -142,7 +154,7 @@ pub fn check_firmware(path: &Path) -> Result<(), String> {
             .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     };
     if bytes.len() < 52 || bytes[..4] != *b"\x7fELF" {
-        return Err(format!("is not an ELF file ({} bytes)", bytes.len()));
+        return Err(format!("is not an ELF file ({length} bytes)"));
     }
     if bytes[4] != 1 || bytes[5] != 1 {
         return Err("is not a 32-bit little-endian ELF (a Cortex-M firmware is)".into());
@@ -177,7 +189,7 @@ pub fn check_firmware(path: &Path) -> Result<(), String> {
             return false;
         };
         kind == 1
-            && (offset as usize).saturating_add(size as usize) <= bytes.len()
+            && u64::from(offset) + u64::from(size) <= length
             && (paddr..paddr.saturating_add(size)).contains(&(entry & !1))
     });
     if !loaded {

@@ -176,6 +176,18 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         "version",
         "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    send(0xE0, seq, struct.pack('<BBH', 2, 9, seq))",
     );
+    // Whole frames of protocol version 2, CRC and all.
+    let version2 = peer(
+        &dir,
+        "version2",
+        "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 2, 0x81, seq, 6) + bytes(6)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
+    );
+    // Intact replies of 12 bytes.
+    let short = peer(
+        &dir,
+        "short",
+        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(12))",
+    );
     let csv = dir.join("kept.csv");
     let csv_arg = csv.display().to_string();
     // A firmware as an output: the real one where there is one (a file that is none is refused
@@ -192,7 +204,19 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         (None, Ok(())) => (2, "is not an ELF file"),
         (None, Err(_)) => (1, "--pil needs QEMU"),
     };
-    let cases: [(&str, Vec<&str>, i32, &str); 10] = [
+    let cases: [(&str, Vec<&str>, i32, &str); 12] = [
+        (
+            "version frames",
+            vec!["--controller-process", &version2],
+            1,
+            "speaks protocol version 2; this simulator speaks version 1",
+        ),
+        (
+            "short replies",
+            vec!["--controller-process", &short],
+            1,
+            "refused step 0 4 times: what came back could not be read; the last: a reply of 12 bytes (one is 128",
+        ),
         (
             "silent",
             vec!["--controller-process", &silent, "--csv", &csv_arg],
@@ -380,4 +404,69 @@ fn tilt_first_saturation_runs_the_same_on_the_board_as_in_f32() {
     );
     // The paper's start saturates the motors: the two rules part.
     assert!(want != other);
+}
+
+#[test]
+fn a_board_that_boots_is_counted_apart_from_resent_steps() {
+    let dir = scratch("pil-boot");
+    // Drops the first configuration (as a board still starting its serial port does), then
+    // answers every step with 0 V.
+    let booting = peer(
+        &dir,
+        "booting",
+        "first = True\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1 and first:\n        first = False\n    elif kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(128))",
+    );
+    let (code, out, err) = run_cubli(
+        &[
+            "--duration",
+            "0.05",
+            "--plant",
+            "exact",
+            "--controller-process",
+            &booting,
+        ],
+        &[],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("0 resent, 0 refused") && out.contains("the configuration sent 2 times"),
+        "{out}"
+    );
+}
+
+#[test]
+fn an_emulator_wrapper_that_never_connects_is_ended_with_all_it_started() {
+    let dir = scratch("pil-wrapper");
+    let marker = format!("cubli-wrapper-child-{}", std::process::id());
+    let wrapper = dir.join("qemu.sh");
+    // Answers --version (the emulator check), then starts a child that outlives it and waits.
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\n[ \"$1\" = --version ] && exit 0\nsh -c 'sleep 300; : {marker}' &\nwait\n"
+        ),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let firmware = firmware().unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_cubli")));
+    if cubli::link::check_firmware(&firmware).is_err() {
+        eprintln!("no firmware ELF: the wrapper test is skipped");
+        return;
+    }
+    let (code, _, err) = run_cubli(
+        &["--pil", firmware.to_str().unwrap()],
+        &[("CUBLI_QEMU", wrapper.to_str().unwrap())],
+    );
+    assert_eq!(code, 1, "{err}");
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let left = std::process::Command::new("pgrep")
+        .args(["-f", &marker])
+        .output()
+        .unwrap();
+    assert!(
+        left.stdout.is_empty(),
+        "the wrapper's child runs on: {}",
+        String::from_utf8_lossy(&left.stdout)
+    );
 }

@@ -105,7 +105,11 @@ impl Checker<'_> {
         if limit.low >= limit.high {
             return Err(self.invalid(
                 &field("high"),
-                format!("must be above low ({}), got {}", limit.low, limit.high),
+                format!(
+                    "must be above low ({}), got {}",
+                    crate::format::written(limit.low),
+                    crate::format::written(limit.high)
+                ),
             ));
         }
         if !(limit.high - limit.low).is_finite() {
@@ -122,7 +126,7 @@ impl Checker<'_> {
                     "must be positive and above the spacing of numbers near the limit \
                      ({:e}), got {}",
                     4.0 * spacing,
-                    limit.tolerance
+                    crate::format::written(limit.tolerance)
                 ),
             ));
         }
@@ -194,7 +198,10 @@ fn check_values(values: &Values, kind: FieldKind) -> Result<Vec<AxisValue>, Stri
             finite(*mean)?;
             finite(*sd)?;
             if *sd < 0.0 {
-                return Err(format!("a negative sd, got {sd}"));
+                return Err(format!(
+                    "a negative sd, got {}",
+                    crate::format::written(*sd)
+                ));
             }
             if !(mean.abs() + sd * NORMAL_BOUND).is_finite() {
                 return Err(format!(
@@ -270,7 +277,10 @@ fn check_list(v: &[AxisValue], kind: FieldKind) -> Result<Vec<AxisValue>, String
         }
         match (x, kind) {
             (AxisValue::Number(x), FieldKind::Integer) if !whole(*x) => {
-                return Err(format!("the field takes whole numbers, got {x}"));
+                return Err(format!(
+                    "the field takes whole numbers, got {}",
+                    crate::format::written(*x)
+                ));
             }
             (AxisValue::Number(_), FieldKind::Vector(n)) => {
                 return Err(format!(

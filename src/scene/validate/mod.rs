@@ -22,7 +22,10 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     if spec.duration < spec.dt {
         return Err(violation(
             "duration".into(),
-            format!("must be at least one step (dt = {} s)", spec.dt),
+            format!(
+                "must be at least one step (dt = {} s)",
+                crate::format::written(spec.dt)
+            ),
         ));
     }
     if spec.duration / spec.dt > 1e9 {
@@ -107,14 +110,20 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
             if f.friction < 0.0 {
                 return Err(violation(
                     "support.friction".into(),
-                    format!("must not be negative, got {}", f.friction),
+                    format!(
+                        "must not be negative, got {}",
+                        crate::format::written(f.friction)
+                    ),
                 ));
             }
             finite("support.restitution", f.restitution)?;
             if !(0.0..=1.0).contains(&f.restitution) {
                 return Err(violation(
                     "support.restitution".into(),
-                    format!("must be between 0 and 1, got {}", f.restitution),
+                    format!(
+                        "must be between 0 and 1, got {}",
+                        crate::format::written(f.restitution)
+                    ),
                 ));
             }
         }
@@ -218,8 +227,10 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
             return Err(violation(
                 format!("params.{name}"),
                 format!(
-                    "must exceed m l^2 = {ml2:.6} kg m^2 (its value about the centre of mass \
-                     would be negative), got {v}"
+                    "must exceed m l^2 = {} kg m^2 (its value about the centre of mass \
+                     would be negative), got {}",
+                    crate::format::num(ml2),
+                    crate::format::written(v)
                 ),
             ));
         }
@@ -318,7 +329,7 @@ pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
                     "{} s is longer than the motor's electrical-mechanical time constant \
                      Iw Rm / (Kt Kb) = {} s, so the step does not resolve the back-EMF \
                      braking and the results mean little; use dt below {}",
-                    spec.dt,
+                    crate::format::written(spec.dt),
                     crate::format::num(tau),
                     crate::format::num(tau / 10.0)
                 ),
@@ -353,14 +364,18 @@ fn validate_recovery(spec: &SceneSpec) -> Result<(), Violation> {
             "recovery.release".into(),
             format!(
                 "must be below recovery.engage ({}), got {}",
-                r.engage, r.release
+                crate::format::written(r.engage),
+                crate::format::written(r.release)
             ),
         ));
     }
     if !(0.0..=1.0).contains(&r.band) {
         return Err(violation(
             "recovery.band".into(),
-            format!("must be between 0 and 1, got {}", r.band),
+            format!(
+                "must be between 0 and 1, got {}",
+                crate::format::written(r.band)
+            ),
         ));
     }
     recovery_rule(spec, spec.controller.kind())

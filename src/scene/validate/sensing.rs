@@ -21,7 +21,7 @@ pub(crate) fn validate_sensor(sensor: &SensorSpec) -> Result<(), Violation> {
                 field("dropout"),
                 format!(
                     "is a probability and must be within [0, 1], got {}",
-                    c.dropout
+                    crate::format::written(c.dropout)
                 ),
             ));
         }
@@ -91,8 +91,9 @@ pub(crate) fn validate_sensing(s: &SensingSpec, params: &Params, dt: f64) -> Res
         return Err(violation(
             "sensors.estimator".into(),
             format!(
-                "the gain {kp} 1/s is outside the stable range: above 0 and below 2 / dt = {} 1/s",
-                2.0 / dt
+                "the gain {} 1/s is outside the stable range: above 0 and below 2 / dt = {} 1/s",
+                crate::format::written(kp),
+                crate::format::num(2.0 / dt)
             ),
         ));
     }
@@ -131,8 +132,11 @@ fn validate_imu(
         return Err(violation(
             format!("{field}.position"),
             format!(
-                "({}, {}, {}) m is outside the cube (side {side:.4} m from the corner O along the wheel axes)",
-                p.x, p.y, p.z
+                "({}, {}, {}) m is outside the cube (side {} m from the corner O along the wheel axes)",
+                crate::format::written(p.x),
+                crate::format::written(p.y),
+                crate::format::written(p.z),
+                crate::format::num(side)
             ),
         ));
     }
@@ -165,7 +169,7 @@ fn validate_imu(
                 format!("{f}.range"),
                 format!(
                     "must be positive (or absent: no saturation), got {}",
-                    a.range
+                    crate::format::written(a.range)
                 ),
             ));
         }

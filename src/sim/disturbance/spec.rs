@@ -233,13 +233,22 @@ pub fn checked_push(
     let values = [start, force, duration, azimuth_deg];
     let names = ["T", "FORCE_N", "DURATION_S", "AZIMUTH_DEG"];
     if let Some((v, name)) = values.iter().zip(names).find(|(v, _)| !v.is_finite()) {
-        return Err(format!("{name} must be a finite number, got {v}"));
+        return Err(format!(
+            "{name} must be a finite number, got {}",
+            crate::format::written(*v)
+        ));
     }
     if start < 0.0 {
-        return Err(format!("T must not be negative, got {start}"));
+        return Err(format!(
+            "T must not be negative, got {}",
+            crate::format::written(start)
+        ));
     }
     if duration <= 0.0 {
-        return Err(format!("DURATION_S must be above 0, got {duration}"));
+        return Err(format!(
+            "DURATION_S must be above 0, got {}",
+            crate::format::written(duration)
+        ));
     }
     Ok(horizontal_push(start, force, duration, azimuth_deg))
 }
@@ -481,7 +490,11 @@ fn random_rules(
         if e <= start {
             return Err(violation(
                 f("end"),
-                format!("must be after the start ({start} s), got {e}"),
+                format!(
+                    "must be after the start ({} s), got {}",
+                    crate::format::written(start),
+                    crate::format::written(e)
+                ),
             ));
         }
     }
