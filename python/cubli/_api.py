@@ -112,6 +112,7 @@ def sweep(
     jobs: Optional[int] = None,
     out: Optional[PathLike] = None,
     as_frame: Optional[bool] = None,
+    allow_large: bool = False,
 ):
     """Runs a sweep file, as ``cubli sweep`` does, and returns its trials.
 
@@ -122,12 +123,17 @@ def sweep(
             holds trials.csv, summary.json and the report as the binary writes them.
         as_frame: a pandas DataFrame (default when pandas is installed) or a dict of arrays
             (numeric columns float64, the others str; empty cells NaN or "").
+        allow_large: go ahead with a sweep estimated to take over 30 minutes (refused
+            otherwise, as on the command line).
+
+    Trials that could not run (their ``error`` cell says why) are no outcome: their rows
+    stay, and a warning names how many.
 
     Raises:
         ValueError: a bad sweep file, with its file, line and field.
         KeyboardInterrupt: Ctrl-C; no trial starts after it, the finished ones stay in out.
     """
-    folder = _cubli.sweep(os.fspath(path), jobs, None if out is None else os.fspath(out))
+    folder = _cubli.sweep(os.fspath(path), jobs, None if out is None else os.fspath(out), allow_large)
     with open(os.path.join(folder, "trials.csv"), newline="") as f:
         rows = list(_csv.reader(f))
     header, body = rows[0], rows[1:]

@@ -61,7 +61,9 @@ def run(
     csv: Optional[str],
     allow_large: bool = False,
 ) -> Tuple[str, Dict[str, npt.NDArray[np.float64]]]: ...
-def sweep(path: str, jobs: Optional[int] = None, out: Optional[str] = None) -> str: ...
+def sweep(
+    path: str, jobs: Optional[int] = None, out: Optional[str] = None, allow_large: bool = False
+) -> str: ...
 
 class Cubes:
     """N cubes of one task, stepped together (the environments' engine)."""

@@ -400,10 +400,15 @@ fn admit_run(
             calls as f64 * PY_CALL_SECONDS,
         ));
     }
+    admit(&work, allow_large)
+}
+
+/// The command line's refusal of large work, as a `ValueError` that names `allow_large=True`;
+/// a warning when the work is long (or large and allowed).
+fn admit(work: &cubli::experiment::budget::Work, allow_large: bool) -> PyResult<()> {
     match work.admit(allow_large) {
         Ok(Some(note)) => Python::attach(|py| {
-            let warnings = py.import("warnings")?;
-            warnings.call_method1("warn", (note,))?;
+            py.import("warnings")?.call_method1("warn", (note,))?;
             Ok(())
         }),
         Ok(None) => Ok(()),
@@ -515,12 +520,13 @@ fn run<'py>(
 
 /// Runs a sweep file into `out` (a fresh folder when not given); returns the folder.
 #[pyfunction(name = "sweep")]
-#[pyo3(signature = (path, jobs=None, out=None))]
+#[pyo3(signature = (path, jobs=None, out=None, allow_large=false))]
 fn run_sweep(
     py: Python<'_>,
     path: PathBuf,
     jobs: Option<usize>,
     out: Option<PathBuf>,
+    allow_large: bool,
 ) -> PyResult<PathBuf> {
     let sweep = Sweep::load(&path).map_err(scene_error)?;
     let cores = std::thread::available_parallelism()
@@ -531,6 +537,8 @@ fn run_sweep(
         Some(j) => j.min(cores),
         None => cores,
     };
+    let work = cubli::experiment::budget::sweep(sweep.trials(), sweep.trial_seconds(), jobs);
+    admit(&work, allow_large)?;
     let out = out.unwrap_or_else(|| {
         std::env::temp_dir().join(format!(
             "cubli-{}-{}-{}",
@@ -551,7 +559,7 @@ fn run_sweep(
             progress: Box::new(|_, _, _| {}),
             stop: Some(flag),
         };
-        sweep::run(&sweep, &options).map(|_| ())
+        sweep::run(&sweep, &options).map(|ran| ran.summary.all_ran(&options.out).err())
     });
     while !worker.is_finished() {
         py.detach(|| std::thread::sleep(std::time::Duration::from_millis(20)));
@@ -562,7 +570,13 @@ fn run_sweep(
         }
     }
     match worker.join() {
-        Ok(r) => r.map_err(run_error)?,
+        // Trials that could not run are no outcome: the rows stay, and the caller is told.
+        Ok(r) => {
+            if let Some(failed) = r.map_err(run_error)? {
+                py.import("warnings")?
+                    .call_method1("warn", (failed.to_string(),))?;
+            }
+        }
         Err(_) => return Err(PyRuntimeError::new_err("the sweep's thread panicked")),
     }
     Ok(out)
@@ -594,12 +608,7 @@ fn admit_cubes(scene: &Scene, count: usize, allow_large: bool) -> PyResult<()> {
         (count as u64).saturating_mul(each),
     )
     .advising("Step fewer cubes (num_envs)");
-    match work.admit(allow_large) {
-        Ok(_) => Ok(()),
-        Err(e) => Err(PyValueError::new_err(
-            e.to_string().replace("--allow-large", "allow_large=True"),
-        )),
-    }
+    admit(&work, allow_large)
 }
 
 /// N cubes of one task, stepped together (in parallel above a few). Usable from any Python

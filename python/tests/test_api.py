@@ -204,3 +204,15 @@ def test_runs_too_large_for_the_machine_are_refused_up_front():
     scene = cubli.default_scene("balance")
     with pytest.raises(ValueError, match=r"refusing to start.*returned trajectory.*allow_large=True"):
         cubli.run(scene, duration=1e6)
+
+
+def test_a_sweep_with_trials_that_could_not_run_warns(root, tmp_path):
+    sweep = tmp_path / "combined.ron"
+    # Each value alone is valid; together they put the centre of mass too far out.
+    sweep.write_text(
+        f'(scene: "{root}/scenes/push-once.ron", controllers: [Lqr], duration: Some(1.2), plant: Some(Exact),\n'
+        ' axes: [(path: "params.m", values: List([1.4, 1.8])), (path: "params.l", values: List([0.135, 0.14]))])\n'
+    )
+    with pytest.warns(UserWarning, match=r"1 trials could not run.*m l\^2"):
+        trials = cubli.sweep(sweep, out=tmp_path / "out", as_frame=False)
+    assert list(trials["ending"]).count("failed") == 1
