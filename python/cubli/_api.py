@@ -50,7 +50,7 @@ def run(
             ``cubli.STATE_FIELDS`` (t s; quaternion w, x, y, z; body rates rad/s; wheel
             speeds rad/s; alpha, beta, gamma rad) and returning three wheel voltages (V,
             clipped to the supply by the drivers). Each call costs a few microseconds of
-            Python on top of the callable's own work (README, "Python"). An exception in it
+            Python on top of the callable's own work (docs/python.md). An exception in it
             ends the run and is raised again.
         plant: ``"rapier"``, ``"exact"`` or ``"paper"`` instead of the scene's.
         duration: simulated seconds instead of the scene's.

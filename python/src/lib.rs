@@ -944,6 +944,14 @@ impl Drop for PyCubes {
     }
 }
 
+/// The binary's command line on `argv` (the program's name first), in this process: what the
+/// package's `cubli` command runs. Returns the exit code (clap ends the process itself on
+/// `--help`, `--version` and bad usage).
+#[pyfunction]
+fn main(py: Python<'_>, argv: Vec<String>) -> i32 {
+    py.detach(|| cubli::cli::run_with(cubli::control::registry::Registry::new(), argv))
+}
+
 #[pymodule]
 fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
@@ -952,6 +960,7 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_scene, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(run_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(main, m)?)?;
     m.add("CSV_COLUMNS", csv::HEADER.split(',').collect::<Vec<_>>())?;
     m.add(
         "STATE_FIELDS",

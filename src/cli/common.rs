@@ -235,7 +235,7 @@ impl RemoteArgs {
         if let Some(elf) = &self.pil {
             if !elf.is_file() {
                 return Err(Error::Usage(format!(
-                    "--pil: {} is not a file (build the firmware: see README, Processor in the loop)",
+                    "--pil: {} is not a file (build the firmware: see docs/board.md, Processor in the loop)",
                     elf.display()
                 )));
             }

@@ -45,17 +45,29 @@ pub fn main() -> ExitCode {
 /// }
 /// ```
 pub fn main_with(registry: Registry) -> ExitCode {
+    ExitCode::from(run_with(registry, std::env::args_os()) as u8)
+}
+
+/// The command line on `args` (the program's name first) with the kinds of `registry`, as
+/// the binary runs it; returns the exit code. For a program that is not `cubli` itself but
+/// hands its arguments on (the Python package's `cubli` command), once per process: it takes
+/// over SIGINT, SIGTERM and SIGHUP, and clap ends the process on `--help` and bad usage.
+pub fn run_with<I, T>(registry: Registry, args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
     if registry::install(registry).is_err() {
         say("error: the controller registry was installed twice; call main_with once");
-        return ExitCode::from(1);
+        return 1;
     }
     remove_temporaries_on_signal();
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(args);
     match dispatch(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => 0,
         Err(e) => {
             say(&format!("error: {e}"));
-            ExitCode::from(e.exit_code() as u8)
+            e.exit_code()
         }
     }
 }
@@ -107,7 +119,7 @@ enum Command {
     /// settling, overshoot, steady-state error, IAE, ITAE, wheel speeds, voltage, energy.
     Compare(compare::CompareArgs),
     /// Tune a controller's gains on a scene with Nelder-Mead (objective: ITAE of the attitude
-    /// errors plus penalties on overshoot, voltage saturation and falls; see README) and
+    /// errors plus penalties on overshoot, voltage saturation and falls; see docs/controllers.md) and
     /// print the best settings as RON to paste into the scene.
     Tune(tune::TuneArgs),
     /// The control surface of one fuzzy output over (e, ec) in [-6, 6] x [-6, 6], like

@@ -13,7 +13,7 @@ use super::common::{
 /// The `sweep` command's arguments.
 #[derive(clap::Args)]
 pub struct SweepArgs {
-    /// Sweep file (RON; see README).
+    /// Sweep file (RON; see docs/sweeps.md).
     pub sweep: PathBuf,
     /// Trials run at once (default, and at most: the machine's cores).
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = at_least_one)]

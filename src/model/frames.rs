@@ -1,4 +1,4 @@
-//! Frames, wheel axes and attitude angles (README: Conventions).
+//! Frames, wheel axes and attitude angles (docs/plants.md, Conventions).
 //!
 //! This is the one place where degrees become radians and back.
 

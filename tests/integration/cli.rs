@@ -577,9 +577,10 @@ fn crosscheck_records_the_three_plants() {
 }
 
 #[test]
-fn the_readme_scene_example_is_a_valid_scene() {
+fn the_manual_s_scene_example_is_a_valid_scene() {
     let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/scenes.md"))
+            .unwrap();
     let start = readme
         .find("    (\n        plant: Rapier,")
         .expect("the example block");
