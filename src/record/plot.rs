@@ -115,11 +115,19 @@ pub fn lines(
         .map_err(failed)?;
     for (k, s) in series.iter().enumerate() {
         let c = colour(&s.name, k);
+        // Series that coincide stay visible: each earlier one is drawn wider under the later
+        // ones, and each has its own marker.
+        let width = 2 + 3 * (series.len() - 1 - k) as u32;
         chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                c.mix(if k == 0 { 0.9 } else { 1.0 }).stroke_width(width),
+            ))
             .map_err(failed)?
             .label(s.name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(width.min(6)))
+            });
         // Each series' bars are set a little apart, so that equal rates do not hide them.
         let dodge = (k as f64 - (series.len() as f64 - 1.0) / 2.0) * 0.008 * (x1 - x0);
         for (x, lo, hi) in &s.intervals {
@@ -131,11 +139,24 @@ pub fn lines(
                 )))
                 .map_err(failed)?;
         }
-        // Points mark the samples of a sweep; a time series is a line alone.
+        // Points mark the samples of a sweep (a marker shape per series); a time series is a
+        // line alone.
         if s.points.len() <= 60 {
-            chart
-                .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, c.filled())))
-                .map_err(failed)?;
+            let size = 4 + 2 * (series.len() - 1 - k) as i32;
+            match k % 3 {
+                0 => chart.draw_series(s.points.iter().map(|p| Circle::new(*p, size, c.filled()))),
+                1 => chart.draw_series(
+                    s.points
+                        .iter()
+                        .map(|p| TriangleMarker::new(*p, size + 2, c.filled())),
+                ),
+                _ => chart.draw_series(
+                    s.points
+                        .iter()
+                        .map(|p| Cross::new(*p, size + 1, c.stroke_width(2))),
+                ),
+            }
+            .map_err(failed)?;
         }
     }
     chart

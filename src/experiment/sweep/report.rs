@@ -44,6 +44,9 @@ pub fn axis_label(path: &str) -> String {
         (_, "v_max") => "supply, V",
         (_, "i_max") => "current limit, A",
         (_, "delay_steps") => "delay, steps",
+        ("attitude", "noise") => "attitude noise (sd), deg",
+        ("body_rates" | "wheel_speeds", "noise") => "noise (sd), rad/s",
+        ("attitude", "bias") => "attitude bias, deg",
         (_, "noise_density") => "noise density",
         (_, "latency_s") => "latency, s",
         (_, "rate_hz") => "rate, Hz",
@@ -274,9 +277,43 @@ pub fn limit_plots(
     Ok(out)
 }
 
-/// Writes `report.html` in `dir`: the tables (HTML), the pictures inlined, the sweep file.
+/// What a picture of the sweep of `manifest` shows, from its file name.
+fn caption(name: &str, manifest: &Manifest) -> String {
+    let axis = |k: &str| {
+        k.parse::<usize>()
+            .ok()
+            .and_then(|k| manifest.grid_axes.get(k))
+            .map(|a| axis_label(a))
+            .unwrap_or_default()
+    };
+    let stem = name.trim_end_matches(".png");
+    if let Some(k) = stem.strip_prefix("survival-") {
+        return format!(
+            "Survival rate against {} (bars: 95 % Wilson interval)",
+            axis(k)
+        );
+    }
+    if let Some(k) = stem.strip_prefix("limit-") {
+        let limit = manifest
+            .limit_path
+            .as_deref()
+            .map(axis_label)
+            .unwrap_or_default();
+        return format!("Mean {limit} survived against {}", axis(k));
+    }
+    match stem {
+        "map" => format!("Survival over {} and {}", axis("0"), axis("1")),
+        "envelope" => "The largest push survived, by direction".into(),
+        other => other.to_string(),
+    }
+}
+
+/// Writes `report.html` in `dir`: the tables (HTML), the pictures inlined with their
+/// captions, the sweep file.
+#[allow(clippy::too_many_arguments)]
 pub fn html(
     dir: &Path,
+    manifest: &Manifest,
     sweep: &str,
     trials: u64,
     tables: &str,
@@ -302,9 +339,10 @@ pub fn html(
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         page.push_str(&format!(
-            "<h2>{}</h2>\n<img alt=\"{0}\" src=\"data:image/png;base64,{}\">\n",
-            escape(&name),
-            base64::engine::general_purpose::STANDARD.encode(&bytes)
+            "<h2>{}</h2>\n<img alt=\"{0}\" src=\"data:image/png;base64,{}\">\n<p>{}</p>\n",
+            escape(&caption(&name, manifest)),
+            base64::engine::general_purpose::STANDARD.encode(&bytes),
+            escape(&name)
         ));
     }
     if let Some(text) = sweep_text {
@@ -340,6 +378,7 @@ pub fn summarise(
         let pictures = super::report::limit_plots(dir, manifest, &limits)?;
         super::report::html(
             dir,
+            manifest,
             &limits.sweep,
             limits.searches,
             &html_tables(&limits.tables()),
@@ -353,6 +392,7 @@ pub fn summarise(
     let pictures = super::report::plots(dir, manifest, &rows, &summary)?;
     super::report::html(
         dir,
+        manifest,
         &summary.sweep,
         summary.trials,
         &html_tables(&summary.tables()),

@@ -262,27 +262,57 @@ impl SweepSummary {
         }
         let mut out = vec![per];
         for a in &self.axes {
-            let mut t = Table::new(
-                format!("Survival over {}", a.path),
-                &[
-                    (&a.path, Right),
-                    ("controller", Left),
-                    ("survived / trials", Right),
-                    ("rate", Right),
-                ],
-            );
-            for (v, c, r) in &a.values {
-                t.row(vec![
-                    v.to_string(),
-                    c.clone(),
-                    format!("{} / {}", r.survived, r.trials),
-                    format!("{:.3}", r.rate),
-                ]);
-            }
-            out.push(t);
+            out.push(by_value(
+                format!("Survival over {}", super::report::axis_label(&a.path)),
+                &a.path,
+                "survived / trials (rate)",
+                a.values.iter().map(|(v, c, r)| {
+                    (
+                        v,
+                        c,
+                        format!("{} / {} ({:.3})", r.survived, r.trials, r.rate),
+                    )
+                }),
+            ));
         }
         out
     }
+}
+
+/// One row per value of an axis, one column per controller (`what` its cells say): a
+/// comparison read along a row.
+fn by_value<'a>(
+    title: String,
+    path: &str,
+    what: &str,
+    cells: impl Iterator<Item = (&'a AxisCell, &'a String, String)>,
+) -> Table {
+    let mut values: Vec<&AxisCell> = Vec::new();
+    let mut controllers: Vec<&String> = Vec::new();
+    let mut at: BTreeMap<(String, &String), String> = BTreeMap::new();
+    for (v, c, text) in cells {
+        if !values.iter().any(|x| *x == v) {
+            values.push(v);
+        }
+        if !controllers.contains(&c) {
+            controllers.push(c);
+        }
+        at.insert((v.to_string(), c), text);
+    }
+    let names: Vec<String> = controllers.iter().map(|c| format!("{c}: {what}")).collect();
+    let mut columns: Vec<(&str, crate::record::table::Align)> = vec![(path, Right)];
+    columns.extend(names.iter().map(|n| (n.as_str(), Right)));
+    let mut t = Table::new(title, &columns);
+    for v in values {
+        let mut row = vec![v.to_string()];
+        row.extend(controllers.iter().map(|c| {
+            at.get(&(v.to_string(), *c))
+                .cloned()
+                .unwrap_or_else(|| "–".into())
+        }));
+        t.row(row);
+    }
+    t
 }
 
 /// The tables in Markdown, a blank line between them.
@@ -649,24 +679,22 @@ impl LimitSummary {
         }
         let mut out = vec![per];
         for a in &self.axes {
-            let mut t = Table::new(
-                format!("Limit over {}", a.path),
-                &[
-                    (&a.path, Right),
-                    ("controller", Left),
-                    ("mean limit", Right),
-                    ("least limit", Right),
-                ],
-            );
-            for (v, c, mean, least) in &a.values {
-                t.row(vec![
-                    v.to_string(),
-                    c.clone(),
-                    limit_cell(*mean),
-                    limit_cell(*least),
-                ]);
-            }
-            out.push(t);
+            out.push(by_value(
+                format!(
+                    "{} over {}",
+                    super::report::axis_label(&self.path),
+                    super::report::axis_label(&a.path)
+                ),
+                &a.path,
+                "mean (least)",
+                a.values.iter().map(|(v, c, mean, least)| {
+                    (
+                        v,
+                        c,
+                        format!("{} ({})", limit_cell(*mean), limit_cell(*least)),
+                    )
+                }),
+            ));
         }
         if let Some(a) = &self.against_optimised {
             out.push(a.table());
@@ -697,6 +725,23 @@ impl fmt::Display for LimitSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_axis_table_has_a_row_per_value_and_a_column_per_controller() {
+        let (a, b) = ("pid".to_string(), "lqr".to_string());
+        let (one, two) = (AxisCell::Number(1.0), AxisCell::Number(2.0));
+        let cells = vec![
+            (&one, &a, "x".to_string()),
+            (&one, &b, "y".to_string()),
+            (&two, &a, "z".to_string()),
+        ];
+        let t = by_value("T".into(), "p", "what", cells.into_iter()).markdown();
+        let lines: Vec<&str> = t.lines().filter(|l| l.starts_with('|')).collect();
+        assert_eq!(lines[0], "| p | pid: what | lqr: what |", "{t}");
+        assert_eq!(lines[2], "| 1 | x | y |", "{t}");
+        assert_eq!(lines[3], "| 2 | z | – |", "{t}");
+        assert_eq!(lines.len(), 4, "{t}");
+    }
 
     #[test]
     fn wilson_interval_matches_known_values() {

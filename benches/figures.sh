@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Measures again the figures the manual quotes that depend on the code and the machine, and
+# prints them as Markdown tables, each headed by the commit, the machine and the command, to
+# paste over the old ones (docs/board.md, docs/python.md, README.md):
+#   - instructions per control step on the emulated STM32F405 (needs CUBLI_FIRMWARE, QEMU);
+#   - wall time of one simulated second alone, with a controller process, with the board;
+#   - the Python package's speed (python/benches/speed.py; needs the package installed);
+#   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
+#
+#   bash benches/figures.sh [--build]          (CUBLI=target/release/cubli, PYTHON=python3)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CUBLI=${CUBLI:-target/release/cubli}
+PYTHON=${PYTHON:-python3}
+[ -x "$CUBLI" ] || { echo "build it first: cargo build --release" >&2; exit 1; }
+
+commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src crates python firmware || echo "+changes")
+cpu=$(sed -n 's/^model name\s*: //p' /proc/cpuinfo | head -1)
+machine="$(nproc) cores, ${cpu:-unknown CPU}, $(uname -m)"
+stamp() { echo; echo "_Measured at commit $commit on $machine, $(date -u +%Y-%m-%d): \`$*\`._"; echo; }
+
+# Mean and largest instructions per control step of SCENE under CONTROLLER on the board.
+instructions() {
+    "$CUBLI" run "$1" --controller "$2" --pil "$CUBLI_FIRMWARE" --duration 1 --no-rerun --json |
+        "$PYTHON" -c 'import json,sys; l=json.load(sys.stdin)["link"]; k=l["instructions_per_tick"]; m=l["ticks"]/l["tick_steps"]*k; print(f"{m:,.0f} ({l[\"ticks_max\"]*k:,.0f}), {100*m/168000:.0f} %".replace(",", " "))'
+}
+
+if [ -n "${CUBLI_FIRMWARE:-}" ]; then
+    stamp bash benches/figures.sh
+    echo "Instructions per control step on the emulated STM32F405, mean (largest), and their share"
+    echo "of a 1 ms step at 168 MHz and one cycle per instruction:"
+    echo
+    echo "| scene | fuzzy PID, exact centroid | PID | LQR |"
+    echo "|---|---:|---:|---:|"
+    for scene in paper-balance sensing-mahony; do
+        row="| $scene"
+        for c in fuzzy-pid pid lqr; do
+            row="$row | $(instructions "scenes/$scene.ron" "$c")"
+        done
+        echo "$row |"
+    done
+else
+    echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
+fi
+
+# Wall seconds of 1 s of paper-balance on the exact plant, best of three.
+wall() {
+    local best=""
+    for _ in 1 2 3; do
+        local s e
+        s=$(date +%s.%N)
+        "$CUBLI" run scenes/paper-balance.ron --plant exact --duration 1 --no-rerun "$@" > /dev/null 2>&1
+        e=$(date +%s.%N)
+        best=$(echo "$s $e ${best:-1e9}" | awk '{d = $2 - $1; print (d < $3 ? d : $3)}')
+    done
+    printf "%.3f s" "$best"
+}
+stamp bash benches/figures.sh
+echo "| 1 s of paper-balance (exact plant) | wall time, best of 3 |"
+echo "|---|---:|"
+echo "| the simulator's controller | $(wall) |"
+echo "| the Python reference client over a pipe | $(wall --controller-process "python3 crates/cubli-protocol/clients/pd_client.py") |"
+if [ -n "${CUBLI_FIRMWARE:-}" ]; then
+    echo "| the emulated board | $(wall --pil "$CUBLI_FIRMWARE") |"
+fi
+
+if "$PYTHON" -c "import cubli" 2> /dev/null; then
+    stamp "$PYTHON" python/benches/speed.py
+    "$PYTHON" python/benches/speed.py
+else
+    echo "(the Python package is not installed for $PYTHON: its speed is skipped)" >&2
+fi
+
+if [ "${1:-}" = "--build" ]; then
+    dir=$(mktemp -d)
+    trap 'rm -rf "$dir"' EXIT
+    start=$(date +%s)
+    CARGO_TARGET_DIR="$dir" cargo build --release --locked > /dev/null 2>&1
+    built=$(( $(date +%s) - start ))
+    stamp "CARGO_TARGET_DIR=\$(mktemp -d) cargo build --release --locked"
+    echo "A fresh build, the registry downloaded: $((built / 60)) min $((built % 60)) s."
+fi
