@@ -291,7 +291,7 @@ fn by_value<'a>(
     let mut controllers: Vec<&String> = Vec::new();
     let mut at: BTreeMap<(String, &String), String> = BTreeMap::new();
     for (v, c, text) in cells {
-        if !values.iter().any(|x| *x == v) {
+        if !values.contains(&v) {
             values.push(v);
         }
         if !controllers.contains(&c) {
