@@ -22,7 +22,7 @@ stamp() { echo; echo "_Measured at commit $commit on $machine, $(date -u +%Y-%m-
 # Mean and largest instructions per control step of SCENE under CONTROLLER on the board.
 instructions() {
     "$CUBLI" run "$1" --controller "$2" --pil "$CUBLI_FIRMWARE" --duration 1 --no-rerun --json |
-        "$PYTHON" -c 'import json,sys; l=json.load(sys.stdin)["link"]; k=l["instructions_per_tick"]; m=l["ticks"]/l["tick_steps"]*k; print(f"{m:,.0f} ({l[\"ticks_max\"]*k:,.0f}), {100*m/168000:.0f} %".replace(",", " "))'
+        "$PYTHON" -c 'import json,sys; l=json.load(sys.stdin)["link"]; k=l["instructions_per_tick"]; m=l["ticks"]/l["tick_steps"]*k; mx=l["ticks_max"]*k; g=lambda x: "{:,.0f}".format(x).replace(",", " "); print(g(m) + " (" + g(mx) + "), {:.1f} %".format(100*m/168000))'
 }
 
 if [ -n "${CUBLI_FIRMWARE:-}" ]; then
