@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::error::Error;
 use crate::experiment::limit::{self, LimitReport, LimitSettings};
-use crate::experiment::sweep::Sweep;
+use crate::experiment::sweep::{Sweep, optimised};
 
 use super::common::{LargeArgs, admit, at_least_one, cores, emit, positive_number, say};
 
@@ -71,7 +71,7 @@ pub struct LimitArgs {
 /// The `limit` command.
 pub fn run(args: LimitArgs) -> Result<(), Error> {
     let sweep = Sweep::load_with(&args.sweep, false)?;
-    let axes = limit::push_axes(&sweep).map_err(|(f, r)| sweep.error_at(&f, &r))?;
+    let axes = optimised::push_axes(&sweep).map_err(|(f, r)| sweep.error_at(&f, &r))?;
     if let Some(only) = &args.directions {
         for d in only {
             if !axes.directions.iter().any(|(a, _)| (a - d).abs() < 1e-9) {
@@ -99,7 +99,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         },
         ..LimitSettings::default()
     };
-    limit::check_settings(&sweep, &axes, &settings)
+    optimised::check_settings(&sweep, &axes, &settings)
         .map_err(|(flag, rule)| Error::Usage(format!("{flag}: {rule}")))?;
     let out = match args.out {
         Some(out) => out,
@@ -121,7 +121,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
         .filter(|(az, _)| wanted(*az) && !kept.iter().any(|k| (k.azimuth_deg - az).abs() < 1e-9))
         .count();
     admit(
-        &limit::work(&sweep, &axes, &settings, todo, cores()),
+        &optimised::work(&sweep, &axes, &settings, todo, cores()),
         &args.large,
     )?;
     say(&format!(
@@ -169,7 +169,7 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
             started.elapsed().as_secs_f64()
         ));
     };
-    let progress = limit::Progress {
+    let progress = optimised::Progress {
         direction: &direction,
         tried: args
             .verbose

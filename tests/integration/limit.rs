@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use cubli::experiment::limit::{self, LimitReport, LimitSettings, Search};
-use cubli::experiment::sweep::Sweep;
+use cubli::experiment::sweep::{Sweep, optimised};
 use cubli::sim::Ending;
 
 fn sweep() -> Sweep {
@@ -24,7 +24,7 @@ fn replayed(
     witness: &[[f64; 3]],
     settings: &LimitSettings,
 ) -> Ending {
-    let axes = limit::push_axes(sweep).unwrap();
+    let axes = optimised::push_axes(sweep).unwrap();
     let (_, trial) = axes
         .directions
         .iter()
@@ -39,7 +39,7 @@ fn replayed(
 #[test]
 fn a_witness_the_search_finds_keeps_the_cube_up_when_replayed() {
     let sweep = sweep();
-    let axes = limit::push_axes(&sweep).unwrap();
+    let axes = optimised::push_axes(&sweep).unwrap();
     let (azimuth, trial) = axes
         .directions
         .iter()
@@ -92,7 +92,7 @@ fn shipped_limits_hold(name: &str, sweep_name: &str, directions: usize) {
         env!("CARGO_MANIFEST_DIR")
     );
     let sweep = Sweep::load_with(Path::new(&path), false).unwrap();
-    let axes = limit::push_axes(&sweep).unwrap();
+    let axes = optimised::push_axes(&sweep).unwrap();
     assert_eq!(report.directions.len(), directions);
     for d in &report.directions {
         // Volts without a current limit, currents with one.

@@ -39,9 +39,7 @@ mod search;
 pub use basis::{Basis, basis, differs};
 pub use case::Case;
 pub use replay::replay;
-pub use report::{
-    DirectionLimit, LimitReport, Progress, PushAxes, check_settings, push_axes, push_index, work,
-};
+pub use report::{DirectionLimit, LimitReport, push_index};
 pub use search::Search;
 
 use argmin::core::{CostFunction, Executor, Gradient};

@@ -7,6 +7,7 @@ mod check;
 pub(crate) mod design;
 pub(crate) mod folder;
 pub(crate) mod merge;
+pub mod optimised;
 pub mod path;
 pub(crate) mod report;
 pub(crate) mod rows;
