@@ -73,6 +73,16 @@ pub enum Error {
     TooLarge(String),
 }
 
+impl From<crate::record::file::WriteError> for Error {
+    fn from(e: crate::record::file::WriteError) -> Self {
+        use crate::record::file::WriteError;
+        match e {
+            WriteError::Create { path, source } => Error::CreateOutput { path, source },
+            WriteError::Write { path, source } => Error::WriteOutput { path, source },
+        }
+    }
+}
+
 impl Error {
     /// The error of an output that cannot be created at `path`, for `map_err`.
     pub fn create_output(path: &std::path::Path) -> impl Fn(std::io::Error) -> Error + Copy + '_ {

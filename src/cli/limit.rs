@@ -229,5 +229,6 @@ fn write(path: &std::path::Path, report: &LimitReport) -> Result<(), Error> {
     crate::record::file::write_whole(path, |w| {
         serde_json::to_writer_pretty(&mut *w, report)?;
         writeln!(w)
-    })
+    })?;
+    Ok(())
 }

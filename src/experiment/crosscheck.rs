@@ -277,7 +277,8 @@ impl Crosscheck {
                 writeln!(w)?;
             }
             Ok(())
-        })
+        })?;
+        Ok(())
     }
 }
 

@@ -71,7 +71,7 @@ impl Run {
 }
 
 fn draw(path: PathBuf, paint: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<PathBuf, Error> {
-    plot::to_file(&path, paint)
+    Ok(plot::to_file(&path, paint)?)
 }
 
 /// The PNG names `plot` writes in `out` for `csvs`.

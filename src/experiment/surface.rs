@@ -70,7 +70,8 @@ impl Surface {
                 }
             }
             Ok(())
-        })
+        })?;
+        Ok(())
     }
 
     /// A coarse text table: rows e, columns ec, every `spacing` units of the grid.

@@ -379,19 +379,46 @@ impl Drop for Pending {
     }
 }
 
+/// Why a file could not be written whole: it could not be created, or writing it failed
+/// (its temporary file removed either way, nothing left under its name).
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The temporary file could not be created.
+    #[error("cannot create {}: {source}", path.display())]
+    Create {
+        /// The file asked for.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// Writing or renaming it failed.
+    #[error("writing {} failed: {source} (no file was left under that name)", path.display())]
+    Write {
+        /// The file asked for.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+}
+
 /// Writes `path` whole or not at all: `write` fills a temporary file, which takes the final
 /// name only when it is complete. Errors name the path.
 pub fn write_whole(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> Result<(), crate::error::Error> {
-    use crate::error::Error;
-    let mut file = AtomicFile::create(path).map_err(Error::create_output(path))?;
+) -> Result<(), WriteError> {
+    let mut file = AtomicFile::create(path).map_err(|source| WriteError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let finish = || -> std::io::Result<()> {
         write(file.writer()?)?;
         file.commit()
     };
-    finish().map_err(Error::write_output(path))
+    finish().map_err(|source| WriteError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A buffered output file that appears under its final name only by [`AtomicFile::commit`].

@@ -28,18 +28,20 @@ fn failed<E: std::fmt::Display>(e: E) -> std::io::Error {
 pub fn to_file(
     path: &Path,
     paint: impl FnOnce(&Path) -> std::io::Result<()>,
-) -> Result<std::path::PathBuf, crate::error::Error> {
-    use crate::error::Error;
-    use crate::record::file::{Naming, Pending};
+) -> Result<std::path::PathBuf, crate::record::file::WriteError> {
+    use crate::record::file::{Naming, Pending, WriteError};
     let (pending, file) =
         Pending::create_keeping_extension(path, Naming::Replace).map_err(|source| {
-            Error::CreateOutput {
+            WriteError::Create {
                 path: path.to_path_buf(),
                 source,
             }
         })?;
     drop(file);
-    let failed = Error::write_output(path);
+    let failed = |source| WriteError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
     paint(pending.write_path()).map_err(failed)?;
     pending.commit().map_err(failed)
 }

@@ -249,7 +249,9 @@ pub(crate) fn own(dir: &Path, option: &str) -> Result<FolderLock, Error> {
 
 /// Writes the text of `trials.csv` whole under its name.
 pub(crate) fn write_whole(path: &Path, text: &str) -> Result<(), Error> {
-    crate::record::file::write_whole(path, |w| w.write_all(text.as_bytes()))
+    Ok(crate::record::file::write_whole(path, |w| {
+        w.write_all(text.as_bytes())
+    })?)
 }
 
 /// The rows of an existing `trials.csv` that verify as rows of this sweep's shard, by trial,
@@ -416,5 +418,7 @@ pub(crate) const TIMING_FILE: &str = "timing.json";
 /// Writes `value` as JSON to `path`, whole or not at all.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(value).unwrap_or_default();
-    crate::record::file::write_whole(path, |w| writeln!(w, "{text}"))
+    Ok(crate::record::file::write_whole(path, |w| {
+        writeln!(w, "{text}")
+    })?)
 }

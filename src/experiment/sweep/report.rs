@@ -75,7 +75,7 @@ fn draw(
     name: &str,
     paint: impl FnOnce(&Path) -> std::io::Result<()>,
 ) -> Result<PathBuf, Error> {
-    plot::to_file(&dir.join(name), paint)
+    Ok(plot::to_file(&dir.join(name), paint)?)
 }
 
 /// One series per controller from (controller, x, y) points, in controller order.
