@@ -1,6 +1,7 @@
 //! What a limit was computed for, and how a scene differs from it.
 
-use super::*;
+use crate::control::ControllerKind;
+use crate::scene::Scene;
 
 /// What a limit was computed for: the fields of the scene that set it, by path, as the scene
 /// writes them (the true cube's parameters with its supply `v_max` and current limit `i_max`,

@@ -1,7 +1,19 @@
 //! One push ready to be caught: the exact plant from the push's first step, the history's
 //! pieces, the LQR (behind the recovery law) that takes over, the objective and its gradient.
 
-use super::*;
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::control::allocation;
+use crate::control::{Command, Controller, ControllerKind, ControllerSpec, Lqr, Saturation};
+use crate::model::motor::Motors;
+use crate::model::{CubeState, Model};
+use crate::plant::exact::ExactPlant;
+use crate::plant::{Plant, PlantInput};
+use crate::scene::Scene;
+use crate::sim::Disturbances;
+
+use super::{LimitSettings, Tail};
 
 /// Fraction of full voltage the open-loop starts use (inside the range, where sin has slope).
 pub(super) const START_FRACTION: f64 = 0.95;

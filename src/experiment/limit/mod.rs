@@ -42,23 +42,7 @@ pub use replay::replay;
 pub use report::{DirectionLimit, LimitReport, push_index};
 pub use search::Search;
 
-use argmin::core::{CostFunction, Executor, Gradient};
-use argmin::solver::linesearch::MoreThuenteLineSearch;
-use argmin::solver::quasinewton::LBFGS;
-use nalgebra::Vector3;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-use crate::control::allocation;
-use crate::control::{Command, Controller, ControllerKind, ControllerSpec, Lqr, Saturation};
-use crate::experiment::capture::{Capture, Form};
-use crate::model::motor::Motors;
-use crate::model::{CubeState, Model};
-use crate::numerics::random::Stream;
-use crate::plant::exact::ExactPlant;
-use crate::plant::{Plant, PlantInput};
-use crate::scene::Scene;
-use crate::sim::Disturbances;
 
 /// How hard the search tries.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

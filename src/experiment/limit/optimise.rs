@@ -1,6 +1,10 @@
 //! L-BFGS (argmin) on one case's objective, stopped by its budget or at zero.
 
-use super::*;
+use argmin::core::{CostFunction, Executor, Gradient};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+
+use super::Case;
 
 /// The objective of one case, for argmin, keeping the best point it was asked about.
 ///

@@ -1,7 +1,11 @@
 //! A witness replayed through the rig every run is built with, to check it independently.
 
+use crate::control::{Command, Controller, ControllerKind, Saturation};
+use crate::model::{CubeState, Model};
+use crate::scene::Scene;
+
+use super::Tail;
 use super::case::applied;
-use super::*;
 
 /// The rig of `scene` (its push at the witnessed magnitude or any other) on the exact plant
 /// with the witness `witness` (volts, or currents with a current limit, per piece of `piece_s`

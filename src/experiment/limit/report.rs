@@ -1,7 +1,10 @@
 //! What a search found and writes: a direction's limit, the report of a sweep's directions
 //! (its search over a sweep is `experiment::sweep::optimised`).
 
-use super::*;
+use serde::{Deserialize, Serialize};
+
+use super::basis::{Basis, differs};
+use super::{LimitSettings, Tail};
 
 /// The limit of one push direction.
 #[derive(Debug, Clone, Serialize, Deserialize)]

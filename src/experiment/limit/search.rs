@@ -1,7 +1,14 @@
 //! The search of one direction: its starts, a witness for a push, the bracket and the bisection.
 
+use nalgebra::Vector3;
+
+use crate::experiment::capture::{Capture, Form};
+use crate::model::Model;
+use crate::numerics::random::Stream;
+use crate::scene::Scene;
+
 use super::case::START_FRACTION;
-use super::*;
+use super::{Case, DirectionLimit, LimitSettings};
 
 /// The searches of one direction: its sweep scene at any push, the settings, the starts.
 pub struct Search<'a> {
