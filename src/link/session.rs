@@ -258,6 +258,13 @@ impl Session {
                 self.at += 1;
                 match self.decoder.push(b) {
                     Some(Ok(f)) => return Ok(Heard::Frame(f.kind, f.seq, f.payload.to_vec())),
+                    // A whole header of another version is no damage: the peer speaks it.
+                    Some(Err(cubli_protocol::FrameError::Version { got, .. })) => {
+                        return Err(LinkError::Version {
+                            what: self.what.clone(),
+                            theirs: got,
+                        });
+                    }
                     Some(Err(e)) => return Ok(Heard::Damaged(e)),
                     None => {}
                 }
@@ -354,12 +361,6 @@ impl Session {
                         }
                     }
                     Heard::Frame(k, s, p) => heard = Some(unexpected(k, s, &p)),
-                    Heard::Damaged(cubli_protocol::FrameError::Version { got, .. }) => {
-                        return Err(LinkError::Version {
-                            what: self.what.clone(),
-                            theirs: got,
-                        });
-                    }
                     Heard::Damaged(e) => {
                         self.stats.refused += 1;
                         heard = Some(damage(&e));
@@ -428,12 +429,6 @@ impl Session {
                     }
                     // A late answer to an earlier frame.
                     Heard::Frame(..) => {}
-                    Heard::Damaged(cubli_protocol::FrameError::Version { got, .. }) => {
-                        return Err(LinkError::Version {
-                            what: self.what.clone(),
-                            theirs: got,
-                        });
-                    }
                     Heard::Damaged(e) => {
                         self.stats.refused += 1;
                         last = damage(&e);
