@@ -27,24 +27,13 @@ fn sweep(dir: &Path) -> String {
     )
 }
 
-/// A controller process that answers every step with 0 V (the framing of the reference
-/// client).
+/// A controller process that answers every step with 0 V.
 fn zero_volts(dir: &Path) -> String {
-    let client = std::fs::read_to_string(format!(
-        "{}/crates/cubli-protocol/clients/pd_client.py",
-        env!("CARGO_MANIFEST_DIR")
-    ))
-    .unwrap();
-    let framing = &client[..client.find("drive, volts, torque").unwrap()];
-    let path = dir.join("zero.py");
-    std::fs::write(
-        &path,
-        format!(
-            "{framing}\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(128))\n"
-        ),
+    crate::pil::peer(
+        dir,
+        "zero",
+        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(128))",
     )
-    .unwrap();
-    format!("python3 {}", path.display())
 }
 
 #[test]

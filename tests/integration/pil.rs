@@ -126,7 +126,7 @@ fn the_python_reference_client_balances_the_paper_experiment() {
 }
 
 /// A peer written in Python from `body` (after the reference client's framing functions).
-fn peer(dir: &Path, name: &str, body: &str) -> String {
+pub(crate) fn peer(dir: &Path, name: &str, body: &str) -> String {
     let client = std::fs::read_to_string(format!(
         "{}/crates/cubli-protocol/clients/pd_client.py",
         env!("CARGO_MANIFEST_DIR")
