@@ -9,17 +9,18 @@ mod ghost;
 pub(crate) mod layout;
 mod limits;
 pub(crate) mod sinks;
+mod stream;
 
 pub use ghost::{Ghost, GhostSource};
 pub use limits::LIMIT_GAP_S;
 use limits::LimitWatch;
+use stream::{Buffers, Layout, Message, rotor_quat};
 
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use rerun::{RecordingStream, TimeColumn};
 
 use crate::control::Reference;
 use crate::model::{Model, frames};
@@ -53,81 +54,6 @@ pub struct RecorderOptions {
     pub raw: bool,
 }
 
-/// Rows of one chunk, column by column.
-#[derive(Default)]
-struct Buffers {
-    steps: Vec<i64>,
-    secs: Vec<f64>,
-    /// One flat vector per series (instances per row times rows).
-    values: Vec<Vec<f64>>,
-    cube: Vec<rerun::Quaternion>,
-    /// Position of O (world), on the floor.
-    cube_translation: Vec<[f32; 3]>,
-    /// Contact points (world) and force arrows, `contact_counts[k]` of them for row k.
-    contact_points: Vec<[f32; 3]>,
-    contact_forces: Vec<[f32; 3]>,
-    contact_counts: Vec<usize>,
-    rotors: [Vec<rerun::Quaternion>; 3],
-    torque_vectors: Vec<[f32; 3]>,
-    gravity_origins: Vec<[f32; 3]>,
-    /// Push arrows in B: origin (the point) and vector, zero when no push acts.
-    push_origins: Vec<[f32; 3]>,
-    push_vectors: Vec<[f32; 3]>,
-    ghosts: Vec<(Vec<rerun::Quaternion>, [Vec<rerun::Quaternion>; 3])>,
-}
-
-impl Buffers {
-    fn new(layout: &Layout) -> Self {
-        Self {
-            values: layout
-                .specs
-                .iter()
-                .map(|s| Vec::with_capacity(CHUNK_ROWS * s.names.len()))
-                .collect(),
-            ghosts: layout
-                .ghost_roots
-                .iter()
-                .map(|_| Default::default())
-                .collect(),
-            ..Self::default()
-        }
-    }
-}
-
-/// What every stream is sent: the fixed layout, shared with the live stream's thread.
-struct Layout {
-    model: Model,
-    specs: Vec<SeriesSpec>,
-    /// Entity roots of the ghosts.
-    ghost_roots: Vec<String>,
-    /// Whether pushes are drawn.
-    pushes: bool,
-    /// Whether the cube moves over the floor (position and contacts are drawn).
-    floating: bool,
-}
-
-/// One thing to log, built once and sent to the file and the live viewer alike.
-enum Message {
-    /// The fixed geometry and series styles.
-    Static,
-    /// A text event at a step.
-    Event {
-        step: u64,
-        t: f64,
-        level: &'static str,
-        text: String,
-    },
-    /// A chunk of rows.
-    Rows(Box<Buffers>),
-    /// A label on an entity from a step on (a failed motor on its wheel); `None` clears it.
-    Mark {
-        step: u64,
-        t: f64,
-        path: String,
-        label: Option<String>,
-    },
-}
-
 /// The Rerun observer of a run.
 pub struct RerunRecorder {
     reference: Reference,
@@ -152,175 +78,6 @@ pub struct RerunRecorder {
     /// Why the file could not be finished (it was removed), after [`Observer::finish`]. The
     /// run itself is not failed by this, so its other results are still reported.
     pub failure: Option<String>,
-}
-
-fn rotor_quat(angle: f64) -> rerun::Quaternion {
-    quat(&UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle))
-}
-
-impl Layout {
-    /// Logs `message` to one stream.
-    fn send(&self, rec: &RecordingStream, message: &Message) -> rerun::RecordingStreamResult<()> {
-        match message {
-            Message::Static => self.log_static(rec),
-            Message::Event {
-                step,
-                t,
-                level,
-                text,
-            } => {
-                rec.set_time_sequence("step", *step as i64);
-                rec.set_duration_secs("sim_time", *t);
-                rec.log(
-                    "events",
-                    &rerun::TextLog::new(text.as_str()).with_level(*level),
-                )
-            }
-            Message::Rows(b) => self.send_rows(rec, b),
-            Message::Mark {
-                step,
-                t,
-                path,
-                label,
-            } => {
-                rec.set_time_sequence("step", *step as i64);
-                rec.set_duration_secs("sim_time", *t);
-                match label {
-                    Some(text) => rec.log(
-                        path.as_str(),
-                        &rerun::Points3D::new([[0.0f32, 0.0, 0.0]])
-                            .with_radii([0.012])
-                            .with_colors([0xFF_20_20_FF])
-                            .with_labels([text.as_str()]),
-                    ),
-                    None => rec.log(path.as_str(), &rerun::Clear::flat()),
-                }
-            }
-        }
-    }
-
-    fn log_static(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
-        layout::log_world(rec, &self.model)?;
-        layout::log_cube(rec, &self.model, CUBE, false)?;
-        for root in &self.ghost_roots {
-            layout::log_cube(rec, &self.model, root, true)?;
-        }
-        layout::log_series_styles(rec, &self.specs)?;
-        rec.log_static(
-            format!("{CUBE}/motor_torque"),
-            // Only what never changes is static: a static component hides the temporal one.
-            &rerun::Arrows3D::update_fields()
-                .with_origins((0..3).map(|j| f32x3(&self.model.wheel_centre(j))))
-                .with_colors(layout::WHEEL_COLOURS),
-        )?;
-        rec.log_static(
-            "world/gravity",
-            &rerun::Arrows3D::from_vectors([[0.0f32, 0.0, -(layout::GRAVITY_ARROW_LENGTH as f32)]])
-                .with_colors([0x30_30_30_FF])
-                .with_labels(["g"]),
-        )?;
-        if self.floating {
-            rec.log_static(
-                "world/contacts",
-                &rerun::Arrows3D::update_fields()
-                    .with_colors([0x00_E0_50_FF])
-                    .with_radii([0.005]),
-            )?;
-        }
-        if self.pushes {
-            rec.log_static(
-                format!("{CUBE}/push"),
-                &rerun::Arrows3D::update_fields()
-                    .with_colors([0xE0_80_00_FF])
-                    .with_labels(["push"]),
-            )?;
-        }
-        Ok(())
-    }
-
-    fn send_rows(&self, rec: &RecordingStream, b: &Buffers) -> rerun::RecordingStreamResult<()> {
-        let n = b.steps.len();
-        let times = [
-            TimeColumn::new_sequence("step", b.steps.iter().copied()),
-            TimeColumn::new_duration_secs("sim_time", b.secs.iter().copied()),
-        ];
-        for (spec, values) in self.specs.iter().zip(&b.values) {
-            let width = spec.names.len();
-            rec.send_columns(
-                spec.path,
-                times.clone(),
-                rerun::Scalars::new(values.iter().copied())
-                    .columns(std::iter::repeat_n(width, n))?,
-            )?;
-        }
-        let rotation = |q: &[rerun::Quaternion]| {
-            rerun::Transform3D::update_fields()
-                .with_many_quaternion(q.iter().copied())
-                .columns_of_unit_batches()
-        };
-        if self.floating {
-            rec.send_columns(
-                CUBE,
-                times.clone(),
-                rerun::Transform3D::update_fields()
-                    .with_many_quaternion(b.cube.iter().copied())
-                    .with_many_translation(b.cube_translation.iter().copied())
-                    .columns_of_unit_batches()?,
-            )?;
-            rec.send_columns(
-                "world/contacts",
-                times.clone(),
-                rerun::Arrows3D::update_fields()
-                    .with_origins(b.contact_points.iter().copied())
-                    .with_vectors(b.contact_forces.iter().copied())
-                    .columns(b.contact_counts.iter().copied())?,
-            )?;
-        } else {
-            rec.send_columns(CUBE, times.clone(), rotation(&b.cube)?)?;
-        }
-        for (j, name) in ["A", "B", "C"].iter().enumerate() {
-            rec.send_columns(
-                format!("{CUBE}/wheel_{name}/rotor"),
-                times.clone(),
-                rotation(&b.rotors[j])?,
-            )?;
-        }
-        rec.send_columns(
-            format!("{CUBE}/motor_torque"),
-            times.clone(),
-            rerun::Arrows3D::update_fields()
-                .with_vectors(b.torque_vectors.iter().copied())
-                .columns(std::iter::repeat_n(3, n))?,
-        )?;
-        rec.send_columns(
-            "world/gravity",
-            times.clone(),
-            rerun::Arrows3D::update_fields()
-                .with_origins(b.gravity_origins.iter().copied())
-                .columns_of_unit_batches()?,
-        )?;
-        if self.pushes {
-            rec.send_columns(
-                format!("{CUBE}/push"),
-                times.clone(),
-                rerun::Arrows3D::update_fields()
-                    .with_origins(b.push_origins.iter().copied())
-                    .with_vectors(b.push_vectors.iter().copied())
-                    .columns_of_unit_batches()?,
-            )?;
-        }
-        for (root, gb) in self.ghost_roots.iter().zip(&b.ghosts) {
-            rec.send_columns(root.as_str(), times.clone(), rotation(&gb.0)?)?;
-            for (j, name) in ["A", "B", "C"].iter().enumerate() {
-                rec.send_columns(
-                    format!("{root}/wheel_{name}/rotor"),
-                    times.clone(),
-                    rotation(&gb.1[j])?,
-                )?;
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Where the recording file goes.
