@@ -11,12 +11,13 @@ as a Python package:
   ``cubli/JumpUp-v0`` (registered on import; see :mod:`cubli.envs`).
 """
 
-from ._cubli import CSV_COLUMNS, STATE_FIELDS, Scene, default_scene, load_scene
+from ._cubli import CSV_COLUMNS, OBSERVATION_FIELDS, STATE_FIELDS, Scene, default_scene, load_scene
 from ._api import RunResult, run, sweep
 from . import envs
 
 __all__ = [
     "CSV_COLUMNS",
+    "OBSERVATION_FIELDS",
     "STATE_FIELDS",
     "RunResult",
     "Scene",

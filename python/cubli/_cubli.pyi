@@ -11,6 +11,10 @@ CSV_COLUMNS: List[str]
 STATE_FIELDS: List[str]
 """The layout of the state a Python controller is given."""
 OBSERVATION_LEN: int
+OBSERVATION_FIELDS: Dict[str, List[str]]
+"""The names of each observation's components, in order, by ``observe``."""
+TASKS: Dict[str, Dict[str, Any]]
+"""Each environment task's settings."""
 
 class Scene:
     """A validated scene; its fields are read and set by the paths sweeps use
@@ -73,10 +77,8 @@ class Cubes:
         self,
         scene: Scene,
         count: int,
+        task: str,
         observe: str = "measured",
-        brakes: bool = False,
-        error_scale_deg: float = 10.0,
-        baseline: str = "lqr",
         allow_large: bool = False,
     ) -> None: ...
     @property

@@ -8,7 +8,7 @@ is one control period of the scene (``dt * control_every``; 4 ms in the defaults
 Observation (float32, 9): what the robot's controller would have. The measured state (the
 estimate, with ``sensors`` in the scene): alpha, beta, gamma (rad), body rates (rad/s), wheel
 speeds (rad/s). With ``observe="raw"`` (needs ``sensors``): gyro (rad/s), specific force
-(m/s^2), encoder wheel speeds (rad/s).
+(m/s^2), encoder wheel speeds (rad/s). Their names, in order: ``cubli.OBSERVATION_FIELDS``.
 
 Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
@@ -53,18 +53,13 @@ from gymnasium.vector.utils import batch_space
 from . import _cubli
 from ._cubli import Scene
 
-#: Settings of each task: its default scene, reward scale, brake channels, baseline, draws.
-TASKS: Dict[str, Dict[str, Any]] = {
-    "balance": {"scene": "balance", "error_scale_deg": 10.0, "brakes": False, "baseline": "lqr", "init_deg": 5.0},
-    "edge-balance": {"scene": "edge-balance", "error_scale_deg": 10.0, "brakes": False, "baseline": "lqr", "init_deg": 3.0},
-    "jump-up": {
-        "scene": "jump-up",
-        "error_scale_deg": math.degrees(math.acos(1.0 / math.sqrt(3.0))),
-        "brakes": True,
-        "baseline": "jump-up",
-        "init_deg": 0.0,
-    },
-}
+#: Settings of each task (defined once, in the extension): its default scene, the balance
+#: error that costs a whole step's reward, brake channels, the baseline controller, what a
+#: reset draws of the start ("attitude", "edge-angle" or None) and that draw's default reach.
+TASKS: Dict[str, Dict[str, Any]] = _cubli.TASKS
+
+#: The names of each observation's components, in order, by ``observe``.
+OBSERVATION_FIELDS: Dict[str, List[str]] = _cubli.OBSERVATION_FIELDS
 
 Randomize = Dict[str, Union[float, Sequence[float], Tuple[Any, ...]]]
 
@@ -90,18 +85,19 @@ class _Draws:
         self.init_deg = TASKS[task]["init_deg"] if init_deg is None else float(init_deg)
         if not (self.init_deg >= 0.0 and math.isfinite(self.init_deg)):
             raise ValueError(f"init_deg must be a finite number at or above 0, got {init_deg}")
-        if task == "balance":
+        self.start = TASKS[task]["start"]
+        if self.start == "attitude":
             self.attitude = [float(x) for x in scene.get("initial.attitude_deg")]
-        elif task == "edge-balance":
+        elif self.start == "edge-angle":
             pose = scene.get("initial.pose")
             if not (isinstance(pose, dict) and "Edge" in pose):
                 raise ValueError(f"{scene.source}: the edge task needs `initial.pose: Edge(wheel, deg)`")
             self.edge_deg = float(pose["Edge"][1])
         self.fields: List[Tuple[str, Tuple[Any, ...]]] = []
         drawn = {"seed": "the scene's seed is drawn at every reset from the env's np_random (seed the env: reset(seed=...))"}
-        if self.init_deg > 0 and task == "balance":
+        if self.init_deg > 0 and self.start == "attitude":
             drawn["initial.attitude_deg"] = f"the start is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
-        if self.init_deg > 0 and task == "edge-balance":
+        if self.init_deg > 0 and self.start == "edge-angle":
             drawn["initial.pose"] = f"the edge angle is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
         for path, spec in (randomize or {}).items():
             norm = path.replace("[", ".").replace("]", "").replace("..", ".")
@@ -151,11 +147,11 @@ class _Draws:
 
     def draw(self, rng: np.random.Generator) -> Tuple[List[Tuple[str, Any]], int]:
         out: List[Tuple[str, Any]] = []
-        if self.task == "balance" and self.init_deg > 0:
+        if self.start == "attitude" and self.init_deg > 0:
             a, b = rng.random(2).tolist()
             d, at = self.init_deg, self.attitude
             out.append(("initial.attitude_deg", [at[0] + d * (2.0 * a - 1.0), at[1] + d * (2.0 * b - 1.0), at[2]]))
-        elif self.task == "edge-balance" and self.init_deg > 0:
+        elif self.start == "edge-angle" and self.init_deg > 0:
             out.append(("initial.pose[1]", self.edge_deg + (2.0 * rng.random() - 1.0) * self.init_deg))
         for path, rule in self.fields:
             kind = rule[0]
@@ -184,15 +180,7 @@ def _cubes(
     t = TASKS[task]
     scene = _load(scene, t["scene"])
     draws = _Draws(task, scene, init_deg, randomize)
-    cubes = _cubli.Cubes(
-        scene,
-        count,
-        observe=observe,
-        brakes=t["brakes"],
-        error_scale_deg=t["error_scale_deg"],
-        baseline=t["baseline"],
-        allow_large=allow_large,
-    )
+    cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large)
     return scene, draws, cubes
 
 

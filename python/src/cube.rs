@@ -7,13 +7,47 @@ use nalgebra::Vector3;
 use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::experiment::sweep::{self, AxisValue};
-use cubli::model::{Balance, CubeState};
+use cubli::model::{Balance, CubeState, Field, field};
 use cubli::record::viewer::RerunRecorder;
 use cubli::scene::{Scene, SceneError};
+use cubli::sensing::Raw;
 use cubli::sim::{self, Ending, External, Observer, Rig, StepRecord, Stepper};
 
 /// Length of an observation.
 pub const OBSERVATION_LEN: usize = 9;
+
+/// What an observation is read from: the controller's measured state and, with `sensors` in
+/// the scene, the raw readings of the step.
+pub struct Seen {
+    pub measured: CubeState,
+    pub raw: Raw,
+}
+
+/// The components of `observe="measured"`, in order.
+const MEASURED: [Field<Seen>; OBSERVATION_LEN] = [
+    Field::new("alpha", "rad", |s| s.measured.angles().x),
+    Field::new("beta", "rad", |s| s.measured.angles().y),
+    Field::new("gamma", "rad", |s| s.measured.angles().z),
+    Field::new("wx", "rad/s", |s| s.measured.omega.x),
+    Field::new("wy", "rad/s", |s| s.measured.omega.y),
+    Field::new("wz", "rad/s", |s| s.measured.omega.z),
+    Field::new("OmA", "rad/s", |s| s.measured.wheel_speed.x),
+    Field::new("OmB", "rad/s", |s| s.measured.wheel_speed.y),
+    Field::new("OmC", "rad/s", |s| s.measured.wheel_speed.z),
+];
+
+/// The components of `observe="raw"`, in order.
+const RAW: [Field<Seen>; OBSERVATION_LEN] = [
+    Field::new("gyro_x", "rad/s", |s| s.raw.gyro.x),
+    Field::new("gyro_y", "rad/s", |s| s.raw.gyro.y),
+    Field::new("gyro_z", "rad/s", |s| s.raw.gyro.z),
+    Field::new("accel_x", "m/s^2", |s| s.raw.accel.x),
+    Field::new("accel_y", "m/s^2", |s| s.raw.accel.y),
+    Field::new("accel_z", "m/s^2", |s| s.raw.accel.z),
+    Field::new("OmA", "rad/s", |s| s.measured.wheel_speed.x),
+    Field::new("OmB", "rad/s", |s| s.measured.wheel_speed.y),
+    Field::new("OmC", "rad/s", |s| s.measured.wheel_speed.z),
+];
 
 /// What the agent is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,6 +58,89 @@ pub enum Observe {
     /// The raw readings (needs `sensors`): gyro (rad/s), specific force (m/s^2), wheel
     /// speeds from the encoders (rad/s).
     Raw,
+}
+
+impl Observe {
+    /// Every choice, by the name Python passes.
+    pub const ALL: [(&'static str, Observe); 2] =
+        [("measured", Observe::Measured), ("raw", Observe::Raw)];
+
+    /// The observation's components, in order.
+    pub fn fields(self) -> &'static [Field<Seen>; OBSERVATION_LEN] {
+        match self {
+            Observe::Measured => &MEASURED,
+            Observe::Raw => &RAW,
+        }
+    }
+}
+
+/// What a reset draws of the start, about the scene's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// alpha and beta uniform within +-`init_deg` (`initial.attitude_deg`).
+    Attitude,
+    /// The angle about the edge uniform within +-`init_deg` (`initial.pose`, an `Edge`).
+    EdgeAngle,
+    /// Nothing: every episode starts where the scene does.
+    Fixed,
+}
+
+/// One environment's task: the one home of its settings, which Python reads (`TASKS`).
+#[derive(Debug, Clone, Copy)]
+pub struct TaskKind {
+    /// The name Python passes.
+    pub name: &'static str,
+    /// Its default scene (`scenes/gym/<scene>.ron`, embedded).
+    pub scene: &'static str,
+    /// The balance error that costs the whole step's reward, deg.
+    pub error_scale_deg: f64,
+    /// Whether the action has three brake channels after the three volts.
+    pub brakes: bool,
+    /// The controller whose action is the baseline.
+    pub baseline: ControllerKind,
+    /// What a reset draws of the start.
+    pub start: Start,
+    /// The default reach of that draw, deg.
+    pub init_deg: f64,
+}
+
+impl TaskKind {
+    /// Every task.
+    pub const ALL: [TaskKind; 3] = [
+        TaskKind {
+            name: "balance",
+            scene: "balance",
+            error_scale_deg: 10.0,
+            brakes: false,
+            baseline: ControllerKind::Lqr,
+            start: Start::Attitude,
+            init_deg: 5.0,
+        },
+        TaskKind {
+            name: "edge-balance",
+            scene: "edge-balance",
+            error_scale_deg: 10.0,
+            brakes: false,
+            baseline: ControllerKind::Lqr,
+            start: Start::EdgeAngle,
+            init_deg: 3.0,
+        },
+        TaskKind {
+            name: "jump-up",
+            scene: "jump-up",
+            // Lying on a face: the main diagonal 54.7 deg from the vertical.
+            error_scale_deg: 54.735_610_317_245_346,
+            brakes: true,
+            baseline: ControllerKind::JumpUp,
+            start: Start::Fixed,
+            init_deg: 0.0,
+        },
+    ];
+
+    /// The task called `name`.
+    pub fn named(name: &str) -> Option<TaskKind> {
+        Self::ALL.into_iter().find(|t| t.name == name)
+    }
 }
 
 /// What is asked of the agent, and how it is scored.
@@ -267,34 +384,17 @@ impl Cube {
 
     /// The observation at the current state.
     pub fn observation(&self, out: &mut [f32]) {
-        let m = &self.measured;
-        let values: [f64; OBSERVATION_LEN] = match (self.observe, self.rig.sensor.raw()) {
-            (Observe::Raw, Some(raw)) => [
-                raw.gyro.x,
-                raw.gyro.y,
-                raw.gyro.z,
-                raw.accel.x,
-                raw.accel.y,
-                raw.accel.z,
-                m.wheel_speed.x,
-                m.wheel_speed.y,
-                m.wheel_speed.z,
-            ],
-            _ => {
-                let a = m.angles();
-                [
-                    a.x,
-                    a.y,
-                    a.z,
-                    m.omega.x,
-                    m.omega.y,
-                    m.omega.z,
-                    m.wheel_speed.x,
-                    m.wheel_speed.y,
-                    m.wheel_speed.z,
-                ]
-            }
+        // Without raw readings (no `sensors`; refused when the cubes are made) the measured
+        // state is given.
+        let (fields, raw) = match (self.observe, self.rig.sensor.raw()) {
+            (Observe::Raw, Some(raw)) => (Observe::Raw.fields(), raw),
+            _ => (Observe::Measured.fields(), Raw::default()),
         };
+        let seen = Seen {
+            measured: self.measured,
+            raw,
+        };
+        let values = field::values(fields, &seen);
         for (o, v) in out.iter_mut().zip(values) {
             *o = v as f32;
         }

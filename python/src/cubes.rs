@@ -11,12 +11,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use cubli::control::ControllerKind;
 use cubli::experiment::RecordingRequest;
 use cubli::plant::PlantKind;
 use cubli::scene::{Scene, SceneError};
 
-use crate::cube::{Cube, OBSERVATION_LEN, Observe, Task};
+use crate::cube::{Cube, OBSERVATION_LEN, Observe, Task, TaskKind};
 use crate::errors::{admit, scene_error};
 use crate::scene::{PyScene, fields};
 
@@ -84,55 +83,45 @@ impl PyCubes {
 #[pymethods]
 impl PyCubes {
     #[new]
-    #[pyo3(signature = (scene, count, observe="measured", brakes=false, error_scale_deg=10.0, baseline="lqr", allow_large=false))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (scene, count, task, observe="measured", allow_large=false))]
     fn new(
         scene: &PyScene,
         count: usize,
+        task: &str,
         observe: &str,
-        brakes: bool,
-        error_scale_deg: f64,
-        baseline: &str,
         allow_large: bool,
     ) -> PyResult<Self> {
         admit_cubes(&scene.scene, count, allow_large)?;
-        let observe = match observe {
-            "measured" => Observe::Measured,
-            "raw" if scene.scene.spec().sensors.is_some() => Observe::Raw,
-            "raw" => {
+        let kind = TaskKind::named(task).ok_or_else(|| {
+            let names: Vec<_> = TaskKind::ALL.iter().map(|t| t.name).collect();
+            PyValueError::new_err(format!(
+                "task {task:?}: expected one of {}",
+                names.join(", ")
+            ))
+        })?;
+        let observe = match Observe::ALL.iter().find(|(name, _)| *name == observe) {
+            Some((_, Observe::Raw)) if scene.scene.spec().sensors.is_none() => {
                 return Err(PyValueError::new_err(format!(
                     "{}: observe=\"raw\" needs `sensors` in the scene",
                     scene.scene.source()
                 )));
             }
-            o => {
+            Some((_, o)) => *o,
+            None => {
                 return Err(PyValueError::new_err(format!(
-                    "observe {o:?}: expected \"measured\" or \"raw\""
+                    "observe {observe:?}: expected \"measured\" or \"raw\""
                 )));
             }
         };
-        let baseline = match ControllerKind::parse(baseline) {
-            Some(k) if k != ControllerKind::OpenLoop => k,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "baseline {baseline:?}: expected lqr, pid, fuzzy-pid or jump-up"
-                )));
-            }
-        };
-        if !(error_scale_deg > 0.0 && error_scale_deg.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "error_scale_deg must be above 0, got {error_scale_deg}"
-            )));
-        }
         Ok(Self {
             task: Task {
                 json: serde_json::to_value(scene.scene.spec())
                     .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
                 scene: scene.scene.clone(),
                 observe,
-                brakes,
-                error_scale: cubli::model::frames::to_rad(error_scale_deg),
-                baseline,
+                brakes: kind.brakes,
+                error_scale: cubli::model::frames::to_rad(kind.error_scale_deg),
+                baseline: kind.baseline,
             },
             cubes: Mutex::new((0..count).map(|_| None).collect()),
         })

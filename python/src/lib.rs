@@ -11,7 +11,9 @@ mod scene;
 mod sweep;
 
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
+use cubli::model::{CubeState, field};
 use cubli::record::csv;
 
 #[pymodule]
@@ -23,15 +25,30 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::run_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(run::main, m)?)?;
-    m.add("CSV_COLUMNS", csv::HEADER.split(',').collect::<Vec<_>>())?;
-    m.add(
-        "STATE_FIELDS",
-        [
-            "t", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "OmA", "OmB", "OmC", "alpha", "beta",
-            "gamma",
-        ]
-        .to_vec(),
-    )?;
+    m.add("CSV_COLUMNS", csv::COLUMNS.map(|c| c.name).to_vec())?;
+    m.add("STATE_FIELDS", field::names(&CubeState::FIELDS))?;
     m.add("OBSERVATION_LEN", cube::OBSERVATION_LEN)?;
+    let observations = PyDict::new(m.py());
+    for (name, observe) in cube::Observe::ALL {
+        observations.set_item(name, field::names(observe.fields()))?;
+    }
+    m.add("OBSERVATION_FIELDS", observations)?;
+    let tasks = PyDict::new(m.py());
+    for t in cube::TaskKind::ALL {
+        let task = PyDict::new(m.py());
+        task.set_item("scene", t.scene)?;
+        task.set_item("error_scale_deg", t.error_scale_deg)?;
+        task.set_item("brakes", t.brakes)?;
+        task.set_item("baseline", t.baseline.name())?;
+        let start = match t.start {
+            cube::Start::Attitude => Some("attitude"),
+            cube::Start::EdgeAngle => Some("edge-angle"),
+            cube::Start::Fixed => None,
+        };
+        task.set_item("start", start)?;
+        task.set_item("init_deg", t.init_deg)?;
+        tasks.set_item(t.name, task)?;
+    }
+    m.add("TASKS", tasks)?;
     Ok(())
 }

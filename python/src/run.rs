@@ -12,7 +12,7 @@ use pyo3::types::PyDict;
 
 use cubli::control::{Command, Controller, ControllerKind};
 use cubli::experiment::{RecordingRequest, RunRequest};
-use cubli::model::CubeState;
+use cubli::model::{CubeState, field};
 use cubli::plant::PlantKind;
 use cubli::record::csv;
 use cubli::scene::Scene;
@@ -20,29 +20,6 @@ use cubli::sim::{Observer, StepRecord};
 
 use crate::errors::{admit, run_error};
 use crate::scene::PyScene;
-
-/// The measured state as a Python controller gets it: t (s), q (w, x, y, z), omega (rad/s,
-/// body), wheel speeds (rad/s), alpha, beta, gamma (rad).
-fn state_array(m: &CubeState) -> [f64; 14] {
-    let a = m.angles();
-    let q = m.q.quaternion();
-    [
-        m.t,
-        q.w,
-        q.i,
-        q.j,
-        q.k,
-        m.omega.x,
-        m.omega.y,
-        m.omega.z,
-        m.wheel_speed.x,
-        m.wheel_speed.y,
-        m.wheel_speed.z,
-        a.x,
-        a.y,
-        a.z,
-    ]
-}
 
 /// A Python callable in the loop: `f(state) -> volts`. A raised exception or a reply that is
 /// not three numbers ends the run (as a controller that stopped answering) and is raised again
@@ -63,7 +40,7 @@ impl Controller for PyController {
             return Command::Volts(Vector3::zeros());
         }
         let reply = Python::attach(|py| -> PyResult<[f64; 3]> {
-            let state = PyArray1::from_slice(py, &state_array(measured));
+            let state = PyArray1::from_slice(py, &field::values(&CubeState::FIELDS, measured));
             let out = self.f.call1(py, (state,))?;
             let wrong = |got: String| {
                 PyValueError::new_err(format!(
@@ -102,7 +79,7 @@ impl Controller for PyController {
 
 /// Every record's CSV row, kept.
 #[derive(Default)]
-struct Columns(Vec<[f64; csv::COLUMNS]>);
+struct Columns(Vec<[f64; csv::COLUMNS.len()]>);
 
 impl Observer for Columns {
     fn observe(&mut self, model: &cubli::model::Model, record: &StepRecord) -> std::io::Result<()> {
@@ -194,7 +171,7 @@ fn admit_run(
     )
     .holding(
         "the returned trajectory",
-        rows.saturating_mul((csv::COLUMNS * std::mem::size_of::<f64>()) as u64),
+        rows.saturating_mul((csv::COLUMNS.len() * std::mem::size_of::<f64>()) as u64),
     )
     .advising("Shorten the run (duration=), enlarge `dt`, record less");
     if callable {
@@ -300,7 +277,7 @@ pub(crate) fn run<'py>(
     let kind = plant.unwrap_or(scene.spec().plant);
     let json = report.to_json(scene, kind, named.name(), csv.as_deref());
     let dict = PyDict::new(py);
-    for (k, name) in csv::HEADER.split(',').enumerate() {
+    for (k, name) in csv::COLUMNS.map(|c| c.name).into_iter().enumerate() {
         let column: Vec<f64> = columns.0.iter().map(|row| row[k]).collect();
         dict.set_item(name, PyArray1::from_vec(py, column))?;
     }

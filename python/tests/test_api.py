@@ -78,8 +78,12 @@ def test_a_python_controller_is_called_each_control_step_and_its_errors_are_rais
     volts = np.stack([lqr["vcA"], lqr["vcB"], lqr["vcC"]], axis=1)
     calls = []
 
+    names = cubli.STATE_FIELDS
+    states = []
+
     def replay(state):
         calls.append(state[0])
+        states.append(np.array(state))
         return volts[int(round(state[0] / dt))]
 
     summary, trajectory = cubli.run(scene, controller=replay, duration=2.0)
@@ -90,6 +94,12 @@ def test_a_python_controller_is_called_each_control_step_and_its_errors_are_rais
     # The LQR's commands given back from Python drive the plant to the same states.
     for column in ("qw", "qx", "qy", "qz", "OmA", "OmB", "OmC"):
         assert np.array_equal(trajectory[column], lqr[column]), column
+    # Each of the state's fields is the trajectory's column of that name at the call's step
+    # (the scene's sensing is perfect).
+    assert len(names) == len(states[0])
+    rows = np.round(np.array(calls) / dt).astype(int)
+    for k, name in enumerate(names):
+        assert np.array_equal(np.stack(states)[:, k], trajectory[name][rows]), name
     with pytest.raises(ZeroDivisionError):
         cubli.run(scene, controller=lambda s: [1 / 0, 0, 0], duration=0.1)
     # A reply that is not three numbers says what a reply is.

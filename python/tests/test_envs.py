@@ -181,7 +181,20 @@ def test_raw_observations_are_the_imu_and_encoders(root):
     env = CubliEnv(scene=root / "scenes" / "sensing-mahony.ron", observe="raw")
     obs, _ = env.reset(seed=0)
     # Standing nearly upright at rest, the accelerometer reads about g.
-    assert 9.0 < np.linalg.norm(obs[3:6]) < 10.6, obs
+    names = cubli.OBSERVATION_FIELDS["raw"]
+    accel = [names.index(f"accel_{a}") for a in "xyz"]
+    assert accel == [3, 4, 5] and len(names) == obs.shape[0]
+    assert 9.0 < np.linalg.norm(obs[accel]) < 10.6, obs
+
+
+def test_measured_observations_are_named_after_the_state():
+    env = CubliEnv(task="balance", init_deg=0.0)
+    obs, _ = env.reset(seed=0)
+    names = cubli.OBSERVATION_FIELDS["measured"]
+    assert len(names) == obs.shape[0] and set(names) <= set(cubli.STATE_FIELDS)
+    start = np.radians(env.scene.get("initial.attitude_deg"))
+    got = [obs[names.index(a)] for a in ("alpha", "beta", "gamma")]
+    assert np.allclose(got, start, atol=1e-6), (got, start)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -2,6 +2,7 @@
 
 pub(crate) mod brake;
 pub(crate) mod edge;
+pub mod field;
 pub mod frames;
 pub mod motor;
 pub(crate) mod params;
@@ -9,6 +10,7 @@ pub(crate) mod state;
 pub mod support;
 
 pub use edge::EdgeModel;
+pub use field::Field;
 pub use motor::MotorOutput;
 pub use params::{Model, Params};
 pub use state::CubeState;

@@ -2,6 +2,7 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
+use super::field::Field;
 use super::frames;
 use super::params::Model;
 
@@ -30,6 +31,26 @@ pub struct CubeState {
 pub const STATE_LEN: usize = 13;
 
 impl CubeState {
+    /// The state a controller outside the simulator is given (a Python callable's array):
+    /// t (s), q (w, x, y, z), body rates (rad/s), wheel speeds (rad/s), alpha, beta, gamma
+    /// (rad).
+    pub const FIELDS: [Field<CubeState>; 14] = [
+        Field::new("t", "s", |s| s.t),
+        Field::new("qw", "1", |s| s.q.w),
+        Field::new("qx", "1", |s| s.q.i),
+        Field::new("qy", "1", |s| s.q.j),
+        Field::new("qz", "1", |s| s.q.k),
+        Field::new("wx", "rad/s", |s| s.omega.x),
+        Field::new("wy", "rad/s", |s| s.omega.y),
+        Field::new("wz", "rad/s", |s| s.omega.z),
+        Field::new("OmA", "rad/s", |s| s.wheel_speed.x),
+        Field::new("OmB", "rad/s", |s| s.wheel_speed.y),
+        Field::new("OmC", "rad/s", |s| s.wheel_speed.z),
+        Field::new("alpha", "rad", |s| s.angles().x),
+        Field::new("beta", "rad", |s| s.angles().y),
+        Field::new("gamma", "rad", |s| s.angles().z),
+    ];
+
     /// Upright and at rest at t = 0.
     pub fn upright() -> Self {
         Self {

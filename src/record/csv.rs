@@ -1,14 +1,12 @@
 //! The trajectory CSV: one row per recorded step, SI units.
 //!
-//! Columns: t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,
-//! then tilt (rad), currents iA..iC (A), rotor torques tauA..tauC (N m), energy E (J),
-//! vertical angular momentum Lz (N m s) and motor work W (J); then the external torque about
-//! the pivot tau_ext_x..z (world, N m) and the external work W_ext (J), the measured attitude
-//! alpha_meas..gamma_meas (rad), the commanded volts vcA..vcC (V, before the drivers), and the
-//! attitude and tilt in degrees alpha_deg, beta_deg, gamma_deg, tilt_deg (the scenes' unit).
-//! Then the corner O's position x_O, y_O, z_O (world, m) and velocity vx_O, vy_O, vz_O (m/s),
-//! zero unless the cube is on the floor, the number of floor contact points and the total
-//! normal force Fn (N) of the floor on the cube over the step before the row's state.
+//! The columns, each with its unit, are the table [`COLUMNS`]: the state (time, quaternion,
+//! body rates, wheel speeds and angles), attitude, applied volts, tilt, currents, rotor
+//! torques, energy, vertical momentum and motor work; the external torque about the pivot and
+//! its work; the measured attitude; the commanded volts (before the drivers); attitude and tilt
+//! in degrees (the scenes' unit); the corner O's position and velocity on the floor (zero
+//! on a pivot or an edge); the floor's contact points and their total normal force over the
+//! step before the row's state. docs/csv.md lists them for users.
 //! The volts of a row are those applied over the step that starts at that row's state.
 
 use std::io::Write;
@@ -18,14 +16,91 @@ use super::file::AtomicFile;
 use crate::model::{Model, frames};
 use crate::sim::{Observer, Outcome, StepRecord};
 
-/// The header line: the column names, as the module doc lists them.
-pub const HEADER: &str = "t,qw,qx,qy,qz,wx,wy,wz,OmA,OmB,OmC,phiA,phiB,phiC,alpha,beta,gamma,vA,vB,vC,\
-tilt,iA,iB,iC,tauA,tauB,tauC,E,Lz,W,\
-tau_ext_x,tau_ext_y,tau_ext_z,W_ext,alpha_meas,beta_meas,gamma_meas,vcA,vcB,vcC,\
-alpha_deg,beta_deg,gamma_deg,tilt_deg,x_O,y_O,z_O,vx_O,vy_O,vz_O,contacts,Fn";
+/// One column: its name, unit and value at a record.
+pub struct Column {
+    /// The header's name.
+    pub name: &'static str,
+    /// Its unit ("1" for a pure number or a count).
+    pub unit: &'static str,
+    /// The value of the row of `record`.
+    pub value: fn(&Model, &StepRecord) -> f64,
+}
 
-/// Number of columns.
-pub const COLUMNS: usize = 52;
+const fn col(
+    name: &'static str,
+    unit: &'static str,
+    value: fn(&Model, &StepRecord) -> f64,
+) -> Column {
+    Column { name, unit, value }
+}
+
+/// Every column, in the order of the module doc: the one table the header, the rows and the
+/// Python arrays are read from.
+pub const COLUMNS: [Column; 52] = [
+    col("t", "s", |_, r| r.state.t),
+    col("qw", "1", |_, r| r.state.q.coords.w),
+    col("qx", "1", |_, r| r.state.q.coords.x),
+    col("qy", "1", |_, r| r.state.q.coords.y),
+    col("qz", "1", |_, r| r.state.q.coords.z),
+    col("wx", "rad/s", |_, r| r.state.omega.x),
+    col("wy", "rad/s", |_, r| r.state.omega.y),
+    col("wz", "rad/s", |_, r| r.state.omega.z),
+    col("OmA", "rad/s", |_, r| r.state.wheel_speed.x),
+    col("OmB", "rad/s", |_, r| r.state.wheel_speed.y),
+    col("OmC", "rad/s", |_, r| r.state.wheel_speed.z),
+    col("phiA", "rad", |_, r| r.state.wheel_angle.x),
+    col("phiB", "rad", |_, r| r.state.wheel_angle.y),
+    col("phiC", "rad", |_, r| r.state.wheel_angle.z),
+    col("alpha", "rad", |_, r| r.state.angles().x),
+    col("beta", "rad", |_, r| r.state.angles().y),
+    col("gamma", "rad", |_, r| r.state.angles().z),
+    col("vA", "V", |_, r| r.motor.volts.x),
+    col("vB", "V", |_, r| r.motor.volts.y),
+    col("vC", "V", |_, r| r.motor.volts.z),
+    col("tilt", "rad", |_, r| r.state.tilt()),
+    col("iA", "A", |_, r| r.motor.current.x),
+    col("iB", "A", |_, r| r.motor.current.y),
+    col("iC", "A", |_, r| r.motor.current.z),
+    col("tauA", "N m", |_, r| r.motor.torque.x),
+    col("tauB", "N m", |_, r| r.motor.torque.y),
+    col("tauC", "N m", |_, r| r.motor.torque.z),
+    col("E", "J", |m, r| r.state.energy(m)),
+    col("Lz", "N m s", |m, r| r.state.vertical_momentum(m)),
+    col("W", "J", |_, r| r.motor_work),
+    col("tau_ext_x", "N m", |_, r| r.external.torque_about_pivot.x),
+    col("tau_ext_y", "N m", |_, r| r.external.torque_about_pivot.y),
+    col("tau_ext_z", "N m", |_, r| r.external.torque_about_pivot.z),
+    col("W_ext", "J", |_, r| r.external.work),
+    col("alpha_meas", "rad", |_, r| r.measured.angles().x),
+    col("beta_meas", "rad", |_, r| r.measured.angles().y),
+    col("gamma_meas", "rad", |_, r| r.measured.angles().z),
+    col("vcA", "V", |_, r| r.commanded_volts.x),
+    col("vcB", "V", |_, r| r.commanded_volts.y),
+    col("vcC", "V", |_, r| r.commanded_volts.z),
+    col("alpha_deg", "deg", |_, r| {
+        frames::to_deg(r.state.angles().x)
+    }),
+    col("beta_deg", "deg", |_, r| frames::to_deg(r.state.angles().y)),
+    col("gamma_deg", "deg", |_, r| {
+        frames::to_deg(r.state.angles().z)
+    }),
+    col("tilt_deg", "deg", |_, r| frames::to_deg(r.state.tilt())),
+    col("x_O", "m", |_, r| r.state.position.x),
+    col("y_O", "m", |_, r| r.state.position.y),
+    col("z_O", "m", |_, r| r.state.position.z),
+    col("vx_O", "m/s", |_, r| r.state.velocity.x),
+    col("vy_O", "m/s", |_, r| r.state.velocity.y),
+    col("vz_O", "m/s", |_, r| r.state.velocity.z),
+    col("contacts", "1", |_, r| r.contact_count as f64),
+    col("Fn", "N", |_, r| {
+        r.contacts().iter().map(|c| c.force.z).sum()
+    }),
+];
+
+/// The header line: the column names, comma-separated.
+pub fn header() -> String {
+    COLUMNS.map(|c| c.name).join(",")
+}
 
 /// Writes each record as a CSV row, to a partial file renamed when the run ends.
 pub struct CsvRecorder {
@@ -37,7 +112,7 @@ impl CsvRecorder {
     /// A recorder writing to `path` when finished.
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let mut file = AtomicFile::create(path)?;
-        writeln!(file.writer()?, "{HEADER}")?;
+        writeln!(file.writer()?, "{}", header())?;
         Ok(Self {
             file,
             row: String::with_capacity(512),
@@ -69,55 +144,27 @@ impl Observer for CsvRecorder {
     }
 }
 
-/// The row of a record, in the order of [`HEADER`].
-pub fn values(model: &Model, r: &StepRecord) -> [f64; COLUMNS] {
-    let s = &r.state;
-    let a = s.angles();
-    let m = &r.motor;
-    let mut values = [0.0; COLUMNS];
-    values[0] = s.t;
-    values[1..14].copy_from_slice(&s.to_array());
-    let rest = [
-        a.x,
-        a.y,
-        a.z,
-        m.volts.x,
-        m.volts.y,
-        m.volts.z,
-        s.tilt(),
-        m.current.x,
-        m.current.y,
-        m.current.z,
-        m.torque.x,
-        m.torque.y,
-        m.torque.z,
-        s.energy(model),
-        s.vertical_momentum(model),
-        r.motor_work,
-    ];
-    values[14..30].copy_from_slice(&rest);
-    let e = &r.external;
-    let seen = r.measured.angles();
-    let c = &r.commanded_volts;
-    let deg = a.map(frames::to_deg);
-    values[30..44].copy_from_slice(&[
-        e.torque_about_pivot.x,
-        e.torque_about_pivot.y,
-        e.torque_about_pivot.z,
-        e.work,
-        seen.x,
-        seen.y,
-        seen.z,
-        c.x,
-        c.y,
-        c.z,
-        deg.x,
-        deg.y,
-        deg.z,
-        frames::to_deg(s.tilt()),
-    ]);
-    let normal: f64 = r.contacts().iter().map(|c| c.force.z).sum();
-    let (p, v) = (&s.position, &s.velocity);
-    values[44..].copy_from_slice(&[p.x, p.y, p.z, v.x, v.y, v.z, r.contact_count as f64, normal]);
-    values
+/// The row of a record, in the order of [`COLUMNS`].
+pub fn values(model: &Model, r: &StepRecord) -> [f64; COLUMNS.len()] {
+    COLUMNS.each_ref().map(|c| (c.value)(model, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::COLUMNS;
+
+    /// The manual's table names every column with its unit, in order.
+    #[test]
+    fn the_manual_lists_every_column_with_its_unit_in_order() {
+        let listed: Vec<(&str, &str)> = include_str!("../../docs/csv.md")
+            .lines()
+            .filter_map(|l| l.strip_prefix("| `"))
+            .filter_map(|l| {
+                let (name, rest) = l.split_once("` | ")?;
+                Some((name, rest.split(" |").next()?))
+            })
+            .collect();
+        let table: Vec<(&str, &str)> = COLUMNS.iter().map(|c| (c.name, c.unit)).collect();
+        assert_eq!(listed, table);
+    }
 }

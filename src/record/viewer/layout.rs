@@ -11,10 +11,10 @@ use rerun::{RecordingStream, RecordingStreamResult};
 
 use crate::model::Model;
 
-/// Wheel colours A, B, C (red, green, blue), RGBA.
 /// Length of a floor contact's force arrow per newton, m/N (a quarter of the weight on each
 /// corner of a face: 7 cm).
 pub const CONTACT_ARROW_SCALE: f64 = 0.02;
+/// Wheel colours A, B, C (red, green, blue), RGBA.
 pub const WHEEL_COLOURS: [u32; 3] = [0xE0_40_40_FF, 0x40_B0_40_FF, 0x40_70_E0_FF];
 /// Drawn wheel radius as a fraction of the side (the dynamics use only Iw).
 pub const WHEEL_RADIUS_FRACTION: f64 = 0.28;
@@ -45,77 +45,195 @@ fn z_onto(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::rotation_between(&Vector3::z(), axis).unwrap_or_else(UnitQuaternion::identity)
 }
 
-/// A time series group: entity path, one name per instance (with its unit) and colours.
+/// What a series shows: the one key its values are read by at each row
+/// (`RerunRecorder::push_row`), so that a series and its values cannot fall out of step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shows {
+    /// alpha, beta, gamma, deg.
+    Attitude,
+    /// The scene's reference attitude, deg.
+    Reference,
+    /// Tilt of the main diagonal, deg.
+    Tilt,
+    /// Body rates, rad/s.
+    BodyRate,
+    /// Wheel speeds, rpm.
+    WheelSpeed,
+    /// Applied volts, V.
+    Volts,
+    /// +v_max and -v_max, V.
+    VoltLimit,
+    /// Motor currents, A.
+    Current,
+    /// Rotor torques, N m.
+    Torque,
+    /// Energy and the first energy plus the motor work, J.
+    Energy,
+    /// Vertical angular momentum, N m s.
+    VerticalMomentum,
+    /// The controller's errors, deg.
+    Error,
+    /// The controller's error rates, deg/s.
+    ErrorRate,
+    /// The controller's gain k (0 kp, 1 ki, 2 kd) on each axis.
+    Gain(usize),
+    /// The attitude the controller was told, deg.
+    Measured,
+    /// Raw gyro, rad/s.
+    Gyro,
+    /// Raw specific force, m/s^2.
+    Accel,
+    /// Differences from ghost k: attitude (deg), tilt (deg), wheel speed (rad/s).
+    Ghost(usize),
+}
+
+impl Shows {
+    /// Values per row.
+    pub fn width(self) -> usize {
+        match self {
+            Shows::Tilt | Shows::VerticalMomentum => 1,
+            Shows::VoltLimit | Shows::Energy => 2,
+            _ => 3,
+        }
+    }
+}
+
+/// A time series group: entity path, one name per instance (with its unit), colours, and what
+/// it shows.
 pub struct SeriesSpec {
     pub path: &'static str,
     pub names: Vec<String>,
     pub colours: Vec<u32>,
+    pub shows: Shows,
+}
+
+impl SeriesSpec {
+    /// A group of `names.len()` series, as many as `shows` gives values per row.
+    pub fn new(path: &'static str, names: Vec<String>, colours: Vec<u32>, shows: Shows) -> Self {
+        assert_eq!(
+            names.len(),
+            shows.width(),
+            "series {path}: a name per value"
+        );
+        assert_eq!(
+            colours.len(),
+            names.len(),
+            "series {path}: a colour per name"
+        );
+        Self {
+            path,
+            names,
+            colours,
+            shows,
+        }
+    }
 }
 
 const AXES: [&str; 3] = ["alpha", "beta", "gamma"];
 const AXIS_COLOURS: [u32; 3] = [0xE0_40_40_FF, 0x40_B0_40_FF, 0x40_70_E0_FF];
 
-fn three(path: &'static str, labels: [&str; 3], unit: &str, colours: [u32; 3]) -> SeriesSpec {
-    SeriesSpec {
-        path,
-        names: labels.iter().map(|l| format!("{l} ({unit})")).collect(),
-        colours: colours.to_vec(),
-    }
+fn three(
+    shows: Shows,
+    path: &'static str,
+    labels: [&str; 3],
+    unit: &str,
+    colours: [u32; 3],
+) -> SeriesSpec {
+    let names = labels.iter().map(|l| format!("{l} ({unit})")).collect();
+    SeriesSpec::new(path, names, colours.to_vec(), shows)
 }
 
-/// Every time series a run records, in the order of [`super::Row`]'s values.
+fn named(shows: Shows, path: &'static str, names: &[&str], colours: &[u32]) -> SeriesSpec {
+    let names = names.iter().map(|n| n.to_string()).collect();
+    SeriesSpec::new(path, names, colours.to_vec(), shows)
+}
+
+/// Every time series a run records (the ghosts' differences are added after these).
 pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpec> {
+    use Shows::*;
     let wheels = ["A", "B", "C"];
     let mut s = vec![
-        three("plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
+        three(Attitude, "plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
         three(
+            Reference,
             "plots/attitude/reference",
             ["alpha ref", "beta ref", "gamma ref"],
             "deg",
             [0xF0_A0_A0_FF, 0xA0_D8_A0_FF, 0xA0_B8_F0_FF],
         ),
-        SeriesSpec {
-            path: "plots/attitude/tilt",
-            names: vec!["tilt (deg)".into()],
-            colours: vec![0x30_30_30_FF],
-        },
-        three("plots/body_rate", ["wx", "wy", "wz"], "rad/s", AXIS_COLOURS),
-        three("plots/wheels/speed", wheels, "rpm", WHEEL_COLOURS),
-        three("plots/motors/voltage", wheels, "V", WHEEL_COLOURS),
-        SeriesSpec {
-            path: "plots/motors/voltage_limit",
-            names: vec!["+limit (V)".into(), "-limit (V)".into()],
-            colours: vec![0x90_90_90_FF, 0x90_90_90_FF],
-        },
-        three("plots/motors/current", wheels, "A", WHEEL_COLOURS),
-        three("plots/motors/torque", wheels, "N m", WHEEL_COLOURS),
-        SeriesSpec {
-            path: "plots/invariants/energy",
-            names: vec!["E (J)".into(), "E0 + motor work (J)".into()],
-            colours: vec![0x80_40_C0_FF, 0xC0_A0_E0_FF],
-        },
-        SeriesSpec {
-            path: "plots/invariants/vertical_momentum",
-            names: vec!["Lz (N m s)".into()],
-            colours: vec![0x20_80_80_FF],
-        },
+        named(
+            Tilt,
+            "plots/attitude/tilt",
+            &["tilt (deg)"],
+            &[0x30_30_30_FF],
+        ),
+        three(
+            BodyRate,
+            "plots/body_rate",
+            ["wx", "wy", "wz"],
+            "rad/s",
+            AXIS_COLOURS,
+        ),
+        three(
+            WheelSpeed,
+            "plots/wheels/speed",
+            wheels,
+            "rpm",
+            WHEEL_COLOURS,
+        ),
+        three(Volts, "plots/motors/voltage", wheels, "V", WHEEL_COLOURS),
+        named(
+            VoltLimit,
+            "plots/motors/voltage_limit",
+            &["+limit (V)", "-limit (V)"],
+            &[0x90_90_90_FF, 0x90_90_90_FF],
+        ),
+        three(Current, "plots/motors/current", wheels, "A", WHEEL_COLOURS),
+        three(Torque, "plots/motors/torque", wheels, "N m", WHEEL_COLOURS),
+        named(
+            Energy,
+            "plots/invariants/energy",
+            &["E (J)", "E0 + motor work (J)"],
+            &[0x80_40_C0_FF, 0xC0_A0_E0_FF],
+        ),
+        named(
+            VerticalMomentum,
+            "plots/invariants/vertical_momentum",
+            &["Lz (N m s)"],
+            &[0x20_80_80_FF],
+        ),
     ];
     if with_controller {
-        s.push(three("plots/controller/error", AXES, "deg", AXIS_COLOURS));
         s.push(three(
+            Error,
+            "plots/controller/error",
+            AXES,
+            "deg",
+            AXIS_COLOURS,
+        ));
+        s.push(three(
+            ErrorRate,
             "plots/controller/error_rate",
             AXES,
             "deg/s",
             AXIS_COLOURS,
         ));
-        s.push(three("plots/controller/kp", AXES, "N m/rad", AXIS_COLOURS));
         s.push(three(
+            Gain(0),
+            "plots/controller/kp",
+            AXES,
+            "N m/rad",
+            AXIS_COLOURS,
+        ));
+        s.push(three(
+            Gain(1),
             "plots/controller/ki",
             AXES,
             "N m/(rad s)",
             AXIS_COLOURS,
         ));
         s.push(three(
+            Gain(2),
             "plots/controller/kd",
             AXES,
             "N m s/rad",
@@ -124,6 +242,7 @@ pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpe
     }
     if measured {
         s.push(three(
+            Measured,
             "plots/attitude/measured",
             ["alpha measured", "beta measured", "gamma measured"],
             "deg",
@@ -132,12 +251,14 @@ pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpe
     }
     if raw {
         s.push(three(
+            Gyro,
             "plots/sensors/gyro",
             ["x", "y", "z"],
             "rad/s",
             AXIS_COLOURS,
         ));
         s.push(three(
+            Accel,
             "plots/sensors/accel",
             ["x", "y", "z"],
             "m/s^2",
@@ -281,4 +402,29 @@ pub fn log_series_styles(rec: &RecordingStream, specs: &[SeriesSpec]) -> Recordi
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_series_has_a_name_and_colour_per_value_and_shows_something_of_its_own() {
+        let specs = series(true, true, true);
+        for (i, a) in specs.iter().enumerate() {
+            for b in &specs[i + 1..] {
+                assert_ne!(a.shows, b.shows, "{} and {}", a.path, b.path);
+            }
+        }
+        let mut paths: Vec<&str> = specs.iter().map(|s| s.path).collect();
+        paths.sort_unstable();
+        paths.dedup();
+        assert_eq!(paths.len(), specs.len());
+    }
+
+    #[test]
+    #[should_panic(expected = "a name per value")]
+    fn a_series_with_a_name_short_is_refused() {
+        SeriesSpec::new("plots/x", vec!["a".into()], vec![0], Shows::Attitude);
+    }
 }

@@ -27,7 +27,7 @@ use crate::model::{Model, frames};
 use crate::record::file::Naming;
 use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
-use layout::{SeriesSpec, f32x3, quat};
+use layout::{SeriesSpec, Shows, f32x3, quat};
 pub use sinks::{DEFAULT_URL, Live, SPAWN_TIMEOUT, verify_rrd, viewer_address};
 
 /// Rows buffered before they are sent.
@@ -107,16 +107,17 @@ impl RerunRecorder {
                 .unwrap_or(0)
         );
         let mut specs = layout::series(options.with_controller, options.measured, options.raw);
-        for g in &ghosts {
-            specs.push(SeriesSpec {
-                path: g.difference_path(),
-                names: vec![
+        for (k, g) in ghosts.iter().enumerate() {
+            specs.push(SeriesSpec::new(
+                g.difference_path(),
+                vec![
                     format!("attitude vs {} (deg)", g.name()),
                     format!("tilt vs {} (deg)", g.name()),
                     format!("wheel speed vs {} (rad/s)", g.name()),
                 ],
-                colours: vec![0xC0_40_40_FF, 0x40_40_C0_FF, 0x40_A0_40_FF],
-            });
+                vec![0xC0_40_40_FF, 0x40_40_C0_FF, 0x40_A0_40_FF],
+                Shows::Ghost(k),
+            ));
         }
         let mut extra: Vec<(&str, &str)> = if ghosts.is_empty() {
             vec![]
@@ -222,48 +223,39 @@ impl RerunRecorder {
         let angles = s.angles().map(deg);
         let reference = self.reference.at(s.t).map(deg);
         let v_max = model.params.v_max;
-        // Each series in the order of `layout::series`, written straight into its buffer.
-        let mut series = self.buffers.values.iter_mut();
-        let mut put = |values: &[f64]| {
-            if let Some(buffer) = series.next() {
-                buffer.extend_from_slice(values);
-            }
-        };
-        put(angles.as_slice());
-        put(reference.as_slice());
-        put(&[deg(s.tilt())]);
-        put(s.omega.as_slice());
-        put((s.wheel_speed * rpm).as_slice());
-        put(m.volts.as_slice());
-        put(&[v_max, -v_max]);
-        put(m.current.as_slice());
-        put(m.torque.as_slice());
-        put(&[energy, e0 + r.motor_work]);
-        put(&[s.vertical_momentum(model)]);
-        if self.options.with_controller {
-            let t = r.telemetry.unwrap_or_default();
-            put(t.error.map(deg).as_slice());
-            put(t.error_rate.map(deg).as_slice());
-            for g in 0..3 {
-                put(&[t.gains[0][g], t.gains[1][g], t.gains[2][g]]);
-            }
-        }
-        if self.options.measured {
-            put(r.measured.angles().map(deg).as_slice());
-        }
-        if self.options.raw {
-            let raw = r.raw.unwrap_or_default();
-            put(raw.gyro.as_slice());
-            put(raw.accel.as_slice());
-        }
         let k = self.records_seen;
-        for g in &self.ghosts {
-            let gs = g.state(r, k).unwrap_or(*s);
-            put(&[
-                deg(s.q.angle_to(&gs.q)),
-                deg((s.tilt() - gs.tilt()).abs()),
-                (s.wheel_speed - gs.wheel_speed).amax(),
-            ]);
+        let telemetry = r.telemetry.unwrap_or_default();
+        let raw = r.raw.unwrap_or_default();
+        let v3 = |v: Vector3<f64>| [v.x, v.y, v.z];
+        for (spec, buffer) in self.layout.specs.iter().zip(self.buffers.values.iter_mut()) {
+            let values = match spec.shows {
+                Shows::Attitude => v3(angles),
+                Shows::Reference => v3(reference),
+                Shows::Tilt => [deg(s.tilt()), 0.0, 0.0],
+                Shows::BodyRate => v3(s.omega),
+                Shows::WheelSpeed => v3(s.wheel_speed * rpm),
+                Shows::Volts => v3(m.volts),
+                Shows::VoltLimit => [v_max, -v_max, 0.0],
+                Shows::Current => v3(m.current),
+                Shows::Torque => v3(m.torque),
+                Shows::Energy => [energy, e0 + r.motor_work, 0.0],
+                Shows::VerticalMomentum => [s.vertical_momentum(model), 0.0, 0.0],
+                Shows::Error => v3(telemetry.error.map(deg)),
+                Shows::ErrorRate => v3(telemetry.error_rate.map(deg)),
+                Shows::Gain(g) => std::array::from_fn(|axis| telemetry.gains[axis][g]),
+                Shows::Measured => v3(r.measured.angles().map(deg)),
+                Shows::Gyro => v3(raw.gyro),
+                Shows::Accel => v3(raw.accel),
+                Shows::Ghost(g) => {
+                    let gs = self.ghosts[g].state(r, k).unwrap_or(*s);
+                    [
+                        deg(s.q.angle_to(&gs.q)),
+                        deg((s.tilt() - gs.tilt()).abs()),
+                        (s.wheel_speed - gs.wheel_speed).amax(),
+                    ]
+                }
+            };
+            buffer.extend_from_slice(&values[..spec.shows.width()]);
         }
         let b = &mut self.buffers;
         b.steps.push(r.step as i64);
