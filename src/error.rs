@@ -5,6 +5,18 @@ use std::path::PathBuf;
 use crate::plant::BuildError;
 use crate::scene::SceneError;
 
+/// A controller outside the simulator that failed during a run: why, and when.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{why}; the run stopped at t = {} s (step {step})", crate::format::num(*t))]
+pub struct Lost {
+    /// The controller's account of its failure.
+    pub why: String,
+    /// Time of the last step it answered, s.
+    pub t: f64,
+    /// That step.
+    pub step: u64,
+}
+
 #[derive(Debug, thiserror::Error)]
 /// Why a command failed; every one maps to a message and an exit code.
 pub enum Error {
@@ -56,10 +68,13 @@ pub enum Error {
         /// The CSV kept with the rows up to the last finite state.
         kept: Option<PathBuf>,
     },
-    /// The controller outside the simulator failed (did not start, stopped answering,
-    /// refused the configuration).
-    #[error("{0}")]
-    Link(String),
+    /// The controller outside the simulator could not be started or configured.
+    #[error(transparent)]
+    Link(#[from] crate::link::LinkError),
+    /// The controller outside the simulator failed during the run (stopped answering,
+    /// refused a step).
+    #[error(transparent)]
+    Lost(#[from] Lost),
     /// The caller asked the run to stop (a sweep from Python on Ctrl-C); what was finished
     /// is kept.
     #[error("interrupted: {0}")]
@@ -113,6 +128,7 @@ impl Error {
             | Error::Recording(_)
             | Error::NonFinite { .. }
             | Error::Link(_)
+            | Error::Lost(_)
             | Error::TrialsFailed(_)
             | Error::Interrupted(_) => 1,
         }

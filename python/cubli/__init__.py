@@ -9,14 +9,41 @@ as a Python package:
 - :func:`sweep`: a sweep file's trials, as a dict of arrays or a pandas DataFrame;
 - Gymnasium environments ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0`` and
   ``cubli/JumpUp-v0`` (registered on import; see :mod:`cubli.envs`).
+
+Errors carry the command line's message: bad input raises a ``ValueError`` subclass
+(:class:`SceneError` naming the file, line and field; :class:`InputError` for an argument;
+:class:`TooLargeError` for work beyond the machine, refused before it starts), a failed run a
+``RuntimeError`` subclass (:class:`NonFiniteError`, :class:`LinkError` for a controller
+outside the simulator, :class:`OutputError`, :class:`TrialsFailedError`).
 """
 
-from ._cubli import CSV_COLUMNS, OBSERVATION_FIELDS, STATE_FIELDS, Scene, default_scene, load_scene
+from ._cubli import (
+    CSV_COLUMNS,
+    OBSERVATION_FIELDS,
+    STATE_FIELDS,
+    InputError,
+    LinkError,
+    NonFiniteError,
+    OutputError,
+    Scene,
+    SceneError,
+    TooLargeError,
+    TrialsFailedError,
+    default_scene,
+    load_scene,
+)
 from ._api import RunResult, run, sweep
 from . import envs
 
 __all__ = [
     "CSV_COLUMNS",
+    "InputError",
+    "LinkError",
+    "NonFiniteError",
+    "OutputError",
+    "SceneError",
+    "TooLargeError",
+    "TrialsFailedError",
     "OBSERVATION_FIELDS",
     "STATE_FIELDS",
     "RunResult",

@@ -66,9 +66,11 @@ def run(
         ``RunResult(summary, trajectory)``. A fall is a result, not an error.
 
     Raises:
-        ValueError: bad input (a scene field, a push, a name), with the file, line and field;
-            or work refused as too large, with the estimate.
-        RuntimeError: the run failed (its recording could not be written).
+        SceneError: a bad scene field, with the file, line and field (a ``ValueError``).
+        InputError: a bad argument (a push, a name, an output path; a ``ValueError``).
+        TooLargeError: work refused as too large, with the estimate (a ``ValueError``).
+        NonFiniteError: the state went non-finite (a ``RuntimeError``).
+        OutputError: the CSV or the recording could not be written (a ``RuntimeError``).
         KeyboardInterrupt: Ctrl-C; the run stops within a few thousand steps.
     """
     s = _scene(scene)
@@ -130,7 +132,8 @@ def sweep(
     stay, and a warning names how many.
 
     Raises:
-        ValueError: a bad sweep file, with its file, line and field.
+        SceneError: a bad sweep file, with its file, line and field (a ``ValueError``).
+        TooLargeError: work refused as too large, with the estimate (a ``ValueError``).
         KeyboardInterrupt: Ctrl-C; no trial starts after it, the finished ones stay in out.
     """
     folder = _cubli.sweep(os.fspath(path), jobs, None if out is None else os.fspath(out), allow_large)

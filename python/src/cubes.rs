@@ -16,7 +16,7 @@ use cubli::plant::PlantKind;
 use cubli::scene::{Scene, SceneError};
 
 use crate::cube::{Cube, OBSERVATION_LEN, Observe, Task, TaskKind};
-use crate::errors::{admit, scene_error};
+use crate::errors::{InputError, admit, scene_error};
 use crate::scene::{PyScene, fields};
 
 /// Memory one cube holds, bytes, rounded up: its rig (the exact plant's state or Rapier's
@@ -94,21 +94,21 @@ impl PyCubes {
         admit_cubes(&scene.scene, count, allow_large)?;
         let kind = TaskKind::named(task).ok_or_else(|| {
             let names: Vec<_> = TaskKind::ALL.iter().map(|t| t.name).collect();
-            PyValueError::new_err(format!(
+            InputError::new_err(format!(
                 "task {task:?}: expected one of {}",
                 names.join(", ")
             ))
         })?;
         let observe = match Observe::ALL.iter().find(|(name, _)| *name == observe) {
             Some((_, Observe::Raw)) if scene.scene.spec().sensors.is_none() => {
-                return Err(PyValueError::new_err(format!(
+                return Err(InputError::new_err(format!(
                     "{}: observe=\"raw\" needs `sensors` in the scene",
                     scene.scene.source()
                 )));
             }
             Some((_, o)) => *o,
             None => {
-                return Err(PyValueError::new_err(format!(
+                return Err(InputError::new_err(format!(
                     "observe {observe:?}: expected \"measured\" or \"raw\""
                 )));
             }

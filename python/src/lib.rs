@@ -18,6 +18,7 @@ use cubli::record::csv;
 
 #[pymodule]
 fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
     m.add_class::<scene::PyScene>()?;
     m.add_class::<cubes::PyCubes>()?;
     m.add_function(wrap_pyfunction!(scene::load_scene, m)?)?;

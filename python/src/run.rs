@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use nalgebra::Vector3;
 use numpy::PyArray1;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -18,7 +18,7 @@ use cubli::record::csv;
 use cubli::scene::Scene;
 use cubli::sim::{Observer, StepRecord};
 
-use crate::errors::{admit, run_error};
+use crate::errors::{InputError, OutputError, SceneError, admit, run_error};
 use crate::scene::PyScene;
 
 /// A Python callable in the loop: `f(state) -> volts`. A raised exception or a reply that is
@@ -119,16 +119,36 @@ fn plant_kind(name: &str) -> PyResult<PlantKind> {
         .into_iter()
         .find(|k| k.name() == name)
         .ok_or_else(|| {
-            PyValueError::new_err(format!("plant {name:?}: expected rapier, exact or paper"))
+            InputError::new_err(format!("plant {name:?}: expected rapier, exact or paper"))
         })
 }
 
-fn controller_kind(name: &str) -> PyResult<ControllerKind> {
-    match ControllerKind::parse(name) {
-        Some(k) if k != ControllerKind::JumpUp => Ok(k),
-        _ => Err(PyValueError::new_err(format!(
-            "controller {name:?}: expected fuzzy-pid, pid, lqr, open-loop or a callable"
-        ))),
+/// The `controller` argument: a built-in controller's name, or a callable `f(state) -> volts`.
+pub(crate) enum ControllerArg {
+    Named(ControllerKind),
+    Callable(Py<PyAny>),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for ControllerArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_callable() {
+            return Ok(ControllerArg::Callable(obj.to_owned().unbind()));
+        }
+        let expected = "expected fuzzy-pid, pid, lqr, open-loop or a callable";
+        let Ok(name) = obj.extract::<String>() else {
+            return Err(InputError::new_err(format!(
+                "controller {}: {expected}",
+                obj.to_owned()
+            )));
+        };
+        match ControllerKind::parse(&name) {
+            Some(k) if k != ControllerKind::JumpUp => Ok(ControllerArg::Named(k)),
+            _ => Err(InputError::new_err(format!(
+                "controller {name:?}: {expected}"
+            ))),
+        }
     }
 }
 
@@ -154,7 +174,7 @@ fn admit_run(
     let scene = match duration {
         Some(d) => scene
             .with_duration(d)
-            .map_err(|e| PyValueError::new_err(format!("duration: {e}")))?,
+            .map_err(|e| SceneError::new_err(format!("duration: {e}")))?,
         None => scene.clone(),
     };
     let rows = scene.steps() + 1;
@@ -190,7 +210,7 @@ fn admit_run(
 pub(crate) fn run<'py>(
     py: Python<'py>,
     scene: &PyScene,
-    controller: Option<Bound<'py, PyAny>>,
+    controller: Option<ControllerArg>,
     plant: Option<&str>,
     duration: Option<f64>,
     pushes: Vec<(f64, f64, f64, f64)>,
@@ -200,17 +220,17 @@ pub(crate) fn run<'py>(
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let scene = &scene.scene;
     let error = Arc::new(Mutex::new(None));
-    let (kind, callable) = match &controller {
+    let (kind, callable) = match controller {
         None => (None, None),
-        Some(c) if c.is_callable() => (None, Some(c.clone().unbind())),
-        Some(c) => (Some(controller_kind(&c.extract::<String>()?)?), None),
+        Some(ControllerArg::Callable(f)) => (None, Some(f)),
+        Some(ControllerArg::Named(k)) => (Some(k), None),
     };
     let plant = plant.map(plant_kind).transpose()?;
     let disturbances = pushes
         .iter()
         .map(|p| cubli::sim::checked_push(p.0, p.1, p.2, p.3))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| PyValueError::new_err(format!("push: {e}")))?;
+        .map_err(|e| InputError::new_err(format!("push: {e}")))?;
     // Never an input as an output, nor one output twice, as on the command line.
     let outputs: Vec<(&str, &std::path::Path)> = [("csv", &csv), ("record", &record)]
         .into_iter()
@@ -270,9 +290,7 @@ pub(crate) fn run<'py>(
         return Err(e);
     }
     if let Some(why) = &report.recording_failure {
-        return Err(PyRuntimeError::new_err(format!(
-            "the recording failed: {why}"
-        )));
+        return Err(OutputError::new_err(format!("the recording failed: {why}")));
     }
     let kind = plant.unwrap_or(scene.spec().plant);
     let json = report.to_json(scene, kind, named.name(), csv.as_deref());

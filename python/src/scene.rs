@@ -2,13 +2,13 @@
 
 use std::path::PathBuf;
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use cubli::experiment::sweep::{self, AxisValue};
 use cubli::scene::Scene;
 
-use crate::errors::scene_error;
+use crate::errors::{InputError, scene_error};
 
 /// The environments' default scenes, embedded: (name, source, text).
 const SCENES: [(&str, &str, &str); 3] = [
@@ -38,7 +38,7 @@ fn axis_value(v: &Bound<'_, PyAny>) -> PyResult<AxisValue> {
         return Ok(AxisValue::Name(name));
     }
     v.extract::<Vec<f64>>().map(AxisValue::Vector).map_err(|_| {
-        PyValueError::new_err(format!(
+        InputError::new_err(format!(
             "{v}: a field takes a number, a sequence of numbers or the name of a choice"
         ))
     })
@@ -181,6 +181,6 @@ pub(crate) fn default_scene(name: &str) -> PyResult<PyScene> {
     let (_, source, text) = SCENES
         .iter()
         .find(|s| s.0 == name)
-        .ok_or_else(|| PyValueError::new_err(format!("no default scene {name:?}")))?;
+        .ok_or_else(|| InputError::new_err(format!("no default scene {name:?}")))?;
     PyScene::from_text(text, source)
 }

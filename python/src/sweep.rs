@@ -4,12 +4,12 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use cubli::experiment::sweep::{self, Sweep};
 
-use crate::errors::{admit, run_error, scene_error};
+use crate::errors::{InputError, admit, run_error, scene_error};
 
 /// Runs a sweep file into `out` (a fresh folder when not given); returns the folder.
 #[pyfunction(name = "sweep")]
@@ -26,7 +26,7 @@ pub(crate) fn run_sweep(
         .map(|n| n.get())
         .unwrap_or(1);
     let jobs = match jobs {
-        Some(0) => return Err(PyValueError::new_err("jobs must be at least 1")),
+        Some(0) => return Err(InputError::new_err("jobs must be at least 1")),
         Some(j) => j.min(cores),
         None => cores,
     };

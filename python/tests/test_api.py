@@ -32,7 +32,7 @@ def test_fields_read_and_set_by_sweep_paths(root):
 def test_bad_paths_and_values_raise_with_file_line_and_field(root):
     path = root / "scenes" / "paper-balance.ron"
     scene = cubli.load_scene(path)
-    with pytest.raises(ValueError, match=r"paper-balance\.ron: field `true_params\.mm` .*no field `mm`"):
+    with pytest.raises(cubli.SceneError, match=r"paper-balance\.ron: field `true_params\.mm` .*no field `mm`"):
         scene.set("true_params.mm", 1.0)
     line = next(k for k, l in enumerate(path.read_text().splitlines(), 1) if "v_max" in l)
     with pytest.raises(ValueError, match=rf"paper-balance\.ron:{line}: field `params\.v_max`: must be positive"):
@@ -42,12 +42,22 @@ def test_bad_paths_and_values_raise_with_file_line_and_field(root):
         scene.set("params.m", float("nan"))
     with pytest.raises(ValueError, match="index 7 of a list of 3"):
         scene.get("initial.attitude_deg[7]")
-    with pytest.raises(ValueError, match=r"missing\.ron"):
+    with pytest.raises(cubli.SceneError, match=r"missing\.ron"):
         cubli.load_scene(root / "scenes" / "missing.ron")
-    with pytest.raises(ValueError, match="DURATION_S must be above 0"):
+    with pytest.raises(cubli.InputError, match="DURATION_S must be above 0"):
         cubli.run(scene, pushes=[(0.1, 5.0, 0.0)])
-    with pytest.raises(ValueError, match="plant"):
+    with pytest.raises(cubli.InputError, match="plant"):
         cubli.run(scene, plant="bullet")
+    # The controller argument: a name or a callable, anything else said so.
+    with pytest.raises(cubli.InputError, match=r"controller 3: expected fuzzy-pid, pid, lqr, open-loop or a callable"):
+        cubli.run(scene, controller=3)
+    with pytest.raises(cubli.InputError, match=r"controller \"jump-up\""):
+        cubli.run(scene, controller="jump-up")
+    # Bad input is a ValueError, a failed run a RuntimeError: each kind a class of its own.
+    for bad in (cubli.SceneError, cubli.InputError, cubli.TooLargeError):
+        assert issubclass(bad, ValueError) and bad.__module__ == "cubli"
+    for failed in (cubli.NonFiniteError, cubli.LinkError, cubli.OutputError, cubli.TrialsFailedError):
+        assert issubclass(failed, RuntimeError) and not issubclass(failed, ValueError)
 
 
 @pytest.mark.parametrize("name", ["paper-balance.ron", "push-once.ron", "sensing-mahony.ron"])
@@ -212,7 +222,7 @@ def test_choices_are_set_by_name_and_numbers_are_told_as_written(root):
 
 def test_runs_too_large_for_the_machine_are_refused_up_front():
     scene = cubli.default_scene("balance")
-    with pytest.raises(ValueError, match=r"refusing to start.*returned trajectory.*allow_large=True"):
+    with pytest.raises(cubli.TooLargeError, match=r"refusing to start.*returned trajectory.*allow_large=True"):
         cubli.run(scene, duration=1e6)
 
 

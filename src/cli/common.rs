@@ -239,7 +239,7 @@ impl RemoteArgs {
                     elf.display()
                 )));
             }
-            crate::link::check_emulator().map_err(Error::Link)?;
+            crate::link::check_emulator()?;
             crate::link::check_firmware(elf)
                 .map_err(|why| Error::Usage(format!("--pil: {}: {why}", elf.display())))?;
             return Ok(Some(Remote::Emulated(elf.clone())));

@@ -358,17 +358,8 @@ pub fn sweep(trials: u64, per_trial: f64, jobs: usize) -> Work {
 
 /// Free bytes on the file system of `folder`, if it can be asked.
 fn free_bytes(folder: &Path) -> Option<u64> {
-    use std::os::unix::ffi::OsStrExt;
-    let c = std::ffi::CString::new(folder.as_os_str().as_bytes()).ok()?;
-    let mut st = std::mem::MaybeUninit::<libc::statvfs>::uninit();
-    // SAFETY: statvfs writes the struct when it returns 0; `c` is a valid C string.
-    let st = unsafe {
-        if libc::statvfs(c.as_ptr(), st.as_mut_ptr()) != 0 {
-            return None;
-        }
-        st.assume_init()
-    };
-    Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+    let st = rustix::fs::statvfs(folder).ok()?;
+    Some(st.f_bavail.saturating_mul(st.f_frsize))
 }
 
 /// "3.2 h", "12 min", "40 s".

@@ -26,7 +26,7 @@ pub struct Evaluation {
     /// How the run ended; a non-finite run is measured up to its last finite state.
     pub ending: Ending,
     /// Why its controller outside the simulator failed, if it did.
-    pub lost: Option<String>,
+    pub lost: Option<crate::error::Lost>,
 }
 
 impl Evaluation {
@@ -34,7 +34,7 @@ impl Evaluation {
     /// outside the simulator failed.
     pub fn non_finite(&self) -> Option<Error> {
         if let Some(why) = &self.lost {
-            return Some(Error::Link(why.clone()));
+            return Some(Error::Lost(why.clone()));
         }
         match self.ending {
             Ending::NonFinite { t, step, culprit } => Some(Error::NonFinite {
@@ -96,7 +96,10 @@ pub fn evaluate_on(
         Some(r) => r.label(spec.kind()),
     };
     Ok(Evaluation {
-        lost: super::lost(&rig, outcome.ending).map(|e| e.to_string()),
+        lost: match super::lost(&rig, outcome.ending) {
+            Some(Error::Lost(l)) => Some(l),
+            _ => None,
+        },
         label,
         balance: scene.balance(),
         kind: spec.kind(),

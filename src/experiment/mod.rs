@@ -35,10 +35,7 @@ pub(crate) fn lost(rig: &Rig, ending: Ending) -> Option<Error> {
         return None;
     };
     let why = rig.controller.fault().unwrap_or_default();
-    Some(Error::Link(format!(
-        "{why}; the run stopped at t = {} s (step {step})",
-        crate::format::num(t)
-    )))
+    Some(Error::Lost(crate::error::Lost { why, t, step }))
 }
 
 /// Runs the rig keeping every record in memory. A state that turns non-finite, or a

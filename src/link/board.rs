@@ -8,7 +8,7 @@ use cubli_control::Real;
 use cubli_protocol::message::{Reply, Step};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::session::{LinkError, LinkStats, Session};
+use super::session::{LinkStats, Session};
 use crate::control::{Command, Controller, Reference, Telemetry};
 use crate::model::CubeState;
 use crate::sensing::{Raw, Sensing, Sensor};
@@ -208,11 +208,5 @@ impl Controller for RemoteController {
 
     fn fault(&self) -> Option<String> {
         self.shared.lock().ok().and_then(|s| s.failure.clone())
-    }
-}
-
-impl From<LinkError> for crate::error::Error {
-    fn from(e: LinkError) -> Self {
-        crate::error::Error::Link(e.to_string())
     }
 }

@@ -202,8 +202,8 @@ pub fn check_firmware(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Whether the emulator can be started; else the message that says how to install it.
-pub fn check_emulator() -> Result<(), String> {
+/// Whether the emulator can be started; else the error that says how to install it.
+pub fn check_emulator() -> Result<(), LinkError> {
     let program = qemu_program();
     match Command::new(&program)
         .arg("--version")
@@ -212,11 +212,7 @@ pub fn check_emulator() -> Result<(), String> {
         .status()
     {
         Ok(_) => Ok(()),
-        Err(e) => Err(format!(
-            "cannot start {} ({e}): --pil needs QEMU's Arm system emulator; on Debian or Ubuntu: \
-             apt-get install qemu-system-arm",
-            program.display()
-        )),
+        Err(source) => Err(LinkError::NoEmulator { program, source }),
     }
 }
 
@@ -288,7 +284,6 @@ fn emulate(elf: &Path) -> std::io::Result<Transport> {
 /// other end closes.
 fn in_process() -> std::io::Result<Transport> {
     use std::io::{Read, Write};
-    use std::os::fd::AsRawFd;
     use std::os::unix::net::UnixStream;
     let (host, mut board) = UnixStream::pair()?;
     std::thread::spawn(move || {
@@ -312,15 +307,12 @@ fn in_process() -> std::io::Result<Transport> {
             }
         }
     });
-    let fd = host.as_raw_fd();
     let writer = host.try_clone()?;
-    let write_fd = writer.as_raw_fd();
-    Transport::new(Box::new(host), fd, Box::new(writer), write_fd, None)
+    Transport::new(host, writer, None)
 }
 
 /// Starts `cmd` through the shell, its stdin and stdout the pipe (its stderr stays ours).
 fn process(cmd: &str) -> std::io::Result<Transport> {
-    use std::os::fd::AsRawFd;
     use std::os::unix::process::CommandExt;
     let mut child = Command::new("sh")
         .arg("-c")
@@ -332,7 +324,5 @@ fn process(cmd: &str) -> std::io::Result<Transport> {
         .spawn()?;
     let stdout = child.stdout.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
     let stdin = child.stdin.take().ok_or(std::io::ErrorKind::BrokenPipe)?;
-    let fd = stdout.as_raw_fd();
-    let write_fd = stdin.as_raw_fd();
-    Transport::new(Box::new(stdout), fd, Box::new(stdin), write_fd, Some(child))
+    Transport::new(stdout, stdin, Some(child))
 }

@@ -131,6 +131,15 @@ pub enum LinkError {
         /// Its reason, or what came back.
         why: String,
     },
+    /// The emulator cannot be started.
+    #[error("cannot start {} ({source}): --pil needs QEMU's Arm system emulator; on Debian or \
+             Ubuntu: apt-get install qemu-system-arm", program.display())]
+    NoEmulator {
+        /// The program tried.
+        program: std::path::PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
     /// The pipe failed.
     #[error("the link to {what} failed: {source}")]
     Io {

@@ -3,30 +3,38 @@
 //! at most a given time (poll on the descriptor), so a silent peer is a timeout, not a hang.
 
 use std::io::{Read, Write};
-use std::os::fd::{AsRawFd, RawFd};
+use std::os::fd::{AsFd, BorrowedFd};
 use std::process::Child;
 use std::time::Duration;
+
+use rustix::event::{PollFd, PollFlags, Timespec};
+use rustix::process::{Pid, Signal};
+
+/// A readable end with its descriptor (to wait on).
+trait ReadEnd: Read + AsFd + Send {}
+impl<T: Read + AsFd + Send> ReadEnd for T {}
+
+/// A writable end with its descriptor.
+trait WriteEnd: Write + AsFd + Send {}
+impl<T: Write + AsFd + Send> WriteEnd for T {}
 
 /// One pipe: where bytes are read (with a timeout) and written; the process behind it, if
 /// any, is ended when the pipe is dropped.
 pub struct Transport {
-    reader: Box<dyn Read + Send>,
-    fd: RawFd,
-    writer: Box<dyn Write + Send>,
-    write_fd: RawFd,
+    reader: Box<dyn ReadEnd>,
+    writer: Box<dyn WriteEnd>,
     child: Option<Child>,
 }
 
 /// The process groups of the peers running now, ended by [`end_peers`] when the process is
 /// interrupted (an exit from a signal runs no destructor).
-static PEERS: std::sync::Mutex<Vec<i32>> = std::sync::Mutex::new(Vec::new());
+static PEERS: std::sync::Mutex<Vec<Pid>> = std::sync::Mutex::new(Vec::new());
 
 /// Ends every peer process (emulator, controller process) of this process, with its group.
 pub fn end_peers() {
     if let Ok(peers) = PEERS.lock() {
         for &pid in peers.iter() {
-            // SAFETY: signals to process groups this process started and has not reaped.
-            unsafe { libc::kill(-pid, libc::SIGKILL) };
+            let _ = rustix::process::kill_process_group(pid, Signal::KILL);
         }
     }
 }
@@ -35,62 +43,41 @@ pub fn end_peers() {
 /// own group (a controller process's shell, a wrapper around the emulator), and the whole
 /// group is ended, then the leader reaped.
 pub(crate) fn end_group(child: &mut std::process::Child) {
-    if let Ok(pid) = i32::try_from(child.id()) {
-        // SAFETY: a signal to the group this process started `child` to lead.
-        unsafe { libc::kill(-pid, libc::SIGKILL) };
-    }
+    let _ = rustix::process::kill_process_group(Pid::from_child(child), Signal::KILL);
     let _ = child.kill();
     let _ = child.wait();
 }
 
 /// Waits until `fd` is ready for `events` or `timeout` passes (`TimedOut`).
-fn wait(fd: RawFd, events: libc::c_short, timeout: Duration) -> std::io::Result<()> {
-    let mut fds = libc::pollfd {
-        fd,
-        events,
-        revents: 0,
+fn wait(fd: BorrowedFd<'_>, events: PollFlags, timeout: Duration) -> std::io::Result<()> {
+    let mut fds = [PollFd::from_borrowed_fd(fd, events)];
+    let timeout = Timespec {
+        tv_sec: timeout.as_secs().min(i64::MAX as u64) as i64,
+        tv_nsec: i64::from(timeout.subsec_nanos()),
     };
-    let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-    // SAFETY: `fds` is one valid pollfd for the duration of the call.
-    match unsafe { libc::poll(&mut fds, 1, ms) } {
+    match rustix::event::poll(&mut fds, Some(&timeout))? {
         0 => Err(std::io::ErrorKind::TimedOut.into()),
-        n if n < 0 => Err(std::io::Error::last_os_error()),
         _ => Ok(()),
     }
 }
 
-/// Makes writes to `fd` return at once when the peer reads nothing (a full pipe), so that
-/// [`Transport::send`] can give up in time instead of blocking.
-fn non_blocking(fd: RawFd) -> std::io::Result<()> {
-    // SAFETY: F_GETFL and F_SETFL on a descriptor this transport holds open.
-    unsafe {
-        let flags = libc::fcntl(fd, libc::F_GETFL);
-        if flags < 0 || libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) < 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-    }
-    Ok(())
-}
-
 impl Transport {
-    /// A pipe reading `reader` (whose descriptor is `fd`) and writing `writer` (descriptor
-    /// `write_fd`), owning `child`.
-    pub fn new(
-        reader: Box<dyn Read + Send>,
-        fd: RawFd,
-        writer: Box<dyn Write + Send>,
-        write_fd: RawFd,
-        child: Option<Child>,
-    ) -> std::io::Result<Self> {
-        non_blocking(write_fd)?;
+    /// A pipe reading `reader` and writing `writer` (whose writes are made non-blocking, so
+    /// that [`Transport::send`] can give up in time when the peer reads nothing), owning
+    /// `child`.
+    pub fn new<R, W>(reader: R, writer: W, child: Option<Child>) -> std::io::Result<Self>
+    where
+        R: Read + AsFd + Send + 'static,
+        W: Write + AsFd + Send + 'static,
+    {
+        let flags = rustix::fs::fcntl_getfl(&writer)?;
+        rustix::fs::fcntl_setfl(&writer, flags | rustix::fs::OFlags::NONBLOCK)?;
         if let (Some(c), Ok(mut peers)) = (&child, PEERS.lock()) {
-            peers.extend(i32::try_from(c.id()));
+            peers.push(Pid::from_child(c));
         }
         Ok(Self {
-            reader,
-            fd,
-            writer,
-            write_fd,
+            reader: Box::new(reader),
+            writer: Box::new(writer),
             child,
         })
     }
@@ -98,10 +85,8 @@ impl Transport {
     /// A TCP connection (to an emulator's serial port).
     pub fn tcp(stream: std::net::TcpStream, child: Option<Child>) -> std::io::Result<Self> {
         stream.set_nodelay(true)?;
-        let fd = stream.as_raw_fd();
         let writer = stream.try_clone()?;
-        let write_fd = writer.as_raw_fd();
-        Self::new(Box::new(stream), fd, Box::new(writer), write_fd, child)
+        Self::new(stream, writer, child)
     }
 
     /// Writes all of `bytes` within `timeout` (`TimedOut` when the peer takes nothing in).
@@ -114,7 +99,7 @@ impl Transport {
                 Ok(n) => rest = &rest[n..],
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
                     let left = deadline.saturating_duration_since(std::time::Instant::now());
-                    wait(self.write_fd, libc::POLLOUT, left)?;
+                    wait(self.writer.as_fd(), PollFlags::OUT, left)?;
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(e) => return Err(e),
@@ -126,7 +111,7 @@ impl Transport {
     /// Reads what is there into `buf` within `timeout`: Ok(0) at the end of the stream,
     /// `TimedOut` if nothing came.
     pub fn receive(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
-        wait(self.fd, libc::POLLIN, timeout)?;
+        wait(self.reader.as_fd(), PollFlags::IN, timeout)?;
         match self.reader.read(buf) {
             // A socket shares its non-blocking flag with its writing clone.
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
@@ -166,7 +151,8 @@ impl Transport {
 impl Drop for Transport {
     fn drop(&mut self) {
         if let Some(c) = self.child.as_mut() {
-            if let (Ok(pid), Ok(mut peers)) = (i32::try_from(c.id()), PEERS.lock()) {
+            if let Ok(mut peers) = PEERS.lock() {
+                let pid = Pid::from_child(c);
                 peers.retain(|p| *p != pid);
             }
             end_group(c);
@@ -177,55 +163,27 @@ impl Drop for Transport {
 /// The rates a serial device is opened at, baud.
 pub const BAUD_RATES: [u32; 8] = [9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600];
 
-/// The termios speed of `baud`, if it is one of [`BAUD_RATES`].
-fn speed(baud: u32) -> Option<libc::speed_t> {
-    let speeds = [
-        libc::B9600,
-        libc::B19200,
-        libc::B38400,
-        libc::B57600,
-        libc::B115200,
-        libc::B230400,
-        libc::B460800,
-        libc::B921600,
-    ];
-    BAUD_RATES
-        .iter()
-        .position(|b| *b == baud)
-        .map(|k| speeds[k])
-}
-
-/// Opens a serial device raw at `baud` (8 data bits, no parity, one stop bit, no flow
-/// control).
+/// Opens a serial device raw at `baud`, one of [`BAUD_RATES`] (8 data bits, no parity, one
+/// stop bit, no flow control).
 pub fn serial(device: &std::path::Path, baud: u32) -> std::io::Result<Transport> {
+    use rustix::termios::{self, ControlModes, OptionalActions, QueueSelector};
+    if !BAUD_RATES.contains(&baud) {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{baud} baud is not a standard rate"),
+        ));
+    }
     let file = std::fs::OpenOptions::new()
         .read(true)
         .write(true)
         .open(device)?;
-    let fd = file.as_raw_fd();
-    let speed = speed(baud).ok_or_else(|| {
-        std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!("{baud} baud is not a standard rate"),
-        )
-    })?;
-    // SAFETY: `t` is a termios the calls fill and read; `fd` is open for the whole block.
-    unsafe {
-        let mut t: libc::termios = std::mem::zeroed();
-        if libc::tcgetattr(fd, &mut t) != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        libc::cfmakeraw(&mut t);
-        libc::cfsetispeed(&mut t, speed);
-        libc::cfsetospeed(&mut t, speed);
-        t.c_cflag |= libc::CLOCAL | libc::CREAD;
-        t.c_cflag &= !libc::CRTSCTS;
-        if libc::tcsetattr(fd, libc::TCSANOW, &t) != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-        libc::tcflush(fd, libc::TCIOFLUSH);
-    }
+    let mut t = termios::tcgetattr(&file)?;
+    t.make_raw();
+    t.set_speed(baud)?;
+    t.control_modes |= ControlModes::CLOCAL | ControlModes::CREAD;
+    t.control_modes -= ControlModes::CRTSCTS;
+    termios::tcsetattr(&file, OptionalActions::Now, &t)?;
+    termios::tcflush(&file, QueueSelector::IOFlush)?;
     let writer = file.try_clone()?;
-    let write_fd = writer.as_raw_fd();
-    Transport::new(Box::new(file), fd, Box::new(writer), write_fd, None)
+    Transport::new(file, writer, None)
 }

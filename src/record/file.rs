@@ -228,10 +228,12 @@ impl Pending {
                 // A pipe without a reader is refused rather than waited on.
                 let file = OpenOptions::new()
                     .write(true)
-                    .custom_flags(libc::O_NONBLOCK)
+                    .custom_flags(rustix::fs::OFlags::NONBLOCK.bits() as i32)
                     .open(real)
                     .map_err(|e| match e.raw_os_error() {
-                        Some(libc::ENXIO) => refuse("is a named pipe that no one reads".into()),
+                        Some(n) if n == rustix::io::Errno::NXIO.raw_os_error() => {
+                            refuse("is a named pipe that no one reads".into())
+                        }
                         _ => e,
                     })?;
                 let file = blocking(file)?;
@@ -355,18 +357,9 @@ fn claim_fresh(temporary: &Path, path: &Path) -> std::io::Result<PathBuf> {
 
 /// Clears O_NONBLOCK again so that writes wait for a slow reader instead of failing.
 fn blocking(file: File) -> std::io::Result<File> {
-    use std::os::fd::AsRawFd;
-    let fd = file.as_raw_fd();
-    // SAFETY: fcntl on a descriptor we own, with flags read from it.
-    let ok = unsafe {
-        let flags = libc::fcntl(fd, libc::F_GETFL);
-        flags >= 0 && libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK) >= 0
-    };
-    if ok {
-        Ok(file)
-    } else {
-        Err(std::io::Error::last_os_error())
-    }
+    let flags = rustix::fs::fcntl_getfl(&file)?;
+    rustix::fs::fcntl_setfl(&file, flags - rustix::fs::OFlags::NONBLOCK)?;
+    Ok(file)
 }
 
 impl Drop for Pending {

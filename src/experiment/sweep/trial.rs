@@ -225,7 +225,7 @@ pub(crate) fn record_trial(sweep: &Sweep, trial: &Trial, dir: &Path) -> Result<(
     let report = rerun_trial(sweep, trial, Some(&save), Some(&csv)).map_err(|e| e.to_string())?;
     // A trial that went non-finite is recorded up to its last finite state; a lost link
     // recorded nothing of what ran the sweep.
-    if let Some(e @ Error::Link(_)) = report.non_finite {
+    if let Some(e @ (Error::Link(_) | Error::Lost(_))) = report.non_finite {
         return Err(e.to_string());
     }
     match report.recording_failure {

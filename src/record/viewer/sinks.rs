@@ -274,10 +274,11 @@ fn spawn_viewer() -> Result<String, String> {
             return Err(format!("the viewer exited at start ({status})"));
         }
         if started.elapsed() > SPAWN_TIMEOUT {
-            // SAFETY: signals the process group this call created.
-            unsafe {
-                libc::kill(-(child.id() as i32), libc::SIGKILL);
-            }
+            // The whole group this call created.
+            let _ = rustix::process::kill_process_group(
+                rustix::process::Pid::from_child(&child),
+                rustix::process::Signal::KILL,
+            );
             let _ = child.wait();
             return Err(format!(
                 "the viewer did not listen on port {DEFAULT_PORT} within {} s and was stopped",
