@@ -2,6 +2,7 @@
 //!
 //! `cargo bench --bench step` (the release profile; criterion reports per-call times).
 
+use cubli_control::Law as _;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -61,10 +61,10 @@ impl<T: Real> EdgeBalance<T> {
         engine: impl FnOnce() -> FuzzyEngine,
     ) -> Result<Option<Self>, LqrError> {
         let (law, name) = match spec {
-            ControllerSpec::Pid(s) => (Law::Pid(s.gains().cast()), "pid"),
+            ControllerSpec::Pid(s) => (Law::Pid(s.cast()), "pid"),
             ControllerSpec::FuzzyPid(s) => {
                 let f = FuzzyPid::<T>::new(s.clone(), engine(), Reference::default());
-                (Law::FuzzyPid(f.into_inner()), "fuzzy-pid")
+                (Law::FuzzyPid(f.into_law()), "fuzzy-pid")
             }
             ControllerSpec::Lqr(s) => {
                 let k = lqr_gain(s, model, wheel, dt)?;

@@ -7,21 +7,20 @@ use std::sync::Arc;
 use cubli_control::Real;
 use cubli_control::fuzzy::{Corrections, Inference};
 use cubli_control::fuzzy_pid::{self, FuzzyPidGains};
+use cubli_control::pid::PidGains;
 use serde::{Deserialize, Serialize};
 
 use super::fuzzy::{Defuzz, FuzzyEngine};
 use super::fuzzy_table::GainTable;
-use super::pid::{PidSettings, reading, target};
+use super::law::Balancing;
 use super::reference::Reference;
-use super::{Command, Controller, Telemetry};
-use crate::model::CubeState;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 /// The fuzzy self-tuning PID's base gains and universes (the paper's section 3).
 pub struct FuzzyPidSettings {
     /// The base gains kp0, ki0, kd0, the derivative filter and the integral clamp.
-    pub base: PidSettings,
+    pub base: PidGains<f64>,
     /// Scale of e onto the input universe, 1/rad.
     pub ke: [f64; 3],
     /// Scale of ec onto the input universe, s/rad.
@@ -43,7 +42,7 @@ impl Default for FuzzyPidSettings {
     /// 1 rad/s (2 rad/s) onto the end of the universe; moderate corrections.
     fn default() -> Self {
         Self {
-            base: PidSettings::default(),
+            base: PidGains::default(),
             ke: [69.0, 69.0, 34.0],
             kec: [6.0, 6.0, 3.0],
             ku_p: [1.0, 1.0, 0.3],
@@ -59,7 +58,7 @@ impl FuzzyPidSettings {
     /// The gains as the control crate takes them.
     pub fn gains(&self) -> FuzzyPidGains<f64> {
         FuzzyPidGains {
-            base: self.base.gains(),
+            base: self.base,
             ke: self.ke,
             kec: self.kec,
             ku_p: self.ku_p,
@@ -89,13 +88,8 @@ impl<T: Real> Corrections<T> for Source<T> {
     }
 }
 
-/// The paper's fuzzy self-tuning PID, one loop per axis: the control crate's in `T`, with the
-/// scene's settings and reference.
-pub struct FuzzyPid<T = f64> {
-    settings: FuzzyPidSettings,
-    pid: fuzzy_pid::FuzzyPid<T, Source<T>>,
-    reference: Reference,
-}
+/// The paper's fuzzy self-tuning PID, one loop per axis, in `T`.
+pub type FuzzyPid<T = f64> = Balancing<T, fuzzy_pid::FuzzyPid<T, Source<T>>>;
 
 impl<T: Real> FuzzyPid<T> {
     /// A controller with these settings, rule base and attitude reference.
@@ -107,41 +101,9 @@ impl<T: Real> FuzzyPid<T> {
                 defuzz: d.engine(),
             })),
         };
-        Self {
-            pid: fuzzy_pid::FuzzyPid::new(settings.gains().cast(), source),
-            settings,
+        Balancing::of(
+            fuzzy_pid::FuzzyPid::new(settings.gains().cast(), source),
             reference,
-        }
-    }
-
-    /// The settings it was built with.
-    pub fn settings(&self) -> &FuzzyPidSettings {
-        &self.settings
-    }
-
-    /// The control crate's controller inside.
-    pub fn into_inner(self) -> fuzzy_pid::FuzzyPid<T, Source<T>> {
-        self.pid
-    }
-
-    /// The gains (kp, ki, kd) of axis `k` for error `e` (rad) and rate `ec` (rad/s).
-    pub fn gains(&self, k: usize, e: f64, ec: f64) -> [f64; 3] {
-        self.pid.gains(k, T::of(e), T::of(ec)).map(T::to_f64)
-    }
-}
-
-impl<T: Real> Controller for FuzzyPid<T> {
-    fn name(&self) -> &'static str {
-        "fuzzy-pid"
-    }
-
-    fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
-        let m = reading(measured, dt);
-        let u = self.pid.update(&m, &target(&self.reference, measured.t));
-        Command::BodyTorque(u.map(T::to_f64))
-    }
-
-    fn telemetry(&self) -> Option<Telemetry> {
-        Some(self.pid.telemetry().to_f64())
+        )
     }
 }

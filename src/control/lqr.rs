@@ -18,10 +18,9 @@ use cubli_control::lqr::{self, NU, NX};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::pid::{reading, target};
+use super::law::Balancing;
 use super::reference::Reference;
-use super::{Command, Controller, Telemetry};
-use crate::model::{CubeState, Model};
+use crate::model::Model;
 type MatX = SMatrix<f64, NX, NX>;
 type MatXU = SMatrix<f64, NX, NU>;
 type MatU = SMatrix<f64, NU, NU>;
@@ -158,14 +157,40 @@ pub fn discretise_any<const N: usize, const M: usize>(
     )
 }
 
-/// Full-state feedback u = -K (x - x_ref) on the linearised corner balance: the control
-/// crate's, with the gain designed here.
-#[derive(Clone)]
-pub struct Lqr<T = f64> {
-    gain: SMatrix<f64, NU, NX>,
-    lqr: lqr::Lqr<T>,
-    reference: Reference,
+/// The gain K of u = -K x, x = (theta error, w, w_b,x, w_b,y), for `model` at step `dt` (s).
+pub fn design(
+    settings: &LqrSettings,
+    model: &Model,
+    dt: f64,
+) -> Result<SMatrix<f64, NU, NX>, LqrError> {
+    let s = settings;
+    let weights: Vec<f64> = s
+        .q_angle
+        .iter()
+        .chain(&s.q_rate)
+        .chain([&s.q_wheel])
+        .copied()
+        .collect();
+    if !(s.r > 0.0 && s.r.is_finite()) || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+        return Err(LqrError::Weights(format!("{s:?}")));
+    }
+    let (a, b) = linearisation(model);
+    let (ad, bd) = discretise(&a, &b, dt);
+    let mut qd = SVector::<f64, NX>::zeros();
+    for i in 0..3 {
+        qd[i] = s.q_angle[i];
+        qd[3 + i] = s.q_rate[i];
+    }
+    qd[6] = s.q_wheel;
+    qd[7] = s.q_wheel;
+    let q = MatX::from_diagonal(&qd);
+    let r = MatU::identity() * s.r;
+    dlqr(&ad, &bd, &q, &r)
 }
+
+/// Full-state feedback u = -K (x - x_ref) on the linearised corner balance, in `T`, with the
+/// gain designed here.
+pub type Lqr<T = f64> = Balancing<T, lqr::Lqr<T>>;
 
 impl<T: Real> Lqr<T> {
     /// Designs the controller for `model` at step `dt` (s).
@@ -175,55 +200,15 @@ impl<T: Real> Lqr<T> {
         reference: Reference,
         dt: f64,
     ) -> Result<Self, LqrError> {
-        let s = settings;
-        let weights: Vec<f64> = s
-            .q_angle
-            .iter()
-            .chain(&s.q_rate)
-            .chain([&s.q_wheel])
-            .copied()
-            .collect();
-        if !(s.r > 0.0 && s.r.is_finite()) || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0))
-        {
-            return Err(LqrError::Weights(format!("{s:?}")));
-        }
-        let (a, b) = linearisation(model);
-        let (ad, bd) = discretise(&a, &b, dt);
-        let mut qd = SVector::<f64, NX>::zeros();
-        for i in 0..3 {
-            qd[i] = s.q_angle[i];
-            qd[3 + i] = s.q_rate[i];
-        }
-        qd[6] = s.q_wheel;
-        qd[7] = s.q_wheel;
-        let q = MatX::from_diagonal(&qd);
-        let r = MatU::identity() * s.r;
-        let gain = dlqr(&ad, &bd, &q, &r)?;
-        Ok(Self {
-            gain,
-            lqr: lqr::Lqr::new(gain.map(T::of), model.a.map(T::of)),
+        let gain = design(settings, model, dt)?;
+        Ok(Balancing::of(
+            lqr::Lqr::new(gain.map(T::of), model.a.map(T::of)),
             reference,
-        })
+        ))
     }
 
-    /// The gain K of u = -K x, x = (theta error, w, w_b,x, w_b,y).
-    pub fn gain(&self) -> &SMatrix<f64, NU, NX> {
-        &self.gain
-    }
-}
-
-impl<T: Real> Controller for Lqr<T> {
-    fn name(&self) -> &'static str {
-        "lqr"
-    }
-
-    fn update(&mut self, measured: &CubeState, dt: f64) -> Command {
-        let m = reading(measured, dt);
-        let u = self.lqr.update(&m, &target(&self.reference, measured.t));
-        Command::BodyTorque(u.map(T::to_f64))
-    }
-
-    fn telemetry(&self) -> Option<Telemetry> {
-        Some(self.lqr.telemetry().to_f64())
+    /// The gain K of u = -K x, x = (theta error, w, w_b,x, w_b,y), in `T`.
+    pub fn gain(&self) -> &SMatrix<T, NU, NX> {
+        self.law().gain()
     }
 }

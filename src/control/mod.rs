@@ -9,9 +9,9 @@ pub(crate) mod fuzzy;
 pub(crate) mod fuzzy_pid;
 pub(crate) mod fuzzy_table;
 pub mod jump;
+pub(crate) mod law;
 pub mod lqr;
 pub(crate) mod open_loop;
-pub(crate) mod pid;
 pub(crate) mod recovery;
 pub(crate) mod reference;
 pub mod registry;
@@ -22,13 +22,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
 
+pub use cubli_control::pid::PidGains;
 pub use fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
 pub use fuzzy_table::GainTable;
 pub use jump::Phase;
+pub use law::{Balancing, Pid};
 pub use lqr::{Lqr, LqrSettings};
 pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
-pub use pid::{Pid, PidSettings};
 pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
 
@@ -246,7 +247,7 @@ impl ControllerKind {
     pub fn default_spec(self) -> ControllerSpec {
         match self {
             ControllerKind::OpenLoop => ControllerSpec::OpenLoop(OpenLoopSettings::default()),
-            ControllerKind::Pid => ControllerSpec::Pid(PidSettings::default()),
+            ControllerKind::Pid => ControllerSpec::Pid(PidGains::default()),
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
             ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
@@ -275,7 +276,7 @@ pub enum ControllerSpec {
     /// Constant volts, optionally changed at given times.
     OpenLoop(OpenLoopSettings),
     /// A PID per attitude axis.
-    Pid(PidSettings),
+    Pid(PidGains<f64>),
     /// The paper's fuzzy self-tuning PID.
     FuzzyPid(FuzzyPidSettings),
     /// Discrete LQR on the linearised exact model.

@@ -7,7 +7,7 @@ use cubli_control::Real;
 use cubli_control::recovery::{self, RecoveryGains};
 use serde::{Deserialize, Serialize};
 
-use super::pid::reading;
+use super::law::reading;
 use super::{Command, Controller, Telemetry};
 use crate::model::{CubeState, Model};
 

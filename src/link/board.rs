@@ -121,7 +121,7 @@ impl Sensor for RemoteSensor {
     fn measure(&mut self, truth: &CubeState) -> CubeState {
         let control = self.step.is_multiple_of(self.control_every);
         self.step += 1;
-        let reference = crate::control::pid::target::<f32>(&self.reference, truth.t);
+        let reference = crate::control::law::target::<f32>(&self.reference, truth.t);
         let (step, mut measured, estimated) = match &mut self.host {
             HostSensing::Readings(s) => {
                 let r = s.read(truth);

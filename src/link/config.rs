@@ -65,7 +65,7 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
 fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
     let s = &scene.spec;
     Ok(match spec {
-        ControllerSpec::Pid(p) => Law::Pid(pid(&p.gains().cast())),
+        ControllerSpec::Pid(p) => Law::Pid(pid(&p.cast())),
         ControllerSpec::FuzzyPid(f) => {
             let g = f.gains().cast::<f32>();
             let mut gains = [0.0f32; 26];

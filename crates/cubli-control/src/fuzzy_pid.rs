@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 
 use crate::fuzzy::Corrections;
 use crate::pid::{AxisState, PidGains, attitude_error};
-use crate::{Measured, Real, Telemetry};
+use crate::{Law, Measured, Real, Telemetry};
 
 /// The fuzzy self-tuning PID's base gains and scales (the paper's section 3).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,11 +86,13 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
             (s.base.kd[k] + s.ku_d[k] * d[2]).max(zero),
         ]
     }
+}
 
-    /// The body torque (N m) for the step that starts at `m`, towards the attitude
-    /// `reference` (rad).
+impl<T: Real, C: Corrections<T>> Law<T> for FuzzyPid<T, C> {
+    const NAME: &'static str = "fuzzy-pid";
+
     #[inline]
-    pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
+    fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let e = attitude_error(reference, &m.angles);
         let (tf, limit) = (self.gains.base.tf, self.gains.base.i_limit);
         let mut u = Vector3::zeros();
@@ -106,9 +108,8 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
         u
     }
 
-    /// The internals of the last update.
     #[inline]
-    pub fn telemetry(&self) -> &Telemetry<T> {
+    fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }
 }

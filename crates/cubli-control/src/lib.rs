@@ -16,6 +16,9 @@
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
 //!
+//! The three corner laws are each a [`Law`], so a caller holds any of them the same way.
+//! With the `serde` feature, [`pid::PidGains`] is (de)serializable, every field defaulted.
+//!
 //! (Sizes as `tests/sizes.rs` measures them; the exact centroid also takes up to 3 kB of
 //! stack in f64 when more than four output sets fire, 0.6 kB otherwise.)
 //!
@@ -32,7 +35,7 @@
 //! use cubli_control::fuzzy::{Defuzz, Inference, paper};
 //! use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
 //! use cubli_control::pid::PidGains;
-//! use cubli_control::Measured;
+//! use cubli_control::{Law, Measured};
 //! use nalgebra::{Matrix3, Vector3};
 //!
 //! let base = PidGains { kp: [16.0f32; 3], ki: [2.0; 3], kd: [1.3; 3], tf: 0.002, i_limit: 0.5 };
@@ -122,6 +125,21 @@ impl<T: Real> Measured<T> {
             dt,
         }
     }
+}
+
+/// A balance law on the corner: each step, the body torque towards a reference attitude from
+/// what is measured. The PID, the fuzzy PID and the LQR are three, so a caller (the
+/// simulator's loop, a firmware's) holds any of them the same way.
+pub trait Law<T: Real> {
+    /// The law's name: "pid", "fuzzy-pid", "lqr".
+    const NAME: &'static str;
+
+    /// The body torque (N m) for the step that starts at `m`, towards the attitude
+    /// `reference` (rad).
+    fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T>;
+
+    /// The internals of the last update.
+    fn telemetry(&self) -> &Telemetry<T>;
 }
 
 /// What a feedback controller reports about its last update, for logs and plots.

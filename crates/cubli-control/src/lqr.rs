@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::pid::attitude_error;
-use crate::{Measured, Real, Telemetry};
+use crate::{Law, Measured, Real, Telemetry};
 
 /// States of the linearised model.
 pub const NX: usize = 8;
@@ -36,11 +36,13 @@ impl<T: Real> Lqr<T> {
     pub fn gain(&self) -> &SMatrix<T, NU, NX> {
         &self.gain
     }
+}
 
-    /// The body torque (N m) for the step that starts at `m`, towards the attitude
-    /// `reference` (rad).
+impl<T: Real> Law<T> for Lqr<T> {
+    const NAME: &'static str = "lqr";
+
     #[inline]
-    pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
+    fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let e = attitude_error(reference, &m.angles);
         let wb = self.a * m.wheel_speed;
         let x = SVector::<T, NX>::from_column_slice(&[
@@ -52,9 +54,8 @@ impl<T: Real> Lqr<T> {
         Vector3::new(u[0], u[1], u[2])
     }
 
-    /// The internals of the last update.
     #[inline]
-    pub fn telemetry(&self) -> &Telemetry<T> {
+    fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }
 }

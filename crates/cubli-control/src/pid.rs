@@ -6,10 +6,20 @@
 
 use nalgebra::Vector3;
 
-use crate::{Measured, Real, Telemetry};
+use crate::{Law, Measured, Real, Telemetry};
 
-/// Gains per axis (alpha, beta, gamma).
+/// Gains per axis (alpha, beta, gamma). With the `serde` feature, a scene's `Pid(...)`
+/// settings: every field optional (the defaults), none unknown.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        default,
+        deny_unknown_fields,
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct PidGains<T> {
     /// Proportional gains, N m/rad.
     pub kp: [T; 3],
@@ -21,6 +31,22 @@ pub struct PidGains<T> {
     pub tf: T,
     /// Anti-windup: the integral term is clamped to this magnitude, N m.
     pub i_limit: T,
+}
+
+impl<T: Real> Default for PidGains<T> {
+    /// Hand-set gains: a critically damped PD about each axis (natural frequency about
+    /// 20 rad/s) with a small integral. Moderate, so they suit any cube of the paper's size;
+    /// the shipped scenes carry gains tuned from these (`cubli tune --from-defaults`).
+    fn default() -> Self {
+        let t = T::of;
+        Self {
+            kp: [t(16.0), t(16.0), t(4.0)],
+            ki: [t(2.0), t(2.0), t(0.5)],
+            kd: [t(1.3), t(1.3), t(0.4)],
+            tf: t(0.002),
+            i_limit: t(0.5),
+        }
+    }
 }
 
 impl<T: Real> PidGains<T> {
@@ -130,11 +156,13 @@ impl<T: Real> Pid<T> {
             telemetry: Telemetry::zero(),
         }
     }
+}
 
-    /// The body torque (N m) for the step that starts at `m`, towards the attitude
-    /// `reference` (rad).
+impl<T: Real> Law<T> for Pid<T> {
+    const NAME: &'static str = "pid";
+
     #[inline]
-    pub fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
+    fn update(&mut self, m: &Measured<T>, reference: &Vector3<T>) -> Vector3<T> {
         let g = &self.gains;
         let e = attitude_error(reference, &m.angles);
         let mut u = Vector3::zeros();
@@ -150,9 +178,8 @@ impl<T: Real> Pid<T> {
         u
     }
 
-    /// The internals of the last update.
     #[inline]
-    pub fn telemetry(&self) -> &Telemetry<T> {
+    fn telemetry(&self) -> &Telemetry<T> {
         &self.telemetry
     }
 }

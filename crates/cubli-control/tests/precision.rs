@@ -6,6 +6,7 @@
 //! rounded to f32 (half an ulp, 3.7e-9 rad at 0.1 rad) over a 1 ms step is 7.5e-6 rad/s, times
 //! kd 3.9 some 3e-5 N m on an output scale of about 28 N m: 1e-6, the bound held here.
 
+use cubli_control::Law;
 use cubli_control::allocation::{Drive, volts_for_body_torque};
 use cubli_control::fuzzy::{Defuzz, Inference, paper};
 use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};

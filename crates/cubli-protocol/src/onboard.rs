@@ -14,7 +14,7 @@ use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
 use cubli_control::lqr::Lqr;
 use cubli_control::pid::{Pid, PidGains};
 use cubli_control::recovery::{Recovery, RecoveryGains};
-use cubli_control::{Measured, Telemetry};
+use cubli_control::{Law as _, Measured, Telemetry};
 use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
 
 use crate::frame::{FrameError, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode};

@@ -46,7 +46,7 @@ impl Continuation {
         let law = self
             .law
             .as_mut()
-            .and_then(|l| l.update(&crate::control::pid::reading::<f64>(state, dt)));
+            .and_then(|l| l.update(&crate::control::law::reading::<f64>(state, dt)));
         law.unwrap_or(lqr)
     }
 }

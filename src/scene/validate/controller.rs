@@ -7,7 +7,10 @@ use crate::control::fuzzy_table;
 use crate::control::{ControllerKind, ControllerSpec, Defuzz};
 use crate::model::Pose;
 
-pub(crate) fn validate_pid(field: &str, s: &crate::control::PidSettings) -> Result<(), Violation> {
+pub(crate) fn validate_pid(
+    field: &str,
+    s: &crate::control::PidGains<f64>,
+) -> Result<(), Violation> {
     non_negative3(&format!("{field}.kp"), &s.kp)?;
     non_negative3(&format!("{field}.ki"), &s.ki)?;
     non_negative3(&format!("{field}.kd"), &s.kd)?;
