@@ -69,25 +69,31 @@ pub struct LimitArgs {
 }
 
 /// The `limit` command.
-pub fn run(args: LimitArgs) -> Result<(), Error> {
-    let sweep = Sweep::load_with(&args.sweep, false)?;
-    let axes = optimised::push_axes(&sweep).map_err(|(f, r)| sweep.error_at(&f, &r))?;
-    if let Some(only) = &args.directions {
-        for d in only {
-            if !axes.directions.iter().any(|(a, _)| (a - d).abs() < 1e-9) {
-                return Err(Error::Usage(format!(
-                    "--directions: {d} is not a direction of {} ({})",
-                    sweep.source,
-                    axes.directions
-                        .iter()
-                        .map(|(a, _)| crate::format::num(*a))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )));
-            }
+/// Refuses `--directions` that are not the sweep's.
+fn check_directions(
+    args: &LimitArgs,
+    sweep: &Sweep,
+    axes: &optimised::PushAxes,
+) -> Result<(), Error> {
+    for d in args.directions.iter().flatten() {
+        if !axes.directions.iter().any(|(a, _)| (a - d).abs() < 1e-9) {
+            return Err(Error::Usage(format!(
+                "--directions: {d} is not a direction of {} ({})",
+                sweep.source,
+                axes.directions
+                    .iter()
+                    .map(|(a, _)| crate::format::num(*a))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
         }
     }
-    let settings = LimitSettings {
+    Ok(())
+}
+
+/// The search's settings from the flags.
+fn settings_of(args: &LimitArgs) -> LimitSettings {
+    LimitSettings {
         pieces: args.pieces as usize,
         piece_s: args.piece_ms * 1e-3,
         starts: args.starts as usize,
@@ -98,17 +104,29 @@ pub fn run(args: LimitArgs) -> Result<(), Error> {
             TailArg::Recovery => limit::Tail::Recovery,
         },
         ..LimitSettings::default()
-    };
-    optimised::check_settings(&sweep, &axes, &settings)
-        .map_err(|(flag, rule)| Error::Usage(format!("{flag}: {rule}")))?;
-    let out = match args.out {
-        Some(out) => out,
+    }
+}
+
+/// `--out`, or runs/<sweep>-limit.json (the folder made).
+fn out_path(args: &LimitArgs, sweep: &Sweep) -> Result<PathBuf, Error> {
+    match &args.out {
+        Some(out) => Ok(out.clone()),
         None => {
             let dir = PathBuf::from("runs");
             std::fs::create_dir_all(&dir).map_err(Error::create_output(&dir))?;
-            dir.join(format!("{}-limit.json", sweep.name))
+            Ok(dir.join(format!("{}-limit.json", sweep.name)))
         }
-    };
+    }
+}
+
+pub fn run(args: LimitArgs) -> Result<(), Error> {
+    let sweep = Sweep::load_with(&args.sweep, false)?;
+    let axes = optimised::push_axes(&sweep).map_err(|(f, r)| sweep.error_at(&f, &r))?;
+    check_directions(&args, &sweep, &axes)?;
+    let settings = settings_of(&args);
+    optimised::check_settings(&sweep, &axes, &settings)
+        .map_err(|(flag, rule)| Error::Usage(format!("{flag}: {rule}")))?;
+    let out = out_path(&args, &sweep)?;
     crate::record::file::check_outputs(&sweep.files, &[("--out", out.as_path())])?;
     let fresh = LimitReport::empty(&sweep, &axes, settings);
     let kept = kept_directions(&out, &fresh)?;

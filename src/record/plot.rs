@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
@@ -267,46 +268,7 @@ pub fn polar(
         .margin(20)
         .build_cartesian_2d(-r_max..r_max, -r_max..r_max)
         .map_err(failed)?;
-    let ring_step = nice_step(r_max / 4.0);
-    let mut r = ring_step;
-    while r < r_max {
-        let ring: Vec<(f64, f64)> = (0..=72)
-            .map(|k| {
-                let a = (k as f64 * 5.0).to_radians();
-                (r * a.cos(), r * a.sin())
-            })
-            .collect();
-        chart
-            .draw_series(LineSeries::new(ring, RGBColor(200, 200, 200)))
-            .map_err(failed)?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                format!("{r} {radius_label}"),
-                (r * 0.71, r * 0.71),
-                (FAMILY, 13).into_font().color(&RGBColor(120, 120, 120)),
-            )))
-            .map_err(failed)?;
-        r += ring_step;
-    }
-    // Direction labels every 30 deg, in degrees from world x, just inside the frame.
-    for k in 0..12 {
-        let deg = 30.0 * k as f64;
-        let a = deg.to_radians();
-        let at = 0.95 * r_max;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                format!("{deg:.0}\u{b0}"),
-                (at * a.cos() - 0.03 * r_max, at * a.sin() + 0.02 * r_max),
-                (FAMILY, 13).into_font().color(&RGBColor(90, 90, 90)),
-            )))
-            .map_err(failed)?;
-        chart
-            .draw_series(LineSeries::new(
-                vec![(0.0, 0.0), (0.88 * r_max * a.cos(), 0.88 * r_max * a.sin())],
-                RGBColor(230, 230, 230),
-            ))
-            .map_err(failed)?;
-    }
+    polar_grid(&mut chart, r_max, radius_label)?;
     for (k, s) in series.iter().enumerate() {
         let c = colour(&s.name, k);
         let mut pts: Vec<(f64, f64)> = s
@@ -351,6 +313,56 @@ pub fn polar(
         .draw()
         .map_err(failed)?;
     root.present().map_err(failed)
+}
+
+/// The polar chart's rings (labelled in `radius_label`) up to `r_max` and its directions
+/// every 30 deg.
+fn polar_grid(
+    chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    r_max: f64,
+    radius_label: &str,
+) -> std::io::Result<()> {
+    let ring_step = nice_step(r_max / 4.0);
+    let mut r = ring_step;
+    while r < r_max {
+        let ring: Vec<(f64, f64)> = (0..=72)
+            .map(|k| {
+                let a = (k as f64 * 5.0).to_radians();
+                (r * a.cos(), r * a.sin())
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(ring, RGBColor(200, 200, 200)))
+            .map_err(failed)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("{r} {radius_label}"),
+                (r * 0.71, r * 0.71),
+                (FAMILY, 13).into_font().color(&RGBColor(120, 120, 120)),
+            )))
+            .map_err(failed)?;
+        r += ring_step;
+    }
+    // Direction labels every 30 deg, in degrees from world x, just inside the frame.
+    for k in 0..12 {
+        let deg = 30.0 * k as f64;
+        let a = deg.to_radians();
+        let at = 0.95 * r_max;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("{deg:.0}\u{b0}"),
+                (at * a.cos() - 0.03 * r_max, at * a.sin() + 0.02 * r_max),
+                (FAMILY, 13).into_font().color(&RGBColor(90, 90, 90)),
+            )))
+            .map_err(failed)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(0.0, 0.0), (0.88 * r_max * a.cos(), 0.88 * r_max * a.sin())],
+                RGBColor(230, 230, 230),
+            ))
+            .map_err(failed)?;
+    }
+    Ok(())
 }
 
 /// 1, 2 or 5 times a power of ten, near `x`.

@@ -118,40 +118,7 @@ impl Reference {
                 a.path
             ));
         }
-        for (k, d) in report.directions.iter().enumerate() {
-            let at = |field: &str| format!("{file}: directions[{k}].{field}");
-            if !d.azimuth_deg.is_finite() {
-                return Err(format!(
-                    "{}: must be finite, got {}",
-                    at("azimuth_deg"),
-                    d.azimuth_deg
-                ));
-            }
-            if !(d.optimised_n.is_finite() && d.optimised_n > 0.0) {
-                return Err(format!(
-                    "{}: must be a push above 0 N, got {}",
-                    at("optimised_n"),
-                    d.optimised_n
-                ));
-            }
-            for (field, v) in [("zero_yaw_n", d.zero_yaw_n), ("yaw_free_n", d.yaw_free_n)] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(format!(
-                        "{}: must be a push of 0 N or more, got {v}",
-                        at(field)
-                    ));
-                }
-            }
-            if let Some(j) = (report.directions[..k].iter())
-                .position(|e| (e.azimuth_deg - d.azimuth_deg).abs() < 1e-9)
-            {
-                return Err(format!(
-                    "{}: {} deg is listed twice (directions[{j}] too)",
-                    at("azimuth_deg"),
-                    d.azimuth_deg
-                ));
-            }
-        }
+        check_directions(file, report)?;
         let limit = spec_limit;
         let axis = limit.path.replace(".force.magnitude", ".force.azimuth_deg");
         let Some(values) = spec.axes.iter().find(|a| a.path == axis).map(|a| &a.values) else {
@@ -181,6 +148,48 @@ impl Reference {
             directions,
         })
     }
+}
+
+/// Refuses a reference's directions that are not finite, not above 0 N or listed twice.
+fn check_directions(
+    file: &str,
+    report: &crate::experiment::limit::LimitReport,
+) -> Result<(), String> {
+    for (k, d) in report.directions.iter().enumerate() {
+        let at = |field: &str| format!("{file}: directions[{k}].{field}");
+        if !d.azimuth_deg.is_finite() {
+            return Err(format!(
+                "{}: must be finite, got {}",
+                at("azimuth_deg"),
+                d.azimuth_deg
+            ));
+        }
+        if !(d.optimised_n.is_finite() && d.optimised_n > 0.0) {
+            return Err(format!(
+                "{}: must be a push above 0 N, got {}",
+                at("optimised_n"),
+                d.optimised_n
+            ));
+        }
+        for (field, v) in [("zero_yaw_n", d.zero_yaw_n), ("yaw_free_n", d.yaw_free_n)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "{}: must be a push of 0 N or more, got {v}",
+                    at(field)
+                ));
+            }
+        }
+        if let Some(j) = (report.directions[..k].iter())
+            .position(|e| (e.azimuth_deg - d.azimuth_deg).abs() < 1e-9)
+        {
+            return Err(format!(
+                "{}: {} deg is listed twice (directions[{j}] too)",
+                at("azimuth_deg"),
+                d.azimuth_deg
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl Manifest {

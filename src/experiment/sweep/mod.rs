@@ -125,42 +125,8 @@ impl Sweep {
             field: field.to_string(),
             rule,
         };
-        let scene_path = path
-            .parent()
-            .map(|d| d.join(&spec.scene))
-            .unwrap_or_else(|| PathBuf::from(&spec.scene));
-        let scene_source = scene_path.display().to_string();
-        let base_text = scene::read_text(&scene_path).map_err(|e| match e {
-            SceneError::Io { path, source: io } => {
-                invalid("scene", format!("cannot read {}: {io}", path.display()))
-            }
-            other => other,
-        })?;
+        let (base, base_text) = base_scene(path, &spec, &invalid)?;
         let design = Design::new(&spec).map_err(|(f, r)| invalid(&f, r))?;
-        let mut base_spec: SceneSpec = scene::read_ron(&base_text, &scene_source)?;
-        if let Some(d) = spec.duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(invalid(
-                    "duration",
-                    format!("must be a finite number of seconds above 0, got {d}"),
-                ));
-            }
-            base_spec.duration = d;
-        }
-        if let Some(p) = spec.plant {
-            if let Some(why) = scene::unsupported(p, &base_spec.support) {
-                return Err(invalid("plant", format!("{why}; the base scene's support")));
-            }
-            base_spec.plant = p;
-        }
-        let mut base =
-            scene::from_spec(base_spec, &base_text, &scene_source).map_err(|e| match e {
-                SceneError::Invalid { field, rule, .. } if field == "duration" => {
-                    invalid("duration", rule)
-                }
-                other => other,
-            })?;
-        base.files.insert(0, scene_path.clone());
         let base_json = serde_json::to_value(&base.spec)
             .map_err(|e| invalid("scene", format!("cannot be swept: {e}")))?;
         let check = Checker {
@@ -181,30 +147,12 @@ impl Sweep {
             .unwrap_or_else(|| "sweep".into());
         let mut files = vec![path.to_path_buf()];
         files.extend(base.files.iter().cloned());
-        let mut reference_text = String::new();
-        let reference = match &spec.reference {
-            None => None,
+        let (reference, reference_text) = match &spec.reference {
+            None => (None, String::new()),
             Some(r) => {
-                let file = path
-                    .parent()
-                    .map(|d| d.join(r))
-                    .unwrap_or_else(|| PathBuf::from(r));
-                reference_text = crate::input::read_text(&file, crate::input::TABLE_LIMIT)
-                    .map_err(|e| {
-                        invalid("reference", format!("cannot read {}: {e}", file.display()))
-                    })?;
-                let report: crate::experiment::limit::LimitReport =
-                    serde_json::from_str(&reference_text).map_err(|e| {
-                        invalid(
-                            "reference",
-                            format!("{} is not a `cubli limit` result: {e}", file.display()),
-                        )
-                    })?;
+                let (reference, text, file) = read_reference(path, &spec, &base, r, &invalid)?;
                 files.push(file);
-                Some(
-                    folder::Reference::of(&spec, &base, r, &report)
-                        .map_err(|why| invalid("reference", why))?,
-                )
+                (Some(reference), text)
             }
         };
         let sweep = Self {
@@ -410,4 +358,72 @@ pub fn grid_axes(spec: &SweepSpec) -> Vec<String> {
         .filter(|a| a.values.grid_len().is_some())
         .map(|a| a.path.clone())
         .collect()
+}
+
+/// The sweep's base scene, with the sweep's duration and plant, and its text.
+fn base_scene(
+    path: &Path,
+    spec: &SweepSpec,
+    invalid: &dyn Fn(&str, String) -> SceneError,
+) -> Result<(Scene, String), SceneError> {
+    let scene_path = path
+        .parent()
+        .map(|d| d.join(&spec.scene))
+        .unwrap_or_else(|| PathBuf::from(&spec.scene));
+    let scene_source = scene_path.display().to_string();
+    let base_text = scene::read_text(&scene_path).map_err(|e| match e {
+        SceneError::Io { path, source: io } => {
+            invalid("scene", format!("cannot read {}: {io}", path.display()))
+        }
+        other => other,
+    })?;
+    let mut base_spec: SceneSpec = scene::read_ron(&base_text, &scene_source)?;
+    if let Some(d) = spec.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(invalid(
+                "duration",
+                format!("must be a finite number of seconds above 0, got {d}"),
+            ));
+        }
+        base_spec.duration = d;
+    }
+    if let Some(p) = spec.plant {
+        if let Some(why) = scene::unsupported(p, &base_spec.support) {
+            return Err(invalid("plant", format!("{why}; the base scene's support")));
+        }
+        base_spec.plant = p;
+    }
+    let mut base = scene::from_spec(base_spec, &base_text, &scene_source).map_err(|e| match e {
+        SceneError::Invalid { field, rule, .. } if field == "duration" => invalid("duration", rule),
+        other => other,
+    })?;
+    base.files.insert(0, scene_path.clone());
+    Ok((base, base_text))
+}
+
+/// The sweep's `reference`, the limit file `r` (relative to the sweep), read and checked
+/// against the sweep: the reference, the file's text and its path.
+fn read_reference(
+    path: &Path,
+    spec: &SweepSpec,
+    base: &Scene,
+    r: &str,
+    invalid: &dyn Fn(&str, String) -> SceneError,
+) -> Result<(folder::Reference, String, PathBuf), SceneError> {
+    let file = path
+        .parent()
+        .map(|d| d.join(r))
+        .unwrap_or_else(|| PathBuf::from(r));
+    let text = crate::input::read_text(&file, crate::input::TABLE_LIMIT)
+        .map_err(|e| invalid("reference", format!("cannot read {}: {e}", file.display())))?;
+    let report: crate::experiment::limit::LimitReport =
+        serde_json::from_str(&text).map_err(|e| {
+            invalid(
+                "reference",
+                format!("{} is not a `cubli limit` result: {e}", file.display()),
+            )
+        })?;
+    let reference =
+        folder::Reference::of(spec, base, r, &report).map_err(|why| invalid("reference", why))?;
+    Ok((reference, text, file))
 }

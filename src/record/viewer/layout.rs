@@ -150,16 +150,54 @@ fn named(shows: Shows, path: &'static str, names: &[&str], colours: &[u32]) -> S
 
 /// Every time series a run records (the ghosts' differences are added after these).
 pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpec> {
+    let mut s = plant_series();
+    if with_controller {
+        s.extend(controller_series());
+    }
+    if measured {
+        s.push(three(
+            Shows::Measured,
+            "plots/attitude/measured",
+            ["alpha measured", "beta measured", "gamma measured"],
+            "deg",
+            [0xA0_20_20_FF, 0x20_70_20_FF, 0x20_40_A0_FF],
+        ));
+    }
+    if raw {
+        let xyz = ["x", "y", "z"];
+        s.push(three(
+            Shows::Gyro,
+            "plots/sensors/gyro",
+            xyz,
+            "rad/s",
+            AXIS_COLOURS,
+        ));
+        s.push(three(
+            Shows::Accel,
+            "plots/sensors/accel",
+            xyz,
+            "m/s^2",
+            AXIS_COLOURS,
+        ));
+    }
+    s
+}
+
+/// What every run shows: attitude, rates, wheels, motors, invariants.
+fn plant_series() -> Vec<SeriesSpec> {
     use Shows::*;
     let wheels = ["A", "B", "C"];
-    let mut s = vec![
+    let refs = ["alpha ref", "beta ref", "gamma ref"];
+    let ref_colours = [0xF0_A0_A0_FF, 0xA0_D8_A0_FF, 0xA0_B8_F0_FF];
+    let energy = ["E (J)", "E0 + motor work (J)"];
+    vec![
         three(Attitude, "plots/attitude/angle", AXES, "deg", AXIS_COLOURS),
         three(
             Reference,
             "plots/attitude/reference",
-            ["alpha ref", "beta ref", "gamma ref"],
+            refs,
             "deg",
-            [0xF0_A0_A0_FF, 0xA0_D8_A0_FF, 0xA0_B8_F0_FF],
+            ref_colours,
         ),
         named(
             Tilt,
@@ -193,7 +231,7 @@ pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpe
         named(
             Energy,
             "plots/invariants/energy",
-            &["E (J)", "E0 + motor work (J)"],
+            &energy,
             &[0x80_40_C0_FF, 0xC0_A0_E0_FF],
         ),
         named(
@@ -202,70 +240,20 @@ pub fn series(with_controller: bool, measured: bool, raw: bool) -> Vec<SeriesSpe
             &["Lz (N m s)"],
             &[0x20_80_80_FF],
         ),
-    ];
-    if with_controller {
-        s.push(three(
-            Error,
-            "plots/controller/error",
-            AXES,
-            "deg",
-            AXIS_COLOURS,
-        ));
-        s.push(three(
-            ErrorRate,
-            "plots/controller/error_rate",
-            AXES,
-            "deg/s",
-            AXIS_COLOURS,
-        ));
-        s.push(three(
-            Gain(0),
-            "plots/controller/kp",
-            AXES,
-            "N m/rad",
-            AXIS_COLOURS,
-        ));
-        s.push(three(
-            Gain(1),
-            "plots/controller/ki",
-            AXES,
-            "N m/(rad s)",
-            AXIS_COLOURS,
-        ));
-        s.push(three(
-            Gain(2),
-            "plots/controller/kd",
-            AXES,
-            "N m s/rad",
-            AXIS_COLOURS,
-        ));
-    }
-    if measured {
-        s.push(three(
-            Measured,
-            "plots/attitude/measured",
-            ["alpha measured", "beta measured", "gamma measured"],
-            "deg",
-            [0xA0_20_20_FF, 0x20_70_20_FF, 0x20_40_A0_FF],
-        ));
-    }
-    if raw {
-        s.push(three(
-            Gyro,
-            "plots/sensors/gyro",
-            ["x", "y", "z"],
-            "rad/s",
-            AXIS_COLOURS,
-        ));
-        s.push(three(
-            Accel,
-            "plots/sensors/accel",
-            ["x", "y", "z"],
-            "m/s^2",
-            AXIS_COLOURS,
-        ));
-    }
-    s
+    ]
+}
+
+/// A feedback controller's errors and gains.
+fn controller_series() -> Vec<SeriesSpec> {
+    use Shows::*;
+    let c = AXIS_COLOURS;
+    vec![
+        three(Error, "plots/controller/error", AXES, "deg", c),
+        three(ErrorRate, "plots/controller/error_rate", AXES, "deg/s", c),
+        three(Gain(0), "plots/controller/kp", AXES, "N m/rad", c),
+        three(Gain(1), "plots/controller/ki", AXES, "N m/(rad s)", c),
+        three(Gain(2), "plots/controller/kd", AXES, "N m s/rad", c),
+    ]
 }
 
 /// The layout: a large 3D view on the left, time series grouped by meaning on the right.
