@@ -3,6 +3,7 @@
 
 use cubli_control::Real;
 use cubli_control::fuzzy::{Engine, Shape, Variable};
+use cubli_protocol::gains;
 use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules};
 
 use crate::control::{ControllerSpec, Defuzz, Lqr, allocation};
@@ -65,14 +66,9 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
 fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
     let s = &scene.spec;
     Ok(match spec {
-        ControllerSpec::Pid(p) => Law::Pid(pid(&p.cast())),
+        ControllerSpec::Pid(p) => Law::Pid(gains::pid_to_wire(&p.cast())),
         ControllerSpec::FuzzyPid(f) => {
-            let g = f.gains().cast::<f32>();
-            let mut gains = [0.0f32; 26];
-            gains[..11].copy_from_slice(&pid(&g.base));
-            for (k, x) in [g.ke, g.kec, g.ku_p, g.ku_i, g.ku_d].iter().enumerate() {
-                gains[11 + 3 * k..14 + 3 * k].copy_from_slice(x);
-            }
+            let gains = gains::fuzzy_pid_to_wire(&f.gains().cast::<f32>());
             let (defuzz, samples) = match f.defuzz {
                 Defuzz::Centroid => (0, 0),
                 Defuzz::Sampled(n) => (
@@ -114,16 +110,6 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
             ));
         }
     })
-}
-
-fn pid(g: &cubli_control::pid::PidGains<f32>) -> [f32; 11] {
-    let mut out = [0.0; 11];
-    out[..3].copy_from_slice(&g.kp);
-    out[3..6].copy_from_slice(&g.ki);
-    out[6..9].copy_from_slice(&g.kd);
-    out[9] = g.tf;
-    out[10] = g.i_limit;
-    out
 }
 
 fn columns(a: &nalgebra::Matrix3<f32>) -> [f32; 9] {

@@ -25,6 +25,8 @@ extern crate std;
 
 mod crc;
 mod frame;
+#[cfg(feature = "onboard")]
+pub mod gains;
 pub mod message;
 #[cfg(feature = "onboard")]
 mod onboard;

@@ -10,14 +10,15 @@
 use cubli_control::allocation::{self, Drive, Saturation};
 use cubli_control::estimator::Estimator;
 use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Shape, Variable};
-use cubli_control::fuzzy_pid::{FuzzyPid, FuzzyPidGains};
+use cubli_control::fuzzy_pid::FuzzyPid;
 use cubli_control::lqr::Lqr;
-use cubli_control::pid::{Pid, PidGains};
+use cubli_control::pid::Pid;
 use cubli_control::recovery::{Recovery, RecoveryGains};
 use cubli_control::{Law as _, Measured, Telemetry};
 use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
 
 use crate::frame::{FrameError, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode};
+use crate::gains;
 use crate::message::{self, Config, Input, Law, Ready, Refusal, RefusalCode, Reply, Step};
 
 /// A law, built.
@@ -60,17 +61,6 @@ fn quaternion(q: [f32; 4]) -> UnitQuaternion<f32> {
 
 fn wxyz(q: &UnitQuaternion<f32>) -> [f32; 4] {
     [q.w, q.i, q.j, q.k]
-}
-
-fn pid_gains(g: &[f32]) -> PidGains<f32> {
-    let three = |k: usize| [g[k], g[k + 1], g[k + 2]];
-    PidGains {
-        kp: three(0),
-        ki: three(3),
-        kd: three(6),
-        tf: g[9],
-        i_limit: g[10],
-    }
 }
 
 fn variable(v: &message::Variable) -> Result<Variable<f32>, FuzzyError> {
@@ -123,22 +113,14 @@ impl Configured {
             _ => return Err(BadConfig),
         };
         let law = match &c.law {
-            Law::Pid(g) => Running::Pid(Pid::new(pid_gains(g))),
+            Law::Pid(g) => Running::Pid(Pid::new(gains::pid_from_wire(g))),
             Law::FuzzyPid {
                 gains,
                 defuzz,
                 samples,
                 rules,
             } => {
-                let three = |k: usize| [gains[k], gains[k + 1], gains[k + 2]];
-                let g = FuzzyPidGains {
-                    base: pid_gains(&gains[..11]),
-                    ke: three(11),
-                    kec: three(14),
-                    ku_p: three(17),
-                    ku_i: three(20),
-                    ku_d: three(23),
-                };
+                let g = gains::fuzzy_pid_from_wire(gains);
                 let defuzz = match (defuzz, samples) {
                     (0, _) => Defuzz::Centroid,
                     (1, n) if *n >= 2 => Defuzz::Sampled(usize::from(*n)),
