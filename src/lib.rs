@@ -1,4 +1,5 @@
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 //! cubli: a simulator of a cubic robot balancing on one corner with three reaction wheels.
 //!
 //! Data flows one way: [`scene`] -> [`sim`] (plant, sensor, controller) -> [`record`].
