@@ -111,14 +111,14 @@ pub fn feasible_scale<T: Real>(drive: &Drive<T>, tau: &Vector3<T>, wheel_speed: 
         if upper / drive < zero {
             continue;
         }
-        hi = hi.min(upper / drive);
-        lo = lo.max(lower / drive);
+        hi = hi.lesser(upper / drive);
+        lo = lo.greater(lower / drive);
         if let Some(i_max) = p.i_max {
-            hi = hi.min(p.kt * i_max / tau[j].abs());
+            hi = hi.lesser(p.kt * i_max / tau[j].abs());
         }
     }
     if lo > hi {
-        return hi.min(T::one());
+        return hi.lesser(T::one());
     }
     T::one().clamp(lo, hi)
 }
@@ -156,20 +156,20 @@ fn room<T: Real>(
         let per_volt = p.kt / p.rm;
         let (mut lo, mut hi) = ((-p.v_max - emf) * per_volt, (p.v_max - emf) * per_volt);
         if let Some(i_max) = p.i_max {
-            lo = lo.max(-p.kt * i_max);
-            hi = hi.min(p.kt * i_max);
+            lo = lo.greater(-p.kt * i_max);
+            hi = hi.lesser(p.kt * i_max);
         }
         let (t, y) = (base[j], extra[j]);
         if t < lo || t > hi {
             continue;
         }
         if y > zero {
-            k = k.min((hi - t) / y);
+            k = k.lesser((hi - t) / y);
         } else if y < zero {
-            k = k.min((lo - t) / y);
+            k = k.lesser((lo - t) / y);
         }
     }
-    k.max(zero)
+    k.greater(zero)
 }
 
 /// [`volts_for_body_torque`] with the saturation rule `saturation` (tilt before yaw always

@@ -81,9 +81,9 @@ impl<T: Real, C: Corrections<T>> FuzzyPid<T, C> {
         let d = self.corrections.corrections(x, y);
         let zero = T::zero();
         [
-            (s.base.kp[k] + s.ku_p[k] * d[0]).max(zero),
-            (s.base.ki[k] + s.ku_i[k] * d[1]).max(zero),
-            (s.base.kd[k] + s.ku_d[k] * d[2]).max(zero),
+            (s.base.kp[k] + s.ku_p[k] * d[0]).greater(zero),
+            (s.base.ki[k] + s.ku_i[k] * d[1]).greater(zero),
+            (s.base.kd[k] + s.ku_d[k] * d[2]).greater(zero),
         ]
     }
 }

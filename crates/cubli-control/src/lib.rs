@@ -5,7 +5,7 @@
 //! | item | what it is | reads | returns | bytes (f32 / f64) |
 //! |---|---|---|---|---|
 //! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 164 / 328 |
-//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1504 / 2648 with its engine |
+//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 1504 / 2688 with its engine |
 //! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
 //! | [`edge::EdgeBalance`] | the PID, fuzzy PID or LQR on the angle about an edge | [`edge::EdgeMeasured`] | torque about the edge, N m | as the corner's law |
@@ -14,13 +14,14 @@
 //! | [`jump::Supervisor`] | the jump-up's stages, spin-ups and brakes | [`jump::JumpMeasured`] | volts, brakes, or the law to run | 144 / 272 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
-//! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2184 |
+//! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2224 |
 //!
 //! The three corner laws are each a [`Law`], so a caller holds any of them the same way.
 //! With the `serde` feature, [`pid::PidGains`] is (de)serializable, every field defaulted.
 //!
-//! (Sizes as `tests/sizes.rs` measures them; the exact centroid also takes up to 3 kB of
-//! stack in f64 when more than four output sets fire, 0.6 kB otherwise.)
+//! (Sizes as `tests/sizes.rs` measures them. The exact centroid of a rule base whose sets form
+//! a chain, as the paper's do, is in closed form and needs no scratch; of any other, up to
+//! 3 kB of stack in f64 when more than four output sets fire, 0.6 kB otherwise.)
 //!
 //! No update panics: float arithmetic does not, every index is a constant or bounded by a
 //! check made when the object was built (a rule naming a missing term, more than

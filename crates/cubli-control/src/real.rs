@@ -38,6 +38,18 @@ pub trait Real: RealField + Copy {
     fn asin_portable(self) -> Self;
     /// atan2(self, x), from the same source as [`Real::sin_cos_portable`].
     fn atan2_portable(self, x: Self) -> Self;
+    /// The lesser of `self` and `other` by one comparison: `min` without the IEEE minNum
+    /// library call a Cortex-M4's FPU needs (it has no VMINNM). `self` when they are equal or
+    /// either is NaN.
+    #[inline]
+    fn lesser(self, other: Self) -> Self {
+        if other < self { other } else { self }
+    }
+    /// The greater of `self` and `other` by one comparison (see [`Real::lesser`]).
+    #[inline]
+    fn greater(self, other: Self) -> Self {
+        if other > self { other } else { self }
+    }
 }
 
 impl Real for f64 {

@@ -108,10 +108,10 @@ impl<T: Real> Recovery<T> {
             let torque = |v: T| d.kt * (v - d.kb * m.wheel_speed[j]) / d.rm;
             let (mut lo, mut hi) = (torque(-d.v_max), torque(d.v_max));
             if let Some(i) = d.i_max {
-                lo = lo.max(-d.kt * i);
-                hi = hi.min(d.kt * i);
+                lo = lo.greater(-d.kt * i);
+                hi = hi.lesser(d.kt * i);
             }
-            (lo.min(zero), hi.max(zero))
+            (lo.lesser(zero), hi.greater(zero))
         };
         let c = Vector3::from_fn(|j, _| d.a.column(j).dot(dir));
         let band = self.gains.band;
@@ -152,9 +152,9 @@ impl<T: Real> Recovery<T> {
                 let (lo, hi) = range(j);
                 let step = excess / z.abs();
                 tau[j] = if z * sign > zero {
-                    (tau[j] + step).min(hi)
+                    (tau[j] + step).lesser(hi)
                 } else {
-                    (tau[j] - step).max(lo)
+                    (tau[j] - step).greater(lo)
                 };
             }
         }

@@ -108,10 +108,14 @@ impl<T: Real, const N: usize> Breakpoints<T, N> {
     }
 }
 
-/// The centroid of the aggregated set, exact: between consecutive breakpoints the set is
-/// linear, so each interval's area and moment follow from its value and slope at the
-/// interval's middle (an interior point, which also makes vertical edges harmless).
+/// The centroid of the aggregated set, exact: in closed form when the terms form a chain
+/// ([`chained_centroid`]), else between consecutive breakpoints, where the set is linear, each
+/// interval's area and moment following from its value and slope at the interval's middle (an
+/// interior point, which also makes vertical edges harmless).
 pub(super) fn exact_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
+    if var.chained {
+        return chained_centroid(var, levels);
+    }
     let active = levels[..var.n].iter().filter(|l| **l > T::zero()).count();
     if active <= 4 {
         centroid_with::<T, FEW_BREAKPOINTS>(var, levels)
@@ -121,7 +125,10 @@ pub(super) fn exact_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]
 }
 
 /// [`exact_centroid`] with room for `N` breakpoints.
-fn centroid_with<T: Real, const N: usize>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
+pub(super) fn centroid_with<T: Real, const N: usize>(
+    var: &Variable<T>,
+    levels: &[T; MAX_TERMS],
+) -> T {
     let zero = T::zero();
     let mut bp = Breakpoints::<T, N>::new(var.min, var.max);
     let mut on = [0usize; MAX_TERMS];
@@ -189,6 +196,76 @@ fn centroid_with<T: Real, const N: usize>(var: &Variable<T>, levels: &[T; MAX_TE
         let (mean, slope) = aggregated_with_slope(var, levels, on, mid);
         area += h * mean;
         moment += h * (mid * mean + slope * h * h / twelve);
+    }
+    if area > zero { moment / area } else { zero }
+}
+
+/// The integrals over t in [0, 1] of f = max(min(l, 1 - t), min(r, t)) and of t f: the
+/// aggregate between two neighbouring plateaus of a chain, whose terms are 1 - t (clipped at
+/// l) and t (clipped at r) there. The two clipped terms cross at the height min(l, r, 1/2),
+/// at t = c: l when l is the least, 1 - r when r is, else 1/2. Before c the left term (flat
+/// at l up to p = min(1 - l, c), then 1 - t), after it the right one (t up to q = max(r, c),
+/// then flat at r).
+#[inline]
+fn span<T: Real>(l: T, r: T) -> (T, T) {
+    let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
+    let c = if l <= r && l <= half {
+        l
+    } else if r < l && r <= half {
+        one - r
+    } else {
+        half
+    };
+    let p = (one - l).lesser(c);
+    let q = r.greater(c);
+    // Four pieces, each integral with its length as a factor (no cancellation when short):
+    // flat l on [0, p], 1 - t on [p, c], t on [c, q], flat r on [q, 1].
+    let (fall, rise, tail) = (c - p, q - c, one - q);
+    let area = l * p + fall * (one - (p + c) * half) + rise * (c + q) * half + r * tail;
+    let moment = l * p * p * half
+        + fall * ((p + c) * half - (p * p + p * c + c * c) * third)
+        + rise * (c * c + c * q + q * q) * third
+        + r * tail * (one + q) * half;
+    (area, moment)
+}
+
+/// The exact centroid of a chain's aggregate in closed form: the plateaus of the fired terms
+/// (flat at their levels) and the spans beside them (see [`span`]); nothing else is nonzero.
+/// One divide, no sorting.
+pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
+    let zero = T::zero();
+    let n = var.n;
+    let terms = var.terms();
+    let (mut area, mut moment) = (zero, zero);
+    let mut left = zero;
+    for (k, t) in terms.iter().enumerate() {
+        let level = levels[k];
+        if level > zero {
+            // The plateau, within the universe (a shoulder's runs to its end).
+            let x0 = t.b.greater(var.min);
+            let x1 = t.c.lesser(var.max);
+            let h = x1 - x0;
+            if h > zero {
+                area += level * h;
+                moment += level * h * (x0 + x1) * T::of(0.5);
+            }
+        }
+        // The rising edge: the previous term falling, this one rising.
+        if (level > zero || left > zero) && t.a.is_finite() && t.b > t.a {
+            let w = t.b - t.a;
+            let (a, b) = span(left, level);
+            area += w * a;
+            moment += w * (t.a * a + w * b);
+        }
+        left = level;
+    }
+    // The last term's falling edge, when it has one inside the universe.
+    let last = &terms[n - 1];
+    if left > zero && last.d.is_finite() && last.d > last.c {
+        let w = last.d - last.c;
+        let (a, b) = span(left, zero);
+        area += w * a;
+        moment += w * (last.c * a + w * b);
     }
     if area > zero { moment / area } else { zero }
 }

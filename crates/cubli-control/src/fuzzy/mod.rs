@@ -220,6 +220,23 @@ pub struct Variable<T> {
     max: T,
     terms: [Term<T>; MAX_TERMS],
     n: usize,
+    /// Whether the terms form a chain, as the paper's seven sets do: each term's falling edge
+    /// is the next term's rising edge (c_k = a_k+1, d_k = b_k+1), every finite corner inside
+    /// the universe. Then between two neighbouring plateaus only those two terms are nonzero,
+    /// with memberships 1 - t and t, and the centroid has a closed form
+    /// (`centroid::chained_centroid`).
+    chained: bool,
+}
+
+/// Whether `terms` on [min, max] form a chain (see `Variable::chained`).
+fn is_chain<T: Real>(min: T, max: T, terms: &[Term<T>]) -> bool {
+    let inside = |x: T| !x.is_finite() || (x >= min && x <= max);
+    terms
+        .iter()
+        .all(|t| inside(t.a) && inside(t.b) && inside(t.c) && inside(t.d))
+        && terms
+            .windows(2)
+            .all(|w| w[0].c == w[1].a && w[0].d == w[1].b)
 }
 
 impl<T: Real> Variable<T> {
@@ -235,6 +252,7 @@ impl<T: Real> Variable<T> {
             max,
             terms: all,
             n: terms.len(),
+            chained: is_chain(min, max, terms),
         })
     }
 
@@ -255,11 +273,13 @@ impl<T: Real> Variable<T> {
         for (t, s) in terms.iter_mut().zip(self.terms()) {
             *t = s.cast();
         }
+        let (min, max) = (self.min.cast(), self.max.cast());
         Variable {
-            min: self.min.cast(),
-            max: self.max.cast(),
+            min,
+            max,
             terms,
             n: self.n,
+            chained: is_chain(min, max, &terms[..self.n]),
         }
     }
 
@@ -312,6 +332,39 @@ impl<T: Real> Variable<T> {
             *o = t.membership(x);
         }
     }
+
+    /// The terms of a chain that `x` (clamped onto the universe) belongs to, at most two
+    /// (term, membership) pairs, each membership the same number [`Term::membership`] gives;
+    /// the others are zero. A NaN belongs to none.
+    #[inline]
+    fn fired(&self, x: T) -> ([(usize, T); 2], usize) {
+        let zero = T::zero();
+        let x = x.clamp(self.min, self.max);
+        let none = [(0, zero); 2];
+        let terms = self.terms();
+        for (k, t) in terms.iter().enumerate() {
+            if x <= t.c {
+                if x >= t.b {
+                    return ([(k, T::one()), (0, zero)], 1);
+                }
+                // On term k's rising edge, term k - 1's falling one: the same corners.
+                let rise = (x - t.a) / (t.b - t.a);
+                if k == 0 {
+                    return ([(k, rise), (0, zero)], 1);
+                }
+                return ([(k - 1, (t.b - x) / (t.b - t.a)), (k, rise)], 2);
+            }
+        }
+        let last = &terms[self.n - 1];
+        if x < last.d {
+            (
+                [(self.n - 1, (last.d - x) / (last.d - last.c)), (0, zero)],
+                1,
+            )
+        } else {
+            (none, 0)
+        }
+    }
 }
 
 /// A variable's grid lines, at most [`MAX_KNOTS`].
@@ -351,7 +404,7 @@ struct Output<T> {
     rules: RuleTable,
 }
 
-/// A rule base: two inputs, three outputs, room for nine terms each (2184 bytes in f64, 1264 in
+/// A rule base: two inputs, three outputs, room for nine terms each (2224 bytes in f64, 1264 in
 /// f32).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Engine<T> {
@@ -428,6 +481,9 @@ impl<T: Real> Engine<T> {
     /// Infers (dkp, dki, dkd) for inputs already scaled onto their universes (clamped there).
     #[inline]
     pub fn infer(&self, e: T, ec: T, defuzz: Defuzz) -> [T; 3] {
+        if self.e.chained && self.ec.chained {
+            return self.infer_chained(e, ec, defuzz);
+        }
         let zero = T::zero();
         let mut mu_e = [zero; MAX_TERMS];
         let mut mu_ec = [zero; MAX_TERMS];
@@ -442,6 +498,30 @@ impl<T: Real> Engine<T> {
     }
 
     /// The clip level of each of `out`'s terms: the max over rules of min(mu_e, mu_ec).
+    /// [`Engine::infer`] when both inputs are chains: only the (at most 2 x 2) rules of the
+    /// terms the inputs belong to are visited, with the same clip levels as every rule gives.
+    #[inline]
+    fn infer_chained(&self, e: T, ec: T, defuzz: Defuzz) -> [T; 3] {
+        let zero = T::zero();
+        let (fe, ne) = self.e.fired(e);
+        let (fec, nec) = self.ec.fired(ec);
+        let mut result = [zero; 3];
+        for (r, out) in result.iter_mut().zip(&self.outputs) {
+            let mut levels = [zero; MAX_TERMS];
+            for &(i, me) in &fe[..ne] {
+                for &(j, mec) in &fec[..nec] {
+                    let w = if me < mec { me } else { mec };
+                    let k = usize::from(out.rules[i][j]);
+                    if w > levels[k] {
+                        levels[k] = w;
+                    }
+                }
+            }
+            *r = centroid::defuzzify(&out.variable, &levels, defuzz);
+        }
+        result
+    }
+
     #[inline]
     fn levels(
         &self,

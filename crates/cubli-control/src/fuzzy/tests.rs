@@ -1,7 +1,7 @@
 use std::vec;
 use std::vec::Vec;
 
-use super::centroid::{aggregated, exact_centroid};
+use super::centroid::{aggregated, centroid_with, chained_centroid, exact_centroid};
 use super::*;
 
 /// The centroid the plain way: every set, every crossing, two interior samples per piece.
@@ -82,6 +82,89 @@ fn fast_centroid_equals_the_plain_one() {
         }
     }
     assert!(worst < 1e-12, "largest difference {worst}");
+}
+
+/// Random clip levels, `fired` of the seven terms above zero (the rest zero), from `seed`.
+fn random_levels(seed: &mut u64, fired: usize) -> [f64; MAX_TERMS] {
+    let mut next = || {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut levels = [0.0; MAX_TERMS];
+    for _ in 0..fired {
+        let k = (next() * 7.0) as usize % 7;
+        // Levels at the special heights (0.5, 1) as often as anywhere else.
+        levels[k] = match (next() * 4.0) as u32 {
+            0 => 0.5,
+            1 => 1.0,
+            _ => next(),
+        };
+    }
+    levels
+}
+
+#[test]
+fn the_closed_form_centroid_of_a_chain_equals_the_breakpoint_one() {
+    let eng = paper::<f64>();
+    let mut seed = 7;
+    for k in 0..3 {
+        let var = &eng.outputs[k].variable;
+        assert!(var.chained, "the paper's output {k} is a chain");
+        let width = var.max - var.min;
+        let var32 = var.cast::<f32>();
+        let mut worst = (0.0f64, 0.0f64);
+        for trial in 0..20_000 {
+            let levels = random_levels(&mut seed, 1 + trial % 7);
+            let closed = chained_centroid(var, &levels);
+            let sorted = centroid_with::<f64, 400>(var, &levels);
+            worst.0 = worst.0.max((closed - sorted).abs() / width);
+            let l32 = levels.map(|l| l as f32);
+            let c32 = chained_centroid(&var32, &l32) as f64;
+            worst.1 = worst.1.max((c32 - sorted).abs() / width);
+        }
+        std::println!(
+            "output {k}: closed form against breakpoints {:.1e} (f64), {:.1e} (f32) of the width",
+            worst.0,
+            worst.1
+        );
+        assert!(worst.0 < 1e-13, "f64 {:e}", worst.0);
+        assert!(worst.1 < 1e-6, "f32 {:e}", worst.1);
+    }
+    // Overlapping sets are no chain: they keep the breakpoint algorithm.
+    let overlapping = Variable::from_shapes(
+        -1.0,
+        1.0,
+        &[
+            Shape::Triangle(-1.0, -0.5, 0.5),
+            Shape::Triangle(-0.5, 0.0, 1.0),
+        ],
+    )
+    .unwrap();
+    assert!(!overlapping.chained && eng.e.chained);
+}
+
+#[test]
+fn a_chain_names_the_terms_an_input_belongs_to_with_the_memberships_of_all() {
+    let eng = paper::<f64>();
+    let mut seed = 11u64;
+    let mut inputs = std::vec![f64::NAN, f64::INFINITY, -f64::INFINITY, -6.0, 6.0, 0.0];
+    inputs.extend((-70..=70).map(|k| k as f64 * 0.1));
+    for _ in 0..5000 {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        inputs.push(-8.0 + 16.0 * (seed >> 11) as f64 / (1u64 << 53) as f64);
+    }
+    for x in inputs {
+        let mut all = [0.0; MAX_TERMS];
+        eng.e.memberships(x, &mut all);
+        let (pairs, n) = eng.e.fired(x);
+        let mut sparse = [0.0; MAX_TERMS];
+        for &(k, m) in &pairs[..n] {
+            sparse[k] = m;
+        }
+        assert_eq!(sparse, all, "x = {x}");
+    }
 }
 
 #[test]
