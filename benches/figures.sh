@@ -19,16 +19,18 @@ cpu=$(sed -n 's/^model name\s*: //p' /proc/cpuinfo | head -1)
 machine="$(nproc) cores, ${cpu:-unknown CPU}, $(uname -m)"
 stamp() { echo; echo "_Measured at commit $commit on $machine, $(date -u +%Y-%m-%d): \`$*\`._"; echo; }
 
-# Mean and largest instructions per control step of SCENE under CONTROLLER on the board.
+# Mean and largest instructions per control step of SCENE under CONTROLLER on the board, over
+# DURATION seconds (1 by default), and their share of a 1 ms step at 168 MHz, one per cycle.
 instructions() {
-    "$CUBLI" run "$1" --controller "$2" --pil "$CUBLI_FIRMWARE" --duration 1 --no-rerun --json |
+    "$CUBLI" run "$1" --controller "$2" --pil "$CUBLI_FIRMWARE" --duration "${3:-1}" --no-rerun --json 2> /dev/null |
         "$PYTHON" -c 'import json,sys; l=json.load(sys.stdin)["link"]; k=l["instructions_per_tick"]; m=l["ticks"]/l["tick_steps"]*k; mx=l["ticks_max"]*k; g=lambda x: "{:,.0f}".format(x).replace(",", " "); print(g(m) + " (" + g(mx) + "), {:.1f} %".format(100*m/168000))'
 }
 
 if [ -n "${CUBLI_FIRMWARE:-}" ]; then
     stamp bash benches/figures.sh
-    echo "Instructions per control step on the emulated STM32F405, mean (largest), and their share"
-    echo "of a 1 ms step at 168 MHz and one cycle per instruction:"
+    echo "Instructions per control step on the emulated STM32F405 (instructions, emulated: QEMU"
+    echo "counts instructions, not cycles), mean (largest), with the share of a 1 ms step they would"
+    echo "take at 168 MHz and one cycle per instruction:"
     echo
     echo "| scene | fuzzy PID, exact centroid | PID | LQR |"
     echo "|---|---:|---:|---:|"
@@ -39,6 +41,11 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
         done
         echo "$row |"
     done
+    row="| push-catch (the recovery law in front), 1.5 s"
+    for c in fuzzy-pid pid lqr; do
+        row="$row | $(instructions scenes/push-catch.ron "$c" 1.5)"
+    done
+    echo "$row |"
 else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi
