@@ -4,12 +4,15 @@
 //! each is answered at once. Each reply carries the SysTick count of its computation: core
 //! clock cycles on a board, virtual-clock ticks under QEMU.
 //!
-//! The chip runs from its 16 MHz internal oscillator as it comes out of reset (no PLL set-up:
-//! boards differ in their crystals); the cycle counts do not depend on the clock.
+//! At start the core is brought to 168 MHz through the PLL from the 16 MHz internal
+//! oscillator (every board has it, whatever its crystal), the flash at five wait states with
+//! its prefetch and caches (`clock`); where the PLL does not lock (QEMU does not model the
+//! clock tree) it stays at 16 MHz. The ready frame reports the clock reached.
 
 #![no_std]
 #![no_main]
 
+mod clock;
 mod usart;
 
 use core::panic::PanicInfo;
@@ -20,8 +23,6 @@ use cortex_m_rt::{entry, exception};
 use cubli_protocol::message::Ready;
 use cubli_protocol::{Decoder, Onboard};
 
-/// The core and APB2 clock out of reset, Hz.
-const CLOCK_HZ: u32 = 16_000_000;
 /// The serial line's speed, baud.
 const BAUD: u32 = 115_200;
 /// SysTick's counter is 24 bits wide.
@@ -32,16 +33,17 @@ fn main() -> ! {
     let Some(mut core) = cortex_m::Peripherals::take() else {
         halt()
     };
+    let clocks = clock::to_168_mhz();
     core.SYST.set_clock_source(SystClkSource::Core);
     core.SYST.set_reload(SYST_MASK);
     core.SYST.clear_current();
     core.SYST.enable_counter();
-    let mut serial = usart::Usart1::new(CLOCK_HZ, BAUD);
+    let mut serial = usart::Usart1::new(clocks.apb2_hz, BAUD);
     let mut decoder = Decoder::new();
     let mut board = Onboard::new(Ready {
         ticks: 1,
         reserved: 0,
-        clock_hz: CLOCK_HZ,
+        clock_hz: clocks.core_hz,
     });
     loop {
         let byte = serial.read();

@@ -40,6 +40,9 @@ pub struct LinkStats {
     pub wait_s: f64,
     /// Instructions per tick where the peer is emulated (QEMU counts instructions exactly).
     pub instructions_per_tick: Option<f64>,
+    /// The processor clock the peer's ready frame reported, Hz, where its ticks count cycles
+    /// (a board: 168 MHz once its PLL locked, 16 MHz on its internal oscillator otherwise).
+    pub clock_hz: Option<u32>,
 }
 
 impl LinkStats {
@@ -69,7 +72,7 @@ impl std::fmt::Display for LinkStats {
         match (self.mean_ticks(), self.instructions_per_tick) {
             (Some(m), Some(k)) => write!(
                 f,
-                "; {:.0} instructions per control step (largest {:.0})",
+                "; {:.0} instructions per control step, emulated (largest {:.0})",
                 m * k,
                 f64::from(self.ticks_max) * k
             ),
@@ -79,6 +82,14 @@ impl std::fmt::Display for LinkStats {
                 self.ticks_max
             ),
             _ => Ok(()),
+        }?;
+        match self.clock_hz {
+            Some(hz) => write!(
+                f,
+                "; its clock {} MHz",
+                crate::format::num(f64::from(hz) / 1e6)
+            ),
+            None => Ok(()),
         }
     }
 }
@@ -352,7 +363,7 @@ impl Session {
             loop {
                 match self.hear(deadline, 0)? {
                     Heard::Frame(Kind::Ready, s, p) if s == seq => {
-                        return Ready::decode(&p).map_err(|_| LinkError::Refused {
+                        let ready = Ready::decode(&p).map_err(|_| LinkError::Refused {
                             what: self.what.clone(),
                             frame: "the configuration".into(),
                             why: format!(
@@ -360,7 +371,10 @@ impl Session {
                                 p.len(),
                                 Ready::SIZE
                             ),
-                        });
+                        })?;
+                        self.stats.clock_hz =
+                            (ready.ticks == 1 && ready.clock_hz > 0).then_some(ready.clock_hz);
+                        return Ok(ready);
                     }
                     Heard::Frame(Kind::Refused, _, p) => {
                         let e = self.refusal(&p, "the configuration");

@@ -106,6 +106,24 @@ fn the_emulated_board_equals_the_f32_simulation() {
     }
 }
 
+#[test]
+fn the_emulated_board_starts_without_the_clock_tree_and_says_which_clock_it_reached() {
+    let Some(elf) = firmware() else { return };
+    // QEMU does not model the RCC: the PLL never says it locked, every wait on it ends, and
+    // the board runs on (and reports) its 16 MHz internal oscillator.
+    let elf = elf.display().to_string();
+    let (code, out, err) = run_cubli(&["--duration", "0.01", "--json", "--pil", &elf], &[]);
+    assert_eq!(code, 0, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(json["link"]["clock_hz"], 16_000_000, "{out}");
+    let (_, text, _) = run_cubli(&["--duration", "0.01", "--pil", &elf], &[]);
+    assert!(
+        text.contains("instructions per control step, emulated")
+            && text.contains("its clock 16 MHz"),
+        "{text}"
+    );
+}
+
 /// The reference client's command line.
 fn pd_client() -> String {
     format!(
