@@ -4,9 +4,21 @@
 /// Most terms of a fuzzy variable (the control crate's `MAX_TERMS`).
 pub const MAX_TERMS: usize = 9;
 
-/// A payload that could not be read: too short, too long, or a field out of its range.
+/// Why a payload could not be read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Malformed;
+pub enum Malformed {
+    /// It ended before its last field.
+    Short,
+    /// Bytes were left after its last field.
+    Trailing,
+    /// A tag or count with no meaning: the field, and the value it had.
+    Tag {
+        /// The field ("input", "law", "terms", "recovery", "flags").
+        field: &'static str,
+        /// Its value.
+        value: u8,
+    },
+}
 
 /// Writes fields into a payload buffer.
 pub struct Writer<'a> {
@@ -65,7 +77,10 @@ impl<'a> Reader<'a> {
     }
 
     fn take<const N: usize>(&mut self) -> Result<[u8; N], Malformed> {
-        let b = self.data.get(self.at..self.at + N).ok_or(Malformed)?;
+        let b = self
+            .data
+            .get(self.at..self.at + N)
+            .ok_or(Malformed::Short)?;
         self.at += N;
         let mut out = [0; N];
         out.copy_from_slice(b);
@@ -103,7 +118,7 @@ impl<'a> Reader<'a> {
         if self.at == self.data.len() {
             Ok(())
         } else {
-            Err(Malformed)
+            Err(Malformed::Trailing)
         }
     }
 }
@@ -322,7 +337,12 @@ impl Config {
                     q0: r.f32s::<4>()?,
                 }
             }
-            _ => return Err(Malformed),
+            value => {
+                return Err(Malformed::Tag {
+                    field: "input",
+                    value,
+                });
+            }
         };
         let law = match r.u8()? {
             1 => Law::Pid(r.f32s::<11>()?),
@@ -340,7 +360,10 @@ impl Config {
                     [v.min, v.max] = r.f32s::<2>()?;
                     v.n = r.u8()?;
                     if usize::from(v.n) > MAX_TERMS {
-                        return Err(Malformed);
+                        return Err(Malformed::Tag {
+                            field: "terms",
+                            value: v.n,
+                        });
                     }
                     for t in v.terms.iter_mut().take(usize::from(v.n)) {
                         *t = (r.u8()?, r.f32s::<4>()?);
@@ -361,14 +384,24 @@ impl Config {
                 k: r.f32s::<24>()?,
                 a: r.f32s::<9>()?,
             },
-            _ => return Err(Malformed),
+            value => {
+                return Err(Malformed::Tag {
+                    field: "law",
+                    value,
+                });
+            }
         };
         let recovery = if r.at_end() {
             None
         } else {
             match r.u8()? {
                 1 => Some(r.f32s::<6>()?),
-                _ => return Err(Malformed),
+                value => {
+                    return Err(Malformed::Tag {
+                        field: "recovery",
+                        value,
+                    });
+                }
             }
         };
         r.end()?;
@@ -431,7 +464,10 @@ impl Step {
         let mut r = Reader::new(data);
         let flags = r.u8()?;
         if flags > 3 {
-            return Err(Malformed);
+            return Err(Malformed::Tag {
+                field: "flags",
+                value: flags,
+            });
         }
         let reference = r.f32s()?;
         let q = r.f32s()?;

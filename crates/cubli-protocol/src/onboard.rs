@@ -237,8 +237,14 @@ impl Onboard {
         };
         match f.kind {
             Kind::Config => {
-                let Ok(config) = Config::decode(f.payload) else {
-                    return self.refuse(RefusalCode::Length, f.seq);
+                // A tag with no meaning is a configuration this peer cannot run; a payload
+                // that ends early or runs on is of the wrong length.
+                let config = match Config::decode(f.payload) {
+                    Ok(c) => c,
+                    Err(message::Malformed::Tag { .. }) => {
+                        return self.refuse(RefusalCode::Config, f.seq);
+                    }
+                    Err(_) => return self.refuse(RefusalCode::Length, f.seq),
                 };
                 match Configured::new(&config) {
                     Ok(c) => {
@@ -419,5 +425,43 @@ mod tests {
         let volts = |p: &[u8]| Reply::decode(p).unwrap().volts;
         assert_ne!(volts(&first.2), volts(&next.2));
         assert_eq!(Reply::decode(&first.2).unwrap().ticks, 7);
+    }
+
+    #[test]
+    fn an_unknown_tag_is_a_configuration_refused_and_a_cut_payload_a_wrong_length() {
+        let mut board = Onboard::new(Ready::default());
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let bytes = config().encode(&mut buf).unwrap().to_vec();
+        // With the measured state as input, the law's tag follows the input's at 66.
+        assert_eq!((bytes[66], bytes[67]), (0, 1));
+        let code = |board: &mut Onboard, payload: &[u8], seq: u16| {
+            let (kind, s, p) = answers(board, Kind::Config, seq, payload);
+            assert_eq!(
+                (kind, s),
+                (Kind::Refused, seq),
+                "a refusal carries the frame's number"
+            );
+            let r = Refusal::decode(&p).unwrap();
+            assert_eq!(r.seq, seq);
+            r.code
+        };
+        for (at, tag) in [(66, 7), (67, 9)] {
+            let mut unknown = bytes.clone();
+            unknown[at] = tag;
+            assert_eq!(code(&mut board, &unknown, 10), RefusalCode::Config);
+        }
+        assert_eq!(
+            code(&mut board, &bytes[..bytes.len() - 1], 11),
+            RefusalCode::Length
+        );
+        let mut longer = bytes.clone();
+        longer.extend([1, 0]);
+        assert_eq!(code(&mut board, &longer, 12), RefusalCode::Length);
+        let (kind, seq, _) = answers(&mut board, Kind::Config, 13, &bytes);
+        assert_eq!(
+            (kind, seq),
+            (Kind::Ready, 13),
+            "ready carries the configuration's number"
+        );
     }
 }

@@ -62,7 +62,10 @@ fn every_message_round_trips() {
                 let mut buf = [0u8; crate::MAX_PAYLOAD];
                 let bytes = c.encode(&mut buf).unwrap();
                 assert_eq!(Config::decode(bytes), Ok(c));
-                assert_eq!(Config::decode(&bytes[..bytes.len() - 1]), Err(Malformed));
+                assert_eq!(
+                    Config::decode(&bytes[..bytes.len() - 1]),
+                    Err(Malformed::Short)
+                );
             }
         }
     }
