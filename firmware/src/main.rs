@@ -1,8 +1,9 @@
 //! The cube's controller on an STM32F405 (Cortex-M4F): the control crate's estimator, laws
 //! and allocation in f32, behind the step protocol (crates/cubli-protocol/PROTOCOL.md) on
 //! USART1 at 115200 baud. The host sends the configuration, then one frame per physics step;
-//! each is answered at once. Each reply carries the SysTick count of its computation: core
-//! clock cycles on a board, virtual-clock ticks under QEMU.
+//! each is answered at once. Each reply carries the core clock cycles of its computation, from
+//! the DWT's cycle counter where it counts (a board), else from SysTick at the core clock (QEMU,
+//! which models no DWT, where with `-icount` its ticks are instructions).
 //!
 //! At start the core is brought to 168 MHz through the PLL from the 16 MHz internal
 //! oscillator (every board has it, whatever its crystal), the flash at five wait states with
@@ -17,7 +18,7 @@ mod usart;
 
 use core::panic::PanicInfo;
 
-use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::{DWT, SYST};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
 use cubli_protocol::message::Ready;
@@ -38,6 +39,9 @@ fn main() -> ! {
     core.SYST.set_reload(SYST_MASK);
     core.SYST.clear_current();
     core.SYST.enable_counter();
+    core.DCB.enable_trace();
+    core.DWT.enable_cycle_counter();
+    let dwt = cycles_count();
     let mut serial = usart::Usart1::new(clocks.apb2_hz, BAUD);
     let mut decoder = Decoder::new();
     let mut board = Onboard::new(Ready {
@@ -49,13 +53,30 @@ fn main() -> ! {
         let byte = serial.read();
         if let Some(frame) = decoder.push(byte) {
             let out = board.handle(frame, |compute| {
-                let start = SYST::get_current();
-                compute();
-                start.wrapping_sub(SYST::get_current()) & SYST_MASK
+                if dwt {
+                    let start = DWT::cycle_count();
+                    compute();
+                    DWT::cycle_count().wrapping_sub(start)
+                } else {
+                    let start = SYST::get_current();
+                    compute();
+                    start.wrapping_sub(SYST::get_current()) & SYST_MASK
+                }
             });
             serial.write_all(out);
         }
     }
+}
+
+/// Whether the DWT's cycle counter runs: it moves over a few instructions on a Cortex-M4 that
+/// has one (reads as zero where it is not modelled).
+fn cycles_count() -> bool {
+    if !DWT::has_cycle_counter() {
+        return false;
+    }
+    let start = DWT::cycle_count();
+    cortex_m::asm::delay(100);
+    DWT::cycle_count() != start
 }
 
 /// Every interrupt lands here (no device crate names them): USART1's is the only one enabled.
