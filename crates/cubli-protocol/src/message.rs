@@ -346,40 +346,7 @@ impl Config {
         };
         let law = match r.u8()? {
             1 => Law::Pid(r.f32s::<11>()?),
-            2 => {
-                let gains = r.f32s::<26>()?;
-                let defuzz = r.u8()?;
-                let samples = r.u16()?;
-                let mut variables = [Variable {
-                    min: 0.0,
-                    max: 0.0,
-                    n: 0,
-                    terms: [(0, [0.0; 4]); MAX_TERMS],
-                }; 5];
-                for v in variables.iter_mut() {
-                    [v.min, v.max] = r.f32s::<2>()?;
-                    v.n = r.u8()?;
-                    if usize::from(v.n) > MAX_TERMS {
-                        return Err(Malformed::Tag {
-                            field: "terms",
-                            value: v.n,
-                        });
-                    }
-                    for t in v.terms.iter_mut().take(usize::from(v.n)) {
-                        *t = (r.u8()?, r.f32s::<4>()?);
-                    }
-                }
-                let mut rules = [[[0u8; MAX_TERMS]; MAX_TERMS]; 3];
-                for x in rules.iter_mut().flatten().flatten() {
-                    *x = r.u8()?;
-                }
-                Law::FuzzyPid {
-                    gains,
-                    defuzz,
-                    samples,
-                    rules: Rules { variables, rules },
-                }
-            }
+            2 => fuzzy_pid(&mut r)?,
             3 => Law::Lqr {
                 k: r.f32s::<24>()?,
                 a: r.f32s::<9>()?,
@@ -423,6 +390,42 @@ impl Config {
             recovery,
         })
     }
+}
+
+/// The fuzzy PID's part of a configuration, after its tag.
+fn fuzzy_pid(r: &mut Reader<'_>) -> Result<Law, Malformed> {
+    let gains = r.f32s::<26>()?;
+    let defuzz = r.u8()?;
+    let samples = r.u16()?;
+    let mut variables = [Variable {
+        min: 0.0,
+        max: 0.0,
+        n: 0,
+        terms: [(0, [0.0; 4]); MAX_TERMS],
+    }; 5];
+    for v in variables.iter_mut() {
+        [v.min, v.max] = r.f32s::<2>()?;
+        v.n = r.u8()?;
+        if usize::from(v.n) > MAX_TERMS {
+            return Err(Malformed::Tag {
+                field: "terms",
+                value: v.n,
+            });
+        }
+        for t in v.terms.iter_mut().take(usize::from(v.n)) {
+            *t = (r.u8()?, r.f32s::<4>()?);
+        }
+    }
+    let mut rules = [[[0u8; MAX_TERMS]; MAX_TERMS]; 3];
+    for x in rules.iter_mut().flatten().flatten() {
+        *x = r.u8()?;
+    }
+    Ok(Law::FuzzyPid {
+        gains,
+        defuzz,
+        samples,
+        rules: Rules { variables, rules },
+    })
 }
 
 /// The step frame (65 bytes): the readings at the start of one physics step.
