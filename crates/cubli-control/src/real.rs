@@ -29,10 +29,12 @@ pub trait Real: RealField + Copy {
     fn is_nan(self) -> bool;
     /// The IEEE total order, as `f64::total_cmp`: sorts breakpoints without a panic on NaN.
     fn total_cmp(&self, other: &Self) -> Ordering;
-    /// (sin, cos). In f32 from the libm crate on every target, so that the simulator's f32
-    /// and a board's give the same bits (the platform's sinf, a different algorithm, differs
-    /// from it in the last place now and then); in f64 nalgebra's, so the simulator's f64
-    /// results stay what they were.
+    /// (sin, cos). In f32 the same code on every target, so that the simulator's f32 and a
+    /// board's give the same bits (the platform's sinf, a different algorithm, differs in the
+    /// last place now and then): within pi/4 of zero (the estimator's small rotations) two
+    /// polynomials in f32 alone (libm's sinf computes in f64, in software on a Cortex-M4),
+    /// beyond it the libm crate's; in f64 nalgebra's, so the simulator's f64 results stay what
+    /// they were.
     fn sin_cos_portable(self) -> (Self, Self);
     /// asin, from the same source as [`Real::sin_cos_portable`].
     fn asin_portable(self) -> Self;
@@ -94,12 +96,72 @@ impl Real for f32 {
         f32::total_cmp(self, other)
     }
     fn sin_cos_portable(self) -> (Self, Self) {
-        (libm_math::sinf(self), libm_math::cosf(self))
+        let quarter = core::f32::consts::FRAC_PI_4;
+        if (-quarter..=quarter).contains(&self) {
+            sin_cos_small(self)
+        } else {
+            (libm_math::sinf(self), libm_math::cosf(self))
+        }
     }
     fn asin_portable(self) -> Self {
         libm_math::asinf(self)
     }
     fn atan2_portable(self, x: Self) -> Self {
         libm_math::atan2f(self, x)
+    }
+}
+
+/// sin and cos of `x` in [-pi/4, pi/4] in f32 arithmetic only (no range reduction needed):
+/// the minimax polynomials of Cephes' sinf and cosf, within 2 ulp of the exact values (tested).
+#[inline]
+fn sin_cos_small(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let sin = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
+    let cos = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (sin, cos)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place of f32 (at the exact value) between `a` and `b`.
+    fn ulps(a: f32, b: f64) -> f64 {
+        let exponent = if b == 0.0 {
+            -149
+        } else {
+            (b.abs().log2().floor() as i32 - 23).max(-149)
+        };
+        (f64::from(a) - b).abs() / 2f64.powi(exponent)
+    }
+
+    #[test]
+    fn the_small_sine_and_cosine_are_within_two_ulp() {
+        let mut worst = (0.0f64, 0.0f64);
+        let n = 200_000;
+        for k in 0..=n {
+            let x =
+                -core::f32::consts::FRAC_PI_4 + core::f32::consts::FRAC_PI_2 * k as f32 / n as f32;
+            let (s, c) = x.sin_cos_portable();
+            let xd = f64::from(x);
+            worst.0 = worst.0.max(ulps(s, xd.sin()));
+            worst.1 = worst.1.max(ulps(c, xd.cos()));
+        }
+        for x in [0.0f32, 1e-30, -1e-30, 1e-7, 3e-4, -3e-4] {
+            let (s, c) = x.sin_cos_portable();
+            worst.0 = worst.0.max(ulps(s, f64::from(x).sin()));
+            worst.1 = worst.1.max(ulps(c, f64::from(x).cos()));
+        }
+        std::println!(
+            "sin within {:.2} ulp, cos within {:.2} ulp",
+            worst.0,
+            worst.1
+        );
+        assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "{worst:?}");
+        // Beyond pi/4 the libm crate's, as before.
+        assert_eq!(
+            2.0f32.sin_cos_portable(),
+            (libm_math::sinf(2.0), libm_math::cosf(2.0))
+        );
     }
 }
