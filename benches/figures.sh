@@ -50,6 +50,28 @@ else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi
 
+# The link's budget at 8N1 from the protocol's frame sizes (frame.rs, message.rs).
+stamp bash benches/figures.sh
+"$PYTHON" - <<'EOF'
+import re
+frame = open("crates/cubli-protocol/src/frame.rs").read()
+message = open("crates/cubli-protocol/src/message.rs").read()
+const = lambda name: int(re.search(rf"pub const {name}: usize = (\d+);", frame).group(1))
+def size(kind):
+    block = message[message.index(f"impl {kind} {{"):]
+    return int(re.search(r"pub const SIZE: usize = (\d+);", block).group(1))
+wrap = const("HEADER") + const("TRAILER")
+step, reply = size("Step") + wrap, size("Reply") + wrap
+bits = 10 * (step + reply)
+print(f"A step frame is {step} bytes and its reply {reply} (with either input kind: the measured")
+print(f"state or the IMU reading), {bits} bits a step at 8N1:")
+print()
+print("| baud | one exchange on the line, ms | largest lockstep rate, steps/s |")
+print("|---:|---:|---:|")
+for baud in (115_200, 921_600, 2_000_000):
+    print(f"| {baud:,} | {1e3 * bits / baud:.2f} | {baud // bits:,} |".replace(",", " "))
+EOF
+
 # Wall seconds of 1 s of paper-balance on the exact plant, best of three.
 wall() {
     local best=""

@@ -1,6 +1,6 @@
 //! The cube's controller on an STM32F405 (Cortex-M4F): the control crate's estimator, laws
 //! and allocation in f32, behind the step protocol (crates/cubli-protocol/PROTOCOL.md) on
-//! USART1 at 115200 baud. The host sends the configuration, then one frame per physics step;
+//! USART1 at 115200 baud (`CUBLI_BAUD` at build time for another rate). The host sends the configuration, then one frame per physics step;
 //! each is answered at once. Each reply carries the core clock cycles of its computation, from
 //! the DWT's cycle counter where it counts (a board), else from SysTick at the core clock (QEMU,
 //! which models no DWT, where with `-icount` its ticks are instructions).
@@ -24,8 +24,28 @@ use cortex_m_rt::{entry, exception};
 use cubli_protocol::message::Ready;
 use cubli_protocol::{Decoder, Onboard};
 
-/// The serial line's speed, baud.
-const BAUD: u32 = 115_200;
+/// The serial line's speed, baud: 115 200, or `CUBLI_BAUD` when the firmware is built (up to
+/// 2 000 000 with the PLL locked: USART1 on APB2 at 84 MHz, oversampling by 16; 1 000 000 at
+/// most on the 16 MHz oscillator).
+const BAUD: u32 = match option_env!("CUBLI_BAUD") {
+    Some(text) => number(text),
+    None => 115_200,
+};
+
+/// `text` as a decimal number, at compile time (a build with any other `CUBLI_BAUD` fails).
+const fn number(text: &str) -> u32 {
+    let digits = text.as_bytes();
+    assert!(!digits.is_empty(), "CUBLI_BAUD must be a number of baud");
+    let mut value = 0u32;
+    let mut k = 0;
+    while k < digits.len() {
+        assert!(digits[k].is_ascii_digit(), "CUBLI_BAUD must be a number of baud");
+        value = value * 10 + (digits[k] - b'0') as u32;
+        k += 1;
+    }
+    assert!(value >= 9600 && value <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
+    value
+}
 /// SysTick's counter is 24 bits wide.
 const SYST_MASK: u32 = 0x00FF_FFFF;
 

@@ -161,7 +161,9 @@ impl Drop for Transport {
 }
 
 /// The rates a serial device is opened at, baud.
-pub const BAUD_RATES: [u32; 8] = [9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600];
+pub const BAUD_RATES: [u32; 11] = [
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1_000_000, 1_500_000, 2_000_000,
+];
 
 /// Opens a serial device raw at `baud`, one of [`BAUD_RATES`] (8 data bits, no parity, one
 /// stop bit, no flow control).
