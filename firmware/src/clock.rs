@@ -1,6 +1,8 @@
 //! The clock tree (RM0090 sections 6 and 3): the core to 168 MHz through the PLL from the
-//! 16 MHz internal oscillator (HSI, on every board, whatever its crystal), the flash at five
-//! wait states with prefetch and both ART caches on, APB1 at 42 MHz and APB2 at 84 MHz.
+//! 16 MHz internal oscillator (HSI, on every board, whatever its crystal), or from the board's
+//! crystal (HSE) when the firmware is built with `CUBLI_HSE_HZ` (a whole number of MHz, 4 to
+//! 26; the HSI if the crystal does not start), the flash at five wait states with prefetch and
+//! both ART caches on, APB1 at 42 MHz and APB2 at 84 MHz.
 //!
 //! Every wait on a ready flag is bounded: a chip (or an emulator, such as QEMU's
 //! netduinoplus2, which does not model the RCC) whose PLL does not lock keeps running from
@@ -16,6 +18,8 @@ const RCC_APB1ENR: usize = RCC + 0x40;
 const PWR_CR: usize = 0x4000_7000;
 const FLASH_ACR: usize = 0x4002_3C00;
 
+const CR_HSEON: u32 = 1 << 16;
+const CR_HSERDY: u32 = 1 << 17;
 const CR_PLLON: u32 = 1 << 24;
 const CR_PLLRDY: u32 = 1 << 25;
 const APB1ENR_PWREN: u32 = 1 << 28;
@@ -33,9 +37,21 @@ const CFGR_SWS_PLL: u32 = 0b10 << 2;
 /// AHB /1, APB1 /4, APB2 /2.
 const CFGR_PPRE1_DIV4: u32 = 0b101 << 10;
 const CFGR_PPRE2_DIV2: u32 = 0b100 << 13;
-/// HSI / 16 = 1 MHz into the VCO, x 336, / 2 for the core (PLLP = 0: 168 MHz), / 7 for USB
-/// (48 MHz).
-const PLLCFGR: u32 = 16 | (336 << 6) | (7 << 24);
+/// 1 MHz into the VCO (PLLM: the source's MHz), x 336, / 2 for the core (PLLP = 0: 168 MHz),
+/// / 7 for USB (48 MHz); PLLSRC (bit 22) set for the HSE.
+const fn pllcfgr(source_hz: u32, hse: bool) -> u32 {
+    (source_hz / 1_000_000) | (336 << 6) | (7 << 24) | ((hse as u32) << 22)
+}
+
+/// The board's crystal, Hz (0: none asked for).
+const HSE_HZ: u32 = match option_env!("CUBLI_HSE_HZ") {
+    Some(text) => crate::option::number(text),
+    None => 0,
+};
+const _: () = assert!(
+    HSE_HZ == 0 || (HSE_HZ % 1_000_000 == 0 && HSE_HZ >= 4_000_000 && HSE_HZ <= 26_000_000),
+    "CUBLI_HSE_HZ: a whole number of MHz from 4 to 26"
+);
 
 /// Reads of a ready flag before giving up: a PLL locks in some 100 us, a few thousand reads.
 const READY_READS: u32 = 200_000;
@@ -86,7 +102,18 @@ pub fn to_168_mhz() -> Clocks {
         return hsi;
     }
     write(RCC_CFGR, (read(RCC_CFGR) & !(0xFFFF_u32 << 4)) | CFGR_PPRE1_DIV4 | CFGR_PPRE2_DIV2);
-    write(RCC_PLLCFGR, PLLCFGR);
+    let hse = HSE_HZ > 0 && {
+        write(RCC_CR, read(RCC_CR) | CR_HSEON);
+        wait(|| read(RCC_CR) & CR_HSERDY != 0)
+    };
+    write(
+        RCC_PLLCFGR,
+        if hse {
+            pllcfgr(HSE_HZ, true)
+        } else {
+            pllcfgr(HSI_HZ, false)
+        },
+    );
     write(RCC_CR, read(RCC_CR) | CR_PLLON);
     if !wait(|| read(RCC_CR) & CR_PLLRDY != 0) {
         return hsi;

@@ -14,6 +14,7 @@
 #![no_main]
 
 mod clock;
+mod option;
 mod usart;
 
 use core::panic::PanicInfo;
@@ -28,24 +29,10 @@ use cubli_protocol::{Decoder, Onboard};
 /// 2 000 000 with the PLL locked: USART1 on APB2 at 84 MHz, oversampling by 16; 1 000 000 at
 /// most on the 16 MHz oscillator).
 const BAUD: u32 = match option_env!("CUBLI_BAUD") {
-    Some(text) => number(text),
+    Some(text) => option::number(text),
     None => 115_200,
 };
-
-/// `text` as a decimal number, at compile time (a build with any other `CUBLI_BAUD` fails).
-const fn number(text: &str) -> u32 {
-    let digits = text.as_bytes();
-    assert!(!digits.is_empty(), "CUBLI_BAUD must be a number of baud");
-    let mut value = 0u32;
-    let mut k = 0;
-    while k < digits.len() {
-        assert!(digits[k].is_ascii_digit(), "CUBLI_BAUD must be a number of baud");
-        value = value * 10 + (digits[k] - b'0') as u32;
-        k += 1;
-    }
-    assert!(value >= 9600 && value <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
-    value
-}
+const _: () = assert!(BAUD >= 9600 && BAUD <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
 /// SysTick's counter is 24 bits wide.
 const SYST_MASK: u32 = 0x00FF_FFFF;
 
