@@ -8,9 +8,8 @@
 //! netduinoplus2, which does not model the RCC) whose PLL does not lock keeps running from
 //! the HSI at 16 MHz, and [`Clocks`] says which clock was reached.
 
-use core::ptr::{read_volatile, write_volatile};
+use crate::mmio::{RCC, read, write};
 
-const RCC: usize = 0x4002_3800;
 const RCC_CR: usize = RCC;
 const RCC_PLLCFGR: usize = RCC + 0x04;
 const RCC_CFGR: usize = RCC + 0x08;
@@ -68,17 +67,6 @@ pub struct Clocks {
     pub core_hz: u32,
     /// APB2's, which clocks USART1.
     pub apb2_hz: u32,
-}
-
-fn read(addr: usize) -> u32 {
-    // SAFETY: `addr` is one of the RCC, PWR and FLASH interface registers above, always
-    // mapped on this chip, read without side effects.
-    unsafe { read_volatile(addr as *const u32) }
-}
-
-fn write(addr: usize, value: u32) {
-    // SAFETY: as for `read`; this runs once at start-up, before anything else uses them.
-    unsafe { write_volatile(addr as *mut u32, value) }
 }
 
 /// Whether `done` held within [`READY_READS`] reads.

@@ -14,6 +14,7 @@
 #![no_main]
 
 mod clock;
+mod mmio;
 mod option;
 mod usart;
 

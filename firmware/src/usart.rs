@@ -3,10 +3,10 @@
 //! is empty, which on an emulator also leaves its I/O thread free to deliver the next byte.
 //! On the STM32F405 its pins are PA9 (TX) and PA10 (RX), alternate function 7.
 
-use core::ptr::{read_volatile, write_volatile};
 use core::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 
-const RCC: usize = 0x4002_3800;
+use crate::mmio::{RCC, read, write};
+
 const RCC_AHB1ENR: usize = RCC + 0x30;
 const RCC_APB2ENR: usize = RCC + 0x44;
 const GPIOA: usize = 0x4002_0000;
@@ -32,17 +32,6 @@ const RING: usize = 512;
 static BYTES: [AtomicU8; RING] = [const { AtomicU8::new(0) }; RING];
 static HEAD: AtomicUsize = AtomicUsize::new(0);
 static TAIL: AtomicUsize = AtomicUsize::new(0);
-
-fn read(addr: usize) -> u32 {
-    // SAFETY: `addr` is one of the RCC, GPIOA and USART1 registers above, which are always
-    // mapped on this chip and have no read side effects other than the documented ones.
-    unsafe { read_volatile(addr as *const u32) }
-}
-
-fn write(addr: usize, value: u32) {
-    // SAFETY: as for `read`; this program is the only user of these peripherals.
-    unsafe { write_volatile(addr as *mut u32, value) }
-}
 
 /// USART1, enabled.
 pub struct Usart1;

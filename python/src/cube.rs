@@ -20,14 +20,16 @@ pub const OBSERVATION_LEN: usize = 9;
 /// the scene, the raw readings of the step.
 pub struct Seen {
     pub measured: CubeState,
+    /// The measured state's attitude angles, rad (worked out once per measured observation).
+    pub angles: Vector3<f64>,
     pub raw: Raw,
 }
 
 /// The components of `observe="measured"`, in order.
 const MEASURED: [Field<Seen>; OBSERVATION_LEN] = [
-    Field::new("alpha", "rad", |s| s.measured.angles().x),
-    Field::new("beta", "rad", |s| s.measured.angles().y),
-    Field::new("gamma", "rad", |s| s.measured.angles().z),
+    Field::new("alpha", "rad", |s| s.angles.x),
+    Field::new("beta", "rad", |s| s.angles.y),
+    Field::new("gamma", "rad", |s| s.angles.z),
     Field::new("wx", "rad/s", |s| s.measured.omega.x),
     Field::new("wy", "rad/s", |s| s.measured.omega.y),
     Field::new("wz", "rad/s", |s| s.measured.omega.z),
@@ -386,12 +388,17 @@ impl Cube {
     pub fn observation(&self, out: &mut [f32]) {
         // Without raw readings (no `sensors`; refused when the cubes are made) the measured
         // state is given.
-        let (fields, raw) = match (self.observe, self.rig.sensor.raw()) {
-            (Observe::Raw, Some(raw)) => (Observe::Raw.fields(), raw),
-            _ => (Observe::Measured.fields(), Raw::default()),
+        let (fields, raw, angles) = match (self.observe, self.rig.sensor.raw()) {
+            (Observe::Raw, Some(raw)) => (Observe::Raw.fields(), raw, Vector3::zeros()),
+            _ => (
+                Observe::Measured.fields(),
+                Raw::default(),
+                self.measured.angles(),
+            ),
         };
         let seen = Seen {
             measured: self.measured,
+            angles,
             raw,
         };
         let values = field::values(fields, &seen);

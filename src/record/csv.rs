@@ -13,87 +13,111 @@ use std::io::Write;
 use std::path::Path;
 
 use super::file::AtomicFile;
+use nalgebra::Vector3;
+
 use crate::model::{Model, frames};
 use crate::sim::{Observer, Outcome, StepRecord};
 
-/// One column: its name, unit and value at a record.
+/// A record with the quantities several columns read, worked out once per row.
+pub struct Row<'a> {
+    /// The record.
+    pub r: &'a StepRecord,
+    /// Attitude angles (alpha, beta, gamma), rad.
+    pub angles: Vector3<f64>,
+    /// The measured attitude angles, rad.
+    pub measured: Vector3<f64>,
+    /// Tilt, rad.
+    pub tilt: f64,
+    /// Energy, J.
+    pub energy: f64,
+    /// Vertical angular momentum, N m s.
+    pub momentum: f64,
+}
+
+impl<'a> Row<'a> {
+    /// The row of `r` on `model`.
+    pub fn of(model: &Model, r: &'a StepRecord) -> Self {
+        Self {
+            r,
+            angles: r.state.angles(),
+            measured: r.measured.angles(),
+            tilt: r.state.tilt(),
+            energy: r.state.energy(model),
+            momentum: r.state.vertical_momentum(model),
+        }
+    }
+}
+
+/// One column: its name, unit and value in a row.
 pub struct Column {
     /// The header's name.
     pub name: &'static str,
     /// Its unit ("1" for a pure number or a count).
     pub unit: &'static str,
-    /// The value of the row of `record`.
-    pub value: fn(&Model, &StepRecord) -> f64,
+    /// The value in a row.
+    pub value: fn(&Row<'_>) -> f64,
 }
 
-const fn col(
-    name: &'static str,
-    unit: &'static str,
-    value: fn(&Model, &StepRecord) -> f64,
-) -> Column {
+const fn col(name: &'static str, unit: &'static str, value: fn(&Row<'_>) -> f64) -> Column {
     Column { name, unit, value }
 }
 
 /// Every column, in the order of the module doc: the one table the header, the rows and the
 /// Python arrays are read from.
 pub const COLUMNS: [Column; 52] = [
-    col("t", "s", |_, r| r.state.t),
-    col("qw", "1", |_, r| r.state.q.coords.w),
-    col("qx", "1", |_, r| r.state.q.coords.x),
-    col("qy", "1", |_, r| r.state.q.coords.y),
-    col("qz", "1", |_, r| r.state.q.coords.z),
-    col("wx", "rad/s", |_, r| r.state.omega.x),
-    col("wy", "rad/s", |_, r| r.state.omega.y),
-    col("wz", "rad/s", |_, r| r.state.omega.z),
-    col("OmA", "rad/s", |_, r| r.state.wheel_speed.x),
-    col("OmB", "rad/s", |_, r| r.state.wheel_speed.y),
-    col("OmC", "rad/s", |_, r| r.state.wheel_speed.z),
-    col("phiA", "rad", |_, r| r.state.wheel_angle.x),
-    col("phiB", "rad", |_, r| r.state.wheel_angle.y),
-    col("phiC", "rad", |_, r| r.state.wheel_angle.z),
-    col("alpha", "rad", |_, r| r.state.angles().x),
-    col("beta", "rad", |_, r| r.state.angles().y),
-    col("gamma", "rad", |_, r| r.state.angles().z),
-    col("vA", "V", |_, r| r.motor.volts.x),
-    col("vB", "V", |_, r| r.motor.volts.y),
-    col("vC", "V", |_, r| r.motor.volts.z),
-    col("tilt", "rad", |_, r| r.state.tilt()),
-    col("iA", "A", |_, r| r.motor.current.x),
-    col("iB", "A", |_, r| r.motor.current.y),
-    col("iC", "A", |_, r| r.motor.current.z),
-    col("tauA", "N m", |_, r| r.motor.torque.x),
-    col("tauB", "N m", |_, r| r.motor.torque.y),
-    col("tauC", "N m", |_, r| r.motor.torque.z),
-    col("E", "J", |m, r| r.state.energy(m)),
-    col("Lz", "N m s", |m, r| r.state.vertical_momentum(m)),
-    col("W", "J", |_, r| r.motor_work),
-    col("tau_ext_x", "N m", |_, r| r.external.torque_about_pivot.x),
-    col("tau_ext_y", "N m", |_, r| r.external.torque_about_pivot.y),
-    col("tau_ext_z", "N m", |_, r| r.external.torque_about_pivot.z),
-    col("W_ext", "J", |_, r| r.external.work),
-    col("alpha_meas", "rad", |_, r| r.measured.angles().x),
-    col("beta_meas", "rad", |_, r| r.measured.angles().y),
-    col("gamma_meas", "rad", |_, r| r.measured.angles().z),
-    col("vcA", "V", |_, r| r.commanded_volts.x),
-    col("vcB", "V", |_, r| r.commanded_volts.y),
-    col("vcC", "V", |_, r| r.commanded_volts.z),
-    col("alpha_deg", "deg", |_, r| {
-        frames::to_deg(r.state.angles().x)
-    }),
-    col("beta_deg", "deg", |_, r| frames::to_deg(r.state.angles().y)),
-    col("gamma_deg", "deg", |_, r| {
-        frames::to_deg(r.state.angles().z)
-    }),
-    col("tilt_deg", "deg", |_, r| frames::to_deg(r.state.tilt())),
-    col("x_O", "m", |_, r| r.state.position.x),
-    col("y_O", "m", |_, r| r.state.position.y),
-    col("z_O", "m", |_, r| r.state.position.z),
-    col("vx_O", "m/s", |_, r| r.state.velocity.x),
-    col("vy_O", "m/s", |_, r| r.state.velocity.y),
-    col("vz_O", "m/s", |_, r| r.state.velocity.z),
-    col("contacts", "1", |_, r| r.contact_count as f64),
-    col("Fn", "N", |_, r| {
-        r.contacts().iter().map(|c| c.force.z).sum()
+    col("t", "s", |w| w.r.state.t),
+    col("qw", "1", |w| w.r.state.q.coords.w),
+    col("qx", "1", |w| w.r.state.q.coords.x),
+    col("qy", "1", |w| w.r.state.q.coords.y),
+    col("qz", "1", |w| w.r.state.q.coords.z),
+    col("wx", "rad/s", |w| w.r.state.omega.x),
+    col("wy", "rad/s", |w| w.r.state.omega.y),
+    col("wz", "rad/s", |w| w.r.state.omega.z),
+    col("OmA", "rad/s", |w| w.r.state.wheel_speed.x),
+    col("OmB", "rad/s", |w| w.r.state.wheel_speed.y),
+    col("OmC", "rad/s", |w| w.r.state.wheel_speed.z),
+    col("phiA", "rad", |w| w.r.state.wheel_angle.x),
+    col("phiB", "rad", |w| w.r.state.wheel_angle.y),
+    col("phiC", "rad", |w| w.r.state.wheel_angle.z),
+    col("alpha", "rad", |w| w.angles.x),
+    col("beta", "rad", |w| w.angles.y),
+    col("gamma", "rad", |w| w.angles.z),
+    col("vA", "V", |w| w.r.motor.volts.x),
+    col("vB", "V", |w| w.r.motor.volts.y),
+    col("vC", "V", |w| w.r.motor.volts.z),
+    col("tilt", "rad", |w| w.tilt),
+    col("iA", "A", |w| w.r.motor.current.x),
+    col("iB", "A", |w| w.r.motor.current.y),
+    col("iC", "A", |w| w.r.motor.current.z),
+    col("tauA", "N m", |w| w.r.motor.torque.x),
+    col("tauB", "N m", |w| w.r.motor.torque.y),
+    col("tauC", "N m", |w| w.r.motor.torque.z),
+    col("E", "J", |w| w.energy),
+    col("Lz", "N m s", |w| w.momentum),
+    col("W", "J", |w| w.r.motor_work),
+    col("tau_ext_x", "N m", |w| w.r.external.torque_about_pivot.x),
+    col("tau_ext_y", "N m", |w| w.r.external.torque_about_pivot.y),
+    col("tau_ext_z", "N m", |w| w.r.external.torque_about_pivot.z),
+    col("W_ext", "J", |w| w.r.external.work),
+    col("alpha_meas", "rad", |w| w.measured.x),
+    col("beta_meas", "rad", |w| w.measured.y),
+    col("gamma_meas", "rad", |w| w.measured.z),
+    col("vcA", "V", |w| w.r.commanded_volts.x),
+    col("vcB", "V", |w| w.r.commanded_volts.y),
+    col("vcC", "V", |w| w.r.commanded_volts.z),
+    col("alpha_deg", "deg", |w| frames::to_deg(w.angles.x)),
+    col("beta_deg", "deg", |w| frames::to_deg(w.angles.y)),
+    col("gamma_deg", "deg", |w| frames::to_deg(w.angles.z)),
+    col("tilt_deg", "deg", |w| frames::to_deg(w.tilt)),
+    col("x_O", "m", |w| w.r.state.position.x),
+    col("y_O", "m", |w| w.r.state.position.y),
+    col("z_O", "m", |w| w.r.state.position.z),
+    col("vx_O", "m/s", |w| w.r.state.velocity.x),
+    col("vy_O", "m/s", |w| w.r.state.velocity.y),
+    col("vz_O", "m/s", |w| w.r.state.velocity.z),
+    col("contacts", "1", |w| w.r.contact_count as f64),
+    col("Fn", "N", |w| {
+        w.r.contacts().iter().map(|c| c.force.z).sum()
     }),
 ];
 
@@ -146,7 +170,8 @@ impl Observer for CsvRecorder {
 
 /// The row of a record, in the order of [`COLUMNS`].
 pub fn values(model: &Model, r: &StepRecord) -> [f64; COLUMNS.len()] {
-    COLUMNS.each_ref().map(|c| (c.value)(model, r))
+    let row = Row::of(model, r);
+    COLUMNS.each_ref().map(|c| (c.value)(&row))
 }
 
 #[cfg(test)]
