@@ -46,30 +46,60 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
         row="$row | $(instructions scenes/push-catch.ron "$c" 1.5)"
     done
     echo "$row |"
+    # Flash and static RAM from the ELF's sections (binutils' size reads any ELF); the stack
+    # from the board's own report, the deepest over a run of each law with the estimator.
+    stamp bash benches/figures.sh
+    size -A "$CUBLI_FIRMWARE" | "$PYTHON" -c '
+import sys
+s = {l.split()[0]: int(l.split()[1]) for l in sys.stdin if l.startswith(".")}
+flash = s[".vector_table"] + s[".text"] + s[".rodata"] + s.get(".data", 0)
+ram = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
+g = lambda x: "{:,}".format(x).replace(",", " ")
+print(f"Flash {g(flash)} bytes ({100 * flash / 2**20:.1f} % of 1 MB); static RAM {g(ram)} bytes;", end=" ")'
+    deepest=0
+    for c in fuzzy-pid pid lqr; do
+        for scene in paper-balance sensing-mahony push-catch; do
+            b=$("$CUBLI" run "scenes/$scene.ron" --controller "$c" --pil "$CUBLI_FIRMWARE" --duration 1 --no-rerun --json 2> /dev/null |
+                "$PYTHON" -c 'import json,sys; print(json.load(sys.stdin)["link"].get("stack_bytes") or 0)')
+            [ "$b" -gt "$deepest" ] && deepest=$b
+        done
+    done
+    echo "the stack at its deepest $deepest bytes of the 128 kB SRAM (over 1 s of paper-balance, sensing-mahony and push-catch with each law)."
 else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi
 
-# The link's budget at 8N1 from the protocol's frame sizes (frame.rs, message.rs).
+# The link's budget at 8N1 from the protocol's frame sizes (frame.rs, message/mod.rs).
 stamp bash benches/figures.sh
 "$PYTHON" - <<'EOF'
 import re
-frame = open("crates/cubli-protocol/src/frame.rs").read()
-message = open("crates/cubli-protocol/src/message.rs").read()
-const = lambda name: int(re.search(rf"pub const {name}: usize = (\d+);", frame).group(1))
-def size(kind):
-    block = message[message.index(f"impl {kind} {{"):]
-    return int(re.search(r"pub const SIZE: usize = (\d+);", block).group(1))
-wrap = const("HEADER") + const("TRAILER")
-step, reply = size("Step") + wrap, size("Reply") + wrap
-bits = 10 * (step + reply)
-print(f"A step frame is {step} bytes and its reply {reply} (with either input kind: the measured")
-print(f"state or the IMU reading), {bits} bits a step at 8N1:")
+sources = open("crates/cubli-protocol/src/frame.rs").read() + open("crates/cubli-protocol/src/message/mod.rs").read()
+def const(block, name):
+    at = sources.index(block)
+    return int(re.search(rf"pub const {name}: usize = (\d+);", sources[at:]).group(1))
+wrap = const("pub const HEADER", "HEADER") + const("pub const TRAILER", "TRAILER")
+step = lambda name: const("impl Step {", name)
+reply = lambda name: const("impl Reply {", name)
+rows = [
+    ("the measured state", step("STATE"), 0),
+    ("the IMU reading with its specific force", step("IMU") + step("FORCE"), reply("READ")),
+    ("the IMU reading, gyro only", step("IMU"), reply("READ")),
+]
+bauds = (115_200, 921_600, 2_000_000)
+group = lambda n: f"{n:,}".replace(",", " ")
+print("Bytes a step (its frame and the reply, each with 12 bytes of header and CRC) and, at each")
+print("rate, the time on the line (8N1, 10 bits a byte) and the largest lockstep rate it allows;")
+print("the computation and any USB latency come on top:")
 print()
-print("| baud | one exchange on the line, ms | largest lockstep rate, steps/s |")
-print("|---:|---:|---:|")
-for baud in (115_200, 921_600, 2_000_000):
-    print(f"| {baud:,} | {1e3 * bits / baud:.2f} | {baud // bits:,} |".replace(",", " "))
+print("| input | telemetry | step + reply, bytes | " + " | ".join(f"{group(b)} baud" for b in bauds) + " |")
+print("|---|---|---:|" + "---:|" * len(bauds))
+for name, s, read in rows:
+    for telemetry in (True, False):
+        r = reply("COMMAND") + read + (reply("TELEMETRY") if telemetry else 0)
+        total = s + r + 2 * wrap
+        bits = 10 * total
+        cells = " | ".join(f"{1e3 * bits / b:.2f} ms, {group(b // bits)}/s" for b in bauds)
+        print(f"| {name} | {'yes' if telemetry else 'no'} | {s + wrap} + {r + wrap} = {total} | {cells} |")
 EOF
 
 # Wall seconds of 1 s of paper-balance on the exact plant, best of three.

@@ -5,6 +5,9 @@
 //! the DWT's cycle counter where it counts (a board), else from SysTick at the core clock (QEMU,
 //! which models no DWT, where with `-icount` its ticks are instructions).
 //!
+//! The replies' telemetry reports the deepest the stack has gone (`stack`), read every 64
+//! frames, outside the counted computation.
+//!
 //! At start the core is brought to 168 MHz through the PLL from the 16 MHz internal
 //! oscillator (every board has it, whatever its crystal), the flash at five wait states with
 //! its prefetch and caches (`clock`); where the PLL does not lock (QEMU does not model the
@@ -16,6 +19,7 @@
 mod clock;
 mod mmio;
 mod option;
+mod stack;
 mod usart;
 
 use core::panic::PanicInfo;
@@ -36,9 +40,12 @@ const BAUD: u32 = match option_env!("CUBLI_BAUD") {
 const _: () = assert!(BAUD >= 9600 && BAUD <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
 /// SysTick's counter is 24 bits wide.
 const SYST_MASK: u32 = 0x00FF_FFFF;
+/// Frames between two readings of the stack's depth (each reads up to its 32 kB window).
+const STACK_EVERY: u32 = 64;
 
 #[entry]
 fn main() -> ! {
+    let mut stack = stack::Stack::paint();
     let Some(mut core) = cortex_m::Peripherals::take() else {
         halt()
     };
@@ -57,9 +64,14 @@ fn main() -> ! {
         reserved: 0,
         clock_hz: clocks.core_hz,
     });
+    let mut frames = 0u32;
     loop {
         let byte = serial.read();
         if let Some(frame) = decoder.push(byte) {
+            if frames.is_multiple_of(STACK_EVERY) {
+                board.note_stack(stack.deepest());
+            }
+            frames = frames.wrapping_add(1);
             let out = board.handle(frame, |compute| {
                 if dwt {
                     let start = DWT::cycle_count();

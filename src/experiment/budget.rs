@@ -64,13 +64,13 @@ fn controller_step_seconds(spec: &ControllerSpec) -> f64 {
 
 /// Time of one step's exchange with a controller outside the simulator, s, rounded up: a
 /// board at a serial port is bound by its baud rate (a step frame and its reply at 10 bits a
-/// byte, 8N1) and a USB adapter's latency; QEMU's emulated USART takes the bytes one per turn
+/// byte, 8N1, the largest of each) and a USB adapter's latency; QEMU's emulated USART takes the bytes one per turn
 /// of its main loop (2 to 12 ms an exchange, whatever the computation); a process answers
 /// over pipes in tens of microseconds.
 pub fn exchange_seconds(remote: &Remote) -> f64 {
     use cubli_protocol::message::{Reply, Step};
     use cubli_protocol::{HEADER, TRAILER};
-    let bytes = (2 * (HEADER + TRAILER) + Step::SIZE + Reply::SIZE) as f64;
+    let bytes = (2 * (HEADER + TRAILER) + Step::MAX + Reply::MAX) as f64;
     match remote {
         Remote::Emulated(_) => 12e-3,
         Remote::Serial(_, baud) => bytes * 10.0 / f64::from(*baud) + 1e-3,

@@ -5,7 +5,7 @@
 use std::sync::{Arc, Mutex};
 
 use cubli_control::Real;
-use cubli_protocol::message::{Reply, Step};
+use cubli_protocol::message::{Reading, Reply, Step};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::session::{LinkStats, Session};
@@ -131,9 +131,10 @@ impl Sensor for RemoteSensor {
                 let step = Step {
                     control,
                     reference: reference.into(),
-                    q: [0.0; 4],
-                    omega: f32s(&r.gyro),
-                    force: r.force.as_ref().map(f32s),
+                    reading: Reading::Imu {
+                        gyro: f32s(&r.gyro),
+                        force: r.force.as_ref().map(f32s),
+                    },
                     wheel_speed: f32s(&r.wheel_speed),
                 };
                 (step, m, true)
@@ -144,9 +145,10 @@ impl Sensor for RemoteSensor {
                 let step = Step {
                     control,
                     reference: reference.into(),
-                    q: [q.w, q.i, q.j, q.k],
-                    omega: f32s(&m.omega),
-                    force: None,
+                    reading: Reading::State {
+                        q: [q.w, q.i, q.j, q.k],
+                        omega: f32s(&m.omega),
+                    },
                     wheel_speed: f32s(&m.wheel_speed),
                 };
                 (step, m, false)
@@ -161,10 +163,20 @@ impl Sensor for RemoteSensor {
         match shared.session.step(&step, self.step - 1) {
             Ok(reply) => {
                 shared.reply = reply;
-                if estimated {
-                    let [w, i, j, k] = reply.q.map(f32::to_f64);
-                    measured.q = UnitQuaternion::new_unchecked(Quaternion::new(w, i, j, k));
-                    measured.omega = widen(reply.rate);
+                match (estimated, reply.read) {
+                    (true, Some(read)) => {
+                        let [w, i, j, k] = read.q.map(f32::to_f64);
+                        measured.q = UnitQuaternion::new_unchecked(Quaternion::new(w, i, j, k));
+                        measured.omega = widen(read.rate);
+                    }
+                    (true, None) => {
+                        shared.failure = Some(format!(
+                            "the peer estimates the attitude but its reply at step {} does not \
+                             say what it read",
+                            self.step - 1
+                        ))
+                    }
+                    (false, _) => {}
                 }
             }
             Err(e) => shared.failure = Some(e.to_string()),
@@ -194,7 +206,7 @@ impl Controller for RemoteController {
 
     fn telemetry(&self) -> Option<Telemetry> {
         let s = self.shared.lock().ok()?;
-        let r = &s.reply;
+        let r = s.reply.telemetry.as_ref()?;
         let mut gains = [[0.0; 3]; 3];
         for (k, g) in gains.iter_mut().enumerate() {
             *g = [0, 1, 2].map(|i| r.gains[3 * k + i].to_f64());

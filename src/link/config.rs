@@ -2,8 +2,8 @@
 //! way, that the simulator's `precision: F32` runs with, so a board computes what it computes.
 
 use cubli_control::Real;
-use cubli_control::fuzzy::{Engine, Shape, Variable};
-use cubli_protocol::gains;
+use cubli_control::allocation::Saturation;
+use cubli_control::fuzzy::{self, Engine, Shape, Variable};
 use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules};
 
 use crate::control::{ControllerSpec, Defuzz, Lqr, allocation};
@@ -32,17 +32,7 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
         }
         _ => Input::Measured,
     };
-    let recovery = s.recovery.map(|r| {
-        let g = r.gains::<f32>(&scene.model);
-        [
-            g.lambda,
-            g.engage,
-            g.release,
-            g.band,
-            g.yaw_budget,
-            g.capture,
-        ]
-    });
+    let recovery = s.recovery.map(|r| r.gains::<f32>(&scene.model));
     Ok(Config {
         drive: Drive {
             a: columns(&d.a),
@@ -51,9 +41,14 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
             kb: d.kb,
             v_max: d.v_max,
             i_max: d.i_max.unwrap_or(f32::INFINITY),
-            failed_wheel: s.failed_wheel.map(|w| w.index() as u8).unwrap_or(255),
-            saturation: u8::from(!s.saturation.is_scale()),
+            failed_wheel: s.failed_wheel.map(|w| w.index() as u8),
+            saturation: if s.saturation.is_scale() {
+                Saturation::Scale
+            } else {
+                Saturation::TiltFirst
+            },
         },
+        telemetry: true,
         dt: s.dt as f32,
         control_dt: f32::of(dt),
         input,
@@ -66,16 +61,16 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
 fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
     let s = &scene.spec;
     Ok(match spec {
-        ControllerSpec::Pid(p) => Law::Pid(gains::pid_to_wire(&p.cast())),
+        ControllerSpec::Pid(p) => Law::Pid(p.cast()),
         ControllerSpec::FuzzyPid(f) => {
-            let gains = gains::fuzzy_pid_to_wire(&f.gains().cast::<f32>());
-            let (defuzz, samples) = match f.defuzz {
-                Defuzz::Centroid => (0, 0),
-                Defuzz::Sampled(n) => (
-                    1,
-                    u16::try_from(n).map_err(|_| "a sampled centroid of more than 65535 points")?,
-                ),
-                Defuzz::WeightedAverage => (2, 0),
+            let gains = f.gains().cast::<f32>();
+            let defuzz = match f.defuzz {
+                Defuzz::Centroid => fuzzy::Defuzz::Centroid,
+                Defuzz::Sampled(n) if u16::try_from(n).is_ok() => fuzzy::Defuzz::Sampled(n),
+                Defuzz::Sampled(_) => {
+                    return Err("a sampled centroid of more than 65535 points on a board".into());
+                }
+                Defuzz::WeightedAverage => fuzzy::Defuzz::WeightedAverage,
                 Defuzz::Table(_) => {
                     return Err(
                         "defuzz: Table is computed by the simulator; use Centroid on a board"
@@ -86,7 +81,6 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
             Law::FuzzyPid {
                 gains,
                 defuzz,
-                samples,
                 rules: rules(&scene.engine(&f.rules).engine().cast::<f32>()),
             }
         }
@@ -124,15 +118,10 @@ fn variable(v: &Variable<f32>) -> message::Variable {
         min,
         max,
         n: v.terms().len() as u8,
-        terms: [(0, [0.0; 4]); message::MAX_TERMS],
+        terms: [Shape::Triangle(0.0, 0.0, 0.0); message::MAX_TERMS],
     };
     for (o, t) in out.terms.iter_mut().zip(v.terms()) {
-        *o = match t.shape() {
-            Shape::Triangle(a, b, c) => (0, [a, b, c, 0.0]),
-            Shape::Trapezoid(a, b, c, d) => (1, [a, b, c, d]),
-            Shape::LeftShoulder(c, d) => (2, [c, d, 0.0, 0.0]),
-            Shape::RightShoulder(a, b) => (3, [a, b, 0.0, 0.0]),
-        };
+        *o = t.shape();
     }
     out
 }

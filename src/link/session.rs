@@ -43,6 +43,8 @@ pub struct LinkStats {
     /// The processor clock the peer's ready frame reported, Hz, where its ticks count cycles
     /// (a board: 168 MHz once its PLL locked, 16 MHz on its internal oscillator otherwise).
     pub clock_hz: Option<u32>,
+    /// The deepest the peer's stack has been, bytes, where its telemetry says.
+    pub stack_bytes: Option<u32>,
 }
 
 impl LinkStats {
@@ -83,12 +85,15 @@ impl std::fmt::Display for LinkStats {
             ),
             _ => Ok(()),
         }?;
-        match self.clock_hz {
-            Some(hz) => write!(
+        if let Some(hz) = self.clock_hz {
+            write!(
                 f,
                 "; its clock {} MHz",
                 crate::format::num(f64::from(hz) / 1e6)
-            ),
+            )?;
+        }
+        match self.stack_bytes {
+            Some(b) => write!(f, "; its stack {b} bytes at the deepest"),
             None => Ok(()),
         }
     }
@@ -407,7 +412,8 @@ impl Session {
     /// answers a repeated sequence number with its last reply); `step` names it in errors.
     pub fn step(&mut self, s: &Step, step: u64) -> Result<Reply, LinkError> {
         let seq = self.next_seq();
-        let payload = s.encode();
+        let mut payload = [0u8; Step::MAX];
+        let payload = s.encode(&mut payload);
         let started = Instant::now();
         let mut tries = 0;
         let mut last = String::new();
@@ -423,19 +429,20 @@ impl Session {
                 self.stats.resent += 1;
             }
             tries += 1;
-            self.send(Kind::Step, seq, &payload)?;
+            self.send(Kind::Step, seq, payload)?;
             let deadline = Instant::now() + STEP_TIMEOUT;
             loop {
                 match self.hear(deadline, step)? {
                     Heard::Frame(Kind::Reply, s, p) if s == seq => match Reply::decode(&p) {
                         Ok(r) => break 'send r,
-                        Err(_) => {
+                        Err(why) => {
                             self.stats.refused += 1;
                             last = format!(
-                                "a reply of {} bytes (one is {}: another version of the \
-                                 protocol?)",
+                                "a reply of {} bytes that does not read: {why} (a reply is {} to \
+                                 {} bytes)",
                                 p.len(),
-                                Reply::SIZE
+                                Reply::size(false, false),
+                                Reply::MAX
                             );
                             continue 'send;
                         }
@@ -472,6 +479,9 @@ impl Session {
             self.stats.tick_steps += 1;
             self.stats.ticks += u64::from(reply.ticks);
             self.stats.ticks_max = self.stats.ticks_max.max(reply.ticks);
+        }
+        if let Some(t) = reply.telemetry.filter(|t| t.stack > 0) {
+            self.stats.stack_bytes = Some(self.stats.stack_bytes.unwrap_or(0).max(t.stack));
         }
         Ok(reply)
     }

@@ -180,13 +180,13 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     let silent = peer(
         &dir,
         "silent",
-        "n = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    elif n < 40:\n        n += 1\n        send(0x82, seq, bytes(128))",
+        "n = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    elif n < 40:\n        n += 1\n        send(0x82, seq, bytes(29))",
     );
     // Every reply damaged: its CRC wrong.
     let damaging = peer(
         &dir,
         "damaging",
-        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        body = struct.pack('<BBHH', 1, 0x82, seq, 128) + bytes(128)\n        OUT.write(b'\\xb1\\xc0' + body + b'\\0\\0\\0\\0'); OUT.flush()",
+        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        body = struct.pack('<BBHH', 2, 0x82, seq, 29) + bytes(29)\n        OUT.write(b'\\xb1\\xc0' + body + b'\\0\\0\\0\\0'); OUT.flush()",
     );
     // Another protocol version.
     let other = peer(
@@ -194,11 +194,11 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         "version",
         "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    send(0xE0, seq, struct.pack('<BBH', 2, 9, seq))",
     );
-    // Whole frames of protocol version 2, CRC and all.
-    let version2 = peer(
+    // Whole frames of protocol version 3, CRC and all.
+    let version3 = peer(
         &dir,
-        "version2",
-        "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 2, 0x81, seq, 6) + bytes(6)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
+        "version3",
+        "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 3, 0x81, seq, 6) + bytes(6)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
     );
     // Intact replies of 12 bytes.
     let short = peer(
@@ -225,15 +225,15 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     let cases: [(&str, Vec<&str>, i32, &str); 12] = [
         (
             "version frames",
-            vec!["--controller-process", &version2],
+            vec!["--controller-process", &version3],
             1,
-            "speaks protocol version 2; this simulator speaks version 1",
+            "speaks protocol version 3; this simulator speaks version 2",
         ),
         (
             "short replies",
             vec!["--controller-process", &short],
             1,
-            "refused step 0 4 times: what came back could not be read; the last: a reply of 12 bytes (one is 128",
+            "refused step 0 4 times: what came back could not be read; the last: a reply of 12 bytes that does not read: it ends before its last field (a reply is 29 to 121 bytes)",
         ),
         (
             "silent",
@@ -257,7 +257,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
             "version",
             vec!["--controller-process", &other],
             1,
-            "speaks protocol version 9; this simulator speaks version 1",
+            "speaks protocol version 9; this simulator speaks version 2",
         ),
         (
             "no elf",
@@ -432,7 +432,7 @@ fn a_board_that_boots_is_counted_apart_from_resent_steps() {
     let booting = peer(
         &dir,
         "booting",
-        "first = True\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1 and first:\n        first = False\n    elif kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(128))",
+        "first = True\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1 and first:\n        first = False\n    elif kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(29))",
     );
     let (code, out, err) = run_cubli(
         &[

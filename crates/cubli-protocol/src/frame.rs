@@ -6,7 +6,7 @@ use crate::crc::crc32;
 /// The two bytes every frame starts with.
 pub const SYNC: [u8; 2] = [0xB1, 0xC0];
 /// The protocol's version, the frame's third byte: a peer refuses any other.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Bytes before the payload: sync, version, kind, sequence number, length.
 pub const HEADER: usize = 8;
 /// Bytes after the payload: the CRC.
@@ -266,10 +266,13 @@ mod tests {
     #[test]
     fn version_and_length_are_refused_at_the_header() {
         let mut v = frame(Kind::Step, 5, &[0; 4]);
-        v[2] = 2;
+        v[2] = VERSION + 1;
         assert_eq!(
             decode(&v[..HEADER]),
-            std::vec![Err(FrameError::Version { got: 2, seq: 5 })]
+            std::vec![Err(FrameError::Version {
+                got: VERSION + 1,
+                seq: 5
+            })]
         );
         let mut l = frame(Kind::Step, 6, &[]);
         l[6..8].copy_from_slice(&((MAX_PAYLOAD + 1) as u16).to_le_bytes());

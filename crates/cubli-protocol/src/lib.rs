@@ -25,8 +25,6 @@ extern crate std;
 
 mod crc;
 mod frame;
-#[cfg(feature = "onboard")]
-pub mod gains;
 pub mod message;
 #[cfg(feature = "onboard")]
 mod onboard;

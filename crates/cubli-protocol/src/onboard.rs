@@ -9,17 +9,19 @@
 
 use cubli_control::allocation::{self, Drive, Saturation};
 use cubli_control::estimator::Estimator;
-use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Shape, Variable};
+use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Variable};
 use cubli_control::fuzzy_pid::FuzzyPid;
 use cubli_control::lqr::Lqr;
 use cubli_control::pid::Pid;
-use cubli_control::recovery::{Recovery, RecoveryGains};
+use cubli_control::recovery::Recovery;
 use cubli_control::{Law as _, Measured, Telemetry};
 use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
 
 use crate::frame::{FrameError, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode};
-use crate::gains;
-use crate::message::{self, Config, Input, Law, Ready, Refusal, RefusalCode, Reply, Step};
+use crate::message::{
+    self, Config, Input, Law, Read, Reading, Ready, Refusal, RefusalCode, Reply, ReplyTelemetry,
+    Step,
+};
 
 /// A law, built.
 #[allow(clippy::large_enum_variant)]
@@ -44,6 +46,10 @@ struct Configured {
     drive: Drive<f32>,
     failed: Option<usize>,
     saturation: Saturation,
+    /// Whether the replies carry the telemetry.
+    telemetry: bool,
+    /// What the steps carry.
+    input: Input,
     dt: f32,
     control_dt: f32,
     estimator: Option<Estimator<f32>>,
@@ -64,19 +70,7 @@ fn wxyz(q: &UnitQuaternion<f32>) -> [f32; 4] {
 }
 
 fn variable(v: &message::Variable) -> Result<Variable<f32>, FuzzyError> {
-    let mut shapes = [Shape::Triangle(0.0, 0.0, 0.0); message::MAX_TERMS];
-    let n = usize::from(v.n).min(message::MAX_TERMS);
-    for (s, (tag, c)) in shapes.iter_mut().zip(&v.terms).take(n) {
-        *s = match tag {
-            0 => Shape::Triangle(c[0], c[1], c[2]),
-            1 => Shape::Trapezoid(c[0], c[1], c[2], c[3]),
-            2 => Shape::LeftShoulder(c[0], c[1]),
-            3 => Shape::RightShoulder(c[0], c[1]),
-            // Any other tag: corners out of order, which the variable refuses below.
-            _ => Shape::Triangle(1.0, 0.0, -1.0),
-        };
-    }
-    Variable::from_shapes(v.min, v.max, &shapes[..n])
+    Variable::from_shapes(v.min, v.max, v.shapes())
 }
 
 fn engine(rules: &message::Rules) -> Result<Engine<f32>, FuzzyError> {
@@ -102,33 +96,25 @@ impl Configured {
         if numbers.iter().any(|x| !(x.is_finite() && *x > 0.0)) || d.i_max.is_nan() {
             return Err(BadConfig);
         }
-        let failed = match d.failed_wheel {
-            255 => None,
-            w @ 0..=2 => Some(usize::from(w)),
-            _ => return Err(BadConfig),
-        };
-        let saturation = match d.saturation {
-            0 => Saturation::Scale,
-            1 => Saturation::TiltFirst,
-            _ => return Err(BadConfig),
-        };
+        let failed = d.failed_wheel.map(usize::from);
         let law = match &c.law {
-            Law::Pid(g) => Running::Pid(Pid::new(gains::pid_from_wire(g))),
+            Law::Pid(g) => Running::Pid(Pid::new(*g)),
             Law::FuzzyPid {
                 gains,
                 defuzz,
-                samples,
                 rules,
             } => {
-                let g = gains::fuzzy_pid_from_wire(gains);
-                let defuzz = match (defuzz, samples) {
-                    (0, _) => Defuzz::Centroid,
-                    (1, n) if *n >= 2 => Defuzz::Sampled(usize::from(*n)),
-                    (2, _) => Defuzz::WeightedAverage,
-                    _ => return Err(BadConfig),
-                };
+                if matches!(defuzz, Defuzz::Sampled(n) if *n < 2) {
+                    return Err(BadConfig);
+                }
                 let engine = engine(rules).map_err(|_| BadConfig)?;
-                Running::FuzzyPid(FuzzyPid::new(g, Inference { engine, defuzz }))
+                Running::FuzzyPid(FuzzyPid::new(
+                    *gains,
+                    Inference {
+                        engine,
+                        defuzz: *defuzz,
+                    },
+                ))
             }
             Law::Lqr { k, a } => Running::Lqr(Lqr::new(
                 SMatrix::from_row_slice(k),
@@ -149,32 +135,26 @@ impl Configured {
         };
         let recovery = match c.recovery {
             None => None,
-            Some([lambda, engage, release, band, yaw_budget, capture]) => {
-                let ok = [lambda, engage, release, capture]
+            Some(g) => {
+                let ok = [g.lambda, g.engage, g.release, g.capture]
                     .iter()
                     .all(|x| x.is_finite() && *x > 0.0)
-                    && release < engage
-                    && (0.0..=1.0).contains(&band)
-                    && yaw_budget >= 0.0;
+                    && g.release < g.engage
+                    && (0.0..=1.0).contains(&g.band)
+                    && g.yaw_budget >= 0.0;
                 if !ok {
                     return Err(BadConfig);
                 }
-                let gains = RecoveryGains {
-                    lambda,
-                    engage,
-                    release,
-                    band,
-                    yaw_budget,
-                    capture,
-                };
-                Some(Recovery::new(gains, drive))
+                Some(Recovery::new(g, drive))
             }
         };
         Ok(Self {
             drive,
             recovery,
             failed,
-            saturation,
+            saturation: d.saturation,
+            telemetry: c.telemetry,
+            input: c.input,
             dt: c.dt,
             control_dt: c.control_dt,
             estimator,
@@ -189,6 +169,7 @@ pub struct Onboard {
     configured: Option<Configured>,
     last: Option<(u16, Reply)>,
     ready: Ready,
+    stack: u32,
     out: OutFrame,
 }
 
@@ -208,6 +189,11 @@ impl Onboard {
             ready,
             ..Self::default()
         }
+    }
+
+    /// Notes the deepest the stack has been, bytes: the replies' telemetry reports it.
+    pub fn note_stack(&mut self, bytes: u32) {
+        self.stack = bytes;
     }
 
     /// Whether a configuration has been taken.
@@ -257,25 +243,28 @@ impl Onboard {
                 }
             }
             Kind::Step => {
-                let Ok(step) = Step::decode(f.payload) else {
-                    return self.refuse(RefusalCode::Length, f.seq);
-                };
-                // (A match guard, not a let chain: the Cortex-M build's compiler predates them.)
-                match self.last {
-                    Some((seq, reply)) if seq == f.seq => {
-                        return self.send(Kind::Reply, seq, &reply.encode());
-                    }
-                    _ => {}
-                }
+                let stack = self.stack;
                 let Some(c) = self.configured.as_mut() else {
                     return self.refuse(RefusalCode::NotConfigured, f.seq);
                 };
-                let held = self.last.map(|(_, r)| r).unwrap_or_default();
-                let mut reply = held;
-                let n = ticks(&mut || reply = c.step(&step, &held));
-                reply.ticks = n;
-                self.last = Some((f.seq, reply));
-                self.send(Kind::Reply, f.seq, &reply.encode())
+                let Ok(step) = Step::decode(f.payload, &c.input) else {
+                    return self.refuse(RefusalCode::Length, f.seq);
+                };
+                // (A match guard, not a let chain: the Cortex-M build's compiler predates them.)
+                let reply = match self.last {
+                    Some((seq, reply)) if seq == f.seq => reply,
+                    _ => {
+                        let held = self.last.map(|(_, r)| r).unwrap_or_default();
+                        let mut reply = held;
+                        let n = ticks(&mut || reply = c.step(&step, &held, stack));
+                        reply.ticks = n;
+                        self.last = Some((f.seq, reply));
+                        reply
+                    }
+                };
+                let mut payload = [0u8; Reply::MAX];
+                let payload = reply.encode(&mut payload);
+                self.send(Kind::Reply, f.seq, payload)
             }
             Kind::Ready | Kind::Reply | Kind::Refused => self.refuse(RefusalCode::Kind, f.seq),
         }
@@ -301,44 +290,59 @@ impl Onboard {
 impl Configured {
     /// One step: the estimator (if any) every step, the law and the allocation when the step
     /// asks for them (else the `held` command stays).
-    fn step(&mut self, s: &Step, held: &Reply) -> Reply {
-        let (q, rate) = match &mut self.estimator {
-            Some(e) => {
-                let force = s.force.map(vector);
-                e.update(&vector(s.omega), force.as_ref(), self.dt)
+    fn step(&mut self, s: &Step, held: &Reply, stack: u32) -> Reply {
+        let (q, rate) = match (&mut self.estimator, &s.reading) {
+            (Some(e), Reading::Imu { gyro, force }) => {
+                let force = force.map(vector);
+                e.update(&vector(*gyro), force.as_ref(), self.dt)
             }
-            None => (quaternion(s.q), vector(s.omega)),
+            (_, Reading::State { q, omega }) => (quaternion(*q), vector(*omega)),
+            // A step decodes as its configuration's input says: an IMU reading comes with an
+            // estimator.
+            (None, Reading::Imu { gyro, .. }) => (UnitQuaternion::identity(), vector(*gyro)),
         };
         let mut reply = *held;
-        reply.q = wxyz(&q);
-        reply.rate = rate.into();
-        if s.control {
-            let wheel = vector(s.wheel_speed);
-            let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
-            let (torque, t) = self.law.update(&m, &vector(s.reference));
-            let volts = allocation::volts_saturating(
-                &self.drive,
-                &torque,
-                &wheel,
-                self.failed,
-                self.saturation,
-            );
-            // The law runs every step so that its filters follow the state it takes over.
-            match self.recovery.as_mut().and_then(|r| r.update(&m)) {
-                Some(v) => {
-                    reply.volts = v.into();
-                    reply.torque = [f32::NAN; 3];
-                }
-                None => {
-                    reply.volts = volts.into();
-                    reply.torque = torque.into();
-                }
+        if self.estimator.is_some() {
+            reply.read = Some(Read {
+                q: wxyz(&q),
+                rate: rate.into(),
+            });
+        }
+        if !s.control {
+            return reply;
+        }
+        let wheel = vector(s.wheel_speed);
+        let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
+        let (torque, t) = self.law.update(&m, &vector(s.reference));
+        let volts = allocation::volts_saturating(
+            &self.drive,
+            &torque,
+            &wheel,
+            self.failed,
+            self.saturation,
+        );
+        // The law runs every step so that its filters follow the state it takes over.
+        match self.recovery.as_mut().and_then(|r| r.update(&m)) {
+            Some(v) => {
+                reply.volts = v.into();
+                reply.torque = [f32::NAN; 3];
             }
-            reply.error = t.error.into();
-            reply.error_rate = t.error_rate.into();
+            None => {
+                reply.volts = volts.into();
+                reply.torque = torque.into();
+            }
+        }
+        if self.telemetry {
+            let mut gains = [0.0; 9];
             for (k, g) in t.gains.iter().enumerate() {
-                reply.gains[3 * k..3 * k + 3].copy_from_slice(g);
+                gains[3 * k..3 * k + 3].copy_from_slice(g);
             }
+            reply.telemetry = Some(ReplyTelemetry {
+                error: t.error.into(),
+                error_rate: t.error_rate.into(),
+                gains,
+                stack,
+            });
         }
         reply
     }
@@ -381,10 +385,17 @@ mod tests {
     fn config() -> Config {
         Config {
             drive: Drive::sample(),
+            telemetry: true,
             dt: 1e-3,
             control_dt: 1e-3,
             input: Input::Measured,
-            law: Law::Pid([10.0, 10.0, 5.0, 50.0, 50.0, 20.0, 1.0, 1.0, 0.5, 0.0, 1.0]),
+            law: Law::Pid(cubli_control::pid::PidGains {
+                kp: [10.0, 10.0, 5.0],
+                ki: [50.0, 50.0, 20.0],
+                kd: [1.0, 1.0, 0.5],
+                tf: 0.0,
+                i_limit: 1.0,
+            }),
             recovery: None,
         }
     }
@@ -394,10 +405,15 @@ mod tests {
         let mut board = Onboard::new(Ready::default());
         let step = Step {
             control: true,
-            q: [0.9999, 0.01, 0.0, 0.0],
+            reading: Reading::State {
+                q: [0.9999, 0.01, 0.0, 0.0],
+                omega: [0.0; 3],
+            },
             ..Step::default()
         };
-        let (kind, seq, p) = answers(&mut board, Kind::Step, 1, &step.encode());
+        let mut step_buf = [0u8; Step::MAX];
+        let step = step.encode(&mut step_buf).to_vec();
+        let (kind, seq, p) = answers(&mut board, Kind::Step, 1, &step);
         assert_eq!((kind, seq), (Kind::Refused, 1));
         assert_eq!(
             Refusal::decode(&p).unwrap().code,
@@ -405,7 +421,7 @@ mod tests {
         );
         let mut buf = [0u8; MAX_PAYLOAD];
         let mut bad = config();
-        bad.drive.failed_wheel = 3;
+        bad.drive.failed_wheel = Some(3);
         let (kind, _, p) = answers(&mut board, Kind::Config, 2, bad.encode(&mut buf).unwrap());
         assert_eq!(kind, Kind::Refused);
         assert_eq!(Refusal::decode(&p).unwrap().code, RefusalCode::Config);
@@ -418,13 +434,16 @@ mod tests {
         assert_eq!(kind, Kind::Ready);
         // The integral moves the command from step to step; the same sequence number again
         // gets the same reply, the next one a new one.
-        let first = answers(&mut board, Kind::Step, 4, &step.encode());
-        let again = answers(&mut board, Kind::Step, 4, &step.encode());
-        let next = answers(&mut board, Kind::Step, 5, &step.encode());
+        let first = answers(&mut board, Kind::Step, 4, &step);
+        let again = answers(&mut board, Kind::Step, 4, &step);
+        let next = answers(&mut board, Kind::Step, 5, &step);
         assert_eq!(first, again);
         let volts = |p: &[u8]| Reply::decode(p).unwrap().volts;
         assert_ne!(volts(&first.2), volts(&next.2));
-        assert_eq!(Reply::decode(&first.2).unwrap().ticks, 7);
+        let reply = Reply::decode(&first.2).unwrap();
+        assert_eq!(reply.ticks, 7);
+        assert_eq!(reply.read, None, "the host has the state it sent");
+        assert!(reply.telemetry.is_some(), "asked for");
     }
 
     #[test]
@@ -432,8 +451,10 @@ mod tests {
         let mut board = Onboard::new(Ready::default());
         let mut buf = [0u8; MAX_PAYLOAD];
         let bytes = config().encode(&mut buf).unwrap().to_vec();
-        // With the measured state as input, the law's tag follows the input's at 66.
-        assert_eq!((bytes[66], bytes[67]), (0, 1));
+        // The failed wheel at 56, the saturation at 57, the telemetry at 58; with the measured
+        // state as input, the law's tag follows the input's at 67.
+        assert_eq!(bytes[56..59], [255, 0, 1]);
+        assert_eq!((bytes[67], bytes[68]), (0, 1));
         let code = |board: &mut Onboard, payload: &[u8], seq: u16| {
             let (kind, s, p) = answers(board, Kind::Config, seq, payload);
             assert_eq!(
@@ -445,7 +466,7 @@ mod tests {
             assert_eq!(r.seq, seq);
             r.code
         };
-        for (at, tag) in [(66, 7), (67, 9)] {
+        for (at, tag) in [(56, 3), (57, 2), (58, 2), (67, 7), (68, 9)] {
             let mut unknown = bytes.clone();
             unknown[at] = tag;
             assert_eq!(code(&mut board, &unknown, 10), RefusalCode::Config);

@@ -2,16 +2,23 @@
 
 use super::*;
 
+use cubli_control::allocation::Saturation;
+use cubli_control::fuzzy::{Defuzz, Shape};
+use cubli_control::fuzzy_pid::FuzzyPidGains;
+use cubli_control::pid::PidGains;
+use cubli_control::recovery::RecoveryGains;
+
 fn sample_rules() -> Rules {
     let mut v = Variable {
         min: -3.0,
         max: 3.0,
-        n: 3,
-        terms: [(0, [0.0; 4]); MAX_TERMS],
+        n: 4,
+        terms: [Shape::Triangle(0.0, 0.0, 0.0); MAX_TERMS],
     };
-    v.terms[0] = (2, [-2.0, -1.0, 0.0, 0.0]);
-    v.terms[1] = (0, [-1.0, 0.0, 1.0, 0.0]);
-    v.terms[2] = (3, [1.0, 2.0, 0.0, 0.0]);
+    v.terms[0] = Shape::LeftShoulder(-2.0, -1.0);
+    v.terms[1] = Shape::Triangle(-1.0, 0.0, 1.0);
+    v.terms[2] = Shape::Trapezoid(0.0, 1.0, 1.5, 2.0);
+    v.terms[3] = Shape::RightShoulder(1.0, 2.0);
     let mut rules = [[[0u8; MAX_TERMS]; MAX_TERMS]; 3];
     rules[1][2][0] = 2;
     Rules {
@@ -20,18 +27,49 @@ fn sample_rules() -> Rules {
     }
 }
 
+fn pid_gains(x: f32) -> PidGains<f32> {
+    PidGains {
+        kp: [x, 2.0 * x, 3.0 * x],
+        ki: [4.0 * x; 3],
+        kd: [-x; 3],
+        tf: 0.01,
+        i_limit: 1.5,
+    }
+}
+
+fn fuzzy_gains() -> FuzzyPidGains<f32> {
+    FuzzyPidGains {
+        base: pid_gains(0.5),
+        ke: [1.0; 3],
+        kec: [2.0; 3],
+        ku_p: [3.0; 3],
+        ku_i: [4.0; 3],
+        ku_d: [5.0; 3],
+    }
+}
+
 #[test]
-fn every_message_round_trips() {
-    let drive = Drive {
-        saturation: 1,
-        ..Drive::sample()
-    };
+fn configurations_round_trip() {
+    let drives = [
+        Drive {
+            saturation: Saturation::TiltFirst,
+            ..Drive::sample()
+        },
+        Drive {
+            failed_wheel: Some(2),
+            ..Drive::sample()
+        },
+    ];
     let laws = [
-        Law::Pid([0.5; 11]),
+        Law::Pid(pid_gains(0.5)),
         Law::FuzzyPid {
-            gains: [1.5; 26],
-            defuzz: 1,
-            samples: 101,
+            gains: fuzzy_gains(),
+            defuzz: Defuzz::Sampled(101),
+            rules: sample_rules(),
+        },
+        Law::FuzzyPid {
+            gains: fuzzy_gains(),
+            defuzz: Defuzz::WeightedAverage,
             rules: sample_rules(),
         },
         Law::Lqr {
@@ -47,43 +85,120 @@ fn every_message_round_trips() {
             q0: [1.0, 0.0, 0.0, 0.0],
         },
     ];
-    let recoveries = [None, Some([7.5, 0.4, 0.2, 0.1, f32::INFINITY, 5.2])];
-    for law in laws {
-        for input in inputs {
-            for recovery in recoveries {
-                let c = Config {
-                    drive,
-                    dt: 1e-3,
-                    control_dt: 2e-3,
-                    input,
-                    law,
-                    recovery,
-                };
-                let mut buf = [0u8; crate::MAX_PAYLOAD];
-                let bytes = c.encode(&mut buf).unwrap();
-                assert_eq!(Config::decode(bytes), Ok(c));
-                assert_eq!(
-                    Config::decode(&bytes[..bytes.len() - 1]),
-                    Err(Malformed::Short)
-                );
+    let recoveries = [
+        None,
+        Some(RecoveryGains {
+            lambda: 7.5,
+            engage: 0.4,
+            release: 0.2,
+            band: 0.1,
+            yaw_budget: f32::INFINITY,
+            capture: 5.2,
+        }),
+    ];
+    let mut cases = std::vec::Vec::new();
+    for law in &laws {
+        for input in &inputs {
+            for recovery in &recoveries {
+                for drive in &drives {
+                    for telemetry in [false, true] {
+                        cases.push((law, input, recovery, drive, telemetry));
+                    }
+                }
             }
         }
     }
-    let s = Step {
-        control: true,
-        reference: [0.1, 0.2, 0.3],
-        q: [1.0, 0.0, 0.0, 0.0],
-        omega: [1.0, 2.0, 3.0],
-        force: Some([0.0, 0.0, 9.81]),
-        wheel_speed: [4.0, 5.0, 6.0],
+    for (law, input, recovery, drive, telemetry) in cases {
+        let c = Config {
+            drive: *drive,
+            telemetry,
+            dt: 1e-3,
+            control_dt: 2e-3,
+            input: *input,
+            law: *law,
+            recovery: *recovery,
+        };
+        let mut buf = [0u8; crate::MAX_PAYLOAD];
+        let bytes = c.encode(&mut buf).unwrap();
+        assert_eq!(Config::decode(bytes), Ok(c));
+        assert_eq!(
+            Config::decode(&bytes[..bytes.len() - 1]),
+            Err(Malformed::Short)
+        );
+    }
+}
+
+#[test]
+fn steps_and_replies_round_trip() {
+    let measured = Input::Measured;
+    let imu = Input::Estimated {
+        kp: 2.0,
+        ki: 0.1,
+        q0: [1.0, 0.0, 0.0, 0.0],
     };
-    assert_eq!(Step::decode(&s.encode()), Ok(s));
-    let r = Reply {
-        volts: [1.0, -2.0, 3.0],
-        ticks: 12345,
-        ..Reply::default()
-    };
-    assert_eq!(Reply::decode(&r.encode()), Ok(r));
+    let steps = [
+        (
+            measured,
+            Reading::State {
+                q: [1.0, 0.0, 0.0, 0.0],
+                omega: [1.0, 2.0, 3.0],
+            },
+        ),
+        (
+            imu,
+            Reading::Imu {
+                gyro: [1.0, 2.0, 3.0],
+                force: Some([0.0, 0.0, 9.81]),
+            },
+        ),
+        (
+            imu,
+            Reading::Imu {
+                gyro: [1.0, 2.0, 3.0],
+                force: None,
+            },
+        ),
+    ];
+    for (input, reading) in steps {
+        let s = Step {
+            control: true,
+            reference: [0.1, 0.2, 0.3],
+            reading,
+            wheel_speed: [4.0, 5.0, 6.0],
+        };
+        let mut buf = [0u8; Step::MAX];
+        let bytes = s.encode(&mut buf);
+        let force = matches!(reading, Reading::Imu { force: Some(_), .. });
+        assert_eq!(bytes.len(), Step::size(&input, force));
+        assert_eq!(Step::decode(bytes, &input), Ok(s));
+        let other = if input == measured { imu } else { measured };
+        assert!(Step::decode(bytes, &other).is_err(), "{input:?}");
+    }
+    for (read, telemetry) in [(false, false), (true, false), (false, true), (true, true)] {
+        let r = Reply {
+            volts: [1.0, -2.0, 3.0],
+            torque: [0.5; 3],
+            ticks: 12345,
+            read: read.then_some(Read {
+                q: [0.5; 4],
+                rate: [0.25; 3],
+            }),
+            telemetry: telemetry.then_some(ReplyTelemetry {
+                error: [0.1; 3],
+                error_rate: [0.2; 3],
+                gains: [0.3; 9],
+                stack: 2048,
+            }),
+        };
+        let mut buf = [0u8; Reply::MAX];
+        let bytes = r.encode(&mut buf);
+        assert_eq!(bytes.len(), Reply::size(read, telemetry));
+        assert_eq!(Reply::decode(bytes), Ok(r));
+        assert_eq!(
+            Reply::decode(&bytes[..bytes.len() - 1]),
+            Err(Malformed::Short)
+        );
+    }
     let ready = Ready {
         ticks: 1,
         reserved: 0,
@@ -96,6 +211,52 @@ fn every_message_round_trips() {
         seq: 9,
     };
     assert_eq!(Refusal::decode(&no.encode()), Ok(no));
+}
+
+#[test]
+fn tags_without_a_meaning_are_named() {
+    let c = Config {
+        drive: Drive::sample(),
+        telemetry: false,
+        dt: 1e-3,
+        control_dt: 1e-3,
+        input: Input::Measured,
+        law: Law::FuzzyPid {
+            gains: fuzzy_gains(),
+            defuzz: Defuzz::Centroid,
+            rules: sample_rules(),
+        },
+        recovery: None,
+    };
+    let mut buf = [0u8; crate::MAX_PAYLOAD];
+    let bytes = c.encode(&mut buf).unwrap().to_vec();
+    // The defuzzifier after the tags and 26 gains (69 + 104), then the u16 samples, then e's
+    // universe (8 bytes) and count: its first term's shape.
+    let defuzz = 69 + 104;
+    let shape = defuzz + 3 + 9;
+    for (at, value, field) in [
+        (56, 3, "failed wheel"),
+        (57, 2, "saturation"),
+        (58, 2, "telemetry"),
+        (67, 2, "input"),
+        (68, 4, "law"),
+        (defuzz, 3, "defuzzifier"),
+        (shape, 4, "shape"),
+        (shape - 1, 10, "terms"),
+    ] {
+        let mut bad = bytes.clone();
+        bad[at] = value;
+        assert_eq!(
+            Config::decode(&bad),
+            Err(Malformed::Tag { field, value }),
+            "{field}"
+        );
+    }
+    let mut longer = bytes.clone();
+    longer.push(1);
+    assert_eq!(Config::decode(&longer), Err(Malformed::Short));
+    longer.extend([0; 25]);
+    assert_eq!(Config::decode(&longer), Err(Malformed::Trailing));
 }
 
 #[test]
@@ -112,9 +273,10 @@ fn the_largest_configuration_fits_a_frame() {
             kb: 1.0,
             v_max: 1.0,
             i_max: 1.0,
-            failed_wheel: 0,
-            saturation: 0,
+            failed_wheel: Some(0),
+            saturation: Saturation::Scale,
         },
+        telemetry: true,
         dt: 1e-3,
         control_dt: 1e-3,
         input: Input::Estimated {
@@ -123,13 +285,106 @@ fn the_largest_configuration_fits_a_frame() {
             q0: [1.0, 0.0, 0.0, 0.0],
         },
         law: Law::FuzzyPid {
-            gains: [0.0; 26],
-            defuzz: 0,
-            samples: 0,
+            gains: fuzzy_gains(),
+            defuzz: Defuzz::Centroid,
             rules,
         },
-        recovery: Some([0.0; 6]),
+        recovery: Some(RecoveryGains {
+            lambda: 0.0,
+            engage: 0.0,
+            release: 0.0,
+            band: 0.0,
+            yaw_budget: 0.0,
+            capture: 0.0,
+        }),
     };
     let mut buf = [0u8; crate::MAX_PAYLOAD];
     assert!(c.encode(&mut buf).is_some());
+}
+
+/// The bytes of the frame PROTOCOL.md writes out after `<!-- golden: name -->`.
+fn golden(name: &str) -> std::vec::Vec<u8> {
+    let doc = include_str!("../../PROTOCOL.md");
+    let marker = std::format!("<!-- golden: {name} -->");
+    let at = doc
+        .find(&marker)
+        .expect("the document writes the frame out")
+        + marker.len();
+    let block = &doc[at..];
+    let start = block.find("```text\n").expect("in a text block") + "```text\n".len();
+    let end = start + block[start..].find("```").expect("closed");
+    block[start..end]
+        .split_whitespace()
+        .map(|h| u8::from_str_radix(h, 16).expect("hex bytes"))
+        .collect()
+}
+
+fn framed(kind: crate::Kind, seq: u16, payload: &[u8]) -> std::vec::Vec<u8> {
+    let mut out = [0u8; crate::MAX_FRAME];
+    let n = crate::encode(kind, seq, payload, &mut out).unwrap();
+    out[..n].to_vec()
+}
+
+#[test]
+fn the_document_s_frames_are_the_code_s() {
+    let config = Config {
+        drive: Drive::sample(),
+        telemetry: true,
+        dt: 1e-3,
+        control_dt: 1e-3,
+        input: Input::Measured,
+        law: Law::Pid(PidGains {
+            kp: [10.0, 10.0, 5.0],
+            ki: [50.0, 50.0, 20.0],
+            kd: [1.0, 1.0, 0.5],
+            tf: 0.0,
+            i_limit: 1.0,
+        }),
+        recovery: None,
+    };
+    let mut buf = [0u8; crate::MAX_PAYLOAD];
+    let doc = golden("config");
+    assert_eq!(
+        framed(crate::Kind::Config, 1, config.encode(&mut buf).unwrap()),
+        doc
+    );
+    assert_eq!(
+        Config::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER]),
+        Ok(config)
+    );
+
+    let step = Step {
+        control: true,
+        reference: [0.0, 0.0, 0.5],
+        reading: Reading::State {
+            q: [1.0, 0.0, 0.0, 0.0],
+            omega: [0.25, -0.5, 1.0],
+        },
+        wheel_speed: [10.0, -20.0, 30.0],
+    };
+    let mut buf = [0u8; Step::MAX];
+    assert_eq!(
+        framed(crate::Kind::Step, 2, step.encode(&mut buf)),
+        golden("step")
+    );
+
+    let reply = Reply {
+        volts: [1.5, -2.0, 0.25],
+        torque: [0.125, -0.25, 0.0625],
+        ticks: 6600,
+        read: None,
+        telemetry: Some(ReplyTelemetry {
+            error: [0.0, 0.0, 0.5],
+            error_rate: [-0.25, 0.5, -1.0],
+            gains: [10.0, 50.0, 1.0, 10.0, 50.0, 1.0, 5.0, 20.0, 0.5],
+            stack: 15652,
+        }),
+    };
+    let mut buf = [0u8; Reply::MAX];
+    let doc = golden("reply");
+    assert_eq!(framed(crate::Kind::Reply, 2, reply.encode(&mut buf)), doc);
+    assert_eq!(
+        Reply::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER]),
+        Ok(reply)
+    );
 }
