@@ -28,9 +28,16 @@ fn rotation<T: Real>(v: Vector3<T>) -> UnitQuaternion<T> {
     if nn <= eps * eps {
         return UnitQuaternion::identity();
     }
-    let n = nn.sqrt();
+    let n = nn.sqrt_exact();
     let (sin, cos) = n.sin_cos_portable();
     UnitQuaternion::new_unchecked(Quaternion::from_parts(cos, half * (sin / n)))
+}
+
+/// `v` scaled to unit length, `None` if its norm is `min_norm` or less: nalgebra's
+/// `try_normalize` with the square root of [`Real::sqrt_exact`].
+fn unit<T: Real>(v: &Vector3<T>, min_norm: T) -> Option<Vector3<T>> {
+    let n = T::norm_of(v);
+    (n > min_norm).then(|| v.unscale(n))
 }
 
 /// The filter: its gains, the attitude estimate and the gyro-bias estimate (9 scalars).
@@ -79,7 +86,7 @@ impl<T: Real> Estimator<T> {
         let rate = gyro + self.bias;
         let mut w = rate;
         // (Nested rather than a let chain: the Cortex-M build's compiler predates them.)
-        if let Some(up) = f.and_then(|f| f.try_normalize(T::of(1e-9))) {
+        if let Some(up) = f.and_then(|f| unit(f, T::of(1e-9))) {
             let estimated = self.q.inverse_transform_vector(&Vector3::z());
             let e = up.cross(&estimated);
             w += e * self.kp;
@@ -87,7 +94,9 @@ impl<T: Real> Estimator<T> {
         }
         self.q *= rotation(w * dt);
         if T::COMPENSATED {
-            self.q.renormalize();
+            // nalgebra's renormalize, with the square root of `sqrt_exact`.
+            let n = T::norm_of(&self.q.coords);
+            self.q.as_mut_unchecked().coords.unscale_mut(n);
         }
         (now, rate)
     }

@@ -1,6 +1,6 @@
 //! The cube's controllers as they run on the robot and in the simulator: one source, generic
 //! over the scalar ([`Real`]: `f32` on a Cortex-M4F, `f64` in the simulator), `#![no_std]`,
-//! no allocation, no `unsafe`.
+//! no allocation, no `unsafe` (but for the square root intrinsic with the `intrinsics` feature).
 //!
 //! | item | what it is | reads | returns | bytes (f32 / f64) |
 //! |---|---|---|---|---|
@@ -56,7 +56,12 @@
 //! ```
 
 #![no_std]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
+#![cfg_attr(
+    feature = "intrinsics",
+    feature(core_intrinsics),
+    allow(internal_features)
+)]
 #![warn(missing_docs)]
 
 #[cfg(not(any(feature = "std", feature = "libm")))]

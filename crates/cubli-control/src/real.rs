@@ -40,6 +40,18 @@ pub trait Real: RealField + Copy {
     fn asin_portable(self) -> Self;
     /// atan2(self, x), from the same source as [`Real::sin_cos_portable`].
     fn atan2_portable(self, x: Self) -> Self;
+    /// The square root, correctly rounded as IEEE 754 requires, so the same bits everywhere:
+    /// with the `intrinsics` feature the compiler's own (the FPU's VSQRT on a Cortex-M4F,
+    /// where libm's sqrtf is software), else nalgebra's (the standard library's or libm's).
+    #[inline]
+    fn sqrt_exact(self) -> Self {
+        ComplexField::sqrt(self)
+    }
+    /// The Euclidean norm of `v` with [`Real::sqrt_exact`]: nalgebra's `norm`, the same sum.
+    #[inline]
+    fn norm_of<const N: usize>(v: &nalgebra::SVector<Self, N>) -> Self {
+        v.norm_squared().sqrt_exact()
+    }
     /// The lesser of `self` and `other` by one comparison: `min` without the IEEE minNum
     /// library call a Cortex-M4's FPU needs (it has no VMINNM). `self` when they are equal or
     /// either is NaN.
@@ -102,6 +114,15 @@ impl Real for f32 {
         } else {
             (libm_math::sinf(self), libm_math::cosf(self))
         }
+    }
+    /// The compiler's square root, which is VSQRT.F32 on a Cortex-M4F (one instruction, 14
+    /// cycles).
+    #[cfg(feature = "intrinsics")]
+    #[inline]
+    #[allow(unsafe_code, unused_unsafe)]
+    fn sqrt_exact(self) -> Self {
+        // SAFETY: no precondition (the intrinsic is an unsafe fn in older compilers only).
+        unsafe { core::intrinsics::sqrtf32(self) }
     }
     fn asin_portable(self) -> Self {
         libm_math::asinf(self)

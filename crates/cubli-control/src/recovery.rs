@@ -81,7 +81,7 @@ impl<T: Real> Recovery<T> {
     pub fn update(&mut self, m: &Measured<T>) -> Option<Vector3<T>> {
         let (theta, rate) = tilt(m);
         self.s = rate + theta * self.gains.lambda;
-        let size = self.s.norm();
+        let size = T::norm_of(&self.s);
         if self.active && size < self.gains.release {
             self.active = false;
         } else if !self.active
@@ -178,7 +178,7 @@ fn tilt<T: Real>(m: &Measured<T>) -> (Vector3<T>, Vector3<T>) {
     let (sb, cb) = m.angles.y.sin_cos_portable();
     // The vertical seen in B, u = R^T z_W; theta is along u x z_B = (u_y, -u_x, 0).
     let u = Vector3::new(-sb, cb * sa, cb * ca);
-    let across = (u.y * u.y + u.x * u.x).sqrt();
+    let across = (u.y * u.y + u.x * u.x).sqrt_exact();
     let angle = across.atan2_portable(u.z);
     let theta = if across > T::zero() {
         Vector3::new(u.y, -u.x, T::zero()) * (angle / across)
