@@ -2,7 +2,9 @@
 # Measures again the figures the manual quotes that depend on the code and the machine, and
 # prints them as Markdown tables, each headed by the commit, the machine and the command, to
 # paste over the old ones (docs/board.md, docs/python.md, README.md):
-#   - instructions per control step on the emulated STM32F405 (needs CUBLI_FIRMWARE, QEMU);
+#   - instructions per control step on the emulated STM32F405 (needs CUBLI_FIRMWARE, QEMU),
+#     the firmware's flash, RAM and deepest stack, its modelled cycles per instruction;
+#   - the link's bytes per step and the lockstep rate they allow at 115 200 to 2 000 000 baud;
 #   - wall time of one simulated second alone, with a controller process, with the board;
 #   - the Python package's speed (python/benches/speed.py; needs the package installed);
 #   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
@@ -65,6 +67,8 @@ print(f"Flash {g(flash)} bytes ({100 * flash / 2**20:.1f} % of 1 MB); static RAM
         done
     done
     echo "the stack at its deepest $deepest bytes of the 128 kB SRAM (over 1 s of paper-balance, sensing-mahony and push-catch with each law)."
+    stamp python3 benches/cpi.py "\$CUBLI_FIRMWARE"
+    "$PYTHON" benches/cpi.py "$CUBLI_FIRMWARE"
 else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi

@@ -38,6 +38,12 @@ const BAUD: u32 = match option_env!("CUBLI_BAUD") {
     None => 115_200,
 };
 const _: () = assert!(BAUD >= 9600 && BAUD <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
+/// Whether the replies carry the telemetry when the configuration asks for it: yes, unless the
+/// firmware is built with `CUBLI_TELEMETRY=0` (the shortest replies, for 1 kHz at 2 Mbaud).
+const TELEMETRY: bool = match option_env!("CUBLI_TELEMETRY") {
+    Some(text) => option::number(text) != 0,
+    None => true,
+};
 /// SysTick's counter is 24 bits wide.
 const SYST_MASK: u32 = 0x00FF_FFFF;
 /// Frames between two readings of the stack's depth (each reads up to its 32 kB window).
@@ -64,6 +70,9 @@ fn main() -> ! {
         reserved: 0,
         clock_hz: clocks.core_hz,
     });
+    if !TELEMETRY {
+        board = board.without_telemetry();
+    }
     let mut frames = 0u32;
     loop {
         let byte = serial.read();

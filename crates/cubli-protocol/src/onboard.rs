@@ -170,6 +170,8 @@ pub struct Onboard {
     last: Option<(u16, Reply)>,
     ready: Ready,
     stack: u32,
+    /// Telemetry left out whatever the configuration asks.
+    lean: bool,
     out: OutFrame,
 }
 
@@ -189,6 +191,13 @@ impl Onboard {
             ready,
             ..Self::default()
         }
+    }
+
+    /// A controller that leaves the telemetry out of its replies even when the configuration
+    /// asks for it: the shortest replies, for the fastest lockstep on a serial line.
+    pub fn without_telemetry(mut self) -> Self {
+        self.lean = true;
+        self
     }
 
     /// Notes the deepest the stack has been, bytes: the replies' telemetry reports it.
@@ -233,7 +242,8 @@ impl Onboard {
                     Err(_) => return self.refuse(RefusalCode::Length, f.seq),
                 };
                 match Configured::new(&config) {
-                    Ok(c) => {
+                    Ok(mut c) => {
+                        c.telemetry &= !self.lean;
                         self.configured = Some(c);
                         self.last = None;
                         let payload = self.ready.encode();
@@ -444,6 +454,41 @@ mod tests {
         assert_eq!(reply.ticks, 7);
         assert_eq!(reply.read, None, "the host has the state it sent");
         assert!(reply.telemetry.is_some(), "asked for");
+    }
+
+    #[test]
+    fn telemetry_is_sent_as_asked_and_never_by_a_board_without_it() {
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let step = Step {
+            control: true,
+            ..Step::default()
+        };
+        let mut step_buf = [0u8; Step::MAX];
+        let step = step.encode(&mut step_buf).to_vec();
+        for (asked, lean, sent) in [
+            (true, false, true),
+            (false, false, false),
+            (true, true, false),
+        ] {
+            let mut board = Onboard::new(Ready::default());
+            if lean {
+                board = board.without_telemetry();
+            }
+            let c = Config {
+                telemetry: asked,
+                ..config()
+            };
+            answers(&mut board, Kind::Config, 1, c.encode(&mut buf).unwrap());
+            let (kind, _, p) = answers(&mut board, Kind::Step, 2, &step);
+            assert_eq!(kind, Kind::Reply);
+            let reply = Reply::decode(&p).unwrap();
+            assert_eq!(
+                reply.telemetry.is_some(),
+                sent,
+                "asked {asked}, lean {lean}"
+            );
+            assert_eq!(p.len(), Reply::size(false, sent));
+        }
     }
 
     #[test]
