@@ -36,7 +36,7 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
     echo
     echo "| scene | fuzzy PID, exact centroid | PID | LQR |"
     echo "|---|---:|---:|---:|"
-    for scene in paper-balance sensing-mahony; do
+    for scene in paper-balance sensing-mahony sensing-multi-accel; do
         row="| $scene"
         for c in fuzzy-pid pid lqr; do
             row="$row | $(instructions "scenes/$scene.ron" "$c")"
@@ -88,6 +88,8 @@ rows = [
     ("the measured state", step("STATE"), 0),
     ("the IMU reading with its specific force", step("IMU") + step("FORCE"), reply("READ")),
     ("the IMU reading, gyro only", step("IMU"), reply("READ")),
+    ("the sensors' counts, one IMU", step("COUNTS") + step("IMU_COUNTS"), reply("READ")),
+    ("the sensors' counts, six IMUs", step("COUNTS") + 6 * step("IMU_COUNTS"), reply("READ")),
 ]
 bauds = (115_200, 921_600, 2_000_000)
 group = lambda n: f"{n:,}".replace(",", " ")

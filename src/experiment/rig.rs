@@ -132,19 +132,30 @@ fn connect(
 ) -> Result<link::Halves, Error> {
     let s = &scene.spec;
     let estimate = remote.estimates() && s.sensors.is_some();
-    let config = link::of_scene(scene, spec, estimate)
-        .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
-    let host = match (&s.sensors, estimate) {
-        (Some(sensing), true) => HostSensing::Readings(Box::new(Sensing::new(
-            sensing,
-            &scene.model,
-            s.dt,
-            s.seed,
-            &scene.initial,
-            s.precision,
-        ))),
-        _ => HostSensing::State(sensor),
+    let (host, reads) = match (&s.sensors, estimate) {
+        (Some(sensing), true) => {
+            let chain = Sensing::new(
+                sensing,
+                &scene.model,
+                s.dt,
+                s.seed,
+                &scene.initial,
+                s.precision,
+            );
+            // Sensors that count send their counts: the board runs the firmware's whole
+            // front end, as `precision: F32` runs it in the simulator.
+            match chain.front_end() {
+                Some(front) => (
+                    HostSensing::Counts(Box::new(chain)),
+                    link::Reads::Counts(front),
+                ),
+                None => (HostSensing::Readings(Box::new(chain)), link::Reads::Imu),
+            }
+        }
+        _ => (HostSensing::State(sensor), link::Reads::State),
     };
+    let config = link::of_scene(scene, spec, &reads)
+        .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
     let mut session = Session::new(remote.open()?, remote.describe());
     if matches!(remote, Remote::Emulated(_)) {
         session.count_instructions(link::EMULATED_TICK_INSTRUCTIONS);

@@ -5,6 +5,7 @@
 use std::sync::{Arc, Mutex};
 
 use cubli_control::Real;
+use cubli_control::counts::MAX_IMUS;
 use cubli_protocol::message::{Reading, Reply, Step};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -41,6 +42,8 @@ impl LinkHandle {
 pub enum HostSensing {
     /// IMUs and encoders; the peer runs the estimator.
     Readings(Box<Sensing>),
+    /// IMUs and encoders that count; the peer runs their front end and the estimator.
+    Counts(Box<Sensing>),
     /// The measured state (ideal, noisy, or estimated here).
     State(Box<dyn Sensor>),
 }
@@ -113,7 +116,7 @@ fn widen(v: [f32; 3]) -> Vector3<f64> {
 impl Sensor for RemoteSensor {
     fn raw(&self) -> Option<Raw> {
         match &self.host {
-            HostSensing::Readings(s) => s.raw(),
+            HostSensing::Readings(s) | HostSensing::Counts(s) => s.raw(),
             HostSensing::State(s) => s.raw(),
         }
     }
@@ -134,8 +137,31 @@ impl Sensor for RemoteSensor {
                     reading: Reading::Imu {
                         gyro: f32s(&r.gyro),
                         force: r.force.as_ref().map(f32s),
+                        wheel_speed: f32s(&r.wheel_speed),
                     },
-                    wheel_speed: f32s(&r.wheel_speed),
+                };
+                (step, m, true)
+            }
+            HostSensing::Counts(s) => {
+                let c = s.read_counts(truth);
+                let mut m = *truth;
+                m.wheel_angle = c.wheel_angle;
+                m.wheel_speed = c.wheel_speed;
+                let mut imus = [[0i16; 6]; MAX_IMUS];
+                for (o, i) in imus.iter_mut().zip(&c.imus) {
+                    *o = *i;
+                }
+                let step = Step {
+                    control,
+                    reference: reference.into(),
+                    reading: Reading::Counts {
+                        imus,
+                        n: c.imus.len().min(MAX_IMUS) as u8,
+                        // A count beyond i32 (a million turns) holds at the bound.
+                        wheels: c
+                            .wheels
+                            .map(|w| w.clamp(i32::MIN.into(), i32::MAX.into()) as i32),
+                    },
                 };
                 (step, m, true)
             }
@@ -148,8 +174,8 @@ impl Sensor for RemoteSensor {
                     reading: Reading::State {
                         q: [q.w, q.i, q.j, q.k],
                         omega: f32s(&m.omega),
+                        wheel_speed: f32s(&m.wheel_speed),
                     },
-                    wheel_speed: f32s(&m.wheel_speed),
                 };
                 (step, m, false)
             }

@@ -3,16 +3,29 @@
 
 use cubli_control::Real;
 use cubli_control::allocation::Saturation;
+use cubli_control::counts::{CountedImu, MAX_IMUS};
 use cubli_control::fuzzy::{self, Engine, Shape, Variable};
-use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules};
+use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules, Sensors};
 
 use crate::control::{ControllerSpec, Defuzz, Lqr, allocation};
 use crate::model::Balance;
 use crate::scene::Scene;
+use crate::sensing::FrontEnd;
 
-/// The configuration of `spec` on `scene`, the board estimating the attitude when
-/// `estimate` (the scene has sensors). `Err` names what the protocol cannot carry.
-pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<Config, String> {
+/// What the host sends the peer each step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reads {
+    /// The measured state (the peer does not estimate).
+    State,
+    /// The fused IMU reading and the wheel speeds (the peer estimates).
+    Imu,
+    /// The sensors' counts (the peer runs their front end, then estimates).
+    Counts(FrontEnd),
+}
+
+/// The configuration of `spec` on `scene`, the peer reading what `reads` says. `Err` names
+/// what the protocol cannot carry.
+pub fn of_scene(scene: &Scene, spec: &ControllerSpec, reads: &Reads) -> Result<Config, String> {
     if !matches!(scene.balance(), Balance::Corner) {
         return Err("a controller outside the simulator balances on the corner only (this scene balances on an edge)".into());
     }
@@ -20,17 +33,24 @@ pub fn of_scene(scene: &Scene, spec: &ControllerSpec, estimate: bool) -> Result<
     let dt = s.dt * s.control_every.max(1) as f64;
     let law = law(scene, spec, dt)?;
     let d = allocation::drive(&scene.model).cast::<f32>();
-    let input = match (&s.sensors, estimate) {
-        (Some(sensing), true) => {
+    let q = scene.initial.q.cast::<f32>();
+    let q0 = [q.w, q.i, q.j, q.k];
+    let (kp, ki) = match &s.sensors {
+        Some(sensing) => {
             let (kp, ki) = sensing.estimator.gains();
-            let q = scene.initial.q.cast::<f32>();
-            Input::Estimated {
-                kp: kp as f32,
-                ki: ki as f32,
-                q0: [q.w, q.i, q.j, q.k],
-            }
+            (kp as f32, ki as f32)
         }
-        _ => Input::Measured,
+        None => (0.0, 0.0),
+    };
+    let input = match reads {
+        Reads::State => Input::Measured,
+        Reads::Imu => Input::Estimated { kp, ki, q0 },
+        Reads::Counts(front) => Input::Counted {
+            kp,
+            ki,
+            q0,
+            sensors: sensors(front)?,
+        },
     };
     let recovery = s.recovery.map(|r| r.gains::<f32>(&scene.model));
     Ok(Config {
@@ -103,6 +123,29 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
                 other.kind().name()
             ));
         }
+    })
+}
+
+/// The counted input's sensors of `front`.
+fn sensors(front: &FrontEnd) -> Result<Sensors, String> {
+    if front.imus.is_empty() {
+        return Err("a counted input needs an IMU".into());
+    }
+    let mut imus = [CountedImu {
+        gyro_lsb: 0.0,
+        accel_lsb: 0.0,
+        to_body: None,
+    }; MAX_IMUS];
+    if front.imus.len() > MAX_IMUS {
+        return Err(format!("at most {MAX_IMUS} IMUs go to a board as counts"));
+    }
+    imus[..front.imus.len()].copy_from_slice(&front.imus);
+    Ok(Sensors {
+        imus,
+        n: front.imus.len() as u8,
+        fusion: front.fusion,
+        count_angle: front.count_angle,
+        window: u8::try_from(front.window).map_err(|_| "an encoder window over 255 steps")?,
     })
 }
 

@@ -15,7 +15,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 pub use board::{Halves, HostSensing, LinkHandle, RemoteController, RemoteSensor, pair};
-pub use config::of_scene;
+pub use config::{Reads, of_scene};
 pub use session::{CONFIG_TIMEOUT, LinkError, LinkStats, STEP_TIMEOUT, Session};
 pub use transport::{Transport, end_peers};
 

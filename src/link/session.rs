@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use cubli_protocol::message::{Config, Ready, Reply, Step};
+use cubli_protocol::message::{Config, Input, Ready, Reply, Step};
 use cubli_protocol::{Decoder, Kind, MAX_FRAME, Refusal, RefusalCode, VERSION, encode};
 
 use super::transport::Transport;
@@ -45,6 +45,9 @@ pub struct LinkStats {
     pub clock_hz: Option<u32>,
     /// The deepest the peer's stack has been, bytes, where its telemetry says.
     pub stack_bytes: Option<u32>,
+    /// What the steps carried: "state" (the measured state), "imu" (the fused IMU reading)
+    /// or "counts" (every IMU's and encoder's counts).
+    pub reads: &'static str,
 }
 
 impl LinkStats {
@@ -56,9 +59,14 @@ impl LinkStats {
 
 impl std::fmt::Display for LinkStats {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let reads = match self.reads {
+            "counts" => " of the sensors' counts",
+            "imu" => " of the fused IMU reading",
+            _ => "",
+        };
         write!(
             f,
-            "{} steps exchanged, {} resent, {} refused; {:.1} us per exchange",
+            "{} steps{reads} exchanged, {} resent, {} refused; {:.1} us per exchange",
             self.steps,
             self.resent,
             self.refused,
@@ -350,6 +358,11 @@ impl Session {
             .encode(&mut payload)
             .expect("a configuration fits a frame")
             .to_vec();
+        self.stats.reads = match config.input {
+            Input::Measured => "state",
+            Input::Estimated { .. } => "imu",
+            Input::Counted { .. } => "counts",
+        };
         let start = Instant::now();
         let seq = self.next_seq();
         let mut sent = 0u64;

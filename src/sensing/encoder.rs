@@ -84,9 +84,27 @@ impl Encoders {
         }
     }
 
+    /// The counts of the wheels at angles `angle` (rad).
+    pub fn counts(&self, angle: &Vector3<f64>) -> [i64; 3] {
+        std::array::from_fn(|j| floor(angle[j] * self.per_count) as i64)
+    }
+
+    /// One count, rad.
+    pub fn count_angle(&self) -> f64 {
+        self.count
+    }
+
+    /// The window of a frequency counter, steps (`None`: edge timing).
+    pub fn window(&self) -> Option<usize> {
+        match self.spec.speed {
+            SpeedFrom::Window(n) => Some((n as usize).clamp(1, encoder::MAX_WINDOW)),
+            SpeedFrom::EdgeTiming(_) => None,
+        }
+    }
+
     /// (counted angle, speed) of the wheels at angles `angle` (rad), rad and rad/s.
     pub fn read(&mut self, angle: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        let counts: [i64; 3] = std::array::from_fn(|j| floor(angle[j] * self.per_count) as i64);
+        let counts = self.counts(angle);
         let counted = Vector3::from_fn(|j, _| counts[j] as f64 * self.count);
         if !self.started {
             self.started = true;

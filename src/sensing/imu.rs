@@ -342,3 +342,34 @@ impl Imu {
         }
     }
 }
+
+impl Imu {
+    /// One count of the gyro (rad/s) and of the accelerometer (m/s^2), where both quantise.
+    pub fn lsb(&self) -> Option<(f64, f64)> {
+        let (g, a) = (self.gyro.spec.resolution, self.accel.spec.resolution);
+        (g > 0.0 && a > 0.0).then_some((g, a))
+    }
+
+    /// The sensor's axes turned into B, `None` when it is mounted along B.
+    pub fn to_body_matrix(&self) -> Option<nalgebra::Matrix3<f64>> {
+        (!self.aligned).then(|| self.to_sensor.inverse().into_inner())
+    }
+
+    /// A reading (sensor frame) as the part's registers hold it: int16 counts, gyro then
+    /// accelerometer (zero for a sensor that does not quantise). A reading is already whole
+    /// counts; beyond int16 the register saturates.
+    pub fn counts(&self, reading: &Reading) -> [i16; 6] {
+        let count = |x: f64, axes: &Axes| {
+            nearest(x * axes.per_count).clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+        };
+        let (g, a) = reading;
+        [
+            count(g.x, &self.gyro),
+            count(g.y, &self.gyro),
+            count(g.z, &self.gyro),
+            count(a.x, &self.accel),
+            count(a.y, &self.accel),
+            count(a.z, &self.accel),
+        ]
+    }
+}

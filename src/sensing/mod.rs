@@ -17,6 +17,7 @@ pub(crate) mod estimator;
 pub(crate) mod imu;
 mod state;
 
+use cubli_control::counts::{self, CountedImu, Counts, Fusion, ImuCounts};
 use cubli_control::estimator::{ImuSample, fuse};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -77,6 +78,51 @@ pub struct Sensing {
     raw: Option<Raw>,
     /// This step's samples in B, one per IMU (kept to reuse its room).
     samples: Vec<ImuSample<f64>>,
+    /// This step's readings in each IMU's own axes.
+    in_sensor: Vec<imu::Reading>,
+    /// With `precision: F32` and sensors that give counts: the front end a robot's firmware
+    /// runs on them (the fused reading and the wheel speeds computed from the counts in f32).
+    front: Option<Counts<f32>>,
+}
+
+/// What sensors that count give a firmware: how its front end turns the counts into readings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrontEnd {
+    /// Each IMU's counts and axes.
+    pub imus: Vec<CountedImu<f32>>,
+    /// How the IMUs are fused.
+    pub fusion: Fusion<f32>,
+    /// One encoder count, rad.
+    pub count_angle: f32,
+    /// The encoders' window, steps.
+    pub window: usize,
+}
+
+impl FrontEnd {
+    /// The front end at run time, for a physics step of `dt` s.
+    pub fn build(&self, dt: f64) -> Counts<f32> {
+        Counts::new(
+            &self.imus,
+            self.fusion,
+            self.count_angle,
+            self.window,
+            dt as f32,
+        )
+        .expect("a front end of sensors that count is within the bounds")
+    }
+}
+
+/// One step's counts: every IMU's registers and the encoders'.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CountedReading {
+    /// One per IMU, in the scene's order.
+    pub imus: Vec<ImuCounts>,
+    /// The wheel encoders' counts.
+    pub wheels: [i64; 3],
+    /// The counted wheel angles, rad.
+    pub wheel_angle: Vector3<f64>,
+    /// The wheel speeds the host's encoder model makes of the counts (f64), rad/s.
+    pub wheel_speed: Vector3<f64>,
 }
 
 impl Sensing {
@@ -102,7 +148,7 @@ impl Sensing {
             }
             _ => None,
         };
-        Self {
+        let mut sensing = Self {
             gravity: model.gravity_world(),
             dt,
             inv_dt: 1.0 / dt,
@@ -115,6 +161,74 @@ impl Sensing {
             last: None,
             raw: None,
             samples: Vec::with_capacity(spec.imus.len()),
+            in_sensor: Vec::with_capacity(spec.imus.len()),
+            front: None,
+        };
+        if precision == Precision::F32 {
+            sensing.front = sensing.front_end().map(|f| f.build(dt));
+        }
+        sensing
+    }
+
+    /// The front end a firmware runs on these sensors' counts, where they give counts: every
+    /// IMU quantises both its gyro and its accelerometer (at most eight IMUs) and the
+    /// encoders count over a window.
+    pub fn front_end(&self) -> Option<FrontEnd> {
+        if self.imus.is_empty() || self.imus.len() > counts::MAX_IMUS {
+            return None;
+        }
+        let encoders = self.encoders.as_ref()?;
+        let window = encoders.window()?;
+        let imus = self
+            .imus
+            .iter()
+            .map(|imu| {
+                let (g, a) = imu.lsb()?;
+                Some(CountedImu {
+                    gyro_lsb: g as f32,
+                    accel_lsb: a as f32,
+                    to_body: imu.to_body_matrix().map(|m| m.cast::<f32>()),
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        let fusion = match (&self.spec, &self.weights) {
+            (EstimatorSpec::MultiAccel { .. }, Some(w)) => {
+                let mut all = [0.0f32; counts::MAX_IMUS];
+                for (o, x) in all.iter_mut().zip(w) {
+                    *o = *x as f32;
+                }
+                Fusion::Intercept(all)
+            }
+            (EstimatorSpec::MultiAccel { .. }, None) => Fusion::GyroOnly,
+            _ => Fusion::First,
+        };
+        Some(FrontEnd {
+            imus,
+            fusion,
+            count_angle: encoders.count_angle() as f32,
+            window,
+        })
+    }
+
+    /// This step's counts of `truth` (the IMUs and encoders move on a step).
+    pub fn read_counts(&mut self, truth: &CubeState) -> CountedReading {
+        self.readings(truth);
+        self.last = Some(*truth);
+        let imus = self
+            .imus
+            .iter()
+            .zip(&self.in_sensor)
+            .map(|(imu, r)| imu.counts(r))
+            .collect();
+        let (wheels, (wheel_angle, wheel_speed)) = match &mut self.encoders {
+            Some(e) => (e.counts(&truth.wheel_angle), e.read(&truth.wheel_angle)),
+            None => ([0; 3], (truth.wheel_angle, truth.wheel_speed)),
+        };
+        CountedReading {
+            imus,
+            wheels,
+            wheel_angle,
+            wheel_speed,
         }
     }
 
@@ -130,8 +244,10 @@ impl Sensing {
         };
         let f_o = truth.q.inverse_transform_vector(&(a_o - self.gravity));
         self.samples.clear();
+        self.in_sensor.clear();
         for imu in self.imus.iter_mut() {
             let (g, a) = imu.read(&truth.omega, &omega_dot, &f_o);
+            self.in_sensor.push((g, a));
             let sample = ImuSample {
                 gyro: imu.to_body(&g),
                 accel: imu.to_body(&a),
@@ -203,6 +319,21 @@ impl Sensor for Sensing {
     }
 
     fn measure(&mut self, truth: &CubeState) -> CubeState {
+        if self.front.is_some() {
+            let c = self.read_counts(truth);
+            let front = self.front.as_mut().expect("checked");
+            let (gyro, force, speed) = front.reading(&c.imus, c.wheels);
+            let force = force.map(|f| f.cast::<f64>());
+            let (q, rate) = self
+                .estimator
+                .update(&gyro.cast::<f64>(), force.as_ref(), self.dt);
+            let mut m = *truth;
+            m.q = q;
+            m.omega = rate;
+            m.wheel_angle = c.wheel_angle;
+            m.wheel_speed = speed.cast::<f64>();
+            return m;
+        }
         let r = self.read(truth);
         let (q, rate) = self.estimator.update(&r.gyro, r.force.as_ref(), self.dt);
         let mut m = *truth;

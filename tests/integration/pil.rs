@@ -13,12 +13,16 @@ use super::common::{scratch, shipped_for};
 
 /// The scenes of the equality check, with the duration each runs (push-recovery's first push
 /// comes at 1 s and its second at 4 s, so it runs 4.5 s; push-catch's recovery law hands back
-/// to the LQR within 1 s of its push at 0.5 s).
-const SCENES: [(&str, f64); 4] = [
+/// to the LQR within 1 s of its push at 0.5 s). The three with sensors send their counts:
+/// the board runs the sensors' front end (one IMU; six fused by their intercept; one through a
+/// push at 1 s).
+const SCENES: [(&str, f64); 6] = [
     ("paper-balance", 1.0),
     ("push-recovery", 4.5),
     ("sensing-mahony", 1.0),
     ("push-catch", 1.5),
+    ("sensing-multi-accel", 1.0),
+    ("push-once-mahony", 1.5),
 ];
 
 /// The CSV of `scene` run with `remote` as its controller (the simulator's own when `None`),
@@ -77,6 +81,12 @@ fn assert_equal_to_f32(remote: Remote, tag: &str) {
             "{name}: one exchange per row"
         );
         assert_eq!((link.resent, link.refused), (0, 0), "{name}: {link}");
+        let reads = if f64.spec().sensors.is_some() {
+            "counts"
+        } else {
+            "state"
+        };
+        assert_eq!(link.reads, reads, "{name}: what the steps carried");
         assert!(
             got == want,
             "{name} through {tag}: {}",

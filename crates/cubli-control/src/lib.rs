@@ -12,6 +12,7 @@
 //! | [`estimator::Estimator`] | Mahony's complementary filter (ki = 0: the plain complementary filter) | fused gyro rate, specific force | attitude, bias-corrected rate | 36 / 72 |
 //! | [`encoder`] | wheel speeds from counts: a window of periods, or the time between edges | counts, edge times | rad/s | window 1.6 kB |
 //! | [`jump::Supervisor`] | the jump-up's stages, spin-ups and brakes | [`jump::JumpMeasured`] | volts, brakes, or the law to run | 144 / 272 |
+//! | [`counts::Counts`] | the sensors' front end: IMU register counts into B, fused; encoder counts into speeds | int16 counts per IMU, encoder counts | gyro, specific force, wheel speeds | 2024 / 2456 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1264 / 2224 |
@@ -74,6 +75,7 @@ compile_error!(
 extern crate std;
 
 pub mod allocation;
+pub mod counts;
 pub mod edge;
 pub mod encoder;
 pub mod estimator;

@@ -53,3 +53,17 @@ fn encoder_sizes() {
     );
     assert!(w.1 <= w.0 + 16 && p.1 <= 2 * p.0);
 }
+
+#[test]
+fn counts_front_end_sizes() {
+    use cubli_control::counts::Counts;
+    use cubli_control::encoder::WindowSpeed;
+    let (a, b) = (size_of::<Counts<f32>>(), size_of::<Counts<f64>>());
+    println!("Counts: {a} B in f32, {b} B in f64");
+    // Its window of counts and, per IMU, two scales, a rotation and a weight.
+    let per_imu = 2 + 9 + 1 + 1;
+    assert!(
+        a <= size_of::<WindowSpeed<f32>>() + 8 * 4 * per_imu + 64,
+        "{a}"
+    );
+}

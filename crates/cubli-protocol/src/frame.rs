@@ -11,8 +11,9 @@ pub const VERSION: u8 = 2;
 pub const HEADER: usize = 8;
 /// Bytes after the payload: the CRC.
 pub const TRAILER: usize = 4;
-/// The largest payload (a configuration with a full rule base is about 1.2 kB).
-pub const MAX_PAYLOAD: usize = 1536;
+/// The largest payload (a configuration with a full rule base is about 1.2 kB, eight turned
+/// IMUs' counted input 0.4 kB more).
+pub const MAX_PAYLOAD: usize = 2048;
 /// The largest frame.
 pub const MAX_FRAME: usize = HEADER + MAX_PAYLOAD + TRAILER;
 

@@ -8,6 +8,7 @@
 //! allocation on the measured wheel speeds, each in single precision.
 
 use cubli_control::allocation::{self, Drive, Saturation};
+use cubli_control::counts::Counts;
 use cubli_control::estimator::Estimator;
 use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Variable};
 use cubli_control::fuzzy_pid::FuzzyPid;
@@ -53,6 +54,8 @@ struct Configured {
     dt: f32,
     control_dt: f32,
     estimator: Option<Estimator<f32>>,
+    /// The sensors' front end, with a counted input.
+    counts: Option<Counts<f32>>,
     law: Running,
     recovery: Option<Recovery<f32>>,
 }
@@ -123,7 +126,22 @@ impl Configured {
         };
         let estimator = match c.input {
             Input::Measured => None,
-            Input::Estimated { kp, ki, q0 } => Some(Estimator::new(kp, ki, quaternion(q0))),
+            Input::Estimated { kp, ki, q0 } | Input::Counted { kp, ki, q0, .. } => {
+                Some(Estimator::new(kp, ki, quaternion(q0)))
+            }
+        };
+        let counts = match &c.input {
+            Input::Counted { sensors, .. } => Some(
+                Counts::new(
+                    sensors.used(),
+                    sensors.fusion,
+                    sensors.count_angle,
+                    usize::from(sensors.window),
+                    c.dt,
+                )
+                .map_err(|_| BadConfig)?,
+            ),
+            _ => None,
         };
         let drive = Drive {
             a: Matrix3::from_column_slice(&d.a),
@@ -158,6 +176,7 @@ impl Configured {
             dt: c.dt,
             control_dt: c.control_dt,
             estimator,
+            counts,
             law,
         })
     }
@@ -301,15 +320,42 @@ impl Configured {
     /// One step: the estimator (if any) every step, the law and the allocation when the step
     /// asks for them (else the `held` command stays).
     fn step(&mut self, s: &Step, held: &Reply, stack: u32) -> Reply {
-        let (q, rate) = match (&mut self.estimator, &s.reading) {
-            (Some(e), Reading::Imu { gyro, force }) => {
+        let (q, rate, wheel) = match (&mut self.estimator, &s.reading) {
+            (
+                Some(e),
+                Reading::Imu {
+                    gyro,
+                    force,
+                    wheel_speed,
+                },
+            ) => {
                 let force = force.map(vector);
-                e.update(&vector(*gyro), force.as_ref(), self.dt)
+                let (q, rate) = e.update(&vector(*gyro), force.as_ref(), self.dt);
+                (q, rate, vector(*wheel_speed))
             }
-            (_, Reading::State { q, omega }) => (quaternion(*q), vector(*omega)),
-            // A step decodes as its configuration's input says: an IMU reading comes with an
-            // estimator.
-            (None, Reading::Imu { gyro, .. }) => (UnitQuaternion::identity(), vector(*gyro)),
+            (Some(e), Reading::Counts { imus, wheels, .. }) => {
+                let (gyro, force, speed) = match self.counts.as_mut() {
+                    Some(c) => c.reading(&imus[..c.imus()], wheels.map(i64::from)),
+                    None => (Vector3::zeros(), None, Vector3::zeros()),
+                };
+                let (q, rate) = e.update(&gyro, force.as_ref(), self.dt);
+                (q, rate, speed)
+            }
+            (
+                _,
+                Reading::State {
+                    q,
+                    omega,
+                    wheel_speed,
+                },
+            ) => (quaternion(*q), vector(*omega), vector(*wheel_speed)),
+            // A step decodes as its configuration's input says: a reading to estimate from
+            // comes with an estimator.
+            (None, _) => (
+                UnitQuaternion::identity(),
+                Vector3::zeros(),
+                Vector3::zeros(),
+            ),
         };
         let mut reply = *held;
         if self.estimator.is_some() {
@@ -321,7 +367,6 @@ impl Configured {
         if !s.control {
             return reply;
         }
-        let wheel = vector(s.wheel_speed);
         let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
         let (torque, t) = self.law.update(&m, &vector(s.reference));
         let volts = allocation::volts_saturating(
@@ -418,6 +463,7 @@ mod tests {
             reading: Reading::State {
                 q: [0.9999, 0.01, 0.0, 0.0],
                 omega: [0.0; 3],
+                wheel_speed: [0.0; 3],
             },
             ..Step::default()
         };

@@ -53,6 +53,18 @@ impl<'a> Writer<'a> {
     pub fn u32(&mut self, x: u32) {
         self.bytes(&x.to_le_bytes());
     }
+    /// i16 values.
+    pub fn i16s(&mut self, xs: &[i16]) {
+        for x in xs {
+            self.bytes(&x.to_le_bytes());
+        }
+    }
+    /// i32 values.
+    pub fn i32s(&mut self, xs: &[i32]) {
+        for x in xs {
+            self.bytes(&x.to_le_bytes());
+        }
+    }
     /// f32 values.
     pub fn f32s(&mut self, xs: &[f32]) {
         for x in xs {
@@ -95,6 +107,22 @@ impl<'a> Reader<'a> {
     /// A u32.
     pub fn u32(&mut self) -> Result<u32, Malformed> {
         Ok(u32::from_le_bytes(self.take()?))
+    }
+    /// `N` i16 values.
+    pub fn i16s<const N: usize>(&mut self) -> Result<[i16; N], Malformed> {
+        let mut out = [0; N];
+        for x in out.iter_mut() {
+            *x = i16::from_le_bytes(self.take()?);
+        }
+        Ok(out)
+    }
+    /// `N` i32 values.
+    pub fn i32s<const N: usize>(&mut self) -> Result<[i32; N], Malformed> {
+        let mut out = [0; N];
+        for x in out.iter_mut() {
+            *x = i32::from_le_bytes(self.take()?);
+        }
+        Ok(out)
     }
     /// `N` f32 values.
     pub fn f32s<const N: usize>(&mut self) -> Result<[f32; N], Malformed> {

@@ -2,6 +2,7 @@
 //! as the control crate's own types, each tag's byte mapped to its meaning here only.
 
 use cubli_control::allocation::Saturation;
+use cubli_control::counts::{CountedImu, Fusion, MAX_IMUS};
 use cubli_control::fuzzy::{Defuzz, RuleTable, Shape};
 use cubli_control::fuzzy_pid::FuzzyPidGains;
 use cubli_control::pid::PidGains;
@@ -55,6 +56,8 @@ impl Drive {
 }
 
 /// What the host sends each step, and what the controller does before its law.
+// Plain data of a fixed size, as `Law`.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Input {
     /// The measured state (attitude quaternion, body rate, wheel speeds).
@@ -70,6 +73,48 @@ pub enum Input {
         /// The starting attitude, (w, x, y, z).
         q0: [f32; 4],
     },
+    /// The sensors' counts: every IMU's registers and the encoders' counts; the controller
+    /// runs their front end (`cubli_control::counts`), then Mahony's filter as with
+    /// [`Input::Estimated`].
+    Counted {
+        /// 1/s
+        kp: f32,
+        /// 1/s^2
+        ki: f32,
+        /// The starting attitude, (w, x, y, z).
+        q0: [f32; 4],
+        /// The sensors.
+        sensors: Sensors,
+    },
+}
+
+impl Input {
+    /// Whether the controller estimates the attitude (and so sends what it read).
+    pub fn estimates(&self) -> bool {
+        !matches!(self, Input::Measured)
+    }
+}
+
+/// The sensors a counted input carries, as their front end needs them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensors {
+    /// The IMUs, the first `n` used.
+    pub imus: [CountedImu<f32>; MAX_IMUS],
+    /// How many IMUs.
+    pub n: u8,
+    /// How they are fused.
+    pub fusion: Fusion<f32>,
+    /// One encoder count, rad.
+    pub count_angle: f32,
+    /// The encoders' window, physics steps.
+    pub window: u8,
+}
+
+impl Sensors {
+    /// The IMUs used.
+    pub fn used(&self) -> &[CountedImu<f32>] {
+        &self.imus[..usize::from(self.n).min(MAX_IMUS)]
+    }
 }
 
 /// A fuzzy variable: its universe and its terms' shapes.
@@ -168,6 +213,17 @@ impl Config {
                 w.f32s(&[kp, ki]);
                 w.f32s(&q0);
             }
+            Input::Counted {
+                kp,
+                ki,
+                q0,
+                sensors,
+            } => {
+                w.u8(2);
+                w.f32s(&[kp, ki]);
+                w.f32s(&q0);
+                write_sensors(&mut w, &sensors);
+            }
         }
         match &self.law {
             Law::Pid(g) => {
@@ -230,6 +286,15 @@ impl Config {
                     kp,
                     ki,
                     q0: r.f32s::<4>()?,
+                }
+            }
+            2 => {
+                let [kp, ki] = r.f32s::<2>()?;
+                Input::Counted {
+                    kp,
+                    ki,
+                    q0: r.f32s::<4>()?,
+                    sensors: read_sensors(&mut r)?,
                 }
             }
             value => return Err(Malformed::tag("input", value)),
@@ -392,5 +457,81 @@ fn read_fuzzy_pid(r: &mut Reader<'_>) -> Result<Law, Malformed> {
         gains,
         defuzz,
         rules: Rules { variables, rules },
+    })
+}
+
+/// The counted input's sensors: u8 n, u8 fusion (0 the first accelerometer, 1 the intercept
+/// of all, 2 none), per IMU f32 gyro count (rad/s), f32 accelerometer count (m/s^2), u8 axes
+/// (0 along B, 1 turned: 9 f32 of the matrix into B, column by column follow) and, with fusion
+/// 1, f32 its weight; then f32 one encoder count (rad) and u8 the window (steps).
+fn write_sensors(w: &mut Writer<'_>, s: &Sensors) {
+    w.u8(s.n);
+    w.u8(match s.fusion {
+        Fusion::First => 0,
+        Fusion::Intercept(_) => 1,
+        Fusion::GyroOnly => 2,
+    });
+    for (k, imu) in s.used().iter().enumerate() {
+        w.f32s(&[imu.gyro_lsb, imu.accel_lsb]);
+        match &imu.to_body {
+            None => w.u8(0),
+            Some(m) => {
+                w.u8(1);
+                w.f32s(m.as_slice());
+            }
+        }
+        if let Fusion::Intercept(weights) = &s.fusion {
+            w.f32s(&[weights[k]]);
+        }
+    }
+    w.f32s(&[s.count_angle]);
+    w.u8(s.window);
+}
+
+fn read_sensors(r: &mut Reader<'_>) -> Result<Sensors, Malformed> {
+    let n = r.u8()?;
+    if n == 0 || usize::from(n) > MAX_IMUS {
+        return Err(Malformed::tag("IMUs", n));
+    }
+    let tag = r.u8()?;
+    if tag > 2 {
+        return Err(Malformed::tag("fusion", tag));
+    }
+    let mut weights = [0.0; MAX_IMUS];
+    let none = CountedImu {
+        gyro_lsb: 0.0,
+        accel_lsb: 0.0,
+        to_body: None,
+    };
+    let mut imus = [none; MAX_IMUS];
+    for (k, imu) in imus.iter_mut().enumerate().take(usize::from(n)) {
+        let [gyro_lsb, accel_lsb] = r.f32s::<2>()?;
+        let to_body = match r.u8()? {
+            0 => None,
+            1 => Some(nalgebra::Matrix3::from_column_slice(&r.f32s::<9>()?)),
+            a => return Err(Malformed::tag("axes", a)),
+        };
+        *imu = CountedImu {
+            gyro_lsb,
+            accel_lsb,
+            to_body,
+        };
+        if tag == 1 {
+            [weights[k]] = r.f32s::<1>()?;
+        }
+    }
+    let fusion = match tag {
+        0 => Fusion::First,
+        1 => Fusion::Intercept(weights),
+        _ => Fusion::GyroOnly,
+    };
+    let [count_angle] = r.f32s::<1>()?;
+    let window = r.u8()?;
+    Ok(Sensors {
+        imus,
+        n,
+        fusion,
+        count_angle,
+        window,
     })
 }

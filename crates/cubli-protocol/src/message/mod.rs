@@ -7,10 +7,11 @@ mod codec;
 mod config;
 
 pub use codec::{Malformed, Reader, Writer};
-pub use config::{Config, Drive, Input, Law, MAX_TERMS, Rules, Variable};
+pub use config::{Config, Drive, Input, Law, MAX_TERMS, Rules, Sensors, Variable};
 
-/// What a step frame carries besides the reference and the wheel speeds: the input kind of
-/// the configuration.
+use cubli_control::counts::{ImuCounts, MAX_IMUS};
+
+/// What a step frame carries besides the reference: what the configuration's input kind reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Reading {
     /// With [`Input::Measured`]: the measured state.
@@ -19,6 +20,8 @@ pub enum Reading {
         q: [f32; 4],
         /// The body rate, rad/s, in B.
         omega: [f32; 3],
+        /// The wheel speeds relative to the cube, rad/s.
+        wheel_speed: [f32; 3],
     },
     /// With [`Input::Estimated`]: the fused IMU reading.
     Imu {
@@ -26,6 +29,17 @@ pub enum Reading {
         gyro: [f32; 3],
         /// The fused specific force of a point at rest (B, m/s^2), if the IMUs give one.
         force: Option<[f32; 3]>,
+        /// The wheel speeds relative to the cube, rad/s.
+        wheel_speed: [f32; 3],
+    },
+    /// With [`Input::Counted`]: the sensors' counts.
+    Counts {
+        /// Every IMU's registers, the first `n` used (in the configuration's order).
+        imus: [ImuCounts; MAX_IMUS],
+        /// How many IMUs (the configuration's number).
+        n: u8,
+        /// The wheel encoders' counts.
+        wheels: [i32; 3],
     },
 }
 
@@ -34,6 +48,7 @@ impl Default for Reading {
         Reading::State {
             q: [1.0, 0.0, 0.0, 0.0],
             omega: [0.0; 3],
+            wheel_speed: [0.0; 3],
         }
     }
 }
@@ -45,10 +60,8 @@ pub struct Step {
     pub control: bool,
     /// The attitude reference (alpha, beta, gamma), rad.
     pub reference: [f32; 3],
-    /// The state or the IMU reading.
+    /// The state, the IMU reading or the counts.
     pub reading: Reading,
-    /// The wheel speeds relative to the cube, rad/s.
-    pub wheel_speed: [f32; 3],
 }
 
 const CONTROL: u8 = 1;
@@ -61,15 +74,22 @@ impl Step {
     pub const IMU: usize = 37;
     /// The specific force's bytes.
     pub const FORCE: usize = 12;
-    /// The largest payload, bytes.
-    pub const MAX: usize = Self::STATE;
+    /// The payload with counts, before the IMUs' (flags, reference, encoder counts), bytes.
+    pub const COUNTS: usize = 25;
+    /// One IMU's counts, bytes.
+    pub const IMU_COUNTS: usize = 12;
+    /// The largest payload, bytes (the counts of eight IMUs).
+    pub const MAX: usize = Self::COUNTS + MAX_IMUS * Self::IMU_COUNTS;
 
     /// The payload's size with `input` (`force`: the IMUs give a specific force), bytes.
-    pub const fn size(input: &Input, force: bool) -> usize {
+    pub fn size(input: &Input, force: bool) -> usize {
         match input {
             Input::Measured => Self::STATE,
             Input::Estimated { .. } if force => Self::IMU + Self::FORCE,
             Input::Estimated { .. } => Self::IMU,
+            Input::Counted { sensors, .. } => {
+                Self::COUNTS + sensors.used().len() * Self::IMU_COUNTS
+            }
         }
     }
 
@@ -80,18 +100,33 @@ impl Step {
         w.u8(if self.control { CONTROL } else { 0 } | if force { FORCE } else { 0 });
         w.f32s(&self.reference);
         match &self.reading {
-            Reading::State { q, omega } => {
+            Reading::State {
+                q,
+                omega,
+                wheel_speed,
+            } => {
                 w.f32s(q);
                 w.f32s(omega);
+                w.f32s(wheel_speed);
             }
-            Reading::Imu { gyro, force } => {
+            Reading::Imu {
+                gyro,
+                force,
+                wheel_speed,
+            } => {
                 w.f32s(gyro);
                 if let Some(f) = force {
                     w.f32s(f);
                 }
+                w.f32s(wheel_speed);
+            }
+            Reading::Counts { imus, n, wheels } => {
+                for one in imus.iter().take(usize::from(*n).min(MAX_IMUS)) {
+                    w.i16s(one);
+                }
+                w.i32s(wheels);
             }
         }
-        w.f32s(&self.wheel_speed);
         w.finish().unwrap_or_default()
     }
 
@@ -104,28 +139,38 @@ impl Step {
             return Err(Malformed::tag("flags", flags));
         }
         let reference = r.f32s()?;
-        let reading = if imu {
-            Reading::Imu {
+        let reading = match input {
+            Input::Estimated { .. } => Reading::Imu {
                 gyro: r.f32s()?,
                 force: if flags & FORCE != 0 {
                     Some(r.f32s()?)
                 } else {
                     None
                 },
-            }
-        } else {
-            Reading::State {
+                wheel_speed: r.f32s()?,
+            },
+            Input::Measured => Reading::State {
                 q: r.f32s()?,
                 omega: r.f32s()?,
+                wheel_speed: r.f32s()?,
+            },
+            Input::Counted { sensors, .. } => {
+                let mut imus = [[0i16; 6]; MAX_IMUS];
+                for one in imus.iter_mut().take(sensors.used().len()) {
+                    *one = r.i16s()?;
+                }
+                Reading::Counts {
+                    imus,
+                    n: sensors.n,
+                    wheels: r.i32s()?,
+                }
             }
         };
-        let wheel_speed = r.f32s()?;
         r.end()?;
         Ok(Step {
             control: flags & CONTROL != 0,
             reference,
             reading,
-            wheel_speed,
         })
     }
 }

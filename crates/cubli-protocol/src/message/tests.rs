@@ -27,6 +27,44 @@ fn sample_rules() -> Rules {
     }
 }
 
+/// A counted input: two IMUs, the second turned about z, fused by their weights.
+fn counted_input() -> Input {
+    use cubli_control::counts::{CountedImu, Fusion, MAX_IMUS};
+    let along = CountedImu {
+        gyro_lsb: 1.0e-3,
+        accel_lsb: 4.8e-3,
+        to_body: None,
+    };
+    let turned = CountedImu {
+        to_body: Some(nalgebra::Matrix3::new(
+            0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        )),
+        ..along
+    };
+    // Unused slots as a decoder leaves them.
+    let none = CountedImu {
+        gyro_lsb: 0.0,
+        accel_lsb: 0.0,
+        to_body: None,
+    };
+    let mut imus = [none; MAX_IMUS];
+    imus[..2].copy_from_slice(&[along, turned]);
+    let mut weights = [0.0; MAX_IMUS];
+    weights[..2].copy_from_slice(&[0.75, 0.25]);
+    Input::Counted {
+        kp: 2.0,
+        ki: 0.2,
+        q0: [1.0, 0.0, 0.0, 0.0],
+        sensors: Sensors {
+            imus,
+            n: 2,
+            fusion: Fusion::Intercept(weights),
+            count_angle: 0.003,
+            window: 5,
+        },
+    }
+}
+
 fn pid_gains(x: f32) -> PidGains<f32> {
     PidGains {
         kp: [x, 2.0 * x, 3.0 * x],
@@ -84,6 +122,7 @@ fn configurations_round_trip() {
             ki: 0.1,
             q0: [1.0, 0.0, 0.0, 0.0],
         },
+        counted_input(),
     ];
     let recoveries = [
         None,
@@ -136,12 +175,17 @@ fn steps_and_replies_round_trip() {
         ki: 0.1,
         q0: [1.0, 0.0, 0.0, 0.0],
     };
+    let counted = counted_input();
+    let mut imus = [[0i16; 6]; cubli_control::counts::MAX_IMUS];
+    imus[0] = [1, -2, 3, -4, 5, i16::MIN];
+    imus[1] = [i16::MAX, 0, 0, 0, 0, 2048];
     let steps = [
         (
             measured,
             Reading::State {
                 q: [1.0, 0.0, 0.0, 0.0],
                 omega: [1.0, 2.0, 3.0],
+                wheel_speed: [4.0, 5.0, 6.0],
             },
         ),
         (
@@ -149,6 +193,7 @@ fn steps_and_replies_round_trip() {
             Reading::Imu {
                 gyro: [1.0, 2.0, 3.0],
                 force: Some([0.0, 0.0, 9.81]),
+                wheel_speed: [4.0, 5.0, 6.0],
             },
         ),
         (
@@ -156,6 +201,15 @@ fn steps_and_replies_round_trip() {
             Reading::Imu {
                 gyro: [1.0, 2.0, 3.0],
                 force: None,
+                wheel_speed: [4.0, 5.0, 6.0],
+            },
+        ),
+        (
+            counted,
+            Reading::Counts {
+                imus,
+                n: 2,
+                wheels: [7, -8, i32::MAX],
             },
         ),
     ];
@@ -164,7 +218,6 @@ fn steps_and_replies_round_trip() {
             control: true,
             reference: [0.1, 0.2, 0.3],
             reading,
-            wheel_speed: [4.0, 5.0, 6.0],
         };
         let mut buf = [0u8; Step::MAX];
         let bytes = s.encode(&mut buf);
@@ -173,6 +226,7 @@ fn steps_and_replies_round_trip() {
         assert_eq!(Step::decode(bytes, &input), Ok(s));
         let other = if input == measured { imu } else { measured };
         assert!(Step::decode(bytes, &other).is_err(), "{input:?}");
+        assert!(Step::decode(&bytes[..bytes.len() - 1], &input).is_err());
     }
     for (read, telemetry) in [(false, false), (true, false), (false, true), (true, true)] {
         let r = Reply {
@@ -238,7 +292,7 @@ fn tags_without_a_meaning_are_named() {
         (56, 3, "failed wheel"),
         (57, 2, "saturation"),
         (58, 2, "telemetry"),
-        (67, 2, "input"),
+        (67, 3, "input"),
         (68, 4, "law"),
         (defuzz, 3, "defuzzifier"),
         (shape, 4, "shape"),
@@ -279,10 +333,26 @@ fn the_largest_configuration_fits_a_frame() {
         telemetry: true,
         dt: 1e-3,
         control_dt: 1e-3,
-        input: Input::Estimated {
-            kp: 1.0,
-            ki: 1.0,
-            q0: [1.0, 0.0, 0.0, 0.0],
+        input: {
+            // Eight IMUs, each turned (a matrix each) and weighted.
+            let Input::Counted {
+                kp,
+                ki,
+                q0,
+                mut sensors,
+            } = counted_input()
+            else {
+                unreachable!()
+            };
+            sensors.imus = [sensors.imus[1]; cubli_control::counts::MAX_IMUS];
+            sensors.n = cubli_control::counts::MAX_IMUS as u8;
+            sensors.fusion = cubli_control::counts::Fusion::Intercept([0.125; 8]);
+            Input::Counted {
+                kp,
+                ki,
+                q0,
+                sensors,
+            }
         },
         law: Law::FuzzyPid {
             gains: fuzzy_gains(),
@@ -299,7 +369,8 @@ fn the_largest_configuration_fits_a_frame() {
         }),
     };
     let mut buf = [0u8; crate::MAX_PAYLOAD];
-    assert!(c.encode(&mut buf).is_some());
+    let bytes = c.encode(&mut buf).expect("fits");
+    assert_eq!(Config::decode(bytes), Ok(c));
 }
 
 /// The bytes of the frame PROTOCOL.md writes out after `<!-- golden: name -->`.
@@ -359,8 +430,8 @@ fn the_document_s_frames_are_the_code_s() {
         reading: Reading::State {
             q: [1.0, 0.0, 0.0, 0.0],
             omega: [0.25, -0.5, 1.0],
+            wheel_speed: [10.0, -20.0, 30.0],
         },
-        wheel_speed: [10.0, -20.0, 30.0],
     };
     let mut buf = [0u8; Step::MAX];
     assert_eq!(
