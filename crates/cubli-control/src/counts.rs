@@ -105,7 +105,7 @@ impl<T: Real> Counts<T> {
         let mut samples = [zero; MAX_IMUS];
         let n = self.n.min(imus.len());
         for ((s, c), imu) in samples.iter_mut().zip(imus).zip(&self.imus).take(n) {
-            let count = |k: usize| T::of(f64::from(c[k]));
+            let count = |k: usize| T::of_count(i32::from(c[k]));
             let g = Vector3::new(count(0), count(1), count(2)) * imu.gyro_lsb;
             let a = Vector3::new(count(3), count(4), count(5)) * imu.accel_lsb;
             *s = match &imu.to_body {

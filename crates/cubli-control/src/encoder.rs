@@ -60,8 +60,13 @@ impl<T: Real> WindowSpeed<T> {
             self.oldest = (self.oldest + 1) % cap;
         }
         let first = self.counts[self.oldest];
-        let span = T::of((self.len - 1).max(1) as f64) * self.dt;
-        Vector3::from_fn(|j, _| T::of((counts[j] - first[j]) as f64) * self.count_angle / span)
+        let span = T::of_count((self.len - 1).max(1) as i32) * self.dt;
+        // A window's count difference is far within i32 (2^31 counts: a million turns).
+        let diff = |j: usize| {
+            let d = counts[j].saturating_sub(first[j]);
+            T::of_count(d.clamp(i32::MIN.into(), i32::MAX.into()) as i32)
+        };
+        Vector3::from_fn(|j, _| diff(j) * self.count_angle / span)
     }
 }
 

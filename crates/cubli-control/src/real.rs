@@ -21,6 +21,9 @@ pub trait Real: RealField + Copy {
     fn of(x: f64) -> Self;
     /// This value as `f64` (exact).
     fn to_f64(self) -> f64;
+    /// A whole count, rounded once to this type: what `of(n as f64)` gives (an i32 is exact in
+    /// f64), without going through f64, which a Cortex-M4 converts in software.
+    fn of_count(n: i32) -> Self;
     /// This value in another scalar type, rounded to it (through f64, exact for both).
     fn cast<U: Real>(self) -> U {
         U::of(self.to_f64())
@@ -75,6 +78,9 @@ impl Real for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    fn of_count(n: i32) -> Self {
+        f64::from(n)
+    }
     fn is_nan(self) -> bool {
         f64::is_nan(self)
     }
@@ -100,6 +106,9 @@ impl Real for f32 {
     }
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    fn of_count(n: i32) -> Self {
+        n as f32
     }
     fn is_nan(self) -> bool {
         f32::is_nan(self)
