@@ -1,4 +1,4 @@
-//! The clock tree (RM0090 sections 6 and 3): the core to 168 MHz through the PLL from the
+//! The clock tree (RM0090 sections 6 and 3), by the peripheral access crate's registers: the core to 168 MHz through the PLL from the
 //! 16 MHz internal oscillator (HSI, on every board, whatever its crystal), or from the board's
 //! crystal (HSE) when the firmware is built with `CUBLI_HSE_HZ` (a whole number of MHz, 4 to
 //! 26; the HSI if the crystal does not start), the flash at five wait states with prefetch and
@@ -8,39 +8,12 @@
 //! netduinoplus2, which does not model the RCC) whose PLL does not lock keeps running from
 //! the HSI at 16 MHz, and [`Clocks`] says which clock was reached.
 
-use crate::mmio::{RCC, read, write};
+use stm32f4::stm32f405::{FLASH, PWR, RCC};
 
-const RCC_CR: usize = RCC;
-const RCC_PLLCFGR: usize = RCC + 0x04;
-const RCC_CFGR: usize = RCC + 0x08;
-const RCC_APB1ENR: usize = RCC + 0x40;
-const PWR_CR: usize = 0x4000_7000;
-const FLASH_ACR: usize = 0x4002_3C00;
-
-const CR_HSEON: u32 = 1 << 16;
-const CR_HSERDY: u32 = 1 << 17;
-const CR_PLLON: u32 = 1 << 24;
-const CR_PLLRDY: u32 = 1 << 25;
-const APB1ENR_PWREN: u32 = 1 << 28;
-/// Regulator scale 1, which 168 MHz needs.
-const PWR_CR_VOS: u32 = 1 << 14;
-/// Five wait states (168 MHz at 2.7 to 3.6 V), prefetch, instruction and data caches.
-const ACR_LATENCY_5WS: u32 = 5;
-const ACR_PRFTEN: u32 = 1 << 8;
-const ACR_ICEN: u32 = 1 << 9;
-const ACR_DCEN: u32 = 1 << 10;
-/// SW and SWS: the system clock's source, asked for and in use (0 HSI, 2 PLL).
-const CFGR_SW_PLL: u32 = 0b10;
-const CFGR_SWS_MASK: u32 = 0b11 << 2;
-const CFGR_SWS_PLL: u32 = 0b10 << 2;
-/// AHB /1, APB1 /4, APB2 /2.
-const CFGR_PPRE1_DIV4: u32 = 0b101 << 10;
-const CFGR_PPRE2_DIV2: u32 = 0b100 << 13;
-/// 1 MHz into the VCO (PLLM: the source's MHz), x 336, / 2 for the core (PLLP = 0: 168 MHz),
-/// / 7 for USB (48 MHz); PLLSRC (bit 22) set for the HSE.
-const fn pllcfgr(source_hz: u32, hse: bool) -> u32 {
-    (source_hz / 1_000_000) | (336 << 6) | (7 << 24) | ((hse as u32) << 22)
-}
+/// The PLL: 1 MHz into the VCO (PLLM, the source's MHz), x 336 (PLLN), / 2 for the core
+/// (PLLP: 168 MHz), / 7 for USB (PLLQ: 48 MHz).
+const PLLN: u16 = 336;
+const PLLQ: u8 = 7;
 
 /// The board's crystal, Hz (0: none asked for).
 const HSE_HZ: u32 = match option_env!("CUBLI_HSE_HZ") {
@@ -76,38 +49,62 @@ fn wait(done: impl Fn() -> bool) -> bool {
 
 /// Brings the core to 168 MHz from the HSI; stays on the HSI at 16 MHz if the PLL does not
 /// lock or the switch does not take.
-pub fn to_168_mhz() -> Clocks {
+pub fn to_168_mhz(rcc: &RCC, pwr: &PWR, flash: &FLASH) -> Clocks {
     let hsi = Clocks {
         core_hz: HSI_HZ,
         apb2_hz: HSI_HZ,
     };
-    write(RCC_APB1ENR, read(RCC_APB1ENR) | APB1ENR_PWREN);
-    write(PWR_CR, read(PWR_CR) | PWR_CR_VOS);
-    // The wait states before the faster clock, and read back: the flash must not be read
-    // faster than it answers.
-    write(FLASH_ACR, ACR_LATENCY_5WS | ACR_PRFTEN | ACR_ICEN | ACR_DCEN);
-    if read(FLASH_ACR) & 0b111 != ACR_LATENCY_5WS {
+    rcc.apb1enr().modify(|_, w| w.pwren().set_bit());
+    // Regulator scale 1, which 168 MHz needs.
+    pwr.cr().modify(|_, w| w.vos().scale1());
+    // The wait states before the faster clock (five: 168 MHz at 2.7 to 3.6 V), prefetch and
+    // both caches, read back: the flash must not be read faster than it answers.
+    flash.acr().write(|w| {
+        w.latency()
+            .ws5()
+            .prften()
+            .set_bit()
+            .icen()
+            .set_bit()
+            .dcen()
+            .set_bit()
+    });
+    if !flash.acr().read().latency().is_ws5() {
         return hsi;
     }
-    write(RCC_CFGR, (read(RCC_CFGR) & !(0xFFFF_u32 << 4)) | CFGR_PPRE1_DIV4 | CFGR_PPRE2_DIV2);
+    rcc.cfgr()
+        .modify(|_, w| w.hpre().div1().ppre1().div4().ppre2().div2());
     let hse = HSE_HZ > 0 && {
-        write(RCC_CR, read(RCC_CR) | CR_HSEON);
-        wait(|| read(RCC_CR) & CR_HSERDY != 0)
+        rcc.cr().modify(|_, w| w.hseon().set_bit());
+        wait(|| rcc.cr().read().hserdy().bit_is_set())
     };
-    write(
-        RCC_PLLCFGR,
-        if hse {
-            pllcfgr(HSE_HZ, true)
+    let source_mhz = (if hse { HSE_HZ } else { HSI_HZ } / 1_000_000) as u8;
+    rcc.pllcfgr().modify(|_, w| {
+        let w = if hse {
+            w.pllsrc().hse()
         } else {
-            pllcfgr(HSI_HZ, false)
-        },
-    );
-    write(RCC_CR, read(RCC_CR) | CR_PLLON);
-    if !wait(|| read(RCC_CR) & CR_PLLRDY != 0) {
+            w.pllsrc().hsi()
+        };
+        // SAFETY: PLLM 4 to 26 (the source's MHz, checked at compile time for a crystal, 16
+        // for the HSI) within its 6 bits and the 2 to 63 RM0090 allows; PLLN 336 within its
+        // 9 bits and 50 to 432; PLLQ 7 within its 4 bits and 2 to 15.
+        unsafe {
+            w.pllm()
+                .bits(source_mhz)
+                .plln()
+                .bits(PLLN)
+                .pllq()
+                .bits(PLLQ)
+        }
+        .pllp()
+        .div2()
+    });
+    rcc.cr().modify(|_, w| w.pllon().set_bit());
+    if !wait(|| rcc.cr().read().pllrdy().bit_is_set()) {
         return hsi;
     }
-    write(RCC_CFGR, (read(RCC_CFGR) & !0b11) | CFGR_SW_PLL);
-    if !wait(|| read(RCC_CFGR) & CFGR_SWS_MASK == CFGR_SWS_PLL) {
+    rcc.cfgr().modify(|_, w| w.sw().pll());
+    if !wait(|| rcc.cfgr().read().sws().is_pll()) {
         return hsi;
     }
     Clocks {

@@ -5,6 +5,9 @@
 //! the DWT's cycle counter where it counts (a board), else from SysTick at the core clock (QEMU,
 //! which models no DWT, where with `-icount` its ticks are instructions).
 //!
+//! The chip's registers are the `stm32f4` peripheral access crate's (`stm32f405`), its
+//! interrupt vector too: USART1's receive interrupt is `#[interrupt] fn USART1` (`usart`).
+//!
 //! The replies' telemetry reports the deepest the stack has gone (`stack`), read every 64
 //! frames, outside the counted computation.
 //!
@@ -17,16 +20,15 @@
 #![no_main]
 
 mod clock;
-mod mmio;
 mod option;
 mod stack;
 mod usart;
 
 use core::panic::PanicInfo;
 
-use cortex_m::peripheral::{DWT, SYST};
 use cortex_m::peripheral::syst::SystClkSource;
-use cortex_m_rt::{entry, exception};
+use cortex_m::peripheral::{DWT, SYST};
+use cortex_m_rt::entry;
 use cubli_protocol::message::Ready;
 use cubli_protocol::{Decoder, Onboard};
 
@@ -37,7 +39,10 @@ const BAUD: u32 = match option_env!("CUBLI_BAUD") {
     Some(text) => option::number(text),
     None => 115_200,
 };
-const _: () = assert!(BAUD >= 9600 && BAUD <= 2_000_000, "CUBLI_BAUD: 9600 to 2000000 baud");
+const _: () = assert!(
+    BAUD >= 9600 && BAUD <= 2_000_000,
+    "CUBLI_BAUD: 9600 to 2000000 baud"
+);
 /// Whether the replies carry the telemetry when the configuration asks for it: yes, unless the
 /// firmware is built with `CUBLI_TELEMETRY=0` (the shortest replies, for 1 kHz at 2 Mbaud).
 const TELEMETRY: bool = match option_env!("CUBLI_TELEMETRY") {
@@ -52,10 +57,13 @@ const STACK_EVERY: u32 = 64;
 #[entry]
 fn main() -> ! {
     let mut stack = stack::Stack::paint();
-    let Some(mut core) = cortex_m::Peripherals::take() else {
+    let (Some(mut core), Some(chip)) = (
+        cortex_m::Peripherals::take(),
+        stm32f4::stm32f405::Peripherals::take(),
+    ) else {
         halt()
     };
-    let clocks = clock::to_168_mhz();
+    let clocks = clock::to_168_mhz(&chip.RCC, &chip.PWR, &chip.FLASH);
     core.SYST.set_clock_source(SystClkSource::Core);
     core.SYST.set_reload(SYST_MASK);
     core.SYST.clear_current();
@@ -63,7 +71,7 @@ fn main() -> ! {
     core.DCB.enable_trace();
     core.DWT.enable_cycle_counter();
     let dwt = cycles_count();
-    let mut serial = usart::Usart1::new(clocks.apb2_hz, BAUD);
+    let mut serial = usart::Usart1::new(chip.USART1, &chip.RCC, &chip.GPIOA, clocks.apb2_hz, BAUD);
     let mut decoder = Decoder::new();
     let mut board = Onboard::new(Ready {
         ticks: 1,
@@ -106,14 +114,6 @@ fn cycles_count() -> bool {
     let start = DWT::cycle_count();
     cortex_m::asm::delay(100);
     DWT::cycle_count() != start
-}
-
-/// Every interrupt lands here (no device crate names them): USART1's is the only one enabled.
-#[exception]
-unsafe fn DefaultHandler(irqn: i16) {
-    if irqn == usart::IRQ {
-        usart::on_interrupt();
-    }
 }
 
 fn halt() -> ! {

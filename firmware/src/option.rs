@@ -4,11 +4,17 @@
 /// `text` as a decimal number.
 pub const fn number(text: &str) -> u32 {
     let digits = text.as_bytes();
-    assert!(!digits.is_empty(), "a build option must be a decimal number");
+    assert!(
+        !digits.is_empty(),
+        "a build option must be a decimal number"
+    );
     let mut value = 0u32;
     let mut k = 0;
     while k < digits.len() {
-        assert!(digits[k].is_ascii_digit(), "a build option must be a decimal number");
+        assert!(
+            digits[k].is_ascii_digit(),
+            "a build option must be a decimal number"
+        );
         value = value * 10 + (digits[k] - b'0') as u32;
         k += 1;
     }

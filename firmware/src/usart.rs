@@ -1,31 +1,12 @@
-//! USART1 by its registers (RM0090 section 30): 8 data bits, no parity, one stop bit. Bytes
+//! USART1 through the peripheral access crate (RM0090 section 30): 8 data bits, no parity, one stop bit. Bytes
 //! received are taken by the interrupt into a ring; the main loop sleeps (WFI) while the ring
 //! is empty, which on an emulator also leaves its I/O thread free to deliver the next byte.
 //! On the STM32F405 its pins are PA9 (TX) and PA10 (RX), alternate function 7.
 
 use core::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 
-use crate::mmio::{RCC, read, write};
-
-const RCC_AHB1ENR: usize = RCC + 0x30;
-const RCC_APB2ENR: usize = RCC + 0x44;
-const GPIOA: usize = 0x4002_0000;
-const GPIOA_MODER: usize = GPIOA;
-const GPIOA_AFRH: usize = GPIOA + 0x24;
-const USART1: usize = 0x4001_1000;
-const SR: usize = USART1;
-const DR: usize = USART1 + 0x04;
-const BRR: usize = USART1 + 0x08;
-const CR1: usize = USART1 + 0x0C;
-const SR_RXNE: u32 = 1 << 5;
-const SR_TXE: u32 = 1 << 7;
-const CR1_UE: u32 = 1 << 13;
-const CR1_TE: u32 = 1 << 3;
-const CR1_RE: u32 = 1 << 2;
-const CR1_RXNEIE: u32 = 1 << 5;
-/// USART1's interrupt number, and the NVIC's set-enable register for interrupts 32 to 63.
-pub const IRQ: i16 = 37;
-const NVIC_ISER1: usize = 0xE000_E104;
+use cortex_m::peripheral::NVIC;
+use stm32f4::stm32f405::{GPIOA, Interrupt, RCC, USART1, interrupt};
 
 /// The receive ring: written by the interrupt only (HEAD), read by the main loop only (TAIL).
 const RING: usize = 512;
@@ -34,23 +15,41 @@ static HEAD: AtomicUsize = AtomicUsize::new(0);
 static TAIL: AtomicUsize = AtomicUsize::new(0);
 
 /// USART1, enabled.
-pub struct Usart1;
+pub struct Usart1(USART1);
 
 impl Usart1 {
     /// Clocks GPIOA and USART1, puts PA9/PA10 on the USART and enables it at `baud` from
-    /// the APB2 clock `pclk_hz`.
-    pub fn new(pclk_hz: u32, baud: u32) -> Self {
-        write(RCC_AHB1ENR, read(RCC_AHB1ENR) | 1);
-        write(RCC_APB2ENR, read(RCC_APB2ENR) | (1 << 4));
-        let moder = read(GPIOA_MODER) & !(0b1111 << 18);
-        write(GPIOA_MODER, moder | (0b1010 << 18));
-        let afrh = read(GPIOA_AFRH) & !(0xFF << 4);
-        write(GPIOA_AFRH, afrh | (0x77 << 4));
-        // Oversampling by 16: BRR is the clock over the baud rate, rounded.
-        write(BRR, (pclk_hz + baud / 2) / baud);
-        write(CR1, CR1_UE | CR1_TE | CR1_RE | CR1_RXNEIE);
-        write(NVIC_ISER1, 1 << (IRQ - 32));
-        Usart1
+    /// the APB2 clock `pclk_hz`, its receive interrupt unmasked.
+    pub fn new(usart: USART1, rcc: &RCC, gpioa: &GPIOA, pclk_hz: u32, baud: u32) -> Self {
+        rcc.ahb1enr().modify(|_, w| w.gpioaen().set_bit());
+        rcc.apb2enr().modify(|_, w| w.usart1en().set_bit());
+        gpioa
+            .moder()
+            .modify(|_, w| w.moder9().alternate().moder10().alternate());
+        gpioa.afrh().modify(|_, w| w.afrh9().af7().afrh10().af7());
+        // Oversampling by 16: BRR is the clock over the baud rate, rounded (mantissa and
+        // fraction in sixteenths together).
+        let div = (pclk_hz + baud / 2) / baud;
+        usart.brr().write(|w| {
+            w.div_mantissa()
+                .set((div >> 4) as u16)
+                .div_fraction()
+                .set((div & 0xF) as u8)
+        });
+        usart.cr1().write(|w| {
+            w.ue()
+                .set_bit()
+                .te()
+                .set_bit()
+                .re()
+                .set_bit()
+                .rxneie()
+                .set_bit()
+        });
+        // SAFETY: the handler below touches only the ring and USART1's receive side, which
+        // nothing else reads.
+        unsafe { NVIC::unmask(Interrupt::USART1) };
+        Usart1(usart)
     }
 
     /// The next byte received (sleeps until there is one).
@@ -76,17 +75,21 @@ impl Usart1 {
     /// Sends `bytes` (waits for room for each).
     pub fn write_all(&mut self, bytes: &[u8]) {
         for &b in bytes {
-            while read(SR) & SR_TXE == 0 {}
-            write(DR, u32::from(b));
+            while self.0.sr().read().txe().bit_is_clear() {}
+            self.0.dr().write(|w| w.dr().set(u16::from(b)));
         }
     }
 }
 
 /// USART1's interrupt: moves the received byte into the ring (dropped if the ring is full:
 /// the frame's CRC then fails and the host sends it again).
-pub fn on_interrupt() {
-    while read(SR) & SR_RXNE != 0 {
-        let b = read(DR) as u8;
+#[interrupt]
+fn USART1() {
+    // SAFETY: the interrupt reads USART1's status and data registers only; the main loop
+    // writes the data register (transmit) and reads nothing of the receive side.
+    let usart = unsafe { USART1::steal() };
+    while usart.sr().read().rxne().bit_is_set() {
+        let b = usart.dr().read().dr().bits() as u8;
         let head = HEAD.load(Ordering::Relaxed);
         if head.wrapping_sub(TAIL.load(Ordering::Acquire)) < RING {
             BYTES[head % RING].store(b, Ordering::Relaxed);
