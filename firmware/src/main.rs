@@ -75,7 +75,11 @@ fn main() -> ! {
     let mut decoder = Decoder::new();
     let mut board = Onboard::new(Ready {
         ticks: 1,
-        reserved: 0,
+        flags: if serial.sends_by_interrupt() {
+            Ready::BY_INTERRUPT
+        } else {
+            0
+        },
         clock_hz: clocks.core_hz,
     });
     if !TELEMETRY {

@@ -45,6 +45,9 @@ pub struct LinkStats {
     pub clock_hz: Option<u32>,
     /// The deepest the peer's stack has been, bytes, where its telemetry says.
     pub stack_bytes: Option<u32>,
+    /// Whether the peer said it sends its replies by interrupt (a board) rather than by
+    /// waiting on the line, where its ticks count cycles.
+    pub replies_by_interrupt: Option<bool>,
     /// What the steps carried: "state" (the measured state), "imu" (the fused IMU reading)
     /// or "counts" (every IMU's and encoder's counts).
     pub reads: &'static str,
@@ -99,6 +102,14 @@ impl std::fmt::Display for LinkStats {
                 "; its clock {} MHz",
                 crate::format::num(f64::from(hz) / 1e6)
             )?;
+        }
+        if let Some(by) = self.replies_by_interrupt {
+            let how = if by {
+                "by interrupt"
+            } else {
+                "by waiting on the line"
+            };
+            write!(f, "; its replies sent {how}")?;
         }
         match self.stack_bytes {
             Some(b) => write!(f, "; its stack {b} bytes at the deepest"),
@@ -392,6 +403,8 @@ impl Session {
                         })?;
                         self.stats.clock_hz =
                             (ready.ticks == 1 && ready.clock_hz > 0).then_some(ready.clock_hz);
+                        self.stats.replies_by_interrupt =
+                            (ready.ticks == 1).then_some(ready.flags & Ready::BY_INTERRUPT != 0);
                         return Ok(ready);
                     }
                     Heard::Frame(Kind::Refused, _, p) => {

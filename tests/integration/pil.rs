@@ -126,10 +126,14 @@ fn the_emulated_board_starts_without_the_clock_tree_and_says_which_clock_it_reac
     assert_eq!(code, 0, "{err}");
     let json: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(json["link"]["clock_hz"], 16_000_000, "{out}");
+    // Nor does its USART raise a transmit interrupt: the firmware finds that out at start and
+    // sends by waiting on the line, and says so.
+    assert_eq!(json["link"]["replies_by_interrupt"], false, "{out}");
     let (_, text, _) = run_cubli(&["--duration", "0.01", "--pil", &elf], &[]);
     assert!(
         text.contains("instructions per control step, emulated")
-            && text.contains("its clock 16 MHz"),
+            && text.contains("its clock 16 MHz")
+            && text.contains("its replies sent by waiting on the line"),
         "{text}"
     );
 }

@@ -303,13 +303,16 @@ impl Reply {
 pub struct Ready {
     /// What [`Reply::ticks`] counts: 0 nothing, 1 processor clock cycles.
     pub ticks: u8,
-    /// Reserved, zero.
-    pub reserved: u8,
+    /// What the peer says of itself: bit 0 ([`Ready::BY_INTERRUPT`]) its replies go out by
+    /// interrupt, not by waiting on the line; the other bits zero.
+    pub flags: u8,
     /// The processor clock the ticks count, Hz.
     pub clock_hz: u32,
 }
 
 impl Ready {
+    /// The flag of a peer that sends its replies by interrupt.
+    pub const BY_INTERRUPT: u8 = 1;
     /// Payload size, bytes.
     pub const SIZE: usize = 6;
 
@@ -318,7 +321,7 @@ impl Ready {
         let mut out = [0u8; Self::SIZE];
         let mut w = Writer::new(&mut out);
         w.u8(self.ticks);
-        w.u8(self.reserved);
+        w.u8(self.flags);
         w.u32(self.clock_hz);
         out
     }
@@ -328,7 +331,7 @@ impl Ready {
         let mut r = Reader::new(data);
         let out = Ready {
             ticks: r.u8()?,
-            reserved: r.u8()?,
+            flags: r.u8()?,
             clock_hz: r.u32()?,
         };
         r.end()?;

@@ -255,7 +255,7 @@ fn steps_and_replies_round_trip() {
     }
     let ready = Ready {
         ticks: 1,
-        reserved: 0,
+        flags: Ready::BY_INTERRUPT,
         clock_hz: 168_000_000,
     };
     assert_eq!(Ready::decode(&ready.encode()), Ok(ready));
