@@ -120,6 +120,8 @@ impl Real for f32 {
         let quarter = core::f32::consts::FRAC_PI_4;
         if (-quarter..=quarter).contains(&self) {
             sin_cos_small(self)
+        } else if (-REDUCED..=REDUCED).contains(&self) {
+            sin_cos_reduced(self)
         } else {
             (libm_math::sinf(self), libm_math::cosf(self))
         }
@@ -134,11 +136,82 @@ impl Real for f32 {
         unsafe { core::intrinsics::sqrtf32(self) }
     }
     fn asin_portable(self) -> Self {
-        libm_math::asinf(self)
+        if (-0.5..=0.5).contains(&self) {
+            libm_math::asinf(self)
+        } else {
+            asin_large(self)
+        }
     }
     fn atan2_portable(self, x: Self) -> Self {
+        // The libm crate's atan2f computes in f32 alone.
         libm_math::atan2f(self, x)
     }
+}
+
+/// |x| up to which sine and cosine reduce by [`sin_cos_reduced`], rad (k |pi/2| products exact).
+const REDUCED: f32 = 1000.0;
+
+/// sin and cos of `x` (|x| up to [`REDUCED`]) in f32 alone: x - k pi/2 by Cody and Waite's
+/// three-part pi/2 (its first two parts short enough that k times them is exact), the small
+/// polynomials on the rest, the quadrant k mod 4 by swapping and negating (libm's sinf and
+/// cosf reduce and evaluate in f64, software on a Cortex-M4).
+#[inline]
+fn sin_cos_reduced(x: f32) -> (f32, f32) {
+    const P1: f32 = 1.570_312_5;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_79e-8;
+    let t = x * core::f32::consts::FRAC_2_PI;
+    let k = (t + if t < 0.0 { -0.5 } else { 0.5 }) as i32;
+    let kf = k as f32;
+    let r = ((x - kf * P1) - kf * P2) - kf * P3;
+    let (s, c) = sin_cos_small(r);
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// asin of `x`, 0.5 < |x| <= 1, in f32 alone (FreeBSD's e_asinf.c before it moved to
+/// double, with its ten-coefficient R; within 2.8 ulp, tested): pi/2 - 2 asin(sqrt((1 - |x|) / 2)), the square root split into a short head and
+/// its remainder where |x| <= 0.975 so that the subtraction keeps its bits; NaN beyond 1.
+fn asin_large(x: f32) -> f32 {
+    const PIO2_HI: f32 = f32::from_bits(0x3fc9_0fda);
+    const PIO2_LO: f32 = f32::from_bits(0x33a2_2168);
+    const PIO4_HI: f32 = f32::from_bits(0x3f49_0fdb);
+    let a = if x < 0.0 { -x } else { x };
+    if a >= 1.0 {
+        return if a == 1.0 {
+            if x < 0.0 {
+                -PIO2_HI - PIO2_LO
+            } else {
+                PIO2_HI + PIO2_LO
+            }
+        } else {
+            f32::NAN
+        };
+    }
+    let t = (1.0 - a) * 0.5;
+    // R(t) = p / q, the rational approximation of (asin(sqrt t) - sqrt t) / t^1.5.
+    let p = t
+        * (1.666_666_7e-1
+            + t * (-3.255_658_1e-1
+                + t * (2.012_125_3e-1
+                    + t * (-4.005_553_6e-2 + t * (7.915_35e-4 + t * 3.479_331e-5)))));
+    let q = 1.0 + t * (-2.403_395 + t * (2.020_945_8 + t * (-6.882_84e-1 + t * 7.703_815_4e-2)));
+    let s = t.sqrt_exact();
+    let y = if a >= 0.975 {
+        PIO2_HI - (2.0 * (s + s * (p / q)) - PIO2_LO)
+    } else {
+        let head = f32::from_bits(s.to_bits() & 0xffff_f000);
+        let c = (t - head * head) / (s + head);
+        let r = p / q;
+        let p = 2.0 * s * r - (PIO2_LO - 2.0 * c);
+        let q = PIO4_HI - 2.0 * head;
+        PIO4_HI - (p - q)
+    };
+    if x < 0.0 { -y } else { y }
 }
 
 /// sin and cos of `x` in [-pi/4, pi/4] in f32 arithmetic only (no range reduction needed):
@@ -188,10 +261,45 @@ mod tests {
             worst.1
         );
         assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "{worst:?}");
-        // Beyond pi/4 the libm crate's, as before.
+    }
+
+    #[test]
+    fn the_reduced_sine_and_cosine_and_the_arcsine_are_within_a_few_ulp_of_the_exact() {
+        // Beyond pi/4 up to 1000 rad: within 2 ulp of the value, or 2 ulp of 1 (1.2e-7) where
+        // the value is near zero (the reduced argument carries the rounding of x itself).
+        let mut worst = (0.0f64, 0.0f64);
+        let n = 400_000;
+        for k in 0..=n {
+            let x = -1000.0 + 2000.0 * k as f32 / n as f32;
+            let (s, c) = x.sin_cos_portable();
+            let xd = f64::from(x);
+            let off = |got: f32, want: f64| {
+                ulps(got, want).min((f64::from(got) - want).abs() / 2f64.powi(-23))
+            };
+            worst.0 = worst.0.max(off(s, xd.sin()));
+            worst.1 = worst.1.max(off(c, xd.cos()));
+        }
+        std::println!(
+            "reduced: sin within {:.2}, cos within {:.2} ulp",
+            worst.0,
+            worst.1
+        );
+        assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "{worst:?}");
+        let mut asin = 0.0f64;
+        for k in 0..=200_000 {
+            let x = -1.0 + 2.0 * k as f32 / 200_000.0;
+            asin = asin.max(ulps(x.asin_portable(), f64::from(x).asin()));
+        }
+        // Measured: 2.74 ulp, near |x| = 0.5 where f32 alone subtracts two close terms (libm's
+        // asinf, in f64 there, is within 1).
+        std::println!("asin within {asin:.2} ulp");
+        assert!(asin <= 3.0, "{asin}");
+        assert!(1.5f32.asin_portable().is_nan() && f32::NAN.asin_portable().is_nan());
+        assert_eq!((-1.0f32).asin_portable(), -core::f32::consts::FRAC_PI_2);
+        // Beyond the reduction's range, the libm crate's.
         assert_eq!(
-            2.0f32.sin_cos_portable(),
-            (libm_math::sinf(2.0), libm_math::cosf(2.0))
+            2000.0f32.sin_cos_portable(),
+            (libm_math::sinf(2000.0), libm_math::cosf(2000.0))
         );
     }
 }
