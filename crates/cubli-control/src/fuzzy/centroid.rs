@@ -234,25 +234,42 @@ fn span<T: Real>(l: T, r: T) -> (T, T) {
 /// One divide, no sorting.
 pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
     let zero = T::zero();
+    let fired = || (0..var.n).filter(|&k| levels[k] > zero);
+    match (fired().next(), fired().last()) {
+        (Some(lo), Some(hi)) => chained_centroid_over(var, levels, lo, hi),
+        _ => zero,
+    }
+}
+
+/// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`: only those
+/// terms and the edge after the last are visited, in the same order, so the sums are the same
+/// bits (the terms outside add nothing).
+#[inline]
+pub(super) fn chained_centroid_over<T: Real>(
+    var: &Variable<T>,
+    levels: &[T; MAX_TERMS],
+    lo: usize,
+    hi: usize,
+) -> T {
+    let zero = T::zero();
     let n = var.n;
     let terms = var.terms();
     let (mut area, mut moment) = (zero, zero);
     let mut left = zero;
-    for (k, t) in terms.iter().enumerate() {
-        let level = levels[k];
-        if level > zero {
-            // The plateau, within the universe (a shoulder's runs to its end).
-            let x0 = t.b.greater(var.min);
-            let x1 = t.c.lesser(var.max);
-            let h = x1 - x0;
-            if h > zero {
-                area += level * h;
-                moment += level * h * (x0 + x1) * T::of(0.5);
-            }
+    let end = (hi + 1).min(n - 1);
+    let visited = terms[lo..=end]
+        .iter()
+        .zip(&var.pieces[lo..=end])
+        .zip(&levels[lo..=end]);
+    for ((t, p), &level) in visited {
+        // The plateau, within the universe (a shoulder's runs to its end).
+        if level > zero && p.h > zero {
+            area += level * p.h;
+            moment += level * p.h * p.ends * T::of(0.5);
         }
         // The rising edge: the previous term falling, this one rising.
-        if (level > zero || left > zero) && t.a.is_finite() && t.b > t.a {
-            let w = t.b - t.a;
+        if (level > zero || left > zero) && p.rise > zero {
+            let w = p.rise;
             let (a, b) = span(left, level);
             area += w * a;
             moment += w * (t.a * a + w * b);
@@ -261,7 +278,7 @@ pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERM
     }
     // The last term's falling edge, when it has one inside the universe.
     let last = &terms[n - 1];
-    if left > zero && last.d.is_finite() && last.d > last.c {
+    if end == n - 1 && left > zero && last.d.is_finite() && last.d > last.c {
         let w = last.d - last.c;
         let (a, b) = span(left, zero);
         area += w * a;

@@ -226,6 +226,44 @@ pub struct Variable<T> {
     /// with memberships 1 - t and t, and the centroid has a closed form
     /// (`centroid::chained_centroid`).
     chained: bool,
+    /// What the closed-form centroid reads of each term, worked out once.
+    pieces: [Piece<T>; MAX_TERMS],
+}
+
+/// A term's plateau within the universe and its rising edge, as the closed-form centroid uses
+/// them (the same values it would compute each time).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Piece<T> {
+    /// The plateau's length within the universe (zero or less: none).
+    pub(super) h: T,
+    /// The plateau's two ends summed.
+    pub(super) ends: T,
+    /// The rising edge's width (zero: none, as a left shoulder's).
+    pub(super) rise: T,
+}
+
+/// The pieces of `terms` on [min, max].
+fn pieces<T: Real>(min: T, max: T, terms: &[Term<T>]) -> [Piece<T>; MAX_TERMS] {
+    let zero = T::zero();
+    let mut out = [Piece {
+        h: zero,
+        ends: zero,
+        rise: zero,
+    }; MAX_TERMS];
+    for (p, t) in out.iter_mut().zip(terms) {
+        let x0 = t.b.greater(min);
+        let x1 = t.c.lesser(max);
+        *p = Piece {
+            h: x1 - x0,
+            ends: x0 + x1,
+            rise: if t.a.is_finite() && t.b > t.a {
+                t.b - t.a
+            } else {
+                zero
+            },
+        };
+    }
+    out
 }
 
 /// Whether `terms` on [min, max] form a chain (see `Variable::chained`).
@@ -253,6 +291,7 @@ impl<T: Real> Variable<T> {
             terms: all,
             n: terms.len(),
             chained: is_chain(min, max, terms),
+            pieces: pieces(min, max, terms),
         })
     }
 
@@ -280,6 +319,7 @@ impl<T: Real> Variable<T> {
             terms,
             n: self.n,
             chained: is_chain(min, max, &terms[..self.n]),
+            pieces: pieces(min, max, &terms[..self.n]),
         }
     }
 
@@ -404,8 +444,8 @@ struct Output<T> {
     rules: RuleTable,
 }
 
-/// A rule base: two inputs, three outputs, room for nine terms each (2224 bytes in f64, 1264 in
-/// f32).
+/// A rule base: two inputs, three outputs, room for nine terms each, with what the closed-form
+/// centroid reads of each term worked out (3304 bytes in f64, 1824 in f32).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Engine<T> {
     e: Variable<T>,
@@ -508,16 +548,25 @@ impl<T: Real> Engine<T> {
         let mut result = [zero; 3];
         for (r, out) in result.iter_mut().zip(&self.outputs) {
             let mut levels = [zero; MAX_TERMS];
+            // The fired output terms' range: the chain's centroid visits only it.
+            let (mut lo, mut hi) = (MAX_TERMS, 0);
             for &(i, me) in &fe[..ne] {
                 for &(j, mec) in &fec[..nec] {
                     let w = if me < mec { me } else { mec };
                     let k = usize::from(out.rules[i][j]);
                     if w > levels[k] {
                         levels[k] = w;
+                        lo = lo.min(k);
+                        hi = hi.max(k);
                     }
                 }
             }
-            *r = centroid::defuzzify(&out.variable, &levels, defuzz);
+            *r = match defuzz {
+                Defuzz::Centroid if out.variable.chained && lo <= hi => {
+                    centroid::chained_centroid_over(&out.variable, &levels, lo, hi)
+                }
+                _ => centroid::defuzzify(&out.variable, &levels, defuzz),
+            };
         }
         result
     }
