@@ -1,0 +1,93 @@
+#!/usr/bin/env python3
+"""Executed instructions by function and source line, from QEMU's log of executed blocks.
+
+    python3 benches/profile.py DISASSEMBLY EXEC_LOG [FUNCTION]
+
+DISASSEMBLY is `llvm-objdump -d -l --no-show-raw-insn` of the firmware; EXEC_LOG the log of
+`-d exec,nochain` (each executed translation block's start address). A block's instructions
+are counted from the disassembly: from its start to the first instruction that ends a block
+(a branch, a write to pc, wfi), within its 1 kB page. Counts are per control step: the
+executions of `Configured::step`'s first block. benches/profile.sh runs it all.
+"""
+import collections
+import re
+import sys
+
+STEP = "Configured4step"
+
+
+def disassembly(path):
+    """(address -> (mnemonic, operands, function, source line)), sorted addresses."""
+    insns, func, src, data = {}, None, None, False
+    for line in open(path):
+        head = re.match(r"^([0-9a-f]+) <(.+)>:$", line)
+        if head:
+            name = head.group(2)
+            if not name.startswith("$"):
+                func = name
+            data = name == "$d"
+            continue
+        if line.startswith("; ") and ":" in line:
+            src = line[2:].strip()
+            continue
+        body = re.match(r"^\s+([0-9a-f]+):\s+(\S+)\s*(.*)$", line)
+        if body and not data:
+            insns[int(body.group(1), 16)] = (body.group(2), body.group(3), func, src)
+    return insns, sorted(insns)
+
+
+def ends_block(mnemonic, operands):
+    if mnemonic.startswith(("b", "cb")) and not mnemonic.startswith(("bic", "bfi", "bfc")):
+        return True
+    if "pc" in operands and mnemonic.startswith(("pop", "ldr", "ldm", "mov", "add")):
+        return True
+    return mnemonic in ("wfi", "svc", "udf")
+
+
+def main():
+    insns, order = disassembly(sys.argv[1])
+    only = sys.argv[3] if len(sys.argv) > 3 else None
+    index = {a: i for i, a in enumerate(order)}
+    blocks = {}
+
+    def block(pc):
+        if pc not in blocks:
+            out, i = [], index.get(pc)
+            while i is not None and i < len(order) and len(out) < 512:
+                a = order[i]
+                if a >> 10 != pc >> 10 and out:
+                    break
+                out.append(a)
+                if ends_block(*insns[a][:2]):
+                    break
+                i += 1
+            blocks[pc] = out
+        return blocks[pc]
+
+    executed = collections.Counter()
+    for line in open(sys.argv[2]):
+        m = re.search(r"\[[0-9a-f]+/([0-9a-f]+)/", line)
+        if m:
+            executed[int(m.group(1), 16)] += 1
+    entry = next(a for a in order if STEP in (insns[a][2] or ""))
+    steps = max(executed[entry], 1)
+    by_func, by_line = collections.Counter(), collections.Counter()
+    for pc, n in executed.items():
+        for a in block(pc):
+            _, _, func, src = insns[a]
+            by_func[func] += n
+            if only is None or only in (func or ""):
+                by_line[src] += n
+    total = sum(by_func.values())
+    print(f"{steps} control steps logged; {total / steps:.0f} instructions a step in all "
+          "(the link, the frames, the CRC and the control step)")
+    print("\nper step | function")
+    for f, n in by_func.most_common(15):
+        print(f"{n / steps:8.0f} | {f}")
+    print("\nper step | source line" + (f" (in {only})" if only else ""))
+    for s, n in by_line.most_common(30):
+        print(f"{n / steps:8.0f} | {s}")
+
+
+if __name__ == "__main__":
+    main()
