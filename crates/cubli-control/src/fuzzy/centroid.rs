@@ -206,7 +206,7 @@ pub(super) fn centroid_with<T: Real, const N: usize>(
 /// at t = c: l when l is the least, 1 - r when r is, else 1/2. Before c the left term (flat
 /// at l up to p = min(1 - l, c), then 1 - t), after it the right one (t up to q = max(r, c),
 /// then flat at r).
-#[inline]
+#[inline(always)]
 fn span<T: Real>(l: T, r: T) -> (T, T) {
     let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
     let c = if l <= r && l <= half {
@@ -244,7 +244,7 @@ pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERM
 /// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`: only those
 /// terms and the edge after the last are visited, in the same order, so the sums are the same
 /// bits (the terms outside add nothing).
-#[inline]
+#[inline(always)]
 pub(super) fn chained_centroid_over<T: Real>(
     var: &Variable<T>,
     levels: &[T; MAX_TERMS],
