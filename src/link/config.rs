@@ -3,7 +3,7 @@
 
 use cubli_control::Real;
 use cubli_control::allocation::Saturation;
-use cubli_control::counts::{CountedImu, MAX_IMUS};
+use cubli_control::counts::MAX_IMUS;
 use cubli_control::fuzzy::{self, Engine, Shape, Variable};
 use cubli_protocol::message::{self, Config, Drive, Input, Law, Rules, Sensors};
 
@@ -128,25 +128,9 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
 
 /// The counted input's sensors of `front`.
 fn sensors(front: &FrontEnd) -> Result<Sensors, String> {
-    if front.imus.is_empty() {
-        return Err("a counted input needs an IMU".into());
-    }
-    let mut imus = [CountedImu {
-        gyro_lsb: 0.0,
-        accel_lsb: 0.0,
-        to_body: None,
-    }; MAX_IMUS];
-    if front.imus.len() > MAX_IMUS {
-        return Err(format!("at most {MAX_IMUS} IMUs go to a board as counts"));
-    }
-    imus[..front.imus.len()].copy_from_slice(&front.imus);
-    Ok(Sensors {
-        imus,
-        n: front.imus.len() as u8,
-        fusion: front.fusion,
-        count_angle: front.count_angle,
-        window: u8::try_from(front.window).map_err(|_| "an encoder window over 255 steps")?,
-    })
+    let window = u8::try_from(front.window).map_err(|_| "an encoder window over 255 steps")?;
+    Sensors::new(&front.imus, front.fusion, front.count_angle, window)
+        .ok_or_else(|| format!("a board takes the counts of 1 to {MAX_IMUS} IMUs"))
 }
 
 fn columns(a: &nalgebra::Matrix3<f32>) -> [f32; 9] {

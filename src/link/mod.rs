@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 pub use board::{Halves, HostSensing, LinkHandle, RemoteController, RemoteSensor, pair};
 pub use config::{Reads, of_scene};
-pub use session::{CONFIG_TIMEOUT, LinkError, LinkStats, STEP_TIMEOUT, Session};
+pub use session::{CONFIG_TIMEOUT, LinkError, LinkStats, STEP_TIMEOUT, Session, StepInput};
 pub use transport::{Transport, end_peers};
 
 /// The emulator, as found on the path (or named by `CUBLI_QEMU`).

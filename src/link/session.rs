@@ -48,9 +48,32 @@ pub struct LinkStats {
     /// Whether the peer said it sends its replies by interrupt (a board) rather than by
     /// waiting on the line, where its ticks count cycles.
     pub replies_by_interrupt: Option<bool>,
-    /// What the steps carried: "state" (the measured state), "imu" (the fused IMU reading)
-    /// or "counts" (every IMU's and encoder's counts).
-    pub reads: &'static str,
+    /// What the steps carried (in JSON: "state", "imu" or "counts").
+    pub reads: StepInput,
+}
+
+/// What a link's steps carry: the configuration's input kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepInput {
+    /// The measured state.
+    #[default]
+    State,
+    /// The fused IMU reading.
+    Imu,
+    /// Every IMU's and encoder's counts.
+    Counts,
+}
+
+impl StepInput {
+    /// The input kind of `input`.
+    pub fn of(input: &Input) -> Self {
+        match input {
+            Input::Measured => StepInput::State,
+            Input::Estimated { .. } => StepInput::Imu,
+            Input::Counted { .. } => StepInput::Counts,
+        }
+    }
 }
 
 impl LinkStats {
@@ -63,9 +86,9 @@ impl LinkStats {
 impl std::fmt::Display for LinkStats {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let reads = match self.reads {
-            "counts" => " of the sensors' counts",
-            "imu" => " of the fused IMU reading",
-            _ => "",
+            StepInput::Counts => " of the sensors' counts",
+            StepInput::Imu => " of the fused IMU reading",
+            StepInput::State => "",
         };
         write!(
             f,
@@ -369,11 +392,7 @@ impl Session {
             .encode(&mut payload)
             .expect("a configuration fits a frame")
             .to_vec();
-        self.stats.reads = match config.input {
-            Input::Measured => "state",
-            Input::Estimated { .. } => "imu",
-            Input::Counted { .. } => "counts",
-        };
+        self.stats.reads = StepInput::of(&config.input);
         let start = Instant::now();
         let seq = self.next_seq();
         let mut sent = 0u64;

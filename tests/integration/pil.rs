@@ -82,9 +82,9 @@ fn assert_equal_to_f32(remote: Remote, tag: &str) {
         );
         assert_eq!((link.resent, link.refused), (0, 0), "{name}: {link}");
         let reads = if f64.spec().sensors.is_some() {
-            "counts"
+            cubli::link::StepInput::Counts
         } else {
-            "state"
+            cubli::link::StepInput::State
         };
         assert_eq!(link.reads, reads, "{name}: what the steps carried");
         assert!(

@@ -407,7 +407,6 @@ impl Configured {
 mod tests {
     use super::*;
     use crate::Decoder;
-    use crate::message::Drive;
 
     /// The frames `bytes` decode to, as (kind, seq, payload).
     fn answers(
@@ -437,24 +436,6 @@ mod tests {
         got.expect("one answer")
     }
 
-    fn config() -> Config {
-        Config {
-            drive: Drive::sample(),
-            telemetry: true,
-            dt: 1e-3,
-            control_dt: 1e-3,
-            input: Input::Measured,
-            law: Law::Pid(cubli_control::pid::PidGains {
-                kp: [10.0, 10.0, 5.0],
-                ki: [50.0, 50.0, 20.0],
-                kd: [1.0, 1.0, 0.5],
-                tf: 0.0,
-                i_limit: 1.0,
-            }),
-            recovery: None,
-        }
-    }
-
     #[test]
     fn steps_before_the_configuration_are_refused_and_a_repeated_step_is_not_recomputed() {
         let mut board = Onboard::new(Ready::default());
@@ -476,7 +457,7 @@ mod tests {
             RefusalCode::NotConfigured
         );
         let mut buf = [0u8; MAX_PAYLOAD];
-        let mut bad = config();
+        let mut bad = Config::sample();
         bad.drive.failed_wheel = Some(3);
         let (kind, _, p) = answers(&mut board, Kind::Config, 2, bad.encode(&mut buf).unwrap());
         assert_eq!(kind, Kind::Refused);
@@ -485,7 +466,7 @@ mod tests {
             &mut board,
             Kind::Config,
             3,
-            config().encode(&mut buf).unwrap(),
+            Config::sample().encode(&mut buf).unwrap(),
         );
         assert_eq!(kind, Kind::Ready);
         // The integral moves the command from step to step; the same sequence number again
@@ -522,7 +503,7 @@ mod tests {
             }
             let c = Config {
                 telemetry: asked,
-                ..config()
+                ..Config::sample()
             };
             answers(&mut board, Kind::Config, 1, c.encode(&mut buf).unwrap());
             let (kind, _, p) = answers(&mut board, Kind::Step, 2, &step);
@@ -541,7 +522,7 @@ mod tests {
     fn an_unknown_tag_is_a_configuration_refused_and_a_cut_payload_a_wrong_length() {
         let mut board = Onboard::new(Ready::default());
         let mut buf = [0u8; MAX_PAYLOAD];
-        let bytes = config().encode(&mut buf).unwrap().to_vec();
+        let bytes = Config::sample().encode(&mut buf).unwrap().to_vec();
         // The failed wheel at 56, the saturation at 57, the telemetry at 58; with the measured
         // state as input, the law's tag follows the input's at 67.
         assert_eq!(bytes[56..59], [255, 0, 1]);

@@ -55,6 +55,29 @@ impl Drive {
     }
 }
 
+#[cfg(test)]
+impl Config {
+    /// The sample drive, the measured state, a PID, telemetry asked for, 1 ms steps: a
+    /// configuration for tests (the one PROTOCOL.md writes out).
+    pub(crate) fn sample() -> Self {
+        Config {
+            drive: Drive::sample(),
+            telemetry: true,
+            dt: 1e-3,
+            control_dt: 1e-3,
+            input: Input::Measured,
+            law: Law::Pid(PidGains {
+                kp: [10.0, 10.0, 5.0],
+                ki: [50.0, 50.0, 20.0],
+                kd: [1.0, 1.0, 0.5],
+                tf: 0.0,
+                i_limit: 1.0,
+            }),
+            recovery: None,
+        }
+    }
+}
+
 /// What the host sends each step, and what the controller does before its law.
 // Plain data of a fixed size, as `Law`.
 #[allow(clippy::large_enum_variant)]
@@ -110,7 +133,36 @@ pub struct Sensors {
     pub window: u8,
 }
 
+/// An IMU slot past the configuration's number, as a decoder leaves it.
+const UNUSED_IMU: CountedImu<f32> = CountedImu {
+    gyro_lsb: 0.0,
+    accel_lsb: 0.0,
+    to_body: None,
+};
+
 impl Sensors {
+    /// The sensors of `imus` (1 to [`MAX_IMUS`] of them, else `None`), fused by `fusion`, one
+    /// encoder count `count_angle` rad, the wheel speeds over `window` steps.
+    pub fn new(
+        imus: &[CountedImu<f32>],
+        fusion: Fusion<f32>,
+        count_angle: f32,
+        window: u8,
+    ) -> Option<Self> {
+        if imus.is_empty() || imus.len() > MAX_IMUS {
+            return None;
+        }
+        let mut all = [UNUSED_IMU; MAX_IMUS];
+        all[..imus.len()].copy_from_slice(imus);
+        Some(Sensors {
+            imus: all,
+            n: imus.len() as u8,
+            fusion,
+            count_angle,
+            window,
+        })
+    }
+
     /// The IMUs used.
     pub fn used(&self) -> &[CountedImu<f32>] {
         &self.imus[..usize::from(self.n).min(MAX_IMUS)]
@@ -498,12 +550,7 @@ fn read_sensors(r: &mut Reader<'_>) -> Result<Sensors, Malformed> {
         return Err(Malformed::tag("fusion", tag));
     }
     let mut weights = [0.0; MAX_IMUS];
-    let none = CountedImu {
-        gyro_lsb: 0.0,
-        accel_lsb: 0.0,
-        to_body: None,
-    };
-    let mut imus = [none; MAX_IMUS];
+    let mut imus = [UNUSED_IMU; MAX_IMUS];
     for (k, imu) in imus.iter_mut().enumerate().take(usize::from(n)) {
         let [gyro_lsb, accel_lsb] = r.f32s::<2>()?;
         let to_body = match r.u8()? {

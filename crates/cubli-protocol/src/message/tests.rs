@@ -41,27 +41,13 @@ fn counted_input() -> Input {
         )),
         ..along
     };
-    // Unused slots as a decoder leaves them.
-    let none = CountedImu {
-        gyro_lsb: 0.0,
-        accel_lsb: 0.0,
-        to_body: None,
-    };
-    let mut imus = [none; MAX_IMUS];
-    imus[..2].copy_from_slice(&[along, turned]);
     let mut weights = [0.0; MAX_IMUS];
     weights[..2].copy_from_slice(&[0.75, 0.25]);
     Input::Counted {
         kp: 2.0,
         ki: 0.2,
         q0: [1.0, 0.0, 0.0, 0.0],
-        sensors: Sensors {
-            imus,
-            n: 2,
-            fusion: Fusion::Intercept(weights),
-            count_angle: 0.003,
-            window: 5,
-        },
+        sensors: Sensors::new(&[along, turned], Fusion::Intercept(weights), 0.003, 5).unwrap(),
     }
 }
 
@@ -398,21 +384,7 @@ fn framed(kind: crate::Kind, seq: u16, payload: &[u8]) -> std::vec::Vec<u8> {
 
 #[test]
 fn the_document_s_frames_are_the_code_s() {
-    let config = Config {
-        drive: Drive::sample(),
-        telemetry: true,
-        dt: 1e-3,
-        control_dt: 1e-3,
-        input: Input::Measured,
-        law: Law::Pid(PidGains {
-            kp: [10.0, 10.0, 5.0],
-            ki: [50.0, 50.0, 20.0],
-            kd: [1.0, 1.0, 0.5],
-            tf: 0.0,
-            i_limit: 1.0,
-        }),
-        recovery: None,
-    };
+    let config = Config::sample();
     let mut buf = [0u8; crate::MAX_PAYLOAD];
     let doc = golden("config");
     assert_eq!(
