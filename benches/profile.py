@@ -85,7 +85,7 @@ def main():
     for f, n in by_func.most_common(15):
         print(f"{n / steps:8.0f} | {f}")
     print("\nper step | source line" + (f" (in {only})" if only else ""))
-    for s, n in by_line.most_common(30):
+    for s, n in by_line.most_common(int(__import__("os").environ.get("TOP", "30"))):
         print(f"{n / steps:8.0f} | {s}")
 
 

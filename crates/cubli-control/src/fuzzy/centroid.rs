@@ -229,21 +229,39 @@ fn span<T: Real>(l: T, r: T) -> (T, T) {
     (area, moment)
 }
 
+/// [`span`] with nothing on the left (l = 0, r > 0): c = p = 0 and q = r, so the terms that
+/// vanish are left out; every remaining operation is [`span`]'s, so the bits are the same.
+#[inline(always)]
+fn span_rising<T: Real>(r: T) -> (T, T) {
+    let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
+    let tail = one - r;
+    let area = r * r * half + r * tail;
+    let moment = r * (r * r) * third + r * tail * (one + r) * half;
+    (area, moment)
+}
+
+/// [`span`] with nothing on the right (l > 0, r = 0): c = q = 1 and p = 1 - l, so the terms
+/// that vanish are left out; every remaining operation is [`span`]'s, so the bits are the same.
+#[inline(always)]
+fn span_falling<T: Real>(l: T) -> (T, T) {
+    let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
+    let p = one - l;
+    let fall = one - p;
+    let area = l * p + fall * (one - (p + one) * half);
+    let moment = l * p * p * half + fall * ((p + one) * half - (p * p + p + one) * third);
+    (area, moment)
+}
+
 /// The exact centroid of a chain's aggregate in closed form: the plateaus of the fired terms
 /// (flat at their levels) and the spans beside them (see [`span`]); nothing else is nonzero.
 /// One divide, no sorting.
 pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
-    let zero = T::zero();
-    let fired = || (0..var.n).filter(|&k| levels[k] > zero);
-    match (fired().next(), fired().last()) {
-        (Some(lo), Some(hi)) => chained_centroid_over(var, levels, lo, hi),
-        _ => zero,
-    }
+    chained_centroid_over(var, levels, 0, var.n - 1)
 }
 
 /// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`: only those
-/// terms and the edge after the last are visited, in the same order, so the sums are the same
-/// bits (the terms outside add nothing).
+/// terms are visited, in the same order, so the sums are the same bits (the terms outside add
+/// nothing).
 #[inline(always)]
 pub(super) fn chained_centroid_over<T: Real>(
     var: &Variable<T>,
@@ -252,37 +270,62 @@ pub(super) fn chained_centroid_over<T: Real>(
     hi: usize,
 ) -> T {
     let zero = T::zero();
-    let n = var.n;
-    let terms = var.terms();
     let (mut area, mut moment) = (zero, zero);
     let mut left = zero;
-    let end = (hi + 1).min(n - 1);
-    let visited = terms[lo..=end]
-        .iter()
-        .zip(&var.pieces[lo..=end])
-        .zip(&levels[lo..=end]);
-    for ((t, p), &level) in visited {
-        // The plateau, within the universe (a shoulder's runs to its end).
-        if level > zero && p.h > zero {
-            area += level * p.h;
-            moment += level * p.h * p.ends * T::of(0.5);
-        }
-        // The rising edge: the previous term falling, this one rising.
-        if (level > zero || left > zero) && p.rise > zero {
-            let w = p.rise;
-            let (a, b) = span(left, level);
-            area += w * a;
-            moment += w * (t.a * a + w * b);
-        }
+    for k in lo..=hi {
+        let level = levels[k];
+        let next = if k + 1 < var.n { levels[k + 1] } else { zero };
+        chain_piece(var, k, left, level, next, &mut area, &mut moment);
         left = level;
     }
-    // The last term's falling edge, when it has one inside the universe.
-    let last = &terms[n - 1];
-    if end == n - 1 && left > zero && last.d.is_finite() && last.d > last.c {
-        let w = last.d - last.c;
-        let (a, b) = span(left, zero);
-        area += w * a;
-        moment += w * (last.c * a + w * b);
-    }
     if area > zero { moment / area } else { zero }
+}
+
+/// What term `k` of a chain, clipped at `level`, adds to the aggregate's area and moment,
+/// with its neighbours clipped at `left` and `next`: its plateau (within the universe), its
+/// rising edge (shared with the term before), and, when the next term does not fire, its
+/// falling edge alone (the next term's rising edge, or the last term's own). A term that does
+/// not fire adds nothing: its neighbours' edges are theirs.
+#[inline(always)]
+fn chain_piece<T: Real>(
+    var: &Variable<T>,
+    k: usize,
+    left: T,
+    level: T,
+    next: T,
+    area: &mut T,
+    moment: &mut T,
+) {
+    let zero = T::zero();
+    let p = &var.pieces[k];
+    let t = &var.terms[k];
+    if level > zero && p.h > zero {
+        *area += level * p.h;
+        *moment += level * p.h * p.ends * T::of(0.5);
+    }
+    if level > zero && p.rise > zero {
+        let w = p.rise;
+        let (a, b) = if left > zero {
+            span(left, level)
+        } else {
+            span_rising(level)
+        };
+        *area += w * a;
+        *moment += w * (t.a * a + w * b);
+    }
+    if level > zero && !(next > zero) {
+        // Where the next term does not fire, this one's falling edge, alone.
+        let (w, x0) = if k + 1 < var.n {
+            (var.pieces[k + 1].rise, var.terms[k + 1].a)
+        } else if t.d.is_finite() && t.d > t.c {
+            (t.d - t.c, t.c)
+        } else {
+            (zero, zero)
+        };
+        if w > zero {
+            let (a, b) = span_falling(level);
+            *area += w * a;
+            *moment += w * (x0 * a + w * b);
+        }
+    }
 }

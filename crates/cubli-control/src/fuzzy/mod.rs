@@ -537,9 +537,9 @@ impl<T: Real> Engine<T> {
         result
     }
 
-    /// The clip level of each of `out`'s terms: the max over rules of min(mu_e, mu_ec).
     /// [`Engine::infer`] when both inputs are chains: only the (at most 2 x 2) rules of the
-    /// terms the inputs belong to are visited, with the same clip levels as every rule gives.
+    /// terms the inputs belong to are visited, with the same clip levels as every rule gives,
+    /// and a chained output's centroid visits only the terms they fire.
     #[inline]
     fn infer_chained(&self, e: T, ec: T, defuzz: Defuzz) -> [T; 3] {
         let zero = T::zero();
@@ -571,6 +571,7 @@ impl<T: Real> Engine<T> {
         result
     }
 
+    /// The clip level of each of `out`'s terms: the max over rules of min(mu_e, mu_ec).
     #[inline]
     fn levels(
         &self,
