@@ -313,7 +313,7 @@ fn chain_piece<T: Real>(
         *area += w * a;
         *moment += w * (t.a * a + w * b);
     }
-    if level > zero && !(next > zero) {
+    if level > zero && next <= zero {
         // Where the next term does not fire, this one's falling edge, alone.
         let (w, x0) = if k + 1 < var.n {
             (var.pieces[k + 1].rise, var.terms[k + 1].a)
