@@ -25,6 +25,6 @@ cat > "$dir/qemu.sh" <<WRAP
 exec qemu-system-arm "\$@" -monitor unix:$dir/monitor.sock,server,nowait -D $dir/exec.log
 WRAP
 chmod +x "$dir/qemu.sh"
-CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun > /dev/null
+CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" ${CONTROLLER:+--controller "$CONTROLLER"} --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun > /dev/null
 llvm-objdump -d -l --no-show-raw-insn "$CUBLI_FIRMWARE" > "$dir/disassembly.txt" 2> /dev/null
 python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}

@@ -256,16 +256,17 @@ fn span_falling<T: Real>(l: T) -> (T, T) {
 /// (flat at their levels) and the spans beside them (see [`span`]); nothing else is nonzero.
 /// One divide, no sorting.
 pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
-    chained_centroid_over(var, levels, 0, var.n - 1)
+    let mut own = *levels;
+    take_chained_centroid(var, &mut own, 0, var.n - 1)
 }
 
-/// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`: only those
-/// terms are visited, in the same order, so the sums are the same bits (the terms outside add
-/// nothing).
+/// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`, leaving
+/// `levels` all zero (for the next output, without clearing it again): only those terms are
+/// visited, in the same order, so the sums are the same bits (the terms outside add nothing).
 #[inline(always)]
-pub(super) fn chained_centroid_over<T: Real>(
+pub(super) fn take_chained_centroid<T: Real>(
     var: &Variable<T>,
-    levels: &[T; MAX_TERMS],
+    levels: &mut [T; MAX_TERMS],
     lo: usize,
     hi: usize,
 ) -> T {
@@ -273,7 +274,7 @@ pub(super) fn chained_centroid_over<T: Real>(
     let (mut area, mut moment) = (zero, zero);
     let mut left = zero;
     for k in lo..=hi {
-        let level = levels[k];
+        let level = core::mem::replace(&mut levels[k], zero);
         let next = if k + 1 < var.n { levels[k + 1] } else { zero };
         chain_piece(var, k, left, level, next, &mut area, &mut moment);
         left = level;

@@ -546,8 +546,9 @@ impl<T: Real> Engine<T> {
         let (fe, ne) = self.e.fired(e);
         let (fec, nec) = self.ec.fired(ec);
         let mut result = [zero; 3];
+        // Zero at the start of every output: the chain's centroid clears what it reads.
+        let mut levels = [zero; MAX_TERMS];
         for (r, out) in result.iter_mut().zip(&self.outputs) {
-            let mut levels = [zero; MAX_TERMS];
             // The fired output terms' range: the chain's centroid visits only it.
             let (mut lo, mut hi) = (MAX_TERMS, 0);
             for &(i, me) in &fe[..ne] {
@@ -563,9 +564,13 @@ impl<T: Real> Engine<T> {
             }
             *r = match defuzz {
                 Defuzz::Centroid if out.variable.chained && lo <= hi => {
-                    centroid::chained_centroid_over(&out.variable, &levels, lo, hi)
+                    centroid::take_chained_centroid(&out.variable, &mut levels, lo, hi)
                 }
-                _ => centroid::defuzzify(&out.variable, &levels, defuzz),
+                _ => {
+                    let r = centroid::defuzzify(&out.variable, &levels, defuzz);
+                    levels = [zero; MAX_TERMS];
+                    r
+                }
             };
         }
         result
