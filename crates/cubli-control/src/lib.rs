@@ -5,7 +5,7 @@
 //! | item | what it is | reads | returns | bytes (f32 / f64) |
 //! |---|---|---|---|---|
 //! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 164 / 328 |
-//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 2064 / 3768 with its engine |
+//! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 2584 / 4848 with its engine |
 //! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
 //! | [`edge::EdgeBalance`] | the PID, fuzzy PID or LQR on the angle about an edge | [`edge::EdgeMeasured`] | torque about the edge, N m | as the corner's law |
@@ -15,7 +15,7 @@
 //! | [`counts::Counts`] | the sensors' front end: IMU register counts into B, fused; encoder counts into speeds | int16 counts per IMU, encoder counts | gyro, specific force, wheel speeds | 2024 / 2456 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
-//! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 1824 / 3304 |
+//! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 2344 / 4384 |
 //!
 //! The three corner laws are each a [`Law`], so a caller holds any of them the same way.
 //! With the `serde` feature, [`pid::PidGains`] is (de)serializable, every field defaulted.

@@ -1,7 +1,7 @@
 //! Defuzzification: the exact centroid of the aggregated set, MATLAB's sampled centroid and the
 //! paper's weighted average.
 
-use super::{Defuzz, MAX_TERMS, Variable};
+use super::{Defuzz, MAX_TERMS, Piece, Variable};
 use crate::Real;
 
 /// Candidate breakpoints of an aggregated set: universe ends, term corners, clip crossings and
@@ -273,38 +273,32 @@ pub(super) fn take_chained_centroid<T: Real>(
     let zero = T::zero();
     let (mut area, mut moment) = (zero, zero);
     let mut left = zero;
-    for k in lo..=hi {
+    // Within the arrays whatever the caller says, so that indexing needs no checks.
+    let hi = hi.min(MAX_TERMS - 1);
+    for k in lo..hi + 1 {
         let level = core::mem::replace(&mut levels[k], zero);
         let next = if k + 1 < var.n { levels[k + 1] } else { zero };
-        chain_piece(var, k, left, level, next, &mut area, &mut moment);
+        if level > zero {
+            chain_piece(&var.pieces[k], left, level, next, &mut area, &mut moment);
+        }
         left = level;
     }
     if area > zero { moment / area } else { zero }
 }
 
-/// What term `k` of a chain, clipped at `level`, adds to the aggregate's area and moment,
-/// with its neighbours clipped at `left` and `next`: its plateau (within the universe), its
-/// rising edge (shared with the term before), and, when the next term does not fire, its
-/// falling edge alone (the next term's rising edge, or the last term's own). A term that does
-/// not fire adds nothing: its neighbours' edges are theirs.
+/// What a fired term of a chain (its piece `p`), clipped at `level`, adds to the aggregate's
+/// area and moment, with its neighbours clipped at `left` and `next`: its plateau (within the
+/// universe), its rising edge (shared with the term before), and, when the next term does not
+/// fire, its falling edge alone (the next term's rising edge, or the last term's own). A term
+/// that does not fire adds nothing: its neighbours' edges are theirs.
 #[inline(always)]
-fn chain_piece<T: Real>(
-    var: &Variable<T>,
-    k: usize,
-    left: T,
-    level: T,
-    next: T,
-    area: &mut T,
-    moment: &mut T,
-) {
+fn chain_piece<T: Real>(p: &Piece<T>, left: T, level: T, next: T, area: &mut T, moment: &mut T) {
     let zero = T::zero();
-    let p = &var.pieces[k];
-    let t = &var.terms[k];
-    if level > zero && p.h > zero {
+    if p.h > zero {
         *area += level * p.h;
         *moment += level * p.h * p.ends * T::of(0.5);
     }
-    if level > zero && p.rise > zero {
+    if p.rise > zero {
         let w = p.rise;
         let (a, b) = if left > zero {
             span(left, level)
@@ -312,21 +306,12 @@ fn chain_piece<T: Real>(
             span_rising(level)
         };
         *area += w * a;
-        *moment += w * (t.a * a + w * b);
+        *moment += w * (p.rise_from * a + w * b);
     }
-    if level > zero && next <= zero {
-        // Where the next term does not fire, this one's falling edge, alone.
-        let (w, x0) = if k + 1 < var.n {
-            (var.pieces[k + 1].rise, var.terms[k + 1].a)
-        } else if t.d.is_finite() && t.d > t.c {
-            (t.d - t.c, t.c)
-        } else {
-            (zero, zero)
-        };
-        if w > zero {
-            let (a, b) = span_falling(level);
-            *area += w * a;
-            *moment += w * (x0 * a + w * b);
-        }
+    if next <= zero && p.fall > zero {
+        let w = p.fall;
+        let (a, b) = span_falling(level);
+        *area += w * a;
+        *moment += w * (p.fall_from * a + w * b);
     }
 }

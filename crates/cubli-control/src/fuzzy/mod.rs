@@ -230,7 +230,7 @@ pub struct Variable<T> {
     pieces: [Piece<T>; MAX_TERMS],
 }
 
-/// A term's plateau within the universe and its rising edge, as the closed-form centroid uses
+/// A term's plateau within the universe and its two edges, as the closed-form centroid uses
 /// them (the same values it would compute each time).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Piece<T> {
@@ -240,6 +240,13 @@ pub(super) struct Piece<T> {
     pub(super) ends: T,
     /// The rising edge's width (zero: none, as a left shoulder's).
     pub(super) rise: T,
+    /// Where the rising edge starts (a).
+    pub(super) rise_from: T,
+    /// The falling edge's width (zero: none, as a right shoulder's); in a chain it is the next
+    /// term's rising edge.
+    pub(super) fall: T,
+    /// Where the falling edge starts (c).
+    pub(super) fall_from: T,
 }
 
 /// The pieces of `terms` on [min, max].
@@ -249,18 +256,31 @@ fn pieces<T: Real>(min: T, max: T, terms: &[Term<T>]) -> [Piece<T>; MAX_TERMS] {
         h: zero,
         ends: zero,
         rise: zero,
+        rise_from: zero,
+        fall: zero,
+        fall_from: zero,
     }; MAX_TERMS];
     for (p, t) in out.iter_mut().zip(terms) {
         let x0 = t.b.greater(min);
         let x1 = t.c.lesser(max);
+        let edge = |from: T, to: T| {
+            if from.is_finite() && to > from {
+                to - from
+            } else {
+                zero
+            }
+        };
         *p = Piece {
             h: x1 - x0,
             ends: x0 + x1,
-            rise: if t.a.is_finite() && t.b > t.a {
-                t.b - t.a
+            rise: edge(t.a, t.b),
+            rise_from: t.a,
+            fall: if t.d.is_finite() {
+                edge(t.c, t.d)
             } else {
                 zero
             },
+            fall_from: t.c,
         };
     }
     out
@@ -445,7 +465,7 @@ struct Output<T> {
 }
 
 /// A rule base: two inputs, three outputs, room for nine terms each, with what the closed-form
-/// centroid reads of each term worked out (3304 bytes in f64, 1824 in f32).
+/// centroid reads of each term worked out (4384 bytes in f64, 2344 in f32).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Engine<T> {
     e: Variable<T>,
