@@ -7,7 +7,8 @@
 #   CUBLI_FIRMWARE=ELF bash benches/profile.sh [SCENE] [SECONDS] [FUNCTION]
 #
 # SCENE defaults to scenes/paper-balance.ron, SECONDS (simulated) to 0.5; FUNCTION limits the
-# lines listed to one function's (a substring of its mangled name). Needs qemu-system-arm,
+# lines listed to one function's (a substring of its mangled name). CONTROLLER=NAME runs that
+# controller instead of the scene's; TOP=N lists N lines (30). Needs qemu-system-arm,
 # socat, llvm-objdump; the log is some 300 MB a simulated second, in a temporary folder.
 set -euo pipefail
 cd "$(dirname "$0")/.."
