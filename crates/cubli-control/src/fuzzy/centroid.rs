@@ -207,32 +207,44 @@ pub(super) fn centroid_with<T: Real, const N: usize>(
 /// at l up to p = min(1 - l, c), then 1 - t), after it the right one (t up to q = max(r, c),
 /// then flat at r).
 #[inline(always)]
-fn span<T: Real>(l: T, r: T) -> (T, T) {
+pub(super) fn span<T: Real>(l: T, r: T) -> (T, T) {
     let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
-    let c = if l <= r && l <= half {
-        l
-    } else if r < l && r <= half {
-        one - r
-    } else {
-        half
-    };
-    let p = (one - l).lesser(c);
-    let q = r.greater(c);
     // Four pieces, each integral with its length as a factor (no cancellation when short):
-    // flat l on [0, p], 1 - t on [p, c], t on [c, q], flat r on [q, 1].
-    let (fall, rise, tail) = (c - p, q - c, one - q);
-    let area = l * p + fall * (one - (p + c) * half) + rise * (c + q) * half + r * tail;
-    let moment = l * p * p * half
-        + fall * ((p + c) * half - (p * p + p * c + c * c) * third)
-        + rise * (c * c + c * q + q * q) * third
-        + r * tail * (one + q) * half;
-    (area, moment)
+    // flat l on [0, p], 1 - t on [p, c], t on [c, q], flat r on [q, 1]. Where a piece has no
+    // length its terms are left out (they would add zeros: the same bits).
+    if l <= r && l <= half {
+        // c = p = l (the left term is flat up to the crossing), q = r.
+        let (rise, tail) = (r - l, one - r);
+        let area = l * l + rise * (l + r) * half + r * tail;
+        let moment =
+            l * l * l * half + rise * (l * l + l * r + r * r) * third + r * tail * (one + r) * half;
+        (area, moment)
+    } else if r < l && r <= half {
+        // c = q = 1 - r (the right term is flat from the crossing), p = 1 - l.
+        let (c, p) = (one - r, one - l);
+        let (fall, tail) = (c - p, one - c);
+        let area = l * p + fall * (one - (p + c) * half) + r * tail;
+        let moment = l * p * p * half
+            + fall * ((p + c) * half - (p * p + p * c + c * c) * third)
+            + r * tail * (one + c) * half;
+        (area, moment)
+    } else {
+        // Both above 1/2: c = 1/2, p = 1 - l, q = r.
+        let (c, p, q) = (half, one - l, r);
+        let (fall, rise, tail) = (c - p, q - c, one - q);
+        let area = l * p + fall * (one - (p + c) * half) + rise * (c + q) * half + r * tail;
+        let moment = l * p * p * half
+            + fall * ((p + c) * half - (p * p + p * c + c * c) * third)
+            + rise * (c * c + c * q + q * q) * third
+            + r * tail * (one + q) * half;
+        (area, moment)
+    }
 }
 
 /// [`span`] with nothing on the left (l = 0, r > 0): c = p = 0 and q = r, so the terms that
 /// vanish are left out; every remaining operation is [`span`]'s, so the bits are the same.
 #[inline(always)]
-fn span_rising<T: Real>(r: T) -> (T, T) {
+pub(super) fn span_rising<T: Real>(r: T) -> (T, T) {
     let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
     let tail = one - r;
     let area = r * r * half + r * tail;
@@ -243,7 +255,7 @@ fn span_rising<T: Real>(r: T) -> (T, T) {
 /// [`span`] with nothing on the right (l > 0, r = 0): c = q = 1 and p = 1 - l, so the terms
 /// that vanish are left out; every remaining operation is [`span`]'s, so the bits are the same.
 #[inline(always)]
-fn span_falling<T: Real>(l: T) -> (T, T) {
+pub(super) fn span_falling<T: Real>(l: T) -> (T, T) {
     let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
     let p = one - l;
     let fall = one - p;
@@ -256,17 +268,19 @@ fn span_falling<T: Real>(l: T) -> (T, T) {
 /// (flat at their levels) and the spans beside them (see [`span`]); nothing else is nonzero.
 /// One divide, no sorting.
 pub(super) fn chained_centroid<T: Real>(var: &Variable<T>, levels: &[T; MAX_TERMS]) -> T {
-    let mut own = *levels;
+    let mut own = [T::zero(); MAX_TERMS + 1];
+    own[..MAX_TERMS].copy_from_slice(levels);
     take_chained_centroid(var, &mut own, 0, var.n - 1)
 }
 
 /// [`chained_centroid`] when the fired terms are known to lie within `lo..=hi`, leaving
 /// `levels` all zero (for the next output, without clearing it again): only those terms are
 /// visited, in the same order, so the sums are the same bits (the terms outside add nothing).
+/// The level after the last term's is zero.
 #[inline(always)]
 pub(super) fn take_chained_centroid<T: Real>(
     var: &Variable<T>,
-    levels: &mut [T; MAX_TERMS],
+    levels: &mut [T; MAX_TERMS + 1],
     lo: usize,
     hi: usize,
 ) -> T {
@@ -275,13 +289,15 @@ pub(super) fn take_chained_centroid<T: Real>(
     let mut left = zero;
     // Within the arrays whatever the caller says, so that indexing needs no checks.
     let hi = hi.min(MAX_TERMS - 1);
-    for k in lo..hi + 1 {
+    let mut k = lo;
+    while k <= hi {
         let level = core::mem::replace(&mut levels[k], zero);
-        let next = if k + 1 < var.n { levels[k + 1] } else { zero };
         if level > zero {
+            let next = levels[k + 1];
             chain_piece(&var.pieces[k], left, level, next, &mut area, &mut moment);
         }
         left = level;
+        k += 1;
     }
     if area > zero { moment / area } else { zero }
 }

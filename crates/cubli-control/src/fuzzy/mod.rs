@@ -566,8 +566,9 @@ impl<T: Real> Engine<T> {
         let (fe, ne) = self.e.fired(e);
         let (fec, nec) = self.ec.fired(ec);
         let mut result = [zero; 3];
-        // Zero at the start of every output: the chain's centroid clears what it reads.
-        let mut levels = [zero; MAX_TERMS];
+        // Zero at the start of every output: the chain's centroid clears what it reads. One
+        // more than the terms, always zero: the term after the last reads it as its neighbour.
+        let mut levels = [zero; MAX_TERMS + 1];
         for (r, out) in result.iter_mut().zip(&self.outputs) {
             // The fired output terms' range: the chain's centroid visits only it.
             let (mut lo, mut hi) = (MAX_TERMS, 0);
@@ -587,8 +588,10 @@ impl<T: Real> Engine<T> {
                     centroid::take_chained_centroid(&out.variable, &mut levels, lo, hi)
                 }
                 _ => {
-                    let r = centroid::defuzzify(&out.variable, &levels, defuzz);
-                    levels = [zero; MAX_TERMS];
+                    let mut first = [zero; MAX_TERMS];
+                    first.copy_from_slice(&levels[..MAX_TERMS]);
+                    let r = centroid::defuzzify(&out.variable, &first, defuzz);
+                    levels = [zero; MAX_TERMS + 1];
                     r
                 }
             };

@@ -1,7 +1,9 @@
 use std::vec;
 use std::vec::Vec;
 
-use super::centroid::{aggregated, centroid_with, chained_centroid, exact_centroid};
+use super::centroid::{
+    aggregated, centroid_with, chained_centroid, exact_centroid, span, span_falling, span_rising,
+};
 use super::*;
 
 /// The centroid the plain way: every set, every crossing, two interior samples per piece.
@@ -324,4 +326,71 @@ fn every_term_of_the_paper_rebuilds_from_its_shape() {
     let flat_top = Term::new(Shape::Trapezoid(-1.0, 0.5, 0.5, 2.0), -3.0, 3.0, 0).unwrap();
     assert_eq!(flat_top.shape(), Shape::Triangle(-1.0, 0.5, 2.0));
     assert_eq!(Term::new(flat_top.shape(), -3.0, 3.0, 0), Ok(flat_top));
+}
+
+/// The span between two neighbouring plateaus in one formula for every case, as first
+/// written: the forms the centroid uses leave out the pieces without length, which must not
+/// change a bit.
+fn span_four_pieces<T: Real>(l: T, r: T) -> (T, T) {
+    let (one, half, third) = (T::one(), T::of(0.5), T::of(1.0 / 3.0));
+    let c = if l <= r && l <= half {
+        l
+    } else if r < l && r <= half {
+        one - r
+    } else {
+        half
+    };
+    let p = (one - l).lesser(c);
+    let q = r.greater(c);
+    let (fall, rise, tail) = (c - p, q - c, one - q);
+    let area = l * p + fall * (one - (p + c) * half) + rise * (c + q) * half + r * tail;
+    let moment = l * p * p * half
+        + fall * ((p + c) * half - (p * p + p * c + c * c) * third)
+        + rise * (c * c + c * q + q * q) * third
+        + r * tail * (one + q) * half;
+    (area, moment)
+}
+
+fn spans_agree_bit_for_bit<T: Real>(levels: &[T]) {
+    let bits = |(a, m): (T, T)| (a.cast::<f64>().to_bits(), m.cast::<f64>().to_bits());
+    for &l in levels {
+        assert_eq!(
+            bits(span_rising(l)),
+            bits(span_four_pieces(T::zero(), l)),
+            "rising {l}"
+        );
+        assert_eq!(
+            bits(span_falling(l)),
+            bits(span_four_pieces(l, T::zero())),
+            "falling {l}"
+        );
+        for &r in levels {
+            assert_eq!(bits(span(l, r)), bits(span_four_pieces(l, r)), "{l} {r}");
+        }
+    }
+}
+
+#[test]
+fn the_spans_shortened_forms_give_the_four_piece_formulas_bits() {
+    let mut seed = 11;
+    let mut levels = vec![
+        1.0,
+        0.5,
+        0.25,
+        0.75,
+        1e-3,
+        1e-9,
+        1e-30,
+        0.5 - 1e-12,
+        0.5 + 1e-12,
+    ];
+    levels.extend((0..400).map(|_| random_levels(&mut seed, 1).into_iter().fold(0.0, f64::max)));
+    levels.retain(|&l| l > 0.0);
+    spans_agree_bit_for_bit::<f64>(&levels);
+    let l32: Vec<f32> = levels
+        .iter()
+        .map(|&l| l as f32)
+        .filter(|&l| l > 0.0)
+        .collect();
+    spans_agree_bit_for_bit::<f32>(&l32);
 }
