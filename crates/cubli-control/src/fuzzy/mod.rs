@@ -394,8 +394,8 @@ impl<T: Real> Variable<T> {
     }
 
     /// The terms of a chain that `x` (clamped onto the universe) belongs to, at most two
-    /// (term, membership) pairs, each membership the same number [`Term::membership`] gives;
-    /// the others are zero. A NaN belongs to none.
+    /// (term, membership) pairs, each membership the same number [`Term::membership`] gives,
+    /// and how many; the pairs after them are (0, 0). A NaN belongs to none.
     #[inline]
     fn fired(&self, x: T) -> ([(usize, T); 2], usize) {
         let zero = T::zero();
@@ -563,8 +563,10 @@ impl<T: Real> Engine<T> {
     #[inline]
     fn infer_chained(&self, e: T, ec: T, defuzz: Defuzz) -> [T; 3] {
         let zero = T::zero();
-        let (fe, ne) = self.e.fired(e);
-        let (fec, nec) = self.ec.fired(ec);
+        // Always two by two: a pair not there has membership zero and fires nothing, and the
+        // fixed count unrolls.
+        let (fe, _) = self.e.fired(e);
+        let (fec, _) = self.ec.fired(ec);
         let mut result = [zero; 3];
         // Zero at the start of every output: the chain's centroid clears what it reads. One
         // more than the terms, always zero: the term after the last reads it as its neighbour.
@@ -572,8 +574,8 @@ impl<T: Real> Engine<T> {
         for (r, out) in result.iter_mut().zip(&self.outputs) {
             // The fired output terms' range: the chain's centroid visits only it.
             let (mut lo, mut hi) = (MAX_TERMS, 0);
-            for &(i, me) in &fe[..ne] {
-                for &(j, mec) in &fec[..nec] {
+            for &(i, me) in &fe {
+                for &(j, mec) in &fec {
                     let w = if me < mec { me } else { mec };
                     let k = usize::from(out.rules[i][j]);
                     if w > levels[k] {
