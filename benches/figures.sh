@@ -48,6 +48,17 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
         row="$row | $(instructions scenes/push-catch.ron "$c" 1.5)"
     done
     echo "$row |"
+    # The law's update alone: the instructions inlined from it, counted from QEMU's exec log.
+    if command -v llvm-symbolizer > /dev/null && command -v socat > /dev/null; then
+        stamp bash benches/profile.sh scenes/paper-balance.ron 0.5
+        for c in fuzzy-pid pid lqr; do
+            n=$(CONTROLLER=$c TOP=1000 bash benches/profile.sh scenes/paper-balance.ron 0.5 2> /dev/null |
+                sed -n 's/^ *\([0-9]*\) | <cubli_control::[a-z_]*::[A-Za-z]*<[^>]*> as cubli_control::Law<T>>::update$/\1/p' | head -1)
+            printf '%s' "${sep:-The laws' own update per control step, all three axes, instructions, emulated, on paper-balance (what is inlined from it, by its debug information): }$c ${n:-?}"
+            sep=", "
+        done
+        echo "."
+    fi
     # Flash and static RAM from the ELF's sections (binutils' size reads any ELF); the stack
     # from the board's own report, the deepest over a run of each law with the estimator.
     stamp bash benches/figures.sh

@@ -8,9 +8,15 @@ DISASSEMBLY is `llvm-objdump -d -l --no-show-raw-insn` of the firmware; EXEC_LOG
 are counted from the disassembly: from its start to the first instruction that ends a block
 (a branch, a write to pc, wfi), within its 1 kB page. Counts are per control step: the
 executions of `Configured::step`'s first block. benches/profile.sh runs it all.
+
+With ELF=the firmware (and llvm-symbolizer), it also counts by function with what is inlined
+into it (every function in an instruction's inlining chain), so the cost of a law's update
+inside the step is read whole.
 """
 import collections
+import os
 import re
+import subprocess
 import sys
 
 STEP = "Configured4step"
@@ -85,8 +91,41 @@ def main():
     for f, n in by_func.most_common(15):
         print(f"{n / steps:8.0f} | {f}")
     print("\nper step | source line" + (f" (in {only})" if only else ""))
-    for s, n in by_line.most_common(int(__import__("os").environ.get("TOP", "30"))):
+    for s, n in by_line.most_common(int(os.environ.get("TOP", "30"))):
         print(f"{n / steps:8.0f} | {s}")
+    if os.environ.get("ELF"):
+        inlined(os.environ["ELF"], executed, block, steps)
+
+
+def readable(name):
+    """A legacy-mangled Rust path as source spells it (llvm-symbolizer leaves the escapes)."""
+    name = re.sub(r"::h[0-9a-f]{16}$", "", name)
+    for code, text in (("$LT$", "<"), ("$GT$", ">"), ("$C$", ","), ("$u20$", " "),
+                       ("$RF$", "&"), ("$BP$", "*"), ("..", "::")):
+        name = name.replace(code, text)
+    return name[1:] if name.startswith("_<") else name
+
+
+def inlined(elf, executed, block, steps):
+    """Instructions per step by function, with everything inlined into it."""
+    counts = collections.Counter()
+    for pc, n in executed.items():
+        for a in block(pc):
+            counts[a] += n
+    addresses = sorted(counts)
+    out = subprocess.run(
+        ["llvm-symbolizer", f"--obj={elf}", "--inlines", "--functions=linkage", "--demangle"],
+        input="".join(f"0x{a:x}\n" for a in addresses),
+        capture_output=True, text=True, check=True).stdout
+    chains = out.split("\n\n")
+    by_chain = collections.Counter()
+    for a, chain in zip(addresses, chains):
+        names = {readable(n) for n in chain.strip().split("\n")[0::2]}
+        for name in names:
+            by_chain[name] += counts[a]
+    print("\nper step | function, with what is inlined into it")
+    for f, n in by_chain.most_common(int(os.environ.get("TOP", "30"))):
+        print(f"{n / steps:8.0f} | {f}")
 
 
 if __name__ == "__main__":

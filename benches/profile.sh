@@ -8,7 +8,8 @@
 #
 # SCENE defaults to scenes/paper-balance.ron, SECONDS (simulated) to 0.5; FUNCTION limits the
 # lines listed to one function's (a substring of its mangled name). CONTROLLER=NAME runs that
-# controller instead of the scene's; TOP=N lists N lines (30). Needs qemu-system-arm,
+# controller instead of the scene's; TOP=N lists N lines (30). Last comes the count by function
+# with what is inlined into it (llvm-symbolizer): a law's update whole. Needs qemu-system-arm,
 # socat, llvm-objdump; the log is some 300 MB a simulated second, in a temporary folder.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,4 +29,4 @@ WRAP
 chmod +x "$dir/qemu.sh"
 CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" ${CONTROLLER:+--controller "$CONTROLLER"} --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun > /dev/null
 llvm-objdump -d -l --no-show-raw-insn "$CUBLI_FIRMWARE" > "$dir/disassembly.txt" 2> /dev/null
-python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}
+ELF="$CUBLI_FIRMWARE" python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}
