@@ -51,11 +51,12 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
     # The law's update alone: the instructions inlined from it, counted from QEMU's exec log.
     if command -v llvm-symbolizer > /dev/null && command -v socat > /dev/null; then
         stamp bash benches/profile.sh scenes/paper-balance.ron 0.5
+        lead="Each law's own update per control step (all three axes), instructions, emulated, on paper-balance (what is inlined from it, by its debug information): "
         for c in fuzzy-pid pid lqr; do
             n=$(CONTROLLER=$c TOP=1000 bash benches/profile.sh scenes/paper-balance.ron 0.5 2> /dev/null |
                 sed -n 's/^ *\([0-9]*\) | <cubli_control::[a-z_]*::[A-Za-z]*<[^>]*> as cubli_control::Law<T>>::update$/\1/p' | head -1)
-            printf '%s' "${sep:-The laws' own update per control step, all three axes, instructions, emulated, on paper-balance (what is inlined from it, by its debug information): }$c ${n:-?}"
-            sep=", "
+            printf '%s%s %s' "$lead" "$c" "${n:-?}"
+            lead=", "
         done
         echo "."
     fi
