@@ -24,6 +24,7 @@ use crate::scene::{PyScene, fields};
 fn cube_bytes(plant: PlantKind) -> u64 {
     match plant {
         PlantKind::Rapier => 64_000,
+        PlantKind::RapierRigid => 24_000,
         PlantKind::Exact | PlantKind::Paper => 8_000,
     }
 }

@@ -115,11 +115,13 @@ impl Observer for Interrupt {
 }
 
 fn plant_kind(name: &str) -> PyResult<PlantKind> {
-    [PlantKind::Rapier, PlantKind::Exact, PlantKind::Paper]
+    PlantKind::ALL
         .into_iter()
         .find(|k| k.name() == name)
         .ok_or_else(|| {
-            InputError::new_err(format!("plant {name:?}: expected rapier, exact or paper"))
+            InputError::new_err(format!(
+                "plant {name:?}: expected rapier, rapier-rigid, exact or paper"
+            ))
         })
 }
 

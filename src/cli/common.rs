@@ -17,6 +17,8 @@ use crate::scene;
 pub enum PlantArg {
     /// The cube and its wheels as a rapier3d-f64 multibody.
     Rapier,
+    /// The cube as one rapier3d-f64 body with its wheels as rotors inside it (fast contact).
+    RapierRigid,
     /// The exact rigid-body equations, RK4.
     Exact,
     /// The paper's Lagrangian model (eq. 11, corrected), RK4.
@@ -27,6 +29,7 @@ impl From<PlantArg> for PlantKind {
     fn from(p: PlantArg) -> Self {
         match p {
             PlantArg::Rapier => PlantKind::Rapier,
+            PlantArg::RapierRigid => PlantKind::RapierRigid,
             PlantArg::Exact => PlantKind::Exact,
             PlantArg::Paper => PlantKind::Paper,
         }

@@ -2,8 +2,10 @@
 //!
 //! A plant takes a [`PlantInput`] (the applied volts, the motors as they are, an external
 //! wrench on the cube, an impulse, the direction of gravity) and advances by one fixed step; it
-//! reports the shared [`CubeState`]. Three plants run any scene:
+//! reports the shared [`CubeState`]. Four plants run any scene:
 //! - [`rapier::RapierPlant`]: the cube and its wheels as a Rapier multibody (the default);
+//! - [`rapier::GyrostatPlant`]: the cube as one Rapier body with its wheels as rotors inside
+//!   it, the fast form for contact;
 //! - [`exact::ExactPlant`]: the exact rigid-body equations, RK4;
 //! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
 
@@ -12,7 +14,7 @@ pub(crate) mod paper;
 pub(crate) mod rapier;
 
 pub use paper::PaperPlant;
-pub use rapier::{Form, RapierPlant};
+pub use rapier::{Form, GyrostatPlant, RapierPlant};
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -47,6 +49,9 @@ pub enum PlantKind {
     #[default]
     /// Rapier multibody.
     Rapier,
+    /// Rapier, the cube one rigid body with its wheels as rotors inside it: the fast form
+    /// for contact.
+    RapierRigid,
     /// Exact rigid-body equations.
     Exact,
     /// The paper's Lagrangian model.
@@ -55,12 +60,23 @@ pub enum PlantKind {
 
 impl PlantKind {
     /// Every plant.
-    pub const ALL: [PlantKind; 3] = [PlantKind::Rapier, PlantKind::Exact, PlantKind::Paper];
+    pub const ALL: [PlantKind; 4] = [
+        PlantKind::Rapier,
+        PlantKind::RapierRigid,
+        PlantKind::Exact,
+        PlantKind::Paper,
+    ];
+
+    /// Whether Rapier runs it (and its limits, such as the largest speed, apply).
+    pub fn is_rapier(self) -> bool {
+        matches!(self, PlantKind::Rapier | PlantKind::RapierRigid)
+    }
 
     /// Lower-case name used on the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
             PlantKind::Rapier => "rapier",
+            PlantKind::RapierRigid => "rapier-rigid",
             PlantKind::Exact => "exact",
             PlantKind::Paper => "paper",
         }
@@ -190,6 +206,7 @@ pub struct PlantConfig {
 pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, BuildError> {
     Ok(match kind {
         PlantKind::Rapier => Box::new(rapier::RapierPlant::new(config)?),
+        PlantKind::RapierRigid => Box::new(rapier::GyrostatPlant::new(config)?),
         PlantKind::Exact => Box::new(exact::ExactPlant::new(config)?),
         PlantKind::Paper => Box::new(paper::PaperPlant::new(config)?),
     })

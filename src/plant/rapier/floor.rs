@@ -34,32 +34,32 @@ pub(super) fn add_floor(
     world.insert_collider(cuboid, Some(cube))
 }
 
-impl super::RapierPlant {
-    /// The contact points and forces between the cube and the floor after the last step.
-    pub(super) fn read_contacts(&mut self) {
-        self.contacts.clear();
-        let Some(collider) = self.cube_collider else {
-            return;
-        };
-        for pair in self.world.contact_pairs_with(collider) {
-            let own = pair.collider1 == collider;
-            for m in pair.solver_manifolds() {
-                // The manifold's normal points from collider 1 to collider 2; the floor pushes
-                // the cube along -normal when the cube is collider 1.
-                let normal = from_glam(m.data.normal) * if own { -1.0 } else { 1.0 };
-                let shape_pose = self.world.colliders
-                    [if own { pair.collider1 } else { pair.collider2 }]
-                .position();
-                for p in &m.points {
-                    if p.data.impulse <= 0.0 {
-                        continue;
-                    }
-                    let local = if own { p.local_p1 } else { p.local_p2 };
-                    self.contacts.push(Contact {
-                        point: from_glam(shape_pose.transform_point(local)),
-                        force: normal * (p.data.impulse / self.dt),
-                    });
+/// The contact points and forces between the cube's `collider` and the floor over the last
+/// step of `dt` seconds, into `out`.
+pub(super) fn read_contacts(
+    world: &PhysicsWorld,
+    collider: ColliderHandle,
+    dt: f64,
+    out: &mut Vec<Contact>,
+) {
+    out.clear();
+    for pair in world.contact_pairs_with(collider) {
+        let own = pair.collider1 == collider;
+        for m in pair.solver_manifolds() {
+            // The manifold's normal points from collider 1 to collider 2; the floor pushes the
+            // cube along -normal when the cube is collider 1.
+            let normal = from_glam(m.data.normal) * if own { -1.0 } else { 1.0 };
+            let shape_pose =
+                world.colliders[if own { pair.collider1 } else { pair.collider2 }].position();
+            for p in &m.points {
+                if p.data.impulse <= 0.0 {
+                    continue;
                 }
+                let local = if own { p.local_p1 } else { p.local_p2 };
+                out.push(Contact {
+                    point: from_glam(shape_pose.transform_point(local)),
+                    force: normal * (p.data.impulse / dt),
+                });
             }
         }
     }

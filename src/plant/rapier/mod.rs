@@ -28,8 +28,10 @@
 mod body;
 mod brake;
 mod floor;
+mod gyrostat;
 
 pub use body::{BodyMass, MassSplit};
+pub use gyrostat::GyrostatPlant;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::math::Vector;
@@ -170,7 +172,7 @@ impl RapierPlant {
             }
         } else {
             attach_to_ground(&mut world, ground, cube, &model, config.support, &s0.q);
-            let mut joint = None;
+            let mut joint: Option<MultibodyJointHandle> = None;
             for (j, wheel) in wheels.iter().enumerate() {
                 joint = world
                     .multibody_joints
@@ -253,22 +255,7 @@ impl RapierPlant {
         mb.forward_kinematics(bodies, true);
         mb.damping_mut().fill(0.0);
         let mut disp = vec![0.0; mb.ndofs()];
-        match support {
-            Support::Pivot => disp[..3].copy_from_slice(s.q.scaled_axis().as_slice()),
-            Support::Edge(w) => {
-                // The hinge's zero is wherever Rapier's joint frames put it: turn it to q.
-                let at_zero = quat_from_glam(
-                    mb.link(cube_link)
-                        .expect("the cube link exists")
-                        .local_to_world()
-                        .rotation,
-                );
-                let a = self.model.a.column(w.index()).into_owned();
-                let rel = (at_zero.inverse() * s.q).scaled_axis();
-                disp[0] = rel.dot(&a);
-            }
-            Support::Floor(_) => {}
-        }
+        root_displacement(mb, cube_link, &self.model, support, &s.q, &mut disp);
         for (j, id) in wheel_links.iter().enumerate() {
             let at = mb.link(*id).expect("the wheel link exists").assembly_id();
             disp[at] = s.wheel_angle[j];
@@ -480,7 +467,8 @@ impl RapierPlant {
 }
 
 /// Joins the cube to the ground as the support says: a ball joint at O, a hinge along an
-/// edge (its axis where the initial attitude puts it), nothing on the floor.
+/// edge (its axis where the initial attitude puts it), nothing on the floor. The joint's
+/// handle, if one was made.
 fn attach_to_ground(
     world: &mut PhysicsWorld,
     ground: RigidBodyHandle,
@@ -488,13 +476,13 @@ fn attach_to_ground(
     model: &Model,
     support: Support,
     q0: &UnitQuaternion<f64>,
-) {
+) -> Option<MultibodyJointHandle> {
     match support {
         Support::Pivot => {
             let ball = SphericalJointBuilder::new()
                 .local_anchor1(Vector::ZERO)
                 .local_anchor2(Vector::ZERO);
-            world.multibody_joints.insert(ground, cube, ball, true);
+            world.multibody_joints.insert(ground, cube, ball, true)
         }
         Support::Edge(w) => {
             let a = model.a.column(w.index()).into_owned();
@@ -504,7 +492,34 @@ fn attach_to_ground(
                 .build()
                 .into();
             hinge.set_local_axis1(to_glam(&(q0 * a)));
-            world.multibody_joints.insert(ground, cube, hinge, true);
+            world.multibody_joints.insert(ground, cube, hinge, true)
+        }
+        Support::Floor(_) => None,
+    }
+}
+
+/// Writes into `disp` (the multibody's generalised coordinates, at zero after a forward
+/// kinematics) the ground joint's displacement that turns the cube link to `q`: the ball's
+/// rotation vector, or the hinge's angle from wherever Rapier's joint frames put its zero.
+fn root_displacement(
+    mb: &Multibody,
+    cube_link: usize,
+    model: &Model,
+    support: Support,
+    q: &UnitQuaternion<f64>,
+    disp: &mut [f64],
+) {
+    match support {
+        Support::Pivot => disp[..3].copy_from_slice(q.scaled_axis().as_slice()),
+        Support::Edge(w) => {
+            let at_zero = quat_from_glam(
+                mb.link(cube_link)
+                    .expect("the cube link exists")
+                    .local_to_world()
+                    .rotation,
+            );
+            let a = model.a.column(w.index()).into_owned();
+            disp[0] = (at_zero.inverse() * q).scaled_axis().dot(&a);
         }
         Support::Floor(_) => {}
     }
@@ -633,8 +648,8 @@ impl Plant for RapierPlant {
         }
         // Torque is held over the step; the wheel speed is averaged (trapezoid).
         self.work += rotor.dot(&(before.wheel_speed + self.state.wheel_speed)) * 0.5 * self.dt;
-        if self.cube_collider.is_some() {
-            self.read_contacts();
+        if let Some(collider) = self.cube_collider {
+            floor::read_contacts(&self.world, collider, self.dt, &mut self.contacts);
         }
         out
     }

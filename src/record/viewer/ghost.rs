@@ -43,6 +43,7 @@ impl Ghost {
     pub(super) fn difference_path(&self) -> &'static str {
         match self.kind {
             Some(PlantKind::Rapier) => "plots/difference/rapier",
+            Some(PlantKind::RapierRigid) => "plots/difference/rapier-rigid",
             Some(PlantKind::Exact) => "plots/difference/exact",
             Some(PlantKind::Paper) => "plots/difference/paper",
             None => "plots/difference/estimate",

@@ -168,14 +168,14 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
 /// Why `plant` cannot model `support`, if it cannot.
 pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
     let ok = match plant {
-        PlantKind::Rapier => true,
+        PlantKind::Rapier | PlantKind::RapierRigid => true,
         PlantKind::Exact => !support.is_floating(),
         PlantKind::Paper => *support == Support::Pivot,
     };
     (!ok).then(|| {
         format!(
             "the {} plant cannot model the {} support (the exact plant models Pivot and Edge, \
-             the paper plant Pivot only; use the rapier plant)",
+             the paper plant Pivot only; use the rapier or rapier-rigid plant)",
             plant.name(),
             support.name()
         )
@@ -274,7 +274,7 @@ pub(crate) fn floor_start(
         .iter()
         .map(|v| (initial.velocity + initial.q * initial.omega.cross(v)).norm())
         .fold(0.0, f64::max);
-    (spec.plant == PlantKind::Rapier && (speed.is_nan() || speed > cap)).then(|| {
+    (spec.plant.is_rapier() && (speed.is_nan() || speed > cap)).then(|| {
         let field = if initial.velocity.norm() * 2.0 > speed {
             "initial.velocity"
         } else {
@@ -296,7 +296,7 @@ pub(crate) fn floor_start(
 pub(crate) fn warnings(spec: &SceneSpec, model: &Model) -> Vec<Violation> {
     let p = &spec.params;
     let mut out = Vec::new();
-    if spec.plant == PlantKind::Rapier {
+    if spec.plant.is_rapier() {
         let cap = crate::plant::rapier::max_linear_speed();
         for (k, d) in spec.disturbances.iter().enumerate() {
             let kick = match d {

@@ -1,0 +1,326 @@
+//! The cube as one Rapier body with its wheels as rotors inside it (a gyrostat): the fast form
+//! for contact.
+//!
+//! The body carries everything but the rotors' spin: mass m, centre of mass r_c and the
+//! inertia J_b = J - Iw A A^T (the locked inertia less each rotor's axial inertia; their mass
+//! and transverse inertia stay in the body). Rotor j spins at Omega_j relative to the body, its
+//! absolute spin s_j = a_j . w + Omega_j. With the rotors' momentum h_r = Iw A s (in B), the
+//! body obeys
+//!
+//! ```text
+//! J_b w' + w x J_b w = tau_ext - A tau - w x h_r        (Euler, in B)
+//! Iw s_j' = tau_j                                      (each rotor, about its axis)
+//! ```
+//!
+//! Rapier integrates the first with its own gyroscopic term w x J_b w (for a free body its
+//! explicit, momentum-preserving one; for a multibody link its Coriolis terms); the plant adds
+//! -A tau - w x h_r as an external torque held over the step, and after the step moves each
+//! rotor by Omega_j += tau_j dt / Iw - a_j . (w_after - w_before) (so an impact, which cannot
+//! torque a free rotor about its axis, leaves its absolute spin alone). A brake or a seized
+//! rotor is a rotor torque: the one that stops the rotor over the step (through the coupling
+//! K = I / Iw + A^T J_b^-1 A), limited to the brake's torque.
+//!
+//! Supports: the floor (a free rigid body, its box against the half-space, as the multibody
+//! plant's floor), a pivot or an edge (a multibody of one link on a ball joint or a hinge at
+//! O, reduced coordinates as the default plant's).
+
+use nalgebra::{Matrix3, Vector3};
+use rapier3d_f64::prelude::*;
+
+use super::body::{BodyMass, from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
+use super::floor::{add_floor, read_contacts};
+use super::{attach_to_ground, root_displacement};
+use crate::model::{CubeState, Model, MotorOutput, Support};
+use crate::plant::{BuildError, Contact, Plant, PlantConfig, PlantInput, PlantKind, lock};
+
+/// How the body hangs.
+enum Root {
+    /// Free on the floor: a rigid body, its frame at the centre of mass.
+    Free,
+    /// A multibody link on a ball joint or a hinge at O.
+    Joint {
+        joint: MultibodyJointHandle,
+        link: usize,
+    },
+}
+
+/// The cube as one rigid body and three rotors (see the module doc).
+pub struct GyrostatPlant {
+    model: Model,
+    support: Support,
+    world: PhysicsWorld,
+    cube: RigidBodyHandle,
+    root: Root,
+    collider: Option<ColliderHandle>,
+    /// Where the body's Rapier frame sits in B: the centre of mass on the floor, O on a joint.
+    root_offset: Vector3<f64>,
+    /// The inverse of the body's inertia about the point it turns about (the centre of mass
+    /// when free, O on a joint), in B: the rotor-body coupling a brake solves with.
+    body_inertia_inv: Matrix3<f64>,
+    state: CubeState,
+    work: f64,
+    external_work: f64,
+    dt: f64,
+    contacts: Vec<Contact>,
+}
+
+impl GyrostatPlant {
+    /// The plant on the scene's support, in the state `config.initial`.
+    pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
+        let model = config.model.clone();
+        let p = &model.params;
+        let spin = p.iw * model.a * model.a.transpose();
+        let about_o = model.j - spin;
+        let r = model.r_c;
+        let shift = p.m * (r.norm_squared() * Matrix3::identity() - r * r.transpose());
+        let about_com = about_o - shift;
+        let free = config.support.is_floating();
+        let offset = if free { r } else { Vector3::zeros() };
+        let turn_about = if free { about_com } else { about_o };
+        let body_inertia_inv = turn_about.try_inverse().ok_or_else(|| {
+            BuildError::MassSplit("the body's inertia less the rotors' is singular".into())
+        })?;
+        let mass = BodyMass {
+            mass: p.m,
+            com: r - offset,
+            inertia: about_com,
+        };
+        let mut world = PhysicsWorld::new();
+        world.gravity = to_glam(&model.gravity_world());
+        world.integration_parameters.dt = config.dt;
+        world.integration_parameters.num_solver_iterations = config.substeps.max(1);
+        let s0 = &config.initial;
+        let origin = if free { s0.position } else { Vector3::zeros() };
+        let ground = world.insert_body(RigidBodyBuilder::fixed());
+        let cube = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose_to_glam(&s0.q, &(origin + s0.q * offset)))
+                .can_sleep(false)
+                .additional_mass_properties(mass_properties(&mass)),
+        );
+        let mut collider = None;
+        if let Support::Floor(floor) = config.support {
+            collider = Some(add_floor(&mut world, ground, cube, &model, &floor, &offset));
+        }
+        let colliders = &world.colliders;
+        world.bodies[cube].recompute_mass_properties_from_colliders(colliders);
+        let root = if free {
+            Root::Free
+        } else {
+            let joint = attach_to_ground(&mut world, ground, cube, &model, config.support, &s0.q)
+                .expect("a pivot or an edge joins the cube to the ground");
+            let link = world
+                .multibody_joints
+                .rigid_body_link(cube)
+                .expect("the cube is a link")
+                .id;
+            Root::Joint { joint, link }
+        };
+        let mut plant = Self {
+            model,
+            support: config.support,
+            world,
+            cube,
+            root,
+            collider,
+            root_offset: offset,
+            body_inertia_inv,
+            state: *s0,
+            work: 0.0,
+            external_work: 0.0,
+            dt: config.dt,
+            contacts: Vec::new(),
+        };
+        plant.set_state(s0);
+        Ok(plant)
+    }
+
+    /// Puts the body in state `s` (the rotors are the plant's own numbers).
+    fn set_state(&mut self, s: &CubeState) {
+        match self.root {
+            Root::Free => {
+                let frame = s.position + s.q * self.root_offset;
+                let rb = &mut self.world.bodies[self.cube];
+                rb.set_position(pose_to_glam(&s.q, &frame), true);
+                let w = s.q * s.omega;
+                let com = frame;
+                rb.set_linvel(to_glam(&(s.velocity + w.cross(&(com - s.position)))), true);
+                rb.set_angvel(to_glam(&w), true);
+            }
+            Root::Joint { joint, link } => {
+                let bodies = &self.world.bodies;
+                let (mb, _) = self
+                    .world
+                    .multibody_joints
+                    .get_mut(joint)
+                    .expect("the cube's multibody exists");
+                // The root becomes fixed at the first forward kinematics.
+                mb.forward_kinematics(bodies, true);
+                mb.damping_mut().fill(0.0);
+                let mut disp = vec![0.0; mb.ndofs()];
+                root_displacement(mb, link, &self.model, self.support, &s.q, &mut disp);
+                mb.apply_displacements(&disp);
+                let w = s.q * s.omega;
+                let mut vel = mb.generalized_velocity_mut();
+                match self.support {
+                    Support::Edge(e) => vel[0] = s.omega.dot(&self.model.a.column(e.index())),
+                    _ => (0..3).for_each(|i| vel[i] = w[i]),
+                }
+                mb.forward_kinematics(bodies, true);
+                mb.update_rigid_bodies(&mut self.world.bodies, true);
+            }
+        }
+        self.state = CubeState {
+            wheel_speed: s.wheel_speed,
+            wheel_angle: s.wheel_angle,
+            ..self.read_body(s.t)
+        };
+    }
+
+    /// The body's attitude, rates, O and its velocity at time `t`, the rotors as they were.
+    fn read_body(&self, t: f64) -> CubeState {
+        let (q, omega_world, position, velocity) = match self.root {
+            Root::Free => {
+                let rb = &self.world.bodies[self.cube];
+                let pose = rb.position();
+                let q = quat_from_glam(pose.rotation);
+                let position = from_glam(pose.translation) - q * self.root_offset;
+                let w = from_glam(rb.angvel());
+                let com = from_glam(rb.center_of_mass());
+                let velocity = from_glam(rb.linvel()) + w.cross(&(position - com));
+                (q, w, position, velocity)
+            }
+            Root::Joint { joint, link } => {
+                let (mb, _) = self
+                    .world
+                    .multibody_joints
+                    .get(joint)
+                    .expect("the cube's multibody exists");
+                let l = mb.link(link).expect("the cube link exists");
+                let q = quat_from_glam(l.local_to_world().rotation);
+                let v = mb.joint_velocity(l);
+                let w = match self.support {
+                    Support::Edge(e) => v[0] * (q * self.model.a.column(e.index()).into_owned()),
+                    _ => Vector3::new(v[0], v[1], v[2]),
+                };
+                (q, w, Vector3::zeros(), Vector3::zeros())
+            }
+        };
+        CubeState {
+            t,
+            q,
+            omega: q.inverse_transform_vector(&omega_world),
+            position,
+            velocity,
+            ..self.state
+        }
+    }
+
+    /// The rotor torques that hold the braked and seized rotors over the next step, each
+    /// braked one limited to its brake's torque (N m), given the motors' torques `motor`.
+    fn holding(&self, input: &PlantInput, motor: &Vector3<f64>) -> Vector3<f64> {
+        let seized = input.motors.seized;
+        let held: [bool; 3] = std::array::from_fn(|j| seized[j] || input.brake[j] > 0.0);
+        if !held.contains(&true) {
+            return Vector3::zeros();
+        }
+        let iw = self.model.params.iw;
+        // Cancel the motor's acceleration and the speed left, over the step.
+        let accel = motor / iw + self.state.wheel_speed / self.dt;
+        let mut torque = lock::torques(&self.body_inertia_inv, &self.model.a, iw, &held, &accel);
+        for j in 0..3 {
+            if !seized[j] && held[j] {
+                torque[j] = torque[j].clamp(-input.brake[j], input.brake[j]);
+            }
+        }
+        torque
+    }
+
+    /// The external wrench and impulse on the body over the step, as Rapier forces; returns
+    /// the torque about O and the force they add (world frame), if any, for their work.
+    fn apply_external(&mut self, input: &PlantInput) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let before = self.state;
+        let w = &input.wrench;
+        let wrench = (!w.is_zero()).then_some((w.force, w.point));
+        let blow = input.impulse.map(|i| (i.linear / self.dt, i.point));
+        if wrench.is_none() && blow.is_none() {
+            return None;
+        }
+        let rb = &mut self.world.bodies[self.cube];
+        let (mut torque, mut force_total) = (w.torque, Vector3::zeros());
+        rb.add_torque(to_glam(&w.torque), true);
+        for (force, point) in [wrench, blow].into_iter().flatten() {
+            let arm = before.q * point;
+            rb.add_force_at_point(to_glam(&force), to_glam(&(arm + before.position)), true);
+            force_total += force;
+            torque += arm.cross(&force);
+        }
+        Some((torque, force_total))
+    }
+}
+
+impl Plant for GyrostatPlant {
+    fn kind(&self) -> PlantKind {
+        PlantKind::RapierRigid
+    }
+
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
+    fn state(&self) -> CubeState {
+        self.state
+    }
+
+    fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    fn step(&mut self, input: &PlantInput) -> MotorOutput {
+        let before = self.state;
+        let (a, iw) = (self.model.a, self.model.params.iw);
+        let out = input.motors.drive(&input.volts, &before.wheel_speed);
+        let rotor = out.torque + self.holding(input, &out.torque);
+        let gravity = to_glam(&input.gravity);
+        if self.world.gravity != gravity {
+            self.world.gravity = gravity;
+        }
+        // The rotors on the body: their reaction and their momentum turned with it.
+        let h_rotors = iw * a * (a.transpose() * before.omega + before.wheel_speed);
+        let on_body = before.q * (-(a * rotor) - before.omega.cross(&h_rotors));
+        let rb = &mut self.world.bodies[self.cube];
+        rb.reset_torques(true);
+        rb.reset_forces(true);
+        rb.add_torque(to_glam(&on_body), true);
+        let external = self.apply_external(input);
+
+        self.world.step();
+        let body = self.read_body(before.t + self.dt);
+        let speed = before.wheel_speed + rotor * (self.dt / iw)
+            - a.transpose() * (body.omega - before.omega);
+        self.state = CubeState {
+            wheel_speed: speed,
+            wheel_angle: before.wheel_angle + speed * self.dt,
+            ..body
+        };
+        if let Some((torque, force)) = external {
+            // Power of the external torque about O and of the force at O, trapezoid.
+            let w = before.q * before.omega + self.state.q * self.state.omega;
+            let v = before.velocity + self.state.velocity;
+            self.external_work += (torque.dot(&w) + force.dot(&v)) * 0.5 * self.dt;
+        }
+        self.work += rotor.dot(&(before.wheel_speed + speed)) * 0.5 * self.dt;
+        if let Some(collider) = self.collider {
+            read_contacts(&self.world, collider, self.dt, &mut self.contacts);
+        }
+        out
+    }
+
+    fn motor_work(&self) -> f64 {
+        self.work
+    }
+
+    fn external_work(&self) -> f64 {
+        self.external_work
+    }
+}
