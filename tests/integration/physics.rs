@@ -8,34 +8,53 @@ use cubli::plant::RapierPlant;
 use cubli::plant::exact;
 use nalgebra::{Matrix3, Vector3};
 
-fn passive_fall_difference(substeps: usize) -> f64 {
+/// Both forms of the Rapier plant: the multibody and the one-body gyrostat.
+const RAPIER: [PlantKind; 2] = [PlantKind::Rapier, PlantKind::RapierRigid];
+
+fn passive_fall_difference(kind: PlantKind, substeps: usize) -> f64 {
     let model = Model::default();
     let init = initial([5.0, -5.0, 10.0], [0.0; 3], [0.0; 3]);
     let c = config(&model, init, 1e-3, substeps);
     let exact = run(build(PlantKind::Exact, &c).as_mut(), 300, Vector3::zeros());
-    let rapier = run(build(PlantKind::Rapier, &c).as_mut(), 300, Vector3::zeros());
+    let rapier = run(build(kind, &c).as_mut(), 300, Vector3::zeros());
     max_attitude_difference_deg(&exact, &rapier)
 }
 
 #[test]
 fn rapier_passive_fall_matches_exact_within_a_tenth_of_a_degree() {
-    let diff = passive_fall_difference(4);
-    eprintln!("passive fall 0.3 s, dt 1 ms, 4 substeps: max attitude difference {diff:.5} deg");
-    assert!(diff < 0.1, "max attitude difference {diff} deg");
+    for kind in RAPIER {
+        let diff = passive_fall_difference(kind, 4);
+        eprintln!(
+            "{}: passive fall 0.3 s, dt 1 ms, 4 substeps: max attitude difference {diff:.5} deg",
+            kind.name()
+        );
+        assert!(
+            diff < 0.1,
+            "{}: max attitude difference {diff} deg",
+            kind.name()
+        );
+    }
 }
 
 #[test]
 fn rapier_error_halves_with_the_substep() {
-    let e4 = passive_fall_difference(4);
-    let e8 = passive_fall_difference(8);
-    let e16 = passive_fall_difference(16);
-    eprintln!(
-        "substeps 4/8/16: {e4:.5} {e8:.5} {e16:.5} deg; ratios {:.3} {:.3}",
-        e4 / e8,
-        e8 / e16
-    );
-    for ratio in [e4 / e8, e8 / e16] {
-        assert!((1.6..2.4).contains(&ratio), "convergence ratio {ratio}");
+    for kind in RAPIER {
+        let e4 = passive_fall_difference(kind, 4);
+        let e8 = passive_fall_difference(kind, 8);
+        let e16 = passive_fall_difference(kind, 16);
+        eprintln!(
+            "{}: substeps 4/8/16: {e4:.5} {e8:.5} {e16:.5} deg; ratios {:.3} {:.3}",
+            kind.name(),
+            e4 / e8,
+            e8 / e16
+        );
+        for ratio in [e4 / e8, e8 / e16] {
+            assert!(
+                (1.6..2.4).contains(&ratio),
+                "{}: ratio {ratio}",
+                kind.name()
+            );
+        }
     }
 }
 
@@ -48,68 +67,84 @@ fn rapier_with_spinning_wheels_matches_exact() {
     let c = config(&model, init, 1e-3, 4);
     let mut exact_plant = build(PlantKind::Exact, &c);
     let exact = run(exact_plant.as_mut(), 300, Vector3::zeros());
-    let mut rapier_plant = build(PlantKind::Rapier, &c);
-    let rapier = run(rapier_plant.as_mut(), 300, Vector3::zeros());
-    let diff = max_attitude_difference_deg(&exact, &rapier);
-    let lz0 = init.vertical_momentum(&model);
-    let lz_drift = rapier
-        .iter()
-        .map(|s| (s.vertical_momentum(&model) - lz0).abs())
-        .fold(0.0, f64::max);
-    let speed_diff = exact
-        .iter()
-        .zip(&rapier)
-        .map(|(a, b)| (a.wheel_speed - b.wheel_speed).amax())
-        .fold(0.0, f64::max);
-    eprintln!(
-        "spinning wheels: attitude diff {diff:.5} deg, wheel speed diff {speed_diff:.3e} rad/s, \
-         Lz0 {lz0:.4e}, rapier Lz drift {lz_drift:.3e}"
-    );
-    assert!(
-        lz0.abs() > 0.1,
-        "the test needs vertical momentum, got {lz0}"
-    );
-    assert!(diff < 0.1, "attitude difference {diff} deg");
-    assert!(
-        speed_diff < 0.05,
-        "wheel speed difference {speed_diff} rad/s"
-    );
-    assert!(
-        lz_drift < 1e-3 * lz0.abs(),
-        "vertical momentum drift {lz_drift}"
-    );
+    for kind in RAPIER {
+        let mut rapier_plant = build(kind, &c);
+        let rapier = run(rapier_plant.as_mut(), 300, Vector3::zeros());
+        let diff = max_attitude_difference_deg(&exact, &rapier);
+        let lz0 = init.vertical_momentum(&model);
+        let lz_drift = rapier
+            .iter()
+            .map(|s| (s.vertical_momentum(&model) - lz0).abs())
+            .fold(0.0, f64::max);
+        let speed_diff = exact
+            .iter()
+            .zip(&rapier)
+            .map(|(a, b)| (a.wheel_speed - b.wheel_speed).amax())
+            .fold(0.0, f64::max);
+        let name = kind.name();
+        eprintln!(
+            "{name}: spinning wheels: attitude diff {diff:.5} deg, wheel speed diff \
+             {speed_diff:.3e} rad/s, Lz0 {lz0:.4e}, Lz drift {lz_drift:.3e}"
+        );
+        assert!(
+            lz0.abs() > 0.1,
+            "the test needs vertical momentum, got {lz0}"
+        );
+        assert!(diff < 0.1, "{name}: attitude difference {diff} deg");
+        assert!(
+            speed_diff < 0.05,
+            "{name}: wheel speed difference {speed_diff} rad/s"
+        );
+        assert!(
+            lz_drift < 1e-3 * lz0.abs(),
+            "{name}: vertical momentum drift {lz_drift}"
+        );
+    }
 }
 
 #[test]
 fn rapier_motor_reaction_matches_exact_accelerations() {
     // From a tilted, moving state, one short step with volts on all three motors: the
-    // finite-difference accelerations of the multibody against the exact ones.
+    // finite-difference accelerations of each Rapier form against the exact ones.
     let model = Model::default();
     let init = initial([4.0, -3.0, 20.0], [0.2, -0.1, 0.3], [30.0, -20.0, 10.0]);
     let dt = 1e-5;
     let c = config(&model, init, dt, 1);
     let volts = Vector3::new(12.0, -6.0, 3.0);
-    let mut plant = build(PlantKind::Rapier, &c);
-    let out = plant.step_volts(&volts);
-    let after = plant.state();
-    let (omega_dot, wheel_accel) =
-        exact::accelerations(&model, &init.q, &init.omega, &init.wheel_speed, &out.torque);
-    let fd_omega = (after.omega - init.omega) / dt;
-    let fd_wheel = (after.wheel_speed - init.wheel_speed) / dt;
-    let e_omega = (fd_omega - omega_dot).norm() / omega_dot.norm();
-    let e_wheel = (fd_wheel - wheel_accel).norm() / wheel_accel.norm();
-    eprintln!("reaction: relative error omega' {e_omega:.3e}, Omega' {e_wheel:.3e}");
-    // The motor torque dominates gravity here, so a sign or axis error would show at once.
-    let (gravity_only, _) = exact::accelerations(
-        &model,
-        &init.q,
-        &init.omega,
-        &init.wheel_speed,
-        &Vector3::zeros(),
-    );
-    assert!((omega_dot - gravity_only).norm() > gravity_only.norm());
-    assert!(e_omega < 1e-3, "omega' relative error {e_omega}");
-    assert!(e_wheel < 1e-3, "Omega' relative error {e_wheel}");
+    for kind in RAPIER {
+        let mut plant = build(kind, &c);
+        let out = plant.step_volts(&volts);
+        let after = plant.state();
+        let (omega_dot, wheel_accel) =
+            exact::accelerations(&model, &init.q, &init.omega, &init.wheel_speed, &out.torque);
+        let fd_omega = (after.omega - init.omega) / dt;
+        let fd_wheel = (after.wheel_speed - init.wheel_speed) / dt;
+        let e_omega = (fd_omega - omega_dot).norm() / omega_dot.norm();
+        let e_wheel = (fd_wheel - wheel_accel).norm() / wheel_accel.norm();
+        eprintln!(
+            "{}: reaction: relative error omega' {e_omega:.3e}, Omega' {e_wheel:.3e}",
+            kind.name()
+        );
+        // The motor torque dominates gravity here, so a sign or axis error would show at once.
+        let (gravity_only, _) = exact::accelerations(
+            &model,
+            &init.q,
+            &init.omega,
+            &init.wheel_speed,
+            &Vector3::zeros(),
+        );
+        assert!((omega_dot - gravity_only).norm() > gravity_only.norm());
+        assert!(
+            e_omega < 1e-3,
+            "{}: omega' relative error {e_omega}",
+            kind.name()
+        );
+        assert!(
+            e_wheel < 1e-3,
+            "{}: Omega' relative error {e_wheel}",
+            kind.name()
+        );
+    }
 }
 
 #[test]
@@ -357,14 +392,19 @@ fn rapier_matches_exact_for_an_asymmetric_cube() {
         300,
         Vector3::new(3.0, -2.0, 1.0),
     );
-    let rapier = run(
-        build(PlantKind::Rapier, &c).as_mut(),
-        300,
-        Vector3::new(3.0, -2.0, 1.0),
-    );
-    let diff = max_attitude_difference_deg(&exact, &rapier);
-    eprintln!("asymmetric cube, driven 0.3 s: max attitude difference {diff:.5} deg");
-    assert!(diff < 0.1, "attitude difference {diff} deg");
+    for kind in RAPIER {
+        let rapier = run(build(kind, &c).as_mut(), 300, Vector3::new(3.0, -2.0, 1.0));
+        let diff = max_attitude_difference_deg(&exact, &rapier);
+        eprintln!(
+            "{}: asymmetric cube, driven 0.3 s: max attitude difference {diff:.5} deg",
+            kind.name()
+        );
+        assert!(
+            diff < 0.1,
+            "{}: attitude difference {diff} deg",
+            kind.name()
+        );
+    }
 }
 
 #[test]

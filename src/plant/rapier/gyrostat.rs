@@ -13,10 +13,14 @@
 //! ```
 //!
 //! Rapier integrates the first with its own gyroscopic term w x J_b w (for a free body its
-//! explicit, momentum-preserving one; for a multibody link its Coriolis terms); the plant adds
-//! -A tau - w x h_r as an external torque held over the step, and after the step moves each
-//! rotor by Omega_j += tau_j dt / Iw - a_j . (w_after - w_before) (so an impact, which cannot
-//! torque a free rotor about its axis, leaves its absolute spin alone). A brake or a seized
+//! explicit, momentum-preserving one; for a multibody link its Coriolis terms). The plant adds
+//! the rest, -A tau - w x h_r = -R^T d(R h_r)/dt, as an external torque held over the step: the
+//! change of the rotors' world-frame momentum R h_r over the step, with h_r at its end known
+//! exactly (h_r += A tau dt) and R at its end predicted at the starting rate; what the
+//! prediction missed is given to the body over the next step, so the total momentum is kept.
+//! After the step each rotor moves by Omega_j += tau_j dt / Iw - a_j . (w_after - w_before)
+//! (so an impact, which cannot torque a free rotor about its axis, leaves its absolute spin
+//! alone). A brake or a seized
 //! rotor is a rotor torque: the one that stops the rotor over the step (through the coupling
 //! K = I / Iw + A^T J_b^-1 A), limited to the brake's torque.
 //!
@@ -24,7 +28,7 @@
 //! plant's floor), a pivot or an edge (a multibody of one link on a ball joint or a hinge at
 //! O, reduced coordinates as the default plant's).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 
 use super::body::{BodyMass, from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
@@ -58,6 +62,10 @@ pub struct GyrostatPlant {
     /// when free, O on a joint), in B: the rotor-body coupling a brake solves with.
     body_inertia_inv: Matrix3<f64>,
     state: CubeState,
+    /// The rotors' momentum the body should have given up over the last step and did not
+    /// (the turn of the step predicted at its starting rate), world frame, N m s: given up
+    /// over the next, so that the total is kept.
+    momentum_debt: Vector3<f64>,
     work: f64,
     external_work: f64,
     dt: f64,
@@ -126,6 +134,7 @@ impl GyrostatPlant {
             root_offset: offset,
             body_inertia_inv,
             state: *s0,
+            momentum_debt: Vector3::zeros(),
             work: 0.0,
             external_work: 0.0,
             dt: config.dt,
@@ -285,9 +294,13 @@ impl Plant for GyrostatPlant {
         if self.world.gravity != gravity {
             self.world.gravity = gravity;
         }
-        // The rotors on the body: their reaction and their momentum turned with it.
-        let h_rotors = iw * a * (a.transpose() * before.omega + before.wheel_speed);
-        let on_body = before.q * (-(a * rotor) - before.omega.cross(&h_rotors));
+        // The rotors' momentum (world frame) before and, turned at the present rate, after:
+        // the body takes what they gain, and what the prediction missed last step.
+        let h0 = iw * a * (a.transpose() * before.omega + before.wheel_speed);
+        let h1 = h0 + a * rotor * self.dt;
+        let turned = before.q * UnitQuaternion::from_scaled_axis(before.omega * self.dt);
+        let predicted = before.q * h0 - turned * h1;
+        let on_body = (predicted + self.momentum_debt) / self.dt;
         let rb = &mut self.world.bodies[self.cube];
         rb.reset_torques(true);
         rb.reset_forces(true);
@@ -296,6 +309,7 @@ impl Plant for GyrostatPlant {
 
         self.world.step();
         let body = self.read_body(before.t + self.dt);
+        self.momentum_debt = before.q * h0 - body.q * h1 - predicted;
         let speed = before.wheel_speed + rotor * (self.dt / iw)
             - a.transpose() * (body.omega - before.omega);
         self.state = CubeState {
