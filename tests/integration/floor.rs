@@ -4,7 +4,7 @@
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::support::{self, Pose};
 use cubli::model::{CubeState, Floor, Model, Support, Wheel, frames};
-use cubli::plant::{Form, RapierPlant};
+use cubli::plant::{Form, GyrostatPlant, PlantKind, RapierPlant};
 use cubli::plant::{Plant, PlantConfig};
 use cubli::scene;
 use cubli::sim::{self, Trajectory};
@@ -27,6 +27,32 @@ fn config(model: &Model, initial: CubeState, support: Support) -> PlantConfig {
     }
 }
 
+/// The ways the engine carries the cube on the floor: the multibody (which takes impacts
+/// wrongly, kept as the reference of that), the impulse-joint bodies (the rapier plant's floor
+/// form) and the one-body gyrostat (the rapier-rigid plant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum FloorForm {
+    Multibody,
+    ImpulseJoints,
+    Gyrostat,
+}
+
+const FLOOR_FORMS: [FloorForm; 3] = [
+    FloorForm::Multibody,
+    FloorForm::ImpulseJoints,
+    FloorForm::Gyrostat,
+];
+
+fn floor_plant(form: FloorForm, config: &PlantConfig) -> Box<dyn Plant> {
+    match form {
+        FloorForm::Multibody => Box::new(RapierPlant::with_form(config, Form::Multibody).unwrap()),
+        FloorForm::ImpulseJoints => {
+            Box::new(RapierPlant::with_form(config, Form::ImpulseJoints).unwrap())
+        }
+        FloorForm::Gyrostat => Box::new(GyrostatPlant::new(config).unwrap()),
+    }
+}
+
 fn centre_of_mass(model: &Model, s: &CubeState) -> Vector3<f64> {
     s.position + s.q * model.r_c
 }
@@ -44,27 +70,39 @@ fn spin_about_com(model: &Model, s: &CubeState) -> Vector3<f64> {
 #[test]
 fn the_floor_cube_keeps_the_locked_inertia_exactly_with_its_colliders() {
     let model = Model::default();
+    let s = CubeState {
+        q: frames::quat_from_angles(&Vector3::new(0.3, -0.2, 0.5)),
+        position: Vector3::new(0.1, -0.2, 0.3),
+        ..CubeState::upright()
+    };
+    let c = config(&model, s, floor(0.8, 0.0));
+    let mut held = Vec::new();
     for form in [Form::Multibody, Form::ImpulseJoints] {
-        let s = CubeState {
-            q: frames::quat_from_angles(&Vector3::new(0.3, -0.2, 0.5)),
-            position: Vector3::new(0.1, -0.2, 0.3),
-            ..CubeState::upright()
-        };
-        let p = RapierPlant::with_form(&config(&model, s, floor(0.8, 0.0)), form).unwrap();
-        let j = p.locked_inertia_about_pivot();
+        let p = RapierPlant::with_form(&c, form).unwrap();
+        held.push((
+            format!("{form:?}"),
+            p.locked_inertia_about_pivot(),
+            p.total_mass(),
+            p.state(),
+        ));
+    }
+    let p = GyrostatPlant::new(&c).unwrap();
+    held.push((
+        "Gyrostat".into(),
+        p.locked_inertia_about_pivot(),
+        p.total_mass(),
+        p.state(),
+    ));
+    for (form, j, mass, st) in held {
         let err = (j - model.j).amax() / model.j.amax();
-        eprintln!(
-            "{form:?}: locked inertia off by {err:.2e}, mass {}",
-            p.total_mass()
-        );
-        assert!(err < 1e-12, "{form:?}: {j}");
-        assert!((p.total_mass() - model.params.m).abs() < 1e-12);
-        let st = p.state();
+        eprintln!("{form}: locked inertia off by {err:.2e}, mass {mass}");
+        assert!(err < 1e-12, "{form}: {j}");
+        assert!((mass - model.params.m).abs() < 1e-12);
         assert!(
             (st.position - s.position).norm() < 1e-12,
-            "{form:?}: O read back"
+            "{form}: O read back"
         );
-        assert!(st.q.angle_to(&s.q) < 1e-12, "{form:?}: q read back");
+        assert!(st.q.angle_to(&s.q) < 1e-12, "{form}: q read back");
     }
 }
 
@@ -83,8 +121,8 @@ fn a_free_flying_cube_conserves_momentum_in_both_forms() {
         velocity: Vector3::new(0.1, 0.0, 0.0),
         ..CubeState::upright()
     };
-    for form in [Form::Multibody, Form::ImpulseJoints] {
-        let mut p = RapierPlant::with_form(&config(&model, s0, floor(0.8, 0.0)), form).unwrap();
+    for form in FLOOR_FORMS {
+        let mut p = floor_plant(form, &config(&model, s0, floor(0.8, 0.0)));
         let (c0, v0, h0) = (
             centre_of_mass(&model, &s0),
             s0.com_velocity(&model),
@@ -105,7 +143,7 @@ fn a_free_flying_cube_conserves_momentum_in_both_forms() {
 }
 
 /// Runs `plant` until a contact appears and `settle` steps more; returns the states.
-fn until_impact(p: &mut RapierPlant, settle: usize) -> (usize, Vec<CubeState>) {
+fn until_impact(p: &mut dyn Plant, settle: usize) -> (usize, Vec<CubeState>) {
     let mut states = vec![p.state()];
     let mut hit = None;
     for k in 0..2000 {
@@ -144,9 +182,9 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
     let arm = q * model.r_c; // from O, which lies on the edge
     let i_free = support::edge_inertia(&model, wheel) - model.params.iw;
     let mut rates = Vec::new();
-    for form in [Form::Multibody, Form::ImpulseJoints] {
-        let mut p = RapierPlant::with_form(&config(&model, s0, floor(5.0, 0.0)), form).unwrap();
-        let (hit, states) = until_impact(&mut p, 3);
+    for form in FLOOR_FORMS {
+        let mut p = floor_plant(form, &config(&model, s0, floor(5.0, 0.0)));
+        let (hit, states) = until_impact(p.as_mut(), 3);
         // Momentum about the edge just before the blow (gravity acted during the drop).
         let before = states[hit - 1];
         let h_edge = (model.params.m * arm.cross(&before.com_velocity(&model))).dot(&e);
@@ -175,7 +213,11 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
         100.0 * err,
         100.0 * off
     );
-    // The floor's form: Rapier's soft contact (30 Hz, warm-started) leaves a few per cent.
+    // The floor's forms: Rapier's soft contact (30 Hz, warm-started) leaves a few per cent:
+    // the impulse-joint bodies 4.3 % under the balance and 5.9 % off the edge's axis, the
+    // one-body gyrostat 6.4 % over it and 9.1 % off (its two edge contacts taken one after the
+    // other turn the single body more). The bounds are those figures with a margin, set when
+    // each form was first measured.
     let (_, err, off) = rates[1];
     assert!(
         err < 0.06,
@@ -183,15 +225,24 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
         100.0 * err
     );
     assert!(off < 0.08, "impulse joints: off-axis {:.1} %", 100.0 * off);
+    let (_, err, off) = rates[2];
+    assert!(err < 0.08, "gyrostat: {:.1} % off the balance", 100.0 * err);
+    assert!(off < 0.11, "gyrostat: off-axis {:.1} %", 100.0 * off);
 }
 
-/// Dropped flat on a face (the floor's impulse-joint form): a plastic impact stops it dead
-/// without turning it; a restitution of 0.5 sends it back up.
+/// Dropped flat on a face (the floor's impulse-joint form and the gyrostat): a plastic impact
+/// stops it dead without turning it; a restitution of 0.5 sends it back up, less fast than it
+/// came.
 #[test]
 fn a_face_impact_stops_or_rebounds_without_turning() {
     let model = Model::default();
     let q = Pose::Face(Wheel::B).attitude(&model);
-    for restitution in [0.0, 0.5] {
+    for (form, restitution) in [
+        (FloorForm::ImpulseJoints, 0.0),
+        (FloorForm::ImpulseJoints, 0.5),
+        (FloorForm::Gyrostat, 0.0),
+        (FloorForm::Gyrostat, 0.5),
+    ] {
         let s0 = CubeState {
             q,
             position: Vector3::new(0.0, 0.0, 0.02),
@@ -199,8 +250,8 @@ fn a_face_impact_stops_or_rebounds_without_turning() {
             ..CubeState::upright()
         };
         let c = config(&model, s0, floor(0.8, restitution));
-        let mut p = RapierPlant::with_form(&c, Form::ImpulseJoints).unwrap();
-        let (hit, states) = until_impact(&mut p, 50);
+        let mut p = floor_plant(form, &c);
+        let (hit, states) = until_impact(p.as_mut(), 50);
         let before = states[hit - 1].com_velocity(&model).z;
         let up = states[hit + 3].com_velocity(&model).z;
         // The sequential solver takes the four corners one after the other, which rocks
@@ -210,16 +261,24 @@ fn a_face_impact_stops_or_rebounds_without_turning() {
             .map(|s| frames::to_deg(s.q.angle_to(&q)))
             .fold(0.0, f64::max);
         eprintln!(
-            "restitution {restitution}: {before:.4} m/s -> {up:.4} m/s, \
+            "{form:?}, restitution {restitution}: {before:.4} m/s -> {up:.4} m/s, \
              turned at most {turn:.3} deg"
         );
         if restitution == 0.0 {
             assert!(up.abs() < 0.02 * before.abs(), "{up} m/s");
             assert!(turn < 0.2, "turned {turn} deg");
-        } else {
-            // Rapier's restitution under soft contact returns less than asked (0.38 of the
-            // impact speed for 0.5 here, README), but it bounces, and less than it came.
+        } else if form == FloorForm::ImpulseJoints {
+            // Rapier's restitution under soft contact returns less than asked to the bodies on
+            // joints (0.38 of the impact speed for 0.5 here, README), but it bounces, and less
+            // than it came.
             assert!(up > 0.25 * before.abs() && up < restitution * before.abs());
+        } else {
+            // One body: 0.53 of the impact speed for 0.5, near what is asked.
+            let ratio = up / before.abs();
+            assert!(
+                (ratio - restitution).abs() < 0.1,
+                "returned {ratio} of the speed"
+            );
         }
     }
 }
@@ -235,53 +294,62 @@ fn paper_balance_on(support: &str) -> scene::Scene {
 }
 
 /// While the corner holds, balancing on the floor is balancing on a pivot: the corner stays
-/// put, the floor carries the pivot's reaction, and the attitudes agree.
+/// put, the floor carries the pivot's reaction, and the attitudes agree (both Rapier plants).
 #[test]
 fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
-    let run = |support: &str| {
+    let run = |support: &str, plant: PlantKind| {
         let scene = paper_balance_on(support);
-        let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
+        let request = RigRequest {
+            plant: Some(plant),
+            ..RigRequest::default()
+        };
+        let mut rig = rig::build(&scene, &request).unwrap();
         let mut traj = Trajectory::default();
         let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
         assert_eq!(out.ending, sim::Ending::Completed, "{support}");
         (scene, traj.records)
     };
-    let (scene, floor) = run("Floor(friction: 0.8, restitution: 0.0)");
-    let (_, pivot) = run("Pivot");
-    let model = &scene.truth();
-    let (m, g, dt) = (model.params.m, model.params.g, scene.spec().dt);
-    let (mut slip, mut sink, mut angle, mut normal_err, mut peak_normal) =
-        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    for k in 1..pivot.len() - 1 {
-        let (f, p) = (&floor[k].state, &pivot[k].state);
-        slip = slip.max((f.position.xy()).norm());
-        sink = sink.max(-f.position.z);
-        angle = angle.max(frames::to_deg(f.q.angle_to(&p.q)));
-        // The pivot's vertical reaction: m (a_z of the centre of mass + g), over the step that
-        // ends at record k (the floor's contacts are those of that step).
-        let az =
-            (pivot[k].state.com_velocity(model).z - pivot[k - 1].state.com_velocity(model).z) / dt;
-        let reaction = m * (az + g);
-        let fz: f64 = floor[k].contacts().iter().map(|c| c.force.z).sum();
-        normal_err = normal_err.max((fz - reaction).abs());
-        peak_normal = peak_normal.max(reaction.abs());
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+        let (scene, floor) = run("Floor(friction: 0.8, restitution: 0.0)", plant);
+        let (_, pivot) = run("Pivot", plant);
+        let model = &scene.truth();
+        let (m, g, dt) = (model.params.m, model.params.g, scene.spec().dt);
+        let (mut slip, mut sink, mut angle, mut normal_err, mut peak_normal) =
+            (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for k in 1..pivot.len() - 1 {
+            let (f, p) = (&floor[k].state, &pivot[k].state);
+            slip = slip.max((f.position.xy()).norm());
+            sink = sink.max(-f.position.z);
+            angle = angle.max(frames::to_deg(f.q.angle_to(&p.q)));
+            // The pivot's vertical reaction: m (a_z of the centre of mass + g), over the step
+            // that ends at record k (the floor's contacts are those of that step).
+            let az = (pivot[k].state.com_velocity(model).z
+                - pivot[k - 1].state.com_velocity(model).z)
+                / dt;
+            let reaction = m * (az + g);
+            let fz: f64 = floor[k].contacts().iter().map(|c| c.force.z).sum();
+            normal_err = normal_err.max((fz - reaction).abs());
+            peak_normal = peak_normal.max(reaction.abs());
+        }
+        let name = plant.name();
+        eprintln!(
+            "{name}: floor vs pivot: corner slip {:.3} mm, sink {:.3} mm, attitude {angle:.4} \
+             deg, normal force within {normal_err:.3} N of the pivot's {peak_normal:.2} N",
+            slip * 1e3,
+            sink * 1e3
+        );
+        assert!(slip < 1e-4, "{name}: corner slipped {slip} m");
+        assert!(sink < 1e-4, "{name}: corner sank {sink} m");
+        assert!(angle < 0.05, "{name}: attitudes differ by {angle} deg");
+        assert!(
+            normal_err < 0.05 * peak_normal,
+            "{name}: normal force off by {normal_err} N"
+        );
     }
-    eprintln!(
-        "floor vs pivot: corner slip {:.3} mm, sink {:.3} mm, attitude {angle:.4} deg, \
-         normal force within {normal_err:.3} N of the pivot's {peak_normal:.2} N",
-        slip * 1e3,
-        sink * 1e3
-    );
-    assert!(slip < 1e-4, "corner slipped {slip} m");
-    assert!(sink < 1e-4, "corner sank {sink} m");
-    assert!(angle < 0.05, "attitudes differ by {angle} deg");
-    assert!(
-        normal_err < 0.05 * peak_normal,
-        "normal force off by {normal_err} N"
-    );
 }
 
-/// The shipped passive fall on the floor ends at rest on a face or an edge.
+/// The shipped passive fall on the floor ends at rest on a face or an edge, on both Rapier
+/// plants, the same way.
 #[test]
 fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
     let scene = scene::load(std::path::Path::new(concat!(
@@ -289,31 +357,46 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
         "/scenes/floor-fall.ron"
     )))
     .unwrap();
-    let mut rig = rig::build(&scene, &RigRequest::default()).unwrap();
-    let mut traj = Trajectory::default();
-    let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
-    assert_eq!(out.ending, sim::Ending::Completed);
-    let s = out.final_state;
-    let model = &scene.truth();
-    let h = s.vertex_heights(model);
-    let touching = h.iter().filter(|&&z| z < support::ON_FLOOR).count();
-    let tilt = frames::to_deg(s.tilt());
-    eprintln!(
-        "floor fall: final tilt {tilt:.3} deg, {touching} vertices on the floor, rate {:.2e} rad/s",
-        s.omega.norm()
+    let mut ends = Vec::new();
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+        let request = RigRequest {
+            plant: Some(plant),
+            ..RigRequest::default()
+        };
+        let mut rig = rig::build(&scene, &request).unwrap();
+        let mut traj = Trajectory::default();
+        let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        assert_eq!(out.ending, sim::Ending::Completed);
+        let s = out.final_state;
+        let model = &scene.truth();
+        let h = s.vertex_heights(model);
+        let touching = h.iter().filter(|&&z| z < support::ON_FLOOR).count();
+        let tilt = frames::to_deg(s.tilt());
+        let name = plant.name();
+        eprintln!(
+            "{name}: floor fall: final tilt {tilt:.3} deg, {touching} vertices on the floor, \
+             rate {:.2e} rad/s",
+            s.omega.norm()
+        );
+        assert!(
+            touching == 2 || touching == 4,
+            "{name}: {touching} vertices on the floor"
+        );
+        assert!(
+            s.omega.norm() < 0.01 && s.velocity.norm() < 1e-3,
+            "{name}: not at rest"
+        );
+        assert!(
+            traj.records.iter().any(|r| r.contact_count > 1),
+            "{name}: no contact recorded"
+        );
+        ends.push((tilt, touching));
+    }
+    assert_eq!(
+        ends[0].1, ends[1].1,
+        "the plants rest on different features"
     );
-    assert!(
-        touching == 2 || touching == 4,
-        "{touching} vertices on the floor"
-    );
-    assert!(
-        s.omega.norm() < 0.01 && s.velocity.norm() < 1e-3,
-        "not at rest"
-    );
-    assert!(
-        traj.records.iter().any(|r| r.contact_count > 1),
-        "no contact recorded"
-    );
+    assert!((ends[0].0 - ends[1].0).abs() < 0.05, "final tilts {ends:?}");
 }
 
 /// A floor scene may ask to stop once the cube rests.

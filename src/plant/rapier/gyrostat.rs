@@ -144,6 +144,30 @@ impl GyrostatPlant {
         Ok(plant)
     }
 
+    /// The locked inertia about O in B that the plant holds: Rapier's body (its mass
+    /// properties as Rapier keeps them, colliders included) with the rotors' axial inertia
+    /// added back, kg m^2.
+    pub fn locked_inertia_about_pivot(&self) -> Matrix3<f64> {
+        let rb = &self.world.bodies[self.cube];
+        let props = &rb.mass_properties().local_mprops;
+        let m = props.reconstruct_inertia_matrix().to_cols_array_2d();
+        let body = BodyMass {
+            mass: props.mass(),
+            com: from_glam(props.local_com) + self.root_offset,
+            inertia: Matrix3::from_fn(|i, j| m[j][i]),
+        };
+        let a = &self.model.a;
+        body.about_pivot() + self.model.params.iw * a * a.transpose()
+    }
+
+    /// The body's mass as Rapier holds it, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.world.bodies[self.cube]
+            .mass_properties()
+            .local_mprops
+            .mass()
+    }
+
     /// Puts the body in state `s` (the rotors are the plant's own numbers).
     fn set_state(&mut self, s: &CubeState) {
         match self.root {
