@@ -5,6 +5,7 @@ use cubli::control::ControllerSpec;
 use cubli::control::jump::{self, JumpSettings};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::{Wheel, frames};
+use cubli::plant::PlantKind;
 use cubli::record::Summary;
 use cubli::scene::{self, Scene};
 use cubli::sim;
@@ -71,6 +72,47 @@ fn the_shipped_jump_up_ends_balanced_on_the_corner() {
         "still turning at {} rad/s",
         last.omega.norm()
     );
+}
+
+/// The one-body gyrostat (rapier-rigid) runs the jump-up as the multibody plant does: every
+/// stage at the same millisecond, give or take one, the same ending; and it accounts for the
+/// brakes' work, where the multibody's brake (a joint motor) leaves it out of the balance.
+#[test]
+fn the_gyrostat_jumps_up_as_the_multibody_does() {
+    let scene = shipped();
+    let on = |plant| {
+        let mut rig = rig::build(
+            &scene,
+            &RigRequest {
+                plant: Some(plant),
+                ..RigRequest::default()
+            },
+        )
+        .unwrap();
+        let mut summary = Summary::default();
+        sim::run(&mut rig, &mut [&mut summary]).unwrap();
+        summary
+    };
+    let (multibody, gyrostat) = (on(PlantKind::Rapier), on(PlantKind::RapierRigid));
+    assert_eq!(multibody.phases.len(), gyrostat.phases.len());
+    let mut worst = 0.0f64;
+    for (a, b) in multibody.phases.iter().zip(&gyrostat.phases) {
+        assert_eq!(a.1.name(), b.1.name());
+        worst = worst.max((a.0 - b.0).abs());
+    }
+    let tilt = |s: &Summary| frames::to_deg(s.last.unwrap().tilt());
+    eprintln!(
+        "jump-up, multibody against gyrostat: stages within {:.1} ms; final tilt {:.4} and \
+         {:.4} deg; max |E - E0 - W| {:.3e} and {:.3e} J",
+        worst * 1e3,
+        tilt(&multibody),
+        tilt(&gyrostat),
+        multibody.max_energy_residual,
+        gyrostat.max_energy_residual
+    );
+    assert!(worst <= 1.5e-3, "stages {worst} s apart");
+    assert!((tilt(&multibody) - tilt(&gyrostat)).abs() < 0.05);
+    assert!(gyrostat.max_energy_residual < 0.1, "energy off its balance");
 }
 
 /// Bisects the least speed in [lo, hi] (rad/s) for which `ok` holds, to 0.5 rad/s.
