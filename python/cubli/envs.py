@@ -3,7 +3,12 @@
 
 Every environment is a scene (a shipped default, or ``scene=`` of your own): plant, support,
 sensors, drivers, disturbances and model mismatch all come from it, and one environment step
-is one control period of the scene (``dt * control_every``; 4 ms in the defaults).
+is one control period of the scene (``dt * control_every``; 4 ms in the defaults). The plant
+of the defaults: Balance-v0 and EdgeBalance-v0 the exact model (no floor: a vertex reaching
+the floor ends the episode), JumpUp-v0 ``rapier-rigid`` (the cube one Rapier body with its
+wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
+(``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
+no floor).
 
 Observation (float32, 9): what the robot's controller would have. The measured state (the
 estimate, with ``sensors`` in the scene): alpha, beta, gamma (rad), body rates (rad/s), wheel
@@ -171,14 +176,26 @@ class _Draws:
         return out, seed
 
 
+#: The ``plant=`` names (the command line's) and the scene field's values they set.
+PLANTS: Dict[str, str] = {"rapier": "Rapier", "rapier-rigid": "RapierRigid", "exact": "Exact", "paper": "Paper"}
+
+
+def _with_plant(scene: Scene, plant: Optional[str]) -> Scene:
+    if plant is None:
+        return scene
+    if plant not in PLANTS:
+        raise ValueError(f"plant {plant!r}: expected one of {', '.join(PLANTS)}")
+    return scene.with_values([("plant", PLANTS[plant])])
+
+
 def _cubes(
-    task: str, scene, count: int, observe: str, randomize, init_deg, allow_large: bool = False
+    task: str, scene, count: int, observe: str, randomize, init_deg, allow_large: bool = False, plant: Optional[str] = None
 ) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
     """The task's scene, its reset draws and ``count`` cubes of it: what both env classes hold."""
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
     t = TASKS[task]
-    scene = _load(scene, t["scene"])
+    scene = _with_plant(_load(scene, t["scene"]), plant)
     draws = _Draws(task, scene, init_deg, randomize)
     cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large)
     return scene, draws, cubes
@@ -222,6 +239,9 @@ class CubliEnv(gym.Env):
             is above 0) are refused.
         init_deg: the initial attitude's spread (default 5 deg for the corner, 3 deg for the
             edge, 0 for the jump-up).
+        plant: ``"rapier"`` (the multibody), ``"rapier-rigid"`` (one body with rotors inside,
+            the fast form for contact), ``"exact"`` or ``"paper"`` instead of the scene's own
+            (Balance and EdgeBalance: exact; JumpUp: rapier-rigid).
     """
 
     metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
@@ -238,10 +258,11 @@ class CubliEnv(gym.Env):
         height: int = 360,
         record_dir: Union[str, "os.PathLike[str]"] = "runs",
         connect: Optional[str] = None,
+        plant: Optional[str] = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
-        self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg)
+        self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
         self.observation_space, self.action_space = _spaces(self._cubes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
@@ -329,6 +350,7 @@ class CubliVectorEnv(VectorEnv):
         copy: bool = True,
         with_info: bool = True,
         allow_large: bool = False,
+        plant: Optional[str] = None,
     ):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
@@ -336,7 +358,7 @@ class CubliVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
         self.scene, self._draws, self._cubes = _cubes(
-            task, scene, self.num_envs, observe, randomize, init_deg, allow_large
+            task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant
         )
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

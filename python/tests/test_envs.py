@@ -11,6 +11,20 @@ from cubli.envs import CubliEnv, CubliVectorEnv
 
 IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0"]
 
+#: Every (environment, plant) pair the plant can run: the exact and paper models have no floor,
+#: and the paper's only the corner.
+PLANTED = [
+    ("cubli/Balance-v0", "exact"),
+    ("cubli/Balance-v0", "paper"),
+    ("cubli/Balance-v0", "rapier"),
+    ("cubli/Balance-v0", "rapier-rigid"),
+    ("cubli/EdgeBalance-v0", "exact"),
+    ("cubli/EdgeBalance-v0", "rapier"),
+    ("cubli/EdgeBalance-v0", "rapier-rigid"),
+    ("cubli/JumpUp-v0", "rapier"),
+    ("cubli/JumpUp-v0", "rapier-rigid"),
+]
+
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_the_checker_passes(env_id):
@@ -22,6 +36,20 @@ def test_the_checker_passes(env_id):
     picture = env.render()
     assert picture.dtype == np.uint8 and picture.shape == (360, 480, 3)
     assert len(np.unique(picture.reshape(-1, 3), axis=0)) > 10, "the picture shows something"
+
+
+@pytest.mark.parametrize("env_id,plant", PLANTED)
+def test_the_checker_passes_on_every_plant(env_id, plant):
+    env = gym.make(env_id, plant=plant)
+    assert env.unwrapped.scene.get("plant") == cubli.envs.PLANTS[plant]
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_a_plant_that_cannot_run_the_task_or_does_not_exist_is_refused():
+    with pytest.raises(ValueError, match="expected one of rapier, rapier-rigid, exact, paper"):
+        gym.make("cubli/Balance-v0", plant="mujoco")
+    with pytest.raises(ValueError, match="floor"):
+        gym.make("cubli/JumpUp-v0", plant="exact")
 
 
 def rollout(env, seed, steps, rng_seed=5):
@@ -37,12 +65,12 @@ def rollout(env, seed, steps, rng_seed=5):
     return out
 
 
-@pytest.mark.parametrize("env_id", IDS[:2])
-def test_a_seeded_episode_repeats_bit_for_bit(env_id):
-    a = rollout(gym.make(env_id), seed=11, steps=300)
-    b = rollout(gym.make(env_id), seed=11, steps=300)
+@pytest.mark.parametrize("env_id,plant", [(IDS[0], None), (IDS[1], None), (IDS[0], "rapier-rigid")])
+def test_a_seeded_episode_repeats_bit_for_bit(env_id, plant):
+    a = rollout(gym.make(env_id, plant=plant), seed=11, steps=300)
+    b = rollout(gym.make(env_id, plant=plant), seed=11, steps=300)
     assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b))
-    c = rollout(gym.make(env_id), seed=12, steps=300)
+    c = rollout(gym.make(env_id, plant=plant), seed=12, steps=300)
     assert not np.array_equal(a[0], c[0]), "another seed draws another start"
 
 
@@ -197,12 +225,12 @@ def test_measured_observations_are_named_after_the_state():
     assert np.allclose(got, start, atol=1e-6), (got, start)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_the_vector_env_equals_single_envs_step_for_step(env_id):
+@pytest.mark.parametrize("env_id,plant", [(i, None) for i in IDS] + [(IDS[0], "rapier-rigid"), (IDS[2], "rapier")])
+def test_the_vector_env_equals_single_envs_step_for_step(env_id, plant):
     n, steps = 3, 120
-    vec = gym.make_vec(env_id, num_envs=n, max_episode_steps=50)
+    vec = gym.make_vec(env_id, num_envs=n, max_episode_steps=50, plant=plant)
     assert isinstance(vec, CubliVectorEnv)
-    singles = [gym.make(env_id, max_episode_steps=50) for _ in range(n)]
+    singles = [gym.make(env_id, max_episode_steps=50, plant=plant) for _ in range(n)]
     rng = np.random.default_rng(0)
     obs, _ = vec.reset(seed=21)
     single_obs = [e.reset(seed=21 + i)[0] for i, e in enumerate(singles)]
