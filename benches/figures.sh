@@ -85,6 +85,28 @@ else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi
 
+# Instructions per physics step of the Rapier plants on the floor (the cube resting on a face,
+# four contacts): callgrind's count over 1.2 s of floor-fall less 0.2 s, over the 1000 steps.
+if command -v valgrind > /dev/null; then
+    stamp "valgrind --tool=callgrind \$CUBLI run SCENE --duration 1.2 (less 0.2), floor-fall.ron"
+    echo "| plant, substeps | instructions per physics step on the floor |"
+    echo "|---|---:|"
+    floor_cost() {
+        local scene
+        scene=$(mktemp --suffix=.ron)
+        sed "s/^    plant: .*/    plant: $1,/; s/^    substeps: .*/    substeps: $2,/" scenes/floor-fall.ron > "$scene"
+        local n=()
+        for d in 0.2 1.2; do
+            n+=("$(valgrind --tool=callgrind --callgrind-out-file=/dev/null "$CUBLI" run "$scene" --duration "$d" --no-rerun 2>&1 > /dev/null |
+                sed -n 's/.*Collected : \([0-9]*\).*/\1/p')")
+        done
+        rm -f "$scene"
+        echo "| $3, $2 | $(( (n[1] - n[0]) / 1000 )) |"
+    }
+    floor_cost Rapier 4 "rapier (impulse-joint bodies)"
+    for n in 4 2 1; do floor_cost RapierRigid "$n" "rapier-rigid (one body)"; done
+fi
+
 # The link's budget at 8N1 from the protocol's frame sizes (frame.rs, message/mod.rs).
 stamp bash benches/figures.sh
 "$PYTHON" - <<'EOF'
