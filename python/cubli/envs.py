@@ -10,15 +10,38 @@ wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
 (``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
 no floor).
 
-Observation (float32, 9): what the robot's controller would have. The measured state (the
-estimate, with ``sensors`` in the scene): alpha, beta, gamma (rad), body rates (rad/s), wheel
-speeds (rad/s). With ``observe="raw"`` (needs ``sensors``): gyro (rad/s), specific force
-(m/s^2), encoder wheel speeds (rad/s). Their names, in order: ``cubli.OBSERVATION_FIELDS``.
+Observation (float32, 9): what the robot's controller would have. ``observe="measured"``
+(default) gives the measured state (the estimate, with ``sensors`` in the scene):
+
+| index | name | what | unit | range |
+|---|---|---|---|---|
+| 0 | alpha | attitude, roll about x (R = Rz(gamma) Ry(beta) Rx(alpha)) | rad | (-pi, pi] |
+| 1 | beta | attitude, pitch about y | rad | [-pi/2, pi/2] |
+| 2 | gamma | attitude, yaw about z | rad | (-pi, pi] |
+| 3 | wx | body rate about x_B | rad/s | unbounded |
+| 4 | wy | body rate about y_B | rad/s | unbounded |
+| 5 | wz | body rate about z_B (the main diagonal) | rad/s | unbounded |
+| 6 | OmA | wheel A's speed relative to the cube | rad/s | about +-(v_max / Kb) |
+| 7 | OmB | wheel B's speed | rad/s | as above |
+| 8 | OmC | wheel C's speed | rad/s | as above |
+
+``observe="raw"`` (needs ``sensors``) gives instead the gyro (0-2, rad/s), the specific force
+(3-5, m/s^2, in the IMU's frame B) and the encoders' wheel speeds (6-8, rad/s). The names, in
+order: ``cubli.OBSERVATION_FIELDS``. The balance point: Balance-v0 and JumpUp-v0 end on the
+corner, upright, where every component is 0; EdgeBalance-v0 balances on the edge, where alpha,
+beta, gamma are those of the edge balance (beta near 0.615 rad). ``env.equilibrium`` is the
+observation at the task's balance at rest; ``relative=True`` gives the observation less it, so
+that 0 is the balance for every task (and a linear policy needs no bias).
 
 Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
 channel is above 0). Any float is accepted and acts as ``c = clip(action, -1, 1)``, a NaN
 entry as 0 (no volts, brake off).
+
+| index | what | unit | range |
+|---|---|---|---|
+| 0-2 | volts on wheels A, B, C, over v_max | 1 | [-1, 1] |
+| 3-5 | JumpUp-v0 only: brakes on wheels A, B, C (on above 0) | 1 | [-1, 1] |
 
 Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(c**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
@@ -38,8 +61,10 @@ edge, +-3 deg; JumpUp: nothing), the fields of ``randomize`` and the scene's see
 noise, random disturbances). So ``reset(seed=s)`` repeats an episode bit for bit.
 
 ``info``: t (s), tilt_deg, balance_error_deg, wheel_speed (rad/s), current (A), volts (V),
-disturbances_active (indices of the scene's disturbances acting), ending; after a reset also
-the episode's disturbance events (start s, end s, label).
+disturbances_active (indices of the scene's disturbances acting), the reward's terms
+reward_balance (``1 - min(e / e_ref, 1)**2``) and reward_effort (``-0.001 * mean(c**2)``; their
+sum is the reward while the state is finite), ending; after a reset also the episode's
+disturbance events (start s, end s, label).
 """
 
 from __future__ import annotations
@@ -242,6 +267,10 @@ class CubliEnv(gym.Env):
         plant: ``"rapier"`` (the multibody), ``"rapier-rigid"`` (one body with rotors inside,
             the fast form for contact), ``"exact"`` or ``"paper"`` instead of the scene's own
             (Balance and EdgeBalance: exact; JumpUp: rapier-rigid).
+        relative: give the observation less :attr:`equilibrium` (0 at the task's balance).
+
+    Attributes:
+        equilibrium: the observation (float32) at the task's balance at rest.
     """
 
     metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
@@ -259,10 +288,13 @@ class CubliEnv(gym.Env):
         record_dir: Union[str, "os.PathLike[str]"] = "runs",
         connect: Optional[str] = None,
         plant: Optional[str] = None,
+        relative: bool = False,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
+        self.equilibrium = self._cubes.equilibrium
+        self._offset = self.equilibrium if relative else None
         self.observation_space, self.action_space = _spaces(self._cubes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
@@ -279,6 +311,8 @@ class CubliEnv(gym.Env):
         super().reset(seed=seed)
         fields, scene_seed = self._draws.draw(self.np_random)
         self._cubes.reset([(0, fields, scene_seed)], self._obs)
+        if self._offset is not None:
+            self._obs -= self._offset
         self._ready = True
         if self.render_mode == "rerun":
             os.makedirs(self.record_dir, exist_ok=True)
@@ -294,6 +328,8 @@ class CubliEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset before step")
         a = _actions(action, (self._cubes.action_len,)).reshape(1, -1)
         self._cubes.step(a, self._active, self._obs, self._reward, self._terminated)
+        if self._offset is not None:
+            self._obs -= self._offset
         return self._obs[0].copy(), float(self._reward[0]), bool(self._terminated[0]), False, self._cubes.info(0)
 
     def render(self):
@@ -328,7 +364,8 @@ class CubliVectorEnv(VectorEnv):
     ``_key`` mask; ``with_info=False`` leaves it empty.
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
-    picture of each cube) and ``max_episode_steps`` (default 1000). So many cubes that they
+    picture of each cube; ``plant`` and ``relative`` alike, and it has ``equilibrium`` too) and
+    ``max_episode_steps`` (default 1000). So many cubes that they
     would hold over 8 GB are refused (a ValueError with the estimate) unless
     ``allow_large=True``.
     """
@@ -351,6 +388,7 @@ class CubliVectorEnv(VectorEnv):
         with_info: bool = True,
         allow_large: bool = False,
         plant: Optional[str] = None,
+        relative: bool = False,
     ):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
@@ -360,6 +398,8 @@ class CubliVectorEnv(VectorEnv):
         self.scene, self._draws, self._cubes = _cubes(
             task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant
         )
+        self.equilibrium = self._cubes.equilibrium
+        self._offset = self.equilibrium if relative else None
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -394,6 +434,8 @@ class CubliVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {n} environments")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._cubes.reset([(i, *self._draws.draw(self._rngs[i])) for i in range(n)], self._obs)
+        if self._offset is not None:
+            self._obs -= self._offset
         self._steps[:] = 0
         self._autoreset[:] = False
         self._ready = True
@@ -409,6 +451,8 @@ class CubliVectorEnv(VectorEnv):
         if again.size:
             self._cubes.reset([(int(i), *self._draws.draw(self._rngs[i])) for i in again], self._obs)
         self._cubes.step(actions, active, self._obs, self._rewards, self._terminated)
+        if self._offset is not None:
+            self._obs -= self._offset
         if again.size:
             self._rewards[again] = 0.0
             self._terminated[again] = False

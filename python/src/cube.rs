@@ -186,6 +186,38 @@ pub struct StepInfo {
     pub volts: [f64; 3],
     /// Bit k set while the scene's disturbance k acts.
     pub active: u64,
+    /// The reward's balance term, 1 - min(e / e_ref, 1)^2 (0 before the first step).
+    pub reward_balance: f64,
+    /// The reward's effort term, -0.001 mean(c^2) (0 before the first step).
+    pub reward_effort: f64,
+}
+
+/// The observation at the balance of `balance` at rest (attitude at the balance, no rates, the
+/// wheels still): what `relative=True` takes off. Raw: no rotation, the specific force of
+/// gravity at rest, still encoders.
+pub fn equilibrium(
+    model: &cubli::model::Model,
+    balance: Balance,
+    observe: Observe,
+) -> [f64; OBSERVATION_LEN] {
+    let q = match balance {
+        Balance::Corner => nalgebra::UnitQuaternion::identity(),
+        Balance::Edge(w) => cubli::model::support::Pose::Edge(w, 0.0).attitude(model),
+    };
+    let measured = CubeState {
+        q,
+        ..CubeState::upright()
+    };
+    let raw = Raw {
+        accel: -(q.inverse_transform_vector(&model.gravity_world())),
+        ..Raw::default()
+    };
+    let seen = Seen {
+        measured,
+        angles: measured.angles(),
+        raw,
+    };
+    field::values(observe.fields(), &seen)
 }
 
 /// Keeps the last record.
@@ -376,8 +408,14 @@ impl Cube {
         let e = self.info.balance_error;
         let effort: f64 = action.iter().map(|x| effort(*x)).sum::<f64>() / action.len() as f64;
         // Bounded below by the effort term: staying up never scores less than falling.
+        let (balance, effort) = (
+            1.0 - (e / self.error_scale).min(1.0).powi(2),
+            -1e-3 * effort,
+        );
+        self.info.reward_balance = balance;
+        self.info.reward_effort = effort;
         let reward = if state.is_finite() {
-            1.0 - (e / self.error_scale).min(1.0).powi(2) - 1e-3 * effort
+            balance + effort
         } else {
             -1.0
         };
@@ -431,6 +469,8 @@ impl Cube {
             current,
             volts,
             active,
+            reward_balance: 0.0,
+            reward_effort: 0.0,
         }
     }
 

@@ -133,6 +133,19 @@ impl PyCubes {
         OBSERVATION_LEN
     }
 
+    /// The observation at the task's balance, at rest (float32): the attitude of the corner or
+    /// edge balance with every rate and wheel still (raw: no rotation, the specific force of
+    /// gravity at rest), for the scene's nominal model.
+    #[getter]
+    fn equilibrium<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let eq = crate::cube::equilibrium(
+            self.task.scene.truth(),
+            self.task.scene.balance(),
+            self.task.observe,
+        );
+        PyArray1::from_vec(py, eq.iter().map(|&x| x as f32).collect())
+    }
+
     #[getter]
     fn action_len(&self) -> usize {
         self.task.action_len()
@@ -235,7 +248,8 @@ impl PyCubes {
     }
 
     /// What cube `i`'s last step did: t, tilt and balance error (deg), wheel speeds, currents,
-    /// volts, the active disturbances' bits, how the episode ended (None while it goes on).
+    /// volts, the active disturbances, the reward's two terms, how the episode ended (None
+    /// while it goes on).
     fn info<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         let cube = self.cube(i)?;
         let s = cube.info();
@@ -251,13 +265,15 @@ impl PyCubes {
         d.set_item("volts", PyArray1::from_slice(py, &s.volts))?;
         let active: Vec<usize> = (0..64).filter(|k| s.active & (1u64 << k) != 0).collect();
         d.set_item("disturbances_active", active)?;
+        d.set_item("reward_balance", s.reward_balance)?;
+        d.set_item("reward_effort", s.reward_effort)?;
         d.set_item("ending", cube.ended().map(|e| e.name()))?;
         Ok(d)
     }
 
     /// Every cube's `info` at once, as arrays (a cube not reset reads zeros): t (s),
     /// tilt_deg, balance_error_deg, wheel_speed, current, volts (N x 3), disturbances_active
-    /// (N, bit k set while disturbance k acts).
+    /// (N, bit k set while disturbance k acts), reward_balance, reward_effort.
     fn infos<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let cubes = self.cubes();
         let n = cubes.len();
@@ -283,6 +299,14 @@ impl PyCubes {
         d.set_item(
             "disturbances_active",
             PyArray1::from_vec(py, all.iter().map(|s| s.active).collect()),
+        )?;
+        d.set_item(
+            "reward_balance",
+            PyArray1::from_vec(py, column(&|s| s.reward_balance)),
+        )?;
+        d.set_item(
+            "reward_effort",
+            PyArray1::from_vec(py, column(&|s| s.reward_effort)),
         )?;
         Ok(d)
     }

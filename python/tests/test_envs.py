@@ -301,3 +301,42 @@ def test_episode_recordings_never_replace_earlier_files(tmp_path):
         env.step(env.baseline_action())
         env.close()
     assert len(list(tmp_path.glob("*.rrd"))) == 2
+
+
+@pytest.mark.parametrize("env_id", IDS[:2])
+def test_the_equilibrium_is_the_observation_at_the_balance(env_id):
+    """Started at rest on the task's balance, the observation is ``equilibrium`` and the relative
+    one zero (to float32). The jump-up ends on the corner: its equilibrium is Balance-v0's."""
+    env = gym.make(env_id)
+    scene = env.unwrapped.scene
+    pose = scene.get("initial.pose")
+    if isinstance(pose, dict) and "Edge" in pose:
+        at_balance = scene.with_values([("initial.pose[1]", 0.0)])
+    else:
+        at_balance = scene.with_values([("initial.pose", "Corner"), ("initial.attitude_deg", [0.0, 0.0, 0.0])])
+    for relative in (False, True):
+        e = gym.make(env_id, scene=at_balance, init_deg=0.0, relative=relative)
+        obs, _ = e.reset(seed=0)
+        expected = np.zeros(9, np.float32) if relative else e.unwrapped.equilibrium
+        assert np.allclose(obs, expected, atol=1e-6), (relative, obs, expected)
+    if env_id == "cubli/EdgeBalance-v0":
+        assert abs(env.unwrapped.equilibrium[1] - 0.6155) < 1e-3, "the edge balance's pitch"
+    else:
+        assert np.array_equal(gym.make("cubli/JumpUp-v0").unwrapped.equilibrium, env.unwrapped.equilibrium)
+
+
+def test_info_carries_the_rewards_terms():
+    env = gym.make("cubli/Balance-v0")
+    env.reset(seed=3)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        a = rng.uniform(-1.5, 1.5, 3).astype(np.float32)
+        _, r, term, _, info = env.step(a)
+        assert r == info["reward_balance"] + info["reward_effort"]
+        assert info["reward_effort"] == pytest.approx(-0.001 * np.mean(np.clip(a, -1, 1).astype(np.float64) ** 2))
+        if term:
+            break
+    vec = gym.make_vec("cubli/Balance-v0", num_envs=3)
+    vec.reset(seed=3)
+    _, r, _, _, infos = vec.step(np.zeros((3, 3), np.float32))
+    assert np.array_equal(r, infos["reward_balance"] + infos["reward_effort"])

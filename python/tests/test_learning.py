@@ -1,12 +1,14 @@
 """A learned controller on the native vector env: augmented random search (Mania et al. 2018,
-V1 with observation scaling and the top directions) over a linear policy balances the cube
-from 5 deg for 1000 steps on the exact plant; its return is printed beside the LQR's through
-the same env."""
+V1 with observation scaling and the top directions) over a linear policy, without a bias,
+balances the cube on its corner from 5 deg and on its edge from 3 deg (the observation taken
+relative to the balance, ``relative=True``) for 1000 steps on the exact plant; its return is
+printed beside the LQR's through the same env."""
 
 import time
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 import cubli  # noqa: F401  (registers the environments)
 
@@ -41,13 +43,13 @@ def baseline_returns(env, seed):
     return total
 
 
-def test_random_search_learns_to_balance():
+@pytest.mark.parametrize("env_id,kwargs", [("cubli/Balance-v0", {}), ("cubli/EdgeBalance-v0", {"relative": True})])
+def test_random_search_learns_to_balance(env_id, kwargs):
     start = time.perf_counter()
     directions, top, step, noise = 16, 8, 0.05, 0.1
-    env = gym.make_vec("cubli/Balance-v0", num_envs=2 * directions)
+    env = gym.make_vec(env_id, num_envs=2 * directions, **kwargs)
     rng = np.random.default_rng(0)
     w = np.zeros((3, 9))
-    seed = 0
     best = -np.inf
     for it in range(300):
         delta = rng.standard_normal((directions, 3, 9))
@@ -59,16 +61,16 @@ def test_random_search_learns_to_balance():
         w = w + step / (top * sd) * np.einsum("k,kij->ij", plus[order] - minus[order], delta[order])
         if it % 10 == 9:
             best = max(best, episode_returns(env, np.repeat(w[None], env.num_envs, 0), seed=7).mean())
-            print(f"iteration {it + 1}: mean return {best:.1f}")
+            print(f"{env_id}: iteration {it + 1}: mean return {best:.1f}")
             if best > 990:
                 break
-    eval_env = gym.make_vec("cubli/Balance-v0", num_envs=32)
+    eval_env = gym.make_vec(env_id, num_envs=32, **kwargs)
     learned = episode_returns(eval_env, np.repeat(w[None], 32, 0), seed=12345)
     lqr = baseline_returns(eval_env, seed=12345)
-    print(f"learned linear policy: return {learned.mean():.2f} (min {learned.min():.2f}); "
+    print(f"{env_id}: learned linear policy: return {learned.mean():.2f} (min {learned.min():.2f}); "
           f"LQR through the same env: {lqr.mean():.2f} (min {lqr.min():.2f}); "
           f"{time.perf_counter() - start:.0f} s")
-    # Balanced: no episode of the 32 from fresh 5-degree starts falls before 1000 steps.
+    # Balanced: no episode of the 32 from fresh starts falls before 1000 steps.
     obs, _ = eval_env.reset(seed=999)
     fell = np.zeros(32, dtype=bool)
     for _ in range(1000):
