@@ -255,11 +255,18 @@ impl Cube {
     /// A new episode of `task` with `fields` set (paths as sweeps take them) and `seed` as the
     /// scene's seed (its sensors' noise, its random disturbances).
     pub fn new(task: &Task, fields: &[(String, AxisValue)], seed: u64) -> Result<Self, SceneError> {
-        let all: Vec<(&str, AxisValue)> = fields
-            .iter()
-            .map(|(p, v)| (p.as_str(), v.clone()))
-            .collect();
-        let scene = sweep::with_fields_on(&task.scene, task.json.clone(), &all, Some(seed))?;
+        let scene = match start_only(fields) {
+            // Only the start and the seed change (the resets' usual case): no trip through the
+            // spec's JSON form and its whole validation.
+            Some((attitude, edge)) => task.scene.with_start(attitude, edge, seed)?,
+            None => {
+                let all: Vec<(&str, AxisValue)> = fields
+                    .iter()
+                    .map(|(p, v)| (p.as_str(), v.clone()))
+                    .collect();
+                sweep::with_fields_on(&task.scene, task.json.clone(), &all, Some(seed))?
+            }
+        };
         Self::of_scene(task, scene)
     }
 
@@ -515,6 +522,22 @@ impl Cube {
             .map(|e| (e.start, e.end, e.label.clone()))
             .collect()
     }
+}
+
+/// The start `fields` set when they set nothing else: the attitude (`initial.attitude_deg`,
+/// three numbers) and an edge pose's angle (`initial.pose[1]`), as the env's draws name them.
+fn start_only(fields: &[(String, AxisValue)]) -> Option<(Option<[f64; 3]>, Option<f64>)> {
+    let (mut attitude, mut edge) = (None, None);
+    for (path, value) in fields {
+        match (path.as_str(), value) {
+            ("initial.attitude_deg", AxisValue::Vector(v)) if v.len() == 3 => {
+                attitude = Some([v[0], v[1], v[2]]);
+            }
+            ("initial.pose[1]", AxisValue::Number(x)) => edge = Some(*x),
+            _ => return None,
+        }
+    }
+    Some((attitude, edge))
 }
 
 /// An action entry as it acts: clipped to [-1, 1], a NaN read as 0 (no volts, brake off).

@@ -340,3 +340,14 @@ def test_info_carries_the_rewards_terms():
     vec.reset(seed=3)
     _, r, _, _, infos = vec.step(np.zeros((3, 3), np.float32))
     assert np.array_equal(r, infos["reward_balance"] + infos["reward_effort"])
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_a_reset_of_the_start_alone_equals_one_through_the_scenes_fields(env_id):
+    """A reset that draws only the start and the seed takes a short way (no trip through the
+    scene's fields); one that also sets a field, here to the value it has, takes the long way.
+    The episodes are the same, bit for bit."""
+    v_max = gym.make(env_id).unwrapped.scene.get("params.v_max")
+    short = rollout(gym.make(env_id), seed=4, steps=200)
+    long = rollout(gym.make(env_id, randomize={"params.v_max": v_max}), seed=4, steps=200)
+    assert len(short) == len(long) and all(np.array_equal(x, y) for x, y in zip(short, long))

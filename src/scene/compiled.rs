@@ -65,6 +65,41 @@ impl Scene {
         &self.initial
     }
 
+    /// The scene started elsewhere, the rest as it is: its attitude (`initial.attitude_deg`,
+    /// on top of the pose), an edge pose's angle (`initial.pose`'s degrees) and its seed. What
+    /// these change is checked (finite numbers, a floor start above the floor); nothing else is
+    /// built again, so it costs a fraction of setting the fields through the spec.
+    pub fn with_start(
+        &self,
+        attitude_deg: Option<[f64; 3]>,
+        edge_deg: Option<f64>,
+        seed: u64,
+    ) -> Result<Scene, SceneError> {
+        let mut scene = self.clone();
+        let init = &mut scene.spec.initial;
+        if let Some(a) = attitude_deg {
+            if !a.iter().all(|x| x.is_finite()) {
+                return Err(self.error_at("initial.attitude_deg", "must be finite".into()));
+            }
+            init.attitude_deg = a;
+        }
+        if let Some(deg) = edge_deg {
+            let Pose::Edge(w, _) = init.pose else {
+                return Err(self.error_at("initial.pose", "is no Edge pose to turn".into()));
+            };
+            if !deg.is_finite() {
+                return Err(self.error_at("initial.pose", "must be finite".into()));
+            }
+            init.pose = Pose::Edge(w, deg);
+        }
+        scene.spec.seed = seed;
+        scene.initial = super::load::initial_state(&scene.spec.initial, &scene.model);
+        if let Some(v) = super::validate::floor_start(&scene.spec, &scene.truth, &scene.initial) {
+            return Err(self.error_at(&v.field, v.rule));
+        }
+        Ok(scene)
+    }
+
     /// The files the scene was read from: the scene itself and its rule files.
     pub fn files(&self) -> &[PathBuf] {
         &self.files

@@ -159,17 +159,7 @@ pub(crate) fn build(
         })?;
         Model::new(params).map_err(|e| invalid(&format!("true_params.{}", e.field), e.rule))?
     };
-    let init = &spec.initial;
-    let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
-    let initial = CubeState {
-        t: 0.0,
-        q: init.pose.attitude(&model) * frames::quat_from_angles(&angles),
-        position: Vector3::from(init.position),
-        velocity: Vector3::from(init.velocity),
-        omega: Vector3::from(init.body_rates),
-        wheel_speed: Vector3::from(init.wheel_speeds),
-        wheel_angle: Vector3::zeros(),
-    };
+    let initial = initial_state(&spec.initial, &model);
     if let Some(Violation { field, rule }) = floor_start(&spec, &truth, &initial) {
         return Err(invalid(&field, rule));
     }
@@ -224,6 +214,20 @@ pub(crate) fn build(
         warnings,
         text: text.to_string(),
     })
+}
+
+/// The state `init` starts from, its pose's attitude that of `model`.
+pub(crate) fn initial_state(init: &InitialSpec, model: &Model) -> CubeState {
+    let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
+    CubeState {
+        t: 0.0,
+        q: init.pose.attitude(model) * frames::quat_from_angles(&angles),
+        position: Vector3::from(init.position),
+        velocity: Vector3::from(init.velocity),
+        omega: Vector3::from(init.body_rates),
+        wheel_speed: Vector3::from(init.wheel_speeds),
+        wheel_angle: Vector3::zeros(),
+    }
 }
 
 /// `path` relative to the folder of the scene `source` (absolute paths stay as they are).
