@@ -54,16 +54,18 @@ def controller_cost(repeats=3):
     scene.set("control_every", 1)
     zeros = [0.0, 0.0, 0.0]
     out = []
-    for name, c in (
-        ("built-in open loop (0 V)", "open-loop"),
-        ("built-in LQR", "lqr"),
-        ("Python callable returning a list", lambda state: zeros),
-        ("Python callable with NumPy arithmetic", lambda state: -0.0 * state[11:14]),
+    for name, c, output in (
+        ("built-in open loop (0 V)", "open-loop", "volts"),
+        ("built-in LQR", "lqr", "volts"),
+        ("Python callable returning a list", lambda state: zeros, "volts"),
+        ("Python callable with NumPy arithmetic", lambda state: -0.0 * state[11:14], "volts"),
+        ("Python callable returning a body torque (output=\"torque\")", lambda state: zeros, "torque"),
+        ("Python callable allocating with volts_for_torque", lambda state: cubli.volts_for_torque(scene, zeros, state[8:11]), "volts"),
     ):
         best = float("inf")
         for _ in range(repeats):
             start = time.perf_counter()
-            _, trajectory = cubli.run(scene, controller=c, duration=20.0)
+            _, trajectory = cubli.run(scene, controller=c, duration=20.0, output=output)
             best = min(best, (time.perf_counter() - start) / len(trajectory["t"]))
         out.append((name, best * 1e6))
     return out

@@ -5,7 +5,8 @@ as a Python package:
 
 - :func:`load_scene` / :class:`Scene`: scenes read and set by the paths sweeps use;
 - :func:`run`: one run, its summary (the fields of ``cubli run --json``) and its trajectory
-  (NumPy arrays named like the CSV columns), with a built-in or a Python controller;
+  (NumPy arrays named like the CSV columns), with a built-in or a Python controller (volts,
+  or a body torque the simulator allocates; :func:`volts_for_torque` is that allocation);
 - :func:`sweep`: a sweep file's trials, as a dict of arrays or a pandas DataFrame;
 - Gymnasium environments ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0`` and
   ``cubli/JumpUp-v0`` (registered on import; see :mod:`cubli.envs`).
@@ -32,7 +33,7 @@ from ._cubli import (
     default_scene,
     load_scene,
 )
-from ._api import RunResult, run, sweep
+from ._api import RunResult, run, sweep, volts_for_torque
 from . import envs
 
 __all__ = [
@@ -53,4 +54,5 @@ __all__ = [
     "load_scene",
     "run",
     "sweep",
+    "volts_for_torque",
 ]

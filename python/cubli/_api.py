@@ -39,6 +39,7 @@ def run(
     record: Optional[PathLike] = None,
     csv: Optional[PathLike] = None,
     allow_large: bool = False,
+    output: str = "volts",
 ) -> RunResult:
     """Runs a scene, as ``cubli run`` does.
 
@@ -52,6 +53,10 @@ def run(
             clipped to the supply by the drivers). Each call costs a few microseconds of
             Python on top of the callable's own work (docs/python.md). An exception in it
             ends the run and is raised again.
+        output: what a callable returns: ``"volts"`` (three wheel voltages) or ``"torque"``
+            (a body torque about x_B, y_B, z_B, N m, which the simulator turns into volts as
+            it does a Rust controller's: the scene's saturation rule, supply and current
+            limit and failed wheel; :func:`volts_for_torque` is that allocation alone).
         plant: ``"rapier"``, ``"exact"`` or ``"paper"`` instead of the scene's.
         duration: simulated seconds instead of the scene's.
         pushes: horizontal pushes added to the scene's disturbances, each
@@ -91,8 +96,23 @@ def run(
         None if record is None else os.fspath(record),
         None if csv is None else os.fspath(csv),
         allow_large,
+        output,
     )
     return RunResult(json.loads(text), columns)
+
+
+def volts_for_torque(scene: Union[Scene, PathLike], torque: Sequence[float], wheel_speeds: Sequence[float]) -> np.ndarray:
+    """The wheel voltages (V) the simulator's allocation gives for a body torque.
+
+    The allocation a Rust controller's body torque goes through, on the scene's nominal model:
+    rotor torques tau = -A^T torque, the volts of eq. (8) at ``wheel_speeds`` (rad/s, wheels
+    A, B, C relative to the cube), scaled to the supply and the driver's current limit by the
+    scene's ``saturation`` rule, a ``failed_wheel``'s share left to the other two. ``torque`` is
+    about x_B, y_B, z_B in N m. Each call's cost is in docs/python.md (`python/benches/speed.py`);
+    ``run(..., output="torque")`` does the same inside the loop.
+    """
+    s = _scene(scene)
+    return np.array(_cubli.volts_for_torque(s, [float(x) for x in torque], [float(x) for x in wheel_speeds]))
 
 
 def _number(text: str) -> Optional[float]:

@@ -24,6 +24,7 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene::load_scene, m)?)?;
     m.add_function(wrap_pyfunction!(scene::default_scene, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::volts_for_torque, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::run_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(run::main, m)?)?;
     m.add("CSV_COLUMNS", csv::COLUMNS.map(|c| c.name).to_vec())?;

@@ -21,11 +21,13 @@ use cubli::sim::{Observer, StepRecord};
 use crate::errors::{InputError, OutputError, SceneError, admit, run_error};
 use crate::scene::PyScene;
 
-/// A Python callable in the loop: `f(state) -> volts`. A raised exception or a reply that is
-/// not three numbers ends the run (as a controller that stopped answering) and is raised again
-/// after it.
+/// A Python callable in the loop: `f(state) -> volts`, or `-> body torque` with
+/// `output="torque"`. A raised exception or a reply that is not three numbers ends the run (as a
+/// controller that stopped answering) and is raised again after it.
 struct PyController {
     f: Py<PyAny>,
+    /// Whether the callable returns a body torque (N m) for the allocation, not volts.
+    torque: bool,
     error: Arc<Mutex<Option<PyErr>>>,
     fault: Option<String>,
 }
@@ -42,10 +44,15 @@ impl Controller for PyController {
         let reply = Python::attach(|py| -> PyResult<[f64; 3]> {
             let state = PyArray1::from_slice(py, &field::values(&CubeState::FIELDS, measured));
             let out = self.f.call1(py, (state,))?;
+            let what = if self.torque {
+                "a body torque about x_B, y_B, z_B (N m)"
+            } else {
+                "three wheel voltages (V)"
+            };
             let wrong = |got: String| {
                 PyValueError::new_err(format!(
-                    "the controller must return three wheel voltages as floats (a sequence \
-                     or array of 3 numbers, V); it returned {got}"
+                    "the controller must return {what} as floats (a sequence or array of 3 \
+                     numbers); it returned {got}"
                 ))
             };
             let bound = out.bind(py);
@@ -63,6 +70,7 @@ impl Controller for PyController {
             <[f64; 3]>::try_from(v.as_slice()).map_err(|_| wrong(format!("{} values", v.len())))
         });
         match reply {
+            Ok(v) if self.torque => Command::BodyTorque(Vector3::from(v)),
             Ok(v) => Command::Volts(Vector3::from(v)),
             Err(e) => {
                 self.fault = Some(e.to_string());
@@ -207,7 +215,7 @@ fn admit_run(
 }
 
 #[pyfunction]
-#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false))]
+#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts"))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run<'py>(
     py: Python<'py>,
@@ -219,8 +227,18 @@ pub(crate) fn run<'py>(
     record: Option<PathBuf>,
     csv: Option<PathBuf>,
     allow_large: bool,
+    output: &str,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let scene = &scene.scene;
+    let torque = match output {
+        "volts" => false,
+        "torque" => true,
+        other => {
+            return Err(InputError::new_err(format!(
+                "output {other:?}: expected \"volts\" or \"torque\""
+            )));
+        }
+    };
     let error = Arc::new(Mutex::new(None));
     let (kind, callable) = match controller {
         None => (None, None),
@@ -261,6 +279,7 @@ pub(crate) fn run<'py>(
     let swapped: Option<Box<dyn Controller>> = callable.map(|f| {
         Box::new(PyController {
             f,
+            torque,
             error: error.clone(),
             fault: None,
         }) as Box<dyn Controller>
@@ -302,6 +321,32 @@ pub(crate) fn run<'py>(
         dict.set_item(name, PyArray1::from_vec(py, column))?;
     }
     Ok((json, dict))
+}
+
+/// The wheel voltages (V) the simulator's allocation gives for `torque` (N m about x_B, y_B,
+/// z_B) at `wheel_speeds` (rad/s) on `scene`'s nominal model: its saturation rule, supply and
+/// current limit and failed wheel, as for a Rust controller's body torque.
+#[pyfunction]
+pub(crate) fn volts_for_torque(
+    scene: &PyScene,
+    torque: [f64; 3],
+    wheel_speeds: [f64; 3],
+) -> PyResult<[f64; 3]> {
+    let s = &scene.scene;
+    if !torque.iter().chain(&wheel_speeds).all(|x| x.is_finite()) {
+        return Err(InputError::new_err(format!(
+            "torque {torque:?}, wheel_speeds {wheel_speeds:?}: must be finite"
+        )));
+    }
+    let spec = s.spec();
+    let volts = cubli::control::allocation::volts_in::<f64>(
+        s.model(),
+        &Vector3::from(torque),
+        &Vector3::from(wheel_speeds),
+        spec.failed_wheel.map(|w| w.index()),
+        spec.saturation,
+    );
+    Ok(volts.into())
 }
 
 /// The binary's command line on `argv` (the program's name first), in this process: what the

@@ -236,3 +236,41 @@ def test_a_sweep_with_trials_that_could_not_run_warns(root, tmp_path):
     with pytest.warns(UserWarning, match=r"1 trials could not run.*m l\^2"):
         trials = cubli.sweep(sweep, out=tmp_path / "out", as_frame=False)
     assert list(trials["ending"]).count("failed") == 1
+
+
+def _pd_torque(state):
+    """A PD on the attitude angles, as a body torque (N m): alpha, beta at 11, 12, rates 5..7."""
+    angles, rates = state[11:14], state[5:8]
+    return [-(0.9 * angles[0] + 0.08 * rates[0]), -(0.9 * angles[1] + 0.08 * rates[1]), -0.02 * rates[2]]
+
+
+def test_a_python_torque_controller_is_allocated_as_a_rust_one():
+    """The body torque a callable returns with output="torque" goes through the simulator's
+    allocation: the same run, bit for bit, as the callable that allocates it itself with
+    volts_for_torque; and it balances."""
+    scene = cubli.default_scene("balance")
+    _, by_torque = cubli.run(scene, controller=_pd_torque, output="torque", duration=2.0)
+    _, by_volts = cubli.run(
+        scene, controller=lambda s: cubli.volts_for_torque(scene, _pd_torque(s), s[8:11]), duration=2.0
+    )
+    for name in ("alpha", "beta", "OmA", "vA"):
+        assert np.array_equal(by_torque[name], by_volts[name]), name
+    assert abs(by_torque["alpha"][-1]) < np.radians(1) and abs(by_torque["beta"][-1]) < np.radians(1)
+    with pytest.raises(ValueError, match="expected \"volts\" or \"torque\""):
+        cubli.run(scene, controller=_pd_torque, output="amps")
+    with pytest.raises(ValueError, match="a body torque"):
+        cubli.run(scene, controller=lambda s: [0.0, 0.0], output="torque")
+
+
+def test_volts_for_torque_inverts_the_motor_law():
+    """Below the supply, the volts put the rotor torques -A^T torque on the wheels:
+    Kt (v - Kb Omega) / Rm = tau, at any wheel speeds."""
+    scene = cubli.default_scene("paper-balance")
+    p = {k: scene.get(f"params.{k}") for k in ("kt", "kb", "rm")}
+    omega = np.array([30.0, -12.0, 5.0])
+    torque = np.array([0.02, -0.01, 0.005])
+    v = cubli.volts_for_torque(scene, torque, omega)
+    rotor = p["kt"] * (v - p["kb"] * omega) / p["rm"]
+    s3, s2, s6 = np.sqrt(3), np.sqrt(2), np.sqrt(6)
+    a = np.array([[np.sqrt(2 / 3), -1 / s6, -1 / s6], [0.0, 1 / s2, -1 / s2], [1 / s3, 1 / s3, 1 / s3]])
+    assert np.allclose(-a @ rotor, torque, rtol=1e-12, atol=1e-15)
