@@ -44,15 +44,15 @@ impl Controller for PyController {
         let reply = Python::attach(|py| -> PyResult<[f64; 3]> {
             let state = PyArray1::from_slice(py, &field::values(&CubeState::FIELDS, measured));
             let out = self.f.call1(py, (state,))?;
-            let what = if self.torque {
-                "a body torque about x_B, y_B, z_B (N m)"
+            let (what, unit) = if self.torque {
+                ("a body torque", "N m about x_B, y_B, z_B")
             } else {
-                "three wheel voltages (V)"
+                ("three wheel voltages", "V")
             };
             let wrong = |got: String| {
                 PyValueError::new_err(format!(
                     "the controller must return {what} as floats (a sequence or array of 3 \
-                     numbers); it returned {got}"
+                     numbers, {unit}); it returned {got}"
                 ))
             };
             let bound = out.bind(py);
