@@ -1,15 +1,18 @@
-"""Steps per second: the single env from a Python loop, the native vector env at 1, 64 and
-4096 cubes, and Gymnasium's MuJoCo InvertedPendulum-v5 from the same loop when it is installed
-(pip install "gymnasium[mujoco]"). Two workloads: random actions with resets (the usual
-benchmark; a cube under random volts falls in some 20 steps, so resets weigh), and a still
-cube (init_deg=0, zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one
-core. Then the cost of a Python controller in cubli.run. Prints markdown tables.
+"""Steps per second of the environments on each plant: the single env from a Python loop and
+the native vector env at 1, 64, 256 and 4096 cubes, for Balance-v0 (exact, rapier,
+rapier-rigid; and on the floor, rapier-rigid) and JumpUp-v0 (rapier, rapier-rigid), beside
+Gymnasium's MuJoCo InvertedPendulum-v5 from the same loop when it is installed (pip install
+"gymnasium[mujoco]"). Two workloads: random actions with resets (the usual benchmark; a cube
+under random volts falls in some 20 steps, so resets weigh), and a still cube (init_deg=0,
+zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one core. Then the cost
+of a Python controller in cubli.run. Prints markdown tables.
 
     python python/benches/speed.py
 """
 
 import os
 import sys
+import tempfile
 import time
 
 import gymnasium as gym
@@ -18,33 +21,56 @@ import numpy as np
 import cubli  # noqa: F401  (registers the environments)
 
 
-def single(env, seconds=3.0, random=True):
+def single(env, seconds=2.0, random=True):
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     acts = rng.uniform(-1, 1, (4096,) + env.action_space.shape).astype(np.float32)
     n, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
-        for k in range(1000):
+        for k in range(250):
             _, _, term, trunc, _ = env.step(acts[k] if random else zero)
             if term or trunc:
                 env.reset()
-        n += 1000
+        n += 250
     return n / (time.perf_counter() - start)
 
 
-def vector(num_envs, seconds=3.0, random=True, **kwargs):
-    env = gym.make_vec("cubli/Balance-v0", num_envs=num_envs, **kwargs)
+def vector(env_id, num_envs, seconds=2.0, random=True, **kwargs):
+    env = gym.make_vec(env_id, num_envs=num_envs, **kwargs)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (8,) + env.action_space.shape).astype(np.float32)
     if not random:
         acts[:] = 0.0
     n, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
+    while n < 3 or time.perf_counter() - start < seconds:
         env.step(acts[n % 8])
         n += 1
     return n * num_envs / (time.perf_counter() - start)
+
+
+def floor_balance():
+    """Balance-v0's scene standing on the floor instead of the pivot, on rapier-rigid."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    text = open(os.path.join(here, "..", "..", "scenes", "gym", "balance.ron")).read()
+    text = text.replace("    plant: Exact,", "    plant: RapierRigid,\n    support: Floor(friction: 0.8, restitution: 0.0),", 1)
+    path = os.path.join(tempfile.mkdtemp(), "balance-on-the-floor.ron")
+    with open(path, "w") as f:
+        f.write(text)
+    return cubli.load_scene(path)
+
+
+#: (env id, plant, scene or None, label): the rows of the tables.
+ROWS = [
+    ("cubli/Balance-v0", "exact", None, "Balance-v0, exact"),
+    ("cubli/Balance-v0", "rapier", None, "Balance-v0, rapier"),
+    ("cubli/Balance-v0", "rapier-rigid", None, "Balance-v0, rapier-rigid"),
+    ("cubli/Balance-v0", "rapier-rigid", "floor", "Balance-v0 on the floor, rapier-rigid"),
+    ("cubli/JumpUp-v0", "rapier", None, "JumpUp-v0, rapier"),
+    ("cubli/JumpUp-v0", "rapier-rigid", None, "JumpUp-v0, rapier-rigid"),
+]
+SIZES = (1, 64, 256, 4096)
 
 
 def controller_cost(repeats=3):
@@ -73,19 +99,25 @@ def controller_cost(repeats=3):
 
 def main():
     threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
-    rows = []
+    floor = floor_balance()
     for random, label in ((True, "random actions, resets"), (False, "still cube, stepping only")):
-        kwargs = {} if random else {"init_deg": 0.0}
-        rows.append((f"cubli Balance-v0 single env ({label})", single(gym.make("cubli/Balance-v0", **kwargs), random=random)))
-        for n in (1, 64, 4096):
-            rows.append((f"cubli vector env, {n} cubes ({label})", vector(n, random=random, **kwargs)))
+        print(f"\n{label}, env steps/s ({threads} threads; a step is 4 physics steps)\n")
+        print("| env, plant | single env | " + " | ".join(f"vector, {n}" for n in SIZES) + " |")
+        print("|---|---:|" + "---:|" * len(SIZES))
+        for env_id, plant, scene, name in ROWS:
+            kwargs = {"plant": plant}
+            if scene == "floor":
+                kwargs["scene"] = floor
+            if not random:
+                kwargs["init_deg"] = 0.0
+            rates = [single(gym.make(env_id, **kwargs), random=random)]
+            rates += [vector(env_id, n, random=random, with_info=False, **kwargs) for n in SIZES]
+            print(f"| {name} | " + " | ".join(f"{r:,.0f}" for r in rates) + " |", flush=True)
     try:
-        rows.append(("MuJoCo InvertedPendulum-v5 single env (random actions, resets)", single(gym.make("InvertedPendulum-v5"))))
+        mujoco = single(gym.make("InvertedPendulum-v5"))
+        print(f"\nMuJoCo InvertedPendulum-v5, single env from the same loop (random actions, resets): {mujoco:,.0f} steps/s")
     except Exception as e:  # not installed
         print(f"MuJoCo: {e}", file=sys.stderr)
-    print(f"| env ({threads} threads) | steps/s |\n|---|---:|")
-    for name, rate in rows:
-        print(f"| {name} | {rate:,.0f} |")
     print("\n| cubli.run controller (exact plant, every step) | us per step, best of 3 |\n|---|---:|")
     for name, us in controller_cost():
         print(f"| {name} | {us:.2f} |")
