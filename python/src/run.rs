@@ -214,6 +214,17 @@ fn admit_run(
     admit(&work, allow_large)
 }
 
+/// Whether a callable's `output` is a body torque (`"torque"`) rather than volts (`"volts"`).
+fn returns_torque(output: &str) -> PyResult<bool> {
+    match output {
+        "volts" => Ok(false),
+        "torque" => Ok(true),
+        other => Err(InputError::new_err(format!(
+            "output {other:?}: expected \"volts\" or \"torque\""
+        ))),
+    }
+}
+
 #[pyfunction]
 #[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts"))]
 #[allow(clippy::too_many_arguments)]
@@ -230,15 +241,7 @@ pub(crate) fn run<'py>(
     output: &str,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let scene = &scene.scene;
-    let torque = match output {
-        "volts" => false,
-        "torque" => true,
-        other => {
-            return Err(InputError::new_err(format!(
-                "output {other:?}: expected \"volts\" or \"torque\""
-            )));
-        }
-    };
+    let torque = returns_torque(output)?;
     let error = Arc::new(Mutex::new(None));
     let (kind, callable) = match controller {
         None => (None, None),
