@@ -208,8 +208,15 @@ def test_choices_are_set_by_name_and_numbers_are_told_as_written(root):
     scene = cubli.load_scene(root / "scenes" / "paper-balance.ron")
     scene.set("plant", "Exact")
     assert scene.plant == "exact"
+    # Also as the command line and plant= name them.
+    scene.set("plant", "rapier-rigid")
+    assert scene.get("plant") == "RapierRigid" and scene.plant == "rapier-rigid"
+    scene.set("plant", "exact")
+    assert scene.plant == "exact"
     with pytest.raises(ValueError, match="plant"):
         scene.set("plant", "Bullet")
+    with pytest.raises(ValueError, match="plant"):
+        scene.set("plant", "rapier rigid")
     with pytest.raises(ValueError, match=r"takes a number or a vector, not the name Heavy"):
         scene.set("params.m", "Heavy")
     for path in ("params.m", "params.l", "true_params.m"):

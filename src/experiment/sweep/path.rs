@@ -182,6 +182,22 @@ fn as_vector(node: &Value) -> Option<[f64; 3]> {
     }
 }
 
+/// A choice's name as the scene writes it (`RapierRigid`), also when given as the command line
+/// writes it (`rapier-rigid`: lower case, words joined by hyphens).
+fn choice_name(name: &str) -> String {
+    if name.chars().any(|c| c.is_ascii_uppercase()) {
+        return name.to_string();
+    }
+    name.split('-')
+        .map(|word| {
+            let mut c = word.chars();
+            c.next()
+                .map(|first| first.to_ascii_uppercase().to_string() + c.as_str())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
 /// Sets the field at `path` in `root` to `value`.
 pub fn set(root: &mut Value, path: &str, value: &AxisValue) -> Result<(), String> {
     let steps = parse(path)?;
@@ -210,12 +226,14 @@ fn set_at(node: &mut Value, steps: &[Step], path: &str, value: &AxisValue) -> Re
             }
             (AxisValue::Vector(_), _) => Err(format!("`{path}` is not a vector")),
             (AxisValue::Name(n), _)
-                if !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') =>
+                if !n
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') =>
             {
                 Err(format!("`{path}`: {n:?} is not the name of a choice"))
             }
             (AxisValue::Name(n), Value::String(_) | Value::Null) => {
-                *node = Value::String(n.clone());
+                *node = Value::String(choice_name(n));
                 Ok(())
             }
             (AxisValue::Name(n), Value::Object(m)) if m.len() == 1 => Err(format!(
@@ -274,6 +292,23 @@ fn set_at(node: &mut Value, steps: &[Step], path: &str, value: &AxisValue) -> Re
 mod tests {
     use super::*;
     use serde_json::json;
+
+    #[test]
+    fn a_choice_is_named_as_the_scene_or_as_the_command_line_writes_it() {
+        for (given, written) in [
+            ("RapierRigid", "RapierRigid"),
+            ("rapier-rigid", "RapierRigid"),
+            ("exact", "Exact"),
+            ("TiltFirst", "TiltFirst"),
+            ("tilt-first", "TiltFirst"),
+        ] {
+            let mut v = json!({"plant": "Rapier"});
+            set(&mut v, "plant", &AxisValue::Name(given.into())).unwrap();
+            assert_eq!(v["plant"], json!(written), "{given}");
+        }
+        let mut v = json!({"plant": "Rapier"});
+        assert!(set(&mut v, "plant", &AxisValue::Name("rapier rigid".into())).is_err());
+    }
 
     #[test]
     fn sets_fields_elements_variants_and_vector_parts() {
