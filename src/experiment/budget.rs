@@ -34,7 +34,7 @@ pub const CSV_BYTES_PER_ROW: u64 = 600;
 fn plant_step_seconds(kind: PlantKind, substeps: usize) -> f64 {
     match kind {
         PlantKind::Rapier => 2.5e-6 + 4.5e-6 * substeps as f64,
-        PlantKind::RapierRigid => 1.5e-6 + 1.0e-6 * substeps as f64,
+        PlantKind::RapierRigid => 3.5e-6 + 2.0e-6 * substeps as f64,
         PlantKind::Exact => 0.6e-6,
         PlantKind::Paper => 0.6e-6,
     }
