@@ -1,6 +1,7 @@
 //! Cross-validation of the engine: the scene runs on the Rapier plant, and the exact voltage
-//! sequence it received is replayed open loop into the exact and paper plants from the same
-//! initial state (or, with [`Drive::ClosedLoop`], each plant runs the scene's controller).
+//! sequence it received is replayed open loop into the one-body Rapier form (rapier-rigid), the
+//! exact and the paper plants from the same initial state (or, with [`Drive::ClosedLoop`], each
+//! plant runs the scene's controller).
 //! The exact model is the reference.
 
 use std::fmt;
@@ -89,12 +90,14 @@ impl Drift {
     }
 }
 
-/// The three trajectories and their comparison.
+/// The plants' trajectories and their comparison.
 pub struct Crosscheck {
-    /// The model both plants were built from.
+    /// The model the plants were built from.
     pub model: Model,
     /// The Rapier multibody run.
     pub rapier: Trajectory,
+    /// The Rapier one-body run (the rotors inside it).
+    pub rigid: Trajectory,
     /// The exact rigid-body run.
     pub exact: Trajectory,
     /// The paper plant's run, when the paper's model describes the scene's support (the
@@ -102,7 +105,8 @@ pub struct Crosscheck {
     pub paper: Option<Trajectory>,
     /// How the Rapier run ended (the replays run the same number of steps).
     pub ending: Ending,
-    /// How each run ended (rapier, exact, paper if run): a non-finite run stops early.
+    /// How each run ended (rapier, rapier-rigid, exact, paper if run): a non-finite run stops
+    /// early.
     pub endings: Vec<Ending>,
     /// Times of the snapshot columns, s.
     pub times: Vec<f64>,
@@ -120,9 +124,13 @@ impl Crosscheck {
             .unwrap_or(0)
     }
 
-    /// The runs compared, by plant name: rapier, exact and the paper's if it ran.
+    /// The runs compared, by plant name: rapier, rapier-rigid, exact and the paper's if it ran.
     pub fn runs(&self) -> Vec<(&'static str, &Trajectory)> {
-        let mut runs = vec![("rapier", &self.rapier), ("exact", &self.exact)];
+        let mut runs = vec![
+            ("rapier", &self.rapier),
+            ("rapier-rigid", &self.rigid),
+            ("exact", &self.exact),
+        ];
         if let Some(p) = &self.paper {
             runs.push(("paper", p));
         }
@@ -172,7 +180,7 @@ impl Crosscheck {
         Drift::of(&self.model, &plant.records)
     }
 
-    /// Records the Rapier run to Rerun with the exact and paper plants as ghosts and their
+    /// Records the Rapier run to Rerun with the other plants as ghosts and their
     /// differences as series. Returns the file and the notices for the user.
     pub fn record(&self, request: &RecordingRequest) -> Result<(PathBuf, Vec<String>), Error> {
         let create = Error::create_output(&request.save);
@@ -195,9 +203,13 @@ impl Crosscheck {
                 naming: request.naming,
             }),
             &request.live,
-            std::iter::once(ghost(PlantKind::Exact, &self.exact))
-                .chain(self.paper.as_ref().map(|p| ghost(PlantKind::Paper, p)))
-                .collect(),
+            [
+                ghost(PlantKind::RapierRigid, &self.rigid),
+                ghost(PlantKind::Exact, &self.exact),
+            ]
+            .into_iter()
+            .chain(self.paper.as_ref().map(|p| ghost(PlantKind::Paper, p)))
+            .collect(),
         )
         .map_err(create)?;
         let write = Error::write_output(&request.save);
@@ -225,7 +237,7 @@ impl Crosscheck {
         Ok((saved, recorder.notices))
     }
 
-    /// Writes one row per step with the three plants side by side (SI units).
+    /// Writes one row per step with the plants side by side (SI units).
     pub fn write_csv(&self, path: &Path) -> Result<(), Error> {
         crate::record::file::write_whole(path, |w| {
             write!(w, "t")?;
@@ -316,6 +328,7 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
         }
         Ok(simulate_to_the_end(&mut rig))
     };
+    let (rigid, rigid_outcome) = replay(PlantKind::RapierRigid)?;
     let (exact, exact_outcome) = replay(PlantKind::Exact)?;
     let paper = match crate::scene::unsupported(PlantKind::Paper, &scene.spec.support) {
         None => Some(replay(PlantKind::Paper)?),
@@ -326,8 +339,9 @@ pub fn crosscheck(scene: &Scene, stop_on_floor: bool, drive: Drive) -> Result<Cr
     Ok(Crosscheck {
         model: scene.truth.clone(),
         rapier,
+        rigid,
         exact,
-        endings: [outcome.ending, exact_outcome.ending]
+        endings: [outcome.ending, rigid_outcome.ending, exact_outcome.ending]
             .into_iter()
             .chain(paper.as_ref().map(|p| p.1.ending))
             .collect(),

@@ -186,19 +186,27 @@ fn crosscheck_prints_tables_and_writes_csv() {
     assert!(o.status.success(), "{err}");
     for needle in [
         "rapier vs exact",
+        "rapier-rigid vs exact",
         "paper vs exact",
         "invariant drifts",
+        "| rapier-rigid |",
         "wheel speeds",
     ] {
         assert!(out.contains(needle), "{needle} missing in {out}");
     }
     let body = std::fs::read_to_string(&csv).unwrap();
     assert!(body.starts_with("t,rapier_alpha"));
+    assert!(
+        body.lines()
+            .next()
+            .unwrap()
+            .contains(",rapier-rigid_alpha,")
+    );
 }
 
 #[test]
 fn embedded_default_scene_runs_on_every_plant() {
-    for plant in ["rapier", "exact", "paper"] {
+    for plant in ["rapier", "rapier-rigid", "exact", "paper"] {
         let o = cubli(&["run", "--plant", plant, "--duration", "0.05", "--no-rerun"]);
         let (out, err) = text(&o);
         assert!(o.status.success(), "{plant}: {err}");
@@ -561,7 +569,7 @@ fn a_missing_viewer_is_reported_once_and_the_file_is_still_complete() {
 }
 
 #[test]
-fn crosscheck_records_the_three_plants() {
+fn crosscheck_records_every_plant() {
     let dir = scratch("crosscheck-rrd");
     let save = dir.join("cc.rrd");
     let o = cubli(&[
