@@ -85,9 +85,16 @@ impl GyrostatPlant {
         let free = config.support.is_floating();
         let offset = if free { r } else { Vector3::zeros() };
         let turn_about = if free { about_com } else { about_o };
-        let body_inertia_inv = turn_about.try_inverse().ok_or_else(|| {
-            BuildError::MassSplit("the body's inertia less the rotors' is singular".into())
-        })?;
+        let least = nalgebra::SymmetricEigen::new(about_com).eigenvalues.min();
+        let body_inertia_inv = turn_about
+            .try_inverse()
+            .filter(|_| least > 0.0)
+            .ok_or_else(|| {
+                BuildError::MassSplit(format!(
+                    "the body's inertia about its centre of mass less the rotors' axial \
+                     inertia would not be positive (least principal value {least:.3e} kg m^2)"
+                ))
+            })?;
         let mass = BodyMass {
             mass: p.m,
             com: r - offset,
