@@ -73,6 +73,29 @@ ROWS = [
 SIZES = (1, 64, 256, 4096)
 
 
+def reset_cost(env_id, count=300):
+    """Microseconds per reset: the single env's reset() (a new start, no new seed), the same
+    seeded (Gymnasium makes a new generator), the extension's part of it, and that part when a
+    randomized field (set to the value it has) sends it through the scene's fields."""
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    out = []
+    for seeded in (False, True):
+        start = time.perf_counter()
+        for i in range(count):
+            env.reset(seed=i if seeded else None)
+        out.append((time.perf_counter() - start) / count * 1e6)
+    v_max = env.scene.get("params.v_max")
+    for e in (env, gym.make(env_id, randomize={"params.v_max": v_max}).unwrapped):
+        e.reset(seed=0)
+        fields, seed = e._draws.draw(e.np_random)
+        start = time.perf_counter()
+        for _ in range(count):
+            e._cubes.reset([(0, fields, seed)], e._obs)
+        out.append((time.perf_counter() - start) / count * 1e6)
+    return out
+
+
 def controller_cost(repeats=3):
     """Microseconds per step of cubli.run on the exact plant (20 s at 1 kHz, the controller every
     step) under the built-in LQR and under Python callables: the difference is a call's cost."""
@@ -118,6 +141,9 @@ def main():
         print(f"\nMuJoCo InvertedPendulum-v5, single env from the same loop (random actions, resets): {mujoco:,.0f} steps/s")
     except Exception as e:  # not installed
         print(f"MuJoCo: {e}", file=sys.stderr)
+    print("\n| reset | reset(), us | reset(seed=...), us | of which the extension, us | the extension through the scene's fields, us |\n|---|---:|---:|---:|---:|")
+    for env_id in ("cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0"):
+        print(f"| {env_id} | " + " | ".join(f"{us:.1f}" for us in reset_cost(env_id)) + " |")
     print("\n| cubli.run controller (exact plant, every step) | us per step, best of 3 |\n|---|---:|")
     for name, us in controller_cost():
         print(f"| {name} | {us:.2f} |")
