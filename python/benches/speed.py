@@ -67,6 +67,7 @@ ROWS = [
     ("cubli/Balance-v0", "rapier", None, "Balance-v0, rapier"),
     ("cubli/Balance-v0", "rapier-rigid", None, "Balance-v0, rapier-rigid"),
     ("cubli/Balance-v0", "rapier-rigid", "floor", "Balance-v0 on the floor, rapier-rigid"),
+    ("cubli/JumpUp-v0", "rapier", "4 substeps", "JumpUp-v0, rapier at 4 substeps (the default before rapier-rigid)"),
     ("cubli/JumpUp-v0", "rapier", None, "JumpUp-v0, rapier"),
     ("cubli/JumpUp-v0", "rapier-rigid", None, "JumpUp-v0, rapier-rigid"),
 ]
@@ -131,6 +132,8 @@ def main():
             kwargs = {"plant": plant}
             if scene == "floor":
                 kwargs["scene"] = floor
+            elif scene == "4 substeps":
+                kwargs["scene"] = cubli.default_scene("jump-up").with_values([("substeps", 4)])
             if not random:
                 kwargs["init_deg"] = 0.0
             rates = [single(gym.make(env_id, **kwargs), random=random)]
