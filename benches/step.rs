@@ -81,7 +81,7 @@ fn physics(c: &mut Criterion) {
     }
 }
 
-/// The Rapier plant on its other supports: a hinge along an edge, and the floor (contact).
+/// Both Rapier plants on their other supports: a hinge along an edge, and the floor (contact).
 fn supports(c: &mut Criterion) {
     for (name, file) in [
         ("edge hinge", "scenes/edge-balance.ron"),
@@ -92,11 +92,14 @@ fn supports(c: &mut Criterion) {
         if name == "edge hinge" {
             config.support = cubli::model::Support::Edge(cubli::model::Wheel::A);
         }
-        let mut p = plant::build(PlantKind::Rapier, &config).expect("the plant builds");
-        let v = Vector3::new(0.5, -0.5, 0.2);
-        c.bench_function(&format!("rapier plant step on the {name} (dt 1 ms)"), |b| {
-            b.iter(|| black_box(p.step_volts(black_box(&v))))
-        });
+        for kind in [PlantKind::Rapier, PlantKind::RapierRigid] {
+            let mut p = plant::build(kind, &config).expect("the plant builds");
+            let v = Vector3::new(0.5, -0.5, 0.2);
+            let title = format!("{} plant step on the {name} (dt 1 ms)", kind.name());
+            c.bench_function(&title, |b| {
+                b.iter(|| black_box(p.step_volts(black_box(&v))))
+            });
+        }
     }
 }
 
