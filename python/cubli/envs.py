@@ -28,8 +28,9 @@ Observation (float32, 9): what the robot's controller would have. ``observe="mea
 ``observe="raw"`` (needs ``sensors``) gives instead the gyro (0-2, rad/s), the specific force
 (3-5, m/s^2, in the IMU's frame B) and the encoders' wheel speeds (6-8, rad/s). The names, in
 order: ``cubli.OBSERVATION_FIELDS``. The balance point: Balance-v0 and JumpUp-v0 end on the
-corner, upright, where every component is 0; EdgeBalance-v0 balances on the edge, where alpha,
-beta, gamma are those of the edge balance (beta near 0.615 rad). ``env.equilibrium`` is the
+corner, upright, where every component is 0 (but gamma, the yaw, which the balance leaves
+free); EdgeBalance-v0 balances on the edge, where alpha, beta, gamma are those of the edge
+balance (beta near 0.615 rad). ``env.equilibrium`` is the
 observation at the task's balance at rest; ``relative=True`` gives the observation less it, so
 that 0 is the balance for every task (and a linear policy needs no bias).
 
