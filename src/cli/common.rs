@@ -228,12 +228,32 @@ pub struct RemoteArgs {
     /// protocol over its standard input and output.
     #[arg(long, value_name = "COMMAND", group = "remote")]
     pub controller_process: Option<String>,
+    /// With --pil or --pil-serial: the board leaves its telemetry (errors, gains, its stack's
+    /// depth) out of its replies, for the shortest frames on a real board's link.
+    #[arg(long)]
+    pub no_telemetry: bool,
 }
 
 impl RemoteArgs {
     /// The controller asked for: a missing ELF or device is bad input (exit 2), a missing
     /// emulator a failure (exit 1).
     pub fn remote(&self) -> Result<Option<crate::link::Remote>, Error> {
+        let remote = self.peer()?;
+        if !self.no_telemetry {
+            return Ok(remote);
+        }
+        match remote {
+            Some(r @ (crate::link::Remote::Emulated(..) | crate::link::Remote::Serial(..))) => {
+                Ok(Some(r.without_telemetry()))
+            }
+            _ => Err(Error::Usage(
+                "--no-telemetry: only with --pil or --pil-serial (a board's replies)".into(),
+            )),
+        }
+    }
+
+    /// The peer named, its telemetry asked for.
+    fn peer(&self) -> Result<Option<crate::link::Remote>, Error> {
         use crate::link::Remote;
         if let Some(elf) = &self.pil {
             if !elf.is_file() {
@@ -245,11 +265,11 @@ impl RemoteArgs {
             crate::link::check_emulator()?;
             crate::link::check_firmware(elf)
                 .map_err(|why| Error::Usage(format!("--pil: {}: {why}", elf.display())))?;
-            return Ok(Some(Remote::Emulated(elf.clone())));
+            return Ok(Some(Remote::Emulated(elf.clone(), Default::default())));
         }
         if let Some(arg) = &self.pil_serial {
             let remote = Remote::serial(arg).map_err(Error::Usage)?;
-            if let Remote::Serial(dev, _) = &remote
+            if let Remote::Serial(dev, _, _) = &remote
                 && !dev.exists()
             {
                 return Err(Error::Usage(format!(

@@ -73,10 +73,10 @@ pub fn exchange_seconds(remote: &Remote) -> f64 {
     use cubli_protocol::{HEADER, TRAILER};
     let bytes = (2 * (HEADER + TRAILER) + Step::MAX + Reply::MAX) as f64;
     match remote {
-        Remote::Emulated(_) => 12e-3,
-        Remote::Serial(_, baud) => bytes * 10.0 / f64::from(*baud) + 1e-3,
+        Remote::Emulated(..) => 12e-3,
+        Remote::Serial(_, baud, _) => bytes * 10.0 / f64::from(*baud) + 1e-3,
         Remote::Process(_) => 100e-6,
-        Remote::InProcess => 20e-6,
+        Remote::InProcess(_) => 20e-6,
     }
 }
 

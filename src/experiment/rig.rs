@@ -154,10 +154,11 @@ fn connect(
         }
         _ => (HostSensing::State(sensor), link::Reads::State),
     };
-    let config = link::of_scene(scene, spec, &reads)
+    let mut config = link::of_scene(scene, spec, &reads)
         .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
+    config.telemetry = remote.telemetry() == link::Telemetry::Asked;
     let mut session = Session::new(remote.open()?, remote.describe());
-    if matches!(remote, Remote::Emulated(_)) {
+    if matches!(remote, Remote::Emulated(..)) {
         session.count_instructions(link::EMULATED_TICK_INSTRUCTIONS);
     }
     session.configure(&config)?;

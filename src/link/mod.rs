@@ -26,28 +26,64 @@ pub const QEMU: &str = "qemu-system-arm";
 /// instructions.
 pub const EMULATED_TICK_INSTRUCTIONS: f64 = 1e9 / 168e6;
 
+/// Whether a board sends its telemetry (errors, rates, gains, its stack's depth) with every
+/// reply: the configuration asks, or leaves it out for the shortest replies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Telemetry {
+    /// Sent with every reply (the gains' plots and the stack's depth need it).
+    #[default]
+    Asked,
+    /// Left out: 64 bytes less a reply.
+    Off,
+}
+
 /// Where the controller is.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Remote {
     /// A firmware ELF run on QEMU's netduinoplus2 (an STM32F405).
-    Emulated(PathBuf),
+    Emulated(PathBuf, Telemetry),
     /// A board on a serial device at a baud rate.
-    Serial(PathBuf, u32),
-    /// A program started with this shell command line, spoken to over its stdin and stdout.
+    Serial(PathBuf, u32, Telemetry),
+    /// A program started with this shell command line, spoken to over its stdin and stdout
+    /// (asked for telemetry; it may send none).
     Process(String),
     /// The firmware's code (`cubli_protocol::Onboard`) on a thread of this process, over a
     /// socket pair: the link and the protocol checked without a board.
-    InProcess,
+    InProcess(Telemetry),
 }
 
 impl Remote {
     /// How messages name the peer.
     pub fn describe(&self) -> String {
-        match self {
-            Remote::Emulated(elf) => format!("the emulated board running {}", elf.display()),
-            Remote::Serial(dev, baud) => format!("the board on {} at {baud} baud", dev.display()),
+        let peer = match self {
+            Remote::Emulated(elf, _) => format!("the emulated board running {}", elf.display()),
+            Remote::Serial(dev, baud, _) => {
+                format!("the board on {} at {baud} baud", dev.display())
+            }
             Remote::Process(cmd) => format!("the controller process '{cmd}'"),
-            Remote::InProcess => "the in-process board".into(),
+            Remote::InProcess(_) => "the in-process board".into(),
+        };
+        match self.telemetry() {
+            Telemetry::Asked => peer,
+            Telemetry::Off => format!("{peer}, without telemetry"),
+        }
+    }
+
+    /// Whether the configuration asks the peer for its telemetry.
+    pub fn telemetry(&self) -> Telemetry {
+        match self {
+            Remote::Emulated(_, t) | Remote::Serial(_, _, t) | Remote::InProcess(t) => *t,
+            Remote::Process(_) => Telemetry::Asked,
+        }
+    }
+
+    /// The same peer with its telemetry left out (a process is always asked).
+    pub fn without_telemetry(self) -> Self {
+        match self {
+            Remote::Emulated(elf, _) => Remote::Emulated(elf, Telemetry::Off),
+            Remote::Serial(dev, baud, _) => Remote::Serial(dev, baud, Telemetry::Off),
+            Remote::InProcess(_) => Remote::InProcess(Telemetry::Off),
+            other => other,
         }
     }
 
@@ -57,19 +93,19 @@ impl Remote {
     pub fn label(&self, law: crate::control::ControllerKind) -> String {
         let law = law.name();
         match self {
-            Remote::Emulated(elf) => {
+            Remote::Emulated(elf, _) => {
                 format!("{law} on the emulated STM32F405 running {}", elf.display())
             }
-            Remote::Serial(dev, _) => format!("{law} on the board at {}", dev.display()),
+            Remote::Serial(dev, _, _) => format!("{law} on the board at {}", dev.display()),
             Remote::Process(cmd) => format!("process '{cmd}'"),
-            Remote::InProcess => format!("{law} on the in-process board"),
+            Remote::InProcess(_) => format!("{law} on the in-process board"),
         }
     }
 
     /// The file the peer is read from (the firmware ELF), which no output may overwrite.
     pub fn input_file(&self) -> Option<&Path> {
         match self {
-            Remote::Emulated(elf) => Some(elf),
+            Remote::Emulated(elf, _) => Some(elf),
             _ => None,
         }
     }
@@ -96,7 +132,7 @@ impl Remote {
                 transport::BAUD_RATES
             ));
         }
-        Ok(Remote::Serial(PathBuf::from(dev), baud))
+        Ok(Remote::Serial(PathBuf::from(dev), baud, Telemetry::Asked))
     }
 
     /// Starts or opens the peer: the pipe to it, not yet configured.
@@ -106,10 +142,10 @@ impl Remote {
             source,
         };
         match self {
-            Remote::Emulated(elf) => emulate(elf).map_err(io),
-            Remote::Serial(dev, baud) => transport::serial(dev, *baud).map_err(io),
+            Remote::Emulated(elf, _) => emulate(elf).map_err(io),
+            Remote::Serial(dev, baud, _) => transport::serial(dev, *baud).map_err(io),
             Remote::Process(cmd) => process(cmd).map_err(io),
-            Remote::InProcess => in_process().map_err(io),
+            Remote::InProcess(_) => in_process().map_err(io),
         }
     }
 }

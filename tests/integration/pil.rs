@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use cubli::experiment::{self, RunRequest};
-use cubli::link::Remote;
+use cubli::link::{Remote, Telemetry};
 use cubli::scene::Scene;
 
 use super::common::{scratch, shipped_for};
@@ -97,7 +97,7 @@ fn assert_equal_to_f32(remote: Remote, tag: &str) {
 
 #[test]
 fn the_firmware_code_in_process_equals_the_f32_simulation() {
-    assert_equal_to_f32(Remote::InProcess, "in-process");
+    assert_equal_to_f32(Remote::InProcess(Telemetry::Asked), "in-process");
 }
 
 /// The firmware ELF `.ci/run` builds, if this run was given one.
@@ -112,7 +112,7 @@ fn firmware() -> Option<PathBuf> {
 #[test]
 fn the_emulated_board_equals_the_f32_simulation() {
     if let Some(elf) = firmware() {
-        assert_equal_to_f32(Remote::Emulated(elf), "emulated");
+        assert_equal_to_f32(Remote::Emulated(elf, Telemetry::Asked), "emulated");
     }
 }
 
@@ -427,7 +427,12 @@ fn tilt_first_saturation_runs_the_same_on_the_board_as_in_f32() {
     let board = paper_balance_with("    saturation: TiltFirst,\n");
     let scale = paper_balance_with("    precision: F32,\n");
     let (want, _) = csv_of(&sim, None, &dir, "sim");
-    let (got, _) = csv_of(&board, Some(Remote::InProcess), &dir, "board");
+    let (got, _) = csv_of(
+        &board,
+        Some(Remote::InProcess(Telemetry::Asked)),
+        &dir,
+        "board",
+    );
     let (other, _) = csv_of(&scale, None, &dir, "scale");
     assert!(
         got == want,
@@ -501,4 +506,74 @@ fn an_emulator_wrapper_that_never_connects_is_ended_with_all_it_started() {
         "the wrapper's child runs on: {}",
         String::from_utf8_lossy(&left.stdout)
     );
+}
+
+/// Without telemetry (`--no-telemetry`) the board's replies leave it out: the run is the same
+/// bit for bit, the records carry no telemetry, and a board reports no stack depth.
+#[test]
+fn a_board_without_telemetry_runs_the_same_and_sends_none() {
+    use cubli::experiment::rig::{self, RigRequest};
+    let dir = scratch("pil-no-telemetry");
+    let scene = shipped_for("paper-balance", false, Some(0.3));
+    let (with, _) = csv_of(
+        &scene,
+        Some(Remote::InProcess(Telemetry::Asked)),
+        &dir,
+        "with",
+    );
+    let (without, _) = csv_of(
+        &scene,
+        Some(Remote::InProcess(Telemetry::Off)),
+        &dir,
+        "without",
+    );
+    assert!(
+        with == without,
+        "{}",
+        first_difference(&with, &without).unwrap_or_default()
+    );
+    for (telemetry, sent) in [(Telemetry::Asked, true), (Telemetry::Off, false)] {
+        let request = RigRequest {
+            remote: Some(Remote::InProcess(telemetry)),
+            ..RigRequest::default()
+        };
+        let mut rig = rig::build(&scene, &request).unwrap();
+        let mut traj = cubli::sim::Trajectory::default();
+        cubli::sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        let carried = traj
+            .records
+            .iter()
+            .filter(|r| r.telemetry.is_some())
+            .count();
+        assert_eq!(
+            carried > 0,
+            sent,
+            "{telemetry:?}: {carried} records with telemetry"
+        );
+    }
+    let bad = super::common::cubli(&["run", "--no-telemetry", "--duration", "0.01", "--no-rerun"]);
+    let (_, err) = super::common::text(&bad);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--no-telemetry: only with --pil or --pil-serial"),
+        "{err}"
+    );
+    if let Some(elf) = firmware() {
+        let o = super::common::cubli(&[
+            "run",
+            "scenes/paper-balance.ron",
+            "--pil",
+            elf.to_str().unwrap(),
+            "--no-telemetry",
+            "--duration",
+            "0.2",
+            "--no-rerun",
+            "--json",
+        ]);
+        let (out, err) = super::common::text(&o);
+        assert!(o.status.success(), "{err}");
+        let json: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert!(json["link"]["stack_bytes"].is_null(), "{}", json["link"]);
+        assert!(json["link"]["steps"].as_u64().unwrap() > 0);
+    }
 }
