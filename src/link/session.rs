@@ -50,6 +50,8 @@ pub struct LinkStats {
     pub replies_by_interrupt: Option<bool>,
     /// What the steps carried (in JSON: "state", "imu" or "counts").
     pub reads: StepInput,
+    /// Whether the configuration asked the peer for its telemetry (`--no-telemetry`: not).
+    pub telemetry_asked: bool,
 }
 
 /// What a link's steps carry: the configuration's input kind.
@@ -133,6 +135,9 @@ impl std::fmt::Display for LinkStats {
                 "by waiting on the line"
             };
             write!(f, "; its replies sent {how}")?;
+        }
+        if !self.telemetry_asked {
+            write!(f, "; its telemetry left out")?;
         }
         match self.stack_bytes {
             Some(b) => write!(f, "; its stack {b} bytes at the deepest"),
@@ -393,6 +398,7 @@ impl Session {
             .expect("a configuration fits a frame")
             .to_vec();
         self.stats.reads = StepInput::of(&config.input);
+        self.stats.telemetry_asked = config.telemetry;
         let start = Instant::now();
         let seq = self.next_seq();
         let mut sent = 0u64;

@@ -574,6 +574,7 @@ fn a_board_without_telemetry_runs_the_same_and_sends_none() {
         assert!(o.status.success(), "{err}");
         let json: serde_json::Value = serde_json::from_str(&out).unwrap();
         assert!(json["link"]["stack_bytes"].is_null(), "{}", json["link"]);
+        assert_eq!(json["link"]["telemetry_asked"], false);
         assert!(json["link"]["steps"].as_u64().unwrap() > 0);
     }
 }
