@@ -128,6 +128,25 @@ fn the_pendulum_matches_the_hinged_exact_model_and_rapier_on_hinge_and_floor() {
     assert!(e < 1e-9, "exact hinge {e} deg");
     assert!(h < 0.1, "rapier hinge {h} deg");
     assert!(f < 0.05, "rapier floor {f} deg");
+    // The one-body form on the same hinge and floor, held to the same bounds.
+    let rigid_hinge = plant_theta(
+        &model,
+        PlantKind::RapierRigid,
+        Support::Edge(Wheel::A),
+        2.0,
+        steps,
+    );
+    let rigid_floor = plant_theta(&model, PlantKind::RapierRigid, floor, 2.0, steps);
+    let (h, f) = (
+        worst(&reference, &rigid_hinge),
+        worst(&reference, &rigid_floor),
+    );
+    eprintln!(
+        "edge fall to 30 deg: rapier-rigid hinge {h:.2e} deg, rapier-rigid floor {f:.2e} deg \
+         from the pendulum"
+    );
+    assert!(h < 0.1, "rapier-rigid hinge {h} deg");
+    assert!(f < 0.05, "rapier-rigid floor {f} deg");
 }
 
 #[test]
