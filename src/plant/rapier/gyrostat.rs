@@ -32,6 +32,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::*;
 
 use super::body::{BodyMass, from_glam, mass_properties, pose_to_glam, quat_from_glam, to_glam};
+use super::external;
 use super::floor::{add_floor, read_contacts};
 use super::{attach_to_ground, root_displacement};
 use crate::model::{CubeState, Model, MotorOutput, Support};
@@ -275,28 +276,6 @@ impl GyrostatPlant {
         }
         torque
     }
-
-    /// The external wrench and impulse on the body over the step, as Rapier forces; returns
-    /// the torque about O and the force they add (world frame), if any, for their work.
-    fn apply_external(&mut self, input: &PlantInput) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        let before = self.state;
-        let w = &input.wrench;
-        let wrench = (!w.is_zero()).then_some((w.force, w.point));
-        let blow = input.impulse.map(|i| (i.linear / self.dt, i.point));
-        if wrench.is_none() && blow.is_none() {
-            return None;
-        }
-        let rb = &mut self.world.bodies[self.cube];
-        let (mut torque, mut force_total) = (w.torque, Vector3::zeros());
-        rb.add_torque(to_glam(&w.torque), true);
-        for (force, point) in [wrench, blow].into_iter().flatten() {
-            let arm = before.q * point;
-            rb.add_force_at_point(to_glam(&force), to_glam(&(arm + before.position)), true);
-            force_total += force;
-            torque += arm.cross(&force);
-        }
-        Some((torque, force_total))
-    }
 }
 
 impl Plant for GyrostatPlant {
@@ -336,7 +315,10 @@ impl Plant for GyrostatPlant {
         rb.reset_torques(true);
         rb.reset_forces(true);
         rb.add_torque(to_glam(&on_body), true);
-        let external = self.apply_external(input);
+        if !input.wrench.is_zero() || input.impulse.is_some() {
+            rb.add_torque(to_glam(&input.wrench.torque), true);
+        }
+        let external = external::add_forces(rb, input, &before, self.dt);
 
         self.world.step();
         let body = self.read_body(before.t + self.dt);
@@ -348,11 +330,8 @@ impl Plant for GyrostatPlant {
             wheel_angle: before.wheel_angle + speed * self.dt,
             ..body
         };
-        if let Some((torque, force)) = external {
-            // Power of the external torque about O and of the force at O, trapezoid.
-            let w = before.q * before.omega + self.state.q * self.state.omega;
-            let v = before.velocity + self.state.velocity;
-            self.external_work += (torque.dot(&w) + force.dot(&v)) * 0.5 * self.dt;
+        if let Some(e) = external {
+            self.external_work += external::work(e, &before, &self.state, self.dt);
         }
         self.work += rotor.dot(&(before.wheel_speed + speed)) * 0.5 * self.dt;
         if let Some(collider) = self.collider {

@@ -27,6 +27,7 @@
 
 mod body;
 mod brake;
+mod external;
 mod floor;
 mod gyrostat;
 
@@ -616,35 +617,16 @@ impl Plant for RapierPlant {
         let rb = &mut self.world.bodies[self.cube];
         rb.reset_torques(true);
         rb.reset_forces(true);
-        let wrench = (!input.wrench.is_zero()).then_some((input.wrench.force, input.wrench.point));
-        if wrench.is_some() {
+        let external = external::add_forces(rb, input, &before, self.dt);
+        if !input.wrench.is_zero() {
             reaction += input.wrench.torque;
-        }
-        let blow = input.impulse.map(|i| (i.linear / self.dt, i.point));
-        let forces = [wrench, blow];
-        let mut external = forces
-            .iter()
-            .any(Option::is_some)
-            .then_some(input.wrench.torque);
-        let mut force_total = Vector3::zeros();
-        for (force, point) in forces.into_iter().flatten() {
-            let point = before.q * point;
-            rb.add_force_at_point(to_glam(&force), to_glam(&(point + before.position)), true);
-            force_total += force;
-            if let Some(t) = external.as_mut() {
-                *t += point.cross(&force);
-            }
         }
         rb.add_torque(to_glam(&reaction), true);
 
         self.world.step();
         self.state = self.read_state(before.t + self.dt);
-        if let Some(t) = external {
-            // Power of the external torque about O, trapezoid over the step (world rates).
-            let w0 = before.q * before.omega;
-            let w1 = self.state.q * self.state.omega;
-            let v = before.velocity + self.state.velocity;
-            self.external_work += (t.dot(&(w0 + w1)) + force_total.dot(&v)) * 0.5 * self.dt;
+        if let Some(e) = external {
+            self.external_work += external::work(e, &before, &self.state, self.dt);
         }
         // Torque is held over the step; the wheel speed is averaged (trapezoid).
         self.work += rotor.dot(&(before.wheel_speed + self.state.wheel_speed)) * 0.5 * self.dt;
