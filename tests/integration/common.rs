@@ -9,6 +9,20 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// Runs `scene` on `plant` with `observers` watching; how it ended.
+pub fn run_on(
+    scene: &Scene,
+    plant: PlantKind,
+    observers: &mut [&mut dyn cubli::sim::Observer],
+) -> cubli::sim::Outcome {
+    let request = cubli::experiment::rig::RigRequest {
+        plant: Some(plant),
+        ..Default::default()
+    };
+    let mut rig = cubli::experiment::rig::build(scene, &request).unwrap();
+    cubli::sim::run(&mut rig, observers).unwrap()
+}
+
 /// A state at rest-free initial conditions from attitude angles in degrees.
 pub fn initial(angles_deg: [f64; 3], omega: [f64; 3], wheel_speed: [f64; 3]) -> CubeState {
     let a = Vector3::new(

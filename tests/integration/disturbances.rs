@@ -5,7 +5,6 @@
 use std::path::Path;
 
 use cubli::control::allocation;
-use cubli::experiment::rig::{self, RigRequest};
 use cubli::experiment::{RunRequest, run_scene};
 use cubli::model::motor::{Motors, Wiring};
 use cubli::model::{Model, Params};
@@ -30,16 +29,8 @@ fn balance_with(extra: &str) -> Scene {
 }
 
 fn trajectory(scene: &Scene, plant: PlantKind) -> Trajectory {
-    let mut rig = rig::build(
-        scene,
-        &RigRequest {
-            plant: Some(plant),
-            ..RigRequest::default()
-        },
-    )
-    .unwrap();
     let mut t = Trajectory::default();
-    sim::run(&mut rig, &mut [&mut t]).unwrap();
+    crate::common::run_on(scene, plant, &mut [&mut t]);
     t
 }
 

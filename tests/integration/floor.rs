@@ -299,13 +299,8 @@ fn paper_balance_on(support: &str) -> scene::Scene {
 fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
     let run = |support: &str, plant: PlantKind| {
         let scene = paper_balance_on(support);
-        let request = RigRequest {
-            plant: Some(plant),
-            ..RigRequest::default()
-        };
-        let mut rig = rig::build(&scene, &request).unwrap();
         let mut traj = Trajectory::default();
-        let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        let out = crate::common::run_on(&scene, plant, &mut [&mut traj]);
         assert_eq!(out.ending, sim::Ending::Completed, "{support}");
         (scene, traj.records)
     };
@@ -359,13 +354,8 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
     .unwrap();
     let mut ends = Vec::new();
     for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
-        let request = RigRequest {
-            plant: Some(plant),
-            ..RigRequest::default()
-        };
-        let mut rig = rig::build(&scene, &request).unwrap();
         let mut traj = Trajectory::default();
-        let out = sim::run(&mut rig, &mut [&mut traj]).unwrap();
+        let out = crate::common::run_on(&scene, plant, &mut [&mut traj]);
         assert_eq!(out.ending, sim::Ending::Completed);
         let s = out.final_state;
         let model = &scene.truth();

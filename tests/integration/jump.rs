@@ -81,16 +81,8 @@ fn the_shipped_jump_up_ends_balanced_on_the_corner() {
 fn the_gyrostat_jumps_up_as_the_multibody_does() {
     let scene = shipped();
     let on = |plant| {
-        let mut rig = rig::build(
-            &scene,
-            &RigRequest {
-                plant: Some(plant),
-                ..RigRequest::default()
-            },
-        )
-        .unwrap();
         let mut summary = Summary::default();
-        sim::run(&mut rig, &mut [&mut summary]).unwrap();
+        crate::common::run_on(&scene, plant, &mut [&mut summary]);
         summary
     };
     let (multibody, gyrostat) = (on(PlantKind::Rapier), on(PlantKind::RapierRigid));
