@@ -9,7 +9,7 @@ from typing import Any, Callable, Dict, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
-from . import _cubli
+from . import _args, _cubli
 from ._cubli import Scene
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -57,7 +57,7 @@ def run(
             (a body torque about x_B, y_B, z_B, N m, which the simulator turns into volts as
             it does a Rust controller's: the scene's saturation rule, supply and current
             limit and failed wheel; :func:`volts_for_torque` is that allocation alone).
-        plant: ``"rapier"``, ``"exact"`` or ``"paper"`` instead of the scene's.
+        plant: ``"rapier"``, ``"rapier-rigid"``, ``"exact"`` or ``"paper"`` instead of the scene's.
         duration: simulated seconds instead of the scene's.
         pushes: horizontal pushes added to the scene's disturbances, each
             ``(t_s, force_n, duration_s[, azimuth_deg])`` as ``--push`` takes them.
@@ -79,14 +79,20 @@ def run(
         KeyboardInterrupt: Ctrl-C; the run stops within a few thousand steps.
     """
     s = _scene(scene)
+    if duration is not None:
+        duration = _args.real("duration", duration)
     full = []
-    for p in pushes:
-        p = tuple(float(x) for x in p)
-        if len(p) == 3:
-            p = p + (0.0,)
-        if len(p) != 4:
-            raise ValueError(f"push {p}: expected (t_s, force_n, duration_s[, azimuth_deg])")
-        full.append(p)
+    for k, p in enumerate(pushes):
+        try:
+            n = len(p)
+        except TypeError:
+            n = 0
+        if n not in (3, 4):
+            raise _cubli.InputError(
+                f"pushes[{k}]={_args.shown(p)}: takes (t_s, force_n, duration_s[, azimuth_deg])"
+            )
+        p = tuple(_args.reals(f"pushes[{k}]", p, n))
+        full.append(p if n == 4 else p + (0.0,))
     text, columns = _cubli.run(
         s,
         controller,
@@ -112,7 +118,9 @@ def volts_for_torque(scene: Union[Scene, PathLike], torque: Sequence[float], whe
     ``run(..., output="torque")`` does the same inside the loop.
     """
     s = _scene(scene)
-    return np.array(_cubli.volts_for_torque(s, [float(x) for x in torque], [float(x) for x in wheel_speeds]))
+    torque = _args.reals("torque", torque, 3)
+    wheel_speeds = _args.reals("wheel_speeds", wheel_speeds, 3)
+    return np.array(_cubli.volts_for_torque(s, torque, wheel_speeds))
 
 
 def _number(text: str) -> Optional[float]:
@@ -153,9 +161,12 @@ def sweep(
 
     Raises:
         SceneError: a bad sweep file, with its file, line and field (a ``ValueError``).
+        InputError: a bad argument (``jobs`` not a whole number above 0; a ``ValueError``).
         TooLargeError: work refused as too large, with the estimate (a ``ValueError``).
         KeyboardInterrupt: Ctrl-C; no trial starts after it, the finished ones stay in out.
     """
+    if jobs is not None:
+        jobs = _args.whole("jobs", jobs, 1)
     folder = _cubli.sweep(os.fspath(path), jobs, None if out is None else os.fspath(out), allow_large)
     with open(os.path.join(folder, "trials.csv"), newline="") as f:
         rows = list(_csv.reader(f))

@@ -70,9 +70,8 @@ disturbance events (start s, end s, label).
 
 from __future__ import annotations
 
-import math
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 import numpy as np
@@ -81,7 +80,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import _cubli
+from . import _args, _cubli
 from ._cubli import Scene
 
 #: Settings of each task (defined once, in the extension): its default scene, the balance
@@ -107,15 +106,28 @@ def _load(scene: Union[None, Scene, str, "os.PathLike[str]"], default: str) -> S
     return _cubli.load_scene(os.fspath(scene))
 
 
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` with writing refused: an env hands out what its observations depend on."""
+    a.flags.writeable = False
+    return a
+
 class _Draws:
     """What a reset draws, from one generator, in a fixed order: the initial state, then each
     randomized field in the order given, then the scene's seed."""
 
-    def __init__(self, task: str, scene: Scene, init_deg: Optional[float], randomize: Optional[Randomize]):
+    def __init__(
+        self,
+        task: str,
+        scene: Scene,
+        init_deg: Optional[float],
+        randomize: Optional[Randomize],
+        check: Callable[[Sequence[Tuple[str, Any]]], None],
+    ):
         self.task = task
-        self.init_deg = TASKS[task]["init_deg"] if init_deg is None else float(init_deg)
-        if not (self.init_deg >= 0.0 and math.isfinite(self.init_deg)):
-            raise ValueError(f"init_deg must be a finite number at or above 0, got {init_deg}")
+        self.init_deg = TASKS[task]["init_deg"] if init_deg is None else _args.real("init_deg", init_deg)
+        if not self.init_deg >= 0.0:
+            raise _cubli.InputError(f"init_deg={_args.shown(init_deg)}: takes a finite number at or above 0")
         self.start = TASKS[task]["start"]
         if self.start == "attitude":
             self.attitude = [float(x) for x in scene.get("initial.attitude_deg")]
@@ -131,25 +143,31 @@ class _Draws:
         if self.init_deg > 0 and self.start == "edge-angle":
             drawn["initial.pose"] = f"the edge angle is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
         for path, spec in (randomize or {}).items():
+            if not isinstance(path, str):
+                raise _cubli.InputError(
+                    f"randomize: the key {_args.shown(path)} takes a field path, a str such as 'true_params.m'"
+                )
             norm = path.replace("[", ".").replace("]", "").replace("..", ".")
             for over, why in drawn.items():
                 if norm == over or norm.startswith(over + "."):
                     raise ValueError(f"randomize[{path!r}]: the env sets this field: {why}")
             rule = self._rule(path, spec)
             for probe in self._probes(rule):
-                scene.with_values([(path, probe)])  # raises ValueError with file, line, field
+                # The scene's checks, then the plant's (a reset's build): each a ValueError
+                # with the file, line and field.
+                scene.with_values([(path, probe)])
+                check([(path, probe)])
             self.fields.append((path, rule))
 
     @staticmethod
     def _rule(path: str, spec: Any) -> Tuple[Any, ...]:
+        name = f"randomize[{path!r}]"
         if isinstance(spec, (int, float)):
-            return ("constant", float(spec))
+            return ("constant", _args.real(name, spec))
         if isinstance(spec, tuple) and spec and isinstance(spec[0], str):
             kind = spec[0]
             if kind in ("uniform", "normal") and len(spec) == 3:
-                a, b = float(spec[1]), float(spec[2])
-                if not (math.isfinite(a) and math.isfinite(b)):
-                    raise ValueError(f"randomize[{path!r}]: {spec}: bounds must be finite")
+                a, b = _args.real(f"{name}[1]", spec[1]), _args.real(f"{name}[2]", spec[2])
                 if kind == "uniform" and a > b:
                     raise ValueError(f"randomize[{path!r}]: {spec}: low above high")
                 if kind == "normal" and b < 0:
@@ -158,9 +176,9 @@ class _Draws:
             if kind == "choice" and len(spec) == 2 and len(spec[1]) > 0:
                 return ("choice", list(spec[1]))
         if isinstance(spec, (list, np.ndarray)):
-            return ("constant", [float(x) for x in spec])
+            return ("constant", [_args.real(f"{name}[{k}]", x) for k, x in enumerate(spec)])
         raise ValueError(
-            f"randomize[{path!r}]: {spec!r}: expected a value, ('uniform', low, high), "
+            f"randomize[{path!r}]: {_args.shown(spec)}: expected a value, ('uniform', low, high), "
             "('normal', mean, sd) or ('choice', [values])"
         )
 
@@ -222,8 +240,8 @@ def _cubes(
         raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
     t = TASKS[task]
     scene = _with_plant(_load(scene, t["scene"]), plant)
-    draws = _Draws(task, scene, init_deg, randomize)
     cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large)
+    draws = _Draws(task, scene, init_deg, randomize, cubes.check)
     return scene, draws, cubes
 
 
@@ -271,7 +289,8 @@ class CubliEnv(gym.Env):
         relative: give the observation less :attr:`equilibrium` (0 at the task's balance).
 
     Attributes:
-        equilibrium: the observation (float32) at the task's balance at rest.
+        equilibrium: the observation (float32) at the task's balance at rest; read-only
+            (the relative observation is taken from it).
     """
 
     metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
@@ -294,11 +313,11 @@ class CubliEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
-        self.equilibrium = self._cubes.equilibrium
+        self.equilibrium = _read_only(self._cubes.equilibrium)
         self._offset = self.equilibrium if relative else None
         self.observation_space, self.action_space = _spaces(self._cubes)
         self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
+        self.width, self.height = _args.whole("width", width, 1), _args.whole("height", height, 1)
         self.record_dir, self.connect = os.fspath(record_dir), connect
         self.metadata = dict(self.metadata, render_fps=round(1.0 / (self.scene.dt * self.scene.control_every)))
         self._obs = np.zeros((1, self._cubes.observation_len), dtype=np.float32)
@@ -391,21 +410,20 @@ class CubliVectorEnv(VectorEnv):
         plant: Optional[str] = None,
         relative: bool = False,
     ):
-        if int(num_envs) < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        num_envs = _args.whole("num_envs", num_envs, 1)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
         self.scene, self._draws, self._cubes = _cubes(
             task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant
         )
-        self.equilibrium = self._cubes.equilibrium
+        self.equilibrium = _read_only(self._cubes.equilibrium)
         self._offset = self.equilibrium if relative else None
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
+        self.width, self.height = _args.whole("width", width, 1), _args.whole("height", height, 1)
         self.max_episode_steps = max_episode_steps
         self.copy = copy
         self.with_info = with_info

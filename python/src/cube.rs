@@ -8,6 +8,7 @@ use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::experiment::sweep::{self, AxisValue};
 use cubli::model::{Balance, CubeState, Field, field};
+use cubli::plant::BuildError;
 use cubli::record::viewer::RerunRecorder;
 use cubli::scene::{Scene, SceneError};
 use cubli::sensing::Raw;
@@ -279,6 +280,13 @@ impl Cube {
         };
         let mut rig = rig::build(&scene, &request).map_err(|e| match e {
             cubli::error::Error::Scene(s) => s,
+            // The plant is built from the truth: the true parameters where the scene has any.
+            cubli::error::Error::Build(b @ BuildError::MassSplit(_)) => {
+                let truth = scene.spec().true_params != Default::default();
+                let field = if truth { "true_params" } else { "params" };
+                scene.error_at(field, b.to_string())
+            }
+            cubli::error::Error::Build(b) => scene.error_at("support", b.to_string()),
             e => scene.error_at("controller", e.to_string()),
         })?;
         // Episodes end by the fall rule or by the caller's step limit, not by the scene's

@@ -116,7 +116,7 @@ impl PyCubes {
         };
         Ok(Self {
             task: Task {
-                json: serde_json::to_value(scene.scene.spec())
+                json: cubli::experiment::sweep::path::scene_json(scene.scene.spec())
                     .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
                 scene: scene.scene.clone(),
                 observe,
@@ -149,6 +149,16 @@ impl PyCubes {
     #[getter]
     fn action_len(&self) -> usize {
         self.task.action_len()
+    }
+
+    /// Builds a cube of the task with the fields `values` set (and seed 0), as a reset would,
+    /// and drops it: a SceneError for a value the plant cannot take (its mass split, say), which
+    /// the scene's own checks pass. The envs check every value a randomize rule can draw here.
+    fn check(&self, py: Python<'_>, values: Vec<(String, Bound<'_, PyAny>)>) -> PyResult<()> {
+        let f = fields(&values)?;
+        let task = &self.task;
+        py.detach(|| Cube::new(task, &f, 0).map(drop))
+            .map_err(scene_error)
     }
 
     /// Starts new episodes: for each (cube, fields, seed), a fresh rig of the scene with those

@@ -54,6 +54,24 @@ create_exception!(
 );
 
 /// Adds the exception classes to the module.
+/// The longest value a message quotes whole, characters (as `cubli._args.SHOWN`).
+const SHOWN: usize = 40;
+
+/// `repr(v)`, cut to its ends past [`SHOWN`] characters: a message stays one line.
+pub(crate) fn shown(v: &Bound<'_, PyAny>) -> String {
+    let text = v
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "<a value without a repr>".into());
+    let chars: Vec<char> = text.chars().collect();
+    if chars.len() <= SHOWN {
+        return text;
+    }
+    let head: String = chars[..24].iter().collect();
+    let tail: String = chars[chars.len() - 8..].iter().collect();
+    format!("{head}...{tail} ({} characters)", chars.len())
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("SceneError", py.get_type::<SceneError>())?;

@@ -309,21 +309,30 @@ pub(crate) fn run<'py>(
     if let Some(e) = interrupted.lock().unwrap_or_else(|p| p.into_inner()).take() {
         return Err(e);
     }
-    let report = report.map_err(run_error)?;
+    let mut report = report.map_err(run_error)?;
     if let Some(e) = error.lock().unwrap_or_else(|p| p.into_inner()).take() {
         return Err(e);
+    }
+    // As on the command line: an error, the rows before it written.
+    if let Some(e) = report.non_finite.take() {
+        return Err(run_error(e));
     }
     if let Some(why) = &report.recording_failure {
         return Err(OutputError::new_err(format!("the recording failed: {why}")));
     }
     let kind = plant.unwrap_or(scene.spec().plant);
     let json = report.to_json(scene, kind, named.name(), csv.as_deref());
+    Ok((json, trajectory(py, &columns)?))
+}
+
+/// One float64 array per CSV column, in the CSV's order.
+fn trajectory<'py>(py: Python<'py>, columns: &Columns) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
     for (k, name) in csv::COLUMNS.map(|c| c.name).into_iter().enumerate() {
         let column: Vec<f64> = columns.0.iter().map(|row| row[k]).collect();
         dict.set_item(name, PyArray1::from_vec(py, column))?;
     }
-    Ok((json, dict))
+    Ok(dict)
 }
 
 /// The wheel voltages (V) the simulator's allocation gives for `torque` (N m about x_B, y_B,

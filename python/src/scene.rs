@@ -39,7 +39,9 @@ fn axis_value(v: &Bound<'_, PyAny>) -> PyResult<AxisValue> {
     }
     v.extract::<Vec<f64>>().map(AxisValue::Vector).map_err(|_| {
         InputError::new_err(format!(
-            "{v}: a field takes a number, a sequence of numbers or the name of a choice"
+            "{}: a field takes a number (within a float's range), a sequence of numbers or the \
+             name of a choice",
+            crate::errors::shown(v)
         ))
     })
 }
@@ -76,7 +78,7 @@ impl PyScene {
 
     /// The value of a field.
     fn get<'py>(&self, py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
-        let json = serde_json::to_value(self.scene.spec())
+        let json = sweep::path::scene_json(self.scene.spec())
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         let v =
             sweep::path::get(&json, path).map_err(|e| scene_error(self.scene.error_at(path, e)))?;

@@ -42,6 +42,10 @@ def test_bad_paths_and_values_raise_with_file_line_and_field(root):
         scene.set("params.m", float("nan"))
     with pytest.raises(ValueError, match="index 7 of a list of 3"):
         scene.get("initial.attitude_deg[7]")
+    # Fields a scene file may leave out at their defaults are read and set like any other.
+    assert scene.get("saturation") == "Scale" and scene.get("precision") == "F64"
+    tilted = scene.with_values([("saturation", "TiltFirst")])
+    assert tilted.get("saturation") == "TiltFirst" and scene.get("saturation") == "Scale"
     with pytest.raises(cubli.SceneError, match=r"missing\.ron"):
         cubli.load_scene(root / "scenes" / "missing.ron")
     with pytest.raises(cubli.InputError, match="DURATION_S must be above 0"):
@@ -58,6 +62,48 @@ def test_bad_paths_and_values_raise_with_file_line_and_field(root):
         assert issubclass(bad, ValueError) and bad.__module__ == "cubli"
     for failed in (cubli.NonFiniteError, cubli.LinkError, cubli.OutputError, cubli.TrialsFailedError):
         assert issubclass(failed, RuntimeError) and not issubclass(failed, ValueError)
+
+
+def test_bad_arguments_are_input_errors_naming_the_argument(root):
+    """Each an InputError that names the argument and what it takes, its value cut to a line."""
+    import gymnasium as gym
+
+    from cubli.envs import CubliEnv, CubliVectorEnv
+
+    scene = cubli.load_scene(root / "scenes" / "paper-balance.ron")
+    huge = 10**400
+    cases = [
+        (lambda: cubli.sweep("no-such-sweep.ron", jobs=-1), r"jobs=-1: takes a whole number, at least 1"),
+        (lambda: cubli.sweep("no-such-sweep.ron", jobs=2.5), r"jobs=2\.5: takes a whole number"),
+        (lambda: cubli.run(scene, duration=huge), r"duration=10000.*\(401 characters\): takes a number within"),
+        (lambda: cubli.run(scene, pushes=[(0.1, huge, 0.1)]), r"pushes\[0\]\[1\]=10000.*\(401 characters\)"),
+        (lambda: cubli.run(scene, pushes=[5]), r"pushes\[0\]=5: takes \(t_s, force_n, duration_s"),
+        (lambda: scene.set("params.m", huge), r"10000.*\(401 characters\): a field takes a number"),
+        (lambda: cubli.volts_for_torque(scene, [1, 2], [0, 0, 0]), r"torque=\[1, 2\]: takes 3 numbers, got 2"),
+        (lambda: gym.make("cubli/Balance-v0", randomize={3: 1.0}), r"randomize: the key 3 takes a field path"),
+        (lambda: CubliEnv(randomize={"params.m": huge}), r"randomize\['params\.m'\]=10000.*\(401 characters\)"),
+        (lambda: CubliEnv(init_deg=huge), r"init_deg=10000.*\(401 characters\)"),
+        (lambda: CubliEnv(width=-3), r"width=-3: takes a whole number, at least 1"),
+        (lambda: CubliVectorEnv(num_envs=-1), r"num_envs=-1: takes a whole number, at least 1"),
+        (lambda: CubliVectorEnv(num_envs=huge), r"num_envs=10000.*\(401 characters\)"),
+    ]
+    for call, pattern in cases:
+        with pytest.raises(cubli.InputError, match=pattern) as e:
+            call()
+        assert len(str(e.value)) < 200, str(e.value)
+
+
+def test_a_command_gone_non_finite_raises_and_keeps_the_rows(root, tmp_path):
+    """As ``cubli run`` exits 1: ``NonFiniteError`` names the step, and the CSV keeps the rows."""
+    scene = cubli.load_scene(root / "scenes" / "paper-balance.ron")
+    out = tmp_path / "nf.csv"
+
+    def blows_up(state):
+        return [float("nan")] * 3 if state[0] > 0.0045 else [0.0] * 3
+
+    with pytest.raises(cubli.NonFiniteError, match=r"non-finite at t = 0\.005 s \(step 5\); .*rows up to the last"):
+        cubli.run(scene, controller=blows_up, duration=0.1, csv=out)
+    assert len(out.read_text().splitlines()) == 1 + 5
 
 
 @pytest.mark.parametrize("name", ["paper-balance.ron", "push-once.ron", "sensing-mahony.ron"])

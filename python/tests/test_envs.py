@@ -110,6 +110,13 @@ def test_bad_randomisation_is_refused_when_the_env_is_made():
     with pytest.raises(ValueError, match=r"the env sets this field.*init_deg=0"):
         CubliEnv(randomize={"initial.attitude_deg[0]": ("uniform", -1.0, 1.0)})
     CubliEnv(init_deg=0, randomize={"initial.attitude_deg[0]": ("uniform", -1.0, 1.0)})
+    # A value the scene takes and the plant cannot (rapier-rigid's mass split) is refused here
+    # too, naming the parameters, not at a later reset.
+    big_rotor = {"true_params.iw": ("choice", [5e-4, 0.05])}
+    with pytest.raises(cubli.SceneError, match=r"field `true_params`.*cannot split the parameters"):
+        gym.make("cubli/JumpUp-v0", randomize=big_rotor)
+    with pytest.raises(cubli.SceneError, match=r"field `true_params`.*cannot split the parameters"):
+        CubliEnv(plant="rapier-rigid", randomize=big_rotor)
     with pytest.raises(ValueError, match=r"refusing to start.*allow_large=True"):
         CubliVectorEnv(num_envs=10**9)
 
@@ -323,6 +330,16 @@ def test_the_equilibrium_is_the_observation_at_the_balance(env_id):
         assert abs(env.unwrapped.equilibrium[1] - 0.6155) < 1e-3, "the edge balance's pitch"
     else:
         assert np.array_equal(gym.make("cubli/JumpUp-v0").unwrapped.equilibrium, env.unwrapped.equilibrium)
+
+
+def test_the_equilibrium_cannot_be_written_into():
+    """Writing into ``equilibrium`` would shift every later relative observation: refused."""
+    for env in (gym.make("cubli/Balance-v0", relative=True), gym.make_vec("cubli/Balance-v0", num_envs=2, relative=True)):
+        first, _ = env.reset(seed=4)
+        with pytest.raises(ValueError, match="read-only"):
+            env.unwrapped.equilibrium[0] += 1.0
+        again, _ = env.reset(seed=4)
+        assert np.array_equal(first, again)
 
 
 def test_info_carries_the_rewards_terms():

@@ -6,6 +6,7 @@ pub mod capture;
 pub mod compare;
 pub mod crosscheck;
 pub mod limit;
+mod peer_config;
 pub mod plot_runs;
 pub mod rig;
 pub mod single;

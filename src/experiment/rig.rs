@@ -2,6 +2,7 @@
 //! disturbances, wired into a [`Rig`] that every command and test uses, so that whatever a
 //! scene adds acts in all of them.
 
+use super::peer_config;
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
 use crate::link::{self, HostSensing, Remote, Session};
@@ -147,14 +148,17 @@ fn connect(
             match chain.front_end() {
                 Some(front) => (
                     HostSensing::Counts(Box::new(chain)),
-                    link::Reads::Counts(front),
+                    peer_config::Reads::Counts(front),
                 ),
-                None => (HostSensing::Readings(Box::new(chain)), link::Reads::Imu),
+                None => (
+                    HostSensing::Readings(Box::new(chain)),
+                    peer_config::Reads::Imu,
+                ),
             }
         }
-        _ => (HostSensing::State(sensor), link::Reads::State),
+        _ => (HostSensing::State(sensor), peer_config::Reads::State),
     };
-    let mut config = link::of_scene(scene, spec, &reads)
+    let mut config = peer_config::of_scene(scene, spec, &reads)
         .map_err(|why| Error::Usage(format!("{}: {why}", scene.source())))?;
     config.telemetry = remote.telemetry() == link::Telemetry::Asked;
     let mut session = Session::new(remote.open()?, remote.describe());

@@ -9,13 +9,13 @@ use crate::model::Balance;
 use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
-use crate::record::goal;
 use crate::record::recovery::{DisturbanceOutcome, Recovery};
 use crate::record::viewer::{
     FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
 };
 use crate::record::{CsvRecorder, Summary};
 use crate::scene::Scene;
+use crate::sim::goal;
 use crate::sim::{self, DisturbanceSpec, Ending, Observer};
 
 /// Where a run's Rerun recording goes.

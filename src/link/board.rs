@@ -108,6 +108,31 @@ fn f32s(v: &Vector3<f64>) -> [f32; 3] {
     v.cast::<f32>().into()
 }
 
+/// How far from 1 the norm of a peer's attitude estimate may be: an f32 estimator that
+/// renormalises stays within a few 1e-7.
+const UNIT_NORM_TOLERANCE: f64 = 1e-3;
+
+/// A peer's estimate as the run takes it: finite, its quaternion of unit norm; else why not.
+/// A bad estimate ends the run, as a non-finite command does: recorded as the measured
+/// attitude, it would read as upright (a zero quaternion) or fill the rows with NaN.
+fn unit_estimate(read: &cubli_protocol::message::Read) -> Result<UnitQuaternion<f64>, String> {
+    let [w, i, j, k] = read.q.map(f32::to_f64);
+    if !read.q.iter().chain(&read.rate).all(|x| x.is_finite()) {
+        return Err(format!(
+            "is not finite: attitude ({w}, {i}, {j}, {k}), rate {:?} rad/s",
+            read.rate
+        ));
+    }
+    let q = Quaternion::new(w, i, j, k);
+    if (q.norm() - 1.0).abs() > UNIT_NORM_TOLERANCE {
+        return Err(format!(
+            "is not a unit quaternion: ({w}, {i}, {j}, {k}), norm {}",
+            crate::format::num(q.norm())
+        ));
+    }
+    Ok(UnitQuaternion::new_unchecked(q))
+}
+
 /// A reply's f32 vector, widened (exactly).
 fn widen(v: [f32; 3]) -> Vector3<f64> {
     Vector3::from(v).cast()
@@ -157,10 +182,8 @@ impl Sensor for RemoteSensor {
                     reading: Reading::Counts {
                         imus,
                         n: c.imus.len().min(MAX_IMUS) as u8,
-                        // A count beyond i32 (a million turns) holds at the bound.
-                        wheels: c
-                            .wheels
-                            .map(|w| w.clamp(i32::MIN.into(), i32::MAX.into()) as i32),
+                        // Modulo 2^32, as a 32-bit timer counts: the board takes differences.
+                        wheels: c.wheels.map(|w| w as i32),
                     },
                 };
                 (step, m, true)
@@ -190,11 +213,18 @@ impl Sensor for RemoteSensor {
             Ok(reply) => {
                 shared.reply = reply;
                 match (estimated, reply.read) {
-                    (true, Some(read)) => {
-                        let [w, i, j, k] = read.q.map(f32::to_f64);
-                        measured.q = UnitQuaternion::new_unchecked(Quaternion::new(w, i, j, k));
-                        measured.omega = widen(read.rate);
-                    }
+                    (true, Some(read)) => match unit_estimate(&read) {
+                        Ok(q) => {
+                            measured.q = q;
+                            measured.omega = widen(read.rate);
+                        }
+                        Err(why) => {
+                            shared.failure = Some(format!(
+                                "the peer's attitude estimate at step {} {why}",
+                                self.step - 1
+                            ))
+                        }
+                    },
                     (true, None) => {
                         shared.failure = Some(format!(
                             "the peer estimates the attitude but its reply at step {} does not \

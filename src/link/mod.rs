@@ -5,7 +5,6 @@
 //! sensors give the readings, the peer gives the command, the plant applies it.
 
 mod board;
-mod config;
 mod session;
 mod transport;
 
@@ -15,7 +14,6 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 pub use board::{Halves, HostSensing, LinkHandle, RemoteController, RemoteSensor, pair};
-pub use config::{Reads, of_scene};
 pub use session::{CONFIG_TIMEOUT, LinkError, LinkStats, STEP_TIMEOUT, Session, StepInput};
 pub use transport::{Transport, end_peers};
 
@@ -28,7 +26,7 @@ pub const EMULATED_TICK_INSTRUCTIONS: f64 = 1e9 / 168e6;
 
 /// Whether a board sends its telemetry (errors, rates, gains, its stack's depth) with every
 /// reply: the configuration asks, or leaves it out for the shortest replies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Telemetry {
     /// Sent with every reply (the gains' plots and the stack's depth need it).
     #[default]
@@ -37,8 +35,9 @@ pub enum Telemetry {
     Off,
 }
 
-/// Where the controller is.
-#[derive(Debug, Clone, PartialEq)]
+/// Where the controller is (a sweep's manifest records it, so that its shards are read back
+/// as the sweep that ran them).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Remote {
     /// A firmware ELF run on QEMU's netduinoplus2 (an STM32F405).
     Emulated(PathBuf, Telemetry),

@@ -159,12 +159,15 @@ pub enum LinkError {
         heard: Option<String>,
     },
     /// The peer stopped answering.
-    #[error("{what} stopped answering at step {step} (no reply within {} s)", STEP_TIMEOUT.as_secs())]
+    #[error("{what} stopped answering at step {step} (no reply within {} s){}", STEP_TIMEOUT.as_secs(),
+            not_frames(*junk))]
     Stopped {
         /// The peer.
         what: String,
         /// The step that got no answer.
         step: u64,
+        /// Bytes it sent since its last frame, none of them a frame.
+        junk: u64,
     },
     /// The peer closed the pipe.
     #[error("{what} closed the connection at step {step}{}", status.as_ref().map(|s| format!("; {s}")).unwrap_or_default())]
@@ -225,6 +228,22 @@ fn reason(code: RefusalCode) -> &'static str {
     }
 }
 
+/// `n` bytes that held no frame, as messages name them.
+fn junk_bytes(n: u64) -> String {
+    match n {
+        1 => "1 byte that is not a frame".into(),
+        n => format!("{n} bytes that are not a frame"),
+    }
+}
+
+/// The clause of a message for `n` bytes that held no frame; empty for none.
+fn not_frames(n: u64) -> String {
+    match n {
+        0 => String::new(),
+        n => format!("; it sent {}", junk_bytes(n)),
+    }
+}
+
 /// What one wait for a frame gave.
 enum Heard {
     Frame(Kind, u16, Vec<u8>),
@@ -259,6 +278,8 @@ pub struct Session {
     seq: u16,
     out: Vec<u8>,
     stats: LinkStats,
+    /// Bytes heard since the last whole frame: what a peer sent that is no frame.
+    junk: u64,
 }
 
 impl Session {
@@ -274,6 +295,7 @@ impl Session {
             seq: 0,
             out: vec![0; MAX_FRAME],
             stats: LinkStats::default(),
+            junk: 0,
         }
     }
 
@@ -312,6 +334,7 @@ impl Session {
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut => Err(LinkError::Stopped {
                 what: self.what.clone(),
                 step: self.stats.steps,
+                junk: self.junk,
             }),
             Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(LinkError::Closed {
                 what: self.what.clone(),
@@ -328,9 +351,13 @@ impl Session {
             while self.at < self.filled {
                 let b = self.buf[self.at];
                 self.at += 1;
+                self.junk += 1;
                 match self.decoder.push(b) {
-                    Some(Ok(f)) => return Ok(Heard::Frame(f.kind, f.seq, f.payload.to_vec())),
-                    // A whole header of another version is no damage: the peer speaks it.
+                    Some(Ok(f)) => {
+                        self.junk = 0;
+                        return Ok(Heard::Frame(f.kind, f.seq, f.payload.to_vec()));
+                    }
+                    // A whole frame of another version is no damage: the peer speaks it.
                     Some(Err(cubli_protocol::FrameError::Version { got, .. })) => {
                         return Err(LinkError::Version {
                             what: self.what.clone(),
@@ -402,7 +429,7 @@ impl Session {
         let start = Instant::now();
         let seq = self.next_seq();
         let mut sent = 0u64;
-        let mut heard = None;
+        let (mut frame, mut damaged) = (None, None);
         // Sent again while unanswered (a board booting): counted in `config_sent`, apart from
         // the resends of damaged frames.
         while start.elapsed() < CONFIG_TIMEOUT {
@@ -439,15 +466,21 @@ impl Session {
                             _ => return Err(e),
                         }
                     }
-                    Heard::Frame(k, s, p) => heard = Some(unexpected(k, s, &p)),
+                    Heard::Frame(k, s, p) => frame = Some(unexpected(k, s, &p)),
                     Heard::Damaged(e) => {
                         self.stats.refused += 1;
-                        heard = Some(damage(&e));
+                        damaged = Some(damage(&e));
                     }
                     Heard::Nothing => break,
                 }
             }
         }
+        // Bytes that held no frame say more than the last damage read in them.
+        let heard = match (self.junk, damaged) {
+            (0, damaged) => frame.or(damaged),
+            (n, Some(d)) => Some(format!("{}, the last read as {d}", junk_bytes(n))),
+            (n, None) => Some(junk_bytes(n)),
+        };
         Err(LinkError::NoAnswer {
             what: self.what.clone(),
             heard,
@@ -473,7 +506,10 @@ impl Session {
                 return Err(LinkError::Refused {
                     what: self.what.clone(),
                     frame: format!("step {step} {} times", RETRIES + 1),
-                    why: format!("what came back could not be read; the last: {last}"),
+                    why: format!(
+                        "what came back could not be read; the last: {last}{}",
+                        not_frames(self.junk)
+                    ),
                 });
             }
             if tries > 0 {
@@ -519,6 +555,7 @@ impl Session {
                         return Err(LinkError::Stopped {
                             what: self.what.clone(),
                             step,
+                            junk: self.junk,
                         });
                     }
                 }

@@ -34,18 +34,62 @@ static PEERS: std::sync::Mutex<Vec<Pid>> = std::sync::Mutex::new(Vec::new());
 pub fn end_peers() {
     if let Ok(peers) = PEERS.lock() {
         for &pid in peers.iter() {
-            let _ = rustix::process::kill_process_group(pid, Signal::KILL);
+            end_tree(pid);
         }
     }
 }
 
 /// Ends `child` and everything it started: every peer process is started as the leader of its
 /// own group (a controller process's shell, a wrapper around the emulator), and the whole
-/// group is ended, then the leader reaped.
+/// group is ended, with every process descended from it (one that left the group or the
+/// session, `setsid`), then the leader reaped.
 pub(crate) fn end_group(child: &mut std::process::Child) {
-    let _ = rustix::process::kill_process_group(Pid::from_child(child), Signal::KILL);
+    end_tree(Pid::from_child(child));
     let _ = child.kill();
     let _ = child.wait();
+}
+
+/// Stops `root`'s group and every descendant of `root` (found again until no new one comes:
+/// a stopped process starts none), then kills them all. A process is found by its parent, so
+/// one whose parent exited before (a daemon's double fork) is no longer reached.
+fn end_tree(root: Pid) {
+    let _ = rustix::process::kill_process_group(root, Signal::STOP);
+    let mut tree = vec![root];
+    loop {
+        let found: Vec<Pid> = parents()
+            .into_iter()
+            .filter(|(pid, parent)| tree.contains(parent) && !tree.contains(pid))
+            .map(|(pid, _)| pid)
+            .collect();
+        if found.is_empty() {
+            break;
+        }
+        for &pid in &found {
+            let _ = rustix::process::kill_process(pid, Signal::STOP);
+        }
+        tree.extend(found);
+    }
+    let _ = rustix::process::kill_process_group(root, Signal::KILL);
+    for &pid in &tree {
+        let _ = rustix::process::kill_process(pid, Signal::KILL);
+    }
+}
+
+/// (process, its parent) for every process in /proc (none where there is no /proc).
+fn parents() -> Vec<(Pid, Pid)> {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| {
+        let name = e.ok()?.file_name();
+        let pid = Pid::from_raw(name.to_str()?.parse().ok()?)?;
+        let stat = std::fs::read_to_string(format!("/proc/{}/stat", pid.as_raw_nonzero())).ok()?;
+        // "pid (command) state ppid ...": the command may hold spaces and parentheses.
+        let rest = &stat[stat.rfind(')')? + 1..];
+        let parent = Pid::from_raw(rest.split_whitespace().nth(1)?.parse().ok()?)?;
+        Some((pid, parent))
+    })
+    .collect()
 }
 
 /// Waits until `fd` is ready for `events` or `timeout` passes (`TimedOut`).

@@ -2,7 +2,6 @@
 
 pub mod csv;
 pub mod file;
-pub(crate) mod goal;
 pub(crate) mod lock;
 pub(crate) mod metrics;
 pub(crate) mod plot;

@@ -111,7 +111,7 @@ impl Scene {
     }
 
     /// The scene's goal for a run under `controller`.
-    pub fn goal(&self, controller: ControllerKind) -> crate::record::goal::Goal {
+    pub fn goal(&self, controller: ControllerKind) -> crate::sim::goal::Goal {
         self.spec.goal.resolve(controller)
     }
 

@@ -74,9 +74,9 @@ pub struct SceneSpec {
     pub true_params: PartialParams,
     /// The wheel the controller is told has failed: it allocates over the other two.
     pub failed_wheel: Option<Wheel>,
-    /// What counts as success (see `record::goal`): no fall, balanced at the end within
+    /// What counts as success (see `sim::goal`): no fall, balanced at the end within
     /// `final_error_deg`, the supervisor's `stages` reached.
-    pub goal: crate::record::goal::GoalSpec,
+    pub goal: crate::sim::goal::GoalSpec,
     /// The arithmetic of the controller and its allocation: `F64` (default) or `F32`, the
     /// control crate's code as a Cortex-M4F runs it.
     #[serde(skip_serializing_if = "Precision::is_f64")]

@@ -198,13 +198,20 @@ struct Axes {
     since_walk: u32,
     /// Counts per unit (1 / resolution; 0: continuous).
     per_count: f64,
+    /// Where readings saturate, unit: the range, or an int16 register's bounds where they come
+    /// first (a datasheet's rounded sensitivity can put the range a count or so past them).
+    low: f64,
+    high: f64,
 }
+
+/// The largest count magnitude of a part's int16 register (its negative bound).
+pub const REGISTER_COUNTS: f64 = 32768.0;
 
 impl Axes {
     fn new(spec: AxisSpec, seed: u64, id: u64) -> Self {
         let scale = Matrix3::from_diagonal(&(Vector3::from(spec.scale_factor).add_scalar(1.0)));
         let tilt = Rotation3::from_scaled_axis(Vector3::from(spec.misalignment));
-        Self {
+        let mut axes = Self {
             spec,
             gain: tilt.matrix() * scale,
             drift: Vector3::zeros(),
@@ -216,7 +223,14 @@ impl Axes {
             } else {
                 0.0
             },
+            low: -spec.range,
+            high: spec.range,
+        };
+        if spec.resolution > 0.0 {
+            axes.low = axes.low.max(-REGISTER_COUNTS * spec.resolution);
+            axes.high = axes.high.min((REGISTER_COUNTS - 1.0) * spec.resolution);
         }
+        axes
     }
 
     /// A sample of the true `value` (sensor frame); `period` is the sampling period, s.
@@ -236,7 +250,7 @@ impl Axes {
             let sd = s.noise_density / period.sqrt();
             v += Vector3::from_fn(|_, _| sd * self.noise.fast_normal());
         }
-        v = v.map(|x| x.clamp(-s.range, s.range));
+        v = v.map(|x| x.clamp(self.low, self.high));
         if self.per_count > 0.0 {
             v = v.map(|x| nearest(x * self.per_count) * s.resolution);
         }

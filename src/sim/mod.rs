@@ -6,6 +6,7 @@
 
 pub(crate) mod actuator;
 pub(crate) mod disturbance;
+pub(crate) mod goal;
 
 use nalgebra::Vector3;
 

@@ -375,6 +375,25 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["sensors.imus", "at least four"],
         ),
         (
+            "imu-register.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1), part: Icm42688,\n      gyro: (range: 35.0, resolution: 1e-6))],\n  ),\n)",
+            vec![
+                "imu-register.ron:4:",
+                "sensors.imus[0].gyro.resolution",
+                "needs 3.50000e7 counts",
+                "a resolution of at least 0.0010681",
+                "a range of at most 0.032768",
+            ],
+        ),
+        (
+            "imu-unbounded.ron",
+            "(\n  sensors: (\n    imus: [(position: (0.0, 0.0, 0.1), accel: (resolution: 0.01))],\n  ),\n)",
+            vec![
+                "sensors.imus[0].accel.range",
+                "a range of at most 327.68 m/s^2",
+            ],
+        ),
+        (
             "table.ron",
             "(\n  controller: FuzzyPid(defuzz: Table(101)),\n)",
             vec!["controller.defuzz", "1 to 100 cells"],

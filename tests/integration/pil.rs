@@ -214,6 +214,17 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         "version3",
         "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 3, 0x81, seq, 6) + bytes(6)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
     );
+    // Noise, then sync words only: neither holds a frame, nor a version.
+    let noise = peer(
+        &dir,
+        "noise",
+        "import random, time\nrandom.seed(61)\nOUT.write(bytes(random.randrange(256) for _ in range(20000))); OUT.flush()\ntime.sleep(30)",
+    );
+    let syncs = peer(
+        &dir,
+        "syncs",
+        "import time\nOUT.write(b'\\xb1\\xc0' * 3000); OUT.flush()\ntime.sleep(30)",
+    );
     // Intact replies of 12 bytes.
     let short = peer(
         &dir,
@@ -236,7 +247,19 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         (None, Ok(())) => (2, "is not an ELF file"),
         (None, Err(_)) => (1, "--pil needs QEMU"),
     };
-    let cases: [(&str, Vec<&str>, i32, &str); 12] = [
+    let cases: [(&str, Vec<&str>, i32, &str); 14] = [
+        (
+            "noise",
+            vec!["--controller-process", &noise],
+            1,
+            "did not answer the configuration within 2 s; it sent 20000 bytes that are not a frame",
+        ),
+        (
+            "sync words",
+            vec!["--controller-process", &syncs],
+            1,
+            "did not answer the configuration within 2 s; it sent 6000 bytes that are not a frame",
+        ),
         (
             "version frames",
             vec!["--controller-process", &version3],
@@ -508,6 +531,25 @@ fn an_emulator_wrapper_that_never_connects_is_ended_with_all_it_started() {
     );
 }
 
+/// A controller process whose child leaves its group and session (`setsid`) is ended with it.
+#[test]
+fn a_controller_process_is_ended_with_the_session_its_child_began() {
+    let marker = format!("cubli-setsid-child-{}", std::process::id());
+    let command = format!("setsid sh -c 'sleep 300; : {marker}' & exec sleep 30");
+    let (code, _, err) = run_cubli(&["--controller-process", &command], &[]);
+    assert_eq!(code, 1, "{err}");
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let left = std::process::Command::new("pgrep")
+        .args(["-f", &marker])
+        .output()
+        .unwrap();
+    assert!(
+        left.stdout.is_empty(),
+        "the setsid child runs on: {}",
+        String::from_utf8_lossy(&left.stdout)
+    );
+}
+
 /// Without telemetry (`--no-telemetry`) the board's replies leave it out: the run is the same
 /// bit for bit, the records carry no telemetry, and a board reports no stack depth.
 #[test]
@@ -576,5 +618,96 @@ fn a_board_without_telemetry_runs_the_same_and_sends_none() {
         assert!(json["link"]["stack_bytes"].is_null(), "{}", json["link"]);
         assert_eq!(json["link"]["telemetry_asked"], false);
         assert!(json["link"]["steps"].as_u64().unwrap() > 0);
+    }
+}
+
+/// Encoders of 4e9 counts a turn pass i32 within half a turn: the board's counts wrap as a
+/// 32-bit timer's and the board extends them, so its run equals the simulator's f32 still (the
+/// firmware's code in process, and the firmware on the emulated chip where it is built).
+#[test]
+fn encoder_counts_past_i32_give_the_board_the_simulators_numbers() {
+    let dir = scratch("pil-wide-counts");
+    let path = format!("{}/scenes/sensing-mahony.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let wide = text.replace("counts_per_rev: 2048", "counts_per_rev: 4000000000");
+    assert_ne!(wide, text);
+    let f32 = wide.replacen("\n(\n", "\n(\n    precision: F32,\n", 1);
+    let scene = |t: &str| cubli::scene::parse_with(t, &path, Some(1.0)).unwrap();
+    let (want, _) = csv_of(&scene(&f32), None, &dir, "sim");
+    let mut boards = vec![Remote::InProcess(Telemetry::Asked)];
+    boards.extend(firmware().map(|elf| Remote::Emulated(elf, Telemetry::Asked)));
+    for board in boards {
+        let (got, report) = csv_of(&scene(&wide), Some(board.clone()), &dir, "board");
+        assert_eq!(report.link.unwrap().reads, cubli::link::StepInput::Counts);
+        assert!(
+            got == want,
+            "{}: {}",
+            board.describe(),
+            first_difference(&want, &got).unwrap_or_default()
+        );
+    }
+    // The wheels turn past 2^31 counts (3.37 rad) in the run: phiA, phiB, phiC.
+    let widest = want
+        .lines()
+        .skip(1)
+        .flat_map(|l| {
+            l.split(',')
+                .skip(11)
+                .take(3)
+                .map(|x| x.parse::<f64>().unwrap().abs())
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max);
+    assert!(widest > 3.4, "the wheels turned {widest} rad at most");
+}
+
+/// A board's estimate that is not finite or not a unit quaternion ends the run at its step
+/// (exit 1, the rows before it kept), where it was recorded as the measured attitude before:
+/// NaN in every row, or a zero quaternion read as upright. The board is a Python peer behind a
+/// pseudo-terminal (a process is sent the state and estimates nothing).
+#[test]
+fn a_boards_estimate_that_is_not_a_unit_quaternion_ends_the_run_at_its_step() {
+    let dir = scratch("pil-bad-estimate");
+    let bad = peer(
+        &dir,
+        "estimate",
+        "import struct, sys\nq = {'nan': [float('nan')] * 4, 'zero': [0.0] * 4, 'long': [2.0, 0.0, 0.0, 0.0]}[sys.argv[1]]\nn = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        n += 1\n        read = [1.0, 0.0, 0.0, 0.0] if n <= 20 else q\n        send(0x82, seq, struct.pack('<B6fI7f', 1, 0, 0, 0, 0, 0, 0, 0, *read, 0, 0, 0))",
+    );
+    for (what, needle) in [
+        ("nan", "is not finite: attitude (NaN, NaN, NaN, NaN)"),
+        ("zero", "is not a unit quaternion: (0, 0, 0, 0), norm 0"),
+        ("long", "is not a unit quaternion: (2, 0, 0, 0), norm 2"),
+    ] {
+        let tty = dir.join(format!("{what}-tty"));
+        let mut socat = std::process::Command::new("socat")
+            .arg(format!("pty,raw,echo=0,link={}", tty.display()))
+            .arg(format!("exec:{bad} {what}"))
+            .spawn()
+            .expect("socat (Debian: apt-get install socat)");
+        let started = std::time::Instant::now();
+        while !tty.exists() && started.elapsed().as_secs() < 5 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let csv = dir.join(format!("{what}.csv"));
+        let serial = format!("{},115200", tty.display());
+        let (code, _, err) = run_cubli(
+            &[
+                "scenes/sensing-mahony.ron",
+                "--pil-serial",
+                &serial,
+                "--csv",
+                csv.to_str().unwrap(),
+            ],
+            &[],
+        );
+        let _ = (socat.kill(), socat.wait());
+        assert_eq!(code, 1, "{what}: {err}");
+        assert!(
+            err.contains("the peer's attitude estimate at step 20 ") && err.contains(needle),
+            "{what}: {err}"
+        );
+        let rows = std::fs::read_to_string(&csv).unwrap();
+        assert_eq!(rows.lines().count(), 21, "{what}: header and 20 rows");
+        assert!(!rows.contains("NaN"), "{what}");
     }
 }

@@ -441,3 +441,65 @@ fn a_limit_search_finds_the_largest_push_survived_to_its_tolerance() {
     assert!(summary.contains("limit searches"), "{summary}");
     assert!(dir.join("m/envelope.png").exists() && dir.join("m/report.html").exists());
 }
+
+/// The shards of a sweep run by a controller process merge like a simulator sweep's (their
+/// manifest says what ran them); a process shard and a simulator shard are refused together.
+#[test]
+fn a_process_sweeps_shards_merge_and_not_with_a_simulators() {
+    let dir = scratch("sweep-process-merge");
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper-balance.ron"),
+    )
+    .unwrap();
+    write_scene(&dir, "base.ron", &base);
+    let file = write_scene(
+        &dir,
+        "process.ron",
+        "(\n  scene: \"base.ron\",\n  controllers: [Pid, Lqr],\n  duration: Some(0.2),\n  axes: [\n    (path: \"initial.attitude_deg.0\", values: List([1.0, 2.0, 3.0])),\n  ],\n)",
+    );
+    let client = format!(
+        "python3 {}/crates/cubli-protocol/clients/pd_client.py",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = |name: &str| dir.join(name).display().to_string();
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let name = out(&format!("p{i}"));
+        sweep(&[
+            "sweep",
+            &file,
+            "--controller-process",
+            &client,
+            "--shard",
+            &shard,
+            "--out",
+            &name,
+        ]);
+    }
+    sweep(&[
+        "sweep",
+        &file,
+        "--controller-process",
+        &client,
+        "--out",
+        &out("whole"),
+    ]);
+    sweep(&["merge", &out("p0"), &out("p1"), "--out", &out("merged")]);
+    let whole = rows(&dir.join("whole"));
+    assert_eq!(
+        whole.lines().count(),
+        1 + 3,
+        "one controller: the process's own law"
+    );
+    assert_eq!(whole, rows(&dir.join("merged")));
+    sweep(&["sweep", &file, "--shard", "1/2", "--out", &out("s1")]);
+    let mixed = cubli(&["merge", &out("p0"), &out("s1"), "--out", &out("mixed")]);
+    assert_bad_input(
+        &mixed,
+        &[
+            "ran its trials with the simulator's controllers, the first folder with the controller process",
+            "refusing to merge the results of different controllers",
+        ],
+    );
+    assert!(!dir.join("mixed").exists());
+}

@@ -117,7 +117,8 @@ pub struct Received<'a> {
 }
 
 /// Finds frames in a byte stream, one byte at a time: bytes before a sync word are skipped;
-/// a header with another version or too long a length is reported as soon as it is read.
+/// a header with too long a length is reported as soon as it is read, another version only
+/// once the whole frame is in and its CRC holds.
 pub struct Decoder {
     buf: [u8; MAX_FRAME],
     len: usize,
@@ -165,19 +166,9 @@ impl Decoder {
         if self.len == HEADER {
             let seq = u16::from_le_bytes([self.buf[4], self.buf[5]]);
             let length = usize::from(u16::from_le_bytes([self.buf[6], self.buf[7]]));
-            let error = if self.buf[2] != VERSION {
-                Some(FrameError::Version {
-                    got: self.buf[2],
-                    seq,
-                })
-            } else if length > MAX_PAYLOAD {
-                Some(FrameError::Length { seq })
-            } else {
-                None
-            };
-            if let Some(e) = error {
+            if length > MAX_PAYLOAD {
                 self.reset();
-                return Some(Err(e));
+                return Some(Err(FrameError::Length { seq }));
             }
             self.want = Some(HEADER + length + TRAILER);
             return None;
@@ -197,6 +188,14 @@ impl Decoder {
         ]);
         if crc32(body) != crc {
             return Some(Err(FrameError::Crc { seq }));
+        }
+        // Only a frame whose CRC holds says which version its peer speaks: a stray sync word
+        // in noise is followed by any byte.
+        if self.buf[2] != VERSION {
+            return Some(Err(FrameError::Version {
+                got: self.buf[2],
+                seq,
+            }));
         }
         let Some(kind) = Kind::of(self.buf[3]) else {
             return Some(Err(FrameError::Kind { seq }));
@@ -265,15 +264,34 @@ mod tests {
     }
 
     #[test]
-    fn version_and_length_are_refused_at_the_header() {
+    fn a_version_is_believed_from_a_whole_frame_only_and_a_length_at_the_header() {
         let mut v = frame(Kind::Step, 5, &[0; 4]);
         v[2] = VERSION + 1;
+        let n = v.len();
+        let crc = crc32(&v[2..n - TRAILER]);
+        v[n - TRAILER..].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(decode(&v[..HEADER]), std::vec![]);
         assert_eq!(
-            decode(&v[..HEADER]),
+            decode(&v),
             std::vec![Err(FrameError::Version {
                 got: VERSION + 1,
                 seq: 5
             })]
+        );
+        // Sync words and noise: no version is read from them.
+        let mut noise = std::vec::Vec::new();
+        let mut x = 0x2545_f491_u32;
+        for k in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            noise.push(if k % 7 < 2 { SYNC[k % 7] } else { x as u8 });
+        }
+        noise.extend(SYNC.iter().cycle().take(4000));
+        assert!(
+            decode(&noise)
+                .iter()
+                .all(|r| !matches!(r, Err(FrameError::Version { .. }) | Ok(_))),
         );
         let mut l = frame(Kind::Step, 6, &[]);
         l[6..8].copy_from_slice(&((MAX_PAYLOAD + 1) as u16).to_le_bytes());

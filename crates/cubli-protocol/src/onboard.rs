@@ -56,6 +56,7 @@ struct Configured {
     estimator: Option<Estimator<f32>>,
     /// The sensors' front end, with a counted input.
     counts: Option<Counts<f32>>,
+    wheels: Extended,
     law: Running,
     recovery: Option<Recovery<f32>>,
 }
@@ -177,8 +178,30 @@ impl Configured {
             control_dt: c.control_dt,
             estimator,
             counts,
+            wheels: Extended::default(),
             law,
         })
+    }
+}
+
+/// The encoders' counts, which come modulo 2^32, extended to i64 by their step-to-step
+/// differences, as a firmware extends a wrapping 32-bit timer (a step moves a wheel far less
+/// than 2^31 counts).
+#[derive(Default)]
+struct Extended {
+    last: Option<([i32; 3], [i64; 3])>,
+}
+
+impl Extended {
+    fn extend(&mut self, raw: [i32; 3]) -> [i64; 3] {
+        let wide = match self.last {
+            None => raw.map(i64::from),
+            Some((was, wide)) => {
+                core::array::from_fn(|j| wide[j] + i64::from(raw[j].wrapping_sub(was[j])))
+            }
+        };
+        self.last = Some((raw, wide));
+        wide
     }
 }
 
@@ -335,7 +358,7 @@ impl Configured {
             }
             (Some(e), Reading::Counts { imus, wheels, .. }) => {
                 let (gyro, force, speed) = match self.counts.as_mut() {
-                    Some(c) => c.reading(&imus[..c.imus()], wheels.map(i64::from)),
+                    Some(c) => c.reading(&imus[..c.imus()], self.wheels.extend(*wheels)),
                     None => (Vector3::zeros(), None, Vector3::zeros()),
                 };
                 let (q, rate) = e.update(&gyro, force.as_ref(), self.dt);
@@ -407,6 +430,17 @@ impl Configured {
 mod tests {
     use super::*;
     use crate::Decoder;
+
+    #[test]
+    fn encoder_counts_past_i32_are_extended_across_the_wrap() {
+        let mut e = Extended::default();
+        let mut wide = [i64::from(i32::MAX) - 5, -7, 3];
+        for _ in 0..40 {
+            assert_eq!(e.extend(wide.map(|w| w as i32)), wide);
+            wide = [wide[0] + 1_000_003, wide[1] - 2_000_000_011, wide[2] + 3];
+        }
+        assert!(wide[0] > i64::from(i32::MAX) && wide[1] < 40 * -2_000_000_000);
+    }
 
     /// The frames `bytes` decode to, as (kind, seq, payload).
     fn answers(

@@ -44,24 +44,6 @@ pub struct Trial {
     pub seed: u64,
 }
 
-impl Trial {
-    /// The first cells of its row in `trials.csv`: its place, its values and its seed.
-    pub fn row_start(&self) -> String {
-        let mut r = format!(
-            "{},{},{},{}",
-            self.index,
-            self.case,
-            self.sample,
-            super::rows::text_cell(&self.label)
-        );
-        for v in &self.values {
-            r.push_str(&format!(",{v}"));
-        }
-        r.push_str(&format!(",{}", self.seed));
-        r
-    }
-}
-
 /// Which part of the trials a process runs: shard `index` of `count` (see the module
 /// documentation for which trials those are).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -37,6 +37,9 @@ pub struct Manifest {
     /// The optimised limits the sweep compares its limits with, if it names them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference: Option<Reference>,
+    /// The controller outside the simulator every trial ran with (none: the simulator's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remote: Option<crate::link::Remote>,
 }
 
 /// The optimised limit of each direction (from `cubli limit`), carried in the manifest so that
@@ -205,6 +208,7 @@ impl Manifest {
             sweep_file: sweep.text.clone(),
             limit_path: sweep.spec.limit.as_ref().map(|l| l.path.clone()),
             reference: sweep.reference.clone(),
+            remote: sweep.remote.clone(),
         }
     }
 }
@@ -221,7 +225,7 @@ pub fn outputs(dir: &Path, manifest: &Manifest) -> Vec<PathBuf> {
     .map(String::from)
     .to_vec();
     names.push(crate::record::lock::LOCK_FILE.into());
-    names.extend(super::report::picture_names(
+    names.extend(picture_names(
         manifest.grid_axes.len(),
         manifest.limit_path.is_some(),
     ));
@@ -430,4 +434,12 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Error> {
     Ok(crate::record::file::write_whole(path, |w| {
         writeln!(w, "{text}")
     })?)
+}
+
+/// Every picture name a sweep may write, for the output checks made before it starts.
+fn picture_names(grid_axes: usize, limit: bool) -> Vec<String> {
+    let mut names = vec!["map.png".to_string(), "envelope.png".to_string()];
+    let prefix = if limit { "limit" } else { "survival" };
+    names.extend((0..grid_axes).map(|k| format!("{prefix}-{k}.png")));
+    names
 }

@@ -29,17 +29,8 @@ pub fn merge(
         locks.push(FolderLock::shared(dir).map_err(|e| usage(format!("{}: {e}", dir.display())))?);
         let (m, design) = shard_manifest(dir)?;
         let bad = |why: String| usage(format!("{}: {why}", dir.display()));
-        if let Some(first) = &manifest
-            && (first.hash != m.hash || first.trials != m.trials || first.columns != m.columns)
-        {
-            return Err(usage(format!(
-                "{} holds another sweep ({} {}) than the first folder ({} {})",
-                dir.display(),
-                m.sweep,
-                m.hash,
-                first.sweep,
-                first.hash
-            )));
+        if let Some(first) = &manifest {
+            same_sweep(first, &m, dir)?;
         }
         let text = crate::input::read_text(&dir.join("trials.csv"), crate::input::TABLE_LIMIT)
             .map_err(|e| usage(format!("{}: cannot read trials.csv: {e}", dir.display())))?;
@@ -114,6 +105,35 @@ pub fn merge(
     Ok((manifest, summary))
 }
 
+/// Refuses a shard of another sweep than the first folder's, or whose trials ran on other
+/// controllers (the simulator's, a board, a process): either way its rows are not this sweep's.
+fn same_sweep(first: &Manifest, m: &Manifest, dir: &Path) -> Result<(), Error> {
+    let ran = |r: &Option<crate::link::Remote>| match r {
+        Some(r) => format!("with {}", r.describe()),
+        None => "with the simulator's controllers".to_string(),
+    };
+    if first.remote != m.remote {
+        return Err(Error::Usage(format!(
+            "{} ran its trials {}, the first folder {}: refusing to merge the results of \
+             different controllers",
+            dir.display(),
+            ran(&m.remote),
+            ran(&first.remote)
+        )));
+    }
+    if first.hash != m.hash || first.trials != m.trials || first.columns != m.columns {
+        return Err(Error::Usage(format!(
+            "{} holds another sweep ({} {}) than the first folder ({} {})",
+            dir.display(),
+            m.sweep,
+            m.hash,
+            first.sweep,
+            first.hash
+        )));
+    }
+    Ok(())
+}
+
 /// A shard folder's manifest, checked to describe its own sweep file, and the numbering of
 /// that sweep's trials.
 fn shard_manifest(dir: &Path) -> Result<(Manifest, super::Design), Error> {
@@ -121,10 +141,14 @@ fn shard_manifest(dir: &Path) -> Result<(Manifest, super::Design), Error> {
     let text = crate::input::read_text(&dir.join("sweep.json"), crate::input::TEXT_LIMIT)
         .map_err(|e| bad(format!("cannot read sweep.json: {e}")))?;
     let m: Manifest = serde_json::from_str(&text).map_err(|e| bad(format!("sweep.json: {e}")))?;
-    let spec: super::SweepSpec = crate::scene::read_ron(&m.sweep_file, "sweep.json")
+    let mut spec: super::SweepSpec = crate::scene::read_ron(&m.sweep_file, "sweep.json")
         .map_err(|e| bad(format!("sweep.json: its sweep file does not parse: {e}")))?;
     let design = super::Design::new(&spec)
         .map_err(|(f, r)| bad(format!("sweep.json: its sweep file's {f} {r}")))?;
+    let design = match &m.remote {
+        Some(r) => super::design_on(&mut spec, design, r),
+        None => design,
+    };
     if m.trials != design.trials()
         || m.columns != rows::columns(&spec)
         || m.shard.count == 0

@@ -67,6 +67,23 @@ pub fn fingerprint(parts: &[&str]) -> u64 {
     h
 }
 
+/// The trials of `spec` (numbered as `design`) with every controller outside the simulator
+/// where `remote` says, as [`Sweep::on`] runs them and a merge reads their rows back.
+pub(super) fn design_on(
+    spec: &mut SweepSpec,
+    mut design: Design,
+    remote: &crate::link::Remote,
+) -> Design {
+    if matches!(remote, crate::link::Remote::Process(_)) {
+        spec.controllers.truncate(1);
+        if let Ok(d) = Design::new(spec) {
+            design = d;
+        }
+    }
+    let label = remote.clone();
+    design.labelled(move |k| label.label(k))
+}
+
 impl Sweep {
     /// The sweep with every trial's controller outside the simulator where `remote` says; its
     /// results are another sweep's (the hash changes), so they are never resumed into or
@@ -77,14 +94,7 @@ impl Sweep {
     pub fn on(mut self, remote: Option<crate::link::Remote>) -> Self {
         if let Some(r) = &remote {
             self.hash = fingerprint(&[&self.hash.to_string(), &r.describe()]);
-            if matches!(r, crate::link::Remote::Process(_)) {
-                self.spec.controllers.truncate(1);
-                if let Ok(d) = Design::new(&self.spec) {
-                    self.design = d;
-                }
-            }
-            let label = r.clone();
-            self.design = self.design.clone().labelled(move |k| label.label(k));
+            self.design = design_on(&mut self.spec, self.design, r);
         }
         self.remote = remote;
         self
@@ -127,7 +137,7 @@ impl Sweep {
         };
         let (base, base_text) = base_scene(path, &spec, &invalid)?;
         let design = Design::new(&spec).map_err(|(f, r)| invalid(&f, r))?;
-        let base_json = serde_json::to_value(&base.spec)
+        let base_json = path::scene_json(&base.spec)
             .map_err(|e| invalid("scene", format!("cannot be swept: {e}")))?;
         let check = Checker {
             source: &source,
@@ -323,7 +333,7 @@ pub fn with_fields(
     fields: &[(&str, AxisValue)],
     seed: Option<u64>,
 ) -> Result<Scene, SceneError> {
-    let json = serde_json::to_value(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
+    let json = path::scene_json(scene.spec()).map_err(|e| scene.error_at("", e.to_string()))?;
     with_fields_on(scene, json, fields, seed)
 }
 

@@ -6,6 +6,21 @@ use serde_json::Value;
 
 use super::spec::AxisValue;
 
+/// A scene's spec as the paths address it: every field there, the ones its written form leaves
+/// out at their defaults (`precision`, `saturation`) too, so that they can be read and set.
+pub fn scene_json(spec: &crate::scene::SceneSpec) -> Result<Value, serde_json::Error> {
+    let mut json = serde_json::to_value(spec)?;
+    if let Value::Object(map) = &mut json {
+        for (field, value) in [
+            ("precision", serde_json::to_value(spec.precision)?),
+            ("saturation", serde_json::to_value(spec.saturation)?),
+        ] {
+            map.entry(field).or_insert(value);
+        }
+    }
+    Ok(json)
+}
+
 /// One step of a path.
 #[derive(Debug, Clone, PartialEq)]
 enum Step {
@@ -292,6 +307,17 @@ fn set_at(node: &mut Value, steps: &[Step], path: &str, value: &AxisValue) -> Re
 mod tests {
     use super::*;
     use serde_json::json;
+
+    #[test]
+    fn fields_written_out_at_their_defaults_are_read_and_set() {
+        let spec = crate::scene::SceneSpec::default();
+        let mut v = scene_json(&spec).unwrap();
+        assert_eq!(get(&v, "saturation").unwrap(), json!("Scale"));
+        assert_eq!(get(&v, "precision").unwrap(), json!("F64"));
+        set(&mut v, "saturation", &AxisValue::Name("TiltFirst".into())).unwrap();
+        let back: crate::scene::SceneSpec = serde_json::from_value(v).unwrap();
+        assert_eq!(back.saturation, crate::control::Saturation::TiltFirst);
+    }
 
     #[test]
     fn a_choice_is_named_as_the_scene_or_as_the_command_line_writes_it() {

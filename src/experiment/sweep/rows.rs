@@ -71,12 +71,28 @@ fn quoted(why: &str) -> String {
 }
 
 /// Text as one cell: as it is when plain, else quoted as [`quoted`] does.
-pub fn text_cell(text: &str) -> String {
+fn text_cell(text: &str) -> String {
     if text.contains([',', '"', '\n', '\r', '\0']) {
         quoted(text)
     } else {
         text.to_string()
     }
+}
+
+/// The first cells of a trial's row: its place, its values and its seed.
+fn row_start(trial: &Trial) -> String {
+    let mut r = format!(
+        "{},{},{},{}",
+        trial.index,
+        trial.case,
+        trial.sample,
+        text_cell(&trial.label)
+    );
+    for v in &trial.values {
+        r.push_str(&format!(",{v}"));
+    }
+    r.push_str(&format!(",{}", trial.seed));
+    r
 }
 
 /// Ends a row's body with its check cell and a newline.
@@ -96,7 +112,7 @@ pub fn trial_row(
     outcome: &Result<super::TrialOutcome, String>,
     hash: &str,
 ) -> String {
-    let mut r = trial.row_start();
+    let mut r = row_start(trial);
     match outcome {
         Ok(o) => r.push_str(&format!(
             ",{},{},{},{},{},{},{},{},{},{},{},{},",
@@ -124,7 +140,7 @@ pub fn limit_row(
     outcome: &Result<super::LimitOutcome, String>,
     hash: &str,
 ) -> String {
-    let mut r = trial.row_start();
+    let mut r = row_start(trial);
     match outcome {
         Ok(o) => r.push_str(&format!(",{},{},{},", cell(o.limit), o.beyond, o.runs)),
         Err(why) => r.push_str(&format!(",,,,{}", quoted(why))),
@@ -152,7 +168,7 @@ pub fn verify(design: &Design, hash: &str, line: &str) -> Result<u64, String> {
             design.trials() - 1
         ));
     }
-    let start = design.trial(index).row_start();
+    let start = row_start(&design.trial(index));
     if !body.starts_with(&start) || body.as_bytes().get(start.len()) != Some(&b',') {
         return Err(format!(
             "is not trial {index} of this sweep: its case, sample, controller, axis values or \

@@ -201,3 +201,49 @@ fn all_feedback() -> Vec<ControllerKind> {
 fn one() -> u64 {
     1
 }
+
+/// An axis label for a scene field: what it is in words with its unit, then its path.
+pub fn axis_label(path: &str) -> String {
+    // The last named field (a vector's component is named by the path itself).
+    let names: Vec<&str> = path
+        .split(['.', '[', ']'])
+        .filter(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()))
+        .collect();
+    let last = names.last().copied().unwrap_or(path);
+    let parent = names.len().checked_sub(2).map_or("", |k| names[k]);
+    let unit = match (parent, last) {
+        (_, "magnitude") if path.contains("impulse") => "impulse, N s",
+        (_, "magnitude") if path.contains("torque") => "torque, N m",
+        (_, "magnitude") => "force, N",
+        (_, "azimuth_deg") => "direction from world x, deg",
+        (_, "start") => "start, s",
+        (_, "duration") if path.contains('[') => "duration, s",
+        (_, "duration") => "run length, s",
+        (_, "dt") => "physics step, s",
+        (_, "m") => "mass, kg",
+        (_, "l") => "centre-of-mass distance, m",
+        (_, "iw") => "wheel inertia, kg m^2",
+        (_, "ix" | "iy" | "iz") => "locked inertia, kg m^2",
+        (_, "kt") => "torque constant, N m/A",
+        (_, "kb") => "back-EMF constant, V s/rad",
+        (_, "rm") => "winding resistance, ohm",
+        (_, "v_max") => "supply, V",
+        (_, "i_max") => "current limit, A",
+        (_, "delay_steps") => "delay, steps",
+        ("attitude", "noise") => "attitude noise (sd), deg",
+        ("body_rates" | "wheel_speeds", "noise") => "noise (sd), rad/s",
+        ("attitude", "bias") => "attitude bias, deg",
+        (_, "noise_density") => "noise density",
+        (_, "latency_s") => "latency, s",
+        (_, "rate_hz") => "rate, Hz",
+        (_, "attitude_deg") => "initial angle, deg",
+        (_, "body_rates") => "initial body rate, rad/s",
+        (_, "wheel_speeds") => "initial wheel speed, rad/s",
+        (_, "position") if parent == "initial" => "initial position, m",
+        (_, "position") => "position, m",
+        (_, l) if l.ends_with("_deg") => "angle, deg",
+        (_, l) if l.ends_with("_s") => "time, s",
+        _ => return path.to_string(),
+    };
+    format!("{unit} ({path})")
+}

@@ -152,7 +152,7 @@ pub(crate) fn run_trial_at(
         let stages: Vec<&str> = summary.phases.iter().map(|p| p.1.name()).collect();
         let verdict = scene.goal(trial.controller).judge(
             outcome.ending,
-            crate::record::goal::final_error_deg(
+            crate::sim::goal::final_error_deg(
                 &scene.truth,
                 scene.balance(),
                 &scene.spec.reference,

@@ -175,5 +175,51 @@ fn validate_imu(
         }
         non_negative(&format!("{f}.resolution"), a.resolution)?;
     }
-    Ok(())
+    let (gyro, accel, _, _) = imu.resolved(1.0);
+    register_fits(&format!("{field}.gyro"), "rad/s", &gyro)?;
+    register_fits(&format!("{field}.accel"), "m/s^2", &accel)
+}
+
+/// How far past an int16 register's 2^15 counts a full scale may reach: datasheet
+/// sensitivities are rounded figures (+-2000 deg/s at 16.4 counts per deg/s needs 32800), and
+/// the reading saturates at the register there.
+const ROUNDED_SCALE: f64 = 1.01;
+
+/// A quantising axis's range within what the part's int16 register holds: its counts are what
+/// a board reads, so a range past them would clip there in f32 and on the board only.
+fn register_fits(
+    field: &str,
+    unit: &str,
+    a: &crate::sensing::imu::AxisSpec,
+) -> Result<(), Violation> {
+    use crate::format::{num, written};
+    use crate::sensing::imu::REGISTER_COUNTS;
+    if a.resolution <= 0.0 || a.range / a.resolution <= REGISTER_COUNTS * ROUNDED_SCALE {
+        return Ok(());
+    }
+    let widest = REGISTER_COUNTS * a.resolution;
+    if a.range.is_infinite() {
+        return Err(violation(
+            format!("{field}.range"),
+            format!(
+                "is needed with a resolution: the part's int16 register holds {REGISTER_COUNTS} \
+                 counts of {} {unit}, a range of at most {} {unit}",
+                written(a.resolution),
+                num(widest)
+            ),
+        ));
+    }
+    Err(violation(
+        format!("{field}.resolution"),
+        format!(
+            "{} {unit} a count over a range of {} {unit} needs {} counts, and the part's int16 \
+             register holds {REGISTER_COUNTS}: this range fits a resolution of at least {} \
+             {unit}, this resolution a range of at most {} {unit}",
+            written(a.resolution),
+            written(a.range),
+            num(a.range / a.resolution),
+            num(a.range / REGISTER_COUNTS),
+            num(widest)
+        ),
+    ))
 }

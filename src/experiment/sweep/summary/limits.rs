@@ -308,8 +308,8 @@ impl LimitSummary {
             out.push(by_value(
                 format!(
                     "{} over {}",
-                    crate::experiment::sweep::report::axis_label(&self.path),
-                    crate::experiment::sweep::report::axis_label(&a.path)
+                    crate::experiment::sweep::spec::axis_label(&self.path),
+                    crate::experiment::sweep::spec::axis_label(&a.path)
                 ),
                 &a.path,
                 "mean (least)",

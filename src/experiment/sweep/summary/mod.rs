@@ -267,7 +267,7 @@ impl SweepSummary {
         let mut out = vec![per];
         for a in &self.axes {
             out.push(by_value(
-                format!("Survival over {}", super::report::axis_label(&a.path)),
+                format!("Survival over {}", super::spec::axis_label(&a.path)),
                 &a.path,
                 "survived / trials (rate)",
                 a.values.iter().map(|(v, c, r)| {

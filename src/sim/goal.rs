@@ -9,9 +9,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::Ending;
 use crate::control::{ControllerKind, Reference};
 use crate::model::{Balance, CubeState, Model, frames, support};
-use crate::sim::Ending;
 
 /// Default tolerance of the final balance error, deg.
 pub const DEFAULT_FINAL_ERROR_DEG: f64 = 2.0;
