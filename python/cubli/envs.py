@@ -70,6 +70,7 @@ disturbance events (start s, end s, label).
 
 from __future__ import annotations
 
+import itertools
 import os
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
@@ -96,6 +97,9 @@ Randomize = Dict[str, Union[float, Sequence[float], Tuple[Any, ...]]]
 #: A ``("normal", mean, sd)`` draw is truncated to ``mean +- NORMAL_REACH * sd`` (drawn again
 #: beyond it), and both ends are checked against the scene when the env is made.
 NORMAL_REACH = 4.0
+
+#: The most combinations of the randomize rules' ends an env builds when it is made.
+PLANT_PROBES = 256
 
 
 def _load(scene: Union[None, Scene, str, "os.PathLike[str]"], default: str) -> Scene:
@@ -153,11 +157,23 @@ class _Draws:
                     raise ValueError(f"randomize[{path!r}]: the env sets this field: {why}")
             rule = self._rule(path, spec)
             for probe in self._probes(rule):
-                # The scene's checks, then the plant's (a reset's build): each a ValueError
-                # with the file, line and field.
-                scene.with_values([(path, probe)])
-                check([(path, probe)])
+                scene.with_values([(path, probe)])  # raises ValueError with file, line, field
             self.fields.append((path, rule))
+        self._check_plant(check)
+
+    def _check_plant(self, check: Callable[[Sequence[Tuple[str, Any]]], None]) -> None:
+        """Builds the cube as a reset does for every combination of the values the rules can
+        draw (up to ``PLANT_PROBES`` of them): a plant's limits can hang on several fields at
+        once (a mass with a rotor inertia), which no field's own check sees."""
+        values = [[(path, v) for v in self._probes(rule)] for path, rule in self.fields]
+        if not values:
+            return
+        for combo in itertools.islice(itertools.product(*values), PLANT_PROBES):
+            try:
+                check(list(combo))
+            except _cubli.SceneError as e:
+                drawn = ", ".join(f"{p}={_args.shown(v)}" for p, v in combo)
+                raise _cubli.SceneError(f"randomize can draw {drawn}, which the plant cannot take: {e}") from None
 
     @staticmethod
     def _rule(path: str, spec: Any) -> Tuple[Any, ...]:

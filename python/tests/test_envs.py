@@ -91,7 +91,7 @@ def test_randomised_fields_and_sensor_noise_come_from_the_seed(root):
     assert len(masses) == 10 and all(1.3 <= m <= 1.5 for m in masses)
 
 
-def test_bad_randomisation_is_refused_when_the_env_is_made():
+def test_bad_randomisation_is_refused_when_the_env_is_made(root):
     with pytest.raises(ValueError, match=r"field `true_params\.mm`"):
         CubliEnv(randomize={"true_params.mm": ("uniform", 1.0, 2.0)})
     with pytest.raises(ValueError, match=r"field `true_params\.m`.*must be positive"):
@@ -112,11 +112,15 @@ def test_bad_randomisation_is_refused_when_the_env_is_made():
     CubliEnv(init_deg=0, randomize={"initial.attitude_deg[0]": ("uniform", -1.0, 1.0)})
     # A value the scene takes and the plant cannot (rapier-rigid's mass split) is refused here
     # too, naming the parameters, not at a later reset.
-    big_rotor = {"true_params.iw": ("choice", [5e-4, 0.05])}
-    with pytest.raises(cubli.SceneError, match=r"field `true_params`.*cannot split the parameters"):
-        gym.make("cubli/JumpUp-v0", randomize=big_rotor)
-    with pytest.raises(cubli.SceneError, match=r"field `true_params`.*cannot split the parameters"):
-        CubliEnv(plant="rapier-rigid", randomize=big_rotor)
+    big_rotor = {"true_params.iw": ("choice", [5e-4, 0.0115])}
+    for make in (lambda: gym.make("cubli/JumpUp-v0", randomize=big_rotor), lambda: CubliEnv(plant="rapier-rigid", randomize=big_rotor)):
+        with pytest.raises(cubli.SceneError, match=r"randomize can draw true_params\.iw=0\.0115, which the plant cannot take.*cannot split the parameters"):
+            make()
+    # Combinations count: a heavier cube that only the lighter rotors make buildable passes.
+    mass = {"true_params.m": ("uniform", 1.3, 1.5)}
+    with pytest.raises(cubli.SceneError, match=r"true_params\.m=1\.5, which the plant cannot take"):
+        CubliEnv(scene=root / "scenes" / "sensing-mahony.ron", randomize=mass)
+    CubliEnv(scene=root / "scenes" / "sensing-mahony.ron", randomize={**mass, "true_params.iw": ("choice", [5e-4, 7e-4])})
     with pytest.raises(ValueError, match=r"refusing to start.*allow_large=True"):
         CubliVectorEnv(num_envs=10**9)
 
