@@ -75,8 +75,9 @@ fn the_shipped_jump_up_ends_balanced_on_the_corner() {
 }
 
 /// The one-body gyrostat (rapier-rigid) runs the jump-up as the multibody plant does: every
-/// stage at the same millisecond, give or take one, the same ending; and it accounts for the
-/// brakes' work, where the multibody's brake (a joint motor) leaves it out of the balance.
+/// stage at the same millisecond, give or take one, the same ending; and both account for the
+/// brakes' work (the multibody's brake, a joint motor, read off the rotors' momentum), so that
+/// the energy balance is an integration check on both.
 #[test]
 fn the_gyrostat_jumps_up_as_the_multibody_does() {
     let scene = shipped();
@@ -105,6 +106,10 @@ fn the_gyrostat_jumps_up_as_the_multibody_does() {
     assert!(worst <= 1.5e-3, "stages {worst} s apart");
     assert!((tilt(&multibody) - tilt(&gyrostat)).abs() < 0.05);
     assert!(gyrostat.max_energy_residual < 0.1, "energy off its balance");
+    assert!(
+        multibody.max_energy_residual < 0.1,
+        "the multibody's energy off its balance"
+    );
 }
 
 /// Bisects the least speed in [lo, hi] (rad/s) for which `ok` holds, to 0.5 rad/s.

@@ -214,6 +214,24 @@ impl RapierPlant {
         Ok(plant)
     }
 
+    /// The work the brakes did over the step just taken from `before`, J. A brake is the
+    /// engine's joint motor, whose torque the engine does not hand back: it is read off the
+    /// rotor's axial momentum, Iw (Omega_j + a_j . w)' = tau_j + brake_j (an axisymmetric rotor
+    /// about its own axis), and does its work at the rotor's mean speed over the step.
+    fn brake_work(&self, before: &CubeState, rotor: &Vector3<f64>) -> f64 {
+        let iw = self.model.params.iw;
+        let after = &self.state;
+        (0..3)
+            .filter(|&j| self.brake[j] > 0.0)
+            .map(|j| {
+                let a = self.model.a.column(j);
+                let h = |s: &CubeState| iw * (s.wheel_speed[j] + a.dot(&s.omega));
+                let impulse = h(after) - h(before) - rotor[j] * self.dt;
+                impulse * 0.5 * (before.wheel_speed[j] + after.wheel_speed[j])
+            })
+            .sum()
+    }
+
     /// Stops the rotors that have just seized at once, by the exact model's momentum balance,
     /// and counts the energy that takes as the motors' work.
     fn stop_rotors(&mut self, seized: &[bool; 3]) {
@@ -630,6 +648,7 @@ impl Plant for RapierPlant {
         }
         // Torque is held over the step; the wheel speed is averaged (trapezoid).
         self.work += rotor.dot(&(before.wheel_speed + self.state.wheel_speed)) * 0.5 * self.dt;
+        self.work += self.brake_work(&before, &rotor);
         if let Some(collider) = self.cube_collider {
             floor::read_contacts(&self.world, collider, self.dt, &mut self.contacts);
         }
