@@ -52,7 +52,7 @@ impl From<ControllerArg> for ControllerKind {
 pub fn controller_arg(s: &str) -> Result<ControllerArg, String> {
     match ControllerKind::parse(s) {
         Some(ControllerKind::JumpUp) | None => {
-            let mut known = vec!["fuzzy-pid", "pid", "lqr", "open-loop"];
+            let mut known = vec!["fuzzy-pid", "pid", "lqr", "turn", "open-loop"];
             known.extend(crate::control::registry::kinds().map(|k| k.0));
             Err(format!("expected one of {}", known.join(", ")))
         }

@@ -70,8 +70,12 @@ impl<T: Real> EdgeBalance<T> {
                 let k = lqr_gain(s, model, wheel, dt)?;
                 (Law::Lqr(k.map(T::of)), "lqr")
             }
-            // A registered kind balances the edge itself, from the state it is given.
-            ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Custom(_) => {
+            // A registered kind balances the edge itself, from the state it is given; a turn is
+            // the corner's only (the scene's validation says so).
+            ControllerSpec::OpenLoop(_)
+            | ControllerSpec::JumpUp(_)
+            | ControllerSpec::Turn(_)
+            | ControllerSpec::Custom(_) => {
                 return Ok(None);
             }
         };

@@ -15,6 +15,7 @@ pub(crate) mod open_loop;
 pub(crate) mod recovery;
 pub(crate) mod reference;
 pub mod registry;
+pub mod turn;
 
 use cubli_control::Real;
 use nalgebra::Vector3;
@@ -32,6 +33,7 @@ pub use lqr::{Lqr, LqrSettings};
 pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
 pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
+pub use turn::TurnSettings;
 
 /// What a controller asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +142,8 @@ pub enum ControllerKind {
     Lqr,
     /// The jump-up supervisor.
     JumpUp,
+    /// A turn on the corner to a heading, the LQR balancing.
+    Turn,
     /// A kind added through the [`registry`], by its registered name.
     Custom(&'static str),
 }
@@ -153,6 +157,7 @@ enum KindName {
     FuzzyPid,
     Lqr,
     JumpUp,
+    Turn,
     Custom(String),
 }
 
@@ -165,6 +170,7 @@ impl TryFrom<KindName> for ControllerKind {
             KindName::FuzzyPid => Self::FuzzyPid,
             KindName::Lqr => Self::Lqr,
             KindName::JumpUp => Self::JumpUp,
+            KindName::Turn => Self::Turn,
             KindName::Custom(name) => {
                 Self::Custom(registry::find(&name).ok_or_else(|| registry::unknown(&name))?)
             }
@@ -180,6 +186,7 @@ impl From<ControllerKind> for KindName {
             ControllerKind::FuzzyPid => Self::FuzzyPid,
             ControllerKind::Lqr => Self::Lqr,
             ControllerKind::JumpUp => Self::JumpUp,
+            ControllerKind::Turn => Self::Turn,
             ControllerKind::Custom(name) => Self::Custom(name.to_string()),
         }
     }
@@ -208,12 +215,13 @@ impl ControllerKind {
     ];
 
     /// The kinds the library has itself.
-    pub const BUILT_IN: [ControllerKind; 5] = [
+    pub const BUILT_IN: [ControllerKind; 6] = [
         ControllerKind::OpenLoop,
         ControllerKind::Pid,
         ControllerKind::FuzzyPid,
         ControllerKind::Lqr,
         ControllerKind::JumpUp,
+        ControllerKind::Turn,
     ];
 
     /// The name on the command line and in tables.
@@ -224,12 +232,13 @@ impl ControllerKind {
             ControllerKind::FuzzyPid => "fuzzy-pid",
             ControllerKind::Lqr => "lqr",
             ControllerKind::JumpUp => "jump-up",
+            ControllerKind::Turn => "turn",
             ControllerKind::Custom(name) => name,
         }
     }
 
-    /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`, `jump-up`, or a
-    /// registered kind's).
+    /// Parses a command-line name (`fuzzy-pid`, `pid`, `lqr`, `open-loop`, `jump-up`, `turn`,
+    /// or a registered kind's).
     pub fn parse(name: &str) -> Option<Self> {
         Self::BUILT_IN
             .into_iter()
@@ -251,6 +260,7 @@ impl ControllerKind {
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
             ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
+            ControllerKind::Turn => ControllerSpec::Turn(turn::TurnSettings::default()),
             ControllerKind::Custom(name) => ControllerSpec::Custom(CustomSpec {
                 name: name.to_string(),
                 settings: serde_json::Value::Null,
@@ -284,6 +294,8 @@ pub enum ControllerSpec {
     /// The jump from a face to the edge and on to the corner (built by the scene, which
     /// holds the brake and the catching controllers' settings).
     JumpUp(jump::JumpSettings),
+    /// A turn on the corner to a heading, the LQR balancing.
+    Turn(turn::TurnSettings),
     /// A kind added through the [`registry`].
     Custom(CustomSpec),
 }
@@ -303,9 +315,19 @@ impl ControllerSpec {
             ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
             ControllerSpec::Lqr(_) => ControllerKind::Lqr,
             ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
+            ControllerSpec::Turn(_) => ControllerKind::Turn,
             ControllerSpec::Custom(c) => {
                 ControllerKind::Custom(registry::find(&c.name).unwrap_or("unregistered"))
             }
+        }
+    }
+
+    /// The reference the controller follows given the scene's `base`: a turn's own heading
+    /// profile in yaw, the scene's for every other kind. What a board is streamed too.
+    pub fn reference(&self, base: Reference) -> Reference {
+        match self {
+            ControllerSpec::Turn(t) => t.reference(base),
+            _ => base,
         }
     }
 
@@ -342,6 +364,12 @@ impl ControllerSpec {
             }
             ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
             ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
+            ControllerSpec::Turn(t) => Box::new(turn::Turn::new(Box::new(Lqr::<T>::new(
+                &t.law,
+                model,
+                t.reference(reference),
+                dt,
+            )?))),
             ControllerSpec::Custom(c) => {
                 let cx = registry::Context {
                     model,

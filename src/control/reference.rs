@@ -20,6 +20,18 @@ pub enum Signal {
         /// Centre of the swing, deg.
         offset_deg: f64,
     },
+    /// From one angle to another along a minimum-jerk profile (`cubli_control::turn`), at
+    /// rest at both ends; deg and s.
+    Smooth {
+        /// The angle before `start_s`, deg.
+        from_deg: f64,
+        /// The angle from `start_s + duration_s` on, deg.
+        to_deg: f64,
+        /// When it starts, s.
+        start_s: f64,
+        /// How long it takes, s.
+        duration_s: f64,
+    },
     /// offset + amplitude while sin(2 pi t / period) >= 0, else offset - amplitude; deg and s.
     Square {
         /// Half the swing, deg.
@@ -48,6 +60,12 @@ impl Signal {
                 period,
                 offset_deg,
             } => offset_deg + amplitude_deg * (std::f64::consts::TAU * t / period).sin(),
+            Signal::Smooth {
+                from_deg,
+                to_deg,
+                start_s,
+                duration_s,
+            } => cubli_control::turn::Heading::new(from_deg, to_deg, start_s, duration_s).at(t),
             Signal::Square {
                 amplitude_deg,
                 period,
@@ -88,13 +106,24 @@ impl Signal {
                 ("period", period),
                 ("offset_deg", offset_deg),
             ],
+            Signal::Smooth {
+                from_deg,
+                to_deg,
+                start_s,
+                duration_s,
+            } => vec![
+                ("from_deg", from_deg),
+                ("to_deg", to_deg),
+                ("start_s", start_s),
+                ("duration_s", duration_s),
+            ],
         }
     }
 
     /// The period, s, for periodic signals.
     pub fn period(&self) -> Option<f64> {
         match *self {
-            Signal::Constant(_) => None,
+            Signal::Constant(_) | Signal::Smooth { .. } => None,
             Signal::Sine { period, .. } | Signal::Square { period, .. } => Some(period),
         }
     }

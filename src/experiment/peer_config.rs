@@ -104,7 +104,9 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
                 rules: rules(&scene.engine(&f.rules).engine().cast::<f32>()),
             }
         }
-        ControllerSpec::Lqr(l) => {
+        // A turn is the LQR on the board, the host streaming the turn's reference.
+        ControllerSpec::Lqr(l)
+        | ControllerSpec::Turn(crate::control::TurnSettings { law: l, .. }) => {
             let lqr =
                 Lqr::<f64>::new(l, &scene.model, s.reference, dt).map_err(|e| e.to_string())?;
             let k = lqr.gain().map(f32::of);
@@ -119,7 +121,7 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
         }
         other => {
             return Err(format!(
-                "the {} controller runs only in the simulator; outside it: pid, fuzzy-pid or lqr",
+                "the {} controller runs only in the simulator; outside it: pid, fuzzy-pid, lqr or turn",
                 other.kind().name()
             ));
         }

@@ -169,7 +169,7 @@ fn connect(
     Ok(link::pair(
         session,
         host,
-        s.reference,
+        spec.reference(s.reference),
         s.control_every.max(1),
         name,
     ))

@@ -24,7 +24,7 @@ use std::cell::RefCell;
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 
-use crate::control::{ControllerKind, ControllerSpec};
+use crate::control::{ControllerKind, ControllerSpec, TurnSettings};
 use crate::error::Error;
 use crate::experiment::compare::evaluate;
 use crate::plant::PlantKind;
@@ -59,7 +59,9 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
             s.ku_i[2],
             s.ku_d[2],
         ],
-        ControllerSpec::Lqr(s) => vec![s.q_angle[0], s.q_angle[2], s.q_rate[0], s.q_rate[2]],
+        ControllerSpec::Lqr(s) | ControllerSpec::Turn(TurnSettings { law: s, .. }) => {
+            vec![s.q_angle[0], s.q_angle[2], s.q_rate[0], s.q_rate[2]]
+        }
         ControllerSpec::Custom(c) => custom_settings(c)
             .map(|v| positive_leaves(&v))
             .unwrap_or_default(),
@@ -96,6 +98,12 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
             s.q_angle = xyz(e[0], e[1]);
             s.q_rate = xyz(e[2], e[3]);
             ControllerSpec::Lqr(s)
+        }
+        ControllerSpec::Turn(t) => {
+            let mut t = *t;
+            t.law.q_angle = xyz(e[0], e[1]);
+            t.law.q_rate = xyz(e[2], e[3]);
+            ControllerSpec::Turn(t)
         }
         ControllerSpec::Custom(c) => {
             let mut settings = custom_settings(c).unwrap_or_default();

@@ -427,6 +427,28 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["recovery", "not the pivot"],
         ),
         (
+            "turn-edge.ron",
+            "(\n  support: Edge(A),\n  initial: (pose: Edge(A, 0.0)),\n  controller: Turn(),\n)",
+            vec![
+                "field `controller`",
+                "a turn is about the vertical on the corner",
+            ],
+        ),
+        (
+            "turn-nan.ron",
+            "(\n  controller: Turn(heading_deg: NaN),\n)",
+            vec!["turn-nan.ron:2:", "controller.heading_deg", "finite"],
+        ),
+        (
+            "turn-rate.ron",
+            "(\n  controller: Turn(rate_deg_s: 1e6),\n)",
+            vec![
+                "controller.rate_deg_s",
+                "over half the motors' no-load speed",
+                "at most",
+            ],
+        ),
+        (
             "recovery-open-loop.ron",
             "(\n  recovery: (),\n)",
             vec!["recovery", "open-loop"],

@@ -10,6 +10,7 @@ mod floor;
 mod hardening;
 mod jump;
 mod limit;
+mod moves;
 mod outside;
 mod physics;
 mod pil;

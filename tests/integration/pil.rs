@@ -13,11 +13,13 @@ use super::common::{scratch, shipped_for};
 
 /// The scenes of the equality check, with the duration each runs (push-recovery's first push
 /// comes at 1 s and its second at 4 s, so it runs 4.5 s; push-catch's recovery law hands back
-/// to the LQR within 1 s of its push at 0.5 s). The three with sensors send their counts:
+/// to the LQR within 1 s of its push at 0.5 s; the turn is half-way at 1.5 s, the host
+/// streaming its heading to the board's LQR). The three with sensors send their counts:
 /// the board runs the sensors' front end (one IMU; six fused by their intercept; one through a
 /// push at 1 s).
-const SCENES: [(&str, f64); 6] = [
+const SCENES: [(&str, f64); 7] = [
     ("paper-balance", 1.0),
+    ("turn", 1.5),
     ("push-recovery", 4.5),
     ("sensing-mahony", 1.0),
     ("push-catch", 1.5),

@@ -14,6 +14,7 @@
 //! | [`jump::Supervisor`] | the jump-up's stages, spin-ups and brakes | [`jump::JumpMeasured`] | volts, brakes, or the law to run | 144 / 272 |
 //! | [`counts::Counts`] | the sensors' front end: IMU register counts into B, fused; encoder counts into speeds | int16 counts per IMU, encoder counts | gyro, specific force, wheel speeds | 2024 / 2456 |
 //! | [`estimator::fuse`] | several IMUs: gyros averaged, the corner's specific force as the accelerometers' intercept | IMU samples, weights | gyro, specific force | none |
+//! | [`turn::Heading`] | the minimum-jerk yaw reference of a turn on the corner | time, s | heading, rad | 16 / 32 |
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 2344 / 4384 |
 //!
@@ -86,6 +87,7 @@ pub mod lqr;
 pub mod pid;
 mod real;
 pub mod recovery;
+pub mod turn;
 
 use nalgebra::{UnitQuaternion, Vector3};
 

@@ -27,6 +27,14 @@ fn state_sizes() {
 }
 
 #[test]
+fn heading_size() {
+    use cubli_control::turn::Heading;
+    let (a, b) = (size_of::<Heading<f32>>(), size_of::<Heading<f64>>());
+    println!("Heading: {a} B in f32, {b} B in f64");
+    assert_eq!((a, b), (16, 32), "four scalars");
+}
+
+#[test]
 fn estimator_size() {
     use cubli_control::estimator::Estimator;
     let (a, b) = (size_of::<Estimator<f32>>(), size_of::<Estimator<f64>>());

@@ -79,6 +79,12 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
             positive(&format!("{field}.r"), s.r)?;
         }
+        ControllerSpec::Turn(t) => {
+            finite(&format!("{field}.heading_deg"), t.heading_deg)?;
+            positive(&format!("{field}.rate_deg_s"), t.rate_deg_s)?;
+            non_negative(&format!("{field}.start_s"), t.start_s)?;
+            validate_controller(&format!("{field}.law"), &ControllerSpec::Lqr(t.law))?;
+        }
         ControllerSpec::JumpUp(s) => {
             positive(&format!("{field}.edge_speed"), s.edge_speed)?;
             positive(&format!("{field}.corner_speed"), s.corner_speed)?;
@@ -92,6 +98,47 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
                     "must be a feedback controller: FuzzyPid, Pid or Lqr".into(),
                 ));
             }
+        }
+    }
+    Ok(())
+}
+
+/// A turn: on the corner, at a peak rate the wheels can follow (the vertical momentum held,
+/// each wheel at most half the motors' no-load speed v_max / Kb).
+pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
+    let turns = std::iter::once(("controller".to_string(), &spec.controller)).chain(
+        spec.alternatives
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (format!("alternatives[{k}]"), c)),
+    );
+    for (field, c) in turns {
+        let ControllerSpec::Turn(t) = c else {
+            continue;
+        };
+        if matches!(spec.support, crate::model::Support::Edge(_))
+            || matches!(spec.initial.pose, Pose::Edge(..))
+        {
+            return Err(violation(
+                field,
+                "a turn is about the vertical on the corner; this scene balances on an edge".into(),
+            ));
+        }
+        let p = &spec.params;
+        let limit = 0.5 * p.v_max / p.kb;
+        let needs = t.wheel_speed(p);
+        if needs > limit {
+            return Err(violation(
+                format!("{field}.rate_deg_s"),
+                format!(
+                    "{} deg/s of turn spins each wheel at {} rad/s, over half the motors' \
+                     no-load speed ({} rad/s): at most {} deg/s",
+                    crate::format::written(t.rate_deg_s),
+                    crate::format::num(needs),
+                    crate::format::num(limit),
+                    crate::format::num(t.rate_deg_s * limit / needs)
+                ),
+            ));
         }
     }
     Ok(())

@@ -8,7 +8,7 @@ use crate::control::ControllerKind;
 use crate::model::{CubeState, Model, Params, Pose, Support};
 use crate::plant::PlantKind;
 use crate::sim::DisturbanceSpec;
-use controller::{validate_controller, validate_jump};
+use controller::{validate_controller, validate_jump, validate_turn};
 use sensing::{validate_sensing, validate_sensor};
 
 use super::*;
@@ -48,6 +48,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
     validate_jump(spec)?;
+    validate_turn(spec)?;
     validate_recovery(spec)?;
     for (k, c) in spec.alternatives.iter().enumerate() {
         validate_controller(&format!("alternatives[{k}]"), c)?;
@@ -91,6 +92,9 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
         }
         if let Some(period) = signal.period() {
             positive(&format!("reference.{name}.period"), period)?;
+        }
+        if let crate::control::Signal::Smooth { duration_s, .. } = signal {
+            positive(&format!("reference.{name}.duration_s"), *duration_s)?;
         }
     }
     Ok(())
