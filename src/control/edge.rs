@@ -1,6 +1,7 @@
-//! Balance on an edge: the scene's PID, fuzzy PID or LQR acting on the one angle theta about
-//! the edge (model::edge), through the one wheel on that axis. The laws are the control
-//! crate's (`cubli_control::edge`); this file designs the LQR gain and reads the edge angle.
+//! Balance on an edge: the scene's PID, fuzzy PID, LQR or backstepping law acting on the one
+//! angle theta about the edge (model::edge), through the one wheel on that axis. The laws are
+//! the control crate's (`cubli_control::edge`); this file designs the LQR gain and reads the
+//! edge angle.
 //!
 //! The error is e = -theta (the balance is the reference) and ec its filtered rate; the laws
 //! take the settings of the x axis (PID gains, fuzzy scales) or, for the LQR, the x weights on
@@ -72,6 +73,24 @@ impl<T: Real> EdgeBalance<T> {
             }
             // A registered kind balances the edge itself, from the state it is given; a turn is
             // the corner's only (the scene's validation says so).
+            ControllerSpec::Nonlinear(s) => {
+                let e = EdgeModel::new(model, wheel);
+                let g = s.gains(model);
+                let gains = cubli_control::nonlinear::NonlinearGains::placed(
+                    T::of(e.mgd),
+                    T::of(std::f64::consts::TAU * s.natural_hz),
+                    T::of(s.damping),
+                    T::of(g.lambda),
+                    T::zero(),
+                );
+                let law = edge::EdgeNonlinear {
+                    gains,
+                    mgd: T::of(e.mgd),
+                    inertia: T::of(e.inertia),
+                    iw: T::of(e.iw),
+                };
+                (Law::Nonlinear(law), "nonlinear")
+            }
             ControllerSpec::OpenLoop(_)
             | ControllerSpec::JumpUp(_)
             | ControllerSpec::Turn(_)

@@ -11,6 +11,7 @@ pub(crate) mod fuzzy_table;
 pub mod jump;
 pub(crate) mod law;
 pub mod lqr;
+pub mod nonlinear;
 pub(crate) mod open_loop;
 pub(crate) mod recovery;
 pub(crate) mod reference;
@@ -30,6 +31,7 @@ pub use fuzzy_table::GainTable;
 pub use jump::Phase;
 pub use law::{Balancing, Pid};
 pub use lqr::{Lqr, LqrSettings};
+pub use nonlinear::{Nonlinear, NonlinearSettings};
 pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
 pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
@@ -140,6 +142,8 @@ pub enum ControllerKind {
     FuzzyPid,
     /// Linear-quadratic regulator.
     Lqr,
+    /// The backstepping controller on the total angular momentum.
+    Nonlinear,
     /// The jump-up supervisor.
     JumpUp,
     /// A turn on the corner to a heading, the LQR balancing.
@@ -156,6 +160,7 @@ enum KindName {
     Pid,
     FuzzyPid,
     Lqr,
+    Nonlinear,
     JumpUp,
     Turn,
     Custom(String),
@@ -169,6 +174,7 @@ impl TryFrom<KindName> for ControllerKind {
             KindName::Pid => Self::Pid,
             KindName::FuzzyPid => Self::FuzzyPid,
             KindName::Lqr => Self::Lqr,
+            KindName::Nonlinear => Self::Nonlinear,
             KindName::JumpUp => Self::JumpUp,
             KindName::Turn => Self::Turn,
             KindName::Custom(name) => {
@@ -185,6 +191,7 @@ impl From<ControllerKind> for KindName {
             ControllerKind::Pid => Self::Pid,
             ControllerKind::FuzzyPid => Self::FuzzyPid,
             ControllerKind::Lqr => Self::Lqr,
+            ControllerKind::Nonlinear => Self::Nonlinear,
             ControllerKind::JumpUp => Self::JumpUp,
             ControllerKind::Turn => Self::Turn,
             ControllerKind::Custom(name) => Self::Custom(name.to_string()),
@@ -215,11 +222,12 @@ impl ControllerKind {
     ];
 
     /// The kinds the library has itself.
-    pub const BUILT_IN: [ControllerKind; 6] = [
+    pub const BUILT_IN: [ControllerKind; 7] = [
         ControllerKind::OpenLoop,
         ControllerKind::Pid,
         ControllerKind::FuzzyPid,
         ControllerKind::Lqr,
+        ControllerKind::Nonlinear,
         ControllerKind::JumpUp,
         ControllerKind::Turn,
     ];
@@ -231,6 +239,7 @@ impl ControllerKind {
             ControllerKind::Pid => "pid",
             ControllerKind::FuzzyPid => "fuzzy-pid",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::Nonlinear => "nonlinear",
             ControllerKind::JumpUp => "jump-up",
             ControllerKind::Turn => "turn",
             ControllerKind::Custom(name) => name,
@@ -247,9 +256,10 @@ impl ControllerKind {
     }
 
     /// Whether the kind is a feedback law that balances the cube (a built-in one of
-    /// [`ControllerKind::FEEDBACK`], or an added one).
+    /// [`ControllerKind::FEEDBACK`], the nonlinear law, a turn, or an added one).
     pub fn is_feedback(self) -> bool {
-        Self::FEEDBACK.contains(&self) || matches!(self, Self::Custom(_))
+        Self::FEEDBACK.contains(&self)
+            || matches!(self, Self::Nonlinear | Self::Turn | Self::Custom(_))
     }
 
     /// The settings this kind uses when a scene carries none.
@@ -259,6 +269,7 @@ impl ControllerKind {
             ControllerKind::Pid => ControllerSpec::Pid(PidGains::default()),
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid(FuzzyPidSettings::default()),
             ControllerKind::Lqr => ControllerSpec::Lqr(LqrSettings::default()),
+            ControllerKind::Nonlinear => ControllerSpec::Nonlinear(NonlinearSettings::default()),
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
             ControllerKind::Turn => ControllerSpec::Turn(turn::TurnSettings::default()),
             ControllerKind::Custom(name) => ControllerSpec::Custom(CustomSpec {
@@ -291,6 +302,8 @@ pub enum ControllerSpec {
     FuzzyPid(FuzzyPidSettings),
     /// Discrete LQR on the linearised exact model.
     Lqr(LqrSettings),
+    /// The backstepping controller on the total angular momentum (four parameters).
+    Nonlinear(NonlinearSettings),
     /// The jump from a face to the edge and on to the corner (built by the scene, which
     /// holds the brake and the catching controllers' settings).
     JumpUp(jump::JumpSettings),
@@ -314,6 +327,7 @@ impl ControllerSpec {
             ControllerSpec::Pid(_) => ControllerKind::Pid,
             ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
             ControllerSpec::Lqr(_) => ControllerKind::Lqr,
+            ControllerSpec::Nonlinear(_) => ControllerKind::Nonlinear,
             ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
             ControllerSpec::Turn(_) => ControllerKind::Turn,
             ControllerSpec::Custom(c) => {
@@ -363,6 +377,7 @@ impl ControllerSpec {
                 Box::new(FuzzyPid::<T>::new(s.clone(), engine(), reference))
             }
             ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
+            ControllerSpec::Nonlinear(s) => Box::new(Nonlinear::<T>::new(s, model, reference)),
             ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
             ControllerSpec::Turn(t) => Box::new(turn::Turn::new(Box::new(Lqr::<T>::new(
                 &t.law,

@@ -119,9 +119,19 @@ fn law(scene: &Scene, spec: &ControllerSpec, dt: f64) -> Result<Law, String> {
                 a: columns(&scene.model.a.map(f32::of)),
             }
         }
+        ControllerSpec::Nonlinear(n) => {
+            let g = n.gains(&scene.model);
+            let p = &scene.model.params;
+            Law::Nonlinear {
+                body: [p.m, p.l, p.g, p.iw].map(f32::of),
+                j: columns(&scene.model.j.map(f32::of)),
+                a: columns(&scene.model.a.map(f32::of)),
+                gains: [g.a, g.kappa, g.lambda, g.yaw].map(f32::of),
+            }
+        }
         other => {
             return Err(format!(
-                "the {} controller runs only in the simulator; outside it: pid, fuzzy-pid, lqr or turn",
+                "the {} controller runs only in the simulator; outside it: pid, fuzzy-pid, lqr, nonlinear or turn",
                 other.kind().name()
             ));
         }

@@ -62,6 +62,7 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
         ControllerSpec::Lqr(s) | ControllerSpec::Turn(TurnSettings { law: s, .. }) => {
             vec![s.q_angle[0], s.q_angle[2], s.q_rate[0], s.q_rate[2]]
         }
+        ControllerSpec::Nonlinear(s) => vec![s.natural_hz, s.damping, s.rate_hz, s.yaw_hz],
         ControllerSpec::Custom(c) => custom_settings(c)
             .map(|v| positive_leaves(&v))
             .unwrap_or_default(),
@@ -98,6 +99,14 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
             s.q_angle = xyz(e[0], e[1]);
             s.q_rate = xyz(e[2], e[3]);
             ControllerSpec::Lqr(s)
+        }
+        ControllerSpec::Nonlinear(_) => {
+            ControllerSpec::Nonlinear(crate::control::NonlinearSettings {
+                natural_hz: e[0],
+                damping: e[1],
+                rate_hz: e[2],
+                yaw_hz: e[3],
+            })
         }
         ControllerSpec::Turn(t) => {
             let mut t = *t;

@@ -335,3 +335,61 @@ fn a_tabulated_fuzzy_pid_follows_the_exact_centroid_closely() {
         last = d;
     }
 }
+
+/// Through a 10 A driver, on a 3 deg grid of initial tilts (gamma 10 deg), the backstepping law
+/// brings back more starts than the LQR (36 and 32 of 81 when written), and on the paper's
+/// unlimited drive it balances the paper experiment on every plant.
+#[test]
+fn the_nonlinear_law_catches_more_of_the_10a_region_than_the_lqr() {
+    let dir = super::common::scratch("nonlinear-region");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let sweep = super::common::write_scene(
+        &dir,
+        "region.ron",
+        &format!(
+            "(\n  scene: \"{root}/scenes/paper-balance-10a.ron\",\n  controllers: [Lqr, Nonlinear],\n  duration: Some(2.0),\n  axes: [\n    (path: \"initial.attitude_deg.0\", values: Range(from: -12.0, to: 12.0, count: 9)),\n    (path: \"initial.attitude_deg.1\", values: Range(from: -12.0, to: 12.0, count: 9)),\n  ],\n)"
+        ),
+    );
+    let out = dir.join("out");
+    let o = super::common::cubli(&["sweep", &sweep, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", super::common::text(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let caught = |name: &str| {
+        summary["controllers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["controller"] == name)
+            .unwrap()["survived"]
+            .as_u64()
+            .unwrap()
+    };
+    let (lqr, nonlinear) = (caught("lqr"), caught("nonlinear"));
+    eprintln!("10 A region, 81 starts: lqr {lqr}, nonlinear {nonlinear}");
+    assert!(nonlinear > lqr, "nonlinear {nonlinear}, lqr {lqr}");
+    let scene = scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/paper-balance.ron"
+    )))
+    .unwrap();
+    for plant in PlantKind::ALL {
+        let mut rig = rig::build(
+            &scene,
+            &RigRequest {
+                plant: Some(plant),
+                controller: Some(scene.controller_spec(Some(ControllerKind::Nonlinear))),
+                ..RigRequest::default()
+            },
+        )
+        .unwrap();
+        let out = sim::run(&mut rig, &mut []).unwrap();
+        let tilt = frames::to_deg(out.final_state.tilt());
+        assert_eq!(out.ending, sim::Ending::Completed, "{}", plant.name());
+        assert!(
+            tilt < 1.0,
+            "nonlinear on {}: final tilt {tilt} deg",
+            plant.name()
+        );
+    }
+}

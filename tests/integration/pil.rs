@@ -445,6 +445,40 @@ fn paper_balance_with(lines: &str) -> Scene {
     cubli::scene::parse_with(&text, &path, Some(1.0)).unwrap()
 }
 
+/// The backstepping law on the board (law 4 of the protocol) gives the f32 simulator's numbers,
+/// bit for bit: the firmware's code in process, and the firmware on the emulated chip.
+#[test]
+fn the_nonlinear_law_runs_the_same_on_the_board_as_in_f32() {
+    let dir = scratch("pil-nonlinear");
+    let run = |scene: &Scene, remote: Option<Remote>, name: &str| {
+        let path = dir.join(format!("{name}.csv"));
+        let request = RunRequest {
+            csv: Some(path.clone()),
+            remote,
+            controller: Some(cubli::control::ControllerKind::Nonlinear),
+            ..RunRequest::default()
+        };
+        experiment::run_scene(scene, &request).unwrap();
+        std::fs::read_to_string(&path).unwrap()
+    };
+    let want = run(&shipped_for("paper-balance", true, Some(1.0)), None, "sim");
+    let mut boards = vec![Remote::InProcess(Telemetry::Asked)];
+    boards.extend(firmware().map(|elf| Remote::Emulated(elf, Telemetry::Asked)));
+    for board in boards {
+        let got = run(
+            &shipped_for("paper-balance", false, Some(1.0)),
+            Some(board.clone()),
+            "board",
+        );
+        assert!(
+            got == want,
+            "{}: {}",
+            board.describe(),
+            first_difference(&want, &got).unwrap_or_default()
+        );
+    }
+}
+
 #[test]
 fn tilt_first_saturation_runs_the_same_on_the_board_as_in_f32() {
     let dir = scratch("pil-tilt-first");

@@ -1,5 +1,5 @@
-//! Balance on an edge: the PID, the fuzzy PID or the LQR on the one angle theta about the edge,
-//! through the one wheel on that axis.
+//! Balance on an edge: the PID, the fuzzy PID, the LQR or the backstepping law on the one angle
+//! theta about the edge, through the one wheel on that axis.
 //!
 //! The error is e = -theta (the balance is the reference) and ec its filtered rate; the laws
 //! take the gains of the corner's x axis (PID gains, fuzzy scales) or, for the LQR, a gain on
@@ -11,6 +11,7 @@ use nalgebra::{SMatrix, Vector3};
 
 use crate::fuzzy::Corrections;
 use crate::fuzzy_pid::FuzzyPid;
+use crate::nonlinear::NonlinearGains;
 use crate::pid::{AxisState, PidGains};
 use crate::{Real, Telemetry};
 
@@ -36,6 +37,24 @@ pub enum Law<T: Real, C> {
     FuzzyPid(FuzzyPid<T, C>),
     /// u = -K (theta, theta', Omega_j).
     Lqr(SMatrix<T, 1, 3>),
+    /// The corner's backstepping law in one dimension (`crate::nonlinear`): with the
+    /// momentum about the edge H = I_e theta' + Iw Omega_j and gravity's torque
+    /// v = m g d sin theta, w_d = -(H + kappa v) / a and
+    /// u = -2 v + M w_d' - lambda M (theta' - w_d), M = I_e - Iw.
+    Nonlinear(EdgeNonlinear<T>),
+}
+
+/// The edge's backstepping law: its gains and the pendulum it balances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeNonlinear<T> {
+    /// The gains (the yaw gain unused).
+    pub gains: NonlinearGains<T>,
+    /// m g d, the gravity moment about the edge, N m.
+    pub mgd: T,
+    /// I_e, the locked inertia about the edge, kg m^2.
+    pub inertia: T,
+    /// Iw, the rotor's axial inertia, kg m^2.
+    pub iw: T,
 }
 
 /// An edge balance: its law, the error's filter and integral, and the telemetry.
@@ -78,6 +97,17 @@ impl<T: Real, C: Corrections<T>> EdgeBalance<T, C> {
             Law::Lqr(k) => {
                 let x = Vector3::new(theta, rate, m.wheel_speed);
                 ((-(k * x))[0], [k[0], zero, k[1]])
+            }
+            Law::Nonlinear(n) => {
+                let k = &n.gains;
+                let (sin, cos) = theta.sin_cos_portable();
+                let v = n.mgd * sin;
+                let h = n.inertia * rate + n.iw * m.wheel_speed;
+                let w_d = -(h + k.kappa * v) / k.a;
+                let w_d_dot = -(v + k.kappa * n.mgd * cos * rate) / k.a;
+                let body = n.inertia - n.iw;
+                let u = -T::of(2.0) * v + body * (w_d_dot - k.lambda * (rate - w_d));
+                (u, [k.a, k.kappa, k.lambda])
             }
         };
         self.telemetry.error = Vector3::new(e, zero, zero);

@@ -7,6 +7,7 @@
 //! | [`pid::Pid`] | the conventional PID per axis | [`Measured`], reference (rad) | body torque, N m | 164 / 328 |
 //! | [`fuzzy_pid::FuzzyPid`] | the paper's fuzzy self-tuning PID | the same | body torque, N m | 2584 / 4848 with its engine |
 //! | [`lqr::Lqr`] | u = -K x on the linearised corner balance | the same | body torque, N m | 192 / 384 |
+//! | [`nonlinear::Nonlinear`] | backstepping on the total angular momentum, stable almost everywhere | the same | body torque, N m | 200 / 400 |
 //! | [`allocation`] | body torque to wheel volts within the supply and driver limits | torque, wheel speeds | volts | none |
 //! | [`edge::EdgeBalance`] | the PID, fuzzy PID or LQR on the angle about an edge | [`edge::EdgeMeasured`] | torque about the edge, N m | as the corner's law |
 //! | [`estimator::Estimator`] | Mahony's complementary filter (ki = 0: the plain complementary filter) | fused gyro rate, specific force | attitude, bias-corrected rate | 36 / 72 |
@@ -18,7 +19,7 @@
 //! | [`recovery::Recovery`] | full voltage against the unstable mode, yaw free, above a divergence | [`Measured`] | volts, or the balance law's turn | 88 / 176 |
 //! | [`fuzzy::Engine`] | the Mamdani rule base (exact centroid, sampled, weighted average) | scaled e, ec | dkp, dki, dkd | 2344 / 4384 |
 //!
-//! The three corner laws are each a [`Law`], so a caller holds any of them the same way.
+//! The four corner laws are each a [`Law`], so a caller holds any of them the same way.
 //! With the `serde` feature, [`pid::PidGains`] is (de)serializable, every field defaulted.
 //!
 //! (Sizes as `tests/sizes.rs` measures them. The exact centroid of a rule base whose sets form
@@ -84,6 +85,7 @@ pub mod fuzzy;
 pub mod fuzzy_pid;
 pub mod jump;
 pub mod lqr;
+pub mod nonlinear;
 pub mod pid;
 mod real;
 pub mod recovery;

@@ -5,6 +5,7 @@ use core::mem::size_of;
 use cubli_control::fuzzy::{Engine, Inference};
 use cubli_control::fuzzy_pid::FuzzyPid;
 use cubli_control::lqr::Lqr;
+use cubli_control::nonlinear::Nonlinear;
 use cubli_control::pid::Pid;
 
 #[test]
@@ -17,6 +18,11 @@ fn state_sizes() {
             size_of::<FuzzyPid<f64, Inference<f64>>>(),
         ),
         ("Lqr", size_of::<Lqr<f32>>(), size_of::<Lqr<f64>>()),
+        (
+            "Nonlinear",
+            size_of::<Nonlinear<f32>>(),
+            size_of::<Nonlinear<f64>>(),
+        ),
         ("Engine", size_of::<Engine<f32>>(), size_of::<Engine<f64>>()),
     ];
     for (name, a, b) in sizes {

@@ -13,6 +13,7 @@ use cubli_control::estimator::Estimator;
 use cubli_control::fuzzy::{Defuzz, Engine, FuzzyError, Inference, RuleTable, Variable};
 use cubli_control::fuzzy_pid::FuzzyPid;
 use cubli_control::lqr::Lqr;
+use cubli_control::nonlinear::{Nonlinear, NonlinearGains, NonlinearModel};
 use cubli_control::pid::Pid;
 use cubli_control::recovery::Recovery;
 use cubli_control::{Law as _, Measured, Telemetry};
@@ -30,6 +31,7 @@ enum Running {
     Pid(Pid<f32>),
     FuzzyPid(FuzzyPid<f32, Inference<f32>>),
     Lqr(Lqr<f32>),
+    Nonlinear(Nonlinear<f32>),
 }
 
 impl Running {
@@ -38,6 +40,7 @@ impl Running {
             Running::Pid(c) => (c.update(m, r), *c.telemetry()),
             Running::FuzzyPid(c) => (c.update(m, r), *c.telemetry()),
             Running::Lqr(c) => (c.update(m, r), *c.telemetry()),
+            Running::Nonlinear(c) => (c.update(m, r), *c.telemetry()),
         }
     }
 }
@@ -93,6 +96,58 @@ fn engine(rules: &message::Rules) -> Result<Engine<f32>, FuzzyError> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BadConfig;
 
+/// The law a configuration names, built; a law whose numbers cannot run is refused.
+fn running(law: &Law) -> Result<Running, BadConfig> {
+    Ok(match law {
+        Law::Pid(g) => Running::Pid(Pid::new(*g)),
+        Law::FuzzyPid {
+            gains,
+            defuzz,
+            rules,
+        } => {
+            if matches!(defuzz, Defuzz::Sampled(n) if *n < 2) {
+                return Err(BadConfig);
+            }
+            let engine = engine(rules).map_err(|_| BadConfig)?;
+            Running::FuzzyPid(FuzzyPid::new(
+                *gains,
+                Inference {
+                    engine,
+                    defuzz: *defuzz,
+                },
+            ))
+        }
+        Law::Lqr { k, a } => Running::Lqr(Lqr::new(
+            SMatrix::from_row_slice(k),
+            Matrix3::from_column_slice(a),
+        )),
+        Law::Nonlinear { body, j, a, gains } => {
+            let [m, l, g, iw] = *body;
+            let [ga, kappa, lambda, yaw] = *gains;
+            // a and lambda divide and scale: a law without them cannot run.
+            if !(ga > 0.0 && lambda > 0.0) || gains.iter().chain(body).any(|x| !x.is_finite()) {
+                return Err(BadConfig);
+            }
+            Running::Nonlinear(Nonlinear::new(
+                NonlinearModel {
+                    m,
+                    l,
+                    g,
+                    j: Matrix3::from_column_slice(j),
+                    iw,
+                    axes: Matrix3::from_column_slice(a),
+                },
+                NonlinearGains {
+                    a: ga,
+                    kappa,
+                    lambda,
+                    yaw,
+                },
+            ))
+        }
+    })
+}
+
 impl Configured {
     fn new(c: &Config) -> Result<Self, BadConfig> {
         let d = &c.drive;
@@ -101,30 +156,7 @@ impl Configured {
             return Err(BadConfig);
         }
         let failed = d.failed_wheel.map(usize::from);
-        let law = match &c.law {
-            Law::Pid(g) => Running::Pid(Pid::new(*g)),
-            Law::FuzzyPid {
-                gains,
-                defuzz,
-                rules,
-            } => {
-                if matches!(defuzz, Defuzz::Sampled(n) if *n < 2) {
-                    return Err(BadConfig);
-                }
-                let engine = engine(rules).map_err(|_| BadConfig)?;
-                Running::FuzzyPid(FuzzyPid::new(
-                    *gains,
-                    Inference {
-                        engine,
-                        defuzz: *defuzz,
-                    },
-                ))
-            }
-            Law::Lqr { k, a } => Running::Lqr(Lqr::new(
-                SMatrix::from_row_slice(k),
-                Matrix3::from_column_slice(a),
-            )),
-        };
+        let law = running(&c.law)?;
         let estimator = match c.input {
             Input::Measured => None,
             Input::Estimated { kp, ki, q0 } | Input::Counted { kp, ki, q0, .. } => {

@@ -79,6 +79,22 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
             positive(&format!("{field}.r"), s.r)?;
         }
+        ControllerSpec::Nonlinear(s) => {
+            positive(&format!("{field}.natural_hz"), s.natural_hz)?;
+            positive(&format!("{field}.damping"), s.damping)?;
+            positive(&format!("{field}.rate_hz"), s.rate_hz)?;
+            non_negative(&format!("{field}.yaw_hz"), s.yaw_hz)?;
+            if s.rate_hz <= s.natural_hz {
+                return Err(violation(
+                    format!("{field}.rate_hz"),
+                    format!(
+                        "the rate loop must be faster than the outer loop (natural_hz {}): \
+                         a cascade",
+                        crate::format::written(s.natural_hz)
+                    ),
+                ));
+            }
+        }
         ControllerSpec::Turn(t) => {
             finite(&format!("{field}.heading_deg"), t.heading_deg)?;
             positive(&format!("{field}.rate_deg_s"), t.rate_deg_s)?;

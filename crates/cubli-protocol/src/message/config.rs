@@ -222,6 +222,18 @@ pub enum Law {
         /// The wheel axes A, column by column.
         a: [f32; 9],
     },
+    /// The backstepping law (`cubli_control::nonlinear`): the cube as it models it, then its
+    /// gains.
+    Nonlinear {
+        /// m (kg), l (m), g (m/s^2), Iw (kg m^2).
+        body: [f32; 4],
+        /// The locked inertia about the pivot J, column by column, kg m^2.
+        j: [f32; 9],
+        /// The wheel axes A, column by column.
+        a: [f32; 9],
+        /// a (kg m^2), kappa (s), lambda (1/s), k_yaw (1/s).
+        gains: [f32; 4],
+    },
 }
 
 /// The configuration frame: everything the controller needs before the first step.
@@ -295,6 +307,13 @@ impl Config {
                 w.f32s(k);
                 w.f32s(a);
             }
+            Law::Nonlinear { body, j, a, gains } => {
+                w.u8(4);
+                w.f32s(body);
+                w.f32s(j);
+                w.f32s(a);
+                w.f32s(gains);
+            }
         }
         if let Some(r) = &self.recovery {
             w.u8(1);
@@ -357,6 +376,12 @@ impl Config {
             3 => Law::Lqr {
                 k: r.f32s::<24>()?,
                 a: r.f32s::<9>()?,
+            },
+            4 => Law::Nonlinear {
+                body: r.f32s::<4>()?,
+                j: r.f32s::<9>()?,
+                a: r.f32s::<9>()?,
+                gains: r.f32s::<4>()?,
             },
             value => return Err(Malformed::tag("law", value)),
         };

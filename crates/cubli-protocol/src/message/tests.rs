@@ -100,6 +100,12 @@ fn configurations_round_trip() {
             k: [2.0; 24],
             a: [0.25; 9],
         },
+        Law::Nonlinear {
+            body: [1.4, 0.135, 9.81, 0.00155],
+            j: [0.5; 9],
+            a: [0.25; 9],
+            gains: [0.05, 0.3, 50.0, 1.2],
+        },
     ];
     let inputs = [
         Input::Measured,
@@ -279,7 +285,7 @@ fn tags_without_a_meaning_are_named() {
         (57, 2, "saturation"),
         (58, 2, "telemetry"),
         (67, 3, "input"),
-        (68, 4, "law"),
+        (68, 5, "law"),
         (defuzz, 3, "defuzzifier"),
         (shape, 4, "shape"),
         (shape - 1, 10, "terms"),
