@@ -246,3 +246,38 @@ fn a_push_off_the_edge_is_caught() {
     assert!(peak > quiet + 0.5, "the push did not move the cube");
     assert!(last < 0.1, "not caught: {last} deg");
 }
+
+/// The backstepping law in one dimension catches the shipped edge start (3 deg off) and holds
+/// the edge, its wheel brought to rest, on the floor and on the hinge.
+#[test]
+fn the_nonlinear_law_balances_the_edge() {
+    let path = format!("{}/scenes/edge-balance.ron", env!("CARGO_MANIFEST_DIR"));
+    let scene = scene::load(std::path::Path::new(&path)).unwrap();
+    let spec = scene.controller_spec(Some(cubli::control::ControllerKind::Nonlinear));
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+        let request = RigRequest {
+            plant: Some(plant),
+            controller: Some(spec.clone()),
+            ..RigRequest::default()
+        };
+        let mut rig = rig::build(&scene, &request).unwrap();
+        let out = sim::run(&mut rig, &mut []).unwrap();
+        assert_eq!(out.ending, sim::Ending::Completed, "{}", plant.name());
+        let theta = frames::to_deg(support::edge_angle(
+            scene.truth(),
+            Wheel::A,
+            &out.final_state.q,
+        ));
+        assert!(
+            theta.abs() < 0.05,
+            "{}: {theta} deg off the edge",
+            plant.name()
+        );
+        let wheel = out.final_state.wheel_speed.x;
+        assert!(
+            wheel.abs() < 0.5,
+            "{}: wheel A at {wheel} rad/s",
+            plant.name()
+        );
+    }
+}
