@@ -94,6 +94,7 @@ impl<T: Real> EdgeBalance<T> {
             ControllerSpec::OpenLoop(_)
             | ControllerSpec::JumpUp(_)
             | ControllerSpec::Turn(_)
+            | ControllerSpec::Fall(_)
             | ControllerSpec::Custom(_) => {
                 return Ok(None);
             }

@@ -5,6 +5,7 @@
 
 pub mod allocation;
 pub(crate) mod edge;
+pub mod fall;
 pub(crate) mod fuzzy;
 pub(crate) mod fuzzy_pid;
 pub(crate) mod fuzzy_table;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::{CubeState, Model};
 
 pub use cubli_control::pid::PidGains;
+pub use fall::FallSettings;
 pub use fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
 pub use fuzzy_pid::{FuzzyPid, FuzzyPidSettings};
 pub use fuzzy_table::GainTable;
@@ -148,6 +150,8 @@ pub enum ControllerKind {
     JumpUp,
     /// A turn on the corner to a heading, the LQR balancing.
     Turn,
+    /// A controlled fall from the corner onto an edge.
+    Fall,
     /// A kind added through the [`registry`], by its registered name.
     Custom(&'static str),
 }
@@ -163,6 +167,7 @@ enum KindName {
     Nonlinear,
     JumpUp,
     Turn,
+    Fall,
     Custom(String),
 }
 
@@ -177,6 +182,7 @@ impl TryFrom<KindName> for ControllerKind {
             KindName::Nonlinear => Self::Nonlinear,
             KindName::JumpUp => Self::JumpUp,
             KindName::Turn => Self::Turn,
+            KindName::Fall => Self::Fall,
             KindName::Custom(name) => {
                 Self::Custom(registry::find(&name).ok_or_else(|| registry::unknown(&name))?)
             }
@@ -194,6 +200,7 @@ impl From<ControllerKind> for KindName {
             ControllerKind::Nonlinear => Self::Nonlinear,
             ControllerKind::JumpUp => Self::JumpUp,
             ControllerKind::Turn => Self::Turn,
+            ControllerKind::Fall => Self::Fall,
             ControllerKind::Custom(name) => Self::Custom(name.to_string()),
         }
     }
@@ -222,7 +229,7 @@ impl ControllerKind {
     ];
 
     /// The kinds the library has itself.
-    pub const BUILT_IN: [ControllerKind; 7] = [
+    pub const BUILT_IN: [ControllerKind; 8] = [
         ControllerKind::OpenLoop,
         ControllerKind::Pid,
         ControllerKind::FuzzyPid,
@@ -230,6 +237,7 @@ impl ControllerKind {
         ControllerKind::Nonlinear,
         ControllerKind::JumpUp,
         ControllerKind::Turn,
+        ControllerKind::Fall,
     ];
 
     /// The name on the command line and in tables.
@@ -242,6 +250,7 @@ impl ControllerKind {
             ControllerKind::Nonlinear => "nonlinear",
             ControllerKind::JumpUp => "jump-up",
             ControllerKind::Turn => "turn",
+            ControllerKind::Fall => "fall",
             ControllerKind::Custom(name) => name,
         }
     }
@@ -272,6 +281,7 @@ impl ControllerKind {
             ControllerKind::Nonlinear => ControllerSpec::Nonlinear(NonlinearSettings::default()),
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
             ControllerKind::Turn => ControllerSpec::Turn(turn::TurnSettings::default()),
+            ControllerKind::Fall => ControllerSpec::Fall(fall::FallSettings::default()),
             ControllerKind::Custom(name) => ControllerSpec::Custom(CustomSpec {
                 name: name.to_string(),
                 settings: serde_json::Value::Null,
@@ -309,6 +319,9 @@ pub enum ControllerSpec {
     JumpUp(jump::JumpSettings),
     /// A turn on the corner to a heading, the LQR balancing.
     Turn(turn::TurnSettings),
+    /// A controlled fall from the corner onto an edge (built by the scene, which holds the LQR
+    /// settings of the corner and the edge).
+    Fall(fall::FallSettings),
     /// A kind added through the [`registry`].
     Custom(CustomSpec),
 }
@@ -330,6 +343,7 @@ impl ControllerSpec {
             ControllerSpec::Nonlinear(_) => ControllerKind::Nonlinear,
             ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
             ControllerSpec::Turn(_) => ControllerKind::Turn,
+            ControllerSpec::Fall(_) => ControllerKind::Fall,
             ControllerSpec::Custom(c) => {
                 ControllerKind::Custom(registry::find(&c.name).unwrap_or("unregistered"))
             }
@@ -378,7 +392,9 @@ impl ControllerSpec {
             }
             ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
             ControllerSpec::Nonlinear(s) => Box::new(Nonlinear::<T>::new(s, model, reference)),
-            ControllerSpec::JumpUp(_) => return Err(BuildError::JumpUpNeedsScene),
+            ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
+                return Err(BuildError::JumpUpNeedsScene);
+            }
             ControllerSpec::Turn(t) => Box::new(turn::Turn::new(Box::new(Lqr::<T>::new(
                 &t.law,
                 model,
@@ -404,9 +420,12 @@ pub enum BuildError {
     /// The LQR design failed.
     #[error(transparent)]
     Lqr(#[from] lqr::LqrError),
-    /// A jump-up needs its scene (the brakes, the catching controllers): see
+    /// A jump-up or a fall needs its scene (the brakes, the catching controllers): see
     /// [`crate::scene::Scene::build_controller`].
-    #[error("a jump-up is built by its scene (it needs the brake and the catching controllers)")]
+    #[error(
+        "a jump-up or a fall is built by its scene (it needs the brake and the catching \
+         controllers)"
+    )]
     JumpUpNeedsScene,
     /// A registered kind's constructor refused its settings.
     #[error("{0}")]

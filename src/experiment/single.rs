@@ -302,6 +302,13 @@ pub struct JsonSummary<'a> {
     pub peak_balance_error_deg: f64,
     /// Position of the corner O at the end (world, m): zero off the floor.
     pub final_position_m: [f64; 3],
+    /// On the floor: the first new contact after the start (t in s), and the body's rate then,
+    /// rad/s (none if the cube kept its first contacts).
+    pub landing_at_s: Option<f64>,
+    /// The body's rate at that contact, rad/s.
+    pub landing_rate_rad_s: Option<f64>,
+    /// On the floor: what the cube stands on at the end (corner, edge, face, nothing).
+    pub support_end: Option<&'static str>,
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
     pub stages: Vec<(f64, &'static str)>,
     /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
@@ -367,6 +374,12 @@ impl RunReport {
             final_balance_error_deg: frames::to_deg(s.last_balance_error),
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
             final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
+            landing_at_s: s.landing.map(|l| l.0),
+            landing_rate_rad_s: s.landing.map(|l| l.1),
+            support_end: s
+                .contacts
+                .filter(|c| c.0 > 0 || c.1 > 0)
+                .map(|c| crate::record::summary::support_of(c.1)),
             stages: s.phases.iter().map(|(t, p)| (*t, p.name())).collect(),
             estimation_rms_deg: s.estimation().map(|e| frames::to_deg(e.0)),
             estimation_peak_deg: s.estimation().map(|e| frames::to_deg(e.1)),

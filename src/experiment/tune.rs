@@ -66,7 +66,9 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
         ControllerSpec::Custom(c) => custom_settings(c)
             .map(|v| positive_leaves(&v))
             .unwrap_or_default(),
-        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => vec![],
+        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
+            vec![]
+        }
     };
     // Zero gains become small positive ones so that the search can move them.
     v.into_iter().map(|x| x.max(1e-6).ln()).collect()
@@ -122,7 +124,9 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
                 settings,
             })
         }
-        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) => template.clone(),
+        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
+            template.clone()
+        }
     }
 }
 

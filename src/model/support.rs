@@ -13,6 +13,7 @@
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use super::frames;
 use super::params::Model;
 use super::state::CubeState;
 
@@ -126,11 +127,16 @@ pub enum Balance {
 
 impl Balance {
     /// How far the cube is from this balance, rad: the tilt of the main diagonal for the
-    /// corner, |theta| for an edge.
+    /// corner; for an edge |theta|, or how far the diagonal's tilt is from the edge balance's
+    /// where that is more (theta alone is zero upright on the corner too; near the edge the
+    /// tilt differs from the balance's only to second order in theta).
     pub fn error(&self, model: &Model, state: &CubeState) -> f64 {
         match *self {
             Balance::Corner => state.tilt(),
-            Balance::Edge(w) => edge_angle(model, w, &state.q).abs(),
+            Balance::Edge(w) => {
+                let off_edge = (state.tilt() - frames::tilt(&edge_balance(model, w))).abs();
+                edge_angle(model, w, &state.q).abs().max(off_edge)
+            }
         }
     }
 }

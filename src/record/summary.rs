@@ -56,6 +56,21 @@ pub struct Summary {
     pub balance_n: u64,
     /// Records seen.
     pub records: u64,
+    /// Floor contacts of the first record, and of the last: 1 on a corner, 2 on an edge, 3
+    /// or 4 on a face (none off the floor).
+    pub contacts: Option<(usize, usize)>,
+    /// The first record with more floor contacts than the start: (t in s, |w| in rad/s).
+    pub landing: Option<(f64, f64)>,
+}
+
+/// What the cube stands on with `contacts` floor contacts.
+pub fn support_of(contacts: usize) -> &'static str {
+    match contacts {
+        0 => "nothing",
+        1 => "corner",
+        2 => "edge",
+        _ => "face",
+    }
 }
 
 /// The larger of two numbers, NaN if either is: a drift that became NaN must not read as 0.
@@ -105,6 +120,11 @@ impl Observer for Summary {
         );
         self.last = Some(*s);
         self.records += 1;
+        let first = self.contacts.map_or(r.contact_count, |c| c.0);
+        self.contacts = Some((first, r.contact_count));
+        if self.landing.is_none() && first > 0 && r.contact_count > first {
+            self.landing = Some((s.t, s.omega.norm()));
+        }
         if self.sensing {
             let z = nalgebra::Vector3::z();
             let up = s.q.inverse_transform_vector(&z);
@@ -145,6 +165,30 @@ impl Summary {
     /// RMS distance from the balance from `balance_from` on, rad.
     pub fn balance_rms(&self) -> Option<f64> {
         (self.balance_n > 0).then(|| (self.balance_sq / self.balance_n as f64).sqrt())
+    }
+}
+
+impl Summary {
+    /// The lines of a run on the floor: its landing, where the corner O ended.
+    fn floor_lines(&self, f: &mut fmt::Formatter<'_>, s: &CubeState) -> fmt::Result {
+        if let (Some((t, rate)), Some((_, end))) = (self.landing, self.contacts) {
+            writeln!(
+                f,
+                "landing:        first new contact at t = {t:.4} s, the body at {rate:.3} rad/s; on \
+                 its {} at the end",
+                support_of(end)
+            )?;
+        }
+        if s.position != nalgebra::Vector3::zeros() {
+            writeln!(
+                f,
+                "corner O:       at ({:.2}, {:.2}, {:.2}) mm",
+                1e3 * s.position.x,
+                1e3 * s.position.y,
+                1e3 * s.position.z
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -223,15 +267,7 @@ impl fmt::Display for Summary {
                 frames::to_deg(self.max_balance_error)
             )?;
         }
-        if s.position != nalgebra::Vector3::zeros() {
-            writeln!(
-                f,
-                "corner O:       at ({:.2}, {:.2}, {:.2}) mm",
-                1e3 * s.position.x,
-                1e3 * s.position.y,
-                1e3 * s.position.z
-            )?;
-        }
+        self.floor_lines(f, s)?;
         writeln!(
             f,
             "wheels:         final ({}, {}, {}) rad/s, peak |Omega| {} rad/s; peak |v| {} V",

@@ -191,6 +191,12 @@ impl Scene {
         if let ControllerSpec::JumpUp(j) = spec {
             return self.build_jump(j, dt);
         }
+        if let ControllerSpec::Fall(f) = spec {
+            return match self.spec.precision {
+                Precision::F64 => self.build_fall::<f64>(f, dt),
+                Precision::F32 => self.build_fall::<f32>(f, dt),
+            };
+        }
         let built = match self.balance() {
             Balance::Edge(w) => {
                 let edge = match self.spec.precision {
@@ -299,6 +305,31 @@ impl Scene {
         )))
     }
 
+    /// The fall of `f`: the scene's LQR on the corner along the fall's path, and on the edge.
+    fn build_fall<T: cubli_control::Real>(
+        &self,
+        f: &crate::control::FallSettings,
+        dt: f64,
+    ) -> Result<Box<dyn Controller>, SceneError> {
+        let lqr = self.controller_spec(Some(crate::control::ControllerKind::Lqr));
+        let ControllerSpec::Lqr(weights) = &lqr else {
+            return Err(self.error_at("controller", "a fall runs the LQR".into()));
+        };
+        let design = |e: String| self.error_at("controller", format!("the fall's LQR: {e}"));
+        let corner =
+            crate::control::Lqr::<T>::new(weights, &self.model, f.reference(&self.model), dt)
+                .map_err(|e| design(e.to_string()))?;
+        let edge = EdgeBalance::<T>::new(&lqr, &self.model, f.onto, dt, FuzzyEngine::paper)
+            .map_err(|e| design(e.to_string()))?
+            .ok_or_else(|| design("no edge law".into()))?;
+        Ok(Box::new(crate::control::fall::Fall::new(
+            *f,
+            &self.model,
+            Box::new(corner),
+            Box::new(edge),
+        )))
+    }
+
     /// Where the scene holds `spec`: `controller` or `alternatives[k]`; `None` for settings
     /// that are not in the scene (built-in defaults).
     fn field_of(&self, spec: &ControllerSpec) -> Option<String> {
@@ -324,8 +355,14 @@ impl Scene {
     /// What the controllers balance: the edge of an edge support or an edge pose, else the
     /// corner.
     pub fn balance(&self) -> Balance {
-        match (self.spec.support, self.spec.initial.pose) {
-            (Support::Edge(w), _) | (_, Pose::Edge(w, _)) => Balance::Edge(w),
+        match (
+            self.spec.support,
+            self.spec.initial.pose,
+            &self.spec.controller,
+        ) {
+            (Support::Edge(w), _, _) | (_, Pose::Edge(w, _), _) => Balance::Edge(w),
+            // A fall ends balancing on the edge it falls onto.
+            (_, _, ControllerSpec::Fall(f)) => Balance::Edge(f.onto),
             _ => Balance::Corner,
         }
     }

@@ -427,6 +427,19 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["recovery", "not the pivot"],
         ),
         (
+            "fall-pivot.ron",
+            "(\n  controller: Fall(onto: B),\n)",
+            vec![
+                "field `controller`",
+                "a fall starts balancing on the corner on the floor",
+            ],
+        ),
+        (
+            "fall-duration.ron",
+            "(\n  support: Floor(friction: 0.8, restitution: 0.0),\n  controller: Fall(duration_s: 0.0),\n)",
+            vec!["controller.duration_s", "positive"],
+        ),
+        (
             "turn-edge.ron",
             "(\n  support: Edge(A),\n  initial: (pose: Edge(A, 0.0)),\n  controller: Turn(),\n)",
             vec![

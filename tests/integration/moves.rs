@@ -50,3 +50,49 @@ fn the_turn_reaches_its_heading_and_holds_it() {
         );
     }
 }
+
+/// scenes/fall-to-edge.ron lowers the cube from its corner onto edge A and balances it there.
+/// With the paper's unlimited current it meets the floor at under 1 rad/s; through its 10 A
+/// driver it cannot (the wheels can take only 0.218 J of the 0.340 J over the turn: at least
+/// 2.6 rad/s), and it lands as slowly as that and a margin allow, and holds the edge.
+#[test]
+fn the_fall_lands_on_the_commanded_edge() {
+    use cubli::record::Summary;
+    let path = format!("{}/scenes/fall-to-edge.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let unlimited = text.replace("        i_max: 10.0,", "");
+    assert_ne!(unlimited, text);
+    for (label, text, bound) in [("10 A", &text, 3.6), ("unlimited", &unlimited, 1.0)] {
+        let scene = cubli::scene::parse(text, &path).unwrap();
+        for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+            let mut summary = Summary {
+                balance: scene.balance(),
+                ..Summary::default()
+            };
+            run_on(&scene, plant, &mut [&mut summary]);
+            let (t, rate) = summary.landing.expect("a new contact");
+            let end = summary.contacts.unwrap().1;
+            eprintln!(
+                "fall, {label}, {}: lands at {t:.3} s at {rate:.3} rad/s, ends on {end} contacts",
+                plant.name()
+            );
+            assert!(
+                rate < bound,
+                "{label} on {}: {rate} rad/s at the floor",
+                plant.name()
+            );
+            assert_eq!(
+                end,
+                2,
+                "{label} on {}: on the edge at the end",
+                plant.name()
+            );
+            let off = frames::to_deg(summary.last_balance_error);
+            assert!(
+                off < 0.1,
+                "{label} on {}: {off} deg from the edge balance",
+                plant.name()
+            );
+        }
+    }
+}

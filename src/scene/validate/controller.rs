@@ -79,27 +79,8 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
             positive(&format!("{field}.r"), s.r)?;
         }
-        ControllerSpec::Nonlinear(s) => {
-            positive(&format!("{field}.natural_hz"), s.natural_hz)?;
-            positive(&format!("{field}.damping"), s.damping)?;
-            positive(&format!("{field}.rate_hz"), s.rate_hz)?;
-            non_negative(&format!("{field}.yaw_hz"), s.yaw_hz)?;
-            if s.rate_hz <= s.natural_hz {
-                return Err(violation(
-                    format!("{field}.rate_hz"),
-                    format!(
-                        "the rate loop must be faster than the outer loop (natural_hz {}): \
-                         a cascade",
-                        crate::format::written(s.natural_hz)
-                    ),
-                ));
-            }
-        }
-        ControllerSpec::Turn(t) => {
-            finite(&format!("{field}.heading_deg"), t.heading_deg)?;
-            positive(&format!("{field}.rate_deg_s"), t.rate_deg_s)?;
-            non_negative(&format!("{field}.start_s"), t.start_s)?;
-            validate_controller(&format!("{field}.law"), &ControllerSpec::Lqr(t.law))?;
+        ControllerSpec::Nonlinear(_) | ControllerSpec::Fall(_) | ControllerSpec::Turn(_) => {
+            validate_moves(field, spec)?
         }
         ControllerSpec::JumpUp(s) => {
             positive(&format!("{field}.edge_speed"), s.edge_speed)?;
@@ -119,8 +100,44 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
     Ok(())
 }
 
+/// The settings of the backstepping law, a fall and a turn.
+fn validate_moves(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
+    match spec {
+        ControllerSpec::Nonlinear(s) => {
+            positive(&format!("{field}.natural_hz"), s.natural_hz)?;
+            positive(&format!("{field}.damping"), s.damping)?;
+            positive(&format!("{field}.rate_hz"), s.rate_hz)?;
+            non_negative(&format!("{field}.yaw_hz"), s.yaw_hz)?;
+            if s.rate_hz <= s.natural_hz {
+                return Err(violation(
+                    format!("{field}.rate_hz"),
+                    format!(
+                        "the rate loop must be faster than the outer loop (natural_hz {}): \
+                         a cascade",
+                        crate::format::written(s.natural_hz)
+                    ),
+                ));
+            }
+        }
+        ControllerSpec::Fall(f) => {
+            non_negative(&format!("{field}.start_s"), f.start_s)?;
+            positive(&format!("{field}.duration_s"), f.duration_s)?;
+            positive(&format!("{field}.catch_deg"), f.catch_deg)?;
+        }
+        ControllerSpec::Turn(t) => {
+            finite(&format!("{field}.heading_deg"), t.heading_deg)?;
+            positive(&format!("{field}.rate_deg_s"), t.rate_deg_s)?;
+            non_negative(&format!("{field}.start_s"), t.start_s)?;
+            validate_controller(&format!("{field}.law"), &ControllerSpec::Lqr(t.law))?;
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
 /// A turn: on the corner, at a peak rate the wheels can follow (the vertical momentum held,
-/// each wheel at most half the motors' no-load speed v_max / Kb).
+/// each wheel at most half the motors' no-load speed v_max / Kb). A fall: from the corner on
+/// the floor.
 pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
     let turns = std::iter::once(("controller".to_string(), &spec.controller)).chain(
         spec.alternatives
@@ -129,6 +146,17 @@ pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
             .map(|(k, c)| (format!("alternatives[{k}]"), c)),
     );
     for (field, c) in turns {
+        if let ControllerSpec::Fall(_) = c {
+            if !spec.support.is_floating() || !matches!(spec.initial.pose, Pose::Corner) {
+                return Err(violation(
+                    field,
+                    "a fall starts balancing on the corner on the floor: support: Floor(..), \
+                     initial.pose: Corner, on the rapier or rapier-rigid plant"
+                        .into(),
+                ));
+            }
+            continue;
+        }
         let ControllerSpec::Turn(t) = c else {
             continue;
         };
