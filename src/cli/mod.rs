@@ -8,6 +8,7 @@ mod check;
 mod common;
 mod compare;
 mod crosscheck;
+mod learn_jump;
 mod limit;
 mod merge;
 mod plot;
@@ -140,6 +141,10 @@ enum Command {
     /// piecewise-constant volts, then the LQR; a bisection on the push), beside the 1-D
     /// references; writes the limits and their voltage histories as JSON.
     Limit(limit::LimitArgs),
+    /// Learn a jump-up's wheel speeds over trials: after each, every stage that did not hold
+    /// has its speed scaled by the root of the energy it needed over what it got; a line a
+    /// trial; writes the scene with the learnt speeds.
+    LearnJump(learn_jump::LearnJumpArgs),
 }
 
 /// Runs a command.
@@ -156,6 +161,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
         Command::Merge(args) => merge::run(args),
         Command::Check(args) => check::run(args),
         Command::Limit(args) => limit::run(args),
+        Command::LearnJump(args) => learn_jump::run(args),
     }
 }
 

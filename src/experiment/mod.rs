@@ -5,6 +5,7 @@ pub mod budget;
 pub mod capture;
 pub mod compare;
 pub mod crosscheck;
+pub mod learn_jump;
 pub mod limit;
 mod peer_config;
 pub mod plot_runs;

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Ending;
 use crate::control::{ControllerKind, Reference};
-use crate::model::{Balance, CubeState, Model, frames, support};
+use crate::model::{Balance, CubeState, Model, frames};
 
 /// Default tolerance of the final balance error, deg.
 pub const DEFAULT_FINAL_ERROR_DEG: f64 = 2.0;
@@ -58,8 +58,8 @@ pub struct Verdict {
     pub reason: String,
 }
 
-/// The final balance error, deg: against the reference's vertical at a corner, |theta| on an
-/// edge.
+/// The final balance error, deg: against the reference's vertical at a corner, the distance
+/// from the edge balance on an edge ([`Balance::error`]).
 pub fn final_error_deg(
     model: &Model,
     balance: Balance,
@@ -72,7 +72,8 @@ pub fn final_error_deg(
             let z = nalgebra::Vector3::z();
             frames::to_deg((last.q * z).angle(&(r * z)))
         }
-        Balance::Edge(w) => frames::to_deg(support::edge_angle(model, w, &last.q).abs()),
+        // Off the edge too (upright on the corner the angle about the edge is zero).
+        Balance::Edge(_) => frames::to_deg(balance.error(model, last)),
     }
 }
 

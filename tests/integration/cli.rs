@@ -665,3 +665,27 @@ fn the_manual_s_scene_example_is_a_valid_scene() {
     let o = cubli(&["check", &scene]);
     assert!(o.status.success(), "{:?}", text(&o));
 }
+
+#[test]
+fn learn_jump_refuses_what_it_cannot_learn() {
+    use crate::common::{assert_bad_input, cubli};
+    let zero = cubli(&["learn-jump", "scenes/jump-up.ron", "--trials", "0"]);
+    assert_bad_input(&zero, &["--trials", "at least 1"]);
+    let balance = cubli(&[
+        "learn-jump",
+        "scenes/paper-balance.ron",
+        "--out",
+        "/tmp/never.ron",
+    ]);
+    assert_bad_input(
+        &balance,
+        &["paper-balance.ron", "field `controller`", "must be JumpUp"],
+    );
+    let over = cubli(&[
+        "learn-jump",
+        "scenes/jump-up.ron",
+        "--out",
+        "scenes/jump-up.ron",
+    ]);
+    assert_bad_input(&over, &["--out", "refusing to overwrite it"]);
+}

@@ -163,3 +163,39 @@ fn each_stage_needs_at_least_its_energy_bound_and_the_shipped_speeds_clear_it() 
     );
     assert!(j.edge_speed > 1.1 * edge_need && j.corner_speed > 1.1 * corner_need);
 }
+
+/// `learn-jump`'s learning: on 10 A cubes whose rotors or mass differ from the supervisor's
+/// model, where the scene's fixed speeds fail, the jump-up succeeds within 4 trials.
+#[test]
+fn the_jump_up_learns_its_speeds_on_mismatched_cubes() {
+    use cubli::experiment::learn_jump;
+    let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    for mismatch in ["iw: 0.00186", "iw: 0.00124", "m: 1.19", "m: 0.98"] {
+        let mismatched = text.replacen(
+            "    controller: JumpUp(",
+            &format!("    true_params: ({mismatch}),\n    controller: JumpUp("),
+            1,
+        );
+        let scene = cubli::scene::parse(&mismatched, &path).unwrap();
+        let (trials, learnt) =
+            learn_jump::learn(&scene, Some(PlantKind::RapierRigid), 4, |_| {}).unwrap();
+        let speeds: Vec<_> = trials
+            .iter()
+            .map(|t| (t.edge_speed, t.corner_speed))
+            .collect();
+        eprintln!(
+            "learn-jump, {mismatch}: {} trials, speeds {speeds:?}",
+            trials.len()
+        );
+        assert!(
+            !trials[0].success,
+            "{mismatch}: the fixed speeds jump up already"
+        );
+        assert!(trials.last().unwrap().success, "{mismatch}: {speeds:?}");
+        let cubli::control::ControllerSpec::JumpUp(j) = learnt.spec().controller else {
+            panic!("a jump-up")
+        };
+        assert_eq!((j.edge_speed, j.corner_speed), speeds[speeds.len() - 1]);
+    }
+}

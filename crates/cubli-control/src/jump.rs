@@ -280,3 +280,41 @@ impl<T: Real> Supervisor<T> {
         self.volts_for(&tau, speed)
     }
 }
+
+/// The wheel speed for a stage's next jump (rad/s), learnt from the last: `speed` delivered
+/// `delivered` J (the potential energy the cube gained over the stage, plus its kinetic
+/// energy where the catching law took it) where `wanted` J would have brought it to the
+/// balance with the margin the catch needs. A brake hands the cube the rotor's momentum
+/// Iw Omega, so what it delivers goes as the speed squared, whatever the losses in the brake
+/// and the floor: the speed scales with sqrt(wanted / delivered), each step held within
+/// 0.8x to 1.25x so that one odd trial cannot throw it far.
+pub fn learnt_speed<T: Real>(speed: T, delivered: T, wanted: T) -> T {
+    let (low, high) = (T::of(0.8), T::of(1.25));
+    // Nothing delivered, or no need stated (NaN included): step up.
+    let ratio = wanted / delivered;
+    if delivered > T::zero() && wanted > T::zero() {
+        speed * ratio.sqrt_exact().clamp(low, high)
+    } else {
+        speed * high
+    }
+}
+
+#[cfg(test)]
+mod learning_tests {
+    use super::learnt_speed;
+
+    #[test]
+    fn a_speed_is_scaled_by_the_root_of_the_energy_missing_and_held_near_the_last() {
+        // Delivered a quarter too little: the speed grows by sqrt(1 / 0.75).
+        let s = learnt_speed(100.0f64, 0.75, 1.0);
+        assert!((s - 100.0 / 0.75f64.sqrt()).abs() < 1e-9);
+        assert_eq!(learnt_speed(100.0f64, 0.1, 1.0), 125.0, "held within 1.25x");
+        assert_eq!(learnt_speed(100.0f64, 4.0, 1.0), 80.0, "held within 0.8x");
+        assert_eq!(
+            learnt_speed(100.0f64, 0.0, 1.0),
+            125.0,
+            "nothing delivered: up"
+        );
+        assert_eq!(learnt_speed(100.0f64, 1.0, 1.0), 100.0);
+    }
+}
