@@ -6,6 +6,7 @@
 #     the firmware's flash, RAM and deepest stack, its modelled cycles per instruction;
 #   - the link's bytes per step and the lockstep rate they allow at 115 200 to 2 000 000 baud;
 #   - wall time of one simulated second alone, with a controller process, with the board;
+#   - wall time per simulated second of the turn, the fall, the backstepping law, the jump-up;
 #   - the Python package's speed (python/benches/speed.py; needs the package installed);
 #   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
 #
@@ -162,6 +163,31 @@ echo "| the Python reference client over a pipe | $(wall --controller-process "p
 if [ -n "${CUBLI_FIRMWARE:-}" ]; then
     echo "| the emulated board | $(wall --pil "$CUBLI_FIRMWARE") |"
 fi
+
+# Wall time per simulated second of the moves beyond balancing in place (docs/floor.md), each
+# over its scene's own duration, best of three.
+per_second() {
+    local scene=$1 duration=$2
+    shift 2
+    local best=""
+    for _ in 1 2 3; do
+        local s e
+        s=$(date +%s.%N)
+        "$CUBLI" run "$scene" --duration "$duration" --no-rerun "$@" > /dev/null 2>&1
+        e=$(date +%s.%N)
+        best=$(echo "$s $e ${best:-1e9}" | awk '{d = $2 - $1; print (d < $3 ? d : $3)}')
+    done
+    echo "$best $duration" | awk '{printf "%.1f ms", 1e3 * $1 / $2}'
+}
+stamp bash benches/figures.sh
+echo "| mode, scene | plant | wall time per simulated second, best of 3 |"
+echo "|---|---|---:|"
+echo "| turn, turn.ron (5 s) | rapier | $(per_second scenes/turn.ron 5) |"
+echo "| backstepping, paper-balance.ron --controller nonlinear (1 s) | rapier | $(per_second scenes/paper-balance.ron 1 --controller nonlinear) |"
+echo "| fall onto an edge, fall-to-edge.ron (3 s) | rapier | $(per_second scenes/fall-to-edge.ron 3) |"
+echo "| fall onto an edge, fall-to-edge.ron (3 s) | rapier-rigid | $(per_second scenes/fall-to-edge.ron 3 --plant rapier-rigid) |"
+echo "| jump-up, jump-up-10a.ron (6 s) | rapier | $(per_second scenes/jump-up-10a.ron 6) |"
+echo "| jump-up, jump-up-10a.ron (6 s) | rapier-rigid | $(per_second scenes/jump-up-10a.ron 6 --plant rapier-rigid) |"
 
 if "$PYTHON" -c "import cubli" 2> /dev/null; then
     stamp "$PYTHON" python/benches/speed.py

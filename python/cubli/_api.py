@@ -46,7 +46,7 @@ def run(
     Args:
         scene: a :class:`Scene` or the path of a scene file.
         controller: None for the scene's own; a name (``"fuzzy-pid"``, ``"pid"``, ``"lqr"``,
-            ``"open-loop"``); or a callable ``f(state) -> volts`` called at every control
+            ``"nonlinear"``, ``"turn"``, ``"open-loop"``); or a callable ``f(state) -> volts`` called at every control
             step with the measured state as a float64 array laid out as
             ``cubli.STATE_FIELDS`` (t s; quaternion w, x, y, z; body rates rad/s; wheel
             speeds rad/s; alpha, beta, gamma rad) and returning three wheel voltages (V,

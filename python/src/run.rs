@@ -146,7 +146,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for ControllerArg {
         if obj.is_callable() {
             return Ok(ControllerArg::Callable(obj.to_owned().unbind()));
         }
-        let expected = "expected fuzzy-pid, pid, lqr, open-loop or a callable";
+        let expected = "expected fuzzy-pid, pid, lqr, nonlinear, turn, open-loop or a callable";
         let Ok(name) = obj.extract::<String>() else {
             return Err(InputError::new_err(format!(
                 "controller {}: {expected}",

@@ -53,7 +53,7 @@ def test_bad_paths_and_values_raise_with_file_line_and_field(root):
     with pytest.raises(cubli.InputError, match="plant"):
         cubli.run(scene, plant="bullet")
     # The controller argument: a name or a callable, anything else said so.
-    with pytest.raises(cubli.InputError, match=r"controller 3: expected fuzzy-pid, pid, lqr, open-loop or a callable"):
+    with pytest.raises(cubli.InputError, match=r"controller 3: expected fuzzy-pid, pid, lqr, nonlinear, turn, open-loop or a callable"):
         cubli.run(scene, controller=3)
     with pytest.raises(cubli.InputError, match=r"controller \"jump-up\""):
         cubli.run(scene, controller="jump-up")
