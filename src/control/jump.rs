@@ -45,6 +45,11 @@ pub struct JumpSettings {
     pub catch_corner_deg: f64,
     /// Time held on the edge before the second stage, s.
     pub hold_s: f64,
+    /// Let the edge brake go once the cube has the energy to rise to the edge and this share
+    /// more (`cubli_control::jump::EdgeRelease`), the rotor keeping the rest; none: brake the
+    /// rotor to a stop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_margin: Option<f64>,
 }
 
 impl Default for JumpSettings {
@@ -58,6 +63,7 @@ impl Default for JumpSettings {
             catch_edge_deg: 10.0,
             catch_corner_deg: 8.0,
             hold_s: 1.0,
+            release_margin: None,
         }
     }
 }
@@ -122,6 +128,11 @@ impl<T: Real> JumpUp<T> {
             kb: t(p.kb),
             brake_torque: t(brake.torque),
             brake_engage_s: t(brake.engage_s),
+            release: s.release_margin.map(|margin| jump::EdgeRelease {
+                inertia: t(support::edge_inertia(model, s.edge) - p.iw),
+                mgd: t(p.m * p.g * support::edge_lever(model, s.edge)),
+                margin: t(margin),
+            }),
         };
         Self {
             supervisor: jump::Supervisor::new(crate_settings),
@@ -149,6 +160,7 @@ impl<T: Real> Controller for JumpUp<T> {
             theta: T::of(support::edge_angle(&self.model, self.settings.edge, &s.q)),
             tilt: T::of(s.tilt()),
             wheel_speed: s.wheel_speed.map(T::of),
+            edge_rate: T::of(s.omega.dot(&support::axis(&self.model, self.settings.edge))),
         };
         match self.supervisor.update(&m) {
             Step::Volts(v) => Command::Volts(v.map(T::to_f64)),

@@ -165,13 +165,14 @@ fn each_stage_needs_at_least_its_energy_bound_and_the_shipped_speeds_clear_it() 
 }
 
 /// `learn-jump`'s learning: on 10 A cubes whose rotors or mass differ from the supervisor's
-/// model, where the scene's fixed speeds fail, the jump-up succeeds within 4 trials.
+/// model (Iw -20 %, m -15 %, -30 %, +15 %), where the scene's fixed speeds fail, the jump-up
+/// succeeds within 4 trials.
 #[test]
 fn the_jump_up_learns_its_speeds_on_mismatched_cubes() {
     use cubli::experiment::learn_jump;
     let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap();
-    for mismatch in ["iw: 0.00186", "iw: 0.00124", "m: 1.19", "m: 0.98"] {
+    for mismatch in ["iw: 0.00124", "m: 1.19", "m: 0.98", "m: 1.61"] {
         let mismatched = text.replacen(
             "    controller: JumpUp(",
             &format!("    true_params: ({mismatch}),\n    controller: JumpUp("),
@@ -197,5 +198,48 @@ fn the_jump_up_learns_its_speeds_on_mismatched_cubes() {
             panic!("a jump-up")
         };
         assert_eq!((j.edge_speed, j.corner_speed), speeds[speeds.len() - 1]);
+    }
+}
+
+/// The edge brake let go on energy: through 10 A, edge speeds 10 and 15 % over the scene's
+/// jump up whatever the brake's torque within +-20 %, where braking the rotor to a stop passes
+/// the edge and falls (cells of `scenes/sweeps/jump-up-robust.ron` on friction 1.0).
+#[test]
+fn the_edge_brake_let_go_on_energy_takes_faster_wheels() {
+    use cubli::experiment::sweep::{AxisValue, with_fields};
+    let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let held = text
+        .lines()
+        .filter(|l| !l.contains("release_margin"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(held, text);
+    let jumps = |text: &str, edge: f64, brake: f64| {
+        let scene = cubli::scene::parse(text, &path).unwrap();
+        let scene = with_fields(
+            &scene,
+            &[
+                ("controller.edge_speed", AxisValue::Number(edge)),
+                ("actuator.brake.torque", AxisValue::Number(brake)),
+                ("support.Floor.friction", AxisValue::Number(1.0)),
+            ],
+            None,
+        )
+        .unwrap();
+        cubli::experiment::run_scene(&scene, &Default::default())
+            .unwrap()
+            .verdict
+            .success
+    };
+    for (edge, brake) in [(126.5, 4.0), (126.5, 6.0), (132.25, 4.0), (132.25, 6.0)] {
+        assert!(
+            jumps(&text, edge, brake),
+            "{edge} rad/s, {brake} N m: released"
+        );
+        assert!(
+            !jumps(&held, edge, brake),
+            "{edge} rad/s, {brake} N m: held to a stop"
+        );
     }
 }

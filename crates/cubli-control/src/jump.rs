@@ -91,6 +91,23 @@ pub struct JumpSettings<T> {
     pub brake_torque: T,
     /// Time from engaging a brake to its full torque, s.
     pub brake_engage_s: T,
+    /// Release the edge brake once the cube has the energy to reach the edge (none: brake
+    /// the rotor to a stop, whatever it delivers).
+    pub release: Option<EdgeRelease<T>>,
+}
+
+/// The edge brake released on energy: once the cube turning about the edge at theta' from
+/// theta has 1/2 M theta'^2 >= m g d (1 - cos theta) (1 + margin), enough to rise to the
+/// balance, the brake lets go and the rotor keeps what it did not give. M = I_e - Iw: with
+/// the brake off the rotor on the edge's own axis turns freely and no longer counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeRelease<T> {
+    /// M = I_e - Iw, the cube about the edge with its rotor free, kg m^2.
+    pub inertia: T,
+    /// m g d, gravity's moment about the edge at the balance, N m.
+    pub mgd: T,
+    /// The share of the rise's energy asked for on top (the catch takes the rest), 1.
+    pub margin: T,
 }
 
 /// What the supervisor reads each step.
@@ -104,6 +121,8 @@ pub struct JumpMeasured<T> {
     pub tilt: T,
     /// Wheel speeds relative to the cube, rad/s.
     pub wheel_speed: Vector3<T>,
+    /// The rate about the edge's axis a_E, rad/s.
+    pub edge_rate: T,
 }
 
 /// What to do this step.
@@ -128,6 +147,8 @@ pub struct Supervisor<T: Real> {
     since: T,
     target: Vector3<T>,
     brakes: [T; 3],
+    /// Whether the edge brake has let go on energy ([`EdgeRelease`]).
+    released: bool,
 }
 
 /// -1 for a negative number (or -0), else 1, as `f64::signum` (which gives NaN for NaN, where
@@ -149,6 +170,7 @@ impl<T: Real> Supervisor<T> {
             since: T::zero(),
             target: Vector3::zeros(),
             brakes: [T::zero(); 3],
+            released: false,
         }
     }
 
@@ -249,7 +271,16 @@ impl<T: Real> Supervisor<T> {
                 Step::Volts(self.volts_for(&tau, &m.wheel_speed))
             }
             Phase::BrakeEdge => {
-                self.brakes[e] = self.holding(since);
+                if let Some(r) = s.release {
+                    let kinetic = T::of(0.5) * r.inertia * m.edge_rate * m.edge_rate;
+                    let (_, cos) = theta.sin_cos_portable();
+                    let rise = r.mgd * (T::one() - cos) * (T::one() + r.margin);
+                    // Only while it turns towards the balance.
+                    self.released |= kinetic >= rise && m.edge_rate * theta < T::zero();
+                }
+                if !self.released {
+                    self.brakes[e] = self.holding(since);
+                }
                 Step::Volts(Vector3::zeros())
             }
             Phase::HoldEdge => Step::Edge,

@@ -89,6 +89,9 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             positive(&format!("{field}.catch_edge_deg"), s.catch_edge_deg)?;
             positive(&format!("{field}.catch_corner_deg"), s.catch_corner_deg)?;
             non_negative(&format!("{field}.hold_s"), s.hold_s)?;
+            if let Some(m) = s.release_margin {
+                non_negative(&format!("{field}.release_margin"), m)?;
+            }
             if !ControllerKind::FEEDBACK.contains(&s.catch) {
                 return Err(violation(
                     format!("{field}.catch"),
