@@ -204,6 +204,7 @@ pub fn equilibrium(
     let q = match balance {
         Balance::Corner => nalgebra::UnitQuaternion::identity(),
         Balance::Edge(w) => cubli::model::support::Pose::Edge(w, 0.0).attitude(model),
+        Balance::Face(w) => cubli::model::support::Pose::Face(w).attitude(model),
     };
     let measured = CubeState {
         q,

@@ -164,6 +164,12 @@ impl fmt::Display for Table<'_> {
                 "| measure | theta (edge {}) | – | – | abs(theta) |",
                 w.name()
             )?,
+            Balance::Face(w) => writeln!(
+                f,
+                "| measure | off face {} | – | – | off face {} |",
+                w.name(),
+                w.name()
+            )?,
         }
         writeln!(f, "|---|---:|---:|---:|---:|")?;
         let row = |f: &mut fmt::Formatter<'_>, name: &str, cell: &dyn Fn(usize) -> String| {

@@ -307,6 +307,9 @@ pub struct JsonSummary<'a> {
     pub landing_at_s: Option<f64>,
     /// The body's rate at that contact, rad/s.
     pub landing_rate_rad_s: Option<f64>,
+    /// The body's rate when it first lay on a face after a start on its corner or an edge,
+    /// rad/s.
+    pub face_landing_rate_rad_s: Option<f64>,
     /// On the floor: what the cube stands on at the end (corner, edge, face, nothing).
     pub support_end: Option<&'static str>,
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
@@ -370,12 +373,14 @@ impl RunReport {
             balance: match s.balance {
                 Balance::Corner => "corner".into(),
                 Balance::Edge(w) => format!("edge {}", w.name()),
+                Balance::Face(w) => format!("face {}", w.name()),
             },
             final_balance_error_deg: frames::to_deg(s.last_balance_error),
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
             final_position_m: last.map(|l| l.position.into()).unwrap_or_default(),
             landing_at_s: s.landing.map(|l| l.0),
             landing_rate_rad_s: s.landing.map(|l| l.1),
+            face_landing_rate_rad_s: s.face_landing.map(|l| l.1),
             support_end: s
                 .contacts
                 .filter(|c| c.0 > 0 || c.1 > 0)

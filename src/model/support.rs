@@ -123,6 +123,8 @@ pub enum Balance {
     Corner,
     /// The edge along this wheel's axis.
     Edge(Wheel),
+    /// Lying on the face through O whose normal is this wheel's axis (where a fall ends).
+    Face(Wheel),
 }
 
 impl Balance {
@@ -137,6 +139,8 @@ impl Balance {
                 let off_edge = (state.tilt() - frames::tilt(&edge_balance(model, w))).abs();
                 edge_angle(model, w, &state.q).abs().max(off_edge)
             }
+            // The face lies flat when its axis points straight up.
+            Balance::Face(w) => (state.q * axis(model, w)).angle(&Vector3::z()),
         }
     }
 }

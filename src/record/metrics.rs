@@ -228,6 +228,10 @@ impl Observer for MetricsObserver {
                 let theta = support::edge_angle(&self.model, w, &r.state.q);
                 [-theta, 0.0, 0.0, -theta.abs()]
             }
+            Balance::Face(_) => {
+                let off = self.balance.error(&self.model, &r.state);
+                [-off, 0.0, 0.0, -off]
+            }
         }
         .map(frames::to_deg);
         if i.is_multiple_of(self.stride) {

@@ -61,6 +61,8 @@ pub struct Summary {
     pub contacts: Option<(usize, usize)>,
     /// The first record with more floor contacts than the start: (t in s, |w| in rad/s).
     pub landing: Option<(f64, f64)>,
+    /// The first record lying on a face (three contacts or more) after a start on fewer.
+    pub face_landing: Option<(f64, f64)>,
 }
 
 /// What the cube stands on with `contacts` floor contacts.
@@ -125,6 +127,9 @@ impl Observer for Summary {
         if self.landing.is_none() && first > 0 && r.contact_count > first {
             self.landing = Some((s.t, s.omega.norm()));
         }
+        if self.face_landing.is_none() && (1..3).contains(&first) && r.contact_count >= 3 {
+            self.face_landing = Some((s.t, s.omega.norm()));
+        }
         if self.sensing {
             let z = nalgebra::Vector3::z();
             let up = s.q.inverse_transform_vector(&z);
@@ -177,6 +182,12 @@ impl Summary {
                 "landing:        first new contact at t = {t:.4} s, the body at {rate:.3} rad/s; on \
                  its {} at the end",
                 support_of(end)
+            )?;
+        }
+        if let Some((t, rate)) = self.face_landing {
+            writeln!(
+                f,
+                "on a face:      from t = {t:.4} s, the body at {rate:.3} rad/s when it lay down"
             )?;
         }
         if s.position != nalgebra::Vector3::zeros() {

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::control::edge::EdgeBalance;
+use crate::control::fall::Onto;
 use crate::control::fuzzy::FuzzyEngine;
 use crate::control::jump::{JumpSettings, JumpUp};
 use crate::control::{Controller, ControllerKind, ControllerSpec, Precision};
@@ -197,7 +198,7 @@ impl Scene {
                 Precision::F32 => self.build_fall::<f32>(f, dt),
             };
         }
-        let built = match self.balance() {
+        let built = match self.start_balance() {
             Balance::Edge(w) => {
                 let edge = match self.spec.precision {
                     Precision::F64 => EdgeBalance::<f64>::new(spec, &self.model, w, dt, engine)
@@ -219,7 +220,7 @@ impl Scene {
                         })
                     })
             }
-            Balance::Corner => self.corner(spec, dt, engine),
+            Balance::Corner | Balance::Face(_) => self.corner(spec, dt, engine),
         };
         built.map_err(|e| {
             let field = self.field_of(spec);
@@ -316,15 +317,18 @@ impl Scene {
             return Err(self.error_at("controller", "a fall runs the LQR".into()));
         };
         let design = |e: String| self.error_at("controller", format!("the fall's LQR: {e}"));
+        let start = self.spec.initial.pose;
+        let via = f.edge(start);
         let corner =
-            crate::control::Lqr::<T>::new(weights, &self.model, f.reference(&self.model), dt)
+            crate::control::Lqr::<T>::new(weights, &self.model, f.reference(&self.model, via), dt)
                 .map_err(|e| design(e.to_string()))?;
-        let edge = EdgeBalance::<T>::new(&lqr, &self.model, f.onto, dt, FuzzyEngine::paper)
+        let edge = EdgeBalance::<T>::new(&lqr, &self.model, via, dt, FuzzyEngine::paper)
             .map_err(|e| design(e.to_string()))?
             .ok_or_else(|| design("no edge law".into()))?;
         Ok(Box::new(crate::control::fall::Fall::new(
             *f,
             &self.model,
+            start,
             Box::new(corner),
             Box::new(edge),
         )))
@@ -352,17 +356,29 @@ impl Scene {
             .unwrap_or_else(FuzzyEngine::paper)
     }
 
-    /// What the controllers balance: the edge of an edge support or an edge pose, else the
-    /// corner.
+    /// What the cube balances on at the start: the edge of an edge support or pose, else the
+    /// corner (what a controller other than a fall is built for).
+    fn start_balance(&self) -> Balance {
+        match (self.spec.support, self.spec.initial.pose) {
+            (Support::Edge(w), _) | (_, Pose::Edge(w, _)) => Balance::Edge(w),
+            _ => Balance::Corner,
+        }
+    }
+
+    /// What the run balances on, as its summary and goal measure it: where a fall ends, else
+    /// the edge of an edge support or an edge pose, else the corner.
     pub fn balance(&self) -> Balance {
         match (
             self.spec.support,
             self.spec.initial.pose,
             &self.spec.controller,
         ) {
+            // A fall ends where it goes, whatever it starts on.
+            (_, _, ControllerSpec::Fall(f)) => match f.onto {
+                Onto::Edge(w) => Balance::Edge(w),
+                Onto::Face(w) => Balance::Face(w),
+            },
             (Support::Edge(w), _, _) | (_, Pose::Edge(w, _), _) => Balance::Edge(w),
-            // A fall ends balancing on the edge it falls onto.
-            (_, _, ControllerSpec::Fall(f)) => Balance::Edge(f.onto),
             _ => Balance::Corner,
         }
     }

@@ -73,7 +73,7 @@ pub fn final_error_deg(
             frames::to_deg((last.q * z).angle(&(r * z)))
         }
         // Off the edge too (upright on the corner the angle about the edge is zero).
-        Balance::Edge(_) => frames::to_deg(balance.error(model, last)),
+        Balance::Edge(_) | Balance::Face(_) => frames::to_deg(balance.error(model, last)),
     }
 }
 

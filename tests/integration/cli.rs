@@ -428,11 +428,8 @@ fn negative_gains_and_bad_references_are_rejected() {
         ),
         (
             "fall-pivot.ron",
-            "(\n  controller: Fall(onto: B),\n)",
-            vec![
-                "field `controller`",
-                "a fall starts balancing on the corner on the floor",
-            ],
+            "(\n  controller: Fall(onto: Face(B)),\n)",
+            vec!["field `controller`", "a fall starts on the floor"],
         ),
         (
             "fall-duration.ron",

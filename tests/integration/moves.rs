@@ -96,3 +96,46 @@ fn the_fall_lands_on_the_commanded_edge() {
         }
     }
 }
+
+/// scenes/fall-to-face.ron goes from the corner by way of edge A onto face B and lies there;
+/// with unlimited current it lies down at under 1 rad/s, through its 10 A driver no slower than
+/// one wheel's work allows (0.197 of 0.44 J: 4.3 rad/s at least). From an edge (the shipped edge
+/// start) it lowers itself onto the face it is told, C.
+#[test]
+fn the_fall_lies_down_on_the_commanded_face() {
+    use cubli::record::Summary;
+    let root = env!("CARGO_MANIFEST_DIR");
+    let path = format!("{root}/scenes/fall-to-face.ron");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let unlimited = text.replace("        i_max: 10.0,", "");
+    let edge = std::fs::read_to_string(format!("{root}/scenes/edge-balance.ron"))
+        .unwrap()
+        .replace(
+            "controller: FuzzyPid(),",
+            "controller: Fall(onto: Face(C)),",
+        )
+        .replace("duration: 3.0,", "duration: 2.5,");
+    for (label, text, bound) in [
+        ("10 A", text.as_str(), 5.5),
+        ("unlimited", unlimited.as_str(), 1.0),
+        ("from edge A onto face C", edge.as_str(), 1.0),
+    ] {
+        let scene = cubli::scene::parse(text, &path).unwrap();
+        let mut summary = Summary {
+            balance: scene.balance(),
+            ..Summary::default()
+        };
+        run_on(&scene, PlantKind::Rapier, &mut [&mut summary]);
+        let (t, rate) = summary.face_landing.expect("lies down");
+        let end = summary.contacts.unwrap().1;
+        let off = frames::to_deg(summary.last_balance_error);
+        eprintln!(
+            "fall, {label}: lies down at {t:.3} s at {rate:.3} rad/s, {end} contacts, {off:.3} deg off the face"
+        );
+        assert!(rate < bound, "{label}: {rate} rad/s");
+        assert!(
+            end >= 3 && off < 1.0,
+            "{label}: {end} contacts, {off} deg off the face"
+        );
+    }
+}

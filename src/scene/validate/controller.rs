@@ -149,12 +149,19 @@ pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
             .map(|(k, c)| (format!("alternatives[{k}]"), c)),
     );
     for (field, c) in turns {
-        if let ControllerSpec::Fall(_) = c {
-            if !spec.support.is_floating() || !matches!(spec.initial.pose, Pose::Corner) {
+        if let ControllerSpec::Fall(f) = c {
+            use crate::control::fall::Onto;
+            let from = match (f.onto, spec.initial.pose) {
+                (_, Pose::Corner) => true,
+                (Onto::Face(face), Pose::Edge(edge, _)) => face != edge,
+                _ => false,
+            };
+            if !spec.support.is_floating() || !from {
                 return Err(violation(
                     field,
-                    "a fall starts balancing on the corner on the floor: support: Floor(..), \
-                     initial.pose: Corner, on the rapier or rapier-rigid plant"
+                    "a fall starts on the floor (support: Floor(..), the rapier or rapier-rigid \
+                     plant) balancing on the corner, or for a face on one of that face's edges \
+                     (initial.pose: Edge(A, ..) for Face(B) or Face(C))"
                         .into(),
                 ));
             }
