@@ -35,17 +35,17 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
     echo "counts instructions, not cycles), mean (largest), with the share of a 1 ms step they would"
     echo "take at 168 MHz and one cycle per instruction:"
     echo
-    echo "| scene | fuzzy PID, exact centroid | PID | LQR |"
-    echo "|---|---:|---:|---:|"
+    echo "| scene | fuzzy PID, exact centroid | PID | LQR | backstepping |"
+    echo "|---|---:|---:|---:|---:|"
     for scene in paper-balance sensing-mahony sensing-multi-accel; do
         row="| $scene"
-        for c in fuzzy-pid pid lqr; do
+        for c in fuzzy-pid pid lqr nonlinear; do
             row="$row | $(instructions "scenes/$scene.ron" "$c")"
         done
         echo "$row |"
     done
     row="| push-catch (the recovery law in front), 1.5 s"
-    for c in fuzzy-pid pid lqr; do
+    for c in fuzzy-pid pid lqr nonlinear; do
         row="$row | $(instructions scenes/push-catch.ron "$c" 1.5)"
     done
     echo "$row |"
@@ -72,7 +72,7 @@ ram = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
 g = lambda x: "{:,}".format(x).replace(",", " ")
 print(f"Flash {g(flash)} bytes ({100 * flash / 2**20:.1f} % of 1 MB); static RAM {g(ram)} bytes;", end=" ")'
     deepest=0
-    for c in fuzzy-pid pid lqr; do
+    for c in fuzzy-pid pid lqr nonlinear; do
         for scene in paper-balance sensing-mahony push-catch; do
             b=$("$CUBLI" run "scenes/$scene.ron" --controller "$c" --pil "$CUBLI_FIRMWARE" --duration 1 --no-rerun --json 2> /dev/null |
                 "$PYTHON" -c 'import json,sys; print(json.load(sys.stdin)["link"].get("stack_bytes") or 0)')
