@@ -1,11 +1,12 @@
-"""Gymnasium environments of the cube: ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0`` and
-``cubli/JumpUp-v0``, registered on import.
+"""Gymnasium environments of the cube: ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0``,
+``cubli/JumpUp-v0`` and ``cubli/Fall-v0`` (from the corner on the floor, lowered onto the edge
+along a_A and held there), registered on import.
 
 Every environment is a scene (a shipped default, or ``scene=`` of your own): plant, support,
 sensors, drivers, disturbances and model mismatch all come from it, and one environment step
 is one control period of the scene (``dt * control_every``; 4 ms in the defaults). The plant
 of the defaults: Balance-v0 and EdgeBalance-v0 the exact model (no floor: a vertex reaching
-the floor ends the episode), JumpUp-v0 ``rapier-rigid`` (the cube one Rapier body with its
+the floor ends the episode), JumpUp-v0 and Fall-v0 ``rapier-rigid`` (the cube one Rapier body with its
 wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
 (``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
 no floor).
@@ -30,7 +31,7 @@ Observation (float32, 9): what the robot's controller would have. ``observe="mea
 order: ``cubli.OBSERVATION_FIELDS``. The balance point: Balance-v0 and JumpUp-v0 end on the
 corner, upright, where every component is 0 (but gamma, the yaw, which the balance leaves
 free); EdgeBalance-v0 balances on the edge, where alpha, beta, gamma are those of the edge
-balance (beta near 0.615 rad). ``env.equilibrium`` is the
+balance (beta near 0.615 rad), and so does Fall-v0 at its end. ``env.equilibrium`` is the
 observation at the task's balance at rest; ``relative=True`` gives the observation less it, so
 that 0 is the balance for every task (and a linear policy needs no bias).
 
@@ -46,7 +47,8 @@ entry as 0 (no volts, brake off).
 
 Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(c**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
-edge), e_ref is 10 deg (Balance, EdgeBalance) or 54.7 deg (JumpUp: a face), and c is the
+edge), e_ref is 10 deg (Balance, EdgeBalance), 54.7 deg (JumpUp: a face) or 40 deg (Fall: the
+corner is 35.3 deg from the edge balance), and c is the
 clipped action with a NaN entry counted as 1 (asking beyond the supply costs what full scale
 costs, no more). It lies in [-0.001, 1] while the state is finite, whatever the action, so
 falling never pays; it is -1 on the step the state went non-finite (which ends the episode).
@@ -58,7 +60,7 @@ does), or the state went non-finite. Truncation: ``max_episode_steps`` (1000 by 
 
 Resets draw from the environment's ``np_random`` only: the initial attitude (Balance: alpha
 and beta uniform in +-``init_deg`` about the scene's, 5 deg; EdgeBalance: the angle about the
-edge, +-3 deg; JumpUp: nothing), the fields of ``randomize`` and the scene's seed (sensor
+edge, +-3 deg; JumpUp: nothing; Fall: alpha and beta within +-1 deg), the fields of ``randomize`` and the scene's seed (sensor
 noise, random disturbances). So ``reset(seed=s)`` repeats an episode bit for bit.
 
 ``info``: t (s), tilt_deg, balance_error_deg, wheel_speed (rad/s), current (A), volts (V),
@@ -285,7 +287,7 @@ class CubliEnv(gym.Env):
     seeding and info).
 
     Args:
-        task: ``"balance"``, ``"edge-balance"`` or ``"jump-up"``.
+        task: ``"balance"``, ``"edge-balance"``, ``"jump-up"`` or ``"fall"``.
         scene: a :class:`cubli.Scene` or a scene file instead of the task's default.
         render_mode: ``"rgb_array"`` (uint8 pictures, ``width`` x ``height``) or ``"rerun"``
             (each episode to ``record_dir/episode-N.rrd`` and, with ``connect``, to a live
@@ -529,7 +531,12 @@ class CubliVectorEnv(VectorEnv):
 
 
 def _register() -> None:
-    for name, task in (("Balance-v0", "balance"), ("EdgeBalance-v0", "edge-balance"), ("JumpUp-v0", "jump-up")):
+    for name, task in (
+        ("Balance-v0", "balance"),
+        ("EdgeBalance-v0", "edge-balance"),
+        ("JumpUp-v0", "jump-up"),
+        ("Fall-v0", "fall"),
+    ):
         env_id = f"cubli/{name}"
         if env_id in gym.registry:
             continue

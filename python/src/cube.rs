@@ -109,7 +109,7 @@ pub struct TaskKind {
 
 impl TaskKind {
     /// Every task.
-    pub const ALL: [TaskKind; 3] = [
+    pub const ALL: [TaskKind; 4] = [
         TaskKind {
             name: "balance",
             scene: "balance",
@@ -137,6 +137,16 @@ impl TaskKind {
             baseline: ControllerKind::JumpUp,
             start: Start::Fixed,
             init_deg: 0.0,
+        },
+        TaskKind {
+            name: "fall",
+            scene: "fall",
+            // Balanced on the corner the cube is 35.3 deg from the edge balance it is to reach.
+            error_scale_deg: 40.0,
+            brakes: false,
+            baseline: ControllerKind::Fall,
+            start: Start::Attitude,
+            init_deg: 1.0,
         },
     ];
 

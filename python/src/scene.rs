@@ -11,7 +11,7 @@ use cubli::scene::Scene;
 use crate::errors::{InputError, scene_error};
 
 /// The environments' default scenes, embedded: (name, source, text).
-const SCENES: [(&str, &str, &str); 3] = [
+const SCENES: [(&str, &str, &str); 4] = [
     (
         "balance",
         "scenes/gym/balance.ron (embedded)",
@@ -26,6 +26,11 @@ const SCENES: [(&str, &str, &str); 3] = [
         "jump-up",
         "scenes/gym/jump-up.ron (embedded)",
         include_str!("../../scenes/gym/jump-up.ron"),
+    ),
+    (
+        "fall",
+        "scenes/gym/fall.ron (embedded)",
+        include_str!("../../scenes/gym/fall.ron"),
     ),
 ];
 

@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import cubli
 from cubli.envs import CubliEnv, CubliVectorEnv
 
-IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0"]
+IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0", "cubli/Fall-v0"]
 
 #: Every (environment, plant) pair the plant can run: the exact and paper models have no floor,
 #: and the paper's only the corner.
@@ -372,3 +372,16 @@ def test_a_reset_of_the_start_alone_equals_one_through_the_scenes_fields(env_id)
     short = rollout(gym.make(env_id), seed=4, steps=200)
     long = rollout(gym.make(env_id, randomize={"params.v_max": v_max}), seed=4, steps=200)
     assert len(short) == len(long) and all(np.array_equal(x, y) for x, y in zip(short, long))
+
+
+def test_the_fall_baseline_lowers_the_cube_onto_the_edge():
+    """Fall-v0's baseline (the controlled fall) brings the cube from its corner to the edge
+    balance and holds it: the reward's balance term near 1 at the end, no termination."""
+    env = gym.make("cubli/Fall-v0")
+    env.reset(seed=1)
+    info = {}
+    for _ in range(900):
+        _, reward, terminated, truncated, info = env.step(env.unwrapped.baseline_action())
+        assert not terminated
+    assert info["balance_error_deg"] < 0.5, info
+    assert info["reward_balance"] > 0.99
