@@ -25,6 +25,9 @@ pub struct LearnJumpArgs {
     /// Plant to use instead of the scene's own.
     #[arg(long, value_enum)]
     pub plant: Option<PlantArg>,
+    /// Record each trial to Rerun, as DIR/trial-K.rrd (the folder made if need be).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
 }
 
 /// One stage of a trial as a line shows it.
@@ -66,6 +69,7 @@ pub fn run(args: LearnJumpArgs) -> Result<(), Error> {
         seed,
         out,
         plant,
+        record,
     } = args;
     let mut scene = load(Some(&path))?;
     if let Some(s) = seed {
@@ -87,11 +91,24 @@ pub fn run(args: LearnJumpArgs) -> Result<(), Error> {
         }
     };
     crate::record::file::check_outputs(scene.files(), &[("--out", out.as_path())])?;
+    if let Some(dir) = &record {
+        std::fs::create_dir_all(dir).map_err(|source| Error::CreateOutput {
+            path: dir.clone(),
+            source,
+        })?;
+    }
     let mut k = 0;
-    let (done, learnt) = learn_jump::learn(&scene, plant.map(Into::into), trials as usize, |t| {
+    let each = |t: &Trial| {
         k += 1;
         emit(&format!("{}\n", line(k, t)));
-    })?;
+    };
+    let (done, learnt) = learn_jump::learn(
+        &scene,
+        plant.map(Into::into),
+        trials as usize,
+        record.as_deref(),
+        each,
+    )?;
     let text = format!(
         "// {} with the wheel speeds `cubli learn-jump` learnt in {} trials ({}).\n{}\n",
         path.display(),

@@ -91,12 +91,14 @@ fn stage(
 }
 
 /// Runs up to `trials` jump-ups of `scene` (on `plant`, else its own), learning the speeds;
-/// `each` is told every trial as it ends. Returns the trials and the scene with the last
-/// speeds. A scene whose controller is no jump-up is refused.
+/// `each` is told every trial as it ends, and with `record` each trial k is recorded to Rerun
+/// as `record/trial-k.rrd`. Returns the trials and the scene with the last speeds. A scene
+/// whose controller is no jump-up is refused.
 pub fn learn(
     scene: &Scene,
     plant: Option<PlantKind>,
     trials: usize,
+    record: Option<&std::path::Path>,
     mut each: impl FnMut(&Trial),
 ) -> Result<(Vec<Trial>, Scene), Error> {
     let ControllerSpec::JumpUp(jump) = scene.spec().controller else {
@@ -115,10 +117,13 @@ pub fn learn(
     let (mut edge_speed, mut corner_speed) = (jump.edge_speed, jump.corner_speed);
     let mut done = Vec::new();
     let mut current = scene.clone();
-    for _ in 0..trials {
+    for k in 1..=trials {
         current = with_speeds(scene, edge_speed, corner_speed)?;
         let request = crate::experiment::RunRequest {
             plant,
+            recording: record.map(|dir| {
+                crate::experiment::RecordingRequest::file(&dir.join(format!("trial-{k}.rrd")))
+            }),
             ..Default::default()
         };
         let mut traj = Trajectory::default();

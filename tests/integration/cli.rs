@@ -685,4 +685,28 @@ fn learn_jump_refuses_what_it_cannot_learn() {
         "scenes/jump-up.ron",
     ]);
     assert_bad_input(&over, &["--out", "refusing to overwrite it"]);
+    // A trial recorded to Rerun, the learnt scene written and valid.
+    let dir = crate::common::scratch("learn-jump-record");
+    let (record, out) = (dir.join("rec"), dir.join("learnt.ron"));
+    let o = cubli(&[
+        "learn-jump",
+        "scenes/jump-up.ron",
+        "--trials",
+        "1",
+        "--plant",
+        "rapier-rigid",
+        "--record",
+        record.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (text, err) = crate::common::text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        text.starts_with("trial 1: edge 130.00 rad/s, corner 95.00 rad/s; jumped up"),
+        "{text}"
+    );
+    assert!(std::fs::metadata(record.join("trial-1.rrd")).unwrap().len() > 0);
+    let check = cubli(&["check", out.to_str().unwrap()]);
+    assert!(check.status.success(), "{:?}", crate::common::text(&check));
 }

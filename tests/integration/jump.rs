@@ -180,7 +180,7 @@ fn the_jump_up_learns_its_speeds_on_mismatched_cubes() {
         );
         let scene = cubli::scene::parse(&mismatched, &path).unwrap();
         let (trials, learnt) =
-            learn_jump::learn(&scene, Some(PlantKind::RapierRigid), 4, |_| {}).unwrap();
+            learn_jump::learn(&scene, Some(PlantKind::RapierRigid), 4, None, |_| {}).unwrap();
         let speeds: Vec<_> = trials
             .iter()
             .map(|t| (t.edge_speed, t.corner_speed))
