@@ -108,6 +108,9 @@ pub struct Fall {
     settings: FallSettings,
     model: Model,
     edge_wheel: Wheel,
+    /// The edge balance's attitude, and the edge's axis in B.
+    edge_pose: UnitQuaternion<f64>,
+    edge_axis: nalgebra::Unit<Vector3<f64>>,
     reference: Reference,
     /// The face's angle about the edge from the edge balance, rad, if the fall goes on to one.
     face_angle: Option<f64>,
@@ -139,6 +142,8 @@ impl Fall {
             settings,
             model: model.clone(),
             edge_wheel,
+            edge_pose: support::edge_balance(model, edge_wheel),
+            edge_axis: support::axis(model, edge_wheel),
             reference: settings.reference(model, edge_wheel),
             face_angle,
             corner,
@@ -176,7 +181,7 @@ impl Fall {
         );
         let (angle, h) = (path.at(s.t), 1e-4);
         let rate = (path.at(s.t + h) - path.at(s.t - h)) / (2.0 * h);
-        let axis = support::axis(&self.model, self.edge_wheel);
+        let axis = self.edge_axis;
         let mut seen = *s;
         seen.q = s.q * UnitQuaternion::from_axis_angle(&axis, -angle);
         seen.omega -= axis.into_inner() * rate;
@@ -194,8 +199,7 @@ impl Controller for Fall {
             Stage::Corner => {
                 // The whole rotation from the edge balance pose (the edge angle alone is the
                 // part about the edge, zero at upright too).
-                let pose = support::edge_balance(&self.model, self.edge_wheel);
-                if (pose.inverse() * s.q).angle() < self.settings.catch_deg.to_radians() {
+                if (self.edge_pose.inverse() * s.q).angle() < self.settings.catch_deg.to_radians() {
                     self.stage = Stage::Edge(s.t);
                     return self.update(s, dt);
                 }

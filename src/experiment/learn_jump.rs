@@ -68,7 +68,7 @@ fn stage(
 ) -> Option<StageEnergy> {
     let p = &model.params;
     let start = records.iter().position(|r| r.phase == Some(brake))?;
-    let h = |s: &CubeState| (s.position + s.q * model.r_c).z;
+    let h = |s: &CubeState| s.com_position(model).z;
     let h0 = h(&records[start].state);
     let after = &records[start..];
     let catch = after.iter().find(|r| r.phase == Some(caught));

@@ -126,6 +126,11 @@ impl CubeState {
         h
     }
 
+    /// Position of the centre of mass in W, m.
+    pub fn com_position(&self, model: &Model) -> Vector3<f64> {
+        self.position + self.q * model.r_c
+    }
+
     /// Velocity of the centre of mass in W, m/s.
     pub fn com_velocity(&self, model: &Model) -> Vector3<f64> {
         self.velocity + self.q * self.omega.cross(&model.r_c)
@@ -154,7 +159,7 @@ impl CubeState {
             + 0.5 * p.iw * self.wheel_speed.norm_squared()
             + 0.5 * p.m * v.norm_squared()
             + p.m * v.dot(&(self.q * w.cross(&model.r_c)));
-        let potential = p.m * p.g * (self.position.z + (self.q * model.r_c).z);
+        let potential = p.m * p.g * self.com_position(model).z;
         kinetic + potential
     }
 }

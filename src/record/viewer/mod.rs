@@ -266,8 +266,7 @@ impl RerunRecorder {
             let felt = -m.torque[j] * model.a.column(j) * layout::TORQUE_ARROW_SCALE;
             b.torque_vectors.push(f32x3(&felt));
         }
-        b.gravity_origins
-            .push(f32x3(&(s.position + s.q * model.r_c)));
+        b.gravity_origins.push(f32x3(&s.com_position(model)));
         if self.layout.floating {
             b.cube_translation.push(f32x3(&s.position));
             for c in r.contacts() {
