@@ -14,10 +14,10 @@ pub struct LearnJumpArgs {
     /// Scene file (RON) whose controller is a JumpUp.
     pub scene: PathBuf,
     /// Trials at most (the learning stops at the first that meets the scene's goal).
-    #[arg(long, default_value_t = 6, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 6, allow_negative_numbers = true, value_parser = at_least_one)]
     pub trials: u64,
     /// The scene's seed (its sensor noise) instead of its own.
-    #[arg(long, value_parser = super::common::whole_number)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::common::whole_number)]
     pub seed: Option<u64>,
     /// Write the scene with the learnt speeds here (default runs/<scene>-learnt.ron).
     #[arg(long, value_name = "LEARNT.ron")]

@@ -450,6 +450,11 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["turn-nan.ron:2:", "controller.heading_deg", "finite"],
         ),
         (
+            "turn-far.ron",
+            "(\n  controller: Turn(heading_deg: 1e308),\n)",
+            vec!["controller.heading_deg", "at most 3600 deg"],
+        ),
+        (
             "turn-rate.ron",
             "(\n  controller: Turn(rate_deg_s: 1e6),\n)",
             vec![
@@ -668,6 +673,8 @@ fn learn_jump_refuses_what_it_cannot_learn() {
     use crate::common::{assert_bad_input, cubli};
     let zero = cubli(&["learn-jump", "scenes/jump-up.ron", "--trials", "0"]);
     assert_bad_input(&zero, &["--trials", "at least 1"]);
+    let negative = cubli(&["learn-jump", "scenes/jump-up.ron", "--seed", "-1"]);
+    assert_bad_input(&negative, &["--seed", "must not be negative"]);
     let balance = cubli(&[
         "learn-jump",
         "scenes/paper-balance.ron",

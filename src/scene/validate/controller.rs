@@ -103,6 +103,10 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
     Ok(())
 }
 
+/// The largest heading a turn is given, deg: ten full turns. Beyond it a heading is taken for a
+/// mistyped one (1e308 deg would turn for longer than any run at a rate the wheels allow).
+const MAX_HEADING_DEG: f64 = 3600.0;
+
 /// The settings of the backstepping law, a fall and a turn.
 fn validate_moves(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
     match spec {
@@ -129,6 +133,15 @@ fn validate_moves(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
         }
         ControllerSpec::Turn(t) => {
             finite(&format!("{field}.heading_deg"), t.heading_deg)?;
+            if t.heading_deg.abs() > MAX_HEADING_DEG {
+                return Err(violation(
+                    format!("{field}.heading_deg"),
+                    format!(
+                        "a turn goes at most {MAX_HEADING_DEG} deg (ten turns) either way, got {}",
+                        crate::format::written(t.heading_deg)
+                    ),
+                ));
+            }
             positive(&format!("{field}.rate_deg_s"), t.rate_deg_s)?;
             non_negative(&format!("{field}.start_s"), t.start_s)?;
             validate_controller(&format!("{field}.law"), &ControllerSpec::Lqr(t.law))?;
