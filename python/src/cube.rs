@@ -215,6 +215,8 @@ pub fn equilibrium(
         Balance::Corner => nalgebra::UnitQuaternion::identity(),
         Balance::Edge(w) => cubli::model::support::Pose::Edge(w, 0.0).attitude(model),
         Balance::Face(w) => cubli::model::support::Pose::Face(w).attitude(model),
+        // A walk ends on whichever face it rolls onto: there is no one attitude to take off.
+        Balance::Floor => nalgebra::UnitQuaternion::identity(),
     };
     let measured = CubeState {
         q,

@@ -95,6 +95,7 @@ impl<T: Real> EdgeBalance<T> {
             | ControllerSpec::JumpUp(_)
             | ControllerSpec::Turn(_)
             | ControllerSpec::Fall(_)
+            | ControllerSpec::Walk(_)
             | ControllerSpec::Custom(_) => {
                 return Ok(None);
             }

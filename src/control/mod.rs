@@ -18,6 +18,7 @@ pub(crate) mod recovery;
 pub(crate) mod reference;
 pub mod registry;
 pub mod turn;
+pub mod walk;
 
 use cubli_control::Real;
 use nalgebra::Vector3;
@@ -38,6 +39,7 @@ pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment
 pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
 pub use turn::TurnSettings;
+pub use walk::WalkSettings;
 
 /// What a controller asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -152,6 +154,8 @@ pub enum ControllerKind {
     Turn,
     /// A controlled fall from the corner onto an edge.
     Fall,
+    /// Rolling across the floor face by face along a path of headings.
+    Walk,
     /// A kind added through the [`registry`], by its registered name.
     Custom(&'static str),
 }
@@ -168,6 +172,7 @@ enum KindName {
     JumpUp,
     Turn,
     Fall,
+    Walk,
     Custom(String),
 }
 
@@ -183,6 +188,7 @@ impl TryFrom<KindName> for ControllerKind {
             KindName::JumpUp => Self::JumpUp,
             KindName::Turn => Self::Turn,
             KindName::Fall => Self::Fall,
+            KindName::Walk => Self::Walk,
             KindName::Custom(name) => {
                 Self::Custom(registry::find(&name).ok_or_else(|| registry::unknown(&name))?)
             }
@@ -201,6 +207,7 @@ impl From<ControllerKind> for KindName {
             ControllerKind::JumpUp => Self::JumpUp,
             ControllerKind::Turn => Self::Turn,
             ControllerKind::Fall => Self::Fall,
+            ControllerKind::Walk => Self::Walk,
             ControllerKind::Custom(name) => Self::Custom(name.to_string()),
         }
     }
@@ -229,7 +236,7 @@ impl ControllerKind {
     ];
 
     /// The kinds the library has itself.
-    pub const BUILT_IN: [ControllerKind; 8] = [
+    pub const BUILT_IN: [ControllerKind; 9] = [
         ControllerKind::OpenLoop,
         ControllerKind::Pid,
         ControllerKind::FuzzyPid,
@@ -238,6 +245,7 @@ impl ControllerKind {
         ControllerKind::JumpUp,
         ControllerKind::Turn,
         ControllerKind::Fall,
+        ControllerKind::Walk,
     ];
 
     /// The name on the command line and in tables.
@@ -251,6 +259,7 @@ impl ControllerKind {
             ControllerKind::JumpUp => "jump-up",
             ControllerKind::Turn => "turn",
             ControllerKind::Fall => "fall",
+            ControllerKind::Walk => "walk",
             ControllerKind::Custom(name) => name,
         }
     }
@@ -282,6 +291,7 @@ impl ControllerKind {
             ControllerKind::JumpUp => ControllerSpec::JumpUp(jump::JumpSettings::default()),
             ControllerKind::Turn => ControllerSpec::Turn(turn::TurnSettings::default()),
             ControllerKind::Fall => ControllerSpec::Fall(fall::FallSettings::default()),
+            ControllerKind::Walk => ControllerSpec::Walk(walk::WalkSettings::default()),
             ControllerKind::Custom(name) => ControllerSpec::Custom(CustomSpec {
                 name: name.to_string(),
                 settings: serde_json::Value::Null,
@@ -322,6 +332,9 @@ pub enum ControllerSpec {
     /// A controlled fall from the corner onto an edge (built by the scene, which holds the LQR
     /// settings of the corner and the edge).
     Fall(fall::FallSettings),
+    /// Rolling across the floor along a path of headings (built by the scene, which holds the
+    /// jump-up's, the fall's and the edge's settings).
+    Walk(walk::WalkSettings),
     /// A kind added through the [`registry`].
     Custom(CustomSpec),
 }
@@ -344,6 +357,7 @@ impl ControllerSpec {
             ControllerSpec::JumpUp(_) => ControllerKind::JumpUp,
             ControllerSpec::Turn(_) => ControllerKind::Turn,
             ControllerSpec::Fall(_) => ControllerKind::Fall,
+            ControllerSpec::Walk(_) => ControllerKind::Walk,
             ControllerSpec::Custom(c) => {
                 ControllerKind::Custom(registry::find(&c.name).unwrap_or("unregistered"))
             }
@@ -392,7 +406,7 @@ impl ControllerSpec {
             }
             ControllerSpec::Lqr(s) => Box::new(Lqr::<T>::new(s, model, reference, dt)?),
             ControllerSpec::Nonlinear(s) => Box::new(Nonlinear::<T>::new(s, model, reference)),
-            ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
+            ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) | ControllerSpec::Walk(_) => {
                 return Err(BuildError::JumpUpNeedsScene);
             }
             ControllerSpec::Turn(t) => Box::new(turn::Turn::new(Box::new(Lqr::<T>::new(
@@ -420,11 +434,11 @@ pub enum BuildError {
     /// The LQR design failed.
     #[error(transparent)]
     Lqr(#[from] lqr::LqrError),
-    /// A jump-up or a fall needs its scene (the brakes, the catching controllers): see
-    /// [`crate::scene::Scene::build_controller`].
+    /// A jump-up, a fall or a walk needs its scene (the brakes, the catching controllers):
+    /// see [`crate::scene::Scene::build_controller`].
     #[error(
-        "a jump-up or a fall is built by its scene (it needs the brake and the catching \
-         controllers)"
+        "a jump-up, a fall or a walk is built by its scene (it needs the brake and the \
+         catching controllers)"
     )]
     JumpUpNeedsScene,
     /// A registered kind's constructor refused its settings.

@@ -57,7 +57,7 @@ fn controller_step_seconds(spec: &ControllerSpec) -> f64 {
         ControllerSpec::FuzzyPid(s) => 0.3e-6 + 3.0 * inference_seconds(s.defuzz),
         ControllerSpec::Lqr(_) | ControllerSpec::Turn(_) | ControllerSpec::Nonlinear(_) => 0.2e-6,
         ControllerSpec::Pid(_) | ControllerSpec::OpenLoop(_) => 0.1e-6,
-        ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => 3.0e-6,
+        ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) | ControllerSpec::Walk(_) => 3.0e-6,
         // Unknown: taken as a fuzzy PID's, the costliest built-in law.
         ControllerSpec::Custom(_) => 3.0e-6,
     }

@@ -170,6 +170,7 @@ impl fmt::Display for Table<'_> {
                 w.name(),
                 w.name()
             )?,
+            Balance::Floor => writeln!(f, "| measure | off a face | – | – | off a face |")?,
         }
         writeln!(f, "|---|---:|---:|---:|---:|")?;
         let row = |f: &mut fmt::Formatter<'_>, name: &str, cell: &dyn Fn(usize) -> String| {

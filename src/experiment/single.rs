@@ -183,6 +183,7 @@ pub fn run_scene_with(
         outcome.ending,
         goal::final_error_deg(&scene.truth, scene.balance(), &scene.spec.reference, &last),
         &stages,
+        summary.track.steps_at_s.len(),
     );
     Ok(RunReport {
         verdict,
@@ -312,6 +313,14 @@ pub struct JsonSummary<'a> {
     pub face_landing_rate_rad_s: Option<f64>,
     /// On the floor: what the cube stands on at the end (corner, edge, face, nothing).
     pub support_end: Option<&'static str>,
+    /// On the floor: the centre of mass's position over the floor at the end (x, y in W), m.
+    pub floor_xy_m: Option<[f64; 2]>,
+    /// On the floor: the centre's path length over the floor, m.
+    pub distance_m: Option<f64>,
+    /// A walk: the steps done (each the cube still on a new face).
+    pub steps_done: Option<usize>,
+    /// A walk: when each step was done, s.
+    pub step_times_s: Option<Vec<f64>>,
     /// When a supervisory controller (the jump-up) entered each stage: (t in s, stage).
     pub stages: Vec<(f64, &'static str)>,
     /// With real sensing (`sensors`): RMS and peak angle between the true and the estimated
@@ -352,6 +361,8 @@ impl RunReport {
         let outcome = s.outcome.as_ref();
         let ending = outcome.map(|o| o.ending).unwrap_or(Ending::Completed);
         let last = s.last.or(outcome.map(|o| o.final_state));
+        let on_floor = scene.spec.support.is_floating();
+        let walk = s.balance == Balance::Floor;
         let json = JsonSummary {
             scene: &scene.source,
             plant: plant.name(),
@@ -374,6 +385,7 @@ impl RunReport {
                 Balance::Corner => "corner".into(),
                 Balance::Edge(w) => format!("edge {}", w.name()),
                 Balance::Face(w) => format!("face {}", w.name()),
+                Balance::Floor => "floor".into(),
             },
             final_balance_error_deg: frames::to_deg(s.last_balance_error),
             peak_balance_error_deg: frames::to_deg(s.max_balance_error),
@@ -385,6 +397,10 @@ impl RunReport {
                 .contacts
                 .filter(|c| c.0 > 0 || c.1 > 0)
                 .map(|c| crate::record::summary::support_of(c.1)),
+            floor_xy_m: on_floor.then_some(s.track.last_xy),
+            distance_m: on_floor.then_some(s.track.distance_m),
+            steps_done: walk.then_some(s.track.steps_at_s.len()),
+            step_times_s: walk.then(|| s.track.steps_at_s.clone()),
             stages: s.phases.iter().map(|(t, p)| (*t, p.name())).collect(),
             estimation_rms_deg: s.estimation().map(|e| frames::to_deg(e.0)),
             estimation_peak_deg: s.estimation().map(|e| frames::to_deg(e.1)),

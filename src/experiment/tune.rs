@@ -66,7 +66,10 @@ fn to_vector(spec: &ControllerSpec) -> Vec<f64> {
         ControllerSpec::Custom(c) => custom_settings(c)
             .map(|v| positive_leaves(&v))
             .unwrap_or_default(),
-        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
+        ControllerSpec::OpenLoop(_)
+        | ControllerSpec::JumpUp(_)
+        | ControllerSpec::Fall(_)
+        | ControllerSpec::Walk(_) => {
             vec![]
         }
     };
@@ -124,9 +127,10 @@ fn from_vector(template: &ControllerSpec, x: &[f64]) -> ControllerSpec {
                 settings,
             })
         }
-        ControllerSpec::OpenLoop(_) | ControllerSpec::JumpUp(_) | ControllerSpec::Fall(_) => {
-            template.clone()
-        }
+        ControllerSpec::OpenLoop(_)
+        | ControllerSpec::JumpUp(_)
+        | ControllerSpec::Fall(_)
+        | ControllerSpec::Walk(_) => template.clone(),
     }
 }
 

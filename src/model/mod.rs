@@ -2,6 +2,7 @@
 
 pub(crate) mod brake;
 pub(crate) mod edge;
+pub mod faces;
 pub mod field;
 pub mod frames;
 pub mod motor;

@@ -125,6 +125,8 @@ pub enum Balance {
     Edge(Wheel),
     /// Lying on the face through O whose normal is this wheel's axis (where a fall ends).
     Face(Wheel),
+    /// Lying on whichever face is lowest (where a walk ends).
+    Floor,
 }
 
 impl Balance {
@@ -141,6 +143,12 @@ impl Balance {
             }
             // The face lies flat when its axis points straight up.
             Balance::Face(w) => (state.q * axis(model, w)).angle(&Vector3::z()),
+            // The lowest face's normal is the axis nearest the vertical, either way.
+            Balance::Floor => (0..3)
+                .map(|j| (state.q * model.a.column(j)).z.abs())
+                .fold(0.0, f64::max)
+                .min(1.0)
+                .acos(),
         }
     }
 }

@@ -228,7 +228,7 @@ impl Observer for MetricsObserver {
                 let theta = support::edge_angle(&self.model, w, &r.state.q);
                 [-theta, 0.0, 0.0, -theta.abs()]
             }
-            Balance::Face(_) => {
+            Balance::Face(_) | Balance::Floor => {
                 let off = self.balance.error(&self.model, &r.state);
                 [-off, 0.0, 0.0, -off]
             }

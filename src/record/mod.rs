@@ -8,6 +8,7 @@ pub(crate) mod plot;
 pub(crate) mod recovery;
 pub(crate) mod summary;
 pub(crate) mod table;
+pub mod track;
 pub mod viewer;
 
 pub use csv::CsvRecorder;

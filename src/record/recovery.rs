@@ -84,7 +84,7 @@ impl Recovery {
     /// Measures the recovery against `balance` (of `model`) instead of the corner.
     pub fn on(mut self, model: &Model, balance: Balance) -> Self {
         self.edge = match balance {
-            Balance::Corner | Balance::Face(_) => None,
+            Balance::Corner | Balance::Face(_) | Balance::Floor => None,
             Balance::Edge(w) => Some((model.clone(), w)),
         };
         self

@@ -63,6 +63,8 @@ pub struct Summary {
     pub landing: Option<(f64, f64)>,
     /// The first record lying on a face (three contacts or more) after a start on fewer.
     pub face_landing: Option<(f64, f64)>,
+    /// The centre's way over the floor and a walk's steps.
+    pub track: super::track::Track,
 }
 
 /// What the cube stands on with `contacts` floor contacts.
@@ -127,6 +129,7 @@ impl Observer for Summary {
         if self.landing.is_none() && first > 0 && r.contact_count > first {
             self.landing = Some((s.t, s.omega.norm()));
         }
+        self.track.observe(model, s);
         if self.face_landing.is_none() && (1..3).contains(&first) && r.contact_count >= 3 {
             self.face_landing = Some((s.t, s.omega.norm()));
         }
@@ -198,6 +201,34 @@ impl Summary {
                 1e3 * s.position.y,
                 1e3 * s.position.z
             )?;
+            let t = &self.track;
+            writeln!(
+                f,
+                "centre:         over the floor at ({:.2}, {:.2}) mm, {:.2} mm from its start, \
+                 {:.2} mm travelled",
+                1e3 * t.last_xy[0],
+                1e3 * t.last_xy[1],
+                1e3 * t.displacement_m(),
+                1e3 * t.distance_m
+            )?;
+        }
+        if self.balance == Balance::Floor {
+            let times: Vec<String> = self
+                .track
+                .steps_at_s
+                .iter()
+                .map(|t| format!("{t:.3}"))
+                .collect();
+            writeln!(
+                f,
+                "walk:           {} steps, each done at t = {} s",
+                times.len(),
+                if times.is_empty() {
+                    "-".to_string()
+                } else {
+                    times.join(", ")
+                }
+            )?;
         }
         Ok(())
     }
@@ -266,8 +297,11 @@ impl fmt::Display for Summary {
                 self.balance_from
             )?;
         }
-        for (t, p) in &self.phases {
-            writeln!(f, "stage:          t = {t:.3} s {p}")?;
+        // A walk's steps stand for its many stages (the JSON keeps them).
+        if self.balance != Balance::Floor {
+            for (t, p) in &self.phases {
+                writeln!(f, "stage:          t = {t:.3} s {p}")?;
+            }
         }
         if let Balance::Edge(w) = self.balance {
             writeln!(

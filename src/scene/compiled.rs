@@ -113,7 +113,11 @@ impl Scene {
 
     /// The scene's goal for a run under `controller`.
     pub fn goal(&self, controller: ControllerKind) -> crate::sim::goal::Goal {
-        self.spec.goal.resolve(controller)
+        let mut goal = self.spec.goal.resolve(controller);
+        if let ControllerSpec::Walk(w) = self.controller_spec(Some(controller)) {
+            goal.steps = Some(w.path.len());
+        }
+        goal
     }
 
     /// The short name of the scene: its file stem.
@@ -193,10 +197,26 @@ impl Scene {
             return self.build_jump(j, dt);
         }
         if let ControllerSpec::Fall(f) = spec {
-            return match self.spec.precision {
-                Precision::F64 => self.build_fall::<f64>(f, dt),
-                Precision::F32 => self.build_fall::<f32>(f, dt),
+            return self.build_fall(f, dt, self.spec.initial.pose);
+        }
+        if let ControllerSpec::Walk(w) = spec {
+            let parts = WalkParts {
+                scene: self.clone(),
+                dt,
             };
+            // Every edge's laws are built once here, so that a design that fails is refused
+            // with the scene rather than ending the walk at that step.
+            for edge in crate::model::Wheel::ALL {
+                parts.jump_on(edge)?;
+                for onto in crate::model::Wheel::ALL.into_iter().filter(|o| *o != edge) {
+                    parts.fall_on(edge, onto, 0.0)?;
+                }
+            }
+            return Ok(Box::new(crate::control::walk::Walk::new(
+                w.clone(),
+                &self.model,
+                Box::new(parts),
+            )));
         }
         let built = match self.start_balance() {
             Balance::Edge(w) => {
@@ -220,7 +240,7 @@ impl Scene {
                         })
                     })
             }
-            Balance::Corner | Balance::Face(_) => self.corner(spec, dt, engine),
+            Balance::Corner | Balance::Face(_) | Balance::Floor => self.corner(spec, dt, engine),
         };
         built.map_err(|e| {
             let field = self.field_of(spec);
@@ -306,18 +326,32 @@ impl Scene {
         )))
     }
 
-    /// The fall of `f`: the scene's LQR on the corner along the fall's path, and on the edge.
-    fn build_fall<T: cubli_control::Real>(
+    /// The fall of `f` from `start`: the scene's LQR on the corner along the fall's path, and
+    /// on the edge.
+    fn build_fall(
         &self,
         f: &crate::control::FallSettings,
         dt: f64,
+        start: Pose,
+    ) -> Result<Box<dyn Controller>, SceneError> {
+        match self.spec.precision {
+            Precision::F64 => self.build_fall_in::<f64>(f, dt, start),
+            Precision::F32 => self.build_fall_in::<f32>(f, dt, start),
+        }
+    }
+
+    /// [`Scene::build_fall`] in the scalar `T`.
+    fn build_fall_in<T: cubli_control::Real>(
+        &self,
+        f: &crate::control::FallSettings,
+        dt: f64,
+        start: Pose,
     ) -> Result<Box<dyn Controller>, SceneError> {
         let lqr = self.controller_spec(Some(crate::control::ControllerKind::Lqr));
         let ControllerSpec::Lqr(weights) = &lqr else {
             return Err(self.error_at("controller", "a fall runs the LQR".into()));
         };
         let design = |e: String| self.error_at("controller", format!("the fall's LQR: {e}"));
-        let start = self.spec.initial.pose;
         let via = f.edge(start);
         let corner =
             crate::control::Lqr::<T>::new(weights, &self.model, f.reference(&self.model, via), dt)
@@ -373,6 +407,7 @@ impl Scene {
             self.spec.initial.pose,
             &self.spec.controller,
         ) {
+            (_, _, ControllerSpec::Walk(_)) => Balance::Floor,
             // A fall ends where it goes, whatever it starts on.
             (_, _, ControllerSpec::Fall(f)) => match f.onto {
                 Onto::Edge(w) => Balance::Edge(w),
@@ -410,5 +445,61 @@ impl Scene {
             dt: self.spec.dt,
             substeps: self.spec.substeps,
         }
+    }
+}
+
+/// A walk's laws: the scene's jump-up (first stage only) and fall, on any edge through O.
+struct WalkParts {
+    scene: Scene,
+    /// The control period, s.
+    dt: f64,
+}
+
+impl WalkParts {
+    fn jump_on(&self, edge: crate::model::Wheel) -> Result<Box<dyn Controller>, SceneError> {
+        let ControllerSpec::JumpUp(mut j) =
+            self.scene.controller_spec(Some(ControllerKind::JumpUp))
+        else {
+            return Err(self
+                .scene
+                .error_at("controller", "a walk jumps: it needs a JumpUp".into()));
+        };
+        j.edge = edge;
+        // The walk lowers the cube from the edge; the jump never goes on to the corner.
+        j.hold_s = f64::INFINITY;
+        self.scene.build_jump(&j, self.dt)
+    }
+
+    fn fall_on(
+        &self,
+        edge: crate::model::Wheel,
+        onto: crate::model::Wheel,
+        start_s: f64,
+    ) -> Result<Box<dyn Controller>, SceneError> {
+        let ControllerSpec::Fall(mut f) = self.scene.controller_spec(Some(ControllerKind::Fall))
+        else {
+            return Err(self
+                .scene
+                .error_at("controller", "a walk falls: it needs a Fall".into()));
+        };
+        f.onto = Onto::Face(onto);
+        f.start_s = start_s;
+        f.hold_s = 0.0;
+        self.scene.build_fall(&f, self.dt, Pose::Edge(edge, 0.0))
+    }
+}
+
+impl crate::control::walk::WalkParts for WalkParts {
+    fn jump(&self, edge: crate::model::Wheel) -> Result<Box<dyn Controller>, String> {
+        self.jump_on(edge).map_err(|e| e.to_string())
+    }
+
+    fn fall(
+        &self,
+        edge: crate::model::Wheel,
+        onto: crate::model::Wheel,
+        start_s: f64,
+    ) -> Result<Box<dyn Controller>, String> {
+        self.fall_on(edge, onto, start_s).map_err(|e| e.to_string())
     }
 }

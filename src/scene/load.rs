@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use ron::extensions::Extensions;
 use serde::Serialize;
 
@@ -160,7 +160,9 @@ pub(crate) fn build(
         Model::new(params).map_err(|e| invalid(&format!("true_params.{}", e.field), e.rule))?
     };
     let initial = initial_state(&spec.initial, &model);
-    if let Some(Violation { field, rule }) = floor_start(&spec, &truth, &initial) {
+    if let Some(Violation { field, rule }) = floor_start(&spec, &truth, &initial)
+        .or_else(|| super::validate::controller::walk_start(&spec, &model, &initial))
+    {
         return Err(invalid(&field, rule));
     }
     let mut engines = Vec::new();
@@ -219,9 +221,15 @@ pub(crate) fn build(
 /// The state `init` starts from, its pose's attitude that of `model`.
 pub(crate) fn initial_state(init: &InitialSpec, model: &Model) -> CubeState {
     let angles = Vector3::from(init.attitude_deg).map(frames::to_rad);
+    let posed = init.pose.attitude(model) * frames::quat_from_angles(&angles);
+    // No product at all without a yaw: the attitude is bit for bit the pose's.
+    let q = match init.yaw_deg {
+        0.0 => posed,
+        yaw => UnitQuaternion::from_axis_angle(&Vector3::z_axis(), frames::to_rad(yaw)) * posed,
+    };
     CubeState {
         t: 0.0,
-        q: init.pose.attitude(model) * frames::quat_from_angles(&angles),
+        q,
         position: Vector3::from(init.position),
         velocity: Vector3::from(init.velocity),
         omega: Vector3::from(init.body_rates),

@@ -19,6 +19,10 @@ pub struct InitialSpec {
     /// (alpha, beta, gamma), degrees: R = Rz(gamma) Ry(beta) Rx(alpha), turned on top of
     /// the pose (in the body frame).
     pub attitude_deg: [f64; 3],
+    /// The whole start turned about the vertical z_W, deg (a walk's headings are measured in
+    /// W: turning a face's sides to 0, 90, 180 and 270 deg).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub yaw_deg: f64,
     /// Position of the corner O in W, m (on the floor only; O starts on the floor plane).
     pub position: [f64; 3],
     /// Velocity of O in W, m/s (on the floor only).
@@ -27,6 +31,10 @@ pub struct InitialSpec {
     pub body_rates: [f64; 3],
     /// Wheel speeds (OmA, OmB, OmC) relative to the cube, rad/s.
     pub wheel_speeds: [f64; 3],
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// A scene file as written.

@@ -5,7 +5,8 @@
 //! - at the end the cube is within `final_error_deg` of its balance: the angle between its
 //!   diagonal and the reference's at a corner, |theta| on an edge (deg), and
 //! - a supervisory controller reached every stage named in `stages` (for the jump-up, by
-//!   default, its last one: balancing on the corner, which it reaches only through the others).
+//!   default, its last one: balancing on the corner, which it reaches only through the others),
+//! - a walk took every step of its path (each the cube still on a new face).
 
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +33,8 @@ pub struct GoalSpec {
 pub struct Goal {
     pub final_error_deg: f64,
     pub stages: Vec<String>,
+    /// The steps a walk must take.
+    pub steps: Option<usize>,
 }
 
 impl GoalSpec {
@@ -46,6 +49,7 @@ impl GoalSpec {
         Goal {
             final_error_deg: self.final_error_deg.unwrap_or(DEFAULT_FINAL_ERROR_DEG),
             stages,
+            steps: None,
         }
     }
 }
@@ -73,13 +77,22 @@ pub fn final_error_deg(
             frames::to_deg((last.q * z).angle(&(r * z)))
         }
         // Off the edge too (upright on the corner the angle about the edge is zero).
-        Balance::Edge(_) | Balance::Face(_) => frames::to_deg(balance.error(model, last)),
+        Balance::Edge(_) | Balance::Face(_) | Balance::Floor => {
+            frames::to_deg(balance.error(model, last))
+        }
     }
 }
 
 impl Goal {
-    /// Judges a run that ended with `ending` in `last`, having entered `stages`.
-    pub fn judge(&self, ending: Ending, final_error_deg: f64, stages: &[&str]) -> Verdict {
+    /// Judges a run that ended with `ending` in `last`, having entered `stages` and taken
+    /// `steps` steps of a walk.
+    pub fn judge(
+        &self,
+        ending: Ending,
+        final_error_deg: f64,
+        stages: &[&str],
+        steps: usize,
+    ) -> Verdict {
         let missing: Vec<&String> = self
             .stages
             .iter()
@@ -104,6 +117,10 @@ impl Goal {
                     .collect::<Vec<_>>()
                     .join("\", \"")
             )),
+            _ if self.steps.is_some_and(|n| steps < n) => Some(format!(
+                "took {steps} of the path's {} steps",
+                self.steps.unwrap_or(0)
+            )),
             _ => None,
         };
         let mut rule = format!(
@@ -112,6 +129,9 @@ impl Goal {
         );
         for s in &self.stages {
             rule.push_str(&format!(", stage \"{s}\" reached"));
+        }
+        if let Some(n) = self.steps {
+            rule.push_str(&format!(", {n} steps walked"));
         }
         match failure {
             None => Verdict {
@@ -134,12 +154,18 @@ mod tests {
     fn a_goal_fails_on_a_fall_a_final_error_or_a_missing_stage() {
         let goal = GoalSpec::default().resolve(ControllerKind::JumpUp);
         let last = crate::control::jump::Phase::HoldCorner.name();
-        assert!(goal.judge(Ending::Completed, 0.5, &[last]).success);
-        assert!(!goal.judge(Ending::Completed, 0.5, &[]).success);
-        assert!(!goal.judge(Ending::Completed, 5.0, &[last]).success);
-        assert!(!goal.judge(Ending::Fell { t: 1.0 }, 0.5, &[last]).success);
+        assert!(goal.judge(Ending::Completed, 0.5, &[last], 0).success);
+        assert!(!goal.judge(Ending::Completed, 0.5, &[], 0).success);
+        assert!(!goal.judge(Ending::Completed, 5.0, &[last], 0).success);
+        assert!(!goal.judge(Ending::Fell { t: 1.0 }, 0.5, &[last], 0).success);
         let plain = GoalSpec::default().resolve(ControllerKind::Lqr);
-        assert!(plain.judge(Ending::AtRest { t: 1.0 }, 1.9, &[]).success);
-        assert!(!plain.judge(Ending::Completed, f64::NAN, &[]).success);
+        assert!(plain.judge(Ending::AtRest { t: 1.0 }, 1.9, &[], 0).success);
+        assert!(!plain.judge(Ending::Completed, f64::NAN, &[], 0).success);
+        let walk = Goal {
+            steps: Some(4),
+            ..plain
+        };
+        assert!(walk.judge(Ending::Completed, 0.1, &[], 4).success);
+        assert!(!walk.judge(Ending::Completed, 0.1, &[], 3).success);
     }
 }

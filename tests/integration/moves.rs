@@ -1,4 +1,4 @@
-//! The cube's moves beyond balancing in place: the turn on the corner.
+//! The cube's moves beyond balancing in place: the turn on the corner, the falls, walking.
 
 use cubli::model::frames;
 use cubli::plant::PlantKind;
@@ -138,4 +138,96 @@ fn the_fall_lies_down_on_the_commanded_face() {
             "{label}: {end} contacts, {off} deg off the face"
         );
     }
+}
+
+/// The walk scene with `friction` on its floor.
+fn walk_scene(name: &str, friction: &str) -> cubli::scene::Scene {
+    let path = format!("{}/scenes/{name}.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text = text.replace("friction: 0.8", &format!("friction: {friction}"));
+    cubli::scene::parse(&text, &path).unwrap()
+}
+
+/// scenes/walk.ron rolls the cube once each way (+x, +y, -x, -y) and its centre ends within
+/// 2 cm of where it started over the floor; scenes/walk-line.ron rolls it five times along +x,
+/// each step moving the centre one side s. Both on floors of friction 0.8 and 0.5, on both
+/// contact plants, through the 10 A driver.
+#[test]
+fn the_walks_end_where_their_steps_take_them() {
+    use cubli::record::Summary;
+    for friction in ["0.8", "0.5"] {
+        for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+            for (name, steps) in [("walk", 4), ("walk-line", 5)] {
+                let scene = walk_scene(name, friction);
+                let side = scene.model().side;
+                let mut summary = Summary {
+                    balance: scene.balance(),
+                    ..Summary::default()
+                };
+                run_on(&scene, plant, &mut [&mut summary]);
+                let t = &summary.track;
+                let start = t.start_xy.unwrap();
+                let moved = [t.last_xy[0] - start[0], t.last_xy[1] - start[1]];
+                eprintln!(
+                    "{name} on friction {friction}, {}: {} steps at {:?} s, moved ({:.4}, {:.4}) m",
+                    plant.name(),
+                    t.steps_at_s.len(),
+                    t.steps_at_s,
+                    moved[0],
+                    moved[1]
+                );
+                assert_eq!(
+                    t.steps_at_s.len(),
+                    steps,
+                    "{name}, {friction}, {}",
+                    plant.name()
+                );
+                if name == "walk" {
+                    assert!(t.displacement_m() < 0.02, "{} m", t.displacement_m());
+                } else {
+                    // Along +x by five sides, within the slip of 2 cm, and straight.
+                    assert!((moved[0] - 5.0 * side).abs() < 0.02, "{moved:?}");
+                    assert!(moved[1].abs() < 0.02, "{moved:?}");
+                }
+                let off = frames::to_deg(summary.last_balance_error);
+                assert!(off < 1.0, "{off} deg off lying flat");
+            }
+        }
+    }
+}
+
+/// A walk refuses a heading its sides do not point to, a heading that is not a number, an
+/// empty path, and a scene with no floor or no brakes, each naming the field.
+#[test]
+fn a_walk_refuses_what_it_cannot_walk() {
+    use super::common::assert_scene_rejected;
+    let path = format!("{}/scenes/walk.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let path_of = |p: &str| text.replace("path: [0.0, 90.0, 180.0, 270.0]", p);
+    let diagonal = path_of("path: [0.0, 45.0]");
+    let nan = path_of("path: [0.0, NaN]");
+    let empty = path_of("path: []");
+    let pivot = text.replace("support: Floor(friction: 0.8, restitution: 0.0),", "");
+    let unbraked = text.replace("brake: (torque: 5.0, engage_s: 0.005),   // N m, s", "");
+    assert_ne!(pivot, text);
+    assert_ne!(unbraked, text);
+    assert_scene_rejected(&[
+        (
+            "diagonal.ron",
+            &diagonal,
+            vec![
+                "controller.path[1]",
+                "-90.0, 0.0, 90.0, 180.0 deg",
+                "not 45.0",
+            ],
+        ),
+        ("nan.ron", &nan, vec!["controller.path[1]", "finite"]),
+        (
+            "empty.ron",
+            &empty,
+            vec!["controller.path", "at least one step"],
+        ),
+        ("pivot.ron", &pivot, vec!["support", "needs the floor"]),
+        ("unbraked.ron", &unbraked, vec!["needs wheel brakes"]),
+    ]);
 }

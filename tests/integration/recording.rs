@@ -328,3 +328,26 @@ fn a_sensing_run_records_the_estimate_and_the_raw_readings() {
     let norm = (first[0] * first[0] + first[1] * first[1] + first[2] * first[2]).sqrt();
     assert!((norm - 9.81).abs() < 1.5, "specific force {norm} m/s^2");
 }
+
+/// A walk's recording draws the centre's track on the floor and has an event for each step.
+#[test]
+fn a_walk_records_its_track_and_its_steps() {
+    let dir = scratch("rrd-walk");
+    let save = dir.join("walk.rrd");
+    let scene = scene::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/walk.ron"
+    )))
+    .unwrap();
+    record_scene(&scene, &save);
+    let entities = read_back(&save);
+    let events = event_texts(&entities["events"]);
+    let steps: Vec<&String> = events
+        .iter()
+        .filter(|e| e.contains(" done, the centre at"))
+        .collect();
+    assert_eq!(steps.len(), 4, "{events:?}");
+    assert!(steps[3].contains("step 4 done"), "{steps:?}");
+    // Drawn again at each step and at the end.
+    assert_eq!(temporal_rows(&entities["world/track"]), 5);
+}

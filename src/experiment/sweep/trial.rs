@@ -159,6 +159,7 @@ pub(crate) fn run_trial_at(
                 &last,
             ),
             &stages,
+            summary.track.steps_at_s.len(),
         );
         Ok(TrialOutcome {
             ending: outcome.ending,

@@ -25,6 +25,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::control::Reference;
 use crate::model::{Model, frames};
 use crate::record::file::Naming;
+use crate::record::track::Moved;
 use crate::sim::disturbance::Event;
 use crate::sim::{Ending, Observer, Outcome, StepRecord};
 use layout::{SeriesSpec, Shows, f32x3, quat};
@@ -34,6 +35,8 @@ pub use sinks::{DEFAULT_URL, Live, SPAWN_TIMEOUT, verify_rrd, viewer_address};
 const CHUNK_ROWS: usize = 200;
 /// Where the cube and its ghosts are drawn.
 const CUBE: &str = "world/cube";
+/// Steps between the points of the drawn track.
+const TRACK_EVERY: u64 = 20;
 
 /// How to record.
 #[derive(Debug, Clone, Default)]
@@ -70,6 +73,9 @@ pub struct RerunRecorder {
     phase: Option<crate::control::Phase>,
     /// Disturbances acting at the last record (bits).
     active: u64,
+    /// The centre's way over the floor, and the points of it drawn.
+    track: crate::record::track::Track,
+    track_points: Vec<[f32; 3]>,
     started: Instant,
     /// Things the user should be told once (viewer missing, viewer gone).
     pub notices: Vec<String>,
@@ -175,6 +181,8 @@ impl RerunRecorder {
             energy0: None,
             limits: LimitWatch::default(),
             phase: None,
+            track: Default::default(),
+            track_points: Vec::new(),
             active: 0,
             started: Instant::now(),
             notices,
@@ -317,6 +325,40 @@ impl RerunRecorder {
         }
     }
 
+    /// On the floor: the centre's track, drawn on the floor, and an event per walked step.
+    fn watch_track(&mut self, r: &StepRecord) {
+        if !self.layout.floating {
+            return;
+        }
+        let moved = self.track.observe(&self.layout.model, &r.state);
+        let [x, y] = self.track.last_xy;
+        if r.step.is_multiple_of(TRACK_EVERY) || moved == Moved::Step {
+            self.track_points.push([x as f32, y as f32, 0.0]);
+        }
+        if moved == Moved::Step {
+            let text = format!(
+                "t = {:.3} s: step {} done, the centre at ({:.1}, {:.1}) mm",
+                r.state.t,
+                self.track.steps_at_s.len(),
+                1e3 * x,
+                1e3 * y
+            );
+            self.event(r.step, r.state.t, "INFO", text);
+            self.emit_track(r.step, r.state.t);
+        }
+    }
+
+    /// Draws the track so far.
+    fn emit_track(&mut self, step: u64, t: f64) {
+        if self.track_points.len() > 1 {
+            self.emit(Message::Track {
+                step,
+                t,
+                points: self.track_points.clone(),
+            });
+        }
+    }
+
     fn watch_disturbances(&mut self, r: &StepRecord) {
         let now = r.external.active;
         let changed = now ^ self.active;
@@ -376,6 +418,7 @@ impl Observer for RerunRecorder {
         self.watch_saturation(r);
         self.watch_disturbances(r);
         self.watch_phase(r);
+        self.watch_track(r);
         self.records_seen += 1;
         if self.buffers.steps.len() >= CHUNK_ROWS {
             self.flush();
@@ -394,6 +437,7 @@ impl Observer for RerunRecorder {
             self.event(span.step, span.t, "WARN", span.text());
         }
         self.flush();
+        self.emit_track(outcome.steps, outcome.final_state.t);
         let (level, text) = match outcome.ending {
             Ending::Completed => (
                 "INFO",

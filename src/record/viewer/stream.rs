@@ -74,6 +74,12 @@ pub(super) enum Message {
     },
     /// A chunk of rows.
     Rows(Box<Buffers>),
+    /// The centre's track over the floor so far (world points, m).
+    Track {
+        step: u64,
+        t: f64,
+        points: Vec<[f32; 3]>,
+    },
     /// A label on an entity from a step on (a failed motor on its wheel); `None` clears it.
     Mark {
         step: u64,
@@ -110,6 +116,16 @@ impl Layout {
                 )
             }
             Message::Rows(b) => self.send_rows(rec, b),
+            Message::Track { step, t, points } => {
+                rec.set_time_sequence("step", *step as i64);
+                rec.set_duration_secs("sim_time", *t);
+                rec.log(
+                    "world/track",
+                    &rerun::LineStrips3D::new([points.clone()])
+                        .with_radii([0.002])
+                        .with_colors([0x30_A0_FF_FF]),
+                )
+            }
             Message::Mark {
                 step,
                 t,

@@ -79,9 +79,10 @@ pub(crate) fn validate_controller(field: &str, spec: &ControllerSpec) -> Result<
             non_negative(&format!("{field}.q_wheel"), s.q_wheel)?;
             positive(&format!("{field}.r"), s.r)?;
         }
-        ControllerSpec::Nonlinear(_) | ControllerSpec::Fall(_) | ControllerSpec::Turn(_) => {
-            validate_moves(field, spec)?
-        }
+        ControllerSpec::Nonlinear(_)
+        | ControllerSpec::Fall(_)
+        | ControllerSpec::Turn(_)
+        | ControllerSpec::Walk(_) => validate_moves(field, spec)?,
         ControllerSpec::JumpUp(s) => {
             positive(&format!("{field}.edge_speed"), s.edge_speed)?;
             positive(&format!("{field}.corner_speed"), s.corner_speed)?;
@@ -131,6 +132,29 @@ fn validate_moves(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
             positive(&format!("{field}.duration_s"), f.duration_s)?;
             positive(&format!("{field}.catch_deg"), f.catch_deg)?;
         }
+        ControllerSpec::Walk(w) => {
+            if w.path.is_empty() {
+                return Err(violation(
+                    format!("{field}.path"),
+                    "a walk needs at least one step: path: [0.0] rolls once towards x_W".into(),
+                ));
+            }
+            for (k, h) in w.path.iter().enumerate() {
+                finite(&format!("{field}.path[{k}]"), *h)?;
+                if h.abs() > MAX_HEADING_DEG {
+                    return Err(violation(
+                        format!("{field}.path[{k}]"),
+                        format!(
+                            "a heading is within +-{MAX_HEADING_DEG} deg, got {}",
+                            crate::format::written(*h)
+                        ),
+                    ));
+                }
+            }
+            non_negative(&format!("{field}.hold_s"), w.hold_s)?;
+            non_negative(&format!("{field}.rest_s"), w.rest_s)?;
+            positive(&format!("{field}.step_timeout_s"), w.step_timeout_s)?;
+        }
         ControllerSpec::Turn(t) => {
             finite(&format!("{field}.heading_deg"), t.heading_deg)?;
             if t.heading_deg.abs() > MAX_HEADING_DEG {
@@ -162,7 +186,10 @@ pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
             .map(|(k, c)| (format!("alternatives[{k}]"), c)),
     );
     for (field, c) in turns {
-        if let ControllerSpec::Fall(f) = c {
+        // A walk's fall is its edge-to-face part, on whichever edge a step stands.
+        if let ControllerSpec::Fall(f) = c
+            && !matches!(spec.controller, ControllerSpec::Walk(_))
+        {
             use crate::control::fall::Onto;
             let from = match (f.onto, spec.initial.pose) {
                 (_, Pose::Corner) => true,
@@ -253,4 +280,66 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
         }
     }
     Ok(())
+}
+
+/// A walk: on the floor with brakes, lying on a face, every heading one its sides point to
+/// (within 1 deg; the sides of each face it rolls onto point the same four ways).
+pub(crate) fn walk_start(
+    spec: &SceneSpec,
+    model: &crate::model::Model,
+    initial: &crate::model::CubeState,
+) -> Option<Violation> {
+    use crate::model::faces;
+    let walks = std::iter::once(("controller".to_string(), &spec.controller)).chain(
+        spec.alternatives
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (format!("alternatives[{k}]"), c)),
+    );
+    for (field, c) in walks {
+        let ControllerSpec::Walk(w) = c else {
+            continue;
+        };
+        if !spec.support.is_floating() || spec.actuator.brake.is_none() {
+            return Some(violation(
+                field,
+                "a walk needs the floor (support: Floor(..), the rapier or rapier-rigid plant) \
+                 and wheel brakes (actuator.brake)"
+                    .into(),
+            ));
+        }
+        if !matches!(spec.initial.pose, Pose::Face(_)) {
+            return Some(violation(
+                "initial.pose".into(),
+                "a walk starts lying on a face: Face(A), Face(B) or Face(C)".into(),
+            ));
+        }
+        let sides = faces::side_headings(model, &initial.q);
+        for (k, h) in w.path.iter().enumerate() {
+            let off = sides
+                .iter()
+                .map(|s| faces::wrap(h.to_radians() - s).abs())
+                .fold(f64::INFINITY, f64::min);
+            if off > 1f64.to_radians() {
+                let mut listed: Vec<f64> = sides
+                    .iter()
+                    // + 0.0: no "-0.0" in the list.
+                    .map(|s| (s.to_degrees() * 1e4).round() / 1e4 + 0.0)
+                    .collect();
+                listed.sort_by(f64::total_cmp);
+                let listed: Vec<String> =
+                    listed.iter().map(|d| crate::format::written(*d)).collect();
+                return Some(violation(
+                    format!("{field}.path[{k}]"),
+                    format!(
+                        "the cube rolls only towards its sides; lying as it starts they point to \
+                         {} deg (and so on every face it rolls onto), not {}",
+                        listed.join(", "),
+                        crate::format::written(*h)
+                    ),
+                ));
+            }
+        }
+    }
+    None
 }

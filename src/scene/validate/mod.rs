@@ -1,7 +1,7 @@
 //! Validation of a scene spec: each rule names the field it breaks. Rules for a family of
 //! types (disturbances, sensing, controllers) live in their own files beside this one.
 
-mod controller;
+pub(crate) mod controller;
 mod sensing;
 
 use crate::control::ControllerKind;
@@ -44,6 +44,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     let init = &spec.initial;
     validate_support(spec)?;
     finite3("initial.attitude_deg", &init.attitude_deg)?;
+    finite("initial.yaw_deg", init.yaw_deg)?;
     finite3("initial.body_rates", &init.body_rates)?;
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
