@@ -6,7 +6,8 @@
 #     the firmware's flash, RAM and deepest stack, its modelled cycles per instruction;
 #   - the link's bytes per step and the lockstep rate they allow at 115 200 to 2 000 000 baud;
 #   - wall time of one simulated second alone, with a controller process, with the board;
-#   - wall time per simulated second of the turn, the fall, the backstepping law, the jump-up;
+#   - wall time per simulated second of the turn, the fall, the backstepping law, the jump-up,
+#     the walk, and the walk's picture (assets/walk-track.png);
 #   - the Python package's speed (python/benches/speed.py; needs the package installed);
 #   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
 #
@@ -188,6 +189,16 @@ echo "| fall onto an edge, fall-to-edge.ron (3 s) | rapier | $(per_second scenes
 echo "| fall onto an edge, fall-to-edge.ron (3 s) | rapier-rigid | $(per_second scenes/fall-to-edge.ron 3 --plant rapier-rigid) |"
 echo "| jump-up, jump-up-10a.ron (6 s) | rapier | $(per_second scenes/jump-up-10a.ron 6) |"
 echo "| jump-up, jump-up-10a.ron (6 s) | rapier-rigid | $(per_second scenes/jump-up-10a.ron 6 --plant rapier-rigid) |"
+echo "| walk, walk.ron (9.5 s) | rapier | $(per_second scenes/walk.ron 9.5) |"
+echo "| walk, walk.ron (9.5 s) | rapier-rigid | $(per_second scenes/walk.ron 9.5 --plant rapier-rigid) |"
+
+# The square walk's track over the floor (docs/floor.md's picture).
+walk_dir=$(mktemp -d)
+"$CUBLI" run scenes/walk.ron --no-rerun --csv "$walk_dir/walk.csv" > /dev/null
+"$CUBLI" plot "$walk_dir/walk.csv" --out "$walk_dir" --scene scenes/walk.ron > /dev/null
+cp "$walk_dir/walk-floor.png" assets/walk-track.png
+rm -rf "$walk_dir"
+echo "(assets/walk-track.png drawn again)"
 
 if "$PYTHON" -c "import cubli" 2> /dev/null; then
     stamp "$PYTHON" python/benches/speed.py

@@ -1,12 +1,14 @@
 """Gymnasium environments of the cube: ``cubli/Balance-v0``, ``cubli/EdgeBalance-v0``,
-``cubli/JumpUp-v0`` and ``cubli/Fall-v0`` (from the corner on the floor, lowered onto the edge
-along a_A and held there), registered on import.
+``cubli/JumpUp-v0``, ``cubli/Fall-v0`` (from the corner on the floor, lowered onto the edge
+along a_A and held there) and ``cubli/Walk-v0`` (rolled face by face to a target on the floor),
+registered on import.
 
 Every environment is a scene (a shipped default, or ``scene=`` of your own): plant, support,
 sensors, drivers, disturbances and model mismatch all come from it, and one environment step
-is one control period of the scene (``dt * control_every``; 4 ms in the defaults). The plant
-of the defaults: Balance-v0 and EdgeBalance-v0 the exact model (no floor: a vertex reaching
-the floor ends the episode), JumpUp-v0 and Fall-v0 ``rapier-rigid`` (the cube one Rapier body with its
+is one control period of the scene (``dt * control_every``; 4 ms in the defaults, 2 ms in
+Walk-v0, whose baseline does not catch the rising cube on an edge through its 10 A driver at
+4 ms). The plant of the defaults: Balance-v0 and EdgeBalance-v0 the exact model (no floor: a
+vertex reaching the floor ends the episode), JumpUp-v0, Fall-v0 and Walk-v0 ``rapier-rigid`` (the cube one Rapier body with its
 wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
 (``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
 no floor).
@@ -43,7 +45,7 @@ entry as 0 (no volts, brake off).
 | index | what | unit | range |
 |---|---|---|---|
 | 0-2 | volts on wheels A, B, C, over v_max | 1 | [-1, 1] |
-| 3-5 | JumpUp-v0 only: brakes on wheels A, B, C (on above 0) | 1 | [-1, 1] |
+| 3-5 | JumpUp-v0 and Walk-v0 only: brakes on wheels A, B, C (on above 0) | 1 | [-1, 1] |
 
 Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(c**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an
@@ -52,19 +54,27 @@ corner is 35.3 deg from the edge balance), and c is the
 clipped action with a NaN entry counted as 1 (asking beyond the supply costs what full scale
 costs, no more). It lies in [-0.001, 1] while the state is finite, whatever the action, so
 falling never pays; it is -1 on the step the state went non-finite (which ends the episode).
+Walk-v0 lies on face B with its sides turned to +-x and +-y, and its target is four sides
+(0.62 m) along +x from where its centre starts: its e is the centre's floor distance from the
+target (m, ``info["target_distance_m"]``) and e_ref that distance at the start, so the balance
+term grows from 0 to 1 as the cube rolls there. The observation carries no position: a policy
+walks by the attitude it sees. An episode is 4000 steps (8 s; the baseline's four steps take
+7.8 s).
 
 Termination: the scene's stop rule says the cube fell (a vertex reached the floor on the pivot
 or the edge; lying on a face on the floor, unless the episode started there, as the jump-up
-does), or the state went non-finite. Truncation: ``max_episode_steps`` (1000 by default;
+does, and the walk), or the state went non-finite. Truncation: ``max_episode_steps`` (1000 by default, 4000 for Walk-v0;
 ``gymnasium.make`` adds the TimeLimit wrapper).
 
 Resets draw from the environment's ``np_random`` only: the initial attitude (Balance: alpha
 and beta uniform in +-``init_deg`` about the scene's, 5 deg; EdgeBalance: the angle about the
-edge, +-3 deg; JumpUp: nothing; Fall: alpha and beta within +-1 deg), the fields of ``randomize`` and the scene's seed (sensor
+edge, +-3 deg; JumpUp and Walk: nothing; Fall: alpha and beta within +-1 deg), the fields of ``randomize`` and the scene's seed (sensor
 noise, random disturbances). So ``reset(seed=s)`` repeats an episode bit for bit.
 
-``info``: t (s), tilt_deg, balance_error_deg, wheel_speed (rad/s), current (A), volts (V),
-disturbances_active (indices of the scene's disturbances acting), the reward's terms
+``info``: t (s), tilt_deg, balance_error_deg (Walk: off lying flat on a face),
+target_distance_m (Walk: the centre from its target; 0 for the others), wheel_speed (rad/s),
+current (A), volts (V), disturbances_active (indices of the scene's disturbances acting), the
+reward's terms
 reward_balance (``1 - min(e / e_ref, 1)**2``) and reward_effort (``-0.001 * mean(c**2)``; their
 sum is the reward while the state is finite), ending; after a reset also the episode's
 disturbance events (start s, end s, label).
@@ -287,7 +297,7 @@ class CubliEnv(gym.Env):
     seeding and info).
 
     Args:
-        task: ``"balance"``, ``"edge-balance"``, ``"jump-up"`` or ``"fall"``.
+        task: ``"balance"``, ``"edge-balance"``, ``"jump-up"``, ``"fall"`` or ``"walk"``.
         scene: a :class:`cubli.Scene` or a scene file instead of the task's default.
         render_mode: ``"rgb_array"`` (uint8 pictures, ``width`` x ``height``) or ``"rerun"``
             (each episode to ``record_dir/episode-N.rrd`` and, with ``connect``, to a live
@@ -536,6 +546,7 @@ def _register() -> None:
         ("EdgeBalance-v0", "edge-balance"),
         ("JumpUp-v0", "jump-up"),
         ("Fall-v0", "fall"),
+        ("Walk-v0", "walk"),
     ):
         env_id = f"cubli/{name}"
         if env_id in gym.registry:
@@ -544,7 +555,8 @@ def _register() -> None:
             id=env_id,
             entry_point="cubli.envs:CubliEnv",
             vector_entry_point="cubli.envs:CubliVectorEnv",
-            max_episode_steps=1000,
+            # A walk of four steps takes about 8 s: 4000 steps of 2 ms.
+            max_episode_steps=4000 if task == "walk" else 1000,
             kwargs={"task": task},
         )
 

@@ -105,11 +105,15 @@ pub struct TaskKind {
     pub start: Start,
     /// The default reach of that draw, deg.
     pub init_deg: f64,
+    /// A walk: the target lies this many sides along +x_W from the centre's start, and the
+    /// reward's error is the centre's floor distance from it (its scale the start's distance);
+    /// 0 for the balancing tasks.
+    pub reach_sides: f64,
 }
 
 impl TaskKind {
     /// Every task.
-    pub const ALL: [TaskKind; 4] = [
+    pub const ALL: [TaskKind; 5] = [
         TaskKind {
             name: "balance",
             scene: "balance",
@@ -118,6 +122,7 @@ impl TaskKind {
             baseline: ControllerKind::Lqr,
             start: Start::Attitude,
             init_deg: 5.0,
+            reach_sides: 0.0,
         },
         TaskKind {
             name: "edge-balance",
@@ -127,6 +132,7 @@ impl TaskKind {
             baseline: ControllerKind::Lqr,
             start: Start::EdgeAngle,
             init_deg: 3.0,
+            reach_sides: 0.0,
         },
         TaskKind {
             name: "jump-up",
@@ -137,6 +143,7 @@ impl TaskKind {
             baseline: ControllerKind::JumpUp,
             start: Start::Fixed,
             init_deg: 0.0,
+            reach_sides: 0.0,
         },
         TaskKind {
             name: "fall",
@@ -147,6 +154,18 @@ impl TaskKind {
             baseline: ControllerKind::Fall,
             start: Start::Attitude,
             init_deg: 1.0,
+            reach_sides: 0.0,
+        },
+        TaskKind {
+            name: "walk",
+            scene: "walk",
+            // Unused: the error is a distance, its scale the start's distance from the target.
+            error_scale_deg: 0.0,
+            brakes: true,
+            baseline: ControllerKind::Walk,
+            start: Start::Fixed,
+            init_deg: 0.0,
+            reach_sides: 4.0,
         },
     ];
 
@@ -167,10 +186,12 @@ pub struct Task {
     pub observe: Observe,
     /// Whether the action has three brake channels after the three volts (the jump-up).
     pub brakes: bool,
-    /// The balance error that costs the whole step's reward, rad.
+    /// The balance error that costs the whole step's reward, rad (m for a walk).
     pub error_scale: f64,
     /// The controller whose action [`Cube::baseline_action`] gives.
     pub baseline: ControllerKind,
+    /// A walk's target, in sides along +x_W from the centre's start (0: a balancing task).
+    pub reach_sides: f64,
 }
 
 impl Task {
@@ -187,8 +208,11 @@ pub struct StepInfo {
     pub t: f64,
     /// rad
     pub tilt: f64,
-    /// Distance from the balance (tilt for the corner, |theta| for an edge), rad.
+    /// Distance from the balance (tilt for the corner, |theta| for an edge, off lying flat
+    /// for a walk), rad.
     pub balance_error: f64,
+    /// A walk: the centre's floor distance from its target, m (0 for the other tasks).
+    pub target_distance: f64,
     /// rad/s
     pub wheel_speed: [f64; 3],
     /// A, over the last physics step.
@@ -257,6 +281,8 @@ pub struct Cube {
     started_fallen: bool,
     balance: Balance,
     error_scale: f64,
+    /// A walk's target, the centre's floor position (x, y in W), m.
+    target: Option<[f64; 2]>,
     observe: Observe,
     brakes: bool,
     brake_torque: f64,
@@ -313,6 +339,11 @@ impl Cube {
         // A cube that starts on a face (the jump-up) has not fallen by lying there.
         let started_fallen = rig.options.support.fallen(&rig.truth, &rig.plant.state());
         let brake_torque = scene.spec().actuator.brake.map(|b| b.torque).unwrap_or(0.0);
+        let reach = task.reach_sides * scene.truth().side;
+        let target = (reach > 0.0).then(|| {
+            let c = rig.plant.state().com_position(&rig.truth);
+            [c.x + reach, c.y]
+        });
         let mut cube = Self {
             balance: scene.balance(),
             stepper,
@@ -321,7 +352,8 @@ impl Cube {
             recorder: None,
             ended: None,
             started_fallen,
-            error_scale: task.error_scale,
+            error_scale: target.map_or(task.error_scale, |_| reach),
+            target,
             observe: task.observe,
             brakes: task.brakes,
             brake_torque,
@@ -433,7 +465,11 @@ impl Cube {
             self.ended = Some(Ending::Fell { t: state.t });
         }
         self.info = self.info_at(&state);
-        let e = self.info.balance_error;
+        // A walk is scored by how near its target the centre is, the others by the balance.
+        let e = match self.target {
+            Some(_) => self.info.target_distance,
+            None => self.info.balance_error,
+        };
         let effort: f64 = action.iter().map(|x| effort(*x)).sum::<f64>() / action.len() as f64;
         // Bounded below by the effort term: staying up never scores less than falling.
         let (balance, effort) = (
@@ -493,6 +529,10 @@ impl Cube {
             t: state.t,
             tilt: state.tilt(),
             balance_error: self.balance.error(&self.rig.truth, state),
+            target_distance: self.target.map_or(0.0, |[x, y]| {
+                let c = state.com_position(&self.rig.truth);
+                (c.x - x).hypot(c.y - y)
+            }),
             wheel_speed: state.wheel_speed.into(),
             current,
             volts,

@@ -123,6 +123,7 @@ impl PyCubes {
                 brakes: kind.brakes,
                 error_scale: cubli::model::frames::to_rad(kind.error_scale_deg),
                 baseline: kind.baseline,
+                reach_sides: kind.reach_sides,
             },
             cubes: Mutex::new((0..count).map(|_| None).collect()),
         })
@@ -275,6 +276,7 @@ impl PyCubes {
         d.set_item("volts", PyArray1::from_slice(py, &s.volts))?;
         let active: Vec<usize> = (0..64).filter(|k| s.active & (1u64 << k) != 0).collect();
         d.set_item("disturbances_active", active)?;
+        d.set_item("target_distance_m", s.target_distance)?;
         d.set_item("reward_balance", s.reward_balance)?;
         d.set_item("reward_effort", s.reward_effort)?;
         d.set_item("ending", cube.ended().map(|e| e.name()))?;
@@ -309,6 +311,10 @@ impl PyCubes {
         d.set_item(
             "disturbances_active",
             PyArray1::from_vec(py, all.iter().map(|s| s.active).collect()),
+        )?;
+        d.set_item(
+            "target_distance_m",
+            PyArray1::from_vec(py, column(&|s| s.target_distance)),
         )?;
         d.set_item(
             "reward_balance",

@@ -49,6 +49,7 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
         };
         task.set_item("start", start)?;
         task.set_item("init_deg", t.init_deg)?;
+        task.set_item("reach_sides", t.reach_sides)?;
         tasks.set_item(t.name, task)?;
     }
     m.add("TASKS", tasks)?;

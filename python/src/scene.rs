@@ -11,7 +11,7 @@ use cubli::scene::Scene;
 use crate::errors::{InputError, scene_error};
 
 /// The environments' default scenes, embedded: (name, source, text).
-const SCENES: [(&str, &str, &str); 4] = [
+const SCENES: [(&str, &str, &str); 5] = [
     (
         "balance",
         "scenes/gym/balance.ron (embedded)",
@@ -31,6 +31,11 @@ const SCENES: [(&str, &str, &str); 4] = [
         "fall",
         "scenes/gym/fall.ron (embedded)",
         include_str!("../../scenes/gym/fall.ron"),
+    ),
+    (
+        "walk",
+        "scenes/gym/walk.ron (embedded)",
+        include_str!("../../scenes/gym/walk.ron"),
     ),
 ];
 

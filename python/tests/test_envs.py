@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 import cubli
 from cubli.envs import CubliEnv, CubliVectorEnv
 
-IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0", "cubli/Fall-v0"]
+IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0", "cubli/Fall-v0", "cubli/Walk-v0"]
 
 #: Every (environment, plant) pair the plant can run: the exact and paper models have no floor,
 #: and the paper's only the corner.
@@ -385,3 +385,24 @@ def test_the_fall_baseline_lowers_the_cube_onto_the_edge():
         assert not terminated
     assert info["balance_error_deg"] < 0.5, info
     assert info["reward_balance"] > 0.99
+
+
+def test_the_walk_baseline_reaches_the_target():
+    """Walk-v0's baseline (the walk of four steps along +x) brings the centre to the target
+    four sides away: the reward's term from 0 at the start to near 1 at the end."""
+    env = gym.make("cubli/Walk-v0")
+    env.reset(seed=1)
+    first = None
+    info = {}
+    for _ in range(4000):
+        _, reward, terminated, truncated, info = env.step(env.unwrapped.baseline_action())
+        assert not terminated
+        if first is None:
+            first = info["reward_balance"]
+        if truncated:
+            break
+    assert first < 0.01, first
+    side = 2 * env.unwrapped.scene.get("params.l") / np.sqrt(3)
+    assert info["target_distance_m"] < 0.05 * side, info
+    assert info["balance_error_deg"] < 1.0, info
+    assert info["reward_balance"] > 0.99, info

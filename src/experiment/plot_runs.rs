@@ -1,6 +1,7 @@
 //! `cubli plot`: the paper's figures from run CSVs. For each run, its attitude (Figs. 6 and 7:
-//! alpha, beta, gamma against time) and its wheel speeds; with several runs, their tilts on
-//! one picture, to compare controllers.
+//! alpha, beta, gamma against time) and its wheel speeds; for a run that moved over the floor,
+//! the corner O's track on it; with several runs, their tilts on one picture, to compare
+//! controllers.
 
 use std::path::{Path, PathBuf};
 
@@ -58,6 +59,44 @@ impl Run {
         })
     }
 
+    /// The floor tracks (x, y in W) of the corner O and, given the cube's model, of its centre
+    /// O + R r_c, if the run moved over the floor.
+    fn floor_tracks(&self, model: Option<&crate::model::Model>) -> Vec<Series> {
+        let at = |name: &str| self.columns.iter().position(|c| c == name);
+        let (Some(x), Some(y)) = (at("x_O"), at("y_O")) else {
+            return Vec::new();
+        };
+        let corner: Vec<(f64, f64)> = self.rows.iter().map(|r| (r[x], r[y])).collect();
+        let Some(first) = corner.first().copied() else {
+            return Vec::new();
+        };
+        if corner.iter().all(|p| *p == first) {
+            return Vec::new();
+        }
+        let track = |name: &str, points| Series {
+            name: name.into(),
+            points,
+            intervals: Vec::new(),
+            dashed: false,
+        };
+        let mut out = Vec::new();
+        if let (Some(m), Some(w)) = (model, at("qw")) {
+            let centre = self.rows.iter().map(|r| {
+                let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    r[w],
+                    r[w + 1],
+                    r[w + 2],
+                    r[w + 3],
+                ));
+                let c = q * m.r_c;
+                (r[x] + c.x, r[y] + c.y)
+            });
+            out.push(track("centre", centre.collect()));
+        }
+        out.push(track("corner O", corner));
+        out
+    }
+
     fn series(&self, column: &str, name: &str, scale: impl Fn(f64) -> f64) -> Series {
         let t = self.columns.iter().position(|c| c == "t").unwrap_or(0);
         let k = self.columns.iter().position(|c| c == column).unwrap_or(0);
@@ -84,6 +123,7 @@ pub fn outputs(csvs: &[PathBuf], out: &Path) -> Vec<PathBuf> {
             .unwrap_or_default();
         names.push(out.join(format!("{stem}-attitude.png")));
         names.push(out.join(format!("{stem}-wheels.png")));
+        names.push(out.join(format!("{stem}-floor.png")));
     }
     if csvs.len() > 1 {
         names.push(out.join("tilt.png"));
@@ -91,8 +131,13 @@ pub fn outputs(csvs: &[PathBuf], out: &Path) -> Vec<PathBuf> {
     names
 }
 
-/// Draws the figures of `csvs` into `out`; returns the files written.
-pub fn plot(csvs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, Error> {
+/// Draws the figures of `csvs` into `out`, the centre's floor track with the cube's `model`;
+/// returns the files written.
+pub fn plot(
+    csvs: &[PathBuf],
+    out: &Path,
+    model: Option<&crate::model::Model>,
+) -> Result<Vec<PathBuf>, Error> {
     let runs = csvs
         .iter()
         .map(|c| Run::read(c))
@@ -130,6 +175,19 @@ pub fn plot(csvs: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, Error> {
                 None,
             )
         })?);
+        let tracks = run.floor_tracks(model);
+        if !tracks.is_empty() {
+            written.push(draw(out.join(format!("{}-floor.png", run.name)), |p| {
+                plot::lines(
+                    p,
+                    &format!("{}: over the floor", run.name),
+                    "x_W (m)",
+                    "y_W (m)",
+                    &tracks,
+                    None,
+                )
+            })?);
+        }
     }
     if runs.len() > 1 {
         let tilts: Vec<Series> = runs

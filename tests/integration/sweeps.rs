@@ -386,10 +386,24 @@ fn plot_draws_the_papers_figures_from_run_csvs() {
         assert!(png.starts_with(b"\x89PNG"), "{name}");
         assert!(out.contains(name), "{out}");
     }
+    // A run on the pivot has no floor track; a walk's has, the centre's with its scene.
+    assert!(!dir.join("figs").join("fuzzy-pid-floor.png").exists());
+    let walk = dir.join("walk.csv").display().to_string();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/walk.ron");
+    let o = cubli(&["run", scene, "--duration", "2.5", "--no-rerun", "--csv", &walk]);
+    assert!(o.status.success());
+    let (out, _) = sweep(&["plot", &walk, "--out", &figs, "--scene", scene]);
+    assert!(out.contains("walk-floor.png"), "{out}");
+    let png = std::fs::read(dir.join("figs").join("walk-floor.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
     let bad = write_scene(&dir, "bad.csv", "a,b\n1,2\n");
     assert_bad_input(
         &cubli(&["plot", &bad, "--out", &figs]),
         &["bad.csv", "no column `t`"],
+    );
+    assert_bad_input(
+        &cubli(&["plot", &walk, "--out", &figs, "--scene", &bad]),
+        &["bad.csv"],
     );
 }
 
