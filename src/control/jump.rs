@@ -50,7 +50,18 @@ pub struct JumpSettings {
     /// rotor to a stop.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub release_margin: Option<f64>,
+    /// Jump onto the edge again, at most this many times, when the first stage ends lying on a
+    /// face, its wheel speed learnt from how near the balance it came
+    /// (`cubli_control::jump::EdgeRetry`).
+    pub retries: u32,
 }
+
+/// The energy a stage is given on top of what it needs to reach its balance, as a share of
+/// that, when a retry or `cubli learn-jump` learns its speed: the catching law (10 and 8 deg
+/// from the balance) takes the cube with some speed left. Set from the shipped 10 A jump
+/// (`scenes/jump-up-10a.ron`), whose edge speeds 112 to 119 rad/s deliver -3.6 % to +9.3 % of
+/// the edge stage's need and jump up: the middle, +3 %, for both stages.
+pub const LEARNING_MARGIN: f64 = 0.03;
 
 impl Default for JumpSettings {
     fn default() -> Self {
@@ -64,6 +75,7 @@ impl Default for JumpSettings {
             catch_corner_deg: 8.0,
             hold_s: 1.0,
             release_margin: None,
+            retries: 0,
         }
     }
 }
@@ -132,6 +144,11 @@ impl<T: Real> JumpUp<T> {
                 inertia: t(support::edge_inertia(model, s.edge) - p.iw),
                 mgd: t(p.m * p.g * support::edge_lever(model, s.edge)),
                 margin: t(margin),
+            }),
+            retry: (s.retries > 0).then(|| jump::EdgeRetry {
+                mgd: t(p.m * p.g * support::edge_lever(model, s.edge)),
+                margin: t(LEARNING_MARGIN),
+                tries: s.retries,
             }),
         };
         Self {

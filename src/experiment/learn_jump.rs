@@ -20,12 +20,8 @@ use crate::plant::PlantKind;
 use crate::scene::Scene;
 use crate::sim::{StepRecord, Trajectory};
 
-/// The energy a stage is given on top of what it needs to reach its balance, as a share of
-/// that: the catching law (10 and 8 deg from the balance) takes the cube with some speed left.
-/// Set from the shipped 10 A jump (`scenes/jump-up-10a.ron`), whose edge speeds 112 to
-/// 119 rad/s deliver -3.6 % to +9.3 % of the edge stage's need and jump up: the middle, +3 %,
-/// for both stages.
-pub const MARGIN: f64 = 0.03;
+/// The energy a stage is given on top of what it needs (`control::jump::LEARNING_MARGIN`).
+pub const MARGIN: f64 = crate::control::jump::LEARNING_MARGIN;
 
 /// What one stage of a trial showed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -177,13 +173,15 @@ pub fn learn(
     Ok((done, current))
 }
 
-/// `scene` with the jump-up's speeds set (validated as a scene).
+/// `scene` with the jump-up's speeds set and no retry within a trial (validated as a scene).
 fn with_speeds(scene: &Scene, edge: f64, corner: f64) -> Result<Scene, Error> {
     Ok(sweep::with_fields(
         scene,
         &[
             ("controller.edge_speed", AxisValue::Number(edge)),
             ("controller.corner_speed", AxisValue::Number(corner)),
+            // A trial is one attempt: the learning is from trial to trial.
+            ("controller.retries", AxisValue::Number(0.0)),
         ],
         None,
     )?)

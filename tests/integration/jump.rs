@@ -201,45 +201,78 @@ fn the_jump_up_learns_its_speeds_on_mismatched_cubes() {
     }
 }
 
-/// The edge brake let go on energy: through 10 A, edge speeds 10 and 15 % over the scene's
-/// jump up whatever the brake's torque within +-20 %, where braking the rotor to a stop passes
-/// the edge and falls (cells of `scenes/sweeps/jump-up-robust.ron` on friction 1.0).
-#[test]
-fn the_edge_brake_let_go_on_energy_takes_faster_wheels() {
-    use cubli::experiment::sweep::{AxisValue, with_fields};
+/// `scenes/jump-up-10a.ron` without the lines that hold any of `settings`.
+fn jump_10a_without(settings: &[&str]) -> String {
     let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap();
-    let held = text
+    let cut = text
         .lines()
-        .filter(|l| !l.contains("release_margin"))
+        .filter(|l| !settings.iter().any(|s| l.contains(s)))
         .collect::<Vec<_>>()
         .join("\n");
-    assert_ne!(held, text);
-    let jumps = |text: &str, edge: f64, brake: f64| {
-        let scene = cubli::scene::parse(text, &path).unwrap();
-        let scene = with_fields(
-            &scene,
-            &[
-                ("controller.edge_speed", AxisValue::Number(edge)),
-                ("actuator.brake.torque", AxisValue::Number(brake)),
-                ("support.Floor.friction", AxisValue::Number(1.0)),
-            ],
-            None,
-        )
-        .unwrap();
-        cubli::experiment::run_scene(&scene, &Default::default())
-            .unwrap()
-            .verdict
-            .success
-    };
+    assert_ne!(cut, text, "{settings:?}");
+    cut
+}
+
+/// Whether the 10 A jump-up of `text` jumps up with this edge speed, brake torque and floor
+/// friction.
+fn jumps_10a(text: &str, edge: f64, brake: f64, friction: f64) -> bool {
+    use cubli::experiment::sweep::{AxisValue, with_fields};
+    let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
+    let scene = cubli::scene::parse(text, &path).unwrap();
+    let scene = with_fields(
+        &scene,
+        &[
+            ("controller.edge_speed", AxisValue::Number(edge)),
+            ("actuator.brake.torque", AxisValue::Number(brake)),
+            ("support.Floor.friction", AxisValue::Number(friction)),
+        ],
+        None,
+    )
+    .unwrap();
+    cubli::experiment::run_scene(&scene, &Default::default())
+        .unwrap()
+        .verdict
+        .success
+}
+
+/// The edge brake let go on energy: through 10 A, edge speeds 10 and 15 % over the scene's
+/// jump up whatever the brake's torque within +-20 %, where braking the rotor to a stop passes
+/// the edge and falls (cells of `scenes/sweeps/jump-up-robust.ron` on friction 1.0), each in
+/// one attempt (no retry).
+#[test]
+fn the_edge_brake_let_go_on_energy_takes_faster_wheels() {
+    let released = jump_10a_without(&["retries"]);
+    let held = jump_10a_without(&["retries", "release_margin"]);
     for (edge, brake) in [(126.5, 4.0), (126.5, 6.0), (132.25, 4.0), (132.25, 6.0)] {
         assert!(
-            jumps(&text, edge, brake),
+            jumps_10a(&released, edge, brake, 1.0),
             "{edge} rad/s, {brake} N m: released"
         );
         assert!(
-            !jumps(&held, edge, brake),
+            !jumps_10a(&held, edge, brake, 1.0),
             "{edge} rad/s, {brake} N m: held to a stop"
+        );
+    }
+}
+
+/// A first stage that falls back short of the edge is jumped again with its speed learnt:
+/// edge speeds 15 and 10 % under the scene's jump up through 10 A on floors of friction 0.5
+/// and 1.0 (cells of `scenes/sweeps/jump-up-robust.ron`), where one attempt does not reach
+/// the edge.
+#[test]
+fn a_jump_that_falls_back_is_taken_again_faster() {
+    let path = format!("{}/scenes/jump-up-10a.ron", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let once = jump_10a_without(&["retries"]);
+    for (edge, brake, friction) in [(97.75, 5.0, 1.0), (103.5, 4.0, 0.5), (97.75, 6.0, 0.5)] {
+        assert!(
+            jumps_10a(&text, edge, brake, friction),
+            "{edge} rad/s, {brake} N m, friction {friction}: with retries"
+        );
+        assert!(
+            !jumps_10a(&once, edge, brake, friction),
+            "{edge} rad/s, {brake} N m, friction {friction}: once"
         );
     }
 }

@@ -390,7 +390,15 @@ fn plot_draws_the_papers_figures_from_run_csvs() {
     assert!(!dir.join("figs").join("fuzzy-pid-floor.png").exists());
     let walk = dir.join("walk.csv").display().to_string();
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/walk.ron");
-    let o = cubli(&["run", scene, "--duration", "2.5", "--no-rerun", "--csv", &walk]);
+    let o = cubli(&[
+        "run",
+        scene,
+        "--duration",
+        "2.5",
+        "--no-rerun",
+        "--csv",
+        &walk,
+    ]);
     assert!(o.status.success());
     let (out, _) = sweep(&["plot", &walk, "--out", &figs, "--scene", scene]);
     assert!(out.contains("walk-floor.png"), "{out}");

@@ -94,7 +94,28 @@ pub struct JumpSettings<T> {
     /// Release the edge brake once the cube has the energy to reach the edge (none: brake
     /// the rotor to a stop, whatever it delivers).
     pub release: Option<EdgeRelease<T>>,
+    /// Jump onto the edge again when the first stage ends lying on a face (none: once).
+    pub retry: Option<EdgeRetry<T>>,
 }
+
+/// A first stage that ends lying on a face, short of the edge or rolled over it, is jumped
+/// again with its wheel's speed learnt ([`learnt_speed`]) from how near the balance it came:
+/// short of it by the potential energy it lacked; over it, as a step down. At most `tries`
+/// times.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeRetry<T> {
+    /// m g d, gravity's moment about the edge at the balance, N m.
+    pub mgd: T,
+    /// The share of the rise's energy asked for on top, 1.
+    pub margin: T,
+    /// Jumps taken again at most.
+    pub tries: u32,
+}
+
+/// Lying within this of a face's angle about the edge (45 deg), rad: the stage is over.
+const ON_FACE: f64 = 0.09;
+/// Body rate about the edge under which a cube on a face lies still, rad/s.
+const STILL: f64 = 0.05;
 
 /// The edge brake released on energy: once the cube turning about the edge at theta' from
 /// theta has 1/2 M theta'^2 >= m g d (1 - cos theta) (1 + margin), enough to rise to the
@@ -149,6 +170,13 @@ pub struct Supervisor<T: Real> {
     brakes: [T; 3],
     /// Whether the edge brake has let go on energy ([`EdgeRelease`]).
     released: bool,
+    /// The first stage's angle when its brake engaged, and the nearest it came to the
+    /// balance since (|theta|, rad; the sign of theta when it crossed), for a retry.
+    braked_from: T,
+    nearest: T,
+    crossed: bool,
+    /// Jumps taken again so far.
+    tries: u32,
 }
 
 /// -1 for a negative number (or -0), else 1, as `f64::signum` (which gives NaN for NaN, where
@@ -171,7 +199,47 @@ impl<T: Real> Supervisor<T> {
             target: Vector3::zeros(),
             brakes: [T::zero(); 3],
             released: false,
+            braked_from: T::zero(),
+            nearest: T::zero(),
+            crossed: false,
+            tries: 0,
         }
+    }
+
+    /// The edge speed in use (the setting's, or learnt by a retry), rad/s.
+    pub fn edge_speed(&self) -> T {
+        self.settings.edge_speed
+    }
+
+    /// Whether the first stage is over without the edge: lying still on a face after its
+    /// brake, short of the balance or over it. Then, with tries left, the speed is learnt and
+    /// the stage begins again.
+    fn retry(&mut self, m: &JumpMeasured<T>) -> bool {
+        let Some(r) = self.settings.retry else {
+            return false;
+        };
+        let quarter = T::of(core::f64::consts::FRAC_PI_4);
+        let lying = (m.theta.abs() - quarter).abs() < T::of(ON_FACE)
+            && m.edge_rate.abs() < T::of(STILL)
+            && m.t - self.since > T::of(0.2);
+        if !lying || self.tries >= r.tries {
+            return false;
+        }
+        let (_, from) = self.braked_from.sin_cos_portable();
+        let (_, near) = self.nearest.sin_cos_portable();
+        let wanted = r.mgd * (T::one() - from) * (T::one() + r.margin);
+        // Over the balance is too much: a step down by the learner's largest.
+        let delivered = if self.crossed {
+            wanted * T::of(1.5625)
+        } else {
+            r.mgd * (near - from)
+        };
+        self.tries += 1;
+        self.settings.edge_speed = learnt_speed(self.settings.edge_speed, delivered, wanted);
+        self.target = Vector3::zeros();
+        self.released = false;
+        self.enter(Phase::SpinEdge, m.t);
+        true
     }
 
     /// The stage the jump is in.
@@ -241,8 +309,21 @@ impl<T: Real> Supervisor<T> {
             // Turn towards the edge balance: momentum along -sign(theta) a_E.
             self.target[e] = -sign(theta) * s.edge_speed;
         }
+        if matches!(self.phase, Phase::BrakeEdge | Phase::HoldEdge) {
+            let near = theta.abs();
+            if near < self.nearest {
+                self.nearest = near;
+            }
+            self.crossed |= theta * self.braked_from < T::zero();
+            if self.retry(m) {
+                return self.update(m);
+            }
+        }
         match self.phase {
             Phase::SpinEdge if self.reached(&m.wheel_speed, only_edge) => {
+                self.braked_from = theta;
+                self.nearest = theta.abs();
+                self.crossed = false;
                 self.enter(Phase::BrakeEdge, m.t)
             }
             Phase::BrakeEdge if theta.abs() < s.catch_edge => self.enter(Phase::HoldEdge, m.t),
