@@ -69,7 +69,8 @@ pub struct Motors {
     pub v_max: f64,
     /// Driver current limit, A.
     pub i_max: Option<f64>,
-    /// Levels of the PWM over [-v_max, v_max]; `None` for continuous volts.
+    /// Levels of the PWM duty on either direction (duty 0 to N - 1, the sign set by a
+    /// direction pin, so that 0 V is a level); `None` for continuous volts.
     pub pwm_levels: Option<u32>,
     /// How each driver is wired to its wheel.
     pub wiring: [Wiring; 3],
@@ -112,13 +113,15 @@ impl Motors {
     }
 
     /// The volts the drivers apply for commanded volts: clipped to the supply limit, then
-    /// rounded to the PWM's levels.
+    /// rounded to the PWM's duty, v_max / (N - 1) a step on either side of 0 V (as a driver
+    /// with a direction pin sets them: 8-bit PWM is N = 256, 511 levels from -v_max to v_max).
     pub fn apply(&self, commanded: &Vector3<f64>) -> Vector3<f64> {
         let clipped = commanded.map(|v| v.clamp(-self.v_max, self.v_max));
         match self.pwm_levels {
             Some(n) if n >= 2 => {
-                let step = 2.0 * self.v_max / f64::from(n - 1);
-                clipped.map(|v| ((v + self.v_max) / step).round() * step - self.v_max)
+                let step = self.v_max / f64::from(n - 1);
+                // Rounded half away from zero: the duty is the magnitude's, the sign the pin's.
+                clipped.map(|v| (v / step).round() * step)
             }
             _ => clipped,
         }
@@ -223,13 +226,24 @@ mod tests {
     }
 
     #[test]
-    fn pwm_rounds_to_its_levels() {
+    fn pwm_rounds_to_its_duty_on_either_side_of_zero() {
         let mut m = Motors::healthy(&Params::default());
+        // Duty 0 to 4 of 24 V: steps of 6 V on each side.
         m.pwm_levels = Some(5);
         assert_eq!(
             m.apply(&Vector3::new(13.0, -5.0, 100.0)),
-            Vector3::new(12.0, 0.0, 24.0)
+            Vector3::new(12.0, -6.0, 24.0)
         );
+        // 0 V is 0 V at every count, and the full supply is a level of each.
+        for n in [2, 3, 4, 5, 9, 16, 255, 256, 1024, 65536] {
+            m.pwm_levels = Some(n);
+            let v = m.apply(&Vector3::new(0.0, -0.0, 24.0));
+            assert_eq!(v.x, 0.0, "{n} levels");
+            assert_eq!(v.y, 0.0, "{n} levels");
+            assert_eq!(v.z, 24.0, "{n} levels");
+            let smallest = m.apply(&Vector3::new(24.0 / f64::from(n - 1), 0.0, 0.0));
+            assert!((smallest.x - 24.0 / f64::from(n - 1)).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -14,7 +14,8 @@ use crate::model::brake::BrakeSpec;
 pub struct ActuatorSpec {
     /// Whole physics steps between a command and the volts it sets.
     pub delay_steps: u32,
-    /// Levels of the PWM over [-v_max, v_max] (at least 2); continuous volts when absent.
+    /// Levels of the PWM duty on either direction, duty 0 to N - 1 with the sign on a direction
+    /// pin (256 for 8-bit PWM; at least 2); 0 V is a level. Continuous volts when absent.
     pub pwm_levels: Option<u32>,
     /// Wheel brakes, which a jump-up engages (none when absent).
     pub brake: Option<BrakeSpec>,

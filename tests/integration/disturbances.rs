@@ -541,8 +541,9 @@ fn drivers_delay_round_and_sag_the_volts_and_the_controller_can_run_slower() {
         };
         assert_eq!(r[k].motor.volts, expected, "step {k}");
     }
-    // A 9-level PWM over +-24 V: only multiples of 6 V reach the motors.
-    let pwm = trajectory(&scene("    actuator: (pwm_levels: 9),"), PlantKind::Exact);
+    // A 5-level duty (0 to 4) on either side of 0 V over 24 V: only multiples of 6 V reach the
+    // motors, 0 V among them.
+    let pwm = trajectory(&scene("    actuator: (pwm_levels: 5),"), PlantKind::Exact);
     assert!(
         pwm.records
             .iter()
