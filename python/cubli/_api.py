@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv as _csv
 import json
 import os
-from typing import Any, Callable, Dict, NamedTuple, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -40,6 +40,7 @@ def run(
     csv: Optional[PathLike] = None,
     allow_large: bool = False,
     output: str = "volts",
+    overrides: Optional[Dict[str, Any]] = None,
 ) -> RunResult:
     """Runs a scene, as ``cubli run`` does.
 
@@ -63,6 +64,9 @@ def run(
             ``(t_s, force_n, duration_s[, azimuth_deg])`` as ``--push`` takes them.
         record: write the Rerun recording (every step) to this .rrd file.
         csv: also write the trajectory CSV here.
+        overrides: scene fields to set first, as ``--set PATH=VALUE`` does: ``{"params.rm":
+            1.7, "initial.attitude_deg": (1.0, 0.0, 0.0), "plant": "Exact"}``; a string is
+            taken as RON. The summary's ``set`` lists them.
         allow_large: go ahead with a run estimated to take over 30 minutes, to write over
             10 GB or to hold over 8 GB (its trajectory arrays included), which is refused
             otherwise, as on the command line; a long run warns.
@@ -103,8 +107,35 @@ def run(
         None if csv is None else os.fspath(csv),
         allow_large,
         output,
+        _overrides(overrides),
     )
     return RunResult(json.loads(text), columns)
+
+
+def _overrides(overrides: Optional[Dict[str, Any]]) -> List[Tuple[str, str]]:
+    """``overrides`` as (path, RON text) pairs."""
+    if overrides is None:
+        return []
+    if not isinstance(overrides, dict):
+        raise _cubli.InputError(f"overrides={_args.shown(overrides)}: takes a dict of path: value")
+    out = []
+    for path, value in overrides.items():
+        if not isinstance(path, str):
+            raise _cubli.InputError(f"overrides: the key {_args.shown(path)} is not a path")
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, str):
+            text = value
+        elif isinstance(value, (int, float)):
+            text = repr(float(value)) if isinstance(value, float) else str(value)
+        elif isinstance(value, (list, tuple)):
+            text = "(" + ", ".join(repr(float(x)) for x in _args.reals(f"overrides[{path!r}]", value, len(value))) + ")"
+        elif value is None:
+            text = "None"
+        else:
+            raise _cubli.InputError(f"overrides[{path!r}]={_args.shown(value)}: a number, a sequence of numbers, a string or None")
+        out.append((path, text))
+    return out
 
 
 def volts_for_torque(scene: Union[Scene, PathLike], torque: Sequence[float], wheel_speeds: Sequence[float]) -> np.ndarray:

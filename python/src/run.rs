@@ -18,7 +18,7 @@ use cubli::record::csv;
 use cubli::scene::Scene;
 use cubli::sim::{Observer, StepRecord};
 
-use crate::errors::{InputError, OutputError, SceneError, admit, run_error};
+use crate::errors::{InputError, OutputError, SceneError, admit, run_error, scene_error};
 use crate::scene::PyScene;
 
 /// A Python callable in the loop: `f(state) -> volts`, or `-> body torque` with
@@ -225,8 +225,18 @@ fn returns_torque(output: &str) -> PyResult<bool> {
     }
 }
 
+/// `scene` with `overrides` (path, RON text) set, as `--set` sets them.
+fn with_overrides(scene: &Scene, overrides: &[(String, String)]) -> PyResult<Scene> {
+    let set = overrides
+        .iter()
+        .map(|(p, v)| format!("{p}={v}").parse::<cubli::experiment::overrides::Override>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| InputError::new_err(format!("overrides: {e}")))?;
+    cubli::experiment::overrides::apply(scene.clone(), &set).map_err(scene_error)
+}
+
 #[pyfunction]
-#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts"))]
+#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts", overrides=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run<'py>(
     py: Python<'py>,
@@ -239,8 +249,9 @@ pub(crate) fn run<'py>(
     csv: Option<PathBuf>,
     allow_large: bool,
     output: &str,
+    overrides: Vec<(String, String)>,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
-    let scene = &scene.scene;
+    let scene = &with_overrides(&scene.scene, &overrides)?;
     let torque = returns_torque(output)?;
     let error = Arc::new(Mutex::new(None));
     let (kind, callable) = match controller {

@@ -327,3 +327,18 @@ def test_volts_for_torque_inverts_the_motor_law():
     s3, s2, s6 = np.sqrt(3), np.sqrt(2), np.sqrt(6)
     a = np.array([[np.sqrt(2 / 3), -1 / s6, -1 / s6], [0.0, 1 / s2, -1 / s2], [1 / s3, 1 / s3, 1 / s3]])
     assert np.allclose(-a @ rotor, torque, rtol=1e-12, atol=1e-15)
+
+
+def test_overrides_set_fields_as_the_command_line_set_does(root):
+    """``run(..., overrides=)`` is ``--set``: the field acts, the summary lists it, and a path
+    that is not there is refused naming it."""
+    path = root / "scenes" / "paper-balance.ron"
+    plain = cubli.run(path, plant="exact", duration=0.1)
+    set_ = cubli.run(path, plant="exact", duration=0.1, overrides={"params.rm": 1.7, "initial.attitude_deg": (1.0, 0.0, 0.0)})
+    assert plain.summary["set"] == []
+    assert set_.summary["set"] == [["params.rm", "1.7"], ["initial.attitude_deg", "(1.0, 0.0, 0.0)"]]
+    assert plain.summary["peak_tilt_deg"] != set_.summary["peak_tilt_deg"]
+    with pytest.raises(cubli.SceneError, match=r"--set params\.rmm=1\.7: no field `rmm` in params; did you mean `rm`\?"):
+        cubli.run(path, plant="exact", duration=0.1, overrides={"params.rmm": 1.7})
+    with pytest.raises(cubli.InputError, match="overrides"):
+        cubli.run(path, plant="exact", duration=0.1, overrides=[("params.rm", 1.7)])

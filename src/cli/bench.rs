@@ -31,7 +31,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         duration,
         large,
     } = args;
-    let scene = load_for(scene.as_deref(), Some(duration))?;
+    let scene = load_for(scene.as_deref(), Some(duration), &Default::default())?;
     admit(&budget::bench(&scene), &large)?;
     emit(&experiment::bench::bench(&scene)?.to_string());
     Ok(())

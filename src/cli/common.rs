@@ -350,16 +350,61 @@ pub fn note(text: &str) {
     say(&format!("note: {text}"));
 }
 
-/// Reads the scene (or the embedded default) and prints its warnings.
-pub fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
-    load_for(path, None)
+/// Fields of the scene set from the command line.
+#[derive(clap::Args, Clone, Default)]
+pub struct SetArgs {
+    /// Set a field of the scene, by its path, to a RON value (repeatable; in order):
+    /// `--set params.rm=1.7`, `--set initial.attitude_deg=(1.0,0.0,0.0)`,
+    /// `--set controller.q_wheel=0.001`. Checked as the scene file is; every output says it
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub set: Vec<crate::experiment::overrides::Override>,
 }
 
-/// [`load`] with the duration (s) the command line gives instead of the scene's.
-pub fn load_for(path: Option<&Path>, duration: Option<f64>) -> Result<scene::Scene, Error> {
+/// The label a sweep's fingerprint takes for `set` (empty: nothing set).
+pub fn set_label(set: &SetArgs) -> String {
+    let all: Vec<String> = set.set.iter().map(|o| o.to_string()).collect();
+    if all.is_empty() {
+        String::new()
+    } else {
+        format!("set {}", all.join(" "))
+    }
+}
+
+/// A sweep file's sweep with `--set` on its base scene.
+pub fn sweep_with_set(
+    sweep: crate::experiment::sweep::Sweep,
+    set: &SetArgs,
+) -> Result<crate::experiment::sweep::Sweep, Error> {
+    let overrides = set.set.clone();
+    let sweep = sweep.rebased(
+        |base| crate::experiment::overrides::apply(base, &overrides),
+        &set_label(set),
+    )?;
+    for (p, v) in sweep.base.set() {
+        note(&format!("set {p} = {v} on the base scene"));
+    }
+    Ok(sweep)
+}
+
+/// Reads the scene (or the embedded default) and prints its warnings.
+pub fn load(path: Option<&Path>) -> Result<scene::Scene, Error> {
+    load_for(path, None, &SetArgs::default())
+}
+
+/// [`load`] with the duration (s) the command line gives instead of the scene's and its
+/// `--set` fields.
+pub fn load_for(
+    path: Option<&Path>,
+    duration: Option<f64>,
+    set: &SetArgs,
+) -> Result<scene::Scene, Error> {
     let scene = scene::load_with_duration(path, duration)?;
+    let scene = crate::experiment::overrides::apply(scene, &set.set)?;
     for w in scene.warnings() {
         say(&format!("warning: {w}"));
+    }
+    for (p, v) in scene.set() {
+        note(&format!("set {p} = {v}"));
     }
     Ok(scene)
 }

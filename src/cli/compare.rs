@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::experiment::{budget, compare};
 
 use super::common::{
-    ControllerArg, LargeArgs, PlantArg, RemoteArgs, admit, controller_arg, emit, load,
+    ControllerArg, LargeArgs, PlantArg, RemoteArgs, admit, controller_arg, emit, load_for,
 };
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
@@ -27,6 +27,8 @@ pub struct CompareArgs {
     pub remote: RemoteArgs,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// Runs the command.
@@ -37,9 +39,10 @@ pub fn run(args: CompareArgs) -> Result<(), Error> {
         plant,
         remote,
         large,
+        set: args_set,
     } = args;
     let remote = remote.remote()?;
-    let scene = load(scene.as_deref())?;
+    let scene = load_for(scene.as_deref(), None, &args_set)?;
     let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let kinds: Vec<ControllerKind> = controllers.into_iter().map(Into::into).collect();
     let work = budget::compare(&scene, kind, &kinds, remote.as_ref());

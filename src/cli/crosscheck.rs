@@ -7,7 +7,7 @@ use crate::error::Error;
 use crate::experiment::{self, budget};
 use crate::record::file::{self, Naming};
 
-use super::common::{LargeArgs, RerunArgs, admit, emit, load, note};
+use super::common::{LargeArgs, RerunArgs, admit, emit, load_for, note};
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
 #[derive(clap::Args)]
@@ -28,6 +28,8 @@ pub struct CrosscheckArgs {
     pub rerun: RerunArgs,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// Runs the command.
@@ -39,8 +41,9 @@ pub fn run(args: CrosscheckArgs) -> Result<(), Error> {
         closed_loop,
         rerun,
         large,
+        set: args_set,
     } = args;
-    let scene = load(scene.as_deref())?;
+    let scene = load_for(scene.as_deref(), None, &args_set)?;
     file::check_outputs(scene.files(), &rerun.outputs(&csv))?;
     let spec = scene.controller_spec(None);
     let recording = rerun.request(&scene.name(), "-crosscheck")?;

@@ -66,6 +66,8 @@ pub struct LimitArgs {
     pub verbose: bool,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// The `limit` command.
@@ -120,7 +122,7 @@ fn out_path(args: &LimitArgs, sweep: &Sweep) -> Result<PathBuf, Error> {
 }
 
 pub fn run(args: LimitArgs) -> Result<(), Error> {
-    let sweep = Sweep::load_with(&args.sweep, false)?;
+    let sweep = super::common::sweep_with_set(Sweep::load_with(&args.sweep, false)?, &args.set)?;
     let axes = optimised::push_axes(&sweep).map_err(|(f, r)| sweep.error_at(&f, &r))?;
     check_directions(&args, &sweep, &axes)?;
     let settings = settings_of(&args);

@@ -11,6 +11,7 @@ mod crosscheck;
 mod learn_jump;
 mod limit;
 mod merge;
+mod motor;
 mod plot;
 mod run;
 mod surface;
@@ -145,6 +146,10 @@ enum Command {
     /// has its speed scaled by the root of the energy it needed over what it got; a line a
     /// trial; writes the scene with the learnt speeds.
     LearnJump(learn_jump::LearnJumpArgs),
+    /// A DC motor's torque constant Kt, back-EMF constant Kb and resistance Rm from two of its
+    /// datasheet figures at one supply (no-load speed, stall torque, stall current), and the
+    /// scene's `params` line.
+    Motor(motor::MotorArgs),
 }
 
 /// Runs a command.
@@ -162,6 +167,7 @@ fn dispatch(command: Command) -> Result<(), Error> {
         Command::Check(args) => check::run(args),
         Command::Limit(args) => limit::run(args),
         Command::LearnJump(args) => learn_jump::run(args),
+        Command::Motor(args) => motor::run(args),
     }
 }
 

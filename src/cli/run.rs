@@ -50,6 +50,8 @@ pub struct RunArgs {
     pub remote: RemoteArgs,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// Runs the command.
@@ -67,9 +69,10 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         json,
         remote,
         large,
+        set,
     } = args;
     let remote = remote.remote()?;
-    let scene = load_for(scene.as_deref(), duration)?;
+    let scene = load_for(scene.as_deref(), duration, &set)?;
     if let Some(p) = push.iter().find(|p| p.start() >= scene.spec().duration) {
         return Err(Error::Usage(format!(
             "--push starts at {} s, at or after the end of the run ({} s)",
@@ -130,6 +133,9 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
             scene.source(),
             kind.name(),
         ));
+        for (p, v) in scene.set() {
+            emit(&format!("set:            {p} = {v}\n"));
+        }
     }
     let report = experiment::run_scene(&scene, &request)?;
     for n in &report.notices {

@@ -47,12 +47,15 @@ pub struct SweepArgs {
     pub remote: RemoteArgs,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// The `sweep` command.
 pub fn run(args: SweepArgs) -> Result<(), Error> {
     use crate::experiment::sweep::{self, Sweep};
-    let sweep = Sweep::load(&args.sweep)?.on(args.remote.remote()?);
+    let sweep = super::common::sweep_with_set(Sweep::load(&args.sweep)?, &args.set)?
+        .on(args.remote.remote()?);
     for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
     }

@@ -9,7 +9,7 @@ use crate::experiment::{budget, compare, tune};
 use crate::scene;
 
 use super::common::{
-    ControllerArg, LargeArgs, PlantArg, admit, at_least_two, controller_arg, emit, load,
+    ControllerArg, LargeArgs, PlantArg, admit, at_least_two, controller_arg, emit, load_for,
 };
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
@@ -32,6 +32,8 @@ pub struct TuneArgs {
     pub from_defaults: bool,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// Runs the command.
@@ -43,8 +45,9 @@ pub fn run(args: TuneArgs) -> Result<(), Error> {
         plant,
         from_defaults,
         large,
+        set: args_set,
     } = args;
-    let scene = load(scene.as_deref())?;
+    let scene = load_for(scene.as_deref(), None, &args_set)?;
     let kind = plant.map(Into::into).unwrap_or(scene.spec().plant);
     let spec = scene.controller_spec(Some(controller.into()));
     admit(

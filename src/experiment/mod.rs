@@ -7,6 +7,7 @@ pub mod compare;
 pub mod crosscheck;
 pub mod learn_jump;
 pub mod limit;
+pub mod overrides;
 mod peer_config;
 pub mod plot_runs;
 pub mod rig;

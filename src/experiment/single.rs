@@ -281,6 +281,8 @@ pub struct JsonSummary<'a> {
     pub controller: &'a str,
     /// "completed", "fell", "at_rest" or "non_finite".
     pub ending: &'static str,
+    /// The scene's fields set from the command line (`--set`): (path, value as typed).
+    pub set: &'a [(String, String)],
     /// Whether the scene's goal was met, and the rule (`goal`, with why it failed).
     pub success: bool,
     /// The goal, as written.
@@ -368,6 +370,7 @@ impl RunReport {
             plant: plant.name(),
             controller,
             ending: ending.name(),
+            set: scene.set(),
             success: self.verdict.success,
             goal: &self.verdict.reason,
             fell_at_s: match ending {

@@ -258,3 +258,120 @@ mod tests {
         assert_eq!(out.current, Vector3::new(5.0, -5.0, 1.0 / p.rm));
     }
 }
+
+/// A DC motor's constants from its datasheet figures at one supply `volts` (V): any two of
+/// the no-load speed (rad/s), the stall torque (N m) and the stall current (A). With
+/// inductance and friction neglected, as in eq. (8):
+///
+/// - no load, no current: volts = Kb w0, so Kb = volts / w0;
+/// - at stall, no back-EMF: the current is volts / Rm and the torque Kt volts / Rm;
+/// - in SI units Kt = Kb (one constant: the power in is the power out).
+///
+/// Three figures over-determine the motor: then Kt from the stall torque over the stall
+/// current, Kb from the no-load speed, and their ratio says how far the datasheet is from one
+/// ideal motor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Datasheet {
+    /// The supply the figures are given at, V.
+    pub volts: f64,
+    /// No-load speed, rad/s.
+    pub no_load: Option<f64>,
+    /// Stall torque, N m.
+    pub stall_torque: Option<f64>,
+    /// Stall current, A.
+    pub stall_current: Option<f64>,
+}
+
+/// A motor's constants: torque constant (N m/A), back-EMF constant (V s/rad), resistance (ohm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constants {
+    /// N m/A
+    pub kt: f64,
+    /// V s/rad
+    pub kb: f64,
+    /// ohm
+    pub rm: f64,
+}
+
+impl Datasheet {
+    /// The constants, or which figures are missing.
+    pub fn constants(&self) -> Result<Constants, String> {
+        let v = self.volts;
+        match (self.no_load, self.stall_torque, self.stall_current) {
+            (Some(w0), Some(t), i) => {
+                let kb = v / w0;
+                match i {
+                    // All three: Kt from the stall, Kb from no load; Rm from the current.
+                    Some(i) => Ok(Constants {
+                        kt: t / i,
+                        kb,
+                        rm: v / i,
+                    }),
+                    None => Ok(Constants {
+                        kt: kb,
+                        kb,
+                        rm: kb * v / t,
+                    }),
+                }
+            }
+            (Some(w0), None, Some(i)) => {
+                let kb = v / w0;
+                Ok(Constants {
+                    kt: kb,
+                    kb,
+                    rm: v / i,
+                })
+            }
+            (None, Some(t), Some(i)) => {
+                let kt = t / i;
+                Ok(Constants {
+                    kt,
+                    kb: kt,
+                    rm: v / i,
+                })
+            }
+            _ => {
+                Err("needs two of the no-load speed, the stall torque and the stall current".into())
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod datasheet_tests {
+    use super::*;
+
+    /// The paper's motor at 24 V: no load at 24 / 0.0251 rad/s, stall at 24 / 0.464 A and
+    /// 0.0251 x that N m. Every pair of the three figures gives its constants back.
+    #[test]
+    fn any_two_figures_give_the_constants_back() {
+        let p = Params::default();
+        let (w0, i) = (24.0 / p.kb, 24.0 / p.rm);
+        let t = p.kt * i;
+        for (no_load, stall_torque, stall_current) in [
+            (Some(w0), Some(t), None),
+            (Some(w0), None, Some(i)),
+            (None, Some(t), Some(i)),
+            (Some(w0), Some(t), Some(i)),
+        ] {
+            let c = Datasheet {
+                volts: 24.0,
+                no_load,
+                stall_torque,
+                stall_current,
+            }
+            .constants()
+            .unwrap();
+            for (got, want) in [(c.kt, p.kt), (c.kb, p.kb), (c.rm, p.rm)] {
+                assert!((got - want).abs() < 1e-12 * want, "{c:?}");
+            }
+        }
+        let one = Datasheet {
+            volts: 24.0,
+            no_load: Some(w0),
+            stall_torque: None,
+            stall_current: None,
+        };
+        assert!(one.constants().is_err());
+    }
+}

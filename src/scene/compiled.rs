@@ -33,9 +33,22 @@ pub struct Scene {
     pub(crate) warnings: Vec<String>,
     /// The scene text, for locating fields in later messages.
     pub(super) text: String,
+    /// The fields set from the command line (`--set`), path and value as typed, in order.
+    pub(crate) set: Vec<(String, String)>,
 }
 
 impl Scene {
+    /// The fields set from the command line (`--set PATH=VALUE`), as typed.
+    pub fn set(&self) -> &[(String, String)] {
+        &self.set
+    }
+
+    /// The scene, saying that `set` was set on it.
+    pub(crate) fn with_set(mut self, set: Vec<(String, String)>) -> Self {
+        self.set = set;
+        self
+    }
+
     /// The text the scene was read from (where its fields' lines are found).
     pub fn text(&self) -> &str {
         &self.text

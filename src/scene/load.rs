@@ -215,6 +215,7 @@ pub(crate) fn build(
         files,
         warnings,
         text: text.to_string(),
+        set: Vec::new(),
     })
 }
 

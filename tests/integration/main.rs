@@ -20,3 +20,4 @@ mod registry;
 mod sensing;
 mod sweep_trust;
 mod sweeps;
+mod your_robot;

@@ -100,6 +100,24 @@ impl Sweep {
         self
     }
 
+    /// The sweep on its base scene changed by `change` (the command line's `--set`), which
+    /// `label` describes: its results are another sweep's (the hash changes), so a sweep
+    /// resumed with other fields set is refused.
+    pub fn rebased(
+        mut self,
+        change: impl FnOnce(Scene) -> Result<Scene, SceneError>,
+        label: &str,
+    ) -> Result<Self, SceneError> {
+        if label.is_empty() {
+            return Ok(self);
+        }
+        self.base = change(self.base)?;
+        self.base_json = path::scene_json(&self.base.spec)
+            .map_err(|e| self.base.error_at("", format!("cannot be swept: {e}")))?;
+        self.hash = fingerprint(&[&self.hash.to_string(), label]);
+        Ok(self)
+    }
+
     /// The error of `field` of the sweep file breaking `rule`, at its line.
     pub fn error_at(&self, field: &str, rule: &str) -> SceneError {
         SceneError::Invalid {

@@ -213,6 +213,120 @@ fn choice_name(name: &str) -> String {
         .collect()
 }
 
+/// Sets the field at `path` in `root` to any JSON `value` (what `--set` writes); a field that
+/// is absent where the structure could hold it (an optional one the scene left out) is added
+/// for the scene's validation to judge, unless its name is near one that is there.
+pub fn set_value(root: &mut Value, path: &str, value: Value) -> Result<(), String> {
+    let steps = parse(path)?;
+    if steps.is_empty() {
+        return Err("an empty path".into());
+    }
+    let mut node = root;
+    let mut at = String::new();
+    for (k, step) in steps.iter().enumerate() {
+        let variant = match &*node {
+            Value::Object(map) if is_variant(node, step) => map.keys().next().cloned(),
+            _ => None,
+        };
+        if let Some(v) = variant {
+            node = node
+                .get_mut(v.as_str())
+                .ok_or_else(|| format!("`{path}`: no variant `{v}`"))?;
+        }
+        let last = k + 1 == steps.len();
+        node = match (step, node) {
+            (Step::Field(f), Value::Object(map)) => {
+                if !map.contains_key(f) {
+                    let near = nearest(f, map.keys().map(String::as_str));
+                    match near {
+                        Some(n) => {
+                            return Err(format!(
+                                "no field `{f}` in {}; did you mean `{n}`?",
+                                if at.is_empty() { "the scene" } else { &at }
+                            ));
+                        }
+                        None if last => {
+                            map.insert(f.clone(), Value::Null);
+                        }
+                        None => {
+                            let known: Vec<&str> = map.keys().map(String::as_str).collect();
+                            return Err(format!(
+                                "no field `{f}` in {}: it has {}",
+                                if at.is_empty() { "the scene" } else { &at },
+                                known.join(", ")
+                            ));
+                        }
+                    }
+                }
+                map.get_mut(f)
+                    .ok_or_else(|| format!("`{path}`: no field `{f}` there"))?
+            }
+            (Step::Index(i), Value::Array(a)) => {
+                let n = a.len();
+                a.get_mut(*i)
+                    .ok_or_else(|| format!("`{path}`: index {i} of a list of {n}"))?
+            }
+            (Step::Field(f), _) => {
+                return Err(format!("`{path}`: `{f}` is not inside a structure"));
+            }
+            (Step::Index(i), _) => {
+                return Err(format!("`{path}`: [{i}] is not inside a list or tuple"));
+            }
+        };
+        match step {
+            Step::Field(f) if at.is_empty() => at.push_str(f),
+            Step::Field(f) => {
+                at.push('.');
+                at.push_str(f);
+            }
+            Step::Index(i) => at.push_str(&format!("[{i}]")),
+        }
+    }
+    *node = value;
+    Ok(())
+}
+
+/// The name among `names` within two edits of `name` (a typing slip), nearest first.
+fn nearest<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    names
+        .map(|n| (edits(name, n), n))
+        .filter(|(d, _)| *d > 0 && *d <= 2)
+        .min()
+        .map(|(_, n)| n)
+}
+
+/// Levenshtein distance between two names.
+fn edits(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let here = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb))
+                .min(row[j] + 1)
+                .min(here + 1);
+            prev = here;
+        }
+    }
+    row[b.len()]
+}
+
+/// A value as `--set` writes it, RON, as JSON: numbers, vectors and tuples, structures,
+/// `Some(x)` (as x), `None`, strings, and a bare name for a choice (`Exact`, `rapier-rigid`).
+pub fn ron_value(text: &str) -> Result<Value, String> {
+    let t = text.trim();
+    let name = t.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+        && t.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if name && !matches!(t, "true" | "false" | "None" | "inf" | "NaN") {
+        return Ok(Value::String(choice_name(t)));
+    }
+    let v: ron::Value = ron::from_str(t).map_err(|e| format!("{t:?} is not a value: {e}"))?;
+    serde_json::to_value(&v).map_err(|e| format!("{t:?} cannot be a field's value: {e}"))
+}
+
 /// Sets the field at `path` in `root` to `value`.
 pub fn set(root: &mut Value, path: &str, value: &AxisValue) -> Result<(), String> {
     let steps = parse(path)?;

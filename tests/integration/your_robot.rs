@@ -1,0 +1,177 @@
+//! Bringing a robot of one's own: `--set PATH=VALUE` (a scene's field from the command line,
+//! on every command that reads a scene, checked as the scene file is and named in what the
+//! command writes) and `cubli motor` (a motor's constants from its datasheet).
+
+use crate::common::{assert_bad_input, cubli, scratch, text, write_scene};
+
+/// A short balance on the exact plant.
+const SHORT: &str = "(plant: Exact, duration: 0.05, initial: (attitude_deg: (2.0, 0.0, 0.0)))";
+
+#[test]
+fn set_changes_the_field_and_every_output_says_so() {
+    let dir = scratch("set-outputs");
+    let scene = write_scene(&dir, "short.ron", SHORT);
+    // check shows the field as set.
+    let o = cubli(&["check", &scene, "--set", "params.rm=1.7"]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("rm: 1.7,"), "{out}");
+    assert!(err.contains("set params.rm = 1.7"), "{err}");
+    // run: the field acts (another resistance, another trajectory) and the JSON says it.
+    let json = |extra: &[&str]| {
+        let mut args = vec!["run", scene.as_str(), "--no-rerun", "--json"];
+        args.extend_from_slice(extra);
+        let o = cubli(&args);
+        assert!(o.status.success(), "{}", text(&o).1);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let plain = json(&[]);
+    let set = json(&[
+        "--set",
+        "params.rm=1.7",
+        "--set",
+        "initial.attitude_deg=(3.0, 0.0, 0.0)",
+    ]);
+    assert_eq!(plain["set"], serde_json::json!([]));
+    assert_eq!(
+        set["set"],
+        serde_json::json!([
+            ["params.rm", "1.7"],
+            ["initial.attitude_deg", "(3.0, 0.0, 0.0)"]
+        ])
+    );
+    assert_ne!(plain["peak_tilt_deg"], set["peak_tilt_deg"]);
+    let o = cubli(&["run", &scene, "--no-rerun", "--set", "params.rm=1.7"]);
+    assert!(
+        text(&o).0.contains("set:            params.rm = 1.7"),
+        "{}",
+        text(&o).0
+    );
+    // compare and crosscheck take it too.
+    for command in [
+        vec!["compare", scene.as_str(), "--set", "params.rm=1.7"],
+        vec![
+            "crosscheck",
+            scene.as_str(),
+            "--no-rerun",
+            "--set",
+            "params.rm=1.7",
+        ],
+    ] {
+        let o = cubli(&command);
+        let (_, err) = text(&o);
+        assert!(o.status.success(), "{command:?}: {err}");
+        assert!(err.contains("set params.rm = 1.7"), "{command:?}: {err}");
+    }
+}
+
+#[test]
+fn a_sweep_resumed_with_other_fields_set_is_refused() {
+    let dir = scratch("set-sweep");
+    write_scene(&dir, "short.ron", SHORT);
+    let sweep = write_scene(
+        &dir,
+        "s.ron",
+        "(scene: \"short.ron\", controllers: [Lqr], axes: [(path: \"params.m\", values: List([1.3, 1.4]))])",
+    );
+    let out = dir.join("out").display().to_string();
+    let o = cubli(&["sweep", &sweep, "--out", &out, "--set", "params.rm=1.7"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let again = cubli(&[
+        "sweep",
+        &sweep,
+        "--out",
+        &out,
+        "--resume",
+        "--set",
+        "params.rm=1.7",
+    ]);
+    assert!(again.status.success(), "{}", text(&again).1);
+    assert_bad_input(
+        &cubli(&[
+            "sweep",
+            &sweep,
+            "--out",
+            &out,
+            "--resume",
+            "--set",
+            "params.rm=1.8",
+        ]),
+        &["holds results of another sweep"],
+    );
+}
+
+#[test]
+fn a_set_that_cannot_be_is_refused_naming_its_path() {
+    let dir = scratch("set-bad");
+    let scene = write_scene(&dir, "short.ron", SHORT);
+    for (set, needles) in [
+        (
+            "params.rmm=1.7",
+            vec![
+                "--set params.rmm=1.7",
+                "no field `rmm` in params; did you mean `rm`?",
+            ],
+        ),
+        (
+            "params.rm=-1",
+            vec!["--set params.rm=-1", "params.rm", "must be positive"],
+        ),
+        (
+            "params.rm=(1.0, 2.0)",
+            vec!["--set params.rm=(1.0, 2.0)", "expected f64"],
+        ),
+        ("nosuch.x=1", vec!["no field `nosuch` in the scene"]),
+        (
+            "initial.attitude_deg=(1.0,",
+            vec!["initial.attitude_deg", "is not a value"],
+        ),
+        ("params.rm", vec!["is not PATH=VALUE"]),
+        ("=1.0", vec!["both a path and a value"]),
+    ] {
+        for command in ["run", "check"] {
+            let mut args = vec![command, scene.as_str(), "--set", set];
+            if command == "run" {
+                args.push("--no-rerun");
+            }
+            assert_bad_input(&cubli(&args), &needles);
+        }
+    }
+}
+
+/// `cubli motor` gives the paper's motor back from its datasheet figures at 24 V (no load at
+/// 24 / Kb rad/s, stall at Kt x 24 / Rm N m), as scene lines that `check` takes.
+#[test]
+fn motor_gives_the_constants_from_a_datasheet() {
+    let rpm = 24.0 / 0.0251 * 60.0 / std::f64::consts::TAU;
+    let torque = 0.0251 * 24.0 / 0.464;
+    let o = cubli(&[
+        "motor",
+        "--volts",
+        "24",
+        "--no-load-rpm",
+        &rpm.to_string(),
+        "--stall-torque",
+        &torque.to_string(),
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        out.contains("Kt 0.0251 N m/A, Kb 0.0251 V s/rad, Rm 0.464 ohm"),
+        "{out}"
+    );
+    let line = out.lines().find(|l| l.contains("params:")).unwrap();
+    let dir = scratch("motor");
+    let scene = write_scene(&dir, "m.ron", &format!("({line})"));
+    let o = cubli(&["check", &scene]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!(text(&o).0.contains("rm: 0.464,"), "{}", text(&o).0);
+    assert_bad_input(
+        &cubli(&["motor", "--volts", "24", "--stall-torque", "1.3"]),
+        &["needs two of"],
+    );
+    assert_bad_input(
+        &cubli(&["motor", "--volts", "-1", "--stall-torque", "1.3"]),
+        &["--volts", "above zero"],
+    );
+}
