@@ -128,14 +128,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         spec.kind().name().to_string()
     };
     if !json {
-        emit(&format!(
-            "scene {} on the {} plant under {controller_text}\n",
-            scene.source(),
-            kind.name(),
-        ));
-        for (p, v) in scene.set() {
-            emit(&format!("set:            {p} = {v}\n"));
-        }
+        print_heading(&scene, kind, &controller_text);
     }
     let report = experiment::run_scene(&scene, &request)?;
     for n in &report.notices {
@@ -169,5 +162,24 @@ fn print_report(
         emit("\n");
     } else {
         print_text(report, csv);
+    }
+}
+
+/// The lines before a run's summary: the scene, its plant and controller, what `--set` set and
+/// a held start.
+fn print_heading(scene: &crate::scene::Scene, kind: crate::plant::PlantKind, controller: &str) {
+    emit(&format!(
+        "scene {} on the {} plant under {controller}\n",
+        scene.source(),
+        kind.name(),
+    ));
+    for (p, v) in scene.set() {
+        emit(&format!("set:            {p} = {v}\n"));
+    }
+    let held = scene.spec().initial.held_s;
+    if held > 0.0 {
+        emit(&format!(
+            "held:           still at the start until t = {held:.3} s, then let go\n"
+        ));
     }
 }

@@ -43,12 +43,13 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
             return Err(scene.error_at("support", why).into());
         }
     }
-    let plant = plant::build(kind, &config)?;
+    let held = spec.initial.held_s;
+    let plant = plant::build_held(kind, &config, held)?;
     let ghosts = request
         .ghosts
         .iter()
         .take(2)
-        .map(|g| plant::build(*g, &config))
+        .map(|g| plant::build_held(*g, &config, held))
         .collect::<Result<Vec<_>, _>>()?;
     let stops = scene.stops();
     let mut controller_spec = request

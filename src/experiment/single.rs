@@ -254,6 +254,7 @@ pub fn rerun_recorder(
         disturbances: rig.disturbances.events.clone(),
         floating: scene.spec.support.is_floating(),
         raw: scene.spec.sensors.is_some(),
+        released_at_s: (scene.spec.initial.held_s > 0.0).then_some(scene.spec.initial.held_s),
     };
     RerunRecorder::new(
         &scene.truth,
@@ -283,6 +284,8 @@ pub struct JsonSummary<'a> {
     pub ending: &'static str,
     /// The scene's fields set from the command line (`--set`): (path, value as typed).
     pub set: &'a [(String, String)],
+    /// When a held start was let go (`initial.held_s`), s; null for a free start.
+    pub released_at_s: Option<f64>,
     /// Whether the scene's goal was met, and the rule (`goal`, with why it failed).
     pub success: bool,
     /// The goal, as written.
@@ -371,6 +374,7 @@ impl RunReport {
             controller,
             ending: ending.name(),
             set: scene.set(),
+            released_at_s: (scene.spec.initial.held_s > 0.0).then_some(scene.spec.initial.held_s),
             success: self.verdict.success,
             goal: &self.verdict.reason,
             fell_at_s: match ending {

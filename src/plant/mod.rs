@@ -10,6 +10,7 @@
 //! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
 
 pub mod exact;
+pub(crate) mod held;
 pub(crate) mod paper;
 pub(crate) mod rapier;
 
@@ -200,6 +201,20 @@ pub struct PlantConfig {
     pub dt: f64,
     /// Rapier substeps per step (ignored by the analytic plants).
     pub substeps: usize,
+}
+
+/// Builds the plant of the given kind, held at its initial attitude until `held_s` (s) when
+/// that is after the start ([`held`]).
+pub fn build_held(
+    kind: PlantKind,
+    config: &PlantConfig,
+    held_s: f64,
+) -> Result<Box<dyn Plant>, BuildError> {
+    if held_s > config.initial.t {
+        Ok(Box::new(held::Held::new(kind, config.clone(), held_s)?))
+    } else {
+        build(kind, config)
+    }
 }
 
 /// Builds the plant of the given kind.

@@ -23,6 +23,10 @@ pub struct InitialSpec {
     /// W: turning a face's sides to 0, 90, 180 and 270 deg).
     #[serde(skip_serializing_if = "is_zero")]
     pub yaw_deg: f64,
+    /// Held at the initial attitude for this long, s, the wheels, the sensors and the
+    /// controller running; then let go (a firmware calibrating its gyro on a still body).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub held_s: f64,
     /// Position of the corner O in W, m (on the floor only; O starts on the floor plane).
     pub position: [f64; 3],
     /// Velocity of O in W, m/s (on the floor only).

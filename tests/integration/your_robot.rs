@@ -175,3 +175,86 @@ fn motor_gives_the_constants_from_a_datasheet() {
         &["--volts", "above zero"],
     );
 }
+
+/// `initial: (held_s: 0.3)` holds the body still at its start on every plant, the wheels
+/// turning by the motor law alone (Iw Omega' = tau against a fixed body), and lets it go at
+/// 0.3 s: then it moves, and the energy balance holds across the release.
+#[test]
+fn a_held_start_is_still_until_it_is_let_go() {
+    use cubli::plant::PlantKind;
+    use cubli::record::Summary;
+    use cubli::sim::Trajectory;
+    let text =
+        "(duration: 0.5, initial: (attitude_deg: (2.0, 0.0, 0.0), held_s: 0.3), controller: Lqr())";
+    let scene = cubli::scene::parse(text, "held.ron").unwrap();
+    let iw = scene.truth().params.iw;
+    for plant in [
+        PlantKind::Exact,
+        PlantKind::Paper,
+        PlantKind::Rapier,
+        PlantKind::RapierRigid,
+    ] {
+        let mut traj = Trajectory::default();
+        let mut summary = Summary::default();
+        crate::common::run_on(&scene, plant, &mut [&mut traj, &mut summary]);
+        let r = &traj.records;
+        let start = r[0].state.q;
+        let dt = 0.001;
+        for k in 0..r.len() - 1 {
+            let (now, next) = (&r[k], &r[k + 1]);
+            if next.state.t <= 0.3 + 1e-9 {
+                assert_eq!(
+                    next.state.q,
+                    start,
+                    "{}: moved at {} s",
+                    plant.name(),
+                    next.state.t
+                );
+                assert_eq!(next.state.omega.norm(), 0.0);
+                let spun =
+                    next.state.wheel_speed - now.state.wheel_speed - now.motor.torque * (dt / iw);
+                assert!(
+                    spun.amax() < 1e-9,
+                    "{}: {spun:?} at {} s",
+                    plant.name(),
+                    now.state.t
+                );
+            }
+        }
+        let moved = r
+            .iter()
+            .find(|x| x.state.q != start)
+            .map(|x| x.state.t)
+            .unwrap();
+        assert!(
+            (moved - 0.301).abs() < 1e-9,
+            "{}: first moved at {moved} s",
+            plant.name()
+        );
+        assert!(
+            r[299].state.wheel_speed.amax() > 10.0,
+            "the wheels ran while held"
+        );
+        assert!(
+            summary.max_energy_residual < 1e-4,
+            "{}: {} J",
+            plant.name(),
+            summary.max_energy_residual
+        );
+    }
+    let dir = scratch("held");
+    let path = write_scene(&dir, "held.ron", text);
+    let o = cubli(&["run", &path, "--no-rerun", "--json"]);
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(json["released_at_s"], 0.3);
+    let o = cubli(&["run", &path, "--no-rerun"]);
+    assert!(text_of(&o).contains("held:           still at the start until t = 0.300 s"));
+    assert_bad_input(
+        &cubli(&["check", &path, "--set", "initial.held_s=-1"]),
+        &["initial.held_s", "must not be negative"],
+    );
+}
+
+fn text_of(o: &std::process::Output) -> String {
+    text(o).0
+}

@@ -55,6 +55,8 @@ pub struct RecorderOptions {
     pub floating: bool,
     /// Log the first IMU's raw readings (real sensing).
     pub raw: bool,
+    /// When a held start is let go, s (`initial.held_s`).
+    pub released_at_s: Option<f64>,
 }
 
 /// The Rerun observer of a run.
@@ -76,6 +78,8 @@ pub struct RerunRecorder {
     /// The centre's way over the floor, and the points of it drawn.
     track: crate::record::track::Track,
     track_points: Vec<[f32; 3]>,
+    /// Whether the held start's release has been logged.
+    released: bool,
     started: Instant,
     /// Things the user should be told once (viewer missing, viewer gone).
     pub notices: Vec<String>,
@@ -183,6 +187,7 @@ impl RerunRecorder {
             phase: None,
             track: Default::default(),
             track_points: Vec::new(),
+            released: false,
             active: 0,
             started: Instant::now(),
             notices,
@@ -325,6 +330,21 @@ impl RerunRecorder {
         }
     }
 
+    /// An event where a held start is let go.
+    fn watch_release(&mut self, r: &StepRecord) {
+        let Some(at) = self.options.released_at_s else {
+            return;
+        };
+        if !self.released && r.state.t >= at - 1e-9 {
+            self.released = true;
+            let text = format!(
+                "t = {:.3} s: let go (held still since the start)",
+                r.state.t
+            );
+            self.event(r.step, r.state.t, "INFO", text);
+        }
+    }
+
     /// On the floor: the centre's track, drawn on the floor, and an event per walked step.
     fn watch_track(&mut self, r: &StepRecord) {
         if !self.layout.floating {
@@ -419,6 +439,7 @@ impl Observer for RerunRecorder {
         self.watch_disturbances(r);
         self.watch_phase(r);
         self.watch_track(r);
+        self.watch_release(r);
         self.records_seen += 1;
         if self.buffers.steps.len() >= CHUNK_ROWS {
             self.flush();

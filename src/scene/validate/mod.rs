@@ -45,6 +45,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), Violation> {
     validate_support(spec)?;
     finite3("initial.attitude_deg", &init.attitude_deg)?;
     finite("initial.yaw_deg", init.yaw_deg)?;
+    non_negative("initial.held_s", init.held_s)?;
     finite3("initial.body_rates", &init.body_rates)?;
     finite3("initial.wheel_speeds", &init.wheel_speeds)?;
     validate_controller("controller", &spec.controller)?;
