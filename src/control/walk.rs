@@ -95,7 +95,7 @@ pub struct Walk {
     stage: Stage,
     /// Steps begun.
     begun: usize,
-
+    /// The step under way, or the last.
     step: Option<Step>,
 }
 
