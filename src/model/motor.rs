@@ -97,8 +97,8 @@ impl Motors {
             pwm_levels: None,
             wiring: [Wiring::Normal; 3],
             constant_factor: [1.0; 3],
-            viscous: [0.0; 3],
-            coulomb: [0.0; 3],
+            viscous: [params.viscous; 3],
+            coulomb: [params.coulomb; 3],
             seized: [false; 3],
         }
     }

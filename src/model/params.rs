@@ -36,6 +36,17 @@ pub struct Params {
     pub v_max: f64,
     /// Optional driver current limit, A: the armature current is clipped to [-i_max, i_max].
     pub i_max: Option<f64>,
+    /// Each rotor's viscous friction (bearing and motor), N m s/rad: a torque -viscous Omega.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub viscous: f64,
+    /// Each rotor's Coulomb friction, N m: a torque -coulomb sign(Omega), smoothed below
+    /// 0.01 rad/s as the `Friction` fault's.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub coulomb: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for Params {
@@ -53,6 +64,8 @@ impl Default for Params {
             g: 9.81,
             v_max: 24.0,
             i_max: None,
+            viscous: 0.0,
+            coulomb: 0.0,
         }
     }
 }

@@ -162,6 +162,10 @@ pub struct PartialParams {
     pub v_max: Option<f64>,
     /// Driver current limit, A.
     pub i_max: Option<f64>,
+    /// Rotor viscous friction, N m s/rad.
+    pub viscous: Option<f64>,
+    /// Rotor Coulomb friction, N m.
+    pub coulomb: Option<f64>,
 }
 
 impl PartialParams {
@@ -185,6 +189,8 @@ impl PartialParams {
             g: self.g.unwrap_or(nominal.g),
             v_max: self.v_max.unwrap_or(nominal.v_max),
             i_max: self.i_max.or(nominal.i_max),
+            viscous: self.viscous.unwrap_or(nominal.viscous),
+            coulomb: self.coulomb.unwrap_or(nominal.coulomb),
         }
     }
 }

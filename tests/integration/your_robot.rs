@@ -258,3 +258,34 @@ fn a_held_start_is_still_until_it_is_let_go() {
 fn text_of(o: &std::process::Output) -> String {
     text(o).0
 }
+
+/// `params: (viscous, coulomb)` is each rotor's friction from the start: the same run as the
+/// `Friction` fault on all three wheels from t = 0, on the exact plant.
+#[test]
+fn motor_friction_in_params_is_the_friction_fault_from_the_start() {
+    use cubli::plant::PlantKind;
+    use cubli::sim::Trajectory;
+    let base = "(duration: 0.3, initial: (attitude_deg: (2.0, 0.0, 0.0), wheel_speeds: (50.0, -30.0, 10.0)), controller: Lqr()";
+    let params = format!("{base}, params: (viscous: 2e-5, coulomb: 1e-3))");
+    let faults: Vec<String> = ["A", "B", "C"]
+        .iter()
+        .map(|w| {
+            format!("Motor(wheel: {w}, start: 0.0, fault: Friction(viscous: 2e-5, coulomb: 1e-3))")
+        })
+        .collect();
+    let fault = format!("{base}, disturbances: [{}])", faults.join(", "));
+    let plain = format!("{base})");
+    let run = |text: &str| {
+        let scene = cubli::scene::parse(text, "friction.ron").unwrap();
+        let mut traj = Trajectory::default();
+        crate::common::run_on(&scene, PlantKind::Exact, &mut [&mut traj]);
+        traj.records.last().unwrap().state.wheel_speed
+    };
+    let (p, f, none) = (run(&params), run(&fault), run(&plain));
+    assert!((p - f).amax() < 1e-9, "{p:?} against {f:?}");
+    assert!((p - none).amax() > 1e-3, "friction changes nothing: {p:?}");
+    assert_bad_input(
+        &cubli(&["check", "--set", "params.viscous=-1"]),
+        &["params.viscous", "must not be negative"],
+    );
+}

@@ -229,6 +229,8 @@ pub fn axis_label(path: &str) -> String {
         (_, "rm") => "winding resistance, ohm",
         (_, "v_max") => "supply, V",
         (_, "i_max") => "current limit, A",
+        ("params" | "true_params", "viscous") => "rotor viscous friction, N m s/rad",
+        ("params" | "true_params", "coulomb") => "rotor Coulomb friction, N m",
         (_, "delay_steps") => "delay, steps",
         ("attitude", "noise") => "attitude noise (sd), deg",
         ("body_rates" | "wheel_speeds", "noise") => "noise (sd), rad/s",

@@ -203,6 +203,8 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
     if let Some(i) = p.i_max {
         positive("params.i_max", i)?;
     }
+    non_negative("params.viscous", p.viscous)?;
+    non_negative("params.coulomb", p.coulomb)?;
     let smallest = p.ix.min(p.iy).min(p.iz);
     if p.iw >= smallest {
         return Err(violation(
