@@ -213,6 +213,17 @@ pub enum DefuzzArg {
     WeightedAverage,
 }
 
+/// What a controller process is sent each step (`--input`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum InputArg {
+    /// The measured state (input 0).
+    State,
+    /// The fused IMU reading and the wheel speeds (input 1).
+    Imu,
+    /// The sensors' counts (input 2).
+    Counts,
+}
+
 /// A controller outside the simulator, in the loop.
 #[derive(clap::Args, Default)]
 pub struct RemoteArgs {
@@ -228,6 +239,11 @@ pub struct RemoteArgs {
     /// protocol over its standard input and output.
     #[arg(long, value_name = "COMMAND", group = "remote")]
     pub controller_process: Option<String>,
+    /// With --controller-process: what the process is sent each step, as a board is: the
+    /// `state` (protocol input 0, the default: the host's estimate with `sensors`), the fused
+    /// `imu` reading (input 1) or the sensors' `counts` (input 2, what a firmware reads).
+    #[arg(long, value_enum, requires = "controller_process")]
+    pub input: Option<InputArg>,
     /// With --pil or --pil-serial: the board leaves its telemetry (errors, gains, its stack's
     /// depth) out of its replies, for the shortest frames on a real board's link.
     #[arg(long)]
@@ -286,7 +302,15 @@ impl RemoteArgs {
                 "--controller-process: the command is empty".into(),
             ));
         }
-        Ok(self.controller_process.clone().map(Remote::Process))
+        let input = match self.input {
+            None | Some(InputArg::State) => crate::link::StepInput::State,
+            Some(InputArg::Imu) => crate::link::StepInput::Imu,
+            Some(InputArg::Counts) => crate::link::StepInput::Counts,
+        };
+        Ok(self
+            .controller_process
+            .clone()
+            .map(|cmd| Remote::Process(cmd, input)))
     }
 }
 

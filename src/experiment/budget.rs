@@ -75,7 +75,7 @@ pub fn exchange_seconds(remote: &Remote) -> f64 {
     match remote {
         Remote::Emulated(..) => 12e-3,
         Remote::Serial(_, baud, _) => bytes * 10.0 / f64::from(*baud) + 1e-3,
-        Remote::Process(_) => 100e-6,
+        Remote::Process(..) => 100e-6,
         Remote::InProcess(_) => 20e-6,
     }
 }
@@ -333,7 +333,7 @@ pub fn compare(
     remote: Option<&Remote>,
 ) -> Work {
     let (board, process) = match remote {
-        Some(r @ Remote::Process(_)) => (None, Some(r)),
+        Some(r @ Remote::Process(..)) => (None, Some(r)),
         r => (r, None),
     };
     controllers

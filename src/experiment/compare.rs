@@ -117,7 +117,7 @@ pub fn compare(
     remote: Option<&Remote>,
 ) -> Result<Vec<Evaluation>, Error> {
     let (board, process) = match remote {
-        Some(r @ Remote::Process(_)) => (None, Some(r)),
+        Some(r @ Remote::Process(..)) => (None, Some(r)),
         r => (r, None),
     };
     let mut out: Vec<Evaluation> = kinds

@@ -5,7 +5,7 @@
 use super::peer_config;
 use crate::control::{ControllerKind, ControllerSpec};
 use crate::error::Error;
-use crate::link::{self, HostSensing, Remote, Session};
+use crate::link::{self, HostSensing, Remote, Session, StepInput};
 use crate::model::Stop;
 use crate::model::motor::Motors;
 use crate::plant::{self, PlantKind};
@@ -58,7 +58,7 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
         .unwrap_or_else(|| spec.controller.clone());
     // A process runs a law of its own: its configuration is the scene's, or the PID defaults
     // where the scene's controller is not a feedback law (it may ignore either).
-    if matches!(request.remote, Some(Remote::Process(_)))
+    if matches!(request.remote, Some(Remote::Process(..)))
         && !ControllerKind::FEEDBACK.contains(&controller_spec.kind())
     {
         controller_spec = ControllerSpec::Pid(Default::default());
@@ -81,7 +81,7 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
     let mut handle = None;
     if let Some(remote) = &request.remote {
         let name = match remote {
-            Remote::Process(_) => "process",
+            Remote::Process(..) => "process",
             _ => controller.name(),
         };
         let halves = connect(scene, &controller_spec, remote, sensor, name)?;
@@ -133,6 +133,21 @@ fn connect(
     name: &'static str,
 ) -> Result<link::Halves, Error> {
     let s = &scene.spec;
+    let asked = match remote {
+        Remote::Process(_, input) => Some(*input),
+        _ => None,
+    };
+    if s.sensors.is_none() && matches!(asked, Some(StepInput::Imu | StepInput::Counts)) {
+        return Err(Error::Usage(format!(
+            "--input {}: {} has no `sensors` to read; give the scene sensors, or --input state",
+            if asked == Some(StepInput::Imu) {
+                "imu"
+            } else {
+                "counts"
+            },
+            scene.source()
+        )));
+    }
     let estimate = remote.estimates() && s.sensors.is_some();
     let (host, reads) = match (&s.sensors, estimate) {
         (Some(sensing), true) => {
@@ -145,13 +160,22 @@ fn connect(
                 s.precision,
             );
             // Sensors that count send their counts: the board runs the firmware's whole
-            // front end, as `precision: F32` runs it in the simulator.
-            match chain.front_end() {
-                Some(front) => (
+            // front end, as `precision: F32` runs it in the simulator. A process gets what
+            // `--input` asks.
+            match (chain.front_end(), asked) {
+                (Some(front), None | Some(StepInput::Counts)) => (
                     HostSensing::Counts(Box::new(chain)),
                     peer_config::Reads::Counts(front),
                 ),
-                None => (
+                (None, Some(StepInput::Counts)) => {
+                    return Err(Error::Usage(format!(
+                        "--input counts: the sensors of {} give readings, not counts (an IMU \
+                         needs its registers' resolution and range, an encoder its counts \
+                         per turn); --input imu sends the fused reading",
+                        scene.source()
+                    )));
+                }
+                _ => (
                     HostSensing::Readings(Box::new(chain)),
                     peer_config::Reads::Imu,
                 ),

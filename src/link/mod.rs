@@ -44,8 +44,9 @@ pub enum Remote {
     /// A board on a serial device at a baud rate.
     Serial(PathBuf, u32, Telemetry),
     /// A program started with this shell command line, spoken to over its stdin and stdout
-    /// (asked for telemetry; it may send none).
-    Process(String),
+    /// (asked for telemetry; it may send none), sent this input: the state, the fused IMU
+    /// reading or the sensors' counts (`--input`).
+    Process(String, session::StepInput),
     /// The firmware's code (`cubli_protocol::Onboard`) on a thread of this process, over a
     /// socket pair: the link and the protocol checked without a board.
     InProcess(Telemetry),
@@ -59,7 +60,7 @@ impl Remote {
             Remote::Serial(dev, baud, _) => {
                 format!("the board on {} at {baud} baud", dev.display())
             }
-            Remote::Process(cmd) => format!("the controller process '{cmd}'"),
+            Remote::Process(cmd, _) => format!("the controller process '{cmd}'"),
             Remote::InProcess(_) => "the in-process board".into(),
         };
         match self.telemetry() {
@@ -72,7 +73,7 @@ impl Remote {
     pub fn telemetry(&self) -> Telemetry {
         match self {
             Remote::Emulated(_, t) | Remote::Serial(_, _, t) | Remote::InProcess(t) => *t,
-            Remote::Process(_) => Telemetry::Asked,
+            Remote::Process(..) => Telemetry::Asked,
         }
     }
 
@@ -96,7 +97,7 @@ impl Remote {
                 format!("{law} on the emulated STM32F405 running {}", elf.display())
             }
             Remote::Serial(dev, _, _) => format!("{law} on the board at {}", dev.display()),
-            Remote::Process(cmd) => format!("process '{cmd}'"),
+            Remote::Process(cmd, _) => format!("process '{cmd}'"),
             Remote::InProcess(_) => format!("{law} on the in-process board"),
         }
     }
@@ -109,9 +110,10 @@ impl Remote {
         }
     }
 
-    /// Whether the peer runs the estimator (a firmware does; a process reads the state).
+    /// Whether the peer runs the estimator: a firmware does, a process when it is sent the
+    /// IMU or the counts.
     pub fn estimates(&self) -> bool {
-        !matches!(self, Remote::Process(_))
+        !matches!(self, Remote::Process(_, session::StepInput::State))
     }
 
     /// Parses `DEVICE[,BAUD]` (115200 baud by default).
@@ -143,7 +145,7 @@ impl Remote {
         match self {
             Remote::Emulated(elf, _) => emulate(elf).map_err(io),
             Remote::Serial(dev, baud, _) => transport::serial(dev, *baud).map_err(io),
-            Remote::Process(cmd) => process(cmd).map_err(io),
+            Remote::Process(cmd, _) => process(cmd).map_err(io),
             Remote::InProcess(_) => in_process().map_err(io),
         }
     }

@@ -55,7 +55,7 @@ pub struct LinkStats {
 }
 
 /// What a link's steps carry: the configuration's input kind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StepInput {
     /// The measured state.

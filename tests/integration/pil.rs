@@ -152,7 +152,12 @@ fn pd_client() -> String {
 fn the_python_reference_client_balances_the_paper_experiment() {
     let scene = shipped_for("paper-balance", false, None);
     let dir = scratch("pil-process");
-    let (csv, report) = csv_of(&scene, Some(Remote::Process(pd_client())), &dir, "pd");
+    let (csv, report) = csv_of(
+        &scene,
+        Some(Remote::Process(pd_client(), cubli::link::StepInput::State)),
+        &dir,
+        "pd",
+    );
     assert!(report.verdict.success, "{}", report.verdict.reason);
     assert_eq!(csv.lines().count(), 1002);
     let link = report.link.unwrap();

@@ -289,3 +289,80 @@ fn motor_friction_in_params_is_the_friction_fault_from_the_start() {
         &["params.viscous", "must not be negative"],
     );
 }
+
+/// The configuration a process was sent, read back from what it recorded of its input.
+fn config_sent(bytes: &[u8]) -> cubli_protocol::message::Config {
+    let mut decoder = cubli_protocol::Decoder::new();
+    for b in bytes {
+        if let Some(Ok(frame)) = decoder.push(*b) {
+            return cubli_protocol::message::Config::decode(frame.payload).unwrap();
+        }
+    }
+    panic!("no configuration frame in {} bytes", bytes.len());
+}
+
+/// `--input state|imu|counts` configures a process with the input a board gets: the measured
+/// state (input 0), the fused IMU reading with the estimator's gains and start (input 1), or
+/// the sensors' counts with their front end's description (input 2). A process that only
+/// records what it is sent shows the configuration (and the run ends: it never answers).
+/// `--input` on a scene without sensors, or `counts` on sensors that give readings, is
+/// refused.
+#[test]
+fn a_process_is_configured_with_the_input_it_asks_for() {
+    use cubli_protocol::message::Input;
+    let dir = scratch("process-input");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/sensing-multi-accel.ron"
+    );
+    for (input, expect) in [("state", 0), ("imu", 1), ("counts", 2)] {
+        let capture = dir.join(format!("{input}.bin"));
+        let command = format!("cat > {}", capture.display());
+        let o = cubli(&[
+            "run",
+            scene,
+            "--no-rerun",
+            "--duration",
+            "0.01",
+            "--controller-process",
+            &command,
+            "--input",
+            input,
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o).1);
+        assert!(
+            text(&o).1.contains("did not answer the configuration"),
+            "{}",
+            text(&o).1
+        );
+        let config = config_sent(&std::fs::read(&capture).unwrap());
+        let got = match config.input {
+            Input::Measured => 0,
+            Input::Estimated { .. } => 1,
+            Input::Counted { sensors, .. } => {
+                assert_eq!(sensors.used().len(), 6, "the scene's 6 IMUs");
+                2
+            }
+        };
+        assert_eq!(got, expect, "--input {input}");
+    }
+    let plain = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper-balance.ron");
+    for input in ["imu", "counts"] {
+        assert_bad_input(
+            &cubli(&[
+                "run",
+                plain,
+                "--no-rerun",
+                "--controller-process",
+                "cat",
+                "--input",
+                input,
+            ]),
+            &[&format!("--input {input}"), "has no `sensors`"],
+        );
+    }
+    assert_bad_input(
+        &cubli(&["run", plain, "--input", "counts"]),
+        &["--controller-process"],
+    );
+}

@@ -74,7 +74,7 @@ pub(super) fn design_on(
     mut design: Design,
     remote: &crate::link::Remote,
 ) -> Design {
-    if matches!(remote, crate::link::Remote::Process(_)) {
+    if matches!(remote, crate::link::Remote::Process(..)) {
         spec.controllers.truncate(1);
         if let Ok(d) = Design::new(spec) {
             design = d;
