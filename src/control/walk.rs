@@ -47,10 +47,6 @@ impl Default for WalkSettings {
     }
 }
 
-/// Body rate below which the cube lying on a face counts as still, rad/s.
-const STILL_RATE: f64 = 0.05;
-/// A face lies on the floor when its normal is within this of straight down, rad.
-const FLAT: f64 = 0.035;
 /// The edge balance is settled enough to start lowering within this, rad.
 const SETTLED: f64 = 0.01;
 
@@ -123,8 +119,7 @@ impl Walk {
 
     /// Lying flat on `face` and still.
     fn lying_still(&self, s: &CubeState, face: Face) -> bool {
-        let down = (s.q * face.normal(&self.model)).angle(&-Vector3::z());
-        down < FLAT && s.omega.norm() < STILL_RATE
+        faces::lying_still(&self.model, s, face)
     }
 
     /// Starts the next step from lying on a face, or ends the walk.

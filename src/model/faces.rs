@@ -13,9 +13,10 @@
 //! all four: the twist about a_m from an edge's balance obeys the one pendulum equation
 //! whichever of the four the cube stands on ([`seen_through_o`]).
 
-use nalgebra::{Unit, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
 use super::params::Model;
+use super::state::CubeState;
 use super::support::{self, Wheel};
 
 /// A face: the wheel whose axis is its normal, and the normal's sign (-1 for the three faces
@@ -73,7 +74,7 @@ impl Edge {
 
     /// The twist of `q` about the edge from [`Edge::balance`], rad.
     pub fn angle(&self, model: &Model, q: &UnitQuaternion<f64>) -> f64 {
-        twist(
+        support::twist(
             &(self.balance(model).inverse() * q),
             &support::axis(model, self.wheel),
         )
@@ -150,12 +151,14 @@ pub fn wrap(angle: f64) -> f64 {
     angle - TAU * ((angle + PI) / TAU).floor()
 }
 
-/// The rotation angle of `q` about `axis` in its swing-twist split (q = swing twist, the swing
-/// normal to the axis), rad.
-fn twist(q: &UnitQuaternion<f64>, axis: &Unit<Vector3<f64>>) -> f64 {
-    let c = q.coords;
-    let sign = if c.w < 0.0 { -1.0 } else { 1.0 };
-    2.0 * (sign * Vector3::new(c.x, c.y, c.z).dot(axis)).atan2(sign * c.w)
+/// Body rate below which a cube lying on a face is still, rad/s.
+pub const STILL_RATE: f64 = 0.05;
+/// A face lies flat within this of straight down, rad.
+pub const FLAT: f64 = 0.035;
+
+/// Whether the cube at `s` lies flat on `face` and still.
+pub fn lying_still(model: &Model, s: &CubeState, face: Face) -> bool {
+    (s.q * face.normal(model)).angle(&-Vector3::z()) < FLAT && s.omega.norm() < STILL_RATE
 }
 
 #[cfg(test)]

@@ -228,11 +228,18 @@ pub fn edge_balance(model: &Model, wheel: Wheel) -> UnitQuaternion<f64> {
 /// The angle (rad) of attitude `q` about the edge along a_j, from the edge balance: the
 /// rotation from the balance to q projected on a_j (exact on the hinge).
 pub fn edge_angle(model: &Model, wheel: Wheel, q: &UnitQuaternion<f64>) -> f64 {
-    let rel = edge_balance(model, wheel).inverse() * q;
-    let a = axis(model, wheel);
-    let c = rel.coords;
+    twist(
+        &(edge_balance(model, wheel).inverse() * q),
+        &axis(model, wheel),
+    )
+}
+
+/// The rotation angle of `q` about `axis` in its swing-twist split (q = swing twist, the swing
+/// normal to the axis), rad.
+pub fn twist(q: &UnitQuaternion<f64>, axis: &Unit<Vector3<f64>>) -> f64 {
+    let c = q.coords;
     let sign = if c.w < 0.0 { -1.0 } else { 1.0 };
-    2.0 * (sign * Vector3::new(c.x, c.y, c.z).dot(&a)).atan2(sign * c.w)
+    2.0 * (sign * Vector3::new(c.x, c.y, c.z).dot(axis)).atan2(sign * c.w)
 }
 
 /// Distance from the edge along a_j to the centre of mass, m: l sqrt(2/3).

@@ -5,11 +5,6 @@
 use crate::model::faces::{self, Face};
 use crate::model::{CubeState, Model};
 
-/// Body rate below which a cube lying on a face is still, rad/s.
-const STILL_RATE: f64 = 0.05;
-/// A face lies flat within this of straight down, rad.
-const FLAT: f64 = 0.035;
-
 /// The track so far.
 #[derive(Debug, Clone, Default)]
 pub struct Track {
@@ -47,8 +42,7 @@ impl Track {
         }
         self.last_xy = xy;
         let down = faces::face_down(model, &s.q);
-        let flat = (s.q * down.normal(model)).angle(&-nalgebra::Vector3::z()) < FLAT;
-        if !(flat && s.omega.norm() < STILL_RATE) {
+        if !faces::lying_still(model, s, down) {
             return Moved::No;
         }
         let moved = match self.lying {

@@ -175,16 +175,21 @@ fn validate_moves(field: &str, spec: &ControllerSpec) -> Result<(), Violation> {
     Ok(())
 }
 
-/// A turn: on the corner, at a peak rate the wheels can follow (the vertical momentum held,
-/// each wheel at most half the motors' no-load speed v_max / Kb). A fall: from the corner on
-/// the floor.
-pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
-    let turns = std::iter::once(("controller".to_string(), &spec.controller)).chain(
+/// The scene's controller and its alternatives, each with its field.
+fn named(spec: &SceneSpec) -> impl Iterator<Item = (String, &ControllerSpec)> {
+    std::iter::once(("controller".to_string(), &spec.controller)).chain(
         spec.alternatives
             .iter()
             .enumerate()
             .map(|(k, c)| (format!("alternatives[{k}]"), c)),
-    );
+    )
+}
+
+/// A turn: on the corner, at a peak rate the wheels can follow (the vertical momentum held,
+/// each wheel at most half the motors' no-load speed v_max / Kb). A fall: from the corner on
+/// the floor.
+pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
+    let turns = named(spec);
     for (field, c) in turns {
         // A walk's fall is its edge-to-face part, on whichever edge a step stands.
         if let ControllerSpec::Fall(f) = c
@@ -244,13 +249,7 @@ pub(crate) fn validate_jump(spec: &SceneSpec) -> Result<(), Violation> {
         positive("actuator.brake.torque", b.torque)?;
         non_negative("actuator.brake.engage_s", b.engage_s)?;
     }
-    let jumps = std::iter::once(&spec.controller)
-        .chain(&spec.alternatives)
-        .zip(
-            std::iter::once("controller".to_string())
-                .chain((0..spec.alternatives.len()).map(|k| format!("alternatives[{k}]"))),
-        );
-    for (c, field) in jumps {
+    for (field, c) in named(spec) {
         let ControllerSpec::JumpUp(j) = c else {
             continue;
         };
@@ -290,12 +289,7 @@ pub(crate) fn walk_start(
     initial: &crate::model::CubeState,
 ) -> Option<Violation> {
     use crate::model::faces;
-    let walks = std::iter::once(("controller".to_string(), &spec.controller)).chain(
-        spec.alternatives
-            .iter()
-            .enumerate()
-            .map(|(k, c)| (format!("alternatives[{k}]"), c)),
-    );
+    let walks = named(spec);
     for (field, c) in walks {
         let ControllerSpec::Walk(w) = c else {
             continue;
