@@ -123,6 +123,14 @@ fn a_set_that_cannot_be_is_refused_naming_its_path() {
         ),
         ("nosuch.x=1", vec!["no field `nosuch` in the scene"]),
         (
+            "params.rm=NaN",
+            vec!["--set params.rm=NaN", "every number must be finite"],
+        ),
+        (
+            "initial.attitude_deg=(1.0, 1e400, 0.0)",
+            vec!["every number must be finite"],
+        ),
+        (
             "initial.attitude_deg=(1.0,",
             vec!["initial.attitude_deg", "is not a value"],
         ),

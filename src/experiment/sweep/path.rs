@@ -324,7 +324,21 @@ pub fn ron_value(text: &str) -> Result<Value, String> {
         return Ok(Value::String(choice_name(t)));
     }
     let v: ron::Value = ron::from_str(t).map_err(|e| format!("{t:?} is not a value: {e}"))?;
+    if !finite(&v) {
+        return Err(format!("{t:?}: every number must be finite"));
+    }
     serde_json::to_value(&v).map_err(|e| format!("{t:?} cannot be a field's value: {e}"))
+}
+
+/// Whether every number in `v` is finite (JSON, where the scene is set, has no NaN).
+fn finite(v: &ron::Value) -> bool {
+    match v {
+        ron::Value::Number(n) => n.into_f64().is_finite(),
+        ron::Value::Seq(items) => items.iter().all(finite),
+        ron::Value::Map(map) => map.iter().all(|(k, v)| finite(k) && finite(v)),
+        ron::Value::Option(Some(inner)) => finite(inner),
+        _ => true,
+    }
 }
 
 /// Sets the field at `path` in `root` to `value`.
