@@ -73,15 +73,12 @@ fn main() -> ! {
     let dwt = cycles_count();
     let mut serial = usart::Usart1::new(chip.USART1, &chip.RCC, &chip.GPIOA, clocks.apb2_hz, BAUD);
     let mut decoder = Decoder::new();
-    let mut board = Onboard::new(Ready {
-        ticks: 1,
-        flags: if serial.sends_by_interrupt() {
-            Ready::BY_INTERRUPT
-        } else {
-            0
-        },
-        clock_hz: clocks.core_hz,
-    });
+    let flags = if serial.sends_by_interrupt() {
+        Ready::BY_INTERRUPT
+    } else {
+        0
+    };
+    let mut board = Onboard::new(Ready::new(1, flags, clocks.core_hz));
     if !TELEMETRY {
         board = board.without_telemetry();
     }

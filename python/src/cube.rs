@@ -410,6 +410,7 @@ impl Cube {
         let mut external = External {
             volts: Vector3::new(a(0), a(1), a(2)) * v_max,
             brakes: [0.0; 3],
+            modes: Default::default(),
         };
         if self.brakes {
             for k in 0..3 {
@@ -561,7 +562,7 @@ impl Cube {
             .map(|v| (v / v_max).clamp(-1.0, 1.0) as f32)
             .collect();
         if self.brakes {
-            let b = self.rig.controller.brakes();
+            let b = self.rig.controller.drivers().brake;
             out.extend(b.iter().map(|t| if *t > 0.0 { 1.0f32 } else { -1.0 }));
         }
         Ok(out)

@@ -130,6 +130,10 @@ impl<T: Real> Controller for EdgeBalance<T> {
         Command::BodyTorque(u * self.axis())
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         Some(self.balance.telemetry().to_f64())
     }

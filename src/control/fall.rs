@@ -222,6 +222,10 @@ impl Controller for Fall {
         }
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         match self.stage {
             Stage::Corner => self.corner.telemetry(),

@@ -20,7 +20,7 @@ use cubli_control::jump::{self, Step};
 use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{Command, Controller, ControllerKind, Telemetry};
+use super::{Command, Controller, ControllerKind, Drivers, Telemetry};
 use crate::model::brake::BrakeSpec;
 use crate::model::{CubeState, Model, Wheel, support};
 
@@ -196,6 +196,10 @@ impl<T: Real> Controller for JumpUp<T> {
         }
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         match self.phase() {
             Phase::HoldEdge | Phase::SpinCorner => self.edge_controller.telemetry(),
@@ -204,8 +208,8 @@ impl<T: Real> Controller for JumpUp<T> {
         }
     }
 
-    fn brakes(&self) -> [f64; 3] {
-        self.supervisor.brakes().map(T::to_f64)
+    fn drivers(&self) -> Drivers {
+        Drivers::braking(self.supervisor.brakes().map(T::to_f64))
     }
 
     fn phase(&self) -> Option<Phase> {

@@ -59,6 +59,10 @@ impl<T: Real, L: Law<T> + Send> Controller for Balancing<T, L> {
         Command::BodyTorque(u.map(T::to_f64))
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         Some(self.law.telemetry().to_f64())
     }

@@ -17,6 +17,7 @@ pub(crate) mod open_loop;
 pub(crate) mod recovery;
 pub(crate) mod reference;
 pub mod registry;
+pub mod signals;
 pub mod turn;
 pub mod walk;
 
@@ -26,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{CubeState, Model};
 
+pub use crate::model::motor::DriveMode;
 pub use cubli_control::pid::PidGains;
 pub use fall::FallSettings;
 pub use fuzzy::{Defuzz, FuzzyEngine, PAPER_RULES, RuleBase};
@@ -38,8 +40,29 @@ pub use nonlinear::{Nonlinear, NonlinearSettings};
 pub use open_loop::{Handover, OpenLoop, OpenLoopSettings, Replay, VoltageSegment};
 pub use recovery::{Recovery, RecoverySettings};
 pub use reference::{Reference, Signal};
+pub use signals::{Channel, Signals};
 pub use turn::TurnSettings;
 pub use walk::WalkSettings;
+
+/// What a controller asks of the drivers beside the volts, per wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Drivers {
+    /// How each driver drives its wheel (the volts apply to the wheels driven).
+    pub modes: [DriveMode; 3],
+    /// The most torque each wheel's mechanical brake may hold, N m (0: released; the scene's
+    /// `actuator.brake` bounds it).
+    pub brake: [f64; 3],
+}
+
+impl Drivers {
+    /// Every wheel driven, with these brakes (N m).
+    pub fn braking(brake: [f64; 3]) -> Self {
+        Drivers {
+            brake,
+            ..Drivers::default()
+        }
+    }
+}
 
 /// What a controller asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,9 +97,24 @@ pub trait Controller: Send {
     fn telemetry(&self) -> Option<Telemetry> {
         None
     }
-    /// The wheel brakes the last update engaged: the most torque each may hold, N m.
-    fn brakes(&self) -> [f64; 3] {
-        [0.0; 3]
+    /// The signals it reports at every step, named once before the first (a law's
+    /// telemetry's, [`signals::telemetry_channels`], where it has one).
+    fn channels(&self) -> Vec<Channel> {
+        Vec::new()
+    }
+    /// The values of [`Controller::channels`] at the last update, in their order (by
+    /// default the telemetry's).
+    fn signals(&self) -> Signals {
+        let mut s = Signals::default();
+        if let Some(t) = self.telemetry() {
+            s.extend(signals::telemetry_values(Some(&t)));
+        }
+        s
+    }
+    /// The drivers' modes and the wheel brakes of the last update (every wheel driven, the
+    /// brakes released, unless the controller says otherwise).
+    fn drivers(&self) -> Drivers {
+        Drivers::default()
     }
     /// The stage a supervisory controller is in, for logs.
     fn phase(&self) -> Option<Phase> {

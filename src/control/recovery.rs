@@ -86,6 +86,10 @@ impl<T: Real> Controller for Recovery<T> {
         }
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         self.balance.telemetry()
     }

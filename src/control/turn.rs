@@ -90,6 +90,10 @@ impl Controller for Turn {
         self.balance.update(measured, dt)
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         self.balance.telemetry()
     }

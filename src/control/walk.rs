@@ -16,7 +16,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{Command, Controller, Phase, Telemetry};
+use super::{Command, Controller, Drivers, Phase, Telemetry};
 use crate::model::faces::{self, Edge, Face};
 use crate::model::{CubeState, Model, Pose, Wheel, support};
 
@@ -239,6 +239,10 @@ impl Controller for Walk {
         }
     }
 
+    fn channels(&self) -> Vec<super::Channel> {
+        super::signals::telemetry_channels()
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         match self.stage {
             Stage::Jump(_) | Stage::Lower => self.step.as_ref().and_then(|s| s.law.telemetry()),
@@ -246,10 +250,10 @@ impl Controller for Walk {
         }
     }
 
-    fn brakes(&self) -> [f64; 3] {
+    fn drivers(&self) -> Drivers {
         match (&self.stage, &self.step) {
-            (Stage::Jump(_), Some(step)) => step.law.brakes(),
-            _ => [0.0; 3],
+            (Stage::Jump(_), Some(step)) => step.law.drivers(),
+            _ => Drivers::default(),
         }
     }
 

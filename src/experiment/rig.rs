@@ -197,5 +197,8 @@ fn connect(
         spec.reference(s.reference),
         s.control_every.max(1),
         name,
+        s.actuator.brake.map(|b| b.torque),
+        // A board's replies carry its law's telemetry; a process names its own channels.
+        config.telemetry && !matches!(remote, Remote::Process(..)),
     ))
 }

@@ -10,6 +10,7 @@ use crate::model::frames;
 use crate::plant::PlantKind;
 use crate::record::file::Naming;
 use crate::record::recovery::{DisturbanceOutcome, Recovery};
+use crate::record::signals::{SignalStats, SignalSummary};
 use crate::record::viewer::{
     FileRequest, Ghost, GhostSource, Live, RecorderOptions, RerunRecorder,
 };
@@ -88,6 +89,8 @@ pub struct RunReport {
     pub non_finite: Option<Error>,
     /// What the link to a controller outside the simulator counted.
     pub link: Option<crate::link::LinkStats>,
+    /// The controller's signals over the run.
+    pub signals: SignalStats,
 }
 
 /// Runs the scene and returns its summary. A fall is a result, not an error; a non-finite
@@ -110,10 +113,6 @@ pub fn run_scene_with(
         None => scene.clone(),
     };
     let kind = request.plant.unwrap_or(scene.spec.plant);
-    let mut csv = match &request.csv {
-        Some(path) => Some(CsvRecorder::create(path).map_err(Error::create_output(path))?),
-        None => None,
-    };
     let spec = scene.controller_spec(request.controller);
     let ghost = request.recording.as_ref().and_then(|r| r.ghost);
     let mut rig = rig::build(
@@ -130,6 +129,11 @@ pub fn run_scene_with(
     if let Some(c) = controller {
         rig.controller = c;
     }
+    let channels = rig.controller.channels();
+    let csv = request.csv.as_ref();
+    let mut csv = (csv.map(|p| CsvRecorder::create(p, &channels).map_err(Error::create_output(p))))
+        .transpose()?;
+    let mut signals = SignalStats::new(&channels);
     let mut recorder = recorder(&scene, request, &spec, &rig)?;
     let mut summary = Summary {
         balance: scene.balance(),
@@ -140,7 +144,7 @@ pub fn run_scene_with(
     let mut recovery = Recovery::new(&rig.disturbances.events, &scene.spec.reference)
         .on(&scene.model, scene.balance());
     let result = {
-        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut recovery];
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut summary, &mut recovery, &mut signals];
         if let Some(c) = csv.as_mut() {
             observers.push(c);
         }
@@ -188,6 +192,7 @@ pub fn run_scene_with(
     Ok(RunReport {
         verdict,
         summary,
+        signals,
         disturbances: recovery.outcomes(),
         recording,
         notices,
@@ -255,6 +260,7 @@ pub fn rerun_recorder(
         floating: scene.spec.support.is_floating(),
         raw: scene.spec.sensors.is_some(),
         released_at_s: (scene.spec.initial.held_s > 0.0).then_some(scene.spec.initial.held_s),
+        channels: rig.controller.channels(),
     };
     RerunRecorder::new(
         &scene.truth,
@@ -348,6 +354,9 @@ pub struct JsonSummary<'a> {
     pub csv: Option<String>,
     /// The Rerun recording written, if any.
     pub recording: Option<String>,
+    /// The controller's signals (a law's telemetry, a peer's channels): each one's last value,
+    /// extremes and NaN count.
+    pub signals: &'a [SignalSummary],
     /// What the link to a controller outside the simulator counted.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub link: Option<crate::link::LinkStats>,
@@ -418,6 +427,7 @@ impl RunReport {
             disturbances: &self.disturbances,
             csv: csv.map(|p| p.display().to_string()),
             recording: self.recording.as_ref().map(|p| p.display().to_string()),
+            signals: self.signals.summaries(),
             link: self.link,
         };
         serde_json::to_string_pretty(&json).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))

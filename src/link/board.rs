@@ -6,11 +6,11 @@ use std::sync::{Arc, Mutex};
 
 use cubli_control::Real;
 use cubli_control::counts::MAX_IMUS;
-use cubli_protocol::message::{Reading, Reply, Step};
+use cubli_protocol::message::{Mode, Reading, Reply, Step};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::session::{LinkStats, Session};
-use crate::control::{Command, Controller, Reference, Telemetry};
+use crate::control::{Command, Controller, DriveMode, Drivers, Reference, Signals, Telemetry};
 use crate::model::CubeState;
 use crate::sensing::{Raw, Sensing, Sensor};
 
@@ -51,6 +51,7 @@ pub enum HostSensing {
 /// The sensor half: sends each step's readings, returns what the peer's law reads.
 pub struct RemoteSensor {
     host: HostSensing,
+    has_brakes: bool,
     shared: Arc<Mutex<Shared>>,
     reference: Reference,
     control_every: u64,
@@ -61,6 +62,11 @@ pub struct RemoteSensor {
 pub struct RemoteController {
     shared: Arc<Mutex<Shared>>,
     name: &'static str,
+    /// The peer's channels, then the telemetry's where the replies carry it.
+    channels: Vec<crate::control::Channel>,
+    telemetry: bool,
+    /// The scene's mechanical brake, N m: the most a peer's brake command gets.
+    brake_nm: Option<f64>,
 }
 
 /// The two halves of a peer in the loop, and the handle that reads its counters.
@@ -73,15 +79,22 @@ pub struct Halves {
     pub handle: LinkHandle,
 }
 
-/// The halves for `session`: `control_every` as the rig's, `reference` the scene's, `name`
-/// the controller's in reports.
+/// The halves for `session` (configured): `control_every` as the rig's, `reference` the
+/// scene's, `name` the controller's in reports, `brake_nm` the scene's brake torque, if it has
+/// brakes; `telemetry`: the replies carry a board's telemetry, recorded as its channels.
 pub fn pair(
     session: Session,
     host: HostSensing,
     reference: Reference,
     control_every: u64,
     name: &'static str,
+    brake_nm: Option<f64>,
+    telemetry: bool,
 ) -> Halves {
+    let mut channels = session.channels().to_vec();
+    if telemetry {
+        channels.extend(crate::control::signals::telemetry_channels());
+    }
     let shared = Arc::new(Mutex::new(Shared {
         session,
         reply: Reply::default(),
@@ -90,6 +103,7 @@ pub fn pair(
     Halves {
         sensor: RemoteSensor {
             host,
+            has_brakes: brake_nm.is_some(),
             shared: shared.clone(),
             reference,
             control_every: control_every.max(1),
@@ -98,6 +112,9 @@ pub fn pair(
         controller: RemoteController {
             shared: shared.clone(),
             name,
+            channels,
+            telemetry,
+            brake_nm,
         },
         handle: LinkHandle(shared),
     }
@@ -136,6 +153,50 @@ fn unit_estimate(read: &cubli_protocol::message::Read) -> Result<UnitQuaternion<
 /// A reply's f32 vector, widened (exactly).
 fn widen(v: [f32; 3]) -> Vector3<f64> {
     Vector3::from(v).cast()
+}
+
+/// What the peer's law read at step `at`, into `measured`: a peer that estimates must say,
+/// one reading the state may (then that is recorded); else why the run cannot go on.
+fn read_into(
+    measured: &mut CubeState,
+    reply: &Reply,
+    estimated: bool,
+    at: u64,
+) -> Result<(), String> {
+    match (estimated, reply.read) {
+        (_, Some(read)) => {
+            let what = if estimated { "estimate" } else { "reading" };
+            let q = unit_estimate(&read)
+                .map_err(|why| format!("the peer's attitude {what} at step {at} {why}"))?;
+            measured.q = q;
+            measured.omega = widen(read.rate);
+            Ok(())
+        }
+        (true, None) => Err(format!(
+            "the peer estimates the attitude but its reply at step {at} does not say what it read"
+        )),
+        (false, None) => Ok(()),
+    }
+}
+
+impl RemoteSensor {
+    /// Why a reply's brake command cannot be taken: it engages a brake the scene does not
+    /// have, or asks a torque that is not a number.
+    fn brake_fault(&self, reply: &Reply) -> Option<String> {
+        let d = reply.drivers.as_ref()?;
+        let wheel = d.brake.iter().position(|b| b.is_nan() || *b > 0.0)?;
+        let name = ["A", "B", "C"][wheel];
+        if d.brake[wheel].is_nan() {
+            return Some(format!("the peer's brake torque for wheel {name} is NaN"));
+        }
+        (!self.has_brakes).then(|| {
+            format!(
+                "the peer engages wheel {name}'s brake ({} N m), but the scene has no brakes \
+                 (actuator.brake)",
+                crate::format::num(f64::from(d.brake[wheel]))
+            )
+        })
+    }
 }
 
 impl Sensor for RemoteSensor {
@@ -209,35 +270,39 @@ impl Sensor for RemoteSensor {
         if shared.failure.is_some() {
             return measured;
         }
-        match shared.session.step(&step, self.step - 1) {
+        let at = self.step - 1;
+        match shared.session.step(&step, at) {
             Ok(reply) => {
                 shared.reply = reply;
-                match (estimated, reply.read) {
-                    (true, Some(read)) => match unit_estimate(&read) {
-                        Ok(q) => {
-                            measured.q = q;
-                            measured.omega = widen(read.rate);
-                        }
-                        Err(why) => {
-                            shared.failure = Some(format!(
-                                "the peer's attitude estimate at step {} {why}",
-                                self.step - 1
-                            ))
-                        }
-                    },
-                    (true, None) => {
-                        shared.failure = Some(format!(
-                            "the peer estimates the attitude but its reply at step {} does not \
-                             say what it read",
-                            self.step - 1
-                        ))
-                    }
-                    (false, _) => {}
+                let brake = || match self.brake_fault(&reply) {
+                    Some(why) => Err(format!("at step {at}, {why}")),
+                    None => Ok(()),
+                };
+                if let Err(why) =
+                    read_into(&mut measured, &reply, estimated, at).and_then(|()| brake())
+                {
+                    shared.failure = Some(why);
                 }
             }
             Err(e) => shared.failure = Some(e.to_string()),
         }
         measured
+    }
+}
+
+impl RemoteController {
+    /// The telemetry a reply carries, in the simulator's layout.
+    fn telemetry_of(&self, reply: &Reply) -> Option<Telemetry> {
+        let r = reply.telemetry.as_ref()?;
+        let mut gains = [[0.0; 3]; 3];
+        for (k, g) in gains.iter_mut().enumerate() {
+            *g = [0, 1, 2].map(|i| r.gains[3 * k + i].to_f64());
+        }
+        Some(Telemetry {
+            error: widen(r.error),
+            error_rate: widen(r.error_rate),
+            gains,
+        })
     }
 }
 
@@ -262,19 +327,53 @@ impl Controller for RemoteController {
 
     fn telemetry(&self) -> Option<Telemetry> {
         let s = self.shared.lock().ok()?;
-        let r = s.reply.telemetry.as_ref()?;
-        let mut gains = [[0.0; 3]; 3];
-        for (k, g) in gains.iter_mut().enumerate() {
-            *g = [0, 1, 2].map(|i| r.gains[3 * k + i].to_f64());
-        }
-        Some(Telemetry {
-            error: widen(r.error),
-            error_rate: widen(r.error_rate),
-            gains,
-        })
+        self.telemetry_of(&s.reply)
     }
 
     fn fault(&self) -> Option<String> {
         self.shared.lock().ok().and_then(|s| s.failure.clone())
+    }
+
+    fn channels(&self) -> Vec<crate::control::Channel> {
+        self.channels.clone()
+    }
+
+    fn signals(&self) -> Signals {
+        let mut out = Signals::default();
+        let Ok(s) = self.shared.lock() else {
+            return out;
+        };
+        let named = self.channels.len() - if self.telemetry { 15 } else { 0 };
+        let values = s
+            .reply
+            .signals
+            .as_ref()
+            .map(|v| v.as_slice())
+            .unwrap_or(&[]);
+        out.extend((0..named).map(|k| values.get(k).map_or(f64::NAN, |v| f64::from(*v))));
+        if self.telemetry {
+            out.extend(crate::control::signals::telemetry_values(
+                self.telemetry_of(&s.reply).as_ref(),
+            ));
+        }
+        out
+    }
+
+    fn drivers(&self) -> Drivers {
+        let Ok(s) = self.shared.lock() else {
+            return Drivers::default();
+        };
+        let Some(d) = s.reply.drivers.filter(|_| s.failure.is_none()) else {
+            return Drivers::default();
+        };
+        let cap = self.brake_nm.unwrap_or(0.0);
+        Drivers {
+            modes: d.modes.map(|m| match m {
+                Mode::Drive => DriveMode::Drive,
+                Mode::Coast => DriveMode::Coast,
+                Mode::Short => DriveMode::Short,
+            }),
+            brake: d.brake.map(|b| f64::from(b).clamp(0.0, cap)),
+        }
     }
 }

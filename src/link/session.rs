@@ -90,7 +90,7 @@ impl std::fmt::Display for LinkStats {
         let reads = match self.reads {
             StepInput::Counts => " of the sensors' counts",
             StepInput::Imu => " of the fused IMU reading",
-            StepInput::State => "",
+            StepInput::State => " of the measured state",
         };
         write!(
             f,
@@ -187,6 +187,14 @@ pub enum LinkError {
         /// Its version.
         theirs: u8,
     },
+    /// The peer's ready frame cannot be taken.
+    #[error("{what} answered the configuration with a ready frame that {why}")]
+    Ready {
+        /// The peer.
+        what: String,
+        /// What is wrong with it.
+        why: String,
+    },
     /// The peer refused a frame for good.
     #[error("{what} refused {frame}: {why}")]
     Refused {
@@ -280,6 +288,8 @@ pub struct Session {
     stats: LinkStats,
     /// Bytes heard since the last whole frame: what a peer sent that is no frame.
     junk: u64,
+    /// The channels the peer's ready frame named.
+    channels: Vec<crate::control::Channel>,
 }
 
 impl Session {
@@ -294,6 +304,7 @@ impl Session {
             filled: 0,
             seq: 0,
             out: vec![0; MAX_FRAME],
+            channels: Vec::new(),
             stats: LinkStats::default(),
             junk: 0,
         }
@@ -417,6 +428,11 @@ impl Session {
         }
     }
 
+    /// The channels the peer named in its ready frame.
+    pub fn channels(&self) -> &[crate::control::Channel] {
+        &self.channels
+    }
+
     /// Sends the configuration until it is taken (within [`CONFIG_TIMEOUT`]).
     pub fn configure(&mut self, config: &Config) -> Result<Ready, LinkError> {
         let mut payload = vec![0u8; cubli_protocol::MAX_PAYLOAD];
@@ -444,15 +460,23 @@ impl Session {
             loop {
                 match self.hear(deadline, 0)? {
                     Heard::Frame(Kind::Ready, s, p) if s == seq => {
-                        let ready = Ready::decode(&p).map_err(|_| LinkError::Refused {
+                        let ready = Ready::decode(&p).map_err(|e| LinkError::Ready {
                             what: self.what.clone(),
-                            frame: "the configuration".into(),
-                            why: format!(
-                                "a ready frame of {} bytes came back (one is {})",
-                                p.len(),
-                                Ready::SIZE
-                            ),
+                            why: match e {
+                                Ok(why) => format!(
+                                    "does not read ({} bytes: {why}; one is {} bytes and its \
+                                     channels')",
+                                    p.len(),
+                                    Ready::SIZE
+                                ),
+                                Err((k, why)) => {
+                                    format!("names channel {k}, which cannot be recorded: {why}")
+                                }
+                            },
                         })?;
+                        self.channels = (ready.channels().iter())
+                            .map(|c| crate::control::Channel::new(c.name(), c.unit()))
+                            .collect();
                         self.stats.clock_hz =
                             (ready.ticks == 1 && ready.clock_hz > 0).then_some(ready.clock_hz);
                         self.stats.replies_by_interrupt =
@@ -520,20 +544,22 @@ impl Session {
             let deadline = Instant::now() + STEP_TIMEOUT;
             loop {
                 match self.hear(deadline, step)? {
-                    Heard::Frame(Kind::Reply, s, p) if s == seq => match Reply::decode(&p) {
-                        Ok(r) => break 'send r,
-                        Err(why) => {
-                            self.stats.refused += 1;
-                            last = format!(
-                                "a reply of {} bytes that does not read: {why} (a reply is {} to \
+                    Heard::Frame(Kind::Reply, s, p) if s == seq => {
+                        match Reply::decode(&p, self.channels.len()) {
+                            Ok(r) => break 'send r,
+                            Err(why) => {
+                                self.stats.refused += 1;
+                                last = format!(
+                                    "a reply of {} bytes that does not read: {why} (a reply is {} to \
                                  {} bytes)",
-                                p.len(),
-                                Reply::size(false, false),
-                                Reply::MAX
-                            );
-                            continue 'send;
+                                    p.len(),
+                                    Reply::size(false, false),
+                                    Reply::MAX
+                                );
+                                continue 'send;
+                            }
                         }
-                    },
+                    }
                     Heard::Frame(Kind::Refused, _, p) => {
                         self.stats.refused += 1;
                         match Refusal::decode(&p) {

@@ -49,6 +49,35 @@ pub enum Wiring {
     /// Short circuit: the terminals joined, so the back-EMF brakes the wheel whatever the
     /// command.
     Short,
+    /// The driver's bridge open (coasting): no current, but through the bridge's diodes back
+    /// into the supply while the back-EMF exceeds it, i = -sign(e) (|e| - v_max) / Rm with
+    /// e = Kb Omega (ideal diodes).
+    Freewheel,
+}
+
+/// How a driver drives its wheel over a step, as its controller commands it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DriveMode {
+    /// The commanded volts: i = (v - Kb Omega) / Rm.
+    #[default]
+    Drive,
+    /// The bridge open: no current below the supply's back-EMF ([`Wiring::Freewheel`]).
+    Coast,
+    /// The winding shorted by the bridge: i = -Kb Omega / Rm, a torque of -Kt Kb Omega / Rm
+    /// (what 0 V gives).
+    Short,
+}
+
+impl DriveMode {
+    /// The name in records ("drive", "coast", "short").
+    pub fn name(self) -> &'static str {
+        match self {
+            DriveMode::Drive => "drive",
+            DriveMode::Coast => "coast",
+            DriveMode::Short => "short",
+        }
+    }
 }
 
 /// Speed below which Coulomb friction is smoothed, rad/s: a sign function would chatter
@@ -101,6 +130,21 @@ impl Motors {
             coulomb: [params.coulomb; 3],
             seized: [false; 3],
         }
+    }
+
+    /// These motors with their drivers in `modes`: a wheel in [`DriveMode::Coast`] or
+    /// [`DriveMode::Short`] is wired so, unless a fault already wires it otherwise.
+    pub fn in_modes(mut self, modes: &[DriveMode; 3]) -> Self {
+        for (w, m) in self.wiring.iter_mut().zip(modes) {
+            if *w == Wiring::Normal {
+                *w = match m {
+                    DriveMode::Drive => Wiring::Normal,
+                    DriveMode::Coast => Wiring::Freewheel,
+                    DriveMode::Short => Wiring::Short,
+                };
+            }
+        }
+        self
     }
 
     /// True when no motor has a fault (the plain motor law of eq. 8 applies).
@@ -163,6 +207,17 @@ impl Motors {
                 Wiring::Normal => (volts[j], (volts[j] - kb * w) / self.rm),
                 Wiring::Open => (0.0, 0.0),
                 Wiring::Short => (0.0, -kb * w / self.rm),
+                Wiring::Freewheel => {
+                    let e = kb * w;
+                    if e.abs() > self.v_max {
+                        (
+                            e.signum() * self.v_max,
+                            -e.signum() * (e.abs() - self.v_max) / self.rm,
+                        )
+                    } else {
+                        (0.0, 0.0)
+                    }
+                }
             };
             if let Some(i_max) = self.i_max
                 && self.wiring[j] == Wiring::Normal
@@ -223,6 +278,34 @@ mod tests {
         assert_eq!((out.current[0], out.torque[0]), (0.0, 0.0));
         assert_eq!(out.volts[1], 0.0);
         assert!((out.torque[1] + p.kt * p.kb / p.rm * 50.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_coasting_wheel_carries_current_only_above_the_supply() {
+        let p = Params::default();
+        let modes = [DriveMode::Coast, DriveMode::Short, DriveMode::Drive];
+        let m = Motors::healthy(&p).in_modes(&modes);
+        let v = Vector3::new(10.0, 10.0, 10.0);
+        let below = 0.9 * p.v_max / p.kb;
+        let out = m.drive(&v, &Vector3::new(below, below, below));
+        assert_eq!(
+            (out.volts[0], out.current[0], out.torque[0]),
+            (0.0, 0.0, 0.0)
+        );
+        assert!((out.torque[1] + p.kt * p.kb / p.rm * below).abs() < 1e-12);
+        assert!((out.torque[2] - p.kt * (10.0 - p.kb * below) / p.rm).abs() < 1e-12);
+        // Above the supply's back-EMF the diodes return current to it, braking the wheel.
+        let above = -1.5 * p.v_max / p.kb;
+        let out = m.drive(&v, &Vector3::new(above, 0.0, 0.0));
+        assert_eq!(out.volts[0], -p.v_max);
+        assert!((out.current[0] - 0.5 * p.v_max / p.rm).abs() < 1e-12);
+        // A fault's wiring is not undone by a mode.
+        let mut faulty = Motors::healthy(&p);
+        faulty.wiring[0] = Wiring::Open;
+        assert_eq!(
+            faulty.in_modes(&[DriveMode::Short; 3]).wiring[0],
+            Wiring::Open
+        );
     }
 
     #[test]

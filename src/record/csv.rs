@@ -15,6 +15,7 @@ use std::path::Path;
 use super::file::AtomicFile;
 use nalgebra::Vector3;
 
+use crate::control::Channel;
 use crate::model::{Model, frames};
 use crate::sim::{Observer, Outcome, StepRecord};
 
@@ -121,25 +122,30 @@ pub const COLUMNS: [Column; 52] = [
     }),
 ];
 
-/// The header line: the column names, comma-separated.
-pub fn header() -> String {
-    COLUMNS.map(|c| c.name).join(",")
+/// The header line: the column names, comma-separated, then the controller's `channels`.
+pub fn header(channels: &[Channel]) -> String {
+    let fixed = COLUMNS.iter().map(|c| c.name);
+    let named = channels.iter().map(|c| c.name.as_str());
+    fixed.chain(named).collect::<Vec<_>>().join(",")
 }
 
 /// Writes each record as a CSV row, to a partial file renamed when the run ends.
 pub struct CsvRecorder {
     file: AtomicFile,
     row: String,
+    channels: usize,
 }
 
 impl CsvRecorder {
-    /// A recorder writing to `path` when finished.
-    pub fn create(path: &Path) -> std::io::Result<Self> {
+    /// A recorder writing to `path` when finished, with a column per channel of the
+    /// controller after the fixed ones (NaN where a step gave no value).
+    pub fn create(path: &Path, channels: &[Channel]) -> std::io::Result<Self> {
         let mut file = AtomicFile::create(path)?;
-        writeln!(file.writer()?, "{}", header())?;
+        writeln!(file.writer()?, "{}", header(channels))?;
         Ok(Self {
             file,
             row: String::with_capacity(512),
+            channels: channels.len(),
         })
     }
 
@@ -153,7 +159,8 @@ impl Observer for CsvRecorder {
     fn observe(&mut self, model: &Model, r: &StepRecord) -> std::io::Result<()> {
         use std::fmt::Write as _;
         self.row.clear();
-        for (k, v) in values(model, r).iter().enumerate() {
+        let named = (0..self.channels).map(|k| r.signals.get(k));
+        for (k, v) in values(model, r).into_iter().chain(named).enumerate() {
             if k > 0 {
                 self.row.push(',');
             }

@@ -6,6 +6,7 @@ pub(crate) mod lock;
 pub(crate) mod metrics;
 pub(crate) mod plot;
 pub(crate) mod recovery;
+pub mod signals;
 pub(crate) mod summary;
 pub(crate) mod table;
 pub mod track;

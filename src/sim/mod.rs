@@ -10,7 +10,9 @@ pub(crate) mod goal;
 
 use nalgebra::Vector3;
 
-use crate::control::{Command, Controller, Precision, Saturation, Telemetry, allocation};
+use crate::control::{
+    Command, Controller, DriveMode, Drivers, Precision, Saturation, Signals, Telemetry, allocation,
+};
 use crate::model::motor::Motors;
 use crate::model::support::{REST_RATE, REST_SPEED, REST_TIME};
 use crate::model::{CubeState, Model, MotorOutput, Support};
@@ -49,6 +51,8 @@ pub struct StepRecord {
     pub body_torque: Option<Vector3<f64>>,
     /// The controller's internals at this step, where it has any.
     pub telemetry: Option<Telemetry>,
+    /// The values of the controller's channels ([`Controller::channels`]) at this step.
+    pub signals: Signals,
     /// What the motors did over the step (volts after the limit, currents, torques).
     pub motor: MotorOutput,
     /// Motor work done on the rotors up to this state, J.
@@ -64,6 +68,8 @@ pub struct StepRecord {
     pub contact_count: usize,
     /// Wheel brake torques the controller engaged for the step, N m.
     pub brake: [f64; 3],
+    /// How the drivers drove the wheels over the step.
+    pub modes: [DriveMode; 3],
     /// The stage of a supervisory controller at this step.
     pub phase: Option<crate::control::Phase>,
 }
@@ -273,6 +279,18 @@ pub struct External {
     pub volts: Vector3<f64>,
     /// The most torque each wheel's brake may hold, N m (0: released).
     pub brakes: [f64; 3],
+    /// How each driver drives its wheel.
+    pub modes: [DriveMode; 3],
+}
+
+impl External {
+    /// What it asks of the drivers beside the volts.
+    pub fn drivers(&self) -> Drivers {
+        Drivers {
+            modes: self.modes,
+            brake: self.brakes,
+        }
+    }
 }
 
 /// A run in progress, one step at a time: [`run`] is a loop over it, and a caller that
@@ -285,8 +303,8 @@ pub struct External {
 pub struct Stepper {
     step: u64,
     held: Option<(Vector3<f64>, Option<Vector3<f64>>)>,
-    /// The brakes of the last command given from outside, held with it.
-    held_brakes: Option<[f64; 3]>,
+    /// The drivers' modes and brakes of the last command given from outside, held with it.
+    held_drivers: Option<Drivers>,
     rest_since: Option<f64>,
     sensed: Option<(CubeState, CubeState)>,
 }
@@ -339,7 +357,7 @@ impl Stepper {
         let (commanded, body_torque) = match self.held {
             Some(h) if !step.is_multiple_of(rig.control_every) => h,
             _ => {
-                self.held_brakes = command.map(|c| c.brakes);
+                self.held_drivers = command.map(External::drivers);
                 let h = match command {
                     Some(c) => (c.volts, None),
                     None => self::command(rig, &measured),
@@ -361,8 +379,13 @@ impl Stepper {
         let end = ending_at(rig, &state, step, &mut self.rest_since);
         let acting = (!rig.disturbances.is_empty())
             .then(|| (rig.disturbances).at(step as f64 * dt, dt, &state.q, rig.motors, gravity));
-        let motors = acting.map(|a| a.motors).unwrap_or(rig.motors);
-        let brake = self.held_brakes.unwrap_or_else(|| rig.controller.brakes());
+        let drivers = self
+            .held_drivers
+            .unwrap_or_else(|| rig.controller.drivers());
+        let motors = acting
+            .map(|a| a.motors)
+            .unwrap_or(rig.motors)
+            .in_modes(&drivers.modes);
         let motor_work = rig.plant.motor_work();
         // Ghost states at the start of the step, like the plant's.
         let ghosts: [Option<CubeState>; 2] =
@@ -386,7 +409,7 @@ impl Stepper {
                     wrench: Default::default(),
                     impulse: None,
                     gravity,
-                    brake,
+                    brake: drivers.brake,
                 };
                 step_plants(rig, input, acting.as_ref(), &state, &mut external)
             }
@@ -395,7 +418,8 @@ impl Stepper {
         let record = StepRecord {
             contacts,
             contact_count,
-            brake,
+            brake: drivers.brake,
+            modes: drivers.modes,
             phase: rig.controller.phase(),
             step,
             state,
@@ -404,6 +428,7 @@ impl Stepper {
             commanded_volts: commanded,
             body_torque,
             telemetry: rig.controller.telemetry(),
+            signals: rig.controller.signals(),
             motor,
             motor_work,
             external,

@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod control;
 mod disturbances;
+mod drivers;
 mod edge;
 mod floor;
 mod hardening;

@@ -32,7 +32,7 @@ fn zero_volts(dir: &Path) -> String {
     crate::pil::peer(
         dir,
         "zero",
-        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(29))",
+        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(7))\n    else:\n        send(0x82, seq, bytes(29))",
     )
 }
 

@@ -46,6 +46,14 @@ fn csv_of(
 }
 
 /// The first line where two CSVs differ, and the columns that differ there.
+/// The CSV's fixed columns only (the controller's channels follow them).
+fn fixed_columns(csv: &str) -> String {
+    let n = cubli::record::csv::COLUMNS.len();
+    csv.lines()
+        .map(|l| l.split(',').take(n).collect::<Vec<_>>().join(",") + "\n")
+        .collect()
+}
+
 fn first_difference(a: &str, b: &str) -> Option<String> {
     let header: Vec<&str> = a.lines().next()?.split(',').collect();
     for (k, (x, y)) in a.lines().zip(b.lines()).enumerate() {
@@ -201,13 +209,13 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     let silent = peer(
         &dir,
         "silent",
-        "n = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    elif n < 40:\n        n += 1\n        send(0x82, seq, bytes(29))",
+        "n = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(7))\n    elif n < 40:\n        n += 1\n        send(0x82, seq, bytes(29))",
     );
     // Every reply damaged: its CRC wrong.
     let damaging = peer(
         &dir,
         "damaging",
-        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        body = struct.pack('<BBHH', 2, 0x82, seq, 29) + bytes(29)\n        OUT.write(b'\\xb1\\xc0' + body + b'\\0\\0\\0\\0'); OUT.flush()",
+        "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(7))\n    else:\n        body = struct.pack('<BBHH', 3, 0x82, seq, 29) + bytes(29)\n        OUT.write(b'\\xb1\\xc0' + body + b'\\0\\0\\0\\0'); OUT.flush()",
     );
     // Another protocol version.
     let other = peer(
@@ -215,11 +223,11 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         "version",
         "import struct\nwhile True:\n    ok, kind, seq, p = read_frame()\n    send(0xE0, seq, struct.pack('<BBH', 2, 9, seq))",
     );
-    // Whole frames of protocol version 3, CRC and all.
-    let version3 = peer(
+    // Whole frames of protocol version 4, CRC and all.
+    let version4 = peer(
         &dir,
-        "version3",
-        "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 3, 0x81, seq, 6) + bytes(6)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
+        "version4",
+        "import struct, zlib\nwhile True:\n    ok, kind, seq, p = read_frame()\n    body = struct.pack('<BBHH', 4, 0x81, seq, 7) + bytes(7)\n    OUT.write(b'\\xb1\\xc0' + body + struct.pack('<I', zlib.crc32(body))); OUT.flush()",
     );
     // Noise, then sync words only: neither holds a frame, nor a version.
     let noise = peer(
@@ -236,7 +244,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
     let short = peer(
         &dir,
         "short",
-        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(12))",
+        "while True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(7))\n    else:\n        send(0x82, seq, bytes(12))",
     );
     let csv = dir.join("kept.csv");
     let csv_arg = csv.display().to_string();
@@ -269,15 +277,15 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
         ),
         (
             "version frames",
-            vec!["--controller-process", &version3],
+            vec!["--controller-process", &version4],
             1,
-            "speaks protocol version 3; this simulator speaks version 2",
+            "speaks protocol version 4; this simulator speaks version 3",
         ),
         (
             "short replies",
             vec!["--controller-process", &short],
             1,
-            "refused step 0 4 times: what came back could not be read; the last: a reply of 12 bytes that does not read: it ends before its last field (a reply is 29 to 121 bytes)",
+            "refused step 0 4 times: what came back could not be read; the last: a reply of 12 bytes that does not read: it ends before its last field (a reply is 29 to 200 bytes)",
         ),
         (
             "silent",
@@ -301,7 +309,7 @@ fn faults_of_the_peer_end_the_run_with_one_message_and_keep_the_rows() {
             "version",
             vec!["--controller-process", &other],
             1,
-            "speaks protocol version 9; this simulator speaks version 2",
+            "speaks protocol version 9; this simulator speaks version 3",
         ),
         (
             "no elf",
@@ -515,7 +523,7 @@ fn a_board_that_boots_is_counted_apart_from_resent_steps() {
     let booting = peer(
         &dir,
         "booting",
-        "first = True\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1 and first:\n        first = False\n    elif kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        send(0x82, seq, bytes(29))",
+        "first = True\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1 and first:\n        first = False\n    elif kind == 1:\n        send(0x81, seq, bytes(7))\n    else:\n        send(0x82, seq, bytes(29))",
     );
     let (code, out, err) = run_cubli(
         &[
@@ -610,6 +618,19 @@ fn a_board_without_telemetry_runs_the_same_and_sends_none() {
         &dir,
         "without",
     );
+    // The telemetry is recorded as the board's channels, after the fixed columns.
+    let header = |csv: &str| csv.lines().next().unwrap_or_default().to_string();
+    assert!(
+        header(&with).ends_with(",kd_alpha,kd_beta,kd_gamma"),
+        "{}",
+        header(&with)
+    );
+    assert!(
+        header(&without).ends_with(",contacts,Fn"),
+        "{}",
+        header(&without)
+    );
+    let (with, without) = (fixed_columns(&with), fixed_columns(&without));
     assert!(
         with == without,
         "{}",
@@ -712,7 +733,7 @@ fn a_boards_estimate_that_is_not_a_unit_quaternion_ends_the_run_at_its_step() {
     let bad = peer(
         &dir,
         "estimate",
-        "import struct, sys\nq = {'nan': [float('nan')] * 4, 'zero': [0.0] * 4, 'long': [2.0, 0.0, 0.0, 0.0]}[sys.argv[1]]\nn = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(6))\n    else:\n        n += 1\n        read = [1.0, 0.0, 0.0, 0.0] if n <= 20 else q\n        send(0x82, seq, struct.pack('<B6fI7f', 1, 0, 0, 0, 0, 0, 0, 0, *read, 0, 0, 0))",
+        "import struct, sys\nq = {'nan': [float('nan')] * 4, 'zero': [0.0] * 4, 'long': [2.0, 0.0, 0.0, 0.0]}[sys.argv[1]]\nn = 0\nwhile True:\n    ok, kind, seq, p = read_frame()\n    if kind == 1:\n        send(0x81, seq, bytes(7))\n    else:\n        n += 1\n        read = [1.0, 0.0, 0.0, 0.0] if n <= 20 else q\n        send(0x82, seq, struct.pack('<B6fI7f', 1, 0, 0, 0, 0, 0, 0, 0, *read, 0, 0, 0))",
     );
     for (what, needle) in [
         ("nan", "is not finite: attitude (NaN, NaN, NaN, NaN)"),
@@ -747,7 +768,7 @@ fn a_boards_estimate_that_is_not_a_unit_quaternion_ends_the_run_at_its_step() {
             err.contains("the peer's attitude estimate at step 20 ") && err.contains(needle),
             "{what}: {err}"
         );
-        let rows = std::fs::read_to_string(&csv).unwrap();
+        let rows = fixed_columns(&std::fs::read_to_string(&csv).unwrap());
         assert_eq!(rows.lines().count(), 21, "{what}: header and 20 rows");
         assert!(!rows.contains("NaN"), "{what}");
     }

@@ -17,7 +17,7 @@ use rerun::external::re_log_types::LogMsg;
 use rerun::log::Chunk;
 
 /// Per entity of the recording store (not the layout): temporal rows and the chunks.
-fn read_back(path: &Path) -> BTreeMap<String, Vec<Chunk>> {
+pub(crate) fn read_back(path: &Path) -> BTreeMap<String, Vec<Chunk>> {
     let mut out: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
     let reader = BufReader::new(File::open(path).unwrap());
     for msg in DecoderApp::decode_lazy(reader) {
@@ -46,7 +46,7 @@ fn temporal_rows(chunks: &[Chunk]) -> usize {
 }
 
 /// Scalars of an entity in row order of the `step` timeline: (step, values).
-fn scalars(chunks: &[Chunk]) -> Vec<(i64, Vec<f64>)> {
+pub(crate) fn scalars(chunks: &[Chunk]) -> Vec<(i64, Vec<f64>)> {
     let component = rerun::Scalars::descriptor_scalars().component;
     let mut rows = Vec::new();
     for c in chunks.iter().filter(|c| !c.is_static()) {

@@ -10,7 +10,7 @@ import struct
 import sys
 import zlib
 
-VERSION = 2  # of the protocol
+VERSION = 3  # of the protocol
 KP = (150.0, 150.0, 100.0)  # N m/rad, about x_B, y_B, z_B
 KD = (4.0, 4.0, 2.3)  # N m s/rad
 IN, OUT = sys.stdin.buffer, sys.stdout.buffer
@@ -46,7 +46,7 @@ while True:
         send(0xE0, seq, struct.pack("<BBH", 1, VERSION, seq))  # bad CRC: the host sends it again
     elif kind == 0x01:  # configuration: the wheel axes (columns) and the motors
         drive = struct.unpack_from("<9f", p, 0), *struct.unpack_from("<4f", p, 36)
-        send(0x81, seq, struct.pack("<BBI", 0, 0, 0))
+        send(0x81, seq, struct.pack("<BBIB", 0, 0, 0, 0))  # no ticks counted, no channels
     elif kind == 0x02 and drive:  # step, with the measured state (a process gets it)
         flags, *v = struct.unpack("<B13f", p)
         ref, (w, x, y, z), omega, wheel = v[0:3], v[3:7], v[7:10], v[10:13]

@@ -6,7 +6,7 @@ use crate::crc::crc32;
 /// The two bytes every frame starts with.
 pub const SYNC: [u8; 2] = [0xB1, 0xC0];
 /// The protocol's version, the frame's third byte: a peer refuses any other.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// Bytes before the payload: sync, version, kind, sequence number, length.
 pub const HEADER: usize = 8;
 /// Bytes after the payload: the CRC.

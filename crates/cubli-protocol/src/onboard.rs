@@ -320,8 +320,9 @@ impl Onboard {
                         c.telemetry &= !self.lean;
                         self.configured = Some(c);
                         self.last = None;
-                        let payload = self.ready.encode();
-                        self.send(Kind::Ready, f.seq, &payload)
+                        let mut payload = [0u8; Ready::MAX];
+                        let n = self.ready.encode(&mut payload).len();
+                        self.send(Kind::Ready, f.seq, &payload[..n])
                     }
                     Err(BadConfig) => self.refuse(RefusalCode::Config, f.seq),
                 }
@@ -541,9 +542,9 @@ mod tests {
         let again = answers(&mut board, Kind::Step, 4, &step);
         let next = answers(&mut board, Kind::Step, 5, &step);
         assert_eq!(first, again);
-        let volts = |p: &[u8]| Reply::decode(p).unwrap().volts;
+        let volts = |p: &[u8]| Reply::decode(p, 0).unwrap().volts;
         assert_ne!(volts(&first.2), volts(&next.2));
-        let reply = Reply::decode(&first.2).unwrap();
+        let reply = Reply::decode(&first.2, 0).unwrap();
         assert_eq!(reply.ticks, 7);
         assert_eq!(reply.read, None, "the host has the state it sent");
         assert!(reply.telemetry.is_some(), "asked for");
@@ -574,7 +575,7 @@ mod tests {
             answers(&mut board, Kind::Config, 1, c.encode(&mut buf).unwrap());
             let (kind, _, p) = answers(&mut board, Kind::Step, 2, &step);
             assert_eq!(kind, Kind::Reply);
-            let reply = Reply::decode(&p).unwrap();
+            let reply = Reply::decode(&p, 0).unwrap();
             assert_eq!(
                 reply.telemetry.is_some(),
                 sent,

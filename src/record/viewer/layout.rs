@@ -85,13 +85,15 @@ pub enum Shows {
     Accel,
     /// Differences from ghost k: attitude (deg), tilt (deg), wheel speed (rad/s).
     Ghost(usize),
+    /// The controller's channel k, in its unit (deg for an angle in rad).
+    Signal(usize),
 }
 
 impl Shows {
     /// Values per row.
     pub fn width(self) -> usize {
         match self {
-            Shows::Tilt | Shows::VerticalMomentum => 1,
+            Shows::Tilt | Shows::VerticalMomentum | Shows::Signal(_) => 1,
             Shows::VoltLimit | Shows::Energy => 2,
             _ => 3,
         }
@@ -101,7 +103,7 @@ impl Shows {
 /// A time series group: entity path, one name per instance (with its unit), colours, and what
 /// it shows.
 pub struct SeriesSpec {
-    pub path: &'static str,
+    pub path: String,
     pub names: Vec<String>,
     pub colours: Vec<u32>,
     pub shows: Shows,
@@ -109,7 +111,13 @@ pub struct SeriesSpec {
 
 impl SeriesSpec {
     /// A group of `names.len()` series, as many as `shows` gives values per row.
-    pub fn new(path: &'static str, names: Vec<String>, colours: Vec<u32>, shows: Shows) -> Self {
+    pub fn new(
+        path: impl Into<String>,
+        names: Vec<String>,
+        colours: Vec<u32>,
+        shows: Shows,
+    ) -> Self {
+        let path = path.into();
         assert_eq!(
             names.len(),
             shows.width(),
@@ -256,6 +264,32 @@ fn controller_series() -> Vec<SeriesSpec> {
     ]
 }
 
+/// A plot per channel of the controller's own (its telemetry's are the controller plots):
+/// an angle in rad beside the true attitude in deg, the others under `plots/signals`.
+pub fn signal_series(channels: &[crate::control::Channel]) -> Vec<SeriesSpec> {
+    let telemetry = crate::control::signals::telemetry_channels();
+    (channels.iter().enumerate())
+        .filter(|(_, c)| !telemetry.contains(c))
+        .map(|(k, c)| {
+            let (path, name) = if c.is_angle() {
+                (
+                    format!("plots/attitude/signals/{}", c.name),
+                    format!("{} (deg)", c.name),
+                )
+            } else if c.unit.is_empty() {
+                (format!("plots/signals/{}", c.name), c.name.clone())
+            } else {
+                (
+                    format!("plots/signals/{}", c.name),
+                    format!("{} ({})", c.name, c.unit),
+                )
+            };
+            let colour = [0xD0_80_20_FF, 0x80_20_D0_FF, 0x20_A0_A0_FF, 0x90_90_20_FF][k % 4];
+            SeriesSpec::new(path, vec![name], vec![colour], Shows::Signal(k))
+        })
+        .collect()
+}
+
 /// The layout: a large 3D view on the left, time series grouped by meaning on the right.
 pub fn blueprint(ghosts: &[&str], extra_tabs: &[(&str, &str)]) -> Blueprint {
     let name_3d = if ghosts.is_empty() {
@@ -383,7 +417,7 @@ pub fn log_world(rec: &RecordingStream, model: &Model) -> RecordingStreamResult<
 pub fn log_series_styles(rec: &RecordingStream, specs: &[SeriesSpec]) -> RecordingStreamResult<()> {
     for s in specs {
         rec.log_static(
-            s.path,
+            s.path.as_str(),
             &rerun::SeriesLines::new()
                 .with_names(s.names.iter().map(String::as_str))
                 .with_colors(s.colours.iter().copied()),
@@ -404,7 +438,7 @@ mod tests {
                 assert_ne!(a.shows, b.shows, "{} and {}", a.path, b.path);
             }
         }
-        let mut paths: Vec<&str> = specs.iter().map(|s| s.path).collect();
+        let mut paths: Vec<&str> = specs.iter().map(|s| s.path.as_str()).collect();
         paths.sort_unstable();
         paths.dedup();
         assert_eq!(paths.len(), specs.len());

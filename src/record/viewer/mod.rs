@@ -57,6 +57,8 @@ pub struct RecorderOptions {
     pub raw: bool,
     /// When a held start is let go, s (`initial.held_s`).
     pub released_at_s: Option<f64>,
+    /// The controller's channels (a plot for each of its own).
+    pub channels: Vec<crate::control::Channel>,
 }
 
 /// The Rerun observer of a run.
@@ -117,6 +119,9 @@ impl RerunRecorder {
                 .unwrap_or(0)
         );
         let mut specs = layout::series(options.with_controller, options.measured, options.raw);
+        let signals = layout::signal_series(&options.channels);
+        let own_signals = signals.iter().any(|s| s.path.starts_with("plots/signals"));
+        specs.extend(signals);
         for (k, g) in ghosts.iter().enumerate() {
             specs.push(SeriesSpec::new(
                 g.difference_path(),
@@ -134,9 +139,8 @@ impl RerunRecorder {
         } else {
             vec![("difference from the ghosts", "plots/difference")]
         };
-        if options.raw {
-            extra.push(("raw IMU", "plots/sensors"));
-        }
+        extra.extend(options.raw.then_some(("raw IMU", "plots/sensors")));
+        extra.extend(own_signals.then_some(("controller's signals", "plots/signals")));
         let labels: Vec<&str> = ghosts
             .iter()
             .map(|g| match g.kind {
@@ -259,6 +263,11 @@ impl RerunRecorder {
                 Shows::Measured => v3(r.measured.angles().map(deg)),
                 Shows::Gyro => v3(raw.gyro),
                 Shows::Accel => v3(raw.accel),
+                Shows::Signal(c) => {
+                    let v = r.signals.get(c);
+                    let angle = self.options.channels.get(c).is_some_and(|c| c.is_angle());
+                    [if angle { deg(v) } else { v }, 0.0, 0.0]
+                }
                 Shows::Ghost(g) => {
                     let gs = self.ghosts[g].state(r, k).unwrap_or(*s);
                     [

@@ -196,7 +196,7 @@ impl Layout {
         for (spec, values) in self.specs.iter().zip(&b.values) {
             let width = spec.names.len();
             rec.send_columns(
-                spec.path,
+                spec.path.as_str(),
                 times.clone(),
                 rerun::Scalars::new(values.iter().copied())
                     .columns(std::iter::repeat_n(width, n))?,

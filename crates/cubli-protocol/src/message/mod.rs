@@ -197,10 +197,160 @@ pub struct ReplyTelemetry {
     pub stack: u32,
 }
 
+/// How a driver drives its wheel over a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum Mode {
+    /// The bridge applies the reply's volts.
+    #[default]
+    Drive = 0,
+    /// The bridge is open (every switch off): no current but through its diodes, when the
+    /// back-EMF exceeds the supply.
+    Coast = 1,
+    /// The winding is shorted (both low switches on): the back-EMF brakes the wheel.
+    Short = 2,
+}
+
+impl Mode {
+    /// The mode of a byte, if it names one.
+    pub fn of(byte: u8) -> Option<Self> {
+        [Mode::Drive, Mode::Coast, Mode::Short]
+            .into_iter()
+            .find(|m| *m as u8 == byte)
+    }
+}
+
+/// The drivers' command beside the volts: each wheel's mode and its mechanical brake.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Drivers {
+    /// Wheels A, B, C.
+    pub modes: [Mode; 3],
+    /// The most torque each wheel's mechanical brake may hold, N m (0: released; the host
+    /// caps it at the scene's brake, and refuses it where the scene has none).
+    pub brake: [f32; 3],
+}
+
+/// The most channels a peer names.
+pub const MAX_CHANNELS: usize = 16;
+/// The longest channel name, bytes.
+pub const MAX_NAME: usize = 32;
+/// The longest unit, bytes.
+pub const MAX_UNIT: usize = 16;
+
+/// A signal a peer names in its ready frame and sends a value of in every reply: its name
+/// (ASCII letters, digits, `_`, `.`, `-`; a CSV column and a plot's path) and unit (printable
+/// ASCII without a comma; may be empty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Channel {
+    name: [u8; MAX_NAME],
+    name_len: u8,
+    unit: [u8; MAX_UNIT],
+    unit_len: u8,
+}
+
+/// Why a channel's name or unit was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BadChannel {
+    /// An empty name, or one over [`MAX_NAME`] bytes.
+    NameLength,
+    /// A byte a name may not hold.
+    NameByte(u8),
+    /// A unit over [`MAX_UNIT`] bytes.
+    UnitLength,
+    /// A byte a unit may not hold.
+    UnitByte(u8),
+    /// The name of an earlier channel (its index).
+    Repeats(u8),
+    /// More than [`MAX_CHANNELS`].
+    TooMany(u8),
+}
+
+impl core::fmt::Display for BadChannel {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            BadChannel::NameLength => write!(f, "its name is empty or over {MAX_NAME} bytes"),
+            BadChannel::NameByte(b) => write!(
+                f,
+                "its name holds byte 0x{b:02x}; a name is ASCII letters, digits, '_', '.' or '-'"
+            ),
+            BadChannel::UnitLength => write!(f, "its unit is over {MAX_UNIT} bytes"),
+            BadChannel::UnitByte(b) => write!(
+                f,
+                "its unit holds byte 0x{b:02x}; a unit is printable ASCII without a comma"
+            ),
+            BadChannel::Repeats(k) => write!(f, "its name repeats channel {k}'s"),
+            BadChannel::TooMany(n) => write!(f, "{n} channels named; at most {MAX_CHANNELS}"),
+        }
+    }
+}
+
+impl Channel {
+    /// A channel named `name` in `unit`, or why not.
+    pub fn new(name: &str, unit: &str) -> Result<Self, BadChannel> {
+        let (n, u) = (name.as_bytes(), unit.as_bytes());
+        if n.is_empty() || n.len() > MAX_NAME {
+            return Err(BadChannel::NameLength);
+        }
+        if let Some(b) = n
+            .iter()
+            .find(|b| !(b.is_ascii_alphanumeric() || matches!(b, b'_' | b'.' | b'-')))
+        {
+            return Err(BadChannel::NameByte(*b));
+        }
+        if u.len() > MAX_UNIT {
+            return Err(BadChannel::UnitLength);
+        }
+        if let Some(b) = u.iter().find(|b| !(0x20..0x7f).contains(*b) || **b == b',') {
+            return Err(BadChannel::UnitByte(*b));
+        }
+        let mut c = Channel {
+            name_len: n.len() as u8,
+            unit_len: u.len() as u8,
+            ..Channel::default()
+        };
+        c.name[..n.len()].copy_from_slice(n);
+        c.unit[..u.len()].copy_from_slice(u);
+        Ok(c)
+    }
+
+    /// Its name.
+    pub fn name(&self) -> &str {
+        core::str::from_utf8(&self.name[..usize::from(self.name_len)]).unwrap_or("")
+    }
+
+    /// Its unit ("" when none was given).
+    pub fn unit(&self) -> &str {
+        core::str::from_utf8(&self.unit[..usize::from(self.unit_len)]).unwrap_or("")
+    }
+}
+
+/// Up to [`MAX_CHANNELS`] values, one per channel named, in their order.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Values {
+    values: [f32; MAX_CHANNELS],
+    n: u8,
+}
+
+impl Values {
+    /// The first `values.len()` (at most [`MAX_CHANNELS`]) of `values`.
+    pub fn new(values: &[f32]) -> Self {
+        let mut out = Values::default();
+        let n = values.len().min(MAX_CHANNELS);
+        out.values[..n].copy_from_slice(&values[..n]);
+        out.n = n as u8;
+        out
+    }
+
+    /// The values, in the channels' order.
+    pub fn as_slice(&self) -> &[f32] {
+        &self.values[..usize::from(self.n)]
+    }
+}
+
 /// The reply frame: the command for the step, and what the controller used.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Reply {
-    /// Wheel voltages, V.
+    /// Wheel voltages, V (applied by the wheels whose mode is [`Mode::Drive`]).
     pub volts: [f32; 3],
     /// The body torque the law asked for, N m (NaN: the volts are the recovery law's).
     pub torque: [f32; 3],
@@ -212,10 +362,16 @@ pub struct Reply {
     pub read: Option<Read>,
     /// The law's telemetry, where the configuration asks for it.
     pub telemetry: Option<ReplyTelemetry>,
+    /// The drivers' modes and the brakes (absent: every wheel driven, the brakes released).
+    pub drivers: Option<Drivers>,
+    /// The values of the channels the ready frame named (absent where it named none).
+    pub signals: Option<Values>,
 }
 
 const READ: u8 = 1;
 const TELEMETRY: u8 = 2;
+const DRIVERS: u8 = 4;
+const SIGNALS: u8 = 8;
 
 impl Reply {
     /// The payload with the command alone, bytes.
@@ -224,8 +380,11 @@ impl Reply {
     pub const READ: usize = 28;
     /// The bytes of the telemetry.
     pub const TELEMETRY: usize = 64;
-    /// The largest payload, bytes (with what the law read and its telemetry).
-    pub const MAX: usize = Self::COMMAND + Self::READ + Self::TELEMETRY;
+    /// The bytes of the drivers' modes and brakes.
+    pub const DRIVERS: usize = 15;
+    /// The largest payload, bytes (with every part, and sixteen channels).
+    pub const MAX: usize =
+        Self::COMMAND + Self::READ + Self::TELEMETRY + Self::DRIVERS + 4 * MAX_CHANNELS;
 
     /// The payload's size with what the law read (`read`) and the telemetry, bytes.
     pub const fn size(read: bool, telemetry: bool) -> usize {
@@ -237,12 +396,11 @@ impl Reply {
     /// Writes the payload into `out`.
     pub fn encode<'a>(&self, out: &'a mut [u8; Self::MAX]) -> &'a [u8] {
         let mut w = Writer::new(out);
-        w.u8(if self.read.is_some() { READ } else { 0 }
-            | if self.telemetry.is_some() {
-                TELEMETRY
-            } else {
-                0
-            });
+        let bit = |on: bool, b: u8| if on { b } else { 0 };
+        w.u8(bit(self.read.is_some(), READ)
+            | bit(self.telemetry.is_some(), TELEMETRY)
+            | bit(self.drivers.is_some(), DRIVERS)
+            | bit(self.signals.is_some(), SIGNALS));
         w.f32s(&self.volts);
         w.f32s(&self.torque);
         w.u32(self.ticks);
@@ -256,14 +414,23 @@ impl Reply {
             w.f32s(&t.gains);
             w.u32(t.stack);
         }
+        if let Some(d) = &self.drivers {
+            for m in d.modes {
+                w.u8(m as u8);
+            }
+            w.f32s(&d.brake);
+        }
+        if let Some(v) = &self.signals {
+            w.f32s(v.as_slice());
+        }
         w.finish().unwrap_or_default()
     }
 
-    /// Reads a payload.
-    pub fn decode(data: &[u8]) -> Result<Self, Malformed> {
+    /// Reads a payload from a peer that named `channels` channels.
+    pub fn decode(data: &[u8], channels: usize) -> Result<Self, Malformed> {
         let mut r = Reader::new(data);
         let contents = r.u8()?;
-        if contents > READ | TELEMETRY {
+        if contents > READ | TELEMETRY | DRIVERS | SIGNALS {
             return Err(Malformed::tag("contents", contents));
         }
         let volts = r.f32s()?;
@@ -287,6 +454,28 @@ impl Reply {
         } else {
             None
         };
+        let drivers = if contents & DRIVERS != 0 {
+            let mut modes = [Mode::Drive; 3];
+            for m in modes.iter_mut() {
+                let b = r.u8()?;
+                *m = Mode::of(b).ok_or(Malformed::tag("mode", b))?;
+            }
+            Some(Drivers {
+                modes,
+                brake: r.f32s()?,
+            })
+        } else {
+            None
+        };
+        let signals = if contents & SIGNALS != 0 {
+            let mut values = [0.0f32; MAX_CHANNELS];
+            for v in values.iter_mut().take(channels.min(MAX_CHANNELS)) {
+                *v = r.f32s::<1>()?[0];
+            }
+            Some(Values::new(&values[..channels.min(MAX_CHANNELS)]))
+        } else {
+            None
+        };
         r.end()?;
         Ok(Reply {
             volts,
@@ -294,11 +483,13 @@ impl Reply {
             ticks,
             read,
             telemetry,
+            drivers,
+            signals,
         })
     }
 }
 
-/// The ready frame (6 bytes): the configuration was taken.
+/// The ready frame (7 bytes and the channels'): the configuration was taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Ready {
     /// What [`Reply::ticks`] counts: 0 nothing, 1 processor clock cycles.
@@ -308,35 +499,105 @@ pub struct Ready {
     pub flags: u8,
     /// The processor clock the ticks count, Hz.
     pub clock_hz: u32,
+    channels: [Channel; MAX_CHANNELS],
+    n: u8,
 }
 
 impl Ready {
     /// The flag of a peer that sends its replies by interrupt.
     pub const BY_INTERRUPT: u8 = 1;
-    /// Payload size, bytes.
-    pub const SIZE: usize = 6;
+    /// The payload's size without channels, bytes.
+    pub const SIZE: usize = 7;
+    /// The largest payload, bytes.
+    pub const MAX: usize = Self::SIZE + MAX_CHANNELS * (2 + MAX_NAME + MAX_UNIT);
 
-    /// The payload.
-    pub fn encode(&self) -> [u8; Self::SIZE] {
-        let mut out = [0u8; Self::SIZE];
-        let mut w = Writer::new(&mut out);
+    /// A ready frame naming no channel.
+    pub fn new(ticks: u8, flags: u8, clock_hz: u32) -> Self {
+        Ready {
+            ticks,
+            flags,
+            clock_hz,
+            ..Ready::default()
+        }
+    }
+
+    /// Names `channel` after those named so far; refused past [`MAX_CHANNELS`] or where its
+    /// name repeats one.
+    pub fn name(&mut self, channel: Channel) -> Result<(), BadChannel> {
+        if let Some(k) = self
+            .channels()
+            .iter()
+            .position(|c| c.name() == channel.name())
+        {
+            return Err(BadChannel::Repeats(k as u8));
+        }
+        let slot = self
+            .channels
+            .get_mut(usize::from(self.n))
+            .ok_or(BadChannel::TooMany(self.n.saturating_add(1)))?;
+        *slot = channel;
+        self.n += 1;
+        Ok(())
+    }
+
+    /// The channels named, in order.
+    pub fn channels(&self) -> &[Channel] {
+        &self.channels[..usize::from(self.n)]
+    }
+
+    /// Writes the payload into `out`.
+    pub fn encode<'a>(&self, out: &'a mut [u8; Self::MAX]) -> &'a [u8] {
+        let mut w = Writer::new(out);
         w.u8(self.ticks);
         w.u8(self.flags);
         w.u32(self.clock_hz);
-        out
+        w.u8(self.n);
+        for c in self.channels() {
+            for part in [c.name(), c.unit()] {
+                w.u8(part.len() as u8);
+                for b in part.bytes() {
+                    w.u8(b);
+                }
+            }
+        }
+        w.finish().unwrap_or_default()
     }
 
-    /// Reads a payload.
-    pub fn decode(data: &[u8]) -> Result<Self, Malformed> {
+    /// Reads a payload: `Err(Ok(..))` where it cannot be read, `Err(Err((k, why)))` where
+    /// channel `k` is refused.
+    pub fn decode(data: &[u8]) -> Result<Self, Result<Malformed, (u8, BadChannel)>> {
         let mut r = Reader::new(data);
-        let out = Ready {
-            ticks: r.u8()?,
-            flags: r.u8()?,
-            clock_hz: r.u32()?,
-        };
-        r.end()?;
+        let mut out = Ready::new(r.u8().map_err(Ok)?, r.u8().map_err(Ok)?, 0);
+        out.clock_hz = r.u32().map_err(Ok)?;
+        let n = r.u8().map_err(Ok)?;
+        if usize::from(n) > MAX_CHANNELS {
+            return Err(Err((n, BadChannel::TooMany(n))));
+        }
+        for k in 0..n {
+            let mut name = [0u8; 255];
+            let mut unit = [0u8; 255];
+            let name = text(&mut r, &mut name).map_err(Ok)?;
+            let unit = text(&mut r, &mut unit).map_err(Ok)?;
+            let refused = |e| Err((k, e));
+            let name =
+                core::str::from_utf8(name).map_err(|_| refused(BadChannel::NameByte(0x80)))?;
+            let unit =
+                core::str::from_utf8(unit).map_err(|_| refused(BadChannel::UnitByte(0x80)))?;
+            let channel = Channel::new(name, unit).map_err(refused)?;
+            out.name(channel).map_err(refused)?;
+        }
+        r.end().map_err(Ok)?;
         Ok(out)
     }
+}
+
+/// A length byte and that many bytes, into `buf`.
+fn text<'b>(r: &mut Reader<'_>, buf: &'b mut [u8; 255]) -> Result<&'b [u8], Malformed> {
+    let len = usize::from(r.u8()?);
+    for b in buf.iter_mut().take(len) {
+        *b = r.u8()?;
+    }
+    Ok(&buf[..len])
 }
 
 /// Why a frame was refused.

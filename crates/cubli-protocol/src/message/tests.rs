@@ -220,7 +220,13 @@ fn steps_and_replies_round_trip() {
         assert!(Step::decode(bytes, &other).is_err(), "{input:?}");
         assert!(Step::decode(&bytes[..bytes.len() - 1], &input).is_err());
     }
-    for (read, telemetry) in [(false, false), (true, false), (false, true), (true, true)] {
+}
+
+/// A reply with every combination of its parts, and a ready frame naming channels, read back.
+#[test]
+fn replies_and_ready_frames_round_trip() {
+    for parts in 0..16u8 {
+        let (read, telemetry) = (parts & 1 != 0, parts & 2 != 0);
         let r = Reply {
             volts: [1.0, -2.0, 3.0],
             torque: [0.5; 3],
@@ -235,22 +241,121 @@ fn steps_and_replies_round_trip() {
                 gains: [0.3; 9],
                 stack: 2048,
             }),
+            drivers: (parts & 4 != 0).then_some(Drivers {
+                modes: [Mode::Coast, Mode::Drive, Mode::Short],
+                brake: [0.0, 1.5, 0.0],
+            }),
+            signals: (parts & 8 != 0).then(|| Values::new(&[1.0, f32::NAN, -3.0])),
         };
         let mut buf = [0u8; Reply::MAX];
         let bytes = r.encode(&mut buf);
-        assert_eq!(bytes.len(), Reply::size(read, telemetry));
-        assert_eq!(Reply::decode(bytes), Ok(r));
+        let extra =
+            if parts & 4 != 0 { Reply::DRIVERS } else { 0 } + if parts & 8 != 0 { 12 } else { 0 };
+        assert_eq!(bytes.len(), Reply::size(read, telemetry) + extra);
+        let back = Reply::decode(bytes, 3).unwrap();
+        // NaN is not equal to itself: compare the bits.
+        let bits = |r: &Reply| {
+            r.signals
+                .map(|v| v.as_slice().iter().map(|x| x.to_bits()).sum::<u32>())
+        };
+        assert_eq!(bits(&back), bits(&r));
         assert_eq!(
-            Reply::decode(&bytes[..bytes.len() - 1]),
+            Reply {
+                signals: None,
+                ..back
+            },
+            Reply { signals: None, ..r }
+        );
+        assert_eq!(
+            Reply::decode(&bytes[..bytes.len() - 1], 3),
             Err(Malformed::Short)
         );
+        if parts & 8 != 0 {
+            assert_eq!(Reply::decode(bytes, 2), Err(Malformed::Trailing));
+        }
     }
-    let ready = Ready {
-        ticks: 1,
-        flags: Ready::BY_INTERRUPT,
-        clock_hz: 168_000_000,
+    let mut bad_mode = [0u8; Reply::MAX];
+    let r = Reply {
+        drivers: Some(Drivers::default()),
+        ..Reply::default()
     };
-    assert_eq!(Ready::decode(&ready.encode()), Ok(ready));
+    let n = r.encode(&mut bad_mode).len();
+    bad_mode[Reply::COMMAND] = 3;
+    assert_eq!(
+        Reply::decode(&bad_mode[..n], 0),
+        Err(Malformed::tag("mode", 3))
+    );
+    let mut ready = Ready::new(1, Ready::BY_INTERRUPT, 168_000_000);
+    let mut buf = [0u8; Ready::MAX];
+    assert_eq!(ready.encode(&mut buf).len(), Ready::SIZE);
+    ready
+        .name(Channel::new("angle_alpha", "rad").unwrap())
+        .unwrap();
+    ready.name(Channel::new("pwm.A", "").unwrap()).unwrap();
+    assert_eq!(Ready::decode(ready.encode(&mut buf)), Ok(ready));
+    assert_eq!(ready.channels()[1].name(), "pwm.A");
+    assert_eq!(ready.channels()[0].unit(), "rad");
+}
+
+#[test]
+fn channels_that_cannot_be_recorded_are_refused() {
+    assert_eq!(Channel::new("", "rad"), Err(BadChannel::NameLength));
+    assert_eq!(
+        Channel::new(&"x".repeat(33), ""),
+        Err(BadChannel::NameLength)
+    );
+    assert_eq!(Channel::new("a,b", ""), Err(BadChannel::NameByte(b',')));
+    assert_eq!(Channel::new("a b", ""), Err(BadChannel::NameByte(b' ')));
+    assert_eq!(Channel::new("a", "m,s"), Err(BadChannel::UnitByte(b',')));
+    assert_eq!(
+        Channel::new("a", &"m".repeat(17)),
+        Err(BadChannel::UnitLength)
+    );
+    let mut ready = Ready::default();
+    for k in 0..MAX_CHANNELS {
+        ready
+            .name(Channel::new(&std::format!("c{k}"), "V").unwrap())
+            .unwrap();
+    }
+    assert_eq!(
+        ready.name(Channel::new("c16", "").unwrap()),
+        Err(BadChannel::TooMany(17))
+    );
+    let mut two = Ready::default();
+    two.name(Channel::new("x", "").unwrap()).unwrap();
+    assert_eq!(
+        two.name(Channel::new("x", "m").unwrap()),
+        Err(BadChannel::Repeats(0))
+    );
+    // The same refusals from the bytes of a peer that does not check: a repeated name, a
+    // seventeenth channel, a comma in a name.
+    let frame = |names: &[&str]| {
+        let mut p = std::vec![1u8, 0, 0, 0, 0, 0, names.len() as u8];
+        for n in names {
+            p.push(n.len() as u8);
+            p.extend_from_slice(n.as_bytes());
+            p.push(0);
+        }
+        p
+    };
+    assert_eq!(
+        Ready::decode(&frame(&["x", "y", "x"])),
+        Err(Err((2, BadChannel::Repeats(0))))
+    );
+    let many: std::vec::Vec<std::string::String> = (0..17).map(|k| std::format!("c{k}")).collect();
+    let many: std::vec::Vec<&str> = many.iter().map(|s| s.as_str()).collect();
+    assert_eq!(
+        Ready::decode(&frame(&many)),
+        Err(Err((17, BadChannel::TooMany(17))))
+    );
+    assert_eq!(
+        Ready::decode(&frame(&["a,b"])),
+        Err(Err((0, BadChannel::NameByte(b','))))
+    );
+    assert_eq!(
+        Ready::decode(&frame(&["a"])[..8]),
+        Err(Ok(Malformed::Short))
+    );
     let no = Refusal {
         code: RefusalCode::Config,
         version: 1,
@@ -428,12 +533,44 @@ fn the_document_s_frames_are_the_code_s() {
             gains: [10.0, 50.0, 1.0, 10.0, 50.0, 1.0, 5.0, 20.0, 0.5],
             stack: 15652,
         }),
+        drivers: None,
+        signals: None,
     };
     let mut buf = [0u8; Reply::MAX];
     let doc = golden("reply");
     assert_eq!(framed(crate::Kind::Reply, 2, reply.encode(&mut buf)), doc);
     assert_eq!(
-        Reply::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER]),
+        Reply::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER], 0),
         Ok(reply)
+    );
+
+    let mut ready = Ready::new(0, 0, 0);
+    ready.name(Channel::new("tilt", "rad").unwrap()).unwrap();
+    ready.name(Channel::new("pwm_A", "").unwrap()).unwrap();
+    let mut buf = [0u8; Ready::MAX];
+    let doc = golden("ready");
+    assert_eq!(framed(crate::Kind::Ready, 1, ready.encode(&mut buf)), doc);
+    assert_eq!(
+        Ready::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER]),
+        Ok(ready)
+    );
+
+    let driven = Reply {
+        volts: [3.0, 0.0, 0.0],
+        torque: [f32::NAN; 3],
+        drivers: Some(Drivers {
+            modes: [Mode::Drive, Mode::Coast, Mode::Short],
+            brake: [0.0, 0.0, 2.5],
+        }),
+        signals: Some(Values::new(&[0.03125, 128.0])),
+        ..Reply::default()
+    };
+    let mut buf = [0u8; Reply::MAX];
+    let doc = golden("driven");
+    assert_eq!(framed(crate::Kind::Reply, 3, driven.encode(&mut buf)), doc);
+    let back = Reply::decode(&doc[crate::HEADER..doc.len() - crate::TRAILER], 2).unwrap();
+    assert_eq!(
+        (back.drivers, back.signals),
+        (driven.drivers, driven.signals)
     );
 }
