@@ -8,6 +8,7 @@
 #   - wall time of one simulated second alone, with a controller process, with the board;
 #   - wall time per simulated second of the turn, the fall, the backstepping law, the jump-up,
 #     the walk, and the walk's picture (assets/walk-track.png);
+#   - the hobby cube's firmware loop, its coasting variant and its sweep (docs/your-robot.md);
 #   - the Python package's speed (python/benches/speed.py; needs the package installed);
 #   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
 #
@@ -199,6 +200,21 @@ walk_dir=$(mktemp -d)
 cp "$walk_dir/walk-floor.png" assets/walk-track.png
 rm -rf "$walk_dir"
 echo "(assets/walk-track.png drawn again)"
+
+# The hobby cube's firmware loop on the sensors' counts (docs/your-robot.md).
+client='python3 crates/cubli-protocol/clients/counts_client.py'
+stamp "$CUBLI" run scenes/hobby-cube.ron --set initial.held_s=1.0 --controller-process "'$client'" --input counts
+"$CUBLI" run scenes/hobby-cube.ron --no-rerun --set initial.held_s=1.0 --controller-process "$client" --input counts 2> /dev/null | sed 's/^/    /'
+for coast in 0 1; do
+    echo "    COAST_WHEN_SATURATED=$coast, from 6 deg:"
+    COAST_WHEN_SATURATED=$coast "$CUBLI" run scenes/hobby-cube.ron --no-rerun --set initial.held_s=1.0 \
+        --set 'initial.attitude_deg=(6.0, 0.0, 0.0)' --controller-process "$client" --input counts 2> /dev/null |
+        grep -E '^(fell|goal)' | sed 's/^/    /'
+done
+hobby_dir=$(mktemp -d)
+"$CUBLI" sweep scenes/sweeps/hobby-start.ron --out "$hobby_dir" --set initial.held_s=1.0 \
+    --controller-process "$client" --input counts 2> /dev/null | grep -E '^\| [0-9]'
+rm -rf "$hobby_dir"
 
 if "$PYTHON" -c "import cubli" 2> /dev/null; then
     stamp "$PYTHON" python/benches/speed.py
