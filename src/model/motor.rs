@@ -112,6 +112,10 @@ pub struct Motors {
     /// Rotors seized to the cube: the plants hold their speed relative to the cube at zero
     /// (a constraint, not a torque law; see [`crate::plant::lock`]).
     pub seized: [bool; 3],
+    /// The battery's internal resistance, ohm (0: a stiff supply).
+    pub battery_ohm: f64,
+    /// The power the drivers drew from the supply over the last step, W (negative: fed back).
+    pub bus_power: f64,
 }
 
 impl Motors {
@@ -129,6 +133,8 @@ impl Motors {
             viscous: [params.viscous; 3],
             coulomb: [params.coulomb; 3],
             seized: [false; 3],
+            battery_ohm: params.r_battery,
+            bus_power: 0.0,
         }
     }
 
@@ -158,17 +164,32 @@ impl Motors {
 
     /// The volts the drivers apply for commanded volts: clipped to the supply limit, then
     /// rounded to the PWM's duty, v_max / (N - 1) a step on either side of 0 V (as a driver
-    /// with a direction pin sets them: 8-bit PWM is N = 256, 511 levels from -v_max to v_max).
+    /// with a direction pin sets them: 8-bit PWM is N = 256, 511 levels from -v_max to v_max);
+    /// a duty of the nominal supply, applied to the bus as it sags ([`Motors::bus_volts`]).
     pub fn apply(&self, commanded: &Vector3<f64>) -> Vector3<f64> {
         let clipped = commanded.map(|v| v.clamp(-self.v_max, self.v_max));
-        match self.pwm_levels {
+        let duty = match self.pwm_levels {
             Some(n) if n >= 2 => {
                 let step = self.v_max / f64::from(n - 1);
                 // Rounded half away from zero: the duty is the magnitude's, the sign the pin's.
                 clipped.map(|v| (v / step).round() * step)
             }
             _ => clipped,
+        };
+        if self.battery_ohm > 0.0 {
+            duty * (self.bus_volts() / self.v_max)
+        } else {
+            duty
         }
+    }
+
+    /// The supply's terminal voltage, V: V = v_max - R I with the drivers' current
+    /// I = P / V for the power P they drew over the last step, so
+    /// V = (v_max + sqrt(v_max^2 - 4 R P)) / 2 (at most v_max / 2 volts short, where the
+    /// battery gives its most power; above v_max while the wheels feed power back).
+    pub fn bus_volts(&self) -> f64 {
+        let disc = self.v_max * self.v_max - 4.0 * self.battery_ohm * self.bus_power;
+        0.5 * (self.v_max + disc.max(0.0).sqrt())
     }
 
     /// What the motors do for applied volts `volts` at wheel speeds `wheel_speed` (rad/s): the

@@ -43,6 +43,10 @@ pub struct Params {
     /// 0.01 rad/s as the `Friction` fault's.
     #[serde(skip_serializing_if = "is_zero")]
     pub coulomb: f64,
+    /// The battery's internal resistance, ohm: the supply sags to v_max - r_battery I_bus with
+    /// the drivers' total current ([`crate::model::motor::Motors::bus_volts`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub r_battery: f64,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -66,6 +70,7 @@ impl Default for Params {
             i_max: None,
             viscous: 0.0,
             coulomb: 0.0,
+            r_battery: 0.0,
         }
     }
 }

@@ -166,6 +166,8 @@ pub struct PartialParams {
     pub viscous: Option<f64>,
     /// Rotor Coulomb friction, N m.
     pub coulomb: Option<f64>,
+    /// The battery's internal resistance, ohm.
+    pub r_battery: Option<f64>,
 }
 
 impl PartialParams {
@@ -191,6 +193,7 @@ impl PartialParams {
             i_max: self.i_max.or(nominal.i_max),
             viscous: self.viscous.unwrap_or(nominal.viscous),
             coulomb: self.coulomb.unwrap_or(nominal.coulomb),
+            r_battery: self.r_battery.unwrap_or(nominal.r_battery),
         }
     }
 }

@@ -307,6 +307,8 @@ pub struct Stepper {
     held_drivers: Option<Drivers>,
     rest_since: Option<f64>,
     sensed: Option<(CubeState, CubeState)>,
+    /// The power the drivers drew over the last step, W (the battery sags with it).
+    bus_power: f64,
 }
 
 impl Stepper {
@@ -382,10 +384,8 @@ impl Stepper {
         let drivers = self
             .held_drivers
             .unwrap_or_else(|| rig.controller.drivers());
-        let motors = acting
-            .map(|a| a.motors)
-            .unwrap_or(rig.motors)
-            .in_modes(&drivers.modes);
+        let mut motors = (acting.map(|a| a.motors).unwrap_or(rig.motors)).in_modes(&drivers.modes);
+        motors.bus_power = self.bus_power;
         let motor_work = rig.plant.motor_work();
         // Ghost states at the start of the step, like the plant's.
         let ghosts: [Option<CubeState>; 2] =
@@ -414,6 +414,7 @@ impl Stepper {
                 step_plants(rig, input, acting.as_ref(), &state, &mut external)
             }
         };
+        self.bus_power = motor.volts.dot(&motor.current);
         let (contacts, contact_count) = contacts_of(rig.plant.as_ref());
         let record = StepRecord {
             contacts,

@@ -271,3 +271,49 @@ fn a_peer_s_channels_and_commands_are_checked() {
     );
     assert!(Path::new(&scene).exists());
 }
+
+/// `params.r_battery` sags the supply with the drivers' current: held still, the wheels at rest
+/// and every driver at full duty draw P = 3 v_max^2 / Rm over the first step, so the next
+/// step's bus is the root of V^2 - v_max V + R P = 0; as the wheels reach their no-load speed
+/// the current and the sag vanish. Without it the bus is v_max throughout.
+#[test]
+fn the_battery_sags_with_the_drivers_current() {
+    let text = "(plant: Exact, duration: 10.0, initial: (held_s: 20.0), params: (r_battery: 0.01))";
+    let run = |text: &str| {
+        let scene = cubli::scene::parse(text, "sag.ron").unwrap();
+        let mut traj = Trajectory::default();
+        let controller = Box::new(Modes {
+            volts: 1000.0,
+            modes: [DriveMode::Drive; 3],
+        });
+        run_scene_with(
+            &scene,
+            &RunRequest::default(),
+            Some(controller),
+            &mut [&mut traj],
+        )
+        .unwrap();
+        (scene.truth().params, traj)
+    };
+    let (p, sagging) = run(text);
+    let power = 3.0 * p.v_max * p.v_max / p.rm;
+    let root = 0.5 * (p.v_max + (p.v_max * p.v_max - 4.0 * p.r_battery * power).sqrt());
+    assert!(root < 0.95 * p.v_max, "{root} V: a sag worth testing");
+    let r = &sagging.records;
+    assert_eq!(r[0].motor.volts, Vector3::repeat(p.v_max));
+    assert!(
+        (r[1].motor.volts.x - root).abs() < 1e-9,
+        "{} V against {root} V",
+        r[1].motor.volts.x
+    );
+    let last = r.last().unwrap();
+    assert!(
+        (p.v_max - last.motor.volts.x) / p.v_max < 1e-3,
+        "{} V at the end",
+        last.motor.volts.x
+    );
+    let (_, stiff) = run(&text.replace("r_battery: 0.01", "r_battery: 0.0"));
+    assert!(stiff.records.iter().all(|r| r.motor.volts.x == p.v_max));
+    // The sagging wheels lag the stiff supply's.
+    assert!(r[200].state.wheel_speed.x < stiff.records[200].state.wheel_speed.x);
+}

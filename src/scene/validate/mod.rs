@@ -205,6 +205,7 @@ pub(crate) fn validate_params(p: &Params) -> Result<(), Violation> {
     }
     non_negative("params.viscous", p.viscous)?;
     non_negative("params.coulomb", p.coulomb)?;
+    non_negative("params.r_battery", p.r_battery)?;
     let smallest = p.ix.min(p.iy).min(p.iz);
     if p.iw >= smallest {
         return Err(violation(
