@@ -261,6 +261,7 @@ pub fn rerun_recorder(
         raw: scene.spec.sensors.is_some(),
         released_at_s: (scene.spec.initial.held_s > 0.0).then_some(scene.spec.initial.held_s),
         channels: rig.controller.channels(),
+        properties: properties(scene, rig, controller),
     };
     RerunRecorder::new(
         &scene.truth,
@@ -274,6 +275,37 @@ pub fn rerun_recorder(
         ghosts,
     )
     .map_err(Error::create_output(&r.save))
+}
+
+/// A run's recording properties: its scene, the fields set on the command line (`--set`), its
+/// plant and controller.
+fn properties(
+    scene: &Scene,
+    rig: &crate::sim::Rig,
+    controller: ControllerKind,
+) -> Vec<(String, String)> {
+    let set: Vec<String> = scene
+        .set()
+        .iter()
+        .map(|(p, v)| format!("{p} = {v}"))
+        .collect();
+    let controller = match &rig.link {
+        Some(_) => rig.controller.name().to_string(),
+        None => controller.name().to_string(),
+    };
+    vec![
+        ("scene".into(), scene.source().to_string()),
+        (
+            "set".into(),
+            if set.is_empty() {
+                "nothing".into()
+            } else {
+                set.join("; ")
+            },
+        ),
+        ("plant".into(), rig.plant.kind().name().into()),
+        ("controller".into(), controller),
+    ]
 }
 
 /// The summary as `--json` prints it: one object, SI units and degrees as named.

@@ -47,6 +47,32 @@ fn set_changes_the_field_and_every_output_says_so() {
         "{}",
         text(&o).0
     );
+    // The recording's properties say what produced it.
+    let save = dir.join("set.rrd");
+    let o = cubli(&[
+        "run",
+        &scene,
+        "--save",
+        save.to_str().unwrap(),
+        "--set",
+        "params.rm=1.7",
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let entities = crate::recording::read_back(&save);
+    let property = |name: &str| {
+        let chunks = &entities[&format!("__properties/{name}")];
+        let component = rerun::TextDocument::descriptor_text().component;
+        (chunks.iter())
+            .flat_map(|c| {
+                c.iter_slices::<String>(component)
+                    .flatten()
+                    .map(|s| s.to_string())
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(property("set"), ["params.rm = 1.7"]);
+    assert_eq!(property("plant"), ["exact"]);
+    assert_eq!(property("controller"), ["open-loop"]);
     // compare and crosscheck take it too.
     for command in [
         vec!["compare", scene.as_str(), "--set", "params.rm=1.7"],

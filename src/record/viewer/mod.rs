@@ -59,6 +59,9 @@ pub struct RecorderOptions {
     pub released_at_s: Option<f64>,
     /// The controller's channels (a plot for each of its own).
     pub channels: Vec<crate::control::Channel>,
+    /// What produced the run, as the recording's properties (name, text): the scene, the
+    /// fields set from the command line, the plant, the controller.
+    pub properties: Vec<(String, String)>,
 }
 
 /// The Rerun observer of a run.
@@ -175,6 +178,7 @@ impl RerunRecorder {
                 .iter()
                 .any(|e| e.push_at(&UnitQuaternion::identity()).is_some()),
             floating: options.floating,
+            properties: options.properties.clone(),
         });
         let buffers = Buffers::new(&layout);
         let mut recorder = Self {

@@ -59,6 +59,8 @@ pub(super) struct Layout {
     pub(super) pushes: bool,
     /// Whether the cube moves over the floor (position and contacts are drawn).
     pub(super) floating: bool,
+    /// The recording's properties: what produced it (name, text).
+    pub(super) properties: Vec<(String, String)>,
 }
 
 /// One thing to log, built once and sent to the file and the live viewer alike.
@@ -155,6 +157,9 @@ impl Layout {
             layout::log_cube(rec, &self.model, root, true)?;
         }
         layout::log_series_styles(rec, &self.specs)?;
+        for (name, text) in &self.properties {
+            rec.send_property(name.as_str(), &rerun::TextDocument::new(text.as_str()))?;
+        }
         rec.log_static(
             format!("{CUBE}/motor_torque"),
             // Only what never changes is static: a static component hides the temporal one.
