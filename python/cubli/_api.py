@@ -41,6 +41,8 @@ def run(
     allow_large: bool = False,
     output: str = "volts",
     overrides: Optional[Dict[str, Any]] = None,
+    input: str = "state",
+    signals: Sequence[Tuple[str, str]] = (),
 ) -> RunResult:
     """Runs a scene, as ``cubli run`` does.
 
@@ -64,6 +66,18 @@ def run(
             ``(t_s, force_n, duration_s[, azimuth_deg])`` as ``--push`` takes them.
         record: write the Rerun recording (every step) to this .rrd file.
         csv: also write the trajectory CSV here.
+        input: what a callable is given: ``"state"`` (the measured state's array, above) or
+            ``"counts"`` (what a firmware reads: a dict of ``t`` (s), ``imus`` (int16, one row
+            per IMU: the gyro's x, y, z then the accelerometer's x, y, z registers, in its own
+            axes), ``wheels`` (the encoders' 32-bit counters, wrapping) and ``front_end``
+            (``gyro_lsb`` rad/s and ``accel_lsb`` m/s^2 per IMU, ``to_body``: each IMU's axes
+            into B column by column or None, ``encoder_lsb`` rad, ``window`` steps, ``dt`` s)).
+            Refused on a scene whose sensors give no counts.
+        signals: ``(name, unit)`` of each signal the callable reports, recorded as a board's
+            are (CSV columns, the summary's ``signals``, Rerun plots, the trajectory's arrays).
+            The callable then returns a dict: ``{"command": (3 floats), "signals": (a value
+            per name), "estimate": (w, x, y, z, wx, wy, wz)}`` (each but ``command`` optional;
+            the estimate, its attitude and body rate, goes to the measured columns).
         overrides: scene fields to set first, as ``--set PATH=VALUE`` does: ``{"params.rm":
             1.7, "initial.attitude_deg": (1.0, 0.0, 0.0), "plant": "Exact"}``; a string is
             taken as RON. The summary's ``set`` lists them.
@@ -108,6 +122,8 @@ def run(
         allow_large,
         output,
         _overrides(overrides),
+        input,
+        [(str(n), str(u)) for n, u in signals],
     )
     return RunResult(json.loads(text), columns)
 

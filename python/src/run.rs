@@ -10,26 +10,137 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use cubli::control::{Command, Controller, ControllerKind};
+use cubli::control::{Channel, Command, Controller, ControllerKind, Signals};
 use cubli::experiment::{RecordingRequest, RunRequest};
 use cubli::model::{CubeState, field};
 use cubli::plant::PlantKind;
 use cubli::record::csv;
 use cubli::scene::Scene;
+use cubli::sensing::CountsSlot;
 use cubli::sim::{Observer, StepRecord};
 
 use crate::errors::{InputError, OutputError, SceneError, admit, run_error, scene_error};
 use crate::scene::PyScene;
 
 /// A Python callable in the loop: `f(state) -> volts`, or `-> body torque` with
-/// `output="torque"`. A raised exception or a reply that is not three numbers ends the run (as a
-/// controller that stopped answering) and is raised again after it.
+/// `output="torque"`; with `input="counts"`, `f(counts)` on the sensors' registers. It returns
+/// the command, or a dict of the command, its signals' values and its estimate. A raised
+/// exception or a reply that cannot be read ends the run (as a controller that stopped
+/// answering) and is raised again after it.
 struct PyController {
     f: Py<PyAny>,
     /// Whether the callable returns a body torque (N m) for the allocation, not volts.
     torque: bool,
     error: Arc<Mutex<Option<PyErr>>>,
     fault: Option<String>,
+    /// With `input="counts"`: where the counts come from, and the front end's description.
+    counts: Option<(Arc<Mutex<CountsSlot>>, Py<PyDict>)>,
+    /// The signals it named (`signals=`), and their last values.
+    channels: Vec<Channel>,
+    signals: Signals,
+}
+
+/// What a callable returned: its command, its signals' values, its estimate.
+struct PyReply {
+    command: [f64; 3],
+    signals: Vec<f64>,
+    estimate: Option<[f64; 7]>,
+}
+
+impl PyController {
+    /// The callable's argument: the measured state's array, or the counts' dict.
+    fn argument<'py>(&self, py: Python<'py>, measured: &CubeState) -> PyResult<Bound<'py, PyAny>> {
+        let Some((slot, front)) = &self.counts else {
+            let state = PyArray1::from_slice(py, &field::values(&CubeState::FIELDS, measured));
+            return Ok(state.into_any());
+        };
+        let slot = slot.lock().unwrap_or_else(|p| p.into_inner());
+        let c = slot.counts.as_ref();
+        let imus: Vec<Vec<i16>> = c
+            .map(|c| c.imus.iter().map(|i| i.to_vec()).collect())
+            .unwrap_or_default();
+        // Modulo 2^32, as a board's 32-bit timers count them.
+        let wheels: Vec<i64> = c
+            .map(|c| c.wheels.map(|w| i64::from(w as i32)).to_vec())
+            .unwrap_or_default();
+        let out = PyDict::new(py);
+        out.set_item("t", measured.t)?;
+        out.set_item(
+            "imus",
+            numpy::PyArray2::from_vec2(py, &imus)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?,
+        )?;
+        out.set_item("wheels", PyArray1::from_vec(py, wheels))?;
+        out.set_item("front_end", front.bind(py))?;
+        Ok(out.into_any())
+    }
+
+    /// Reads what the callable returned.
+    fn reply(&self, out: &Bound<'_, PyAny>) -> PyResult<PyReply> {
+        let (what, unit) = if self.torque {
+            ("a body torque", "N m about x_B, y_B, z_B")
+        } else {
+            ("three wheel voltages", "V")
+        };
+        let wrong = |got: String| {
+            PyValueError::new_err(format!(
+                "the controller must return {what} as floats (a sequence or array of 3 \
+                 numbers, {unit}), or a dict of them as \"command\" with \"signals\" and \
+                 \"estimate\"; it returned {got}"
+            ))
+        };
+        let described = |b: &Bound<'_, PyAny>| {
+            b.repr()
+                .map(|r| r.to_string())
+                .unwrap_or_else(|_| "something else".into())
+        };
+        let numbers = |b: &Bound<'_, PyAny>, n: usize, what: &str| -> PyResult<Vec<f64>> {
+            if b.is_instance_of::<pyo3::types::PyString>() {
+                return Err(wrong(format!("the string {b} as {what}")));
+            }
+            let v: Vec<f64> = b.extract().map_err(|_| wrong(described(b)))?;
+            if v.len() != n {
+                return Err(wrong(format!("{} values as {what} ({n} wanted)", v.len())));
+            }
+            Ok(v)
+        };
+        let Ok(dict) = out.cast::<PyDict>() else {
+            let v = numbers(out, 3, "the command")?;
+            return Ok(PyReply {
+                command: [v[0], v[1], v[2]],
+                signals: Vec::new(),
+                estimate: None,
+            });
+        };
+        let command = dict
+            .get_item("command")?
+            .ok_or_else(|| wrong("a dict without \"command\"".into()))?;
+        let v = numbers(&command, 3, "\"command\"")?;
+        let signals = match dict.get_item("signals")? {
+            Some(s) => numbers(
+                &s,
+                self.channels.len(),
+                "\"signals\" (one per name in signals=)",
+            )?,
+            None => vec![f64::NAN; self.channels.len()],
+        };
+        let estimate = match dict.get_item("estimate")? {
+            Some(e) => {
+                let e = numbers(
+                    &e,
+                    7,
+                    "\"estimate\" (attitude w, x, y, z; body rate, rad/s)",
+                )?;
+                Some(std::array::from_fn(|k| e[k]))
+            }
+            None => None,
+        };
+        Ok(PyReply {
+            command: [v[0], v[1], v[2]],
+            signals,
+            estimate,
+        })
+    }
 }
 
 impl Controller for PyController {
@@ -41,37 +152,30 @@ impl Controller for PyController {
         if self.fault.is_some() {
             return Command::Volts(Vector3::zeros());
         }
-        let reply = Python::attach(|py| -> PyResult<[f64; 3]> {
-            let state = PyArray1::from_slice(py, &field::values(&CubeState::FIELDS, measured));
-            let out = self.f.call1(py, (state,))?;
-            let (what, unit) = if self.torque {
-                ("a body torque", "N m about x_B, y_B, z_B")
-            } else {
-                ("three wheel voltages", "V")
-            };
-            let wrong = |got: String| {
-                PyValueError::new_err(format!(
-                    "the controller must return {what} as floats (a sequence or array of 3 \
-                     numbers, {unit}); it returned {got}"
-                ))
-            };
-            let bound = out.bind(py);
-            if bound.is_instance_of::<pyo3::types::PyString>() {
-                return Err(wrong(format!("the string {bound}")));
-            }
-            let v: Vec<f64> = bound.extract().map_err(|_| {
-                wrong(
-                    bound
-                        .repr()
-                        .map(|r| r.to_string())
-                        .unwrap_or_else(|_| "something else".into()),
-                )
-            })?;
-            <[f64; 3]>::try_from(v.as_slice()).map_err(|_| wrong(format!("{} values", v.len())))
+        let reply = Python::attach(|py| -> PyResult<PyReply> {
+            let arg = self.argument(py, measured)?;
+            let out = self.f.call1(py, (arg,))?;
+            self.reply(out.bind(py))
         });
         match reply {
-            Ok(v) if self.torque => Command::BodyTorque(Vector3::from(v)),
-            Ok(v) => Command::Volts(Vector3::from(v)),
+            Ok(r) => {
+                self.signals = Signals::default();
+                self.signals.extend(r.signals);
+                if let (Some((slot, _)), Some(e)) = (&self.counts, r.estimate) {
+                    let q = nalgebra::Quaternion::new(e[0], e[1], e[2], e[3]);
+                    let mut slot = slot.lock().unwrap_or_else(|p| p.into_inner());
+                    slot.estimate = Some((
+                        nalgebra::UnitQuaternion::from_quaternion(q),
+                        Vector3::new(e[4], e[5], e[6]),
+                    ));
+                }
+                let v = Vector3::from(r.command);
+                if self.torque {
+                    Command::BodyTorque(v)
+                } else {
+                    Command::Volts(v)
+                }
+            }
             Err(e) => {
                 self.fault = Some(e.to_string());
                 *self.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
@@ -83,15 +187,24 @@ impl Controller for PyController {
     fn fault(&self) -> Option<String> {
         self.fault.clone()
     }
+
+    fn channels(&self) -> Vec<Channel> {
+        self.channels.clone()
+    }
+
+    fn signals(&self) -> Signals {
+        self.signals
+    }
 }
 
 /// Every record's CSV row, kept.
 #[derive(Default)]
-struct Columns(Vec<[f64; csv::COLUMNS.len()]>);
+struct Columns(Vec<[f64; csv::COLUMNS.len()]>, Vec<Signals>);
 
 impl Observer for Columns {
     fn observe(&mut self, model: &cubli::model::Model, record: &StepRecord) -> std::io::Result<()> {
         self.0.push(csv::values(model, record));
+        self.1.push(record.signals);
         Ok(())
     }
 }
@@ -235,8 +348,103 @@ fn with_overrides(scene: &Scene, overrides: &[(String, String)]) -> PyResult<Sce
     cubli::experiment::overrides::apply(scene.clone(), &set).map_err(scene_error)
 }
 
+/// What one count is, as a board's configuration says: per IMU its gyro's and
+/// accelerometer's count and its axes into B (column by column, or None along B), the
+/// encoders' count and speed window, the physics step.
+fn front_end<'py>(
+    py: Python<'py>,
+    f: &cubli::sensing::FrontEnd,
+    dt: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let imus: Vec<_> = f.imus.iter().collect();
+    out.set_item(
+        "gyro_lsb",
+        imus.iter()
+            .map(|i| f64::from(i.gyro_lsb))
+            .collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "accel_lsb",
+        imus.iter()
+            .map(|i| f64::from(i.accel_lsb))
+            .collect::<Vec<_>>(),
+    )?;
+    let axes: Vec<Option<Vec<f64>>> = imus
+        .iter()
+        .map(|i| i.to_body.map(|m| m.iter().map(|x| f64::from(*x)).collect()))
+        .collect();
+    out.set_item("to_body", axes)?;
+    out.set_item("encoder_lsb", f64::from(f.count_angle))?;
+    out.set_item("window", f.window)?;
+    out.set_item("dt", dt)?;
+    Ok(out)
+}
+
+/// The callable in the loop (`None`: the scene's or a named controller), reading what `input`
+/// says and reporting `signals`.
+fn swapped(
+    py: Python<'_>,
+    scene: &Scene,
+    callable: Option<Py<PyAny>>,
+    input: &str,
+    signals: &[(String, String)],
+    torque: bool,
+    error: &Arc<Mutex<Option<PyErr>>>,
+) -> PyResult<Option<cubli::experiment::Swapped>> {
+    let counts = match (input, callable.is_some()) {
+        ("state", _) => None,
+        ("counts", true) => Some(
+            cubli::experiment::rig::counting_sensor(scene)
+                .map_err(|why| InputError::new_err(format!("input=\"counts\": {why}")))?,
+        ),
+        ("counts", false) => {
+            return Err(InputError::new_err(
+                "input=\"counts\": only for a callable controller (a built-in one reads the scene's estimate)",
+            ));
+        }
+        (other, _) => {
+            return Err(InputError::new_err(format!(
+                "input {other:?}: expected \"state\" or \"counts\""
+            )));
+        }
+    };
+    if !signals.is_empty() && callable.is_none() {
+        return Err(InputError::new_err(
+            "signals=: only for a callable controller",
+        ));
+    }
+    let channels = cubli::control::signals::checked(signals).map_err(InputError::new_err)?;
+    let swapped = match callable {
+        Some(f) => {
+            let (sensor, counts) = match counts {
+                Some(c) => {
+                    let front = front_end(py, &c.front_end, scene.spec().dt)?.unbind();
+                    (
+                        Some(Box::new(c.sensor) as Box<dyn cubli::sim::Sensor>),
+                        Some((c.slot, front)),
+                    )
+                }
+                None => (None, None),
+            };
+            let controller = Box::new(PyController {
+                f,
+                torque,
+                error: error.clone(),
+                fault: None,
+                counts,
+                channels,
+                signals: Signals::default(),
+            });
+            Some(cubli::experiment::Swapped { controller, sensor })
+        }
+        None => None,
+    };
+    Ok(swapped)
+}
+
 #[pyfunction]
-#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts", overrides=Vec::new()))]
+#[pyo3(signature = (scene, controller=None, plant=None, duration=None, pushes=Vec::new(), record=None, csv=None, allow_large=false, output="volts", overrides=Vec::new(), input="state", signals=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run<'py>(
     py: Python<'py>,
@@ -250,6 +458,8 @@ pub(crate) fn run<'py>(
     allow_large: bool,
     output: &str,
     overrides: Vec<(String, String)>,
+    input: &str,
+    signals: Vec<(String, String)>,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let scene = &with_overrides(&scene.scene, &overrides)?;
     let torque = returns_torque(output)?;
@@ -290,14 +500,7 @@ pub(crate) fn run<'py>(
         disturbances,
         remote: None,
     };
-    let swapped: Option<Box<dyn Controller>> = callable.map(|f| {
-        Box::new(PyController {
-            f,
-            torque,
-            error: error.clone(),
-            fault: None,
-        }) as Box<dyn Controller>
-    });
+    let swapped = swapped(py, scene, callable, input, &signals, torque, &error)?;
     let named = if swapped.is_some() {
         ControllerKind::Custom("python")
     } else {
@@ -333,15 +536,29 @@ pub(crate) fn run<'py>(
     }
     let kind = plant.unwrap_or(scene.spec().plant);
     let json = report.to_json(scene, kind, named.name(), csv.as_deref());
-    Ok((json, trajectory(py, &columns)?))
+    let names: Vec<&str> = report
+        .signals
+        .summaries()
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    Ok((json, trajectory(py, &columns, &names)?))
 }
 
-/// One float64 array per CSV column, in the CSV's order.
-fn trajectory<'py>(py: Python<'py>, columns: &Columns) -> PyResult<Bound<'py, PyDict>> {
+/// One float64 array per CSV column, in the CSV's order, then one per controller's signal.
+fn trajectory<'py>(
+    py: Python<'py>,
+    columns: &Columns,
+    signals: &[&str],
+) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
     for (k, name) in csv::COLUMNS.map(|c| c.name).into_iter().enumerate() {
         let column: Vec<f64> = columns.0.iter().map(|row| row[k]).collect();
         dict.set_item(name, PyArray1::from_vec(py, column))?;
+    }
+    for (k, name) in signals.iter().enumerate() {
+        let column: Vec<f64> = columns.1.iter().map(|s| s.get(k)).collect();
+        dict.set_item(*name, PyArray1::from_vec(py, column))?;
     }
     Ok(dict)
 }

@@ -342,3 +342,75 @@ def test_overrides_set_fields_as_the_command_line_set_does(root):
         cubli.run(path, plant="exact", duration=0.1, overrides={"params.rmm": 1.7})
     with pytest.raises(cubli.InputError, match="overrides"):
         cubli.run(path, plant="exact", duration=0.1, overrides=[("params.rm", 1.7)])
+
+
+LOGGING_PEER = r'''
+import struct, sys, zlib
+IN, OUT = sys.stdin.buffer, sys.stdout.buffer
+log = open(sys.argv[1], "w")
+def frame():
+    last = b""
+    while True:
+        b = IN.read(1)
+        if not b:
+            sys.exit(0)
+        if last == b"\xb1" and b == b"\xc0":
+            break
+        last = b
+    head = IN.read(6)
+    _, kind, seq, n = struct.unpack("<BBHH", head)
+    return kind, seq, IN.read(n) + IN.read(4)[:0]
+def send(kind, seq, payload):
+    body = struct.pack("<BBHH", 3, kind, seq, len(payload)) + payload
+    OUT.write(b"\xb1\xc0" + body + struct.pack("<I", zlib.crc32(body))); OUT.flush()
+n = 0
+while True:
+    kind, seq, p = frame()
+    if kind == 1:
+        n = p[68 + 24]
+        send(0x81, seq, struct.pack("<BBIB", 0, 0, 0, 0))
+    else:
+        if p[0] & 1:
+            counts = struct.unpack_from(f"<{6 * n}h3i", p, 13)
+            log.write(" ".join(map(str, counts)) + "\n"); log.flush()
+        send(0x82, seq, struct.pack("<B6fI7f", 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0))
+'''
+
+
+def test_a_callable_on_counts_gets_what_a_board_gets_and_its_signals_are_recorded(root, binary, tmp_path):
+    """``input="counts"`` gives a callable the registers and counters a firmware reads, the same
+    numbers a process on ``--input counts`` is sent for the same run; its ``signals=`` are
+    recorded (the trajectory's arrays, the summary) and its estimate is the measured state."""
+    scene = root / "scenes" / "hobby-cube.ron"
+    seen = []
+
+    def firmware(c):
+        assert c["imus"].dtype == np.int16 and c["imus"].shape == (1, 6)
+        assert c["front_end"]["encoder_lsb"] == pytest.approx(2 * math.pi / 400)
+        seen.append([*c["imus"][0], *c["wheels"]])
+        gyro = c["imus"][0][:3] * c["front_end"]["gyro_lsb"][0]
+        return {"command": (0.0, 0.0, 0.0), "signals": (gyro[0], float("nan")), "estimate": (1, 0, 0, 0, 0, 0, 0)}
+
+    run = cubli.run(scene, controller=firmware, input="counts", duration=0.2,
+                    signals=[("gyro_x", "rad/s"), ("nothing", "")])
+    peer = tmp_path / "peer.py"
+    peer.write_text(LOGGING_PEER)
+    log = tmp_path / "counts.txt"
+    out = subprocess.run([str(binary), "run", str(scene), "--no-rerun", "--duration", "0.2",
+                          "--controller-process", f"python3 {peer} {log}", "--input", "counts"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    sent = [[int(x) for x in line.split()] for line in log.read_text().splitlines()]
+    n = min(len(seen), len(sent))
+    assert n >= 20 and seen[:n] == sent[:n]
+    assert run.trajectory["gyro_x"].shape == run.trajectory["t"].shape
+    assert np.isnan(run.trajectory["nothing"]).all()
+    gyro = next(s for s in run.summary["signals"] if s["name"] == "gyro_x")
+    assert gyro["unit"] == "rad/s" and gyro["nan"] == 0
+    assert np.abs(run.trajectory["alpha_meas"][1:]).max() == 0.0  # its estimate: upright
+    with pytest.raises(cubli.InputError, match=r'input="counts": .*paper-balance.ron has no `sensors`'):
+        cubli.run(root / "scenes" / "paper-balance.ron", controller=firmware, input="counts")
+    with pytest.raises(cubli.InputError, match="repeats channel 0"):
+        cubli.run(scene, controller=firmware, input="counts", signals=[("a", ""), ("a", "")])
+    with pytest.raises(ValueError, match=r"\"signals\" \(one per name in signals=\)"):
+        cubli.run(scene, controller=firmware, input="counts", duration=0.05, signals=[("a", "")])

@@ -37,6 +37,19 @@ impl Channel {
     }
 }
 
+/// `named` (name, unit) as channels, checked by the step protocol's rules (a name of ASCII
+/// letters, digits, `_`, `.`, `-`, at most 32 bytes, none repeated; a unit of printable ASCII
+/// without a comma; at most 16): else which one is refused and why.
+pub fn checked(named: &[(String, String)]) -> Result<Vec<Channel>, String> {
+    let mut ready = cubli_protocol::message::Ready::default();
+    for (k, (name, unit)) in named.iter().enumerate() {
+        cubli_protocol::message::Channel::new(name, unit)
+            .and_then(|c| ready.name(c))
+            .map_err(|why| format!("signal {k} ({name:?}): {why}"))?;
+    }
+    Ok(named.iter().map(|(n, u)| Channel::new(n, u)).collect())
+}
+
 /// The values of a step's channels, in their order (NaN where the step gave none).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Signals {
@@ -136,6 +149,18 @@ mod tests {
         assert_eq!(s.as_slice().len(), MAX_SIGNALS);
         assert!(Signals::default().get(3).is_nan());
         assert!(Channel::new("angle_est", "rad").is_angle());
+        let named = |n: &[&str]| {
+            n.iter()
+                .map(|x| (x.to_string(), String::new()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(checked(&named(&["a", "b"])).unwrap().len(), 2);
+        assert!(
+            checked(&named(&["a", "a"]))
+                .unwrap_err()
+                .contains("repeats channel 0")
+        );
+        assert!(checked(&named(&["a b"])).unwrap_err().contains("signal 0"));
         assert!(!Channel::new("pwm_alpha", "1").is_angle());
     }
 }

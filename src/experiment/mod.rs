@@ -61,5 +61,6 @@ pub fn simulate(rig: &mut Rig) -> Result<(Trajectory, Outcome), Error> {
 
 pub use crosscheck::{Crosscheck, Drive, crosscheck};
 pub use single::{
-    RecordingRequest, RunReport, RunRequest, rerun_recorder, run_scene, run_scene_with, utc_stamp,
+    RecordingRequest, RunReport, RunRequest, Swapped, rerun_recorder, run_scene, run_scene_with,
+    utc_stamp,
 };

@@ -123,6 +123,50 @@ pub fn build(scene: &Scene, request: &RigRequest) -> Result<Rig, Error> {
     })
 }
 
+/// The scene's sensors as a chain (`None` without `sensors`): the same noise streams and
+/// estimator start whoever reads them.
+pub fn sensing_chain(scene: &Scene) -> Option<Sensing> {
+    let s = &scene.spec;
+    let spec = s.sensors.as_ref()?;
+    Some(Sensing::new(
+        spec,
+        &scene.model,
+        s.dt,
+        s.seed,
+        &scene.initial,
+        s.precision,
+    ))
+}
+
+/// A sensor that hands the sensors' counts to a controller in the simulator.
+pub struct Counting {
+    /// The rig's sensor.
+    pub sensor: crate::sensing::CountingSensor,
+    /// Where the controller reads the counts and leaves its estimate.
+    pub slot: std::sync::Arc<std::sync::Mutex<crate::sensing::CountsSlot>>,
+    /// What one count is, as a board's configuration says.
+    pub front_end: crate::sensing::FrontEnd,
+}
+
+/// The counting sensor of `scene`; `Err` says why its sensors give no counts.
+pub fn counting_sensor(scene: &Scene) -> Result<Counting, String> {
+    let chain = sensing_chain(scene)
+        .ok_or_else(|| format!("{} has no `sensors` to count", scene.source()))?;
+    let front_end = chain.front_end().ok_or_else(|| {
+        format!(
+            "the sensors of {} give readings, not counts (an IMU needs its registers' \
+             resolution and range, an encoder its counts per turn)",
+            scene.source()
+        )
+    })?;
+    let (sensor, slot) = crate::sensing::CountingSensor::new(Box::new(chain));
+    Ok(Counting {
+        sensor,
+        slot,
+        front_end,
+    })
+}
+
 /// The sensor and controller halves of `remote` running `spec`, configured: the host keeps
 /// the sensors up to the estimator when the peer estimates, else its whole `sensor`.
 fn connect(
@@ -150,15 +194,8 @@ fn connect(
     }
     let estimate = remote.estimates() && s.sensors.is_some();
     let (host, reads) = match (&s.sensors, estimate) {
-        (Some(sensing), true) => {
-            let chain = Sensing::new(
-                sensing,
-                &scene.model,
-                s.dt,
-                s.seed,
-                &scene.initial,
-                s.precision,
-            );
+        (Some(_), true) => {
+            let chain = sensing_chain(scene).expect("the scene has sensors");
             // Sensors that count send their counts: the board runs the firmware's whole
             // front end, as `precision: F32` runs it in the simulator. A process gets what
             // `--input` asks.

@@ -99,13 +99,31 @@ pub fn run_scene(scene: &Scene, request: &RunRequest) -> Result<RunReport, Error
     run_scene_with(scene, request, None, &mut [])
 }
 
-/// [`run_scene`] with the scene's controller replaced by `controller` when given (one the
-/// library does not build: a Python callable, say), and `extra` observing every step beside
-/// the run's own recorders (an observer's error stops the run and is returned).
+/// A controller the library does not build (a Python callable, say), with the sensor it reads
+/// through where it is not the scene's (the sensors' counts).
+pub struct Swapped {
+    /// The controller.
+    pub controller: Box<dyn crate::control::Controller>,
+    /// Its sensor; the scene's when `None`.
+    pub sensor: Option<Box<dyn crate::sim::Sensor>>,
+}
+
+impl From<Box<dyn crate::control::Controller>> for Swapped {
+    fn from(controller: Box<dyn crate::control::Controller>) -> Self {
+        Self {
+            controller,
+            sensor: None,
+        }
+    }
+}
+
+/// [`run_scene`] with the scene's controller (and sensor) replaced by `swapped` when given,
+/// and `extra` observing every step beside the run's own recorders (an observer's error stops
+/// the run and is returned).
 pub fn run_scene_with(
     scene: &Scene,
     request: &RunRequest,
-    controller: Option<Box<dyn crate::control::Controller>>,
+    swapped: Option<Swapped>,
     extra: &mut [&mut dyn Observer],
 ) -> Result<RunReport, Error> {
     let scene = match request.duration {
@@ -126,8 +144,9 @@ pub fn run_scene_with(
             ..RigRequest::default()
         },
     )?;
-    if let Some(c) = controller {
-        rig.controller = c;
+    if let Some(s) = swapped {
+        rig.controller = s.controller;
+        rig.sensor = s.sensor.unwrap_or(rig.sensor);
     }
     let channels = rig.controller.channels();
     let csv = request.csv.as_ref();

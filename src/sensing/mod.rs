@@ -12,6 +12,7 @@
 //! The [`Sensor`] trait is what the simulation loop reads through: the noisy state of a scene's
 //! `sensor` field (state.rs), real sensing, or the ideal state.
 
+mod counting;
 pub(crate) mod encoder;
 pub(crate) mod estimator;
 pub(crate) mod imu;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::Precision;
 
 use crate::model::{CubeState, Model};
+pub use counting::{CountingSensor, CountsSlot};
 pub use encoder::SpeedFrom;
 pub use encoder::{EncoderSpec, Encoders};
 pub use estimator::intercept_weights;

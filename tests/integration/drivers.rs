@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use cubli::control::{Command, Controller, DriveMode, Drivers};
-use cubli::experiment::{RunRequest, run_scene_with};
+use cubli::experiment::{RunRequest, Swapped, run_scene_with};
 use cubli::model::CubeState;
 use cubli::sim::Trajectory;
 use nalgebra::Vector3;
@@ -52,7 +52,7 @@ fn each_drive_mode_follows_the_motor_law_s_closed_form() {
         run_scene_with(
             &scene,
             &RunRequest::default(),
-            Some(controller),
+            Some(Swapped::from(controller as Box<dyn Controller>)),
             &mut [&mut traj],
         )
         .unwrap();
@@ -289,7 +289,7 @@ fn the_battery_sags_with_the_drivers_current() {
         run_scene_with(
             &scene,
             &RunRequest::default(),
-            Some(controller),
+            Some(Swapped::from(controller as Box<dyn Controller>)),
             &mut [&mut traj],
         )
         .unwrap();
