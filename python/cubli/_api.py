@@ -21,7 +21,8 @@ class RunResult(NamedTuple):
     summary: Dict[str, Any]
     """The fields ``cubli run --json`` prints (ending, success, peak tilt, ...)."""
     trajectory: Dict[str, np.ndarray]
-    """One float64 array per CSV column (``cubli.CSV_COLUMNS``), one entry per record."""
+    """One float64 array per CSV column (``cubli.CSV_COLUMNS``), then one per signal of the
+    controller (a law's telemetry, a callable's ``signals=``), one entry per record."""
 
 
 def _scene(scene: Union[Scene, PathLike]) -> Scene:

@@ -115,7 +115,10 @@ def test_the_trajectory_equals_the_binarys_csv(root, binary, tmp_path, name):
     )
     expected = read_csv(out)
     summary, trajectory = cubli.run(cubli.load_scene(path))
-    assert list(trajectory) == list(expected) == list(cubli.CSV_COLUMNS)
+    # The fixed columns, then the controller's signals (a law's telemetry), as the CSV has them.
+    assert list(trajectory) == list(expected)
+    assert list(trajectory)[: len(cubli.CSV_COLUMNS)] == list(cubli.CSV_COLUMNS)
+    assert "kp_alpha" in trajectory
     for column, values in expected.items():
         assert np.array_equal(trajectory[column], values, equal_nan=True), column
     import json
