@@ -78,7 +78,9 @@ def run(
             are (CSV columns, the summary's ``signals``, Rerun plots, the trajectory's arrays).
             The callable then returns a dict: ``{"command": (3 floats), "signals": (a value
             per name), "estimate": (w, x, y, z, wx, wy, wz)}`` (each but ``command`` optional;
-            the estimate, its attitude and body rate, goes to the measured columns).
+            the estimate, its attitude and body rate, goes to the measured columns). The
+            dict may also set the drivers: ``"modes": ["drive" | "coast" | "short"] * 3`` and
+            ``"brake": (3 torques, N m)`` (on a scene with ``actuator.brake``; docs/controllers.md).
         overrides: scene fields to set first, as ``--set PATH=VALUE`` does: ``{"params.rm":
             1.7, "initial.attitude_deg": (1.0, 0.0, 0.0), "plant": "Exact"}``; a string is
             taken as RON. The summary's ``set`` lists them.

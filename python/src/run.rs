@@ -10,7 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use cubli::control::{Channel, Command, Controller, ControllerKind, Signals};
+use cubli::control::{Channel, Command, Controller, ControllerKind, DriveMode, Drivers, Signals};
 use cubli::experiment::{RecordingRequest, RunRequest};
 use cubli::model::{CubeState, field};
 use cubli::plant::PlantKind;
@@ -38,6 +38,9 @@ struct PyController {
     /// The signals it named (`signals=`), and their last values.
     channels: Vec<Channel>,
     signals: Signals,
+    /// Its drivers' modes and brakes at its last update, and the scene's brake torque (N m).
+    drivers: Drivers,
+    brake_nm: Option<f64>,
 }
 
 /// What a callable returned: its command, its signals' values, its estimate.
@@ -45,6 +48,7 @@ struct PyReply {
     command: [f64; 3],
     signals: Vec<f64>,
     estimate: Option<[f64; 7]>,
+    drivers: Drivers,
 }
 
 impl PyController {
@@ -110,6 +114,7 @@ impl PyController {
                 command: [v[0], v[1], v[2]],
                 signals: Vec::new(),
                 estimate: None,
+                drivers: Drivers::default(),
             });
         };
         let command = dict
@@ -135,7 +140,42 @@ impl PyController {
             }
             None => None,
         };
+        let mut drivers = Drivers::default();
+        if let Some(m) = dict.get_item("modes")? {
+            let names: Vec<String> = m.extract().map_err(|_| wrong(described(&m)))?;
+            if names.len() != 3 {
+                return Err(wrong(format!(
+                    "{} names as \"modes\" (3 wanted)",
+                    names.len()
+                )));
+            }
+            for (slot, name) in drivers.modes.iter_mut().zip(&names) {
+                *slot = match name.as_str() {
+                    "drive" => DriveMode::Drive,
+                    "coast" => DriveMode::Coast,
+                    "short" => DriveMode::Short,
+                    other => {
+                        return Err(wrong(format!(
+                            "the mode {other:?} (\"drive\", \"coast\" or \"short\")"
+                        )));
+                    }
+                };
+            }
+        }
+        if let Some(b) = dict.get_item("brake")? {
+            let b = numbers(&b, 3, "\"brake\" (N m a wheel)")?;
+            let cap = self.brake_nm.unwrap_or(0.0);
+            if b.iter().any(|t| !(t.is_finite() && *t >= 0.0))
+                || (cap == 0.0 && b.iter().any(|t| *t > 0.0))
+            {
+                return Err(wrong(format!(
+                    "the brake torques {b:?} (N m, 0 or more; the scene's brake holds {cap} N m)"
+                )));
+            }
+            drivers.brake = std::array::from_fn(|k| b[k].min(cap));
+        }
         Ok(PyReply {
+            drivers,
             command: [v[0], v[1], v[2]],
             signals,
             estimate,
@@ -161,6 +201,7 @@ impl Controller for PyController {
             Ok(r) => {
                 self.signals = Signals::default();
                 self.signals.extend(r.signals);
+                self.drivers = r.drivers;
                 if let (Some((slot, _)), Some(e)) = (&self.counts, r.estimate) {
                     let q = nalgebra::Quaternion::new(e[0], e[1], e[2], e[3]);
                     let mut slot = slot.lock().unwrap_or_else(|p| p.into_inner());
@@ -194,6 +235,10 @@ impl Controller for PyController {
 
     fn signals(&self) -> Signals {
         self.signals
+    }
+
+    fn drivers(&self) -> Drivers {
+        self.drivers
     }
 }
 
@@ -435,6 +480,8 @@ fn swapped(
                 counts,
                 channels,
                 signals: Signals::default(),
+                drivers: Drivers::default(),
+                brake_nm: scene.spec().actuator.brake.map(|b| b.torque),
             });
             Some(cubli::experiment::Swapped { controller, sensor })
         }

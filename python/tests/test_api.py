@@ -417,3 +417,22 @@ def test_a_callable_on_counts_gets_what_a_board_gets_and_its_signals_are_recorde
         cubli.run(scene, controller=firmware, input="counts", signals=[("a", ""), ("a", "")])
     with pytest.raises(ValueError, match=r"\"signals\" \(one per name in signals=\)"):
         cubli.run(scene, controller=firmware, input="counts", duration=0.05, signals=[("a", "")])
+
+
+def test_a_callable_sets_its_drivers_modes_and_a_brake_it_does_not_have_is_refused(tmp_path):
+    """``{"command": ..., "modes": [...]}``: a coasting wheel of a held cube keeps its speed, a
+    shorted one slows as the driven one does not; a brake on a cube without one is refused."""
+    path = tmp_path / "held.ron"
+    path.write_text("(plant: Exact, duration: 0.3, initial: (held_s: 1.0, wheel_speeds: (300.0, 300.0, 300.0)))")
+
+    def modes(state):
+        return {"command": (24.0, 24.0, 24.0), "modes": ["coast", "short", "drive"]}
+
+    run = cubli.run(path, controller=modes)
+    om = [run.trajectory[c] for c in ("OmA", "OmB", "OmC")]
+    assert np.all(om[0] == 300.0)
+    assert om[1][-1] < 0.8 * 300.0 and om[2][-1] > 300.0
+    with pytest.raises(ValueError, match=r'the mode "off"'):
+        cubli.run(path, controller=lambda s: {"command": (0, 0, 0), "modes": ["off", "drive", "drive"]})
+    with pytest.raises(ValueError, match=r"the scene's brake holds 0 N m"):
+        cubli.run(path, controller=lambda s: {"command": (0, 0, 0), "brake": (1.0, 0.0, 0.0)})
