@@ -142,25 +142,7 @@ impl PyController {
         };
         let mut drivers = Drivers::default();
         if let Some(m) = dict.get_item("modes")? {
-            let names: Vec<String> = m.extract().map_err(|_| wrong(described(&m)))?;
-            if names.len() != 3 {
-                return Err(wrong(format!(
-                    "{} names as \"modes\" (3 wanted)",
-                    names.len()
-                )));
-            }
-            for (slot, name) in drivers.modes.iter_mut().zip(&names) {
-                *slot = match name.as_str() {
-                    "drive" => DriveMode::Drive,
-                    "coast" => DriveMode::Coast,
-                    "short" => DriveMode::Short,
-                    other => {
-                        return Err(wrong(format!(
-                            "the mode {other:?} (\"drive\", \"coast\" or \"short\")"
-                        )));
-                    }
-                };
-            }
+            drivers.modes = drive_modes(&m).map_err(wrong)?;
         }
         if let Some(b) = dict.get_item("brake")? {
             let b = numbers(&b, 3, "\"brake\" (N m a wheel)")?;
@@ -181,6 +163,28 @@ impl PyController {
             estimate,
         })
     }
+}
+
+/// Three drivers' modes by name ("drive", "coast", "short"), or what was wrong with them.
+fn drive_modes(m: &Bound<'_, PyAny>) -> Result<[DriveMode; 3], String> {
+    let names: Vec<String> = m.extract().map_err(|_| format!("{m} as \"modes\""))?;
+    if names.len() != 3 {
+        return Err(format!("{} names as \"modes\" (3 wanted)", names.len()));
+    }
+    let mut out = [DriveMode::Drive; 3];
+    for (slot, name) in out.iter_mut().zip(&names) {
+        *slot = match name.as_str() {
+            "drive" => DriveMode::Drive,
+            "coast" => DriveMode::Coast,
+            "short" => DriveMode::Short,
+            other => {
+                return Err(format!(
+                    "the mode {other:?} (\"drive\", \"coast\" or \"short\")"
+                ));
+            }
+        };
+    }
+    Ok(out)
 }
 
 impl Controller for PyController {
