@@ -550,6 +550,7 @@ pub(crate) fn run<'py>(
         recording: record.as_deref().map(RecordingRequest::file),
         disturbances,
         remote: None,
+        quiet: false,
     };
     let swapped = swapped(py, scene, callable, input, &signals, torque, &error)?;
     let named = if swapped.is_some() {

@@ -245,12 +245,28 @@ pub struct RemoteArgs {
     #[arg(long, value_enum, requires = "controller_process")]
     pub input: Option<InputArg>,
     /// With --pil or --pil-serial: the board leaves its telemetry (errors, gains, its stack's
-    /// depth) out of its replies, for the shortest frames on a real board's link.
+    /// depth) out of its replies, for the shortest frames on a real board's link. On `run`,
+    /// every controller's signals and telemetry are left out of the outputs.
     #[arg(long)]
     pub no_telemetry: bool,
 }
 
 impl RemoteArgs {
+    /// [`RemoteArgs::remote`] for a single run, where `--no-telemetry` also leaves the
+    /// signals of any controller out of the outputs: the peer, and whether to.
+    pub fn for_run(&self) -> Result<(Option<crate::link::Remote>, bool), Error> {
+        let remote = self.peer()?;
+        let remote = match remote {
+            Some(r @ (crate::link::Remote::Emulated(..) | crate::link::Remote::Serial(..)))
+                if self.no_telemetry =>
+            {
+                Some(r.without_telemetry())
+            }
+            other => other,
+        };
+        Ok((remote, self.no_telemetry))
+    }
+
     /// The controller asked for: a missing ELF or device is bad input (exit 2), a missing
     /// emulator a failure (exit 1).
     pub fn remote(&self) -> Result<Option<crate::link::Remote>, Error> {

@@ -71,7 +71,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         large,
         set,
     } = args;
-    let remote = remote.remote()?;
+    let (remote, quiet) = remote.for_run()?;
     let scene = load_for(scene.as_deref(), duration, &set)?;
     if let Some(p) = push.iter().find(|p| p.start() >= scene.spec().duration) {
         return Err(Error::Usage(format!(
@@ -119,6 +119,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         recording,
         disturbances: push,
         remote,
+        quiet,
     };
     let controller_text = if let Some(r) = &request.remote {
         r.label(spec.kind())

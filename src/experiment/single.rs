@@ -68,6 +68,8 @@ pub struct RunRequest {
     pub disturbances: Vec<DisturbanceSpec>,
     /// A controller outside the simulator (`--pil`, `--pil-serial`, `--controller-process`).
     pub remote: Option<crate::link::Remote>,
+    /// Leave the controller's signals and telemetry out of every output (`--no-telemetry`).
+    pub quiet: bool,
 }
 
 /// What a run produced.
@@ -147,6 +149,13 @@ pub fn run_scene_with(
     if let Some(s) = swapped {
         rig.controller = s.controller;
         rig.sensor = s.sensor.unwrap_or(rig.sensor);
+    }
+    if request.quiet {
+        let loud = std::mem::replace(
+            &mut rig.controller,
+            Box::new(crate::control::OpenLoop::new(Default::default())),
+        );
+        rig.controller = Box::new(crate::control::signals::Quiet(loud));
     }
     let channels = rig.controller.channels();
     let csv = request.csv.as_ref();

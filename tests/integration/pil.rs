@@ -655,7 +655,24 @@ fn a_board_without_telemetry_runs_the_same_and_sends_none() {
             "{telemetry:?}: {carried} records with telemetry"
         );
     }
-    let bad = super::common::cubli(&["run", "--no-telemetry", "--duration", "0.01", "--no-rerun"]);
+    // On `run` it leaves any controller's signals out; elsewhere it is a board's only.
+    let csv = dir.join("quiet.csv");
+    let quiet = super::common::cubli(&[
+        "run",
+        "--no-telemetry",
+        "--duration",
+        "0.01",
+        "--no-rerun",
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(quiet.status.success(), "{}", super::common::text(&quiet).1);
+    let header = std::fs::read_to_string(&csv).unwrap();
+    assert!(header.lines().next().unwrap().ends_with(",contacts,Fn"));
+    let json: serde_json::Value = serde_json::from_slice(&quiet.stdout).unwrap();
+    assert_eq!(json["signals"], serde_json::json!([]));
+    let bad = super::common::cubli(&["compare", "--no-telemetry", "--plant", "exact"]);
     let (_, err) = super::common::text(&bad);
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert!(
