@@ -3,7 +3,7 @@
 //! Rerun plots). The built-in laws name their telemetry (errors, error rates, gains); a peer
 //! outside the simulator names up to 16 of its own in its ready frame.
 
-use super::{Controller, Telemetry};
+use super::Telemetry;
 
 /// The most channels a run records: a peer's 16 and a board's telemetry beside them.
 pub const MAX_SIGNALS: usize = 32;
@@ -85,31 +85,6 @@ impl Signals {
     /// Value `k`, NaN where the step gave fewer.
     pub fn get(&self, k: usize) -> f64 {
         self.as_slice().get(k).copied().unwrap_or(f64::NAN)
-    }
-}
-
-/// `inner` with its signals and telemetry left out of the record (`--no-telemetry`): it
-/// commands as it would.
-pub struct Quiet(pub Box<dyn Controller>);
-
-impl Controller for Quiet {
-    fn name(&self) -> &'static str {
-        self.0.name()
-    }
-    fn update(&mut self, measured: &crate::model::CubeState, dt: f64) -> super::Command {
-        self.0.update(measured, dt)
-    }
-    fn drivers(&self) -> super::Drivers {
-        self.0.drivers()
-    }
-    fn phase(&self) -> Option<super::Phase> {
-        self.0.phase()
-    }
-    fn fault(&self) -> Option<String> {
-        self.0.fault()
-    }
-    fn signals(&self) -> Signals {
-        Signals::default()
     }
 }
 

@@ -146,17 +146,7 @@ pub fn run_scene_with(
             ..RigRequest::default()
         },
     )?;
-    if let Some(s) = swapped {
-        rig.controller = s.controller;
-        rig.sensor = s.sensor.unwrap_or(rig.sensor);
-    }
-    if request.quiet {
-        let loud = std::mem::replace(
-            &mut rig.controller,
-            Box::new(crate::control::OpenLoop::new(Default::default())),
-        );
-        rig.controller = Box::new(crate::control::signals::Quiet(loud));
-    }
+    fit(&mut rig, swapped, request.quiet);
     let channels = rig.controller.channels();
     let csv = request.csv.as_ref();
     let mut csv = (csv.map(|p| CsvRecorder::create(p, &channels).map_err(Error::create_output(p))))
@@ -228,6 +218,47 @@ pub fn run_scene_with(
         non_finite,
         link,
     })
+}
+
+/// Puts the `swapped` controller and sensor into `rig`, and with `quiet` leaves its signals
+/// and telemetry out of the record.
+fn fit(rig: &mut crate::sim::Rig, swapped: Option<Swapped>, quiet: bool) {
+    if let Some(s) = swapped {
+        rig.controller = s.controller;
+        if let Some(sensor) = s.sensor {
+            rig.sensor = sensor;
+        }
+    }
+    if quiet {
+        let placeholder = Box::new(crate::control::OpenLoop::new(Default::default()));
+        let loud = std::mem::replace(&mut rig.controller, placeholder);
+        rig.controller = Box::new(Quiet(loud));
+    }
+}
+
+/// A controller with its signals and telemetry left out of the record (`--no-telemetry`): it
+/// commands as it would.
+struct Quiet(Box<dyn crate::control::Controller>);
+
+impl crate::control::Controller for Quiet {
+    fn name(&self) -> &'static str {
+        self.0.name()
+    }
+    fn update(&mut self, measured: &crate::model::CubeState, dt: f64) -> crate::control::Command {
+        self.0.update(measured, dt)
+    }
+    fn drivers(&self) -> crate::control::Drivers {
+        self.0.drivers()
+    }
+    fn phase(&self) -> Option<crate::control::Phase> {
+        self.0.phase()
+    }
+    fn fault(&self) -> Option<String> {
+        self.0.fault()
+    }
+    fn signals(&self) -> crate::control::Signals {
+        crate::control::Signals::default()
+    }
 }
 
 /// A current above which a run with no driver limit is told it asks more than a cube's
