@@ -22,6 +22,8 @@ pub struct BenchArgs {
     pub duration: f64,
     #[command(flatten)]
     pub large: LargeArgs,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// Runs the command.
@@ -30,8 +32,9 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         scene,
         duration,
         large,
+        set,
     } = args;
-    let scene = load_for(scene.as_deref(), Some(duration), &Default::default())?;
+    let scene = load_for(scene.as_deref(), Some(duration), &set)?;
     admit(&budget::bench(&scene), &large)?;
     emit(&experiment::bench::bench(&scene)?.to_string());
     Ok(())

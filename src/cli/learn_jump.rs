@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use crate::error::Error;
 use crate::experiment::learn_jump::{self, StageEnergy, Trial};
 
-use super::common::{PlantArg, at_least_one, emit, load};
+use super::common::{PlantArg, at_least_one, emit};
 
 // The doc comment of the command is on its `Command` variant, where clap reads it.
 #[derive(clap::Args)]
@@ -28,6 +28,8 @@ pub struct LearnJumpArgs {
     /// Record each trial to Rerun, as DIR/trial-K.rrd (the folder made if need be).
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub set: super::common::SetArgs,
 }
 
 /// One stage of a trial as a line shows it.
@@ -70,8 +72,9 @@ pub fn run(args: LearnJumpArgs) -> Result<(), Error> {
         out,
         plant,
         record,
+        set,
     } = args;
-    let mut scene = load(Some(&path))?;
+    let mut scene = super::common::load_for(Some(&path), None, &set)?;
     if let Some(s) = seed {
         scene = crate::experiment::sweep::with_fields(&scene, &[], Some(s))?;
     }

@@ -171,6 +171,17 @@ fn a_set_that_cannot_be_is_refused_naming_its_path() {
             assert_bad_input(&cubli(&args), &needles);
         }
     }
+    // bench and learn-jump take it too, refused the same way.
+    let jump = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/jump-up-10a.ron");
+    for args in [
+        vec!["bench", scene.as_str(), "--set", "params.rmm=1.7"],
+        vec!["learn-jump", jump, "--set", "params.rmm=1.7"],
+    ] {
+        assert_bad_input(
+            &cubli(&args),
+            &["--set params.rmm=1.7", "did you mean `rm`?"],
+        );
+    }
 }
 
 /// `cubli motor` gives the paper's motor back from its datasheet figures at 24 V (no load at
