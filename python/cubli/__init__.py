@@ -34,9 +34,19 @@ from ._cubli import (
     load_scene,
 )
 from ._api import RunResult, run, sweep, volts_for_torque
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+try:
+    #: The installed package's version (pyproject.toml's).
+    __version__ = _version("cubli")
+except PackageNotFoundError:  # a source tree on the path, not installed
+    __version__ = "0+unknown"
+
 from . import envs
 
 __all__ = [
+    "__version__",
     "CSV_COLUMNS",
     "InputError",
     "LinkError",

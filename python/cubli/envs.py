@@ -321,7 +321,9 @@ class CubliEnv(gym.Env):
             (the relative observation is taken from it).
     """
 
-    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
+    #: ``render_fps`` is the task's control rate, 1 / (dt control_every): 250 for every task but
+    #: Walk-v0 (500); each instance's says its own.
+    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 250}
 
     def __init__(
         self,
@@ -338,6 +340,8 @@ class CubliEnv(gym.Env):
         plant: Optional[str] = None,
         relative: bool = False,
     ):
+        if render_mode == "human":
+            raise ValueError(HUMAN)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
@@ -418,7 +422,7 @@ class CubliVectorEnv(VectorEnv):
     ``allow_large=True``.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 250}
 
     def __init__(
         self,
@@ -439,6 +443,8 @@ class CubliVectorEnv(VectorEnv):
         relative: bool = False,
     ):
         num_envs = _args.whole("num_envs", num_envs, 1)
+        if render_mode == "human":
+            raise ValueError(HUMAN)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
@@ -453,6 +459,7 @@ class CubliVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.width, self.height = _args.whole("width", width, 1), _args.whole("height", height, 1)
         self.max_episode_steps = max_episode_steps
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / (self.scene.dt * self.scene.control_every)))
         self.copy = copy
         self.with_info = with_info
         n = self.num_envs
@@ -540,6 +547,25 @@ class CubliVectorEnv(VectorEnv):
         return self._cubes.info(i)
 
 
+#: Why ``render_mode="human"`` is refused.
+HUMAN = (
+    "render_mode 'human': the env opens no window of its own; render_mode='rerun' streams the "
+    "episodes to the Rerun viewer, 'rgb_array' gives frames, and gym.make(..., "
+    "render_mode='human') shows those frames in Gymnasium's HumanRendering window (docs/python.md)"
+)
+
+#: Each environment's ``spec.reward_threshold``: a return its baseline controller clears (over
+#: seeds 0 to 9 it returns 997.3 to 999.8 on Balance, 996.7 to 1000 on EdgeBalance, 727.0 on
+#: JumpUp, 841.4 to 841.8 on Fall, 2440.1 on Walk; docs/python.md).
+REWARD_THRESHOLDS = {
+    "Balance-v0": 990.0,
+    "EdgeBalance-v0": 990.0,
+    "JumpUp-v0": 700.0,
+    "Fall-v0": 800.0,
+    "Walk-v0": 2400.0,
+}
+
+
 def _register() -> None:
     for name, task in (
         ("Balance-v0", "balance"),
@@ -557,6 +583,7 @@ def _register() -> None:
             vector_entry_point="cubli.envs:CubliVectorEnv",
             # A walk of four steps takes about 8 s: 4000 steps of 2 ms.
             max_episode_steps=4000 if task == "walk" else 1000,
+            reward_threshold=REWARD_THRESHOLDS[name],
             kwargs={"task": task},
         )
 

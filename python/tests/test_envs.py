@@ -406,3 +406,43 @@ def test_the_walk_baseline_reaches_the_target():
     assert info["target_distance_m"] < 0.05 * side, info
     assert info["balance_error_deg"] < 1.0, info
     assert info["reward_balance"] > 0.99, info
+
+
+def scene_task(name):
+    """The task name of a registered id's name."""
+    return gym.spec(f"cubli/{name}").kwargs["task"]
+
+
+def test_every_env_says_its_threshold_its_rate_and_refuses_a_window(root):
+    """``spec.reward_threshold`` is set and the baseline clears it; ``render_fps`` is the
+    control rate for the single and the vector env alike; ``render_mode="human"`` is refused
+    with what to use; ``cubli.__version__`` is pyproject.toml's."""
+    import tomllib
+
+    for name in ["Balance-v0", "EdgeBalance-v0", "JumpUp-v0", "Fall-v0", "Walk-v0"]:
+        env = gym.make(f"cubli/{name}")
+        threshold = env.spec.reward_threshold
+        assert threshold is not None, name
+        env.reset(seed=3)
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(env.unwrapped.baseline_action())
+            total, done = total + r, term or trunc
+        assert total > threshold, (name, total, threshold)
+        scene = env.unwrapped.scene
+        fps = round(1.0 / (scene.dt * scene.control_every))
+        vec = gym.make_vec(f"cubli/{name}", num_envs=2, vectorization_mode="vector_entry_point")
+        assert env.metadata["render_fps"] == vec.metadata["render_fps"] == fps, name
+        env.close()
+        vec.close()
+        # gym.make draws a window from the frames (Gymnasium's HumanRendering, over rgb_array);
+        # the env alone opens none and says what to use.
+        human = gym.make(f"cubli/{name}", render_mode="human")
+        assert type(human).__name__ == "HumanRendering" and human.unwrapped.render_mode == "rgb_array"
+        with pytest.raises(ValueError, match="render_mode='rerun'"):
+            CubliEnv(task=scene_task(name), render_mode="human")
+        with pytest.raises(ValueError, match="render_mode='rerun'"):
+            CubliVectorEnv(task=scene_task(name), render_mode="human")
+    assert cubli.envs.CubliEnv.metadata["render_fps"] == cubli.envs.CubliVectorEnv.metadata["render_fps"] == 250
+    with open(root / "python" / "pyproject.toml", "rb") as f:
+        assert cubli.__version__ == tomllib.load(f)["project"]["version"]
