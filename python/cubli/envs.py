@@ -39,13 +39,13 @@ that 0 is the balance for every task (and a linear policy needs no bias).
 
 Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
-channel is above 0). Any float is accepted and acts as ``c = clip(action, -1, 1)``, a NaN
+channel is above 0.5, so that an action near 0 brakes nothing). Any float is accepted and acts as ``c = clip(action, -1, 1)``, a NaN
 entry as 0 (no volts, brake off).
 
 | index | what | unit | range |
 |---|---|---|---|
 | 0-2 | volts on wheels A, B, C, over v_max | 1 | [-1, 1] |
-| 3-5 | JumpUp-v0 and Walk-v0 only: brakes on wheels A, B, C (on above 0) | 1 | [-1, 1] |
+| 3-5 | JumpUp-v0 and Walk-v0 only: brakes on wheels A, B, C (on above 0.5) | 1 | [-1, 1] |
 
 Reward per step: ``1 - min(e / e_ref, 1)**2 - 0.001 * mean(c**2)``, where e is the distance
 from the balance (the tilt of the main diagonal on the corner, the angle about the edge on an

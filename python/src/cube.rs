@@ -14,6 +14,10 @@ use cubli::scene::{Scene, SceneError};
 use cubli::sensing::Raw;
 use cubli::sim::{self, Ending, External, Observer, Rig, StepRecord, Stepper};
 
+/// A brake channel above this engages its brake: a policy's action near 0 (a deterministic
+/// policy's mean early in learning) leaves the brakes off.
+pub const BRAKE_ON: f64 = 0.5;
+
 /// Length of an observation.
 pub const OBSERVATION_LEN: usize = 9;
 
@@ -399,7 +403,8 @@ impl Cube {
         &self.scene
     }
 
-    /// Applies `action` (in [-1, 1], scaled to the supply; brake channels engage above 0)
+    /// Applies `action` (in [-1, 1], scaled to the supply; brake channels engage above
+    /// [`BRAKE_ON`])
     /// for one control period; returns the reward and whether the episode ended.
     pub fn step(&mut self, action: &[f32]) -> (f64, bool) {
         if self.ended.is_some() {
@@ -414,7 +419,7 @@ impl Cube {
         };
         if self.brakes {
             for k in 0..3 {
-                external.brakes[k] = if a(3 + k) > 0.0 {
+                external.brakes[k] = if a(3 + k) > BRAKE_ON {
                     self.brake_torque
                 } else {
                     0.0

@@ -446,3 +446,19 @@ def test_every_env_says_its_threshold_its_rate_and_refuses_a_window(root):
     assert cubli.envs.CubliEnv.metadata["render_fps"] == cubli.envs.CubliVectorEnv.metadata["render_fps"] == 250
     with open(root / "python" / "pyproject.toml", "rb") as f:
         assert cubli.__version__ == tomllib.load(f)["project"]["version"]
+
+
+def test_a_brake_channel_engages_above_one_half_only():
+    """JumpUp-v0's brake channels: at 0 (a deterministic policy's early mean) and at 0.3 a wheel
+    driven at full volts spins up freely; above 0.5 its brake holds it to the cube."""
+    speeds = {}
+    for brake in (0.0, 0.3, 0.6):
+        env = gym.make("cubli/JumpUp-v0")
+        env.reset(seed=0)
+        action = np.array([1.0, 0.0, 0.0, brake, -1.0, -1.0], dtype=np.float32)
+        for _ in range(50):
+            _, _, _, _, info = env.step(action)
+        speeds[brake] = abs(info["wheel_speed"][0])
+        env.close()
+    assert speeds[0.0] > 50.0 and speeds[0.3] == speeds[0.0]
+    assert speeds[0.6] < 0.05 * speeds[0.0], speeds
