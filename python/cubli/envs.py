@@ -521,6 +521,25 @@ class CubliVectorEnv(VectorEnv):
         obs, rewards, terminated, truncated = self._out(self._obs, self._rewards, self._terminated, self._truncated)
         return obs, rewards, terminated, truncated, self._infos()
 
+    def reset_at(self, indices: Sequence[int], seeds: Optional[Sequence[Optional[int]]] = None) -> np.ndarray:
+        """Resets the sub-envs ``indices`` now (each from its own generator, or reseeded with
+        ``seeds``), so that their next step starts their new episode: the same-step reset of
+        Stable-Baselines3's vector envs. Returns their first observations (a copy)."""
+        idx = [int(i) for i in indices]
+        if seeds is not None:
+            if len(seeds) != len(idx):
+                raise ValueError(f"{len(seeds)} seeds for {len(idx)} environments")
+            for i, s in zip(idx, seeds):
+                self._rngs[i] = seeding.np_random(s)[0]
+        self._cubes.reset([(i, *self._draws.draw(self._rngs[i])) for i in idx], self._obs)
+        if self._offset is not None:
+            self._obs[idx] -= self._offset
+        self._steps[idx] = 0
+        self._autoreset[idx] = False
+        self._terminated[idx] = False
+        self._truncated[idx] = False
+        return self._obs[idx].copy()
+
     def _infos(self) -> Dict[str, np.ndarray]:
         """The cubes' infos as arrays, each with its Gymnasium mask (every entry present)."""
         if not self.with_info:
