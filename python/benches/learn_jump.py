@@ -15,7 +15,6 @@ import numpy as np
 
 import cubli  # noqa: F401  (registers the environments)
 
-SCALE = np.array([0.5] * 3 + [2.0] * 3 + [100.0] * 3, dtype=np.float32)
 STEPS = 1000
 
 
@@ -26,7 +25,7 @@ def returns(env, policies):
     total = np.zeros(env.num_envs)
     alive = np.ones(env.num_envs, dtype=bool)
     for _ in range(STEPS):
-        act = np.clip(np.einsum("kij,kj->ki", w, obs / SCALE) + b, -1.0, 1.0).astype(np.float32)
+        act = np.clip(np.einsum("kij,kj->ki", w, obs) + b, -1.0, 1.0).astype(np.float32)
         obs, r, term, trunc, _ = env.step(act)
         total += np.where(alive, r, 0.0)
         alive &= ~(term | trunc)

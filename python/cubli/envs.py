@@ -13,29 +13,44 @@ wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
 (``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
 no floor).
 
-Observation (float32, 9): what the robot's controller would have. ``observe="measured"``
-(default) gives the measured state (the estimate, with ``sensors`` in the scene):
+Observation (float32, 9): what the robot's controller would have, each component divided by
+its scale (``scaled=True``, the default; ``scaled=False`` gives the unscaled form, in the units
+below). ``observe="measured"`` (default) gives the measured state (the estimate, with
+``sensors`` in the scene):
 
-| index | name | what | unit | range |
-|---|---|---|---|---|
-| 0 | alpha | attitude, roll about x (R = Rz(gamma) Ry(beta) Rx(alpha)) | rad | (-pi, pi] |
-| 1 | beta | attitude, pitch about y | rad | [-pi/2, pi/2] |
-| 2 | gamma | attitude, yaw about z | rad | (-pi, pi] |
-| 3 | wx | body rate about x_B | rad/s | unbounded |
-| 4 | wy | body rate about y_B | rad/s | unbounded |
-| 5 | wz | body rate about z_B (the main diagonal) | rad/s | unbounded |
-| 6 | OmA | wheel A's speed relative to the cube | rad/s | about +-(v_max / Kb) |
-| 7 | OmB | wheel B's speed | rad/s | as above |
-| 8 | OmC | wheel C's speed | rad/s | as above |
+| index | name | what | unit | range | scale |
+|---|---|---|---|---|---|
+| 0 | alpha | attitude, roll about x (R = Rz(gamma) Ry(beta) Rx(alpha)) | rad | (-pi, pi] | theta_s |
+| 1 | beta | attitude, pitch about y | rad | [-pi/2, pi/2] | theta_s |
+| 2 | gamma | attitude, yaw about z | rad | (-pi, pi] | theta_s |
+| 3 | wx | body rate about x_B | rad/s | unbounded | omega_s |
+| 4 | wy | body rate about y_B | rad/s | unbounded | omega_s |
+| 5 | wz | body rate about z_B (the main diagonal) | rad/s | unbounded | omega_s |
+| 6 | OmA | wheel A's speed relative to the cube | rad/s | about +-(v_max / Kb) | Omega_s |
+| 7 | OmB | wheel B's speed | rad/s | as above | Omega_s |
+| 8 | OmC | wheel C's speed | rad/s | as above | Omega_s |
 
-``observe="raw"`` (needs ``sensors``) gives instead the gyro (0-2, rad/s), the specific force
-(3-5, m/s^2, in the IMU's frame B) and the encoders' wheel speeds (6-8, rad/s). The names, in
-order: ``cubli.OBSERVATION_FIELDS``. The balance point: Balance-v0 and JumpUp-v0 end on the
-corner, upright, where every component is 0 (but gamma, the yaw, which the balance leaves
-free); EdgeBalance-v0 balances on the edge, where alpha, beta, gamma are those of the edge
-balance (beta near 0.615 rad), and so does Fall-v0 at its end. ``env.equilibrium`` is the
-observation at the task's balance at rest; ``relative=True`` gives the observation less it, so
-that 0 is the balance for every task (and a linear policy needs no bias).
+``observe="raw"`` (needs ``sensors``) gives instead the gyro (0-2, rad/s, scale omega_s), the
+specific force (3-5, m/s^2, in the IMU's frame B, scale g) and the encoders' wheel speeds (6-8,
+rad/s, scale Omega_s). The names, in order: ``cubli.OBSERVATION_FIELDS``.
+
+The scales are those of a fall through the task's angle scale theta_s from rest at the balance,
+from the scene's nominal ``params``: theta_s is the reward's e_ref where that is an angle (10
+deg for Balance and EdgeBalance, 54.7 deg for JumpUp, 40 deg for Fall) and 90 deg for Walk (a
+roll onto the next face); omega_s = sqrt(2 m g l (1 - cos theta_s) / Ix) is the rate the cube
+reaches in that fall (1.27 rad/s for Balance's default cube, 6.72 for JumpUp); Omega_s =
+Ix omega_s / Iw is the wheel speed whose momentum matches it (28.5 and 150 rad/s). Under random
+actions and under the baseline every scaled component stays within a few units, where the
+unscaled wheel speeds reach hundreds of rad/s beside attitudes of hundredths of a radian.
+``env.observation_scale`` holds the divisors (ones with ``scaled=False``), so ``obs *
+env.observation_scale`` is the unscaled observation.
+
+The balance point: Balance-v0 and JumpUp-v0 end on the corner, upright, where every component
+is 0 (but gamma, the yaw, which the balance leaves free); EdgeBalance-v0 balances on the edge,
+where alpha, beta, gamma are those of the edge balance (beta near 0.615 rad unscaled), and so
+does Fall-v0 at its end. ``env.equilibrium`` is the observation (in the env's form, scaled or
+not) at the task's balance at rest; ``relative=True`` gives the observation less it, so that 0
+is the balance for every task (and a linear policy needs no bias).
 
 Action (float32 in [-1, 1]): three wheel voltages as a share of the supply (``params.v_max``);
 the jump-up adds three brake channels (a brake holds the scene's brake torque while its
@@ -286,6 +301,30 @@ def _actions(action: Any, shape: Tuple[int, ...]) -> np.ndarray:
     return a
 
 
+class _Form:
+    """How an env hands out the engine's observations: less the balance (``relative``), then
+    divided by each component's scale (``scaled``)."""
+
+    def __init__(self, cubes: "_cubli.Cubes", relative: bool, scaled: bool):
+        engine = cubes.equilibrium
+        self.scale = _read_only(cubes.observation_scale if scaled else np.ones_like(engine))
+        self.equilibrium = _read_only(engine / self.scale)
+        self._offset = engine if relative else None
+        self._scaled = scaled
+
+    def apply(self, obs: np.ndarray, rows: Optional[List[int]] = None) -> None:
+        """Turns the engine's observations in ``obs`` (all rows, or ``rows``) into the env's."""
+        if rows is not None:
+            part = obs[rows]
+            self.apply(part)
+            obs[rows] = part
+            return
+        if self._offset is not None:
+            obs -= self._offset
+        if self._scaled:
+            np.divide(obs, self.scale, out=obs)
+
+
 def _spaces(cubes: "_cubli.Cubes") -> Tuple[spaces.Box, spaces.Box]:
     obs = spaces.Box(-np.inf, np.inf, shape=(cubes.observation_len,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(cubes.action_len,), dtype=np.float32)
@@ -315,10 +354,14 @@ class CubliEnv(gym.Env):
             the fast form for contact), ``"exact"`` or ``"paper"`` instead of the scene's own
             (Balance and EdgeBalance: exact; JumpUp: rapier-rigid).
         relative: give the observation less :attr:`equilibrium` (0 at the task's balance).
+        scaled: divide each component by its scale (:attr:`observation_scale`); False gives
+            the unscaled observation in rad, rad/s and m/s^2.
 
     Attributes:
-        equilibrium: the observation (float32) at the task's balance at rest; read-only
-            (the relative observation is taken from it).
+        equilibrium: the observation (float32, scaled as the env's) at the task's balance at
+            rest; read-only (the relative observation is taken from it).
+        observation_scale: each component's scale (float32, in the component's unit; ones
+            with ``scaled=False``); read-only.
     """
 
     #: ``render_fps`` is the task's control rate, 1 / (dt control_every): 250 for every task but
@@ -339,14 +382,15 @@ class CubliEnv(gym.Env):
         connect: Optional[str] = None,
         plant: Optional[str] = None,
         relative: bool = False,
+        scaled: bool = True,
     ):
         if render_mode == "human":
             raise ValueError(HUMAN)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
-        self.equilibrium = _read_only(self._cubes.equilibrium)
-        self._offset = self.equilibrium if relative else None
+        self._form = _Form(self._cubes, relative, scaled)
+        self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale
         self.observation_space, self.action_space = _spaces(self._cubes)
         self.render_mode = render_mode
         self.width, self.height = _args.whole("width", width, 1), _args.whole("height", height, 1)
@@ -363,8 +407,7 @@ class CubliEnv(gym.Env):
         super().reset(seed=seed)
         fields, scene_seed = self._draws.draw(self.np_random)
         self._cubes.reset([(0, fields, scene_seed)], self._obs)
-        if self._offset is not None:
-            self._obs -= self._offset
+        self._form.apply(self._obs)
         self._ready = True
         if self.render_mode == "rerun":
             os.makedirs(self.record_dir, exist_ok=True)
@@ -380,8 +423,7 @@ class CubliEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset before step")
         a = _actions(action, (self._cubes.action_len,)).reshape(1, -1)
         self._cubes.step(a, self._active, self._obs, self._reward, self._terminated)
-        if self._offset is not None:
-            self._obs -= self._offset
+        self._form.apply(self._obs)
         return self._obs[0].copy(), float(self._reward[0]), bool(self._terminated[0]), False, self._cubes.info(0)
 
     def render(self):
@@ -416,7 +458,8 @@ class CubliVectorEnv(VectorEnv):
     ``_key`` mask; ``with_info=False`` leaves it empty.
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
-    picture of each cube; ``plant`` and ``relative`` alike, and it has ``equilibrium`` too) and
+    picture of each cube; ``plant``, ``relative`` and ``scaled`` alike, and it has
+    ``equilibrium`` and ``observation_scale`` too) and
     ``max_episode_steps`` (default 1000). So many cubes that they
     would hold over 8 GB are refused (a ValueError with the estimate) unless
     ``allow_large=True``.
@@ -441,6 +484,7 @@ class CubliVectorEnv(VectorEnv):
         allow_large: bool = False,
         plant: Optional[str] = None,
         relative: bool = False,
+        scaled: bool = True,
     ):
         num_envs = _args.whole("num_envs", num_envs, 1)
         if render_mode == "human":
@@ -451,8 +495,8 @@ class CubliVectorEnv(VectorEnv):
         self.scene, self._draws, self._cubes = _cubes(
             task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant
         )
-        self.equilibrium = _read_only(self._cubes.equilibrium)
-        self._offset = self.equilibrium if relative else None
+        self._form = _Form(self._cubes, relative, scaled)
+        self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale
         self.single_observation_space, self.single_action_space = _spaces(self._cubes)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -488,8 +532,7 @@ class CubliVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {n} environments")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._cubes.reset([(i, *self._draws.draw(self._rngs[i])) for i in range(n)], self._obs)
-        if self._offset is not None:
-            self._obs -= self._offset
+        self._form.apply(self._obs)
         self._steps[:] = 0
         self._autoreset[:] = False
         self._ready = True
@@ -505,8 +548,7 @@ class CubliVectorEnv(VectorEnv):
         if again.size:
             self._cubes.reset([(int(i), *self._draws.draw(self._rngs[i])) for i in again], self._obs)
         self._cubes.step(actions, active, self._obs, self._rewards, self._terminated)
-        if self._offset is not None:
-            self._obs -= self._offset
+        self._form.apply(self._obs)
         if again.size:
             self._rewards[again] = 0.0
             self._terminated[again] = False
@@ -532,8 +574,7 @@ class CubliVectorEnv(VectorEnv):
             for i, s in zip(idx, seeds):
                 self._rngs[i] = seeding.np_random(s)[0]
         self._cubes.reset([(i, *self._draws.draw(self._rngs[i])) for i in idx], self._obs)
-        if self._offset is not None:
-            self._obs[idx] -= self._offset
+        self._form.apply(self._obs, idx)
         self._steps[idx] = 0
         self._autoreset[idx] = False
         self._terminated[idx] = False

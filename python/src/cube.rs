@@ -79,6 +79,49 @@ impl Observe {
             Observe::Raw => &RAW,
         }
     }
+
+    /// What each component is divided by in the scaled observation, in order.
+    pub fn scales(self) -> [Scale; OBSERVATION_LEN] {
+        use Scale::{Angle, Gravity, Rate, Wheel};
+        match self {
+            Observe::Measured => [Angle, Angle, Angle, Rate, Rate, Rate, Wheel, Wheel, Wheel],
+            Observe::Raw => [
+                Rate, Rate, Rate, Gravity, Gravity, Gravity, Wheel, Wheel, Wheel,
+            ],
+        }
+    }
+}
+
+/// The scale of an observation's component under the task's typical motion: a fall through
+/// the task's angle scale theta_s from rest at the balance sets them all.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    /// theta_s, rad.
+    Angle,
+    /// omega_s = sqrt(2 m g l (1 - cos theta_s) / Ix), the rate the cube reaches falling
+    /// through theta_s, rad/s.
+    Rate,
+    /// Omega_s = Ix omega_s / Iw, the wheel speed whose momentum matches that fall's, rad/s.
+    Wheel,
+    /// g, m/s^2.
+    Gravity,
+}
+
+/// Each component's scale (rad, rad/s or m/s^2) for a task whose angle scale is
+/// `angle_scale` (rad), from the model the controller knows.
+pub fn observation_scale(
+    model: &cubli::model::Model,
+    angle_scale: f64,
+    observe: Observe,
+) -> [f64; OBSERVATION_LEN] {
+    let p = &model.params;
+    let rate = (2.0 * p.m * p.g * p.l * (1.0 - angle_scale.cos()) / p.ix).sqrt();
+    observe.scales().map(|s| match s {
+        Scale::Angle => angle_scale,
+        Scale::Rate => rate,
+        Scale::Wheel => p.ix * rate / p.iw,
+        Scale::Gravity => p.g,
+    })
 }
 
 /// What a reset draws of the start, about the scene's.
@@ -101,6 +144,9 @@ pub struct TaskKind {
     pub scene: &'static str,
     /// The balance error that costs the whole step's reward, deg.
     pub error_scale_deg: f64,
+    /// The scaled observation's angle scale theta_s, deg: the reward's error scale where that
+    /// is an angle, a quarter turn (a roll onto the next face) for a walk. Must be above 0.
+    pub angle_scale_deg: f64,
     /// Whether the action has three brake channels after the three volts.
     pub brakes: bool,
     /// The controller whose action is the baseline.
@@ -122,6 +168,7 @@ impl TaskKind {
             name: "balance",
             scene: "balance",
             error_scale_deg: 10.0,
+            angle_scale_deg: 10.0,
             brakes: false,
             baseline: ControllerKind::Lqr,
             start: Start::Attitude,
@@ -132,6 +179,7 @@ impl TaskKind {
             name: "edge-balance",
             scene: "edge-balance",
             error_scale_deg: 10.0,
+            angle_scale_deg: 10.0,
             brakes: false,
             baseline: ControllerKind::Lqr,
             start: Start::EdgeAngle,
@@ -143,6 +191,7 @@ impl TaskKind {
             scene: "jump-up",
             // Lying on a face: the main diagonal 54.7 deg from the vertical.
             error_scale_deg: 54.735_610_317_245_346,
+            angle_scale_deg: 54.735_610_317_245_346,
             brakes: true,
             baseline: ControllerKind::JumpUp,
             start: Start::Fixed,
@@ -154,6 +203,7 @@ impl TaskKind {
             scene: "fall",
             // Balanced on the corner the cube is 35.3 deg from the edge balance it is to reach.
             error_scale_deg: 40.0,
+            angle_scale_deg: 40.0,
             brakes: false,
             baseline: ControllerKind::Fall,
             start: Start::Attitude,
@@ -165,6 +215,7 @@ impl TaskKind {
             scene: "walk",
             // Unused: the error is a distance, its scale the start's distance from the target.
             error_scale_deg: 0.0,
+            angle_scale_deg: 90.0,
             brakes: true,
             baseline: ControllerKind::Walk,
             start: Start::Fixed,

@@ -56,6 +56,8 @@ fn admit_cubes(scene: &Scene, count: usize, allow_large: bool) -> PyResult<()> {
 #[pyclass(name = "Cubes", module = "cubli._cubli")]
 pub(crate) struct PyCubes {
     task: Task,
+    /// The scaled observation's angle scale theta_s, rad.
+    angle_scale: f64,
     cubes: Mutex<Vec<Option<Cube>>>,
 }
 
@@ -125,6 +127,7 @@ impl PyCubes {
                 baseline: kind.baseline,
                 reach_sides: kind.reach_sides,
             },
+            angle_scale: cubli::model::frames::to_rad(kind.angle_scale_deg),
             cubes: Mutex::new((0..count).map(|_| None).collect()),
         })
     }
@@ -145,6 +148,19 @@ impl PyCubes {
             self.task.observe,
         );
         PyArray1::from_vec(py, eq.iter().map(|&x| x as f32).collect())
+    }
+
+    /// What each component of the observation is divided by in its scaled form (float32):
+    /// theta_s for angles, omega_s for rates, Omega_s for wheel speeds, g for specific forces
+    /// (`crate::cube::Scale`), from the scene's nominal model.
+    #[getter]
+    fn observation_scale<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let s = crate::cube::observation_scale(
+            self.task.scene.model(),
+            self.angle_scale,
+            self.task.observe,
+        );
+        PyArray1::from_vec(py, s.iter().map(|&x| x as f32).collect())
     }
 
     #[getter]

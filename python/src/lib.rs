@@ -40,6 +40,7 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
         let task = PyDict::new(m.py());
         task.set_item("scene", t.scene)?;
         task.set_item("error_scale_deg", t.error_scale_deg)?;
+        task.set_item("angle_scale_deg", t.angle_scale_deg)?;
         task.set_item("brakes", t.brakes)?;
         task.set_item("baseline", t.baseline.name())?;
         let start = match t.start {

@@ -26,9 +26,9 @@ PLANTED = [
 ]
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_the_checker_passes(env_id):
-    env = gym.make(env_id, render_mode="rgb_array")
+@pytest.mark.parametrize("env_id,scaled", [(i, True) for i in IDS] + [(i, False) for i in IDS])
+def test_the_checker_passes(env_id, scaled):
+    env = gym.make(env_id, render_mode="rgb_array", scaled=scaled)
     check_env(env.unwrapped)
     obs, info = env.reset(seed=0)
     assert obs.dtype == env.observation_space.dtype == np.float32
@@ -217,7 +217,7 @@ def test_an_env_can_be_used_and_dropped_on_another_thread(tmp_path):
 
 
 def test_raw_observations_are_the_imu_and_encoders(root):
-    env = CubliEnv(scene=root / "scenes" / "sensing-mahony.ron", observe="raw")
+    env = CubliEnv(scene=root / "scenes" / "sensing-mahony.ron", observe="raw", scaled=False)
     obs, _ = env.reset(seed=0)
     # Standing nearly upright at rest, the accelerometer reads about g.
     names = cubli.OBSERVATION_FIELDS["raw"]
@@ -227,7 +227,7 @@ def test_raw_observations_are_the_imu_and_encoders(root):
 
 
 def test_measured_observations_are_named_after_the_state():
-    env = CubliEnv(task="balance", init_deg=0.0)
+    env = CubliEnv(task="balance", init_deg=0.0, scaled=False)
     obs, _ = env.reset(seed=0)
     names = cubli.OBSERVATION_FIELDS["measured"]
     assert len(names) == obs.shape[0] and set(names) <= set(cubli.STATE_FIELDS)
@@ -326,14 +326,17 @@ def test_the_equilibrium_is_the_observation_at_the_balance(env_id):
     else:
         at_balance = scene.with_values([("initial.pose", "Corner"), ("initial.attitude_deg", [0.0, 0.0, 0.0])])
     for relative in (False, True):
-        e = gym.make(env_id, scene=at_balance, init_deg=0.0, relative=relative)
-        obs, _ = e.reset(seed=0)
-        expected = np.zeros(9, np.float32) if relative else e.unwrapped.equilibrium
-        assert np.allclose(obs, expected, atol=1e-6), (relative, obs, expected)
+        for scaled in (False, True):
+            e = gym.make(env_id, scene=at_balance, init_deg=0.0, relative=relative, scaled=scaled)
+            obs, _ = e.reset(seed=0)
+            expected = np.zeros(9, np.float32) if relative else e.unwrapped.equilibrium
+            assert np.allclose(obs, expected, atol=1e-6), (relative, scaled, obs, expected)
+    unscaled = gym.make(env_id, scaled=False).unwrapped.equilibrium
     if env_id == "cubli/EdgeBalance-v0":
-        assert abs(env.unwrapped.equilibrium[1] - 0.6155) < 1e-3, "the edge balance's pitch"
+        assert abs(unscaled[1] - 0.6155) < 1e-3, "the edge balance's pitch"
     else:
-        assert np.array_equal(gym.make("cubli/JumpUp-v0").unwrapped.equilibrium, env.unwrapped.equilibrium)
+        assert np.array_equal(gym.make("cubli/JumpUp-v0", scaled=False).unwrapped.equilibrium, unscaled)
+    assert np.allclose(env.unwrapped.equilibrium * env.unwrapped.observation_scale, unscaled, atol=1e-7)
 
 
 def test_the_equilibrium_cannot_be_written_into():
@@ -462,3 +465,75 @@ def test_a_brake_channel_engages_above_one_half_only():
         env.close()
     assert speeds[0.0] > 50.0 and speeds[0.3] == speeds[0.0]
     assert speeds[0.6] < 0.05 * speeds[0.0], speeds
+
+
+#: Each task's angle scale theta_s as docs/python.md gives it, deg.
+ANGLE_SCALE_DEG = {"Balance-v0": 10.0, "EdgeBalance-v0": 10.0, "JumpUp-v0": 54.7356, "Fall-v0": 40.0, "Walk-v0": 90.0}
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_the_scaled_observation_is_the_unscaled_over_the_documented_scales(env_id):
+    """The scales follow the documented fall through theta_s from the scene's parameters, and
+    the scaled observation is the unscaled one divided by them, step for step (the vector env's
+    too, through its autoresets)."""
+    name = env_id.split("/")[1]
+    scaled, unscaled = gym.make(env_id, relative=True), gym.make(env_id, relative=True, scaled=False)
+    scene = scaled.unwrapped.scene
+    m, g, l, ix, iw = (scene.get(f"params.{k}") for k in ("m", "g", "l", "ix", "iw"))
+    theta = np.radians(ANGLE_SCALE_DEG[name])
+    omega = np.sqrt(2.0 * m * g * l * (1.0 - np.cos(theta)) / ix)
+    expected = [theta] * 3 + [omega] * 3 + [ix * omega / iw] * 3
+    assert np.allclose(scaled.unwrapped.observation_scale, expected, rtol=1e-5), name
+    assert np.array_equal(unscaled.unwrapped.observation_scale, np.ones(9, np.float32))
+    scale = scaled.unwrapped.observation_scale
+    rng = np.random.default_rng(0)
+    a, _ = scaled.reset(seed=3)
+    b, _ = unscaled.reset(seed=3)
+    for _ in range(150):
+        assert np.allclose(a, b / scale, rtol=1e-6, atol=1e-7)
+        action = rng.uniform(-1, 1, size=scaled.action_space.shape).astype(np.float32)
+        a, ra, ta, _, _ = scaled.step(action)
+        b, rb, tb, _, _ = unscaled.step(action)
+        assert ra == rb and ta == tb
+        if ta:
+            break
+    vs = gym.make_vec(env_id, num_envs=3, max_episode_steps=40, relative=True)
+    vu = gym.make_vec(env_id, num_envs=3, max_episode_steps=40, relative=True, scaled=False)
+    a, _ = vs.reset(seed=1)
+    b, _ = vu.reset(seed=1)
+    for _ in range(90):
+        assert np.allclose(a, b / scale, rtol=1e-6, atol=1e-7)
+        actions = rng.uniform(-1, 1, size=vs.action_space.shape).astype(np.float32)
+        a, *_ = vs.step(actions)
+        b, *_ = vu.step(actions)
+
+
+def test_scaled_observations_are_of_order_one_where_unscaled_ones_are_not():
+    """Balance-v0 under random actions and under its baseline: every scaled component's 95th
+    percentile of |x| lies within 0.1 to 5 under random actions (their largest under 10 times
+    their smallest) and below 5 under the baseline, where the unscaled ones spread over a
+    factor of 30."""
+    for scaled in (True, False):
+        env = gym.make("cubli/Balance-v0", scaled=scaled)
+        rng = np.random.default_rng(0)
+        for policy in ("random", "baseline"):
+            rows = []
+            for seed in range(4):
+                obs, _ = env.reset(seed=seed)
+                rows.append(obs)
+                for _ in range(300):
+                    if policy == "random":
+                        action = rng.uniform(-1, 1, size=3).astype(np.float32)
+                    else:
+                        action = env.unwrapped.baseline_action()
+                    obs, _, terminated, _, _ = env.step(action)
+                    rows.append(obs)
+                    if terminated:
+                        break
+            p95 = np.percentile(np.abs(np.array(rows)), 95, axis=0)
+            if scaled:
+                assert p95.max() < 5.0, (policy, p95)
+                if policy == "random":
+                    assert p95.min() > 0.1 and p95.max() < 10 * p95.min(), p95
+            elif policy == "random":
+                assert p95.max() > 30 * p95.min(), p95

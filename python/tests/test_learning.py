@@ -1,5 +1,5 @@
 """A learned controller on the native vector env: augmented random search (Mania et al. 2018,
-V1 with observation scaling and the top directions) over a linear policy, without a bias,
+V1 with the top directions) over a linear policy on the env's scaled observation, without a bias,
 balances the cube on its corner from 5 deg and on its edge from 3 deg (the observation taken
 relative to the balance, ``relative=True``) for 1000 steps on the exact plant; its return is
 printed beside the LQR's through the same env."""
@@ -12,10 +12,6 @@ import pytest
 
 import cubli  # noqa: F401  (registers the environments)
 
-#: Fixed observation scales: attitude (rad), body rates (rad/s), wheel speeds (rad/s).
-SCALE = np.array([0.1] * 3 + [1.0] * 3 + [50.0] * 3, dtype=np.float32)
-
-
 def episode_returns(env, policies, seed):
     """Returns of one episode per policy (policy k drives sub-env k), from reset(seed)."""
     obs, _ = env.reset(seed=seed)
@@ -23,7 +19,7 @@ def episode_returns(env, policies, seed):
     total = np.zeros(n)
     alive = np.ones(n, dtype=bool)
     for _ in range(env.max_episode_steps):
-        act = np.clip(np.einsum("kij,kj->ki", policies, obs / SCALE), -1.0, 1.0).astype(np.float32)
+        act = np.clip(np.einsum("kij,kj->ki", policies, obs), -1.0, 1.0).astype(np.float32)
         obs, r, term, trunc, _ = env.step(act)
         total += np.where(alive, r, 0.0)
         alive &= ~(term | trunc)
@@ -74,7 +70,7 @@ def test_random_search_learns_to_balance(env_id, kwargs):
     obs, _ = eval_env.reset(seed=999)
     fell = np.zeros(32, dtype=bool)
     for _ in range(1000):
-        act = np.clip((w @ (obs / SCALE).T).T, -1, 1).astype(np.float32)
+        act = np.clip((w @ (obs).T).T, -1, 1).astype(np.float32)
         obs, _, term, trunc, _ = eval_env.step(act)
         fell |= term
     assert not fell.any(), f"{fell.sum()} of 32 fell"
