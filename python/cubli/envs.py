@@ -91,8 +91,18 @@ target_distance_m (Walk: the centre from its target; 0 for the others), wheel_sp
 current (A), volts (V), disturbances_active (indices of the scene's disturbances acting), the
 reward's terms
 reward_balance (``1 - min(e / e_ref, 1)**2``) and reward_effort (``-0.001 * mean(c**2)``; their
-sum is the reward while the state is finite), ending; after a reset also the episode's
-disturbance events (start s, end s, label).
+sum is the reward while the state is finite), a shaping term: edge_error_deg (the angle between
+the vertical and where it points at the nearest edge balance on an edge through O) and
+reward_edge (``1 - min(edge_error / 45 deg, 1)**2``: 1 balanced on an edge, 0 lying on a face),
+added to the reward with the weight ``edge_bonus`` (0 by default), ending; after a reset also
+the episode's disturbance events (start s, end s, label).
+
+Learning the jump-up: the reward pays for nearing the corner from the face on, but the
+jump needs a spun wheel braked at once, which random actions rarely find. Two options help:
+``curriculum=p`` starts the share p of episodes part way along the baseline's own jump (on
+the face spinning up, rising, on the edge, rising to the corner; its true state at a control
+step drawn uniformly), and ``edge_bonus=w`` pays w times reward_edge at every step, so that
+the edge, halfway, pays on its own.
 """
 
 from __future__ import annotations
@@ -168,6 +178,7 @@ class _Draws:
                 raise ValueError(f"{scene.source}: the edge task needs `initial.pose: Edge(wheel, deg)`")
             self.edge_deg = float(pose["Edge"][1])
         self.fields: List[Tuple[str, Tuple[Any, ...]]] = []
+        self.curriculum, self.path = 0.0, []
         drawn = {"seed": "the scene's seed is drawn at every reset from the env's np_random (seed the env: reset(seed=...))"}
         if self.init_deg > 0 and self.start == "attitude":
             drawn["initial.attitude_deg"] = f"the start is drawn at every reset (init_deg={self.init_deg}); pass init_deg=0 to randomize it yourself"
@@ -237,8 +248,18 @@ class _Draws:
             return [m - NORMAL_REACH * sd, m, m + NORMAL_REACH * sd]
         return list(rule[1])
 
+    def follow(self, curriculum: float, path: List[List[Tuple[str, Any]]]) -> None:
+        """Starts the share ``curriculum`` of the episodes at a step of ``path`` (each step's
+        ``initial`` fields), drawn uniformly."""
+        self.curriculum, self.path = curriculum, path
+
     def draw(self, rng: np.random.Generator) -> Tuple[List[Tuple[str, Any]], int]:
         out: List[Tuple[str, Any]] = []
+        if self.curriculum > 0.0:
+            # Both numbers are drawn at every reset, so the share does not shift later draws.
+            u, k = rng.random(), int(rng.integers(len(self.path)))
+            if u < self.curriculum:
+                out.extend(self.path[k])
         if self.start == "attitude" and self.init_deg > 0:
             a, b = rng.random(2).tolist()
             d, at = self.init_deg, self.attitude
@@ -275,16 +296,58 @@ def _with_plant(scene: Scene, plant: Optional[str]) -> Scene:
     return scene.with_values([("plant", PLANTS[plant])])
 
 
+#: A curriculum's path ends where the baseline first comes this near its balance, deg.
+PATH_END_DEG = 2.0
+
+
+def _baseline_path(scene: Scene, task: str, steps: int) -> List[List[Tuple[str, Any]]]:
+    """The ``initial`` fields of each control step of the baseline's own episode from the
+    scene's start, up to where it first comes within ``PATH_END_DEG`` of the balance."""
+    cubes = _cubli.Cubes(scene, 1, task)
+    obs = np.zeros((1, cubes.observation_len), dtype=np.float32)
+    cubes.reset([(0, [], 0)], obs)
+    action = np.zeros((1, cubes.action_len), dtype=np.float32)
+    reward, ended, active = np.zeros(1), np.zeros(1, dtype=bool), np.ones(1, dtype=bool)
+    path = [cubes.restart_fields(0)]
+    for _ in range(steps):
+        cubes.baseline_actions(action)
+        cubes.step(action, active, obs, reward, ended)
+        if ended[0]:
+            break
+        path.append(cubes.restart_fields(0))
+        if cubes.info(0)["balance_error_deg"] < PATH_END_DEG:
+            break
+    return path
+
+
 def _cubes(
-    task: str, scene, count: int, observe: str, randomize, init_deg, allow_large: bool = False, plant: Optional[str] = None
+    task: str,
+    scene,
+    count: int,
+    observe: str,
+    randomize,
+    init_deg,
+    allow_large: bool = False,
+    plant: Optional[str] = None,
+    curriculum: float = 0.0,
+    edge_bonus: float = 0.0,
 ) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
     """The task's scene, its reset draws and ``count`` cubes of it: what both env classes hold."""
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+    curriculum, edge_bonus = _args.real("curriculum", curriculum), _args.real("edge_bonus", edge_bonus)
+    if not 0.0 <= curriculum <= 1.0:
+        raise ValueError(f"curriculum={_args.shown(curriculum)}: takes a share of the resets, 0 to 1")
+    if curriculum > 0.0 and task != "jump-up":
+        raise ValueError(f"curriculum={curriculum}: only the jump-up has a path to start along (task {task!r})")
+    if not edge_bonus >= 0.0:
+        raise ValueError(f"edge_bonus={_args.shown(edge_bonus)}: takes a weight at or above 0")
     t = TASKS[task]
     scene = _with_plant(_load(scene, t["scene"]), plant)
-    cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large)
+    cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large, edge_bonus=edge_bonus)
     draws = _Draws(task, scene, init_deg, randomize, cubes.check)
+    if curriculum > 0.0:
+        draws.follow(curriculum, _baseline_path(scene, task, 10 * round(1.0 / (scene.dt * scene.control_every))))
     return scene, draws, cubes
 
 
@@ -356,6 +419,11 @@ class CubliEnv(gym.Env):
         relative: give the observation less :attr:`equilibrium` (0 at the task's balance).
         scaled: divide each component by its scale (:attr:`observation_scale`); False gives
             the unscaled observation in rad, rad/s and m/s^2.
+        curriculum: JumpUp only: the share of resets (0 to 1) that start part way up, in the
+            true state of a control step drawn uniformly from the baseline's own jump (from
+            the face to where it first comes within 2 deg of the corner); the others start
+            on the face.
+        edge_bonus: the weight of ``info["reward_edge"]`` added to the reward (0: unshaped).
 
     Attributes:
         equilibrium: the observation (float32, scaled as the env's) at the task's balance at
@@ -383,12 +451,16 @@ class CubliEnv(gym.Env):
         plant: Optional[str] = None,
         relative: bool = False,
         scaled: bool = True,
+        curriculum: float = 0.0,
+        edge_bonus: float = 0.0,
     ):
         if render_mode == "human":
             raise ValueError(HUMAN)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
-        self.scene, self._draws, self._cubes = _cubes(task, scene, 1, observe, randomize, init_deg, plant=plant)
+        self.scene, self._draws, self._cubes = _cubes(
+            task, scene, 1, observe, randomize, init_deg, plant=plant, curriculum=curriculum, edge_bonus=edge_bonus
+        )
         self._form = _Form(self._cubes, relative, scaled)
         self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale
         self.observation_space, self.action_space = _spaces(self._cubes)
@@ -458,7 +530,8 @@ class CubliVectorEnv(VectorEnv):
     ``_key`` mask; ``with_info=False`` leaves it empty.
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
-    picture of each cube; ``plant``, ``relative`` and ``scaled`` alike, and it has
+    picture of each cube; ``plant``, ``relative``, ``scaled``, ``curriculum`` and
+    ``edge_bonus`` alike, and it has
     ``equilibrium`` and ``observation_scale`` too) and
     ``max_episode_steps`` (default 1000). So many cubes that they
     would hold over 8 GB are refused (a ValueError with the estimate) unless
@@ -485,6 +558,8 @@ class CubliVectorEnv(VectorEnv):
         plant: Optional[str] = None,
         relative: bool = False,
         scaled: bool = True,
+        curriculum: float = 0.0,
+        edge_bonus: float = 0.0,
     ):
         num_envs = _args.whole("num_envs", num_envs, 1)
         if render_mode == "human":
@@ -493,7 +568,7 @@ class CubliVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
         self.scene, self._draws, self._cubes = _cubes(
-            task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant
+            task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant, curriculum, edge_bonus
         )
         self._form = _Form(self._cubes, relative, scaled)
         self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale

@@ -7,122 +7,18 @@ use nalgebra::Vector3;
 use cubli::control::{ControllerKind, ControllerSpec};
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::experiment::sweep::{self, AxisValue};
-use cubli::model::{Balance, CubeState, Field, field};
+use cubli::model::{Balance, CubeState, field};
 use cubli::plant::BuildError;
 use cubli::record::viewer::RerunRecorder;
 use cubli::scene::{Scene, SceneError};
 use cubli::sensing::Raw;
 use cubli::sim::{self, Ending, External, Observer, Rig, StepRecord, Stepper};
 
+use crate::observe::{Observe, Seen};
+
 /// A brake channel above this engages its brake: a policy's action near 0 (a deterministic
 /// policy's mean early in learning) leaves the brakes off.
 pub const BRAKE_ON: f64 = 0.5;
-
-/// Length of an observation.
-pub const OBSERVATION_LEN: usize = 9;
-
-/// What an observation is read from: the controller's measured state and, with `sensors` in
-/// the scene, the raw readings of the step.
-pub struct Seen {
-    pub measured: CubeState,
-    /// The measured state's attitude angles, rad (worked out once per measured observation).
-    pub angles: Vector3<f64>,
-    pub raw: Raw,
-}
-
-/// The components of `observe="measured"`, in order.
-const MEASURED: [Field<Seen>; OBSERVATION_LEN] = [
-    Field::new("alpha", "rad", |s| s.angles.x),
-    Field::new("beta", "rad", |s| s.angles.y),
-    Field::new("gamma", "rad", |s| s.angles.z),
-    Field::new("wx", "rad/s", |s| s.measured.omega.x),
-    Field::new("wy", "rad/s", |s| s.measured.omega.y),
-    Field::new("wz", "rad/s", |s| s.measured.omega.z),
-    Field::new("OmA", "rad/s", |s| s.measured.wheel_speed.x),
-    Field::new("OmB", "rad/s", |s| s.measured.wheel_speed.y),
-    Field::new("OmC", "rad/s", |s| s.measured.wheel_speed.z),
-];
-
-/// The components of `observe="raw"`, in order.
-const RAW: [Field<Seen>; OBSERVATION_LEN] = [
-    Field::new("gyro_x", "rad/s", |s| s.raw.gyro.x),
-    Field::new("gyro_y", "rad/s", |s| s.raw.gyro.y),
-    Field::new("gyro_z", "rad/s", |s| s.raw.gyro.z),
-    Field::new("accel_x", "m/s^2", |s| s.raw.accel.x),
-    Field::new("accel_y", "m/s^2", |s| s.raw.accel.y),
-    Field::new("accel_z", "m/s^2", |s| s.raw.accel.z),
-    Field::new("OmA", "rad/s", |s| s.measured.wheel_speed.x),
-    Field::new("OmB", "rad/s", |s| s.measured.wheel_speed.y),
-    Field::new("OmC", "rad/s", |s| s.measured.wheel_speed.z),
-];
-
-/// What the agent is given.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Observe {
-    /// The controller's measured state (the estimate, with `sensors` in the scene): attitude
-    /// alpha, beta, gamma (rad), body rates (rad/s), wheel speeds (rad/s).
-    Measured,
-    /// The raw readings (needs `sensors`): gyro (rad/s), specific force (m/s^2), wheel
-    /// speeds from the encoders (rad/s).
-    Raw,
-}
-
-impl Observe {
-    /// Every choice, by the name Python passes.
-    pub const ALL: [(&'static str, Observe); 2] =
-        [("measured", Observe::Measured), ("raw", Observe::Raw)];
-
-    /// The observation's components, in order.
-    pub fn fields(self) -> &'static [Field<Seen>; OBSERVATION_LEN] {
-        match self {
-            Observe::Measured => &MEASURED,
-            Observe::Raw => &RAW,
-        }
-    }
-
-    /// What each component is divided by in the scaled observation, in order.
-    pub fn scales(self) -> [Scale; OBSERVATION_LEN] {
-        use Scale::{Angle, Gravity, Rate, Wheel};
-        match self {
-            Observe::Measured => [Angle, Angle, Angle, Rate, Rate, Rate, Wheel, Wheel, Wheel],
-            Observe::Raw => [
-                Rate, Rate, Rate, Gravity, Gravity, Gravity, Wheel, Wheel, Wheel,
-            ],
-        }
-    }
-}
-
-/// The scale of an observation's component under the task's typical motion: a fall through
-/// the task's angle scale theta_s from rest at the balance sets them all.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Scale {
-    /// theta_s, rad.
-    Angle,
-    /// omega_s = sqrt(2 m g l (1 - cos theta_s) / Ix), the rate the cube reaches falling
-    /// through theta_s, rad/s.
-    Rate,
-    /// Omega_s = Ix omega_s / Iw, the wheel speed whose momentum matches that fall's, rad/s.
-    Wheel,
-    /// g, m/s^2.
-    Gravity,
-}
-
-/// Each component's scale (rad, rad/s or m/s^2) for a task whose angle scale is
-/// `angle_scale` (rad), from the model the controller knows.
-pub fn observation_scale(
-    model: &cubli::model::Model,
-    angle_scale: f64,
-    observe: Observe,
-) -> [f64; OBSERVATION_LEN] {
-    let p = &model.params;
-    let rate = (2.0 * p.m * p.g * p.l * (1.0 - angle_scale.cos()) / p.ix).sqrt();
-    observe.scales().map(|s| match s {
-        Scale::Angle => angle_scale,
-        Scale::Rate => rate,
-        Scale::Wheel => p.ix * rate / p.iw,
-        Scale::Gravity => p.g,
-    })
-}
 
 /// What a reset draws of the start, about the scene's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -247,6 +143,8 @@ pub struct Task {
     pub baseline: ControllerKind,
     /// A walk's target, in sides along +x_W from the centre's start (0: a balancing task).
     pub reach_sides: f64,
+    /// The weight of `reward_edge` in the reward (0: the reward as documented, unshaped).
+    pub edge_bonus: f64,
 }
 
 impl Task {
@@ -280,38 +178,16 @@ pub struct StepInfo {
     pub reward_balance: f64,
     /// The reward's effort term, -0.001 mean(c^2) (0 before the first step).
     pub reward_effort: f64,
+    /// The angle between the vertical and where it points at the nearest edge balance on an
+    /// edge through O, rad: how far the cube is from balancing on an edge.
+    pub edge_error: f64,
+    /// A shaping term, 1 - min(edge_error / 45 deg, 1)^2 (45 deg: lying on a face): 1 on an
+    /// edge balance, 0 on a face; in the reward with the task's `edge_bonus` weight.
+    pub reward_edge: f64,
 }
 
-/// The observation at the balance of `balance` at rest (attitude at the balance, no rates, the
-/// wheels still): what `relative=True` takes off. Raw: no rotation, the specific force of
-/// gravity at rest, still encoders.
-pub fn equilibrium(
-    model: &cubli::model::Model,
-    balance: Balance,
-    observe: Observe,
-) -> [f64; OBSERVATION_LEN] {
-    let q = match balance {
-        Balance::Corner => nalgebra::UnitQuaternion::identity(),
-        Balance::Edge(w) => cubli::model::support::Pose::Edge(w, 0.0).attitude(model),
-        Balance::Face(w) => cubli::model::support::Pose::Face(w).attitude(model),
-        // A walk ends on whichever face it rolls onto: there is no one attitude to take off.
-        Balance::Floor => nalgebra::UnitQuaternion::identity(),
-    };
-    let measured = CubeState {
-        q,
-        ..CubeState::upright()
-    };
-    let raw = Raw {
-        accel: -(q.inverse_transform_vector(&model.gravity_world())),
-        ..Raw::default()
-    };
-    let seen = Seen {
-        measured,
-        angles: measured.angles(),
-        raw,
-    };
-    field::values(observe.fields(), &seen)
-}
+/// `reward_edge`'s scale: a face lies 45 deg from the edge balances on its edges, rad.
+pub const EDGE_ERROR_SCALE: f64 = std::f64::consts::FRAC_PI_4;
 
 /// Keeps the last record.
 #[derive(Default)]
@@ -344,6 +220,9 @@ pub struct Cube {
     /// The baseline controller's kind until it is built into the rig.
     baseline: Option<ControllerKind>,
     info: StepInfo,
+    /// The vertical in B at the balance on each edge through O.
+    edge_up: [Vector3<f64>; 3],
+    edge_bonus: f64,
 }
 
 impl Cube {
@@ -414,6 +293,11 @@ impl Cube {
             brake_torque,
             baseline: Some(task.baseline),
             info: StepInfo::default(),
+            edge_up: cubli::model::support::Wheel::ALL.map(|w| {
+                cubli::model::support::edge_balance(&rig.truth, w)
+                    .inverse_transform_vector(&Vector3::z())
+            }),
+            edge_bonus: task.edge_bonus,
             scene,
             rig,
         };
@@ -533,10 +417,12 @@ impl Cube {
             1.0 - (e / self.error_scale).min(1.0).powi(2),
             -1e-3 * effort,
         );
+        let edge = 1.0 - (self.info.edge_error / EDGE_ERROR_SCALE).min(1.0).powi(2);
         self.info.reward_balance = balance;
         self.info.reward_effort = effort;
+        self.info.reward_edge = edge;
         let reward = if state.is_finite() {
-            balance + effort
+            balance + effort + self.edge_bonus * edge
         } else {
             -1.0
         };
@@ -596,6 +482,14 @@ impl Cube {
             active,
             reward_balance: 0.0,
             reward_effort: 0.0,
+            edge_error: {
+                let up = state.q.inverse_transform_vector(&Vector3::z());
+                self.edge_up
+                    .iter()
+                    .map(|e| up.angle(e))
+                    .fold(f64::INFINITY, f64::min)
+            },
+            reward_edge: 0.0,
         }
     }
 
@@ -632,6 +526,39 @@ impl Cube {
     /// The true model.
     pub fn model(&self) -> &cubli::model::Model {
         &self.rig.truth
+    }
+
+    /// The `initial` fields that start an episode where the cube is now (its true state, the
+    /// attitude as angles on top of the scene's pose and yaw; its lowest vertex put on the
+    /// floor plane, out of the contact's penetration, as a scene's start must have it).
+    pub fn restart_fields(&self) -> Vec<(String, AxisValue)> {
+        let s = self.state();
+        let init = &self.scene.spec().initial;
+        let yaw = nalgebra::UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            cubli::model::frames::to_rad(init.yaw_deg),
+        );
+        let start = yaw * init.pose.attitude(&self.rig.truth);
+        let on_pose = CubeState {
+            q: start.inverse() * s.q,
+            ..s
+        };
+        let deg = on_pose.angles().map(cubli::model::frames::to_deg);
+        let lowest = (self.rig.truth.vertices_body().iter())
+            .map(|v| (s.q * v).z)
+            .fold(f64::INFINITY, f64::min);
+        let lift = (-lowest).max(0.0);
+        let list = |v: [f64; 3]| AxisValue::Vector(v.to_vec());
+        vec![
+            ("initial.attitude_deg".into(), list(deg.into())),
+            (
+                "initial.position".into(),
+                list([s.position.x, s.position.y, lift]),
+            ),
+            ("initial.velocity".into(), list(s.velocity.into())),
+            ("initial.body_rates".into(), list(s.omega.into())),
+            ("initial.wheel_speeds".into(), list(s.wheel_speed.into())),
+        ]
     }
 
     /// The scene's disturbances as they will act in this episode: (start s, end s, what).

@@ -12,11 +12,13 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use cubli::experiment::RecordingRequest;
+use cubli::experiment::sweep::AxisValue;
 use cubli::plant::PlantKind;
 use cubli::scene::{Scene, SceneError};
 
-use crate::cube::{Cube, OBSERVATION_LEN, Observe, Task, TaskKind};
+use crate::cube::{Cube, Task, TaskKind};
 use crate::errors::{InputError, admit, scene_error};
+use crate::observe::{OBSERVATION_LEN, Observe};
 use crate::scene::{PyScene, fields};
 
 /// Memory one cube holds, bytes, rounded up: its rig (the exact plant's state or Rapier's
@@ -86,13 +88,14 @@ impl PyCubes {
 #[pymethods]
 impl PyCubes {
     #[new]
-    #[pyo3(signature = (scene, count, task, observe="measured", allow_large=false))]
+    #[pyo3(signature = (scene, count, task, observe="measured", allow_large=false, edge_bonus=0.0))]
     fn new(
         scene: &PyScene,
         count: usize,
         task: &str,
         observe: &str,
         allow_large: bool,
+        edge_bonus: f64,
     ) -> PyResult<Self> {
         admit_cubes(&scene.scene, count, allow_large)?;
         let kind = TaskKind::named(task).ok_or_else(|| {
@@ -126,6 +129,7 @@ impl PyCubes {
                 error_scale: cubli::model::frames::to_rad(kind.error_scale_deg),
                 baseline: kind.baseline,
                 reach_sides: kind.reach_sides,
+                edge_bonus,
             },
             angle_scale: cubli::model::frames::to_rad(kind.angle_scale_deg),
             cubes: Mutex::new((0..count).map(|_| None).collect()),
@@ -142,7 +146,7 @@ impl PyCubes {
     /// gravity at rest), for the scene's nominal model.
     #[getter]
     fn equilibrium<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let eq = crate::cube::equilibrium(
+        let eq = crate::observe::equilibrium(
             self.task.scene.truth(),
             self.task.scene.balance(),
             self.task.observe,
@@ -152,10 +156,10 @@ impl PyCubes {
 
     /// What each component of the observation is divided by in its scaled form (float32):
     /// theta_s for angles, omega_s for rates, Omega_s for wheel speeds, g for specific forces
-    /// (`crate::cube::Scale`), from the scene's nominal model.
+    /// (`crate::observe::Scale`), from the scene's nominal model.
     #[getter]
     fn observation_scale<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let s = crate::cube::observation_scale(
+        let s = crate::observe::observation_scale(
             self.task.scene.model(),
             self.angle_scale,
             self.task.observe,
@@ -295,13 +299,36 @@ impl PyCubes {
         d.set_item("target_distance_m", s.target_distance)?;
         d.set_item("reward_balance", s.reward_balance)?;
         d.set_item("reward_effort", s.reward_effort)?;
+        d.set_item("edge_error_deg", cubli::model::frames::to_deg(s.edge_error))?;
+        d.set_item("reward_edge", s.reward_edge)?;
         d.set_item("ending", cube.ended().map(|e| e.name()))?;
         Ok(d)
     }
 
+    /// The `initial` fields (path, value) that start a new episode where cube `i` is now.
+    fn restart_fields<'py>(
+        &mut self,
+        py: Python<'py>,
+        i: usize,
+    ) -> PyResult<Vec<(String, Bound<'py, PyAny>)>> {
+        let fields = self.cube(i)?.restart_fields();
+        fields
+            .into_iter()
+            .map(|(path, value)| {
+                let v = match value {
+                    AxisValue::Number(x) => x.into_pyobject(py)?.into_any(),
+                    AxisValue::Vector(v) => v.into_pyobject(py)?.into_any(),
+                    AxisValue::Name(n) => n.into_pyobject(py)?.into_any(),
+                };
+                Ok((path, v))
+            })
+            .collect()
+    }
+
     /// Every cube's `info` at once, as arrays (a cube not reset reads zeros): t (s),
     /// tilt_deg, balance_error_deg, wheel_speed, current, volts (N x 3), disturbances_active
-    /// (N, bit k set while disturbance k acts), reward_balance, reward_effort.
+    /// (N, bit k set while disturbance k acts), reward_balance, reward_effort, edge_error_deg,
+    /// reward_edge.
     fn infos<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let cubes = self.cubes();
         let n = cubes.len();
@@ -339,6 +366,14 @@ impl PyCubes {
         d.set_item(
             "reward_effort",
             PyArray1::from_vec(py, column(&|s| s.reward_effort)),
+        )?;
+        d.set_item(
+            "edge_error_deg",
+            PyArray1::from_vec(py, column(&|s| deg(s.edge_error))),
+        )?;
+        d.set_item(
+            "reward_edge",
+            PyArray1::from_vec(py, column(&|s| s.reward_edge)),
         )?;
         Ok(d)
     }

@@ -5,6 +5,7 @@
 mod cube;
 mod cubes;
 mod errors;
+mod observe;
 mod render;
 mod run;
 mod scene;
@@ -29,9 +30,9 @@ fn _cubli(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::main, m)?)?;
     m.add("CSV_COLUMNS", csv::COLUMNS.map(|c| c.name).to_vec())?;
     m.add("STATE_FIELDS", field::names(&CubeState::FIELDS))?;
-    m.add("OBSERVATION_LEN", cube::OBSERVATION_LEN)?;
+    m.add("OBSERVATION_LEN", observe::OBSERVATION_LEN)?;
     let observations = PyDict::new(m.py());
-    for (name, observe) in cube::Observe::ALL {
+    for (name, observe) in observe::Observe::ALL {
         observations.set_item(name, field::names(observe.fields()))?;
     }
     m.add("OBSERVATION_FIELDS", observations)?;

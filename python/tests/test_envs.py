@@ -537,3 +537,61 @@ def test_scaled_observations_are_of_order_one_where_unscaled_ones_are_not():
                     assert p95.min() > 0.1 and p95.max() < 10 * p95.min(), p95
             elif policy == "random":
                 assert p95.max() > 30 * p95.min(), p95
+
+
+def test_a_curriculum_starts_on_the_baseline_s_own_jump():
+    """With ``curriculum=1`` every reset starts in the true state of a step of the supervisor's
+    jump: the face, the edge and the way to the corner all appear; each start is a step of the
+    path, and the baseline's own actions from there retrace it (restarting loses only the
+    contact's warm start)."""
+    env = gym.make("cubli/JumpUp-v0", curriculum=1.0, scaled=False)
+    path = env.unwrapped._draws.path
+    starts = [env.reset(seed=s)[1] for s in range(60)]
+    edge = [i["edge_error_deg"] for i in starts]
+    assert min(edge) < 5.0 and max(edge) > 44.0, edge
+    assert min(i["tilt_deg"] for i in starts) < 20.0, "some start on the way to the corner"
+
+    # The baseline from the face, its observations and actions at each step.
+    follow = gym.make("cubli/JumpUp-v0", scaled=False)
+    obs, _ = follow.reset(seed=0)
+    seen, actions = [obs], []
+    for _ in range(len(path) - 1):
+        actions.append(follow.unwrapped.baseline_action())
+        obs, *_ = follow.step(actions[-1])
+        seen.append(obs)
+    for k in (len(path) // 3, len(path) // 2, 2 * len(path) // 3):
+        env.unwrapped._draws.path = [path[k]]
+        obs, _ = env.reset(seed=1)
+        assert np.allclose(obs, seen[k], atol=1e-5), (k, obs, seen[k])
+        for j in range(k, min(k + 25, len(actions))):
+            obs, *_ = env.step(actions[j])
+        assert np.allclose(obs[:3], seen[j + 1][:3], atol=np.radians(0.5)), (k, obs, seen[j + 1])
+
+
+def test_the_edge_bonus_pays_for_the_edge_and_is_documented():
+    """``reward_edge`` is 0 lying on the face, near 1 on the edge (its error there the edge
+    angle); the reward adds it
+    with the ``edge_bonus`` weight; a curriculum off the jump-up and bad values are refused."""
+    face = gym.make("cubli/JumpUp-v0", edge_bonus=0.5)
+    face.reset(seed=0)
+    _, r, _, _, info = face.step(np.zeros(6, np.float32))
+    assert abs(info["edge_error_deg"] - 45.0) < 0.5 and info["reward_edge"] < 0.03, info
+    assert r == info["reward_balance"] + info["reward_effort"] + 0.5 * info["reward_edge"]
+    edge = gym.make("cubli/EdgeBalance-v0", init_deg=0.0, edge_bonus=2.0)
+    edge.reset(seed=0)
+    _, r, _, _, info = edge.step(edge.unwrapped.baseline_action())
+    # On the hinge the cube turns about the edge alone: off the edge balance by the edge angle.
+    assert info["edge_error_deg"] == pytest.approx(info["balance_error_deg"], abs=1e-9), info
+    assert 2.0 < info["edge_error_deg"] < 3.5 and info["reward_edge"] > 0.99, info
+    assert r == pytest.approx(info["reward_balance"] + info["reward_effort"] + 2.0 * info["reward_edge"], abs=1e-12)
+    assert 1 - min(info["edge_error_deg"] / 45.0, 1.0) ** 2 == pytest.approx(info["reward_edge"], abs=1e-12)
+    vec = gym.make_vec("cubli/JumpUp-v0", num_envs=2, edge_bonus=0.5)
+    vec.reset(seed=0)
+    _, rs, _, _, infos = vec.step(np.zeros((2, 6), np.float32))
+    assert np.array_equal(rs, infos["reward_balance"] + infos["reward_effort"] + 0.5 * infos["reward_edge"])
+    with pytest.raises(ValueError, match="only the jump-up"):
+        gym.make("cubli/Balance-v0", curriculum=0.5)
+    with pytest.raises(ValueError, match="share of the resets"):
+        gym.make("cubli/JumpUp-v0", curriculum=1.5)
+    with pytest.raises(ValueError, match="edge_bonus"):
+        gym.make("cubli/JumpUp-v0", edge_bonus=-1.0)
