@@ -1,6 +1,8 @@
 """PPO's wall-clock throughput (env steps per second of learning, SB3's default PPO, one
 process) on cubli.sb3.VecEnv against make_vec_env(..., DummyVecEnv) over single envs, at 8,
-64 and 256 environments, and the share of the time spent stepping the envs.
+64 and 256 environments, and where the time goes: stepping the envs (their stepping rate alone
+against PPO's), collecting rollouts (the envs and the policy's forward passes) and PPO's
+gradient updates. Torch gets one thread.
 
     target/sb3-venv/bin/python python/benches/sb3.py [STEPS]   (STEPS per case, 65536 by default)
 """
@@ -9,7 +11,9 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -17,6 +21,7 @@ import cubli  # noqa: F401
 from cubli.sb3 import VecEnv
 
 STEPS = int(sys.argv[1]) if len(sys.argv) > 1 else 65536
+torch.set_num_threads(1)
 
 
 def stepping_rate(env, n):
@@ -30,8 +35,25 @@ def stepping_rate(env, n):
     return steps * n / (time.perf_counter() - start)
 
 
-print("| envs | adapter | PPO steps/s | stepping alone, steps/s | stepping's share of PPO's time |")
-print("|---:|---|---:|---:|---:|")
+class Phases(BaseCallback):
+    """Wall time spent collecting rollouts (env steps and the policy's forward passes); the
+    rest of learn() is PPO's gradient updates."""
+
+    def _on_training_start(self):
+        self.collecting = 0.0
+
+    def _on_rollout_start(self):
+        self.start = time.perf_counter()
+
+    def _on_rollout_end(self):
+        self.collecting += time.perf_counter() - self.start
+
+    def _on_step(self):
+        return True
+
+
+print("| envs | adapter | PPO steps/s | stepping alone, steps/s | time stepping the envs | collecting rollouts (envs and policy) | gradient updates |")
+print("|---:|---|---:|---:|---:|---:|---:|")
 for n in (8, 64, 256):
     for name, make in (
         ("cubli.sb3.VecEnv", lambda n=n: VecEnv("cubli/Balance-v0", n_envs=n, seed=0)),
@@ -40,8 +62,15 @@ for n in (8, 64, 256):
         env = make()
         rate = stepping_rate(env, n)
         model = PPO("MlpPolicy", env, n_steps=max(16, 2048 // n), batch_size=64, seed=0, device="cpu")
+        phases = Phases()
         start = time.perf_counter()
-        model.learn(STEPS)
-        ppo = STEPS / (time.perf_counter() - start)
-        print(f"| {n} | {name} | {ppo:,.0f} | {rate:,.0f} | {100 * ppo / rate:.0f} % |", flush=True)
+        model.learn(STEPS, callback=phases)
+        total = time.perf_counter() - start
+        ppo = model.num_timesteps / total
+        stepping = 100 * ppo / rate
+        collecting = 100 * phases.collecting / total
+        print(
+            f"| {n} | {name} | {ppo:,.0f} | {rate:,.0f} | {stepping:.0f} % | {collecting:.0f} % | {100 - collecting:.0f} % |",
+            flush=True,
+        )
         env.close()
