@@ -93,7 +93,10 @@ class Cubes:
         task: str,
         observe: str = "measured",
         allow_large: bool = False,
+        edge_bonus: float = 0.0,
+        corner_bonus: float = 0.0,
     ) -> None: ...
+    def restart_fields(self, i: int) -> List[Tuple[str, Any]]: ...
     @property
     def observation_len(self) -> int: ...
     @property

@@ -91,18 +91,21 @@ target_distance_m (Walk: the centre from its target; 0 for the others), wheel_sp
 current (A), volts (V), disturbances_active (indices of the scene's disturbances acting), the
 reward's terms
 reward_balance (``1 - min(e / e_ref, 1)**2``) and reward_effort (``-0.001 * mean(c**2)``; their
-sum is the reward while the state is finite), a shaping term: edge_error_deg (the angle between
-the vertical and where it points at the nearest edge balance on an edge through O) and
-reward_edge (``1 - min(edge_error / 45 deg, 1)**2``: 1 balanced on an edge, 0 lying on a face),
-added to the reward with the weight ``edge_bonus`` (0 by default), ending; after a reset also
-the episode's disturbance events (start s, end s, label).
+sum is the reward while the state is finite), two shaping terms: reward_edge (``1 -
+min(edge_error / 45 deg, 1)**2``: 1 balanced on an edge, 0 lying on a face; edge_error_deg is
+the angle between the vertical and where it points at the nearest edge balance on an edge
+through O) and reward_corner (``1 - min(tilt / 10 deg, 1)**2``, Balance-v0's balance term: 1
+balanced on the corner, 0 beyond 10 deg), added to the reward with the weights ``shaping``
+gives (``{"edge": w, "corner": v}``, 0 by default), ending; after a reset also the episode's
+disturbance events (start s, end s, label).
 
 Learning the jump-up: the reward pays for nearing the corner from the face on, but the
-jump needs a spun wheel braked at once, which random actions rarely find. Two options help:
-``curriculum=p`` starts the share p of episodes part way along the baseline's own jump (on
-the face spinning up, rising, on the edge, rising to the corner; its true state at a control
-step drawn uniformly), and ``edge_bonus=w`` pays w times reward_edge at every step, so that
-the edge, halfway, pays on its own.
+jump needs a spun wheel braked at once, which random actions rarely find, and the reward is
+flat near the corner (10 deg off it still pays 0.97). Two options help: ``curriculum=p``
+starts the share p of episodes part way along the baseline's own jump (on the face spinning
+up, rising, on the edge, rising to the corner; its true state at a control step drawn
+uniformly), and ``shaping`` pays for the edge (halfway, on its own) and for holding the
+corner within a few degrees.
 """
 
 from __future__ import annotations
@@ -320,6 +323,22 @@ def _baseline_path(scene: Scene, task: str, steps: int) -> List[List[Tuple[str, 
     return path
 
 
+#: The shaping terms a reward can add, by ``shaping``'s keys (each ``info["reward_KEY"]``).
+SHAPING_TERMS = ("edge", "corner")
+
+
+def _shaping(shaping: Optional[Dict[str, float]]) -> Dict[str, float]:
+    """``shaping``'s weights, every term's (0 where not given), each checked."""
+    weights = {k: 0.0 for k in SHAPING_TERMS}
+    for key, w in (shaping or {}).items():
+        if key not in weights:
+            raise ValueError(f"shaping[{key!r}]: expected one of {', '.join(map(repr, SHAPING_TERMS))}")
+        weights[key] = _args.real(f"shaping[{key!r}]", w)
+        if not weights[key] >= 0.0:
+            raise ValueError(f"shaping[{key!r}]={_args.shown(w)}: takes a weight at or above 0")
+    return weights
+
+
 def _cubes(
     task: str,
     scene,
@@ -330,21 +349,22 @@ def _cubes(
     allow_large: bool = False,
     plant: Optional[str] = None,
     curriculum: float = 0.0,
-    edge_bonus: float = 0.0,
+    shaping: Optional[Dict[str, float]] = None,
 ) -> Tuple[Scene, _Draws, "_cubli.Cubes"]:
     """The task's scene, its reset draws and ``count`` cubes of it: what both env classes hold."""
     if task not in TASKS:
         raise ValueError(f"task {task!r}: expected one of {', '.join(TASKS)}")
-    curriculum, edge_bonus = _args.real("curriculum", curriculum), _args.real("edge_bonus", edge_bonus)
+    curriculum = _args.real("curriculum", curriculum)
+    weights = _shaping(shaping)
     if not 0.0 <= curriculum <= 1.0:
         raise ValueError(f"curriculum={_args.shown(curriculum)}: takes a share of the resets, 0 to 1")
     if curriculum > 0.0 and task != "jump-up":
         raise ValueError(f"curriculum={curriculum}: only the jump-up has a path to start along (task {task!r})")
-    if not edge_bonus >= 0.0:
-        raise ValueError(f"edge_bonus={_args.shown(edge_bonus)}: takes a weight at or above 0")
     t = TASKS[task]
     scene = _with_plant(_load(scene, t["scene"]), plant)
-    cubes = _cubli.Cubes(scene, count, task, observe=observe, allow_large=allow_large, edge_bonus=edge_bonus)
+    cubes = _cubli.Cubes(
+        scene, count, task, observe=observe, allow_large=allow_large, edge_bonus=weights["edge"], corner_bonus=weights["corner"]
+    )
     draws = _Draws(task, scene, init_deg, randomize, cubes.check)
     if curriculum > 0.0:
         draws.follow(curriculum, _baseline_path(scene, task, 10 * round(1.0 / (scene.dt * scene.control_every))))
@@ -423,7 +443,8 @@ class CubliEnv(gym.Env):
             true state of a control step drawn uniformly from the baseline's own jump (from
             the face to where it first comes within 2 deg of the corner); the others start
             on the face.
-        edge_bonus: the weight of ``info["reward_edge"]`` added to the reward (0: unshaped).
+        shaping: ``{"edge": w, "corner": v}``: the weights of ``info["reward_edge"]`` and
+            ``info["reward_corner"]`` added to the reward (0 where not given: unshaped).
 
     Attributes:
         equilibrium: the observation (float32, scaled as the env's) at the task's balance at
@@ -452,14 +473,14 @@ class CubliEnv(gym.Env):
         relative: bool = False,
         scaled: bool = True,
         curriculum: float = 0.0,
-        edge_bonus: float = 0.0,
+        shaping: Optional[Dict[str, float]] = None,
     ):
         if render_mode == "human":
             raise ValueError(HUMAN)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene, self._draws, self._cubes = _cubes(
-            task, scene, 1, observe, randomize, init_deg, plant=plant, curriculum=curriculum, edge_bonus=edge_bonus
+            task, scene, 1, observe, randomize, init_deg, plant=plant, curriculum=curriculum, shaping=shaping
         )
         self._form = _Form(self._cubes, relative, scaled)
         self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale
@@ -531,7 +552,7 @@ class CubliVectorEnv(VectorEnv):
 
     Takes the arguments of :class:`CubliEnv` (but ``render_mode`` only ``"rgb_array"``, a
     picture of each cube; ``plant``, ``relative``, ``scaled``, ``curriculum`` and
-    ``edge_bonus`` alike, and it has
+    ``shaping`` alike, and it has
     ``equilibrium`` and ``observation_scale`` too) and
     ``max_episode_steps`` (default 1000). So many cubes that they
     would hold over 8 GB are refused (a ValueError with the estimate) unless
@@ -559,7 +580,7 @@ class CubliVectorEnv(VectorEnv):
         relative: bool = False,
         scaled: bool = True,
         curriculum: float = 0.0,
-        edge_bonus: float = 0.0,
+        shaping: Optional[Dict[str, float]] = None,
     ):
         num_envs = _args.whole("num_envs", num_envs, 1)
         if render_mode == "human":
@@ -568,7 +589,7 @@ class CubliVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r}: the vector env draws rgb_array only")
         self.num_envs = int(num_envs)
         self.scene, self._draws, self._cubes = _cubes(
-            task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant, curriculum, edge_bonus
+            task, scene, self.num_envs, observe, randomize, init_deg, allow_large, plant, curriculum, shaping
         )
         self._form = _Form(self._cubes, relative, scaled)
         self.equilibrium, self.observation_scale = self._form.equilibrium, self._form.scale

@@ -25,8 +25,8 @@ class VecEnv(_VecEnv):
     """``n_envs`` cubes of the registered environment ``env_id`` (``"cubli/Balance-v0"`` ...)
     stepped together in Rust; ``seed`` seeds sub-env i with ``seed + i`` (as the native vector
     env does); other keyword arguments go to :class:`cubli.envs.CubliVectorEnv` (``observe``,
-    ``randomize``, ``init_deg``, ``plant``, ``relative``). The episode's time limit is the
-    registered ``max_episode_steps``."""
+    ``randomize``, ``init_deg``, ``plant``, ``relative``, ``scaled``, ``curriculum``,
+    ``shaping``). The episode's time limit is the registered ``max_episode_steps``."""
 
     def __init__(self, env_id: str, n_envs: int = 1, seed: Optional[int] = None, **kwargs: Any):
         spec = gym.spec(env_id)

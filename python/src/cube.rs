@@ -143,8 +143,8 @@ pub struct Task {
     pub baseline: ControllerKind,
     /// A walk's target, in sides along +x_W from the centre's start (0: a balancing task).
     pub reach_sides: f64,
-    /// The weight of `reward_edge` in the reward (0: the reward as documented, unshaped).
-    pub edge_bonus: f64,
+    /// The weights of the shaping terms in the reward (0: the reward as documented, unshaped).
+    pub shaping: Shaping,
 }
 
 impl Task {
@@ -182,9 +182,24 @@ pub struct StepInfo {
     /// edge through O, rad: how far the cube is from balancing on an edge.
     pub edge_error: f64,
     /// A shaping term, 1 - min(edge_error / 45 deg, 1)^2 (45 deg: lying on a face): 1 on an
-    /// edge balance, 0 on a face; in the reward with the task's `edge_bonus` weight.
+    /// edge balance, 0 on a face; in the reward with the weight `Shaping::edge`.
     pub reward_edge: f64,
+    /// A shaping term, 1 - min(tilt / 10 deg, 1)^2 (Balance-v0's balance term): 1 balanced on
+    /// the corner, 0 beyond 10 deg; in the reward with the weight `Shaping::corner`.
+    pub reward_corner: f64,
 }
+
+/// The weights of the shaping terms the reward adds.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Shaping {
+    /// Of `reward_edge`.
+    pub edge: f64,
+    /// Of `reward_corner`.
+    pub corner: f64,
+}
+
+/// `reward_corner`'s scale: Balance-v0's e_ref, rad.
+pub const CORNER_ERROR_SCALE: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
 /// `reward_edge`'s scale: a face lies 45 deg from the edge balances on its edges, rad.
 pub const EDGE_ERROR_SCALE: f64 = std::f64::consts::FRAC_PI_4;
@@ -222,7 +237,7 @@ pub struct Cube {
     info: StepInfo,
     /// The vertical in B at the balance on each edge through O.
     edge_up: [Vector3<f64>; 3],
-    edge_bonus: f64,
+    shaping: Shaping,
 }
 
 impl Cube {
@@ -297,7 +312,7 @@ impl Cube {
                 cubli::model::support::edge_balance(&rig.truth, w)
                     .inverse_transform_vector(&Vector3::z())
             }),
-            edge_bonus: task.edge_bonus,
+            shaping: task.shaping,
             scene,
             rig,
         };
@@ -418,11 +433,13 @@ impl Cube {
             -1e-3 * effort,
         );
         let edge = 1.0 - (self.info.edge_error / EDGE_ERROR_SCALE).min(1.0).powi(2);
+        let corner = 1.0 - (self.info.tilt / CORNER_ERROR_SCALE).min(1.0).powi(2);
         self.info.reward_balance = balance;
         self.info.reward_effort = effort;
         self.info.reward_edge = edge;
+        self.info.reward_corner = corner;
         let reward = if state.is_finite() {
-            balance + effort + self.edge_bonus * edge
+            balance + effort + self.shaping.edge * edge + self.shaping.corner * corner
         } else {
             -1.0
         };
@@ -490,6 +507,7 @@ impl Cube {
                     .fold(f64::INFINITY, f64::min)
             },
             reward_edge: 0.0,
+            reward_corner: 0.0,
         }
     }
 

@@ -16,7 +16,7 @@ use cubli::experiment::sweep::AxisValue;
 use cubli::plant::PlantKind;
 use cubli::scene::{Scene, SceneError};
 
-use crate::cube::{Cube, Task, TaskKind};
+use crate::cube::{Cube, Shaping, Task, TaskKind};
 use crate::errors::{InputError, admit, scene_error};
 use crate::observe::{OBSERVATION_LEN, Observe};
 use crate::scene::{PyScene, fields};
@@ -88,7 +88,7 @@ impl PyCubes {
 #[pymethods]
 impl PyCubes {
     #[new]
-    #[pyo3(signature = (scene, count, task, observe="measured", allow_large=false, edge_bonus=0.0))]
+    #[pyo3(signature = (scene, count, task, observe="measured", allow_large=false, edge_bonus=0.0, corner_bonus=0.0))]
     fn new(
         scene: &PyScene,
         count: usize,
@@ -96,6 +96,7 @@ impl PyCubes {
         observe: &str,
         allow_large: bool,
         edge_bonus: f64,
+        corner_bonus: f64,
     ) -> PyResult<Self> {
         admit_cubes(&scene.scene, count, allow_large)?;
         let kind = TaskKind::named(task).ok_or_else(|| {
@@ -129,7 +130,10 @@ impl PyCubes {
                 error_scale: cubli::model::frames::to_rad(kind.error_scale_deg),
                 baseline: kind.baseline,
                 reach_sides: kind.reach_sides,
-                edge_bonus,
+                shaping: Shaping {
+                    edge: edge_bonus,
+                    corner: corner_bonus,
+                },
             },
             angle_scale: cubli::model::frames::to_rad(kind.angle_scale_deg),
             cubes: Mutex::new((0..count).map(|_| None).collect()),
@@ -301,6 +305,7 @@ impl PyCubes {
         d.set_item("reward_effort", s.reward_effort)?;
         d.set_item("edge_error_deg", cubli::model::frames::to_deg(s.edge_error))?;
         d.set_item("reward_edge", s.reward_edge)?;
+        d.set_item("reward_corner", s.reward_corner)?;
         d.set_item("ending", cube.ended().map(|e| e.name()))?;
         Ok(d)
     }
@@ -328,7 +333,7 @@ impl PyCubes {
     /// Every cube's `info` at once, as arrays (a cube not reset reads zeros): t (s),
     /// tilt_deg, balance_error_deg, wheel_speed, current, volts (N x 3), disturbances_active
     /// (N, bit k set while disturbance k acts), reward_balance, reward_effort, edge_error_deg,
-    /// reward_edge.
+    /// reward_edge, reward_corner.
     fn infos<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let cubes = self.cubes();
         let n = cubes.len();
@@ -374,6 +379,10 @@ impl PyCubes {
         d.set_item(
             "reward_edge",
             PyArray1::from_vec(py, column(&|s| s.reward_edge)),
+        )?;
+        d.set_item(
+            "reward_corner",
+            PyArray1::from_vec(py, column(&|s| s.reward_corner)),
         )?;
         Ok(d)
     }

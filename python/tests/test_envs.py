@@ -568,16 +568,17 @@ def test_a_curriculum_starts_on_the_baseline_s_own_jump():
         assert np.allclose(obs[:3], seen[j + 1][:3], atol=np.radians(0.5)), (k, obs, seen[j + 1])
 
 
-def test_the_edge_bonus_pays_for_the_edge_and_is_documented():
+def test_the_shaping_terms_pay_for_the_edge_and_the_corner():
     """``reward_edge`` is 0 lying on the face, near 1 on the edge (its error there the edge
-    angle); the reward adds it
-    with the ``edge_bonus`` weight; a curriculum off the jump-up and bad values are refused."""
-    face = gym.make("cubli/JumpUp-v0", edge_bonus=0.5)
+    angle); ``reward_corner`` is Balance-v0's balance term; the reward adds them with the
+    ``shaping`` weights; a curriculum off the jump-up and bad values are refused."""
+    face = gym.make("cubli/JumpUp-v0", shaping={"edge": 0.5, "corner": 3.0})
     face.reset(seed=0)
     _, r, _, _, info = face.step(np.zeros(6, np.float32))
     assert abs(info["edge_error_deg"] - 45.0) < 0.5 and info["reward_edge"] < 0.03, info
+    assert info["reward_corner"] == 0.0, "54.7 deg off the corner"
     assert r == info["reward_balance"] + info["reward_effort"] + 0.5 * info["reward_edge"]
-    edge = gym.make("cubli/EdgeBalance-v0", init_deg=0.0, edge_bonus=2.0)
+    edge = gym.make("cubli/EdgeBalance-v0", init_deg=0.0, shaping={"edge": 2.0})
     edge.reset(seed=0)
     _, r, _, _, info = edge.step(edge.unwrapped.baseline_action())
     # On the hinge the cube turns about the edge alone: off the edge balance by the edge angle.
@@ -585,7 +586,12 @@ def test_the_edge_bonus_pays_for_the_edge_and_is_documented():
     assert 2.0 < info["edge_error_deg"] < 3.5 and info["reward_edge"] > 0.99, info
     assert r == pytest.approx(info["reward_balance"] + info["reward_effort"] + 2.0 * info["reward_edge"], abs=1e-12)
     assert 1 - min(info["edge_error_deg"] / 45.0, 1.0) ** 2 == pytest.approx(info["reward_edge"], abs=1e-12)
-    vec = gym.make_vec("cubli/JumpUp-v0", num_envs=2, edge_bonus=0.5)
+    corner = gym.make("cubli/Balance-v0", shaping={"corner": 1.5})
+    corner.reset(seed=2)
+    _, r, _, _, info = corner.step(np.zeros(3, np.float32))
+    assert info["reward_corner"] == pytest.approx(info["reward_balance"], abs=1e-12), "the same term, e_ref 10 deg"
+    assert r == pytest.approx(info["reward_balance"] + info["reward_effort"] + 1.5 * info["reward_corner"], abs=1e-12)
+    vec = gym.make_vec("cubli/JumpUp-v0", num_envs=2, shaping={"edge": 0.5})
     vec.reset(seed=0)
     _, rs, _, _, infos = vec.step(np.zeros((2, 6), np.float32))
     assert np.array_equal(rs, infos["reward_balance"] + infos["reward_effort"] + 0.5 * infos["reward_edge"])
@@ -593,5 +599,7 @@ def test_the_edge_bonus_pays_for_the_edge_and_is_documented():
         gym.make("cubli/Balance-v0", curriculum=0.5)
     with pytest.raises(ValueError, match="share of the resets"):
         gym.make("cubli/JumpUp-v0", curriculum=1.5)
-    with pytest.raises(ValueError, match="edge_bonus"):
-        gym.make("cubli/JumpUp-v0", edge_bonus=-1.0)
+    with pytest.raises(ValueError, match="at or above 0"):
+        gym.make("cubli/JumpUp-v0", shaping={"edge": -1.0})
+    with pytest.raises(ValueError, match="expected one of 'edge', 'corner'"):
+        gym.make("cubli/JumpUp-v0", shaping={"face": 1.0})

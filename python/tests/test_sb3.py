@@ -47,9 +47,10 @@ def test_its_transitions_are_the_single_envs_with_a_same_step_reset():
     env.close()
 
 
-def test_ppo_learns_on_it_and_it_passes_sb3_s_checks():
+def test_ppo_learns_on_it_and_it_passes_sb3_s_checks(tmp_path, monkeypatch):
     """SB3's checker on a single env, and a short PPO run on the adapter (a smoke test; the
-    learning figures are in python/benches/sb3.py)."""
+    learning figures are in python/benches/ppo.py and sb3.py)."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3's logger makes a folder of its own
     check_env(gym.make("cubli/Balance-v0"))
     env = VecEnv("cubli/Balance-v0", n_envs=4, seed=0)
     model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
