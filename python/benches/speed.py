@@ -2,8 +2,8 @@
 the native vector env at 1, 64, 256 and 4096 cubes, for Balance-v0 (exact, rapier,
 rapier-rigid; and on the floor, rapier-rigid) and JumpUp-v0 (rapier, rapier-rigid), beside
 Gymnasium's MuJoCo InvertedPendulum-v5 from the same loop when it is installed (pip install
-"gymnasium[mujoco]"). Two workloads: random actions with resets (the usual benchmark; a cube
-under random volts falls in some 20 steps, so resets weigh), and a still cube (init_deg=0,
+"gymnasium[mujoco]"). Two workloads: random actions with resets (the usual benchmark; an
+episode under random volts lasts some 100 steps, so resets weigh), and a still cube (init_deg=0,
 zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one core. Then the cost
 of a Python controller in cubli.run. Prints markdown tables.
 
