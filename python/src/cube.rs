@@ -428,12 +428,9 @@ impl Cube {
         };
         let effort: f64 = action.iter().map(|x| effort(*x)).sum::<f64>() / action.len() as f64;
         // Bounded below by the effort term: staying up never scores less than falling.
-        let (balance, effort) = (
-            1.0 - (e / self.error_scale).min(1.0).powi(2),
-            -1e-3 * effort,
-        );
-        let edge = 1.0 - (self.info.edge_error / EDGE_ERROR_SCALE).min(1.0).powi(2);
-        let corner = 1.0 - (self.info.tilt / CORNER_ERROR_SCALE).min(1.0).powi(2);
+        let (balance, effort) = (nearness(e, self.error_scale), -1e-3 * effort);
+        let edge = nearness(self.info.edge_error, EDGE_ERROR_SCALE);
+        let corner = nearness(self.info.tilt, CORNER_ERROR_SCALE);
         self.info.reward_balance = balance;
         self.info.reward_effort = effort;
         self.info.reward_edge = edge;
@@ -601,6 +598,11 @@ fn start_only(fields: &[(String, AxisValue)]) -> Option<(Option<[f64; 3]>, Optio
         }
     }
     Some((attitude, edge))
+}
+
+/// Every reward term's form: 1 - min(error / scale, 1)^2, 1 at the balance and 0 from `scale` on.
+fn nearness(error: f64, scale: f64) -> f64 {
+    1.0 - (error / scale).min(1.0).powi(2)
 }
 
 /// An action entry as it acts: clipped to [-1, 1], a NaN read as 0 (no volts, brake off).
