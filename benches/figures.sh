@@ -10,7 +10,8 @@
 #     the walk, and the walk's picture (assets/walk-track.png);
 #   - the hobby cube's firmware loop, its coasting variant and its sweep (docs/your-robot.md);
 #   - the Python package's speed (python/benches/speed.py; needs the package installed);
-#   - with --build: a fresh build's time (a clean target folder, the registry downloaded).
+#   - with --build: a fresh build's time, and the light build's (no viewer), each in a clean
+#     target folder, the registry downloaded.
 #
 #   bash benches/figures.sh [--build]          (CUBLI=target/release/cubli, PYTHON=python3)
 set -euo pipefail
@@ -231,4 +232,10 @@ if [ "${1:-}" = "--build" ]; then
     built=$(( $(date +%s) - start ))
     stamp "CARGO_TARGET_DIR=\$(mktemp -d) cargo build --release --locked"
     echo "A fresh build, the registry downloaded: $((built / 60)) min $((built % 60)) s."
+    rm -rf "${dir:?}"/*
+    start=$(date +%s)
+    CARGO_TARGET_DIR="$dir" cargo build --release --locked --no-default-features > /dev/null 2>&1
+    built=$(( $(date +%s) - start ))
+    stamp "CARGO_TARGET_DIR=\$(mktemp -d) cargo build --release --locked --no-default-features"
+    echo "A fresh light build (no viewer), the registry downloaded: $((built / 60)) min $((built % 60)) s."
 fi

@@ -1,7 +1,7 @@
 # One sweep as a Kubernetes Indexed Job: completion index I of N runs shard I/N into the shared
 # volume; afterwards `cubli merge /results/shard-* --out /results/all` joins them.
 #
-#   podman build -t cubli -f deploy/Containerfile .    (or docker build)
+#   podman build -t cubli -f deploy/Containerfile .    (or docker build; the light build, no viewer)
 #   kubectl apply -f deploy/kubernetes/sweep-job.yaml
 apiVersion: v1
 kind: PersistentVolumeClaim

@@ -9,6 +9,7 @@
 # array (first index, step, size) in results/mc/array, so a task cut short keeps its shard
 # whether it is requeued (scontrol requeue JOB_I) or submitted again alone with the same
 # arguments (sbatch --array=I deploy/slurm/sweep.sbatch SWEEP OUT): --resume then continues it.
+# The nodes need only the light build (cargo build --release --no-default-features: no viewer).
 # Runs on any bash from 4.0 (no empty arrays under set -u).
 #SBATCH --job-name=cubli-sweep
 #SBATCH --cpus-per-task=2

@@ -34,6 +34,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         large,
         set,
     } = args;
+    crate::record::viewer::require("cubli bench times the recording").map_err(Error::Usage)?;
     let scene = load_for(scene.as_deref(), Some(duration), &set)?;
     admit(&budget::bench(&scene), &large)?;
     emit(&experiment::bench::bench(&scene)?.to_string());

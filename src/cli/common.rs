@@ -93,6 +93,17 @@ impl RerunArgs {
         if self.no_rerun {
             return Ok(None);
         }
+        let asked = if self.save.is_some() {
+            "--save"
+        } else if self.spawn {
+            "--spawn"
+        } else if self.connect.is_some() {
+            "--connect"
+        } else {
+            "the run's recording to runs/ (the default)"
+        };
+        crate::record::viewer::require(asked)
+            .map_err(|why| Error::Usage(format!("{why}, or pass --no-rerun to record nothing")))?;
         let (save, naming) = match &self.save {
             Some(p) => (p.clone(), Naming::Replace),
             None => {

@@ -59,6 +59,12 @@ pub fn run(args: SweepArgs) -> Result<(), Error> {
     for w in sweep.base.warnings() {
         say(&format!("warning: {w}"));
     }
+    if args.record_failures {
+        crate::record::viewer::require("--record-failures").map_err(Error::Usage)?;
+    }
+    if args.save.is_some() {
+        crate::record::viewer::require("--save").map_err(Error::Usage)?;
+    }
     if let Some(index) = args.trial {
         return rerun_trial(&sweep, index, args.save.as_deref(), args.csv.as_deref());
     }

@@ -3,7 +3,6 @@
 
 use crate::model::CubeState;
 use crate::plant::PlantKind;
-use crate::sim::StepRecord;
 
 /// Where a ghost's states come from.
 pub enum GhostSource {
@@ -31,7 +30,11 @@ impl Ghost {
             source: GhostSource::Measured,
         }
     }
+}
 
+/// What the recorder draws of a ghost.
+#[cfg(feature = "viewer")]
+impl Ghost {
     pub(super) fn name(&self) -> &'static str {
         self.kind.map(PlantKind::name).unwrap_or("estimate")
     }
@@ -50,7 +53,7 @@ impl Ghost {
         }
     }
 
-    pub(super) fn state(&self, r: &StepRecord, k: usize) -> Option<CubeState> {
+    pub(super) fn state(&self, r: &crate::sim::StepRecord, k: usize) -> Option<CubeState> {
         match &self.source {
             GhostSource::Stepped(i) => r.ghosts.get(*i).copied().flatten(),
             GhostSource::Recorded(v) => v.get(k).copied(),

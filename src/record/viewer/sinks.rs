@@ -9,7 +9,7 @@
 
 use std::fs::File;
 use std::io::BufReader;
-use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
+use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -20,32 +20,17 @@ use std::time::{Duration, Instant};
 use rerun::blueprint::Blueprint;
 use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamResult};
 
+use super::address::{Live, SPAWN_TIMEOUT, viewer_address};
 use crate::record::file::{Naming, Pending};
 
-/// The address a viewer listens on by default.
-pub const DEFAULT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 const APP_ID: &str = "cubli";
 const DEFAULT_PORT: u16 = 9876;
 /// Messages the live queue holds before the viewer counts as not keeping up.
 const QUEUE: usize = 512;
 /// How long the viewer may take no message while some wait before it is dropped.
 pub const STALL: Duration = Duration::from_secs(2);
-/// How long a spawned viewer may take to listen.
-pub const SPAWN_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the end of a run waits for the viewer to take the last data.
 const CLOSE_TIMEOUT: Duration = Duration::from_secs(3);
-
-/// Where to stream besides the file.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum Live {
-    #[default]
-    /// Only the file.
-    None,
-    /// Start a viewer (`rerun` on PATH) and stream to it.
-    Spawn,
-    /// Stream to a viewer already running at this URL.
-    Connect(String),
-}
 
 /// The file being written: under a temporary name until it is complete and verified.
 pub struct FileOut {
@@ -221,26 +206,6 @@ pub fn verify_rrd(path: &Path) -> Result<usize, String> {
         return Err(format!("{} holds no messages", path.display()));
     }
     Ok(n)
-}
-
-/// The socket address of a viewer URL such as `rerun+http://127.0.0.1:9876/proxy`, or why it
-/// is not one.
-pub fn viewer_address(url: &str) -> Result<SocketAddr, String> {
-    let rest = ["rerun+http://", "rerun+https://", "rerun://"]
-        .iter()
-        .find_map(|s| url.strip_prefix(s))
-        .ok_or_else(|| format!("{url:?} is not a viewer URL; expected one like {DEFAULT_URL}"))?;
-    let host_port = rest.split('/').next().unwrap_or_default();
-    let (_, port) = host_port
-        .rsplit_once(':')
-        .ok_or_else(|| format!("{url:?} names no port; expected one like {DEFAULT_URL}"))?;
-    port.parse::<u16>()
-        .map_err(|_| format!("{url:?}: the port {port:?} is not a number from 0 to 65535"))?;
-    host_port
-        .to_socket_addrs()
-        .ok()
-        .and_then(|mut a| a.next())
-        .ok_or_else(|| format!("{url:?}: cannot resolve the host of {host_port:?}"))
 }
 
 /// Starts a viewer (`rerun` on PATH) unless one already listens on the default port, and waits

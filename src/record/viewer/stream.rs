@@ -5,8 +5,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rerun::{RecordingStream, TimeColumn};
 
 use super::layout::{self, SeriesSpec, f32x3, quat};
-use super::{CHUNK_ROWS, CUBE};
 use crate::model::Model;
+
+/// Rows buffered before they are sent.
+pub(super) const CHUNK_ROWS: usize = 200;
+/// Where the cube and its ghosts are drawn.
+pub(super) const CUBE: &str = "world/cube";
 
 /// Rows of one chunk, column by column.
 #[derive(Default)]
