@@ -9,11 +9,17 @@ are counted from the disassembly: from its start to the first instruction that e
 (a branch, a write to pc, wfi), within its 1 kB page. Counts are per control step: the
 executions of `Configured::step`'s first block. benches/profile.sh runs it all.
 
+With ONE_INSN=1 the log is of QEMU run with `-singlestep` (one instruction a block) and each
+entry counts one instruction: exact. Without it a block is counted from the disassembly, which
+overcounts where the emulator cut a block short and ran it again (under `-icount` a block is
+ended at an access to a device's registers and retranslated: serial-heavy code counts double).
+
 With ELF=the firmware (and llvm-symbolizer), it also counts by function with what is inlined
 into it (every function in an instruction's inlining chain), so the cost of a law's update
 inside the step is read whole.
 """
 import collections
+import json
 import os
 import re
 import subprocess
@@ -52,11 +58,14 @@ def ends_block(mnemonic, operands):
 
 def main():
     insns, order = disassembly(sys.argv[1])
+    one_insn = os.environ.get("ONE_INSN") == "1"
     only = sys.argv[3] if len(sys.argv) > 3 else None
     index = {a: i for i, a in enumerate(order)}
     blocks = {}
 
     def block(pc):
+        if one_insn:
+            return [pc]
         if pc not in blocks:
             out, i = [], index.get(pc)
             while i is not None and i < len(order) and len(out) < 512:
@@ -87,6 +96,12 @@ def main():
     total = sum(by_func.values())
     print(f"{steps} control steps logged; {total / steps:.0f} instructions a step in all "
           "(the link, the frames, the CRC and the control step)")
+    if os.environ.get("RUN_JSON"):
+        link = json.load(open(os.environ["RUN_JSON"])).get("link") or {}
+        if link.get("tick_steps") and link.get("instructions_per_tick"):
+            own = link["ticks"] / link["tick_steps"] * link["instructions_per_tick"]
+            print(f"the firmware's own count of its computation {own:.0f} a step (mean over the "
+                  f"run); the link, the rest: {total / steps - own:.0f}")
     print("\nper step | function")
     for f, n in by_func.most_common(15):
         print(f"{n / steps:8.0f} | {f}")

@@ -2,7 +2,8 @@
 # Where the emulated board's instructions go: runs SCENE with the firmware under QEMU, turns
 # QEMU's log of executed blocks on (through its monitor) once the board has booted, then
 # counts every executed instruction by function and by source line (benches/profile.py),
-# per control step.
+# per control step. QEMU runs one instruction a translation block (-singlestep), so each logged
+# block is one instruction executed and the count is exact.
 #
 #   CUBLI_FIRMWARE=ELF bash benches/profile.sh [SCENE] [SECONDS] [FUNCTION]
 #
@@ -24,9 +25,9 @@ trap 'rm -rf "$dir"' EXIT
 cat > "$dir/qemu.sh" <<WRAP
 #!/bin/sh
 (sleep 1.5; echo "log exec,nochain" | socat - unix-connect:$dir/monitor.sock > /dev/null 2>&1) &
-exec qemu-system-arm "\$@" -monitor unix:$dir/monitor.sock,server,nowait -D $dir/exec.log
+exec qemu-system-arm "\$@" -singlestep -monitor unix:$dir/monitor.sock,server,nowait -D $dir/exec.log
 WRAP
 chmod +x "$dir/qemu.sh"
-CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" ${CONTROLLER:+--controller "$CONTROLLER"} --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun > /dev/null
+CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" ${CONTROLLER:+--controller "$CONTROLLER"} --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun --json > "$dir/run.json"
 llvm-objdump -d -l --no-show-raw-insn "$CUBLI_FIRMWARE" > "$dir/disassembly.txt" 2> /dev/null
-ELF="$CUBLI_FIRMWARE" python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}
+ONE_INSN=1 RUN_JSON="$dir/run.json" ELF="$CUBLI_FIRMWARE" python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}

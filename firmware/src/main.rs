@@ -30,7 +30,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::{DWT, SYST};
 use cortex_m_rt::entry;
 use cubli_protocol::message::Ready;
-use cubli_protocol::{Decoder, Onboard};
+use cubli_protocol::{Front, HEADER, Onboard, front};
 
 /// The serial line's speed, baud: 115 200, or `CUBLI_BAUD` when the firmware is built (up to
 /// 2 000 000 with the PLL locked: USART1 on APB2 at 84 MHz, oversampling by 16; 1 000 000 at
@@ -72,7 +72,6 @@ fn main() -> ! {
     core.DWT.enable_cycle_counter();
     let dwt = cycles_count();
     let mut serial = usart::Usart1::new(chip.USART1, &chip.RCC, &chip.GPIOA, clocks.apb2_hz, BAUD);
-    let mut decoder = Decoder::new();
     let flags = if serial.sends_by_interrupt() {
         Ready::BY_INTERRUPT
     } else {
@@ -83,26 +82,41 @@ fn main() -> ! {
         board = board.without_telemetry();
     }
     let mut frames = 0u32;
+    // How many bytes the next look at the received ones needs (a header, then the whole
+    // frame), so a frame is checked and decoded once, when it is whole.
+    let mut need = HEADER;
     loop {
-        let byte = serial.read();
-        if let Some(frame) = decoder.push(byte) {
-            if frames.is_multiple_of(STACK_EVERY) {
-                board.note_stack(stack.deepest());
+        serial.wait_for(need);
+        let (n, frame) = match front(serial.received()) {
+            Front::Need(n) => {
+                need = n;
+                continue;
             }
-            frames = frames.wrapping_add(1);
-            let out = board.handle(frame, |compute| {
-                if dwt {
-                    let start = DWT::cycle_count();
-                    compute();
-                    DWT::cycle_count().wrapping_sub(start)
-                } else {
-                    let start = SYST::get_current();
-                    compute();
-                    start.wrapping_sub(SYST::get_current()) & SYST_MASK
-                }
-            });
-            serial.write_all(out);
+            Front::Skip(n) => {
+                serial.take(n);
+                need = HEADER;
+                continue;
+            }
+            Front::Frame(n, frame) => (n, frame),
+        };
+        if frames.is_multiple_of(STACK_EVERY) {
+            board.note_stack(stack.deepest());
         }
+        frames = frames.wrapping_add(1);
+        let out = board.handle(frame, |compute| {
+            if dwt {
+                let start = DWT::cycle_count();
+                compute();
+                DWT::cycle_count().wrapping_sub(start)
+            } else {
+                let start = SYST::get_current();
+                compute();
+                start.wrapping_sub(SYST::get_current()) & SYST_MASK
+            }
+        });
+        serial.take(n);
+        serial.write_all(out);
+        need = HEADER;
     }
 }
 

@@ -12,6 +12,8 @@ const PAINT: u32 = 0xC0BE_C0BE;
 const WINDOW: usize = 32 * 1024;
 /// Bytes just below the stack pointer left unpainted: the painting function's own calls.
 const MARGIN: usize = 256;
+/// Painted words in a row below the deepest written one that end a scan (1 kB).
+const RUN: usize = 256;
 
 unsafe extern "C" {
     /// The top of the stack (the end of RAM), from cortex-m-rt's linker script.
@@ -48,17 +50,26 @@ impl Stack {
         }
     }
 
-    /// The deepest the stack has been so far, bytes below its top.
+    /// The deepest the stack has been so far, bytes below its top. The stack grows down, so a
+    /// new depth shows as written words below the deepest so far: the scan goes down from
+    /// there and stops after [`RUN`] painted words in a row, so its cost is its growth and the
+    /// run, not the window (a word beyond an unwritten gap that long is missed: the figure can
+    /// fall short by such gaps, never exceed the truth).
     pub fn deepest(&mut self) -> u32 {
-        let mut addr = self.bottom;
-        while addr < self.top - self.deepest {
+        let mut lowest = self.top - self.deepest;
+        let mut probe = lowest;
+        let mut painted = 0;
+        while probe >= self.bottom + 4 && painted < RUN {
+            probe -= 4;
             // SAFETY: a word of RAM in the painted window, read only.
-            if unsafe { read_volatile(addr as *const u32) } != PAINT {
-                self.deepest = self.top - addr;
-                break;
+            if unsafe { read_volatile(probe as *const u32) } != PAINT {
+                lowest = probe;
+                painted = 0;
+            } else {
+                painted += 1;
             }
-            addr += 4;
         }
+        self.deepest = self.top - lowest;
         self.deepest as u32
     }
 }

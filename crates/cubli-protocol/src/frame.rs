@@ -1,5 +1,6 @@
-//! Frames: the envelope every message travels in, and a byte-at-a-time decoder that finds
-//! frames in a stream (after noise, a cut frame or a restart of the peer).
+//! Frames: the envelope every message travels in, and how a receiver finds frames in a stream
+//! (after noise, a cut frame or a restart of the peer): [`front`] on the bytes it holds, or a
+//! byte-at-a-time [`Decoder`] on it.
 
 use crate::crc::crc32;
 
@@ -51,17 +52,25 @@ impl Kind {
 /// Writes the frame of `kind`, `seq` and `payload` into `out`; returns its length. `None`
 /// when the payload is over [`MAX_PAYLOAD`] or `out` is too short.
 pub fn encode(kind: Kind, seq: u16, payload: &[u8], out: &mut [u8]) -> Option<usize> {
-    let n = HEADER + payload.len() + TRAILER;
-    if payload.len() > MAX_PAYLOAD || out.len() < n {
+    let room = out.get_mut(HEADER..HEADER + payload.len())?;
+    room.copy_from_slice(payload);
+    seal(kind, seq, payload.len(), out)
+}
+
+/// Makes the `len` bytes already at `out[HEADER..]` a frame of `kind` and `seq`: writes the
+/// header before them and the CRC after (a payload encoded in place is not copied); returns the
+/// frame's length. `None` when `len` is over [`MAX_PAYLOAD`] or `out` is too short.
+pub fn seal(kind: Kind, seq: u16, len: usize, out: &mut [u8]) -> Option<usize> {
+    let n = HEADER + len + TRAILER;
+    if len > MAX_PAYLOAD || out.len() < n {
         return None;
     }
     out[..2].copy_from_slice(&SYNC);
     out[2] = VERSION;
     out[3] = kind as u8;
     out[4..6].copy_from_slice(&seq.to_le_bytes());
-    out[6..8].copy_from_slice(&(payload.len() as u16).to_le_bytes());
-    out[HEADER..HEADER + payload.len()].copy_from_slice(payload);
-    let crc = crc32(&out[2..HEADER + payload.len()]);
+    out[6..8].copy_from_slice(&(len as u16).to_le_bytes());
+    let crc = crc32(&out[2..HEADER + len]);
     out[n - TRAILER..n].copy_from_slice(&crc.to_le_bytes());
     Some(n)
 }
@@ -116,14 +125,103 @@ pub struct Received<'a> {
     pub payload: &'a [u8],
 }
 
-/// Finds frames in a byte stream, one byte at a time: bytes before a sync word are skipped;
-/// a header with too long a length is reported as soon as it is read, another version only
-/// once the whole frame is in and its CRC holds.
+/// What the front of a buffer of received bytes holds: a receiver that has its bytes in a
+/// buffer (a ring a serial interrupt fills) looks once it has as many as the last answer asked
+/// for, so a frame is checked and decoded once, when it is whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Front<'a> {
+    /// Too few bytes to tell: look again when there are this many in all.
+    Need(usize),
+    /// The first this many bytes start no frame (no sync word there): drop them.
+    Skip(usize),
+    /// The first this many bytes are a frame, or were read as one and refused: a header with
+    /// too long a length as soon as it is in, anything else once the whole frame is.
+    Frame(usize, Result<Received<'a>, FrameError>),
+}
+
+/// What the front of `bytes` holds. Bytes before a sync word are skipped (a first sync byte
+/// at the end may start the real frame); another version is believed only once the whole
+/// frame is in and its CRC holds, since a stray sync word in noise is followed by any byte.
+pub fn front(bytes: &[u8]) -> Front<'_> {
+    match span(bytes) {
+        Span::Need(n) => Front::Need(n),
+        Span::Skip(n) => Front::Skip(n),
+        Span::Long { seq } => Front::Frame(HEADER, Err(FrameError::Length { seq })),
+        Span::Whole(n) => Front::Frame(n, check(&bytes[..n])),
+    }
+}
+
+/// How far the frame at the front of some bytes reaches, from its sync word and header alone.
+enum Span {
+    Need(usize),
+    Skip(usize),
+    /// A header whose length is over [`MAX_PAYLOAD`].
+    Long {
+        seq: u16,
+    },
+    /// A whole frame of this many bytes, not yet checked.
+    Whole(usize),
+}
+
+fn span(bytes: &[u8]) -> Span {
+    let Some(&first) = bytes.first() else {
+        return Span::Need(SYNC.len());
+    };
+    if first != SYNC[0] {
+        let n = bytes
+            .iter()
+            .position(|&b| b == SYNC[0])
+            .unwrap_or(bytes.len());
+        return Span::Skip(n);
+    }
+    match bytes.get(1) {
+        None => return Span::Need(SYNC.len()),
+        Some(&b) if b != SYNC[1] => return Span::Skip(1),
+        Some(_) => {}
+    }
+    if bytes.len() < HEADER {
+        return Span::Need(HEADER);
+    }
+    let length = usize::from(u16::from_le_bytes([bytes[6], bytes[7]]));
+    if length > MAX_PAYLOAD {
+        return Span::Long {
+            seq: u16::from_le_bytes([bytes[4], bytes[5]]),
+        };
+    }
+    let want = HEADER + length + TRAILER;
+    if bytes.len() < want {
+        Span::Need(want)
+    } else {
+        Span::Whole(want)
+    }
+}
+
+/// A whole frame checked: its CRC, then its version and kind.
+fn check(frame: &[u8]) -> Result<Received<'_>, FrameError> {
+    let n = frame.len();
+    let seq = u16::from_le_bytes([frame[4], frame[5]]);
+    let crc = u32::from_le_bytes([frame[n - 4], frame[n - 3], frame[n - 2], frame[n - 1]]);
+    if crc32(&frame[2..n - TRAILER]) != crc {
+        return Err(FrameError::Crc { seq });
+    }
+    if frame[2] != VERSION {
+        return Err(FrameError::Version { got: frame[2], seq });
+    }
+    let kind = Kind::of(frame[3]).ok_or(FrameError::Kind { seq })?;
+    Ok(Received {
+        kind,
+        seq,
+        payload: &frame[HEADER..n - TRAILER],
+    })
+}
+
+/// Finds frames in a byte stream, one byte at a time, by [`front`]: it looks only when it has
+/// as many bytes as the last look asked for.
 pub struct Decoder {
     buf: [u8; MAX_FRAME],
     len: usize,
-    /// The length of the frame being read, once its header is in.
-    want: Option<usize>,
+    /// How many bytes the next look needs.
+    need: usize,
 }
 
 impl Default for Decoder {
@@ -138,73 +236,40 @@ impl Decoder {
         Self {
             buf: [0; MAX_FRAME],
             len: 0,
-            want: None,
+            need: SYNC.len(),
         }
     }
 
     /// Forgets a partly read frame.
     pub fn reset(&mut self) {
         self.len = 0;
-        self.want = None;
+        self.need = SYNC.len();
     }
 
     /// Takes one byte: `None` while a frame is incomplete, else the frame or why it is not
     /// one. The frame borrows the decoder until the next byte.
     pub fn push(&mut self, byte: u8) -> Option<Result<Received<'_>, FrameError>> {
-        if self.len < 2 {
-            if byte == SYNC[self.len] {
-                self.buf[self.len] = byte;
-                self.len += 1;
-            } else {
-                // A first sync byte may be the start of the real frame.
-                self.len = usize::from(byte == SYNC[0]);
-            }
-            return None;
-        }
         self.buf[self.len] = byte;
         self.len += 1;
-        if self.len == HEADER {
-            let seq = u16::from_le_bytes([self.buf[4], self.buf[5]]);
-            let length = usize::from(u16::from_le_bytes([self.buf[6], self.buf[7]]));
-            if length > MAX_PAYLOAD {
-                self.reset();
-                return Some(Err(FrameError::Length { seq }));
+        while self.len >= self.need {
+            match span(&self.buf[..self.len]) {
+                Span::Need(n) => self.need = n,
+                Span::Skip(n) => {
+                    self.buf.copy_within(n..self.len, 0);
+                    self.len -= n;
+                    self.need = SYNC.len();
+                }
+                Span::Long { seq } => {
+                    self.reset();
+                    return Some(Err(FrameError::Length { seq }));
+                }
+                Span::Whole(n) => {
+                    self.reset();
+                    return Some(check(&self.buf[..n]));
+                }
             }
-            self.want = Some(HEADER + length + TRAILER);
-            return None;
         }
-        let want = self.want?;
-        if self.len < want {
-            return None;
-        }
-        self.reset();
-        let body = &self.buf[2..want - TRAILER];
-        let seq = u16::from_le_bytes([self.buf[4], self.buf[5]]);
-        let crc = u32::from_le_bytes([
-            self.buf[want - 4],
-            self.buf[want - 3],
-            self.buf[want - 2],
-            self.buf[want - 1],
-        ]);
-        if crc32(body) != crc {
-            return Some(Err(FrameError::Crc { seq }));
-        }
-        // Only a frame whose CRC holds says which version its peer speaks: a stray sync word
-        // in noise is followed by any byte.
-        if self.buf[2] != VERSION {
-            return Some(Err(FrameError::Version {
-                got: self.buf[2],
-                seq,
-            }));
-        }
-        let Some(kind) = Kind::of(self.buf[3]) else {
-            return Some(Err(FrameError::Kind { seq }));
-        };
-        Some(Ok(Received {
-            kind,
-            seq,
-            payload: &self.buf[HEADER..want - TRAILER],
-        }))
+        None
     }
 }
 
@@ -299,6 +364,74 @@ mod tests {
             decode(&l[..HEADER]),
             std::vec![Err(FrameError::Length { seq: 6 })]
         );
+    }
+
+    /// Every frame found in `bytes` by [`front`], as a receiver with a buffer finds them: it
+    /// takes exactly as many bytes as the last look asked for, `chunk` at most at a time.
+    fn decode_by_front(bytes: &[u8], chunk: usize) -> std::vec::Vec<Verdict> {
+        let mut buf = [0u8; MAX_FRAME];
+        let (mut len, mut need, mut at) = (0, HEADER, 0);
+        let mut out = std::vec::Vec::new();
+        while at < bytes.len() {
+            let take = (need - len).min(chunk).min(bytes.len() - at);
+            buf[len..len + take].copy_from_slice(&bytes[at..at + take]);
+            (len, at) = (len + take, at + take);
+            if len < need {
+                continue;
+            }
+            match front(&buf[..len]) {
+                Front::Need(n) => need = n,
+                Front::Skip(n) => {
+                    buf.copy_within(n..len, 0);
+                    (len, need) = (len - n, HEADER);
+                }
+                Front::Frame(n, verdict) => {
+                    assert_eq!(n, len, "a look asks for no more than the frame");
+                    out.push(verdict.map(|f| (f.kind, f.seq, f.payload.to_vec())));
+                    (len, need) = (0, HEADER);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_buffered_receiver_finds_what_the_byte_wise_decoder_finds() {
+        let mut x = 0x1234_5678_u32;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x
+        };
+        let mut bytes = std::vec::Vec::new();
+        for k in 0..400u16 {
+            let len = (next() % 90) as usize;
+            let payload: std::vec::Vec<u8> = (0..len).map(|_| next() as u8).collect();
+            let mut f = frame(Kind::Step, k, &payload);
+            match next() % 8 {
+                0 => {
+                    let i = (next() as usize) % f.len();
+                    f[i] ^= 1 << (next() % 8);
+                }
+                1 => f.truncate((next() as usize) % f.len()),
+                2 => bytes.extend(
+                    (0..next() % 12).map(|j| if j % 3 == 0 { SYNC[0] } else { next() as u8 }),
+                ),
+                _ => {}
+            }
+            bytes.extend(f);
+        }
+        let byte_wise = decode(&bytes);
+        assert!(byte_wise.iter().filter(|v| v.is_ok()).count() > 250);
+        assert!(byte_wise.iter().filter(|v| v.is_err()).count() > 20);
+        for chunk in [1, 3, 8, 64, MAX_FRAME] {
+            assert_eq!(
+                decode_by_front(&bytes, chunk),
+                byte_wise,
+                "chunks of {chunk}"
+            );
+        }
     }
 
     #[test]

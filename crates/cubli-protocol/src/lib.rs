@@ -31,8 +31,8 @@ mod onboard;
 
 pub use crc::crc32;
 pub use frame::{
-    Decoder, FrameError, HEADER, Kind, MAX_FRAME, MAX_PAYLOAD, Received, SYNC, TRAILER, VERSION,
-    encode,
+    Decoder, FrameError, Front, HEADER, Kind, MAX_FRAME, MAX_PAYLOAD, Received, SYNC, TRAILER,
+    VERSION, encode, front,
 };
 pub use message::{Refusal, RefusalCode};
 #[cfg(feature = "onboard")]

@@ -1,6 +1,6 @@
 //! The controller's side of the protocol: a configuration frame builds the control crate's
 //! estimator, law and allocation in f32; each step frame runs them and gives the reply. The
-//! firmware's main loop is a [`crate::Decoder`] feeding [`Onboard::handle`]; the simulator
+//! firmware's main loop finds frames with [`crate::front`] and feeds them to [`Onboard::handle`]; the simulator
 //! runs the same code in-process to check its link without a board.
 //!
 //! A step computes exactly what the simulator computes with `precision: F32`: the estimator
@@ -19,7 +19,9 @@ use cubli_control::recovery::Recovery;
 use cubli_control::{Law as _, Measured, Telemetry};
 use nalgebra::{Matrix3, Quaternion, SMatrix, UnitQuaternion, Vector3};
 
-use crate::frame::{FrameError, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode};
+use crate::frame::{
+    FrameError, HEADER, Kind, MAX_FRAME, MAX_PAYLOAD, Received, VERSION, encode, seal,
+};
 use crate::message::{
     self, Config, Input, Law, Read, Reading, Ready, Refusal, RefusalCode, Reply, ReplyTelemetry,
     Step,
@@ -241,7 +243,13 @@ impl Extended {
 #[derive(Default)]
 pub struct Onboard {
     configured: Option<Configured>,
-    last: Option<(u16, Reply)>,
+    /// The sequence number of the last step answered, whose reply `reply` is.
+    last: Option<u16>,
+    /// The last reply: the command held until the next, and the answer to its step asked
+    /// again. Steps update it in place (no copy of it a step).
+    reply: Reply,
+    /// The step being answered, decoded in place.
+    step: Step,
     ready: Ready,
     stack: u32,
     /// Telemetry left out whatever the configuration asks.
@@ -320,6 +328,7 @@ impl Onboard {
                         c.telemetry &= !self.lean;
                         self.configured = Some(c);
                         self.last = None;
+                        self.reply = Reply::default();
                         let mut payload = [0u8; Ready::MAX];
                         let n = self.ready.encode(&mut payload).len();
                         self.send(Kind::Ready, f.seq, &payload[..n])
@@ -332,24 +341,22 @@ impl Onboard {
                 let Some(c) = self.configured.as_mut() else {
                     return self.refuse(RefusalCode::NotConfigured, f.seq);
                 };
-                let Ok(step) = Step::decode(f.payload, &c.input) else {
+                if self.step.decode_into(f.payload, &c.input).is_err() {
                     return self.refuse(RefusalCode::Length, f.seq);
-                };
-                // (A match guard, not a let chain: the Cortex-M build's compiler predates them.)
-                let reply = match self.last {
-                    Some((seq, reply)) if seq == f.seq => reply,
-                    _ => {
-                        let held = self.last.map(|(_, r)| r).unwrap_or_default();
-                        let mut reply = held;
-                        let n = ticks(&mut || reply = c.step(&step, &held, stack));
-                        reply.ticks = n;
-                        self.last = Some((f.seq, reply));
-                        reply
-                    }
-                };
-                let mut payload = [0u8; Reply::MAX];
-                let payload = reply.encode(&mut payload);
-                self.send(Kind::Reply, f.seq, payload)
+                }
+                if self.last != Some(f.seq) {
+                    let (step, reply) = (&self.step, &mut self.reply);
+                    let n = ticks(&mut || c.step(step, reply, stack));
+                    self.reply.ticks = n;
+                    self.last = Some(f.seq);
+                }
+                // Encoded straight into the outgoing frame.
+                let room: &mut [u8; Reply::MAX] = (&mut self.out.0[HEADER..HEADER + Reply::MAX])
+                    .try_into()
+                    .expect("a frame has room for the largest reply");
+                let n = self.reply.encode(room).len();
+                let n = seal(Kind::Reply, f.seq, n, &mut self.out.0).unwrap_or(0);
+                &self.out.0[..n]
             }
             Kind::Ready | Kind::Reply | Kind::Refused => self.refuse(RefusalCode::Kind, f.seq),
         }
@@ -373,9 +380,9 @@ impl Onboard {
 }
 
 impl Configured {
-    /// One step: the estimator (if any) every step, the law and the allocation when the step
-    /// asks for them (else the `held` command stays).
-    fn step(&mut self, s: &Step, held: &Reply, stack: u32) -> Reply {
+    /// One step, into the last reply: the estimator (if any) every step, the law and the
+    /// allocation when the step asks for them (else the reply's command stays).
+    fn step(&mut self, s: &Step, reply: &mut Reply, stack: u32) {
         let (q, rate, wheel) = match (&mut self.estimator, &s.reading) {
             (
                 Some(e),
@@ -413,7 +420,6 @@ impl Configured {
                 Vector3::zeros(),
             ),
         };
-        let mut reply = *held;
         if self.estimator.is_some() {
             reply.read = Some(Read {
                 q: wxyz(&q),
@@ -421,7 +427,7 @@ impl Configured {
             });
         }
         if !s.control {
-            return reply;
+            return;
         }
         let m = Measured::from_attitude(&q, rate, wheel, self.control_dt);
         let (torque, t) = self.law.update(&m, &vector(s.reference));
@@ -455,7 +461,6 @@ impl Configured {
                 stack,
             });
         }
-        reply
     }
 }
 

@@ -132,46 +132,60 @@ impl Step {
 
     /// Reads a payload sent under `input`.
     pub fn decode(data: &[u8], input: &Input) -> Result<Self, Malformed> {
+        let mut step = Step::default();
+        step.decode_into(data, input)?;
+        Ok(step)
+    }
+
+    /// Reads a payload sent under `input` into this step, in place (the counts' arrays are not
+    /// cleared and copied each step). On an error the step holds a part of the payload.
+    pub fn decode_into(&mut self, data: &[u8], input: &Input) -> Result<(), Malformed> {
         let mut r = Reader::new(data);
         let flags = r.u8()?;
         let imu = matches!(input, Input::Estimated { .. });
         if flags > CONTROL | FORCE || (!imu && flags & FORCE != 0) {
             return Err(Malformed::tag("flags", flags));
         }
-        let reference = r.f32s()?;
-        let reading = match input {
-            Input::Estimated { .. } => Reading::Imu {
-                gyro: r.f32s()?,
-                force: if flags & FORCE != 0 {
-                    Some(r.f32s()?)
-                } else {
-                    None
-                },
-                wheel_speed: r.f32s()?,
-            },
-            Input::Measured => Reading::State {
-                q: r.f32s()?,
-                omega: r.f32s()?,
-                wheel_speed: r.f32s()?,
-            },
+        self.control = flags & CONTROL != 0;
+        self.reference = r.f32s()?;
+        match input {
+            Input::Estimated { .. } => {
+                self.reading = Reading::Imu {
+                    gyro: r.f32s()?,
+                    force: if flags & FORCE != 0 {
+                        Some(r.f32s()?)
+                    } else {
+                        None
+                    },
+                    wheel_speed: r.f32s()?,
+                }
+            }
+            Input::Measured => {
+                self.reading = Reading::State {
+                    q: r.f32s()?,
+                    omega: r.f32s()?,
+                    wheel_speed: r.f32s()?,
+                }
+            }
             Input::Counted { sensors, .. } => {
-                let mut imus = [[0i16; 6]; MAX_IMUS];
+                if !matches!(self.reading, Reading::Counts { .. }) {
+                    self.reading = Reading::Counts {
+                        imus: [[0; 6]; MAX_IMUS],
+                        n: 0,
+                        wheels: [0; 3],
+                    };
+                }
+                let Reading::Counts { imus, n, wheels } = &mut self.reading else {
+                    return Err(Malformed::tag("reading", 0));
+                };
                 for one in imus.iter_mut().take(sensors.used().len()) {
                     *one = r.i16s()?;
                 }
-                Reading::Counts {
-                    imus,
-                    n: sensors.n,
-                    wheels: r.i32s()?,
-                }
+                *n = sensors.n;
+                *wheels = r.i32s()?;
             }
-        };
-        r.end()?;
-        Ok(Step {
-            control: flags & CONTROL != 0,
-            reference,
-            reading,
-        })
+        }
+        r.end()
     }
 }
 
