@@ -5,6 +5,7 @@
 #   - instructions per control step on the emulated STM32F405 (needs CUBLI_FIRMWARE, QEMU),
 #     the firmware's flash, RAM and deepest stack, its modelled cycles per instruction;
 #   - the link's bytes per step and the lockstep rate they allow at 115 200 to 2 000 000 baud;
+#   - every instruction the board executes a step, against its own count of its law (the link);
 #   - wall time of one simulated second alone, with a controller process, with the board;
 #   - wall time per simulated second of the turn, the fall, the backstepping law, the jump-up,
 #     the walk, and the walk's picture (assets/walk-track.png);
@@ -63,6 +64,11 @@ if [ -n "${CUBLI_FIRMWARE:-}" ]; then
             lead=", "
         done
         echo "."
+    fi
+    # Every instruction a step against the firmware's own count: the link.
+    if command -v llvm-objdump > /dev/null && command -v socat > /dev/null; then
+        stamp bash benches/link.sh
+        bash benches/link.sh
     fi
     # Flash and static RAM from the ELF's sections (binutils' size reads any ELF); the stack
     # from the board's own report, the deepest over a run of each law with the estimator.

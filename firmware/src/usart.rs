@@ -15,13 +15,15 @@ use cortex_m::peripheral::NVIC;
 use cubli_protocol::MAX_FRAME;
 use stm32f4::stm32f405::{GPIOA, Interrupt, RCC, USART1, interrupt};
 
-/// The receive buffer: the interrupt appends each byte at `len` (and drops it when the buffer
-/// is full); the main loop reads the bytes below `len` where they lie and, once it has taken
-/// them all, rewinds the buffer to empty with interrupts masked. The host sends one frame and
-/// waits for the answer, so every frame lands at the buffer's start and is checked and decoded
-/// in place, never copied. Twice the longest frame, so a frame always fits behind what is left
-/// of another (bytes dropped when it does not are a frame's that fails its CRC and comes again).
-const RX_LEN: usize = 2 * MAX_FRAME;
+/// The receive buffer: the interrupt appends each byte at `len`; the main loop reads the bytes
+/// below `len` where they lie and, once it has taken them all, rewinds the buffer to empty with
+/// interrupts masked. The host sends one frame and waits for the answer, so every frame lands
+/// at the buffer's start and is checked and decoded in place, never copied. A power of two
+/// (the interrupt wraps its index with a mask, not a test) over twice the longest frame, so a
+/// frame always fits behind what is left of another; a host that floods it past its end makes
+/// the main loop drop what it holds (those frames are sent again).
+const RX_LEN: usize = 8192;
+const _: () = assert!(RX_LEN.is_power_of_two() && RX_LEN >= 2 * MAX_FRAME);
 #[repr(C)]
 struct Rx {
     /// Bytes in the buffer.
@@ -121,7 +123,12 @@ impl Usart1 {
             // With interrupts masked, a byte cannot arrive between the check and the sleep
             // unnoticed: a pending interrupt wakes WFI even when masked, and runs on unmasking.
             cortex_m::interrupt::disable();
-            if RX.len.load(Ordering::Relaxed) - self.taken >= n {
+            let len = RX.len.load(Ordering::Relaxed);
+            if len > RX_LEN {
+                // Flooded past the end: what it holds has been written over.
+                RX.len.store(0, Ordering::Relaxed);
+                self.taken = 0;
+            } else if len - self.taken >= n {
                 // SAFETY: re-enables what was disabled just above.
                 unsafe { cortex_m::interrupt::enable() };
                 compiler_fence(Ordering::Acquire);
@@ -208,12 +215,10 @@ fn USART1() {
     if sr.rxne().bit_is_set() {
         let b = usart.dr().read().dr().bits() as u8;
         let len = RX.len.load(Ordering::Relaxed);
-        if len < RX_LEN {
-            // SAFETY: the main loop reads only below `len` (see `Rx`).
-            unsafe { RX.bytes.get().cast::<u8>().add(len).write(b) };
-            compiler_fence(Ordering::Release);
-            RX.len.store(len + 1, Ordering::Relaxed);
-        }
+        // SAFETY: the main loop reads only below `len` (see `Rx`), and none past RX_LEN.
+        unsafe { RX.bytes.get().cast::<u8>().add(len % RX_LEN).write(b) };
+        compiler_fence(Ordering::Release);
+        RX.len.store(len.wrapping_add(1), Ordering::Relaxed);
     }
     if RX.tx_by_interrupt.load(Ordering::Relaxed) {
         send_next(&usart, sr.txe().bit_is_set());
