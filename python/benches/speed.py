@@ -4,13 +4,16 @@ rapier-rigid; and on the floor, rapier-rigid) and JumpUp-v0 (rapier, rapier-rigi
 Gymnasium's MuJoCo InvertedPendulum-v5 from the same loop when it is installed (pip install
 "gymnasium[mujoco]"). Two workloads: random actions with resets (the usual benchmark; an
 episode under random volts lasts some 100 steps, so resets weigh), and a still cube (init_deg=0,
-zero volts: stepping only). RAYON_NUM_THREADS=1 runs the vector env on one core. Then the cost
-of a Python controller in cubli.run. Prints markdown tables.
+zero volts: stepping only). The vector env is measured on one core and on all of them
+(RAYON_NUM_THREADS, read once per process: each such figure comes from a child process). Then
+the cost of a Python controller in cubli.run. Prints markdown tables.
 
     python python/benches/speed.py
 """
 
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -121,23 +124,44 @@ def controller_cost(repeats=3):
     return out
 
 
+def row_kwargs(row, random):
+    """The environment's keyword arguments for ROWS[row]."""
+    env_id, plant, scene, _ = ROWS[row]
+    kwargs = {"plant": plant}
+    if scene == "floor":
+        kwargs["scene"] = floor_balance()
+    elif scene == "4 substeps":
+        kwargs["scene"] = cubli.default_scene("jump-up").with_values([("substeps", 4)])
+    if not random:
+        kwargs["init_deg"] = 0.0
+    return env_id, kwargs
+
+
+def vector_on(cores, row, random, sizes):
+    """The vector env's steps/s of ROWS[row] at each size, in a child process on `cores` cores."""
+    env = dict(os.environ, RAYON_NUM_THREADS=str(cores))
+    args = [sys.executable, __file__, "--vector", str(row), str(int(random))] + [str(n) for n in sizes]
+    return json.loads(subprocess.run(args, env=env, capture_output=True, text=True, check=True).stdout)
+
+
 def main():
-    threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
-    floor = floor_balance()
+    if sys.argv[1:2] == ["--vector"]:
+        row, random, sizes = int(sys.argv[2]), sys.argv[3] == "1", [int(n) for n in sys.argv[4:]]
+        env_id, kwargs = row_kwargs(row, random)
+        print(json.dumps([vector(env_id, n, random=random, with_info=False, **kwargs) for n in sizes]))
+        return
+    cores = os.cpu_count()
+    counts = (1, cores) if cores > 1 else (1,)
     for random, label in ((True, "random actions, resets"), (False, "still cube, stepping only")):
-        print(f"\n{label}, env steps/s ({threads} threads; a step is 4 physics steps)\n")
-        print("| env, plant | single env | " + " | ".join(f"vector, {n}" for n in SIZES) + " |")
-        print("|---|---:|" + "---:|" * len(SIZES))
-        for env_id, plant, scene, name in ROWS:
-            kwargs = {"plant": plant}
-            if scene == "floor":
-                kwargs["scene"] = floor
-            elif scene == "4 substeps":
-                kwargs["scene"] = cubli.default_scene("jump-up").with_values([("substeps", 4)])
-            if not random:
-                kwargs["init_deg"] = 0.0
+        print(f"\n{label}, env steps/s (a step is 4 physics steps; the vector env on 1 and {cores} cores)\n")
+        head = [f"vector, {n}, {c} core{'s' if c > 1 else ''}" for n in SIZES for c in counts]
+        print("| env, plant | single env | " + " | ".join(head) + " |")
+        print("|---|---:|" + "---:|" * len(head))
+        for row, (_, _, _, name) in enumerate(ROWS):
+            env_id, kwargs = row_kwargs(row, random)
             rates = [single(gym.make(env_id, **kwargs), random=random)]
-            rates += [vector(env_id, n, random=random, with_info=False, **kwargs) for n in SIZES]
+            per_core = [vector_on(c, row, random, SIZES) for c in counts]
+            rates += [per_core[k][i] for i in range(len(SIZES)) for k in range(len(counts))]
             print(f"| {name} | " + " | ".join(f"{r:,.0f}" for r in rates) + " |", flush=True)
     try:
         mujoco = single(gym.make("InvertedPendulum-v5"))
