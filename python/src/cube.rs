@@ -58,19 +58,22 @@ pub struct TaskKind {
 }
 
 impl TaskKind {
+    /// Balancing on the corner (Balance-v0).
+    pub const BALANCE: TaskKind = TaskKind {
+        name: "balance",
+        scene: "balance",
+        error_scale_deg: 10.0,
+        angle_scale_deg: 10.0,
+        brakes: false,
+        baseline: ControllerKind::Lqr,
+        start: Start::Attitude,
+        init_deg: 5.0,
+        reach_sides: 0.0,
+    };
+
     /// Every task.
     pub const ALL: [TaskKind; 5] = [
-        TaskKind {
-            name: "balance",
-            scene: "balance",
-            error_scale_deg: 10.0,
-            angle_scale_deg: 10.0,
-            brakes: false,
-            baseline: ControllerKind::Lqr,
-            start: Start::Attitude,
-            init_deg: 5.0,
-            reach_sides: 0.0,
-        },
+        Self::BALANCE,
         TaskKind {
             name: "edge-balance",
             scene: "edge-balance",
@@ -198,8 +201,10 @@ pub struct Shaping {
     pub corner: f64,
 }
 
-/// `reward_corner`'s scale: Balance-v0's e_ref, rad.
-pub const CORNER_ERROR_SCALE: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// `reward_corner`'s scale: Balance-v0's e_ref, rad (the balance term of that task).
+pub fn corner_error_scale() -> f64 {
+    cubli::model::frames::to_rad(TaskKind::BALANCE.error_scale_deg)
+}
 
 /// `reward_edge`'s scale: a face lies 45 deg from the edge balances on its edges, rad.
 pub const EDGE_ERROR_SCALE: f64 = std::f64::consts::FRAC_PI_4;
@@ -430,7 +435,7 @@ impl Cube {
         // Bounded below by the effort term: staying up never scores less than falling.
         let (balance, effort) = (nearness(e, self.error_scale), -1e-3 * effort);
         let edge = nearness(self.info.edge_error, EDGE_ERROR_SCALE);
-        let corner = nearness(self.info.tilt, CORNER_ERROR_SCALE);
+        let corner = nearness(self.info.tilt, corner_error_scale());
         self.info.reward_balance = balance;
         self.info.reward_effort = effort;
         self.info.reward_edge = edge;
