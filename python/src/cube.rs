@@ -554,16 +554,8 @@ impl Cube {
     pub fn restart_fields(&self) -> Vec<(String, AxisValue)> {
         let s = self.state();
         let init = &self.scene.spec().initial;
-        let yaw = nalgebra::UnitQuaternion::from_axis_angle(
-            &Vector3::z_axis(),
-            cubli::model::frames::to_rad(init.yaw_deg),
-        );
-        let start = yaw * init.pose.attitude(&self.rig.truth);
-        let on_pose = CubeState {
-            q: start.inverse() * s.q,
-            ..s
-        };
-        let deg = on_pose.angles().map(cubli::model::frames::to_deg);
+        let deg = cubli::scene::start_angles(init, &self.rig.truth, &s.q)
+            .map(cubli::model::frames::to_deg);
         let lowest = (self.rig.truth.vertices_body().iter())
             .map(|v| (s.q * v).z)
             .fold(f64::INFINITY, f64::min);

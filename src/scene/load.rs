@@ -239,6 +239,19 @@ pub(crate) fn initial_state(init: &InitialSpec, model: &Model) -> CubeState {
     }
 }
 
+/// The angles (alpha, beta, gamma), rad, that under `init`'s pose and yaw give the attitude `q`:
+/// the inverse of [`initial_state`]'s composition (yaw about the vertical, then the pose, then
+/// the angles), so that a start set from them is `q` again, to rounding.
+pub fn start_angles(init: &InitialSpec, model: &Model, q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let posed = match init.yaw_deg {
+        0.0 => *q,
+        yaw => {
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), frames::to_rad(yaw)).inverse() * q
+        }
+    };
+    frames::angles_from_quat(&(init.pose.attitude(model).inverse() * posed))
+}
+
 /// `path` relative to the folder of the scene `source` (absolute paths stay as they are).
 pub(crate) fn resolve_relative(source: &str, path: &str) -> PathBuf {
     let p = Path::new(path);
@@ -265,4 +278,37 @@ pub fn parse_rules(text: &str, source: &str) -> Result<FuzzyEngine, SceneError> 
         field: e.field,
         rule: e.message,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Pose, Wheel};
+
+    #[test]
+    fn start_angles_invert_the_start_under_every_pose_and_yaw() {
+        let model = parse(DEFAULT_SCENE, "test").unwrap().truth.clone();
+        let poses = [
+            Pose::Corner,
+            Pose::Edge(Wheel::B, 7.5),
+            Pose::Face(Wheel::C),
+        ];
+        for pose in poses {
+            for yaw_deg in [0.0, 33.0, -120.0] {
+                let init = InitialSpec {
+                    pose,
+                    attitude_deg: [4.0, -11.0, 25.0],
+                    yaw_deg,
+                    ..InitialSpec::default()
+                };
+                let q = initial_state(&init, &model).q;
+                let back = start_angles(&init, &model, &q).map(frames::to_deg);
+                let err = (back - Vector3::from(init.attitude_deg)).amax();
+                assert!(
+                    err < 1e-9,
+                    "{pose:?}, yaw {yaw_deg}: {back:?} ({err:e} deg off)"
+                );
+            }
+        }
+    }
 }

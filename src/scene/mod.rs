@@ -15,7 +15,7 @@ pub use compiled::Scene;
 pub use error::SceneError;
 pub use load::{
     from_spec, load, load_or_default, load_rules, load_with_duration, parse, parse_rules,
-    parse_with, to_ron,
+    parse_with, start_angles, to_ron,
 };
 pub(crate) use load::{read_ron, read_text};
 pub use locate::locate_field;
