@@ -2,10 +2,10 @@
 //! one stop bit. The receive interrupt only stores each byte in a buffer; the main loop sleeps
 //! (WFI) until the buffer holds as many bytes as it waits for (a frame's header, then the rest
 //! of the frame), which on an emulator also leaves its I/O thread free to deliver the next
-//! byte, and reads the frame where it lies. Bytes sent go into a second ring that the interrupt empties, one byte
-//! each time the data register is free (TXE), so the main loop does not wait on the line. A
-//! USART that raises no transmit interrupt (QEMU's models only the receive one) is found at
-//! start and written by waiting on TXE instead. On the STM32F405 its pins are PA9 (TX) and
+//! byte, and reads the frame where it lies. Bytes sent go into a ring that the interrupt
+//! empties, one byte each time the data register is free (TXE), so the main loop does not wait
+//! on the line. A USART that raises no transmit interrupt (QEMU's models only the receive one)
+//! is found at start and written by waiting on TXE instead. On the STM32F405 its pins are PA9 (TX) and
 //! PA10 (RX), alternate function 7.
 
 use core::cell::UnsafeCell;
@@ -142,7 +142,9 @@ impl Usart1 {
 
     /// The bytes received and not yet taken, where they lie.
     pub fn received(&self) -> &[u8] {
-        let len = RX.len.load(Ordering::Relaxed);
+        // (Past RX_LEN only when flooded since `wait_for`: the bytes are then garbage, but in
+        // the buffer.)
+        let len = RX.len.load(Ordering::Relaxed).min(RX_LEN);
         compiler_fence(Ordering::Acquire);
         // SAFETY: the bytes below `len` are written and published by the interrupt, which
         // writes only at `len` and beyond; they stay until `take` (which needs `&mut self`).
@@ -158,7 +160,8 @@ impl Usart1 {
         self.taken += n;
         cortex_m::interrupt::free(|_| {
             let len = RX.len.load(Ordering::Relaxed);
-            if self.taken == len {
+            if self.taken >= len || len > RX_LEN {
+                // All taken, or flooded past the end (what it holds has been written over).
                 RX.len.store(0, Ordering::Relaxed);
                 self.taken = 0;
             } else if self.taken > RX_LEN / 2 {
