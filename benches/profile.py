@@ -4,19 +4,16 @@
     python3 benches/profile.py DISASSEMBLY EXEC_LOG [FUNCTION]
 
 DISASSEMBLY is `llvm-objdump -d -l --no-show-raw-insn` of the firmware; EXEC_LOG the log of
-`-d exec,nochain` (each executed translation block's start address). A block's instructions
-are counted from the disassembly: from its start to the first instruction that ends a block
-(a branch, a write to pc, wfi), within its 1 kB page. Counts are per control step: the
-executions of `Configured::step`'s first block. benches/profile.sh runs it all.
-
-With ONE_INSN=1 the log is of QEMU run with `-singlestep` (one instruction a block) and each
-entry counts one instruction: exact. Without it a block is counted from the disassembly, which
-overcounts where the emulator cut a block short and ran it again (under `-icount` a block is
-ended at an access to a device's registers and retranslated: serial-heavy code counts double).
+`-d exec,nochain` with `-singlestep`: one instruction a translation block, so each entry is one
+instruction executed and the count is exact (counting a block from its start to its first
+branch overcounts: under `-icount` QEMU ends a block at an access to a device's register and
+runs it again). Counts are per control step: the executions of `Configured::step`'s first
+instruction. benches/profile.sh runs it all.
 
 With ELF=the firmware (and llvm-symbolizer), it also counts by function with what is inlined
 into it (every function in an instruction's inlining chain), so the cost of a law's update
-inside the step is read whole.
+inside the step is read whole. With RUN_JSON=the run's `--json` summary, it sets the firmware's
+own count of its computation beside the total: the difference is the link.
 """
 import collections
 import json
@@ -48,37 +45,9 @@ def disassembly(path):
     return insns, sorted(insns)
 
 
-def ends_block(mnemonic, operands):
-    if mnemonic.startswith(("b", "cb")) and not mnemonic.startswith(("bic", "bfi", "bfc")):
-        return True
-    if "pc" in operands and mnemonic.startswith(("pop", "ldr", "ldm", "mov", "add")):
-        return True
-    return mnemonic in ("wfi", "svc", "udf")
-
-
 def main():
     insns, order = disassembly(sys.argv[1])
-    one_insn = os.environ.get("ONE_INSN") == "1"
     only = sys.argv[3] if len(sys.argv) > 3 else None
-    index = {a: i for i, a in enumerate(order)}
-    blocks = {}
-
-    def block(pc):
-        if one_insn:
-            return [pc]
-        if pc not in blocks:
-            out, i = [], index.get(pc)
-            while i is not None and i < len(order) and len(out) < 512:
-                a = order[i]
-                if a >> 10 != pc >> 10 and out:
-                    break
-                out.append(a)
-                if ends_block(*insns[a][:2]):
-                    break
-                i += 1
-            blocks[pc] = out
-        return blocks[pc]
-
     executed = collections.Counter()
     for line in open(sys.argv[2]):
         m = re.search(r"\[[0-9a-f]+/([0-9a-f]+)/", line)
@@ -87,12 +56,13 @@ def main():
     entry = next(a for a in order if STEP in (insns[a][2] or ""))
     steps = max(executed[entry], 1)
     by_func, by_line = collections.Counter(), collections.Counter()
+    # (An address the disassembly does not list as an instruction is left out.)
+    executed = collections.Counter({pc: n for pc, n in executed.items() if pc in insns})
     for pc, n in executed.items():
-        for a in block(pc):
-            _, _, func, src = insns[a]
-            by_func[func] += n
-            if only is None or only in (func or ""):
-                by_line[src] += n
+        _, _, func, src = insns[pc]
+        by_func[func] += n
+        if only is None or only in (func or ""):
+            by_line[src] += n
     total = sum(by_func.values())
     print(f"{steps} control steps logged; {total / steps:.0f} instructions a step in all "
           "(the link, the frames, the CRC and the control step)")
@@ -109,7 +79,7 @@ def main():
     for s, n in by_line.most_common(int(os.environ.get("TOP", "30"))):
         print(f"{n / steps:8.0f} | {s}")
     if os.environ.get("ELF"):
-        inlined(os.environ["ELF"], executed, block, steps)
+        inlined(os.environ["ELF"], executed, steps)
 
 
 def readable(name):
@@ -121,12 +91,8 @@ def readable(name):
     return name[1:] if name.startswith("_<") else name
 
 
-def inlined(elf, executed, block, steps):
+def inlined(elf, counts, steps):
     """Instructions per step by function, with everything inlined into it."""
-    counts = collections.Counter()
-    for pc, n in executed.items():
-        for a in block(pc):
-            counts[a] += n
     addresses = sorted(counts)
     out = subprocess.run(
         ["llvm-symbolizer", f"--obj={elf}", "--inlines", "--functions=linkage", "--demangle"],

@@ -30,4 +30,4 @@ WRAP
 chmod +x "$dir/qemu.sh"
 CUBLI_QEMU="$dir/qemu.sh" "$CUBLI" run "$scene" ${CONTROLLER:+--controller "$CONTROLLER"} --pil "$CUBLI_FIRMWARE" --duration "$seconds" --no-rerun --json > "$dir/run.json"
 llvm-objdump -d -l --no-show-raw-insn "$CUBLI_FIRMWARE" > "$dir/disassembly.txt" 2> /dev/null
-ONE_INSN=1 RUN_JSON="$dir/run.json" ELF="$CUBLI_FIRMWARE" python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}
+RUN_JSON="$dir/run.json" ELF="$CUBLI_FIRMWARE" python3 benches/profile.py "$dir/disassembly.txt" "$dir/exec.log" ${3:+"$3"}
