@@ -30,11 +30,12 @@ pub const RECORDING_SECONDS_PER_ROW: f64 = 16e-6;
 /// Bytes of one CSV row (30 columns of shortest round-trip decimals).
 pub const CSV_BYTES_PER_ROW: u64 = 600;
 
-/// Cost of one step of a plant, s.
-fn plant_step_seconds(kind: PlantKind, substeps: usize) -> f64 {
+/// Cost of one step of a plant, s (on the floor the exact plant sub-steps its contacts).
+fn plant_step_seconds(kind: PlantKind, substeps: usize, floor: bool) -> f64 {
     match kind {
         PlantKind::Rapier => 2.5e-6 + 4.5e-6 * substeps as f64,
         PlantKind::RapierRigid => 3.5e-6 + 2.0e-6 * substeps as f64,
+        PlantKind::Exact if floor => 0.3e-6 + 1.2e-6 * substeps as f64,
         PlantKind::Exact => 0.6e-6,
         PlantKind::Paper => 0.6e-6,
     }
@@ -125,12 +126,14 @@ impl Work {
     /// `runs` runs of the scene on `plant` under `spec`.
     pub fn runs(scene: &Scene, plant: PlantKind, spec: &ControllerSpec, runs: u64) -> Self {
         let steps = scene.steps() as f64 * runs as f64;
+        let floor = scene.spec.support.is_floating();
         let per_step =
-            plant_step_seconds(plant, scene.spec.substeps) + controller_step_seconds(spec);
+            plant_step_seconds(plant, scene.spec.substeps, floor) + controller_step_seconds(spec);
         let substeps = match plant {
             PlantKind::Rapier | PlantKind::RapierRigid => {
                 format!(" x {} substeps", scene.spec.substeps)
             }
+            PlantKind::Exact if floor => format!(" x {} substeps", scene.spec.substeps),
             _ => String::new(),
         };
         let runs_text = if runs == 1 {

@@ -58,7 +58,7 @@ impl ExactPlant {
                 return Err(BuildError::Unsupported {
                     plant: "exact",
                     support: "floor",
-                    why: "contact needs the rapier plant",
+                    why: "on the floor the exact plant is ContactPlant",
                 });
             }
         };

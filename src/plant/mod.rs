@@ -6,14 +6,17 @@
 //! - [`rapier::RapierPlant`]: the cube and its wheels as a Rapier multibody (the default);
 //! - [`rapier::GyrostatPlant`]: the cube as one Rapier body with its wheels as rotors inside
 //!   it, the fast form for contact;
-//! - [`exact::ExactPlant`]: the exact rigid-body equations, RK4;
+//! - [`exact::ExactPlant`]: the exact rigid-body equations, RK4; on the floor
+//!   [`contact::ContactPlant`], the same equations with the eight vertices' contacts;
 //! - [`paper::PaperPlant`]: the paper's Lagrangian model (eq. 11, corrected), RK4.
 
+pub(crate) mod contact;
 pub mod exact;
 pub(crate) mod held;
 pub(crate) mod paper;
 pub(crate) mod rapier;
 
+pub use contact::ContactPlant;
 pub use paper::PaperPlant;
 pub use rapier::{Form, GyrostatPlant, RapierPlant};
 
@@ -199,7 +202,7 @@ pub struct PlantConfig {
     pub support: Support,
     /// Physics step, s.
     pub dt: f64,
-    /// Rapier substeps per step (ignored by the analytic plants).
+    /// Substeps per step: Rapier's, and the exact plant's on the floor (ignored elsewhere).
     pub substeps: usize,
 }
 
@@ -222,7 +225,10 @@ pub fn build(kind: PlantKind, config: &PlantConfig) -> Result<Box<dyn Plant>, Bu
     Ok(match kind {
         PlantKind::Rapier => Box::new(rapier::RapierPlant::new(config)?),
         PlantKind::RapierRigid => Box::new(rapier::GyrostatPlant::new(config)?),
-        PlantKind::Exact => Box::new(exact::ExactPlant::new(config)?),
+        PlantKind::Exact => match config.support {
+            Support::Floor(_) => Box::new(contact::ContactPlant::new(config)?),
+            _ => Box::new(exact::ExactPlant::new(config)?),
+        },
         PlantKind::Paper => Box::new(paper::PaperPlant::new(config)?),
     })
 }
@@ -310,6 +316,35 @@ pub mod lock {
             .try_inverse()
             .map(|k| k * rhs)
             .unwrap_or_default()
+    }
+
+    /// The rotor torques (N m) that hold the braked and seized rotors over a step of `dt` s,
+    /// each braked one limited to its brake's torque, given the motors' torques `motor` and
+    /// the rotors' speeds `wheel_speed` (rad/s), through the body's inverse inertia `m_inv`
+    /// about the point it turns about.
+    pub fn holding(
+        m_inv: &Matrix3<f64>,
+        a: &Matrix3<f64>,
+        iw: f64,
+        input: &crate::plant::PlantInput,
+        motor: &Vector3<f64>,
+        wheel_speed: &Vector3<f64>,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let seized = input.motors.seized;
+        let held: [bool; 3] = std::array::from_fn(|j| seized[j] || input.brake[j] > 0.0);
+        if !held.contains(&true) {
+            return Vector3::zeros();
+        }
+        // Cancel the motor's acceleration and the speed left, over the step.
+        let accel = motor / iw + wheel_speed / dt;
+        let mut torque = torques(m_inv, a, iw, &held, &accel);
+        for j in 0..3 {
+            if !seized[j] && held[j] {
+                torque[j] = torque[j].clamp(-input.brake[j], input.brake[j]);
+            }
+        }
+        torque
     }
 
     /// Whether a rotor seizes now that was free at the last step.

@@ -51,7 +51,7 @@ pub struct SceneSpec {
     pub dt: f64,
     /// Simulated time, s.
     pub duration: f64,
-    /// Rapier substeps per physics step.
+    /// Substeps per physics step: Rapier's, and the exact plant's on the floor.
     pub substeps: usize,
     /// What holds the cube up: `Pivot` (a ball joint at O), `Edge(A)` (a hinge along an
     /// edge from O), `Floor(friction: .., restitution: ..)` (contact, Rapier only).

@@ -321,9 +321,9 @@ fn negative_gains_and_bad_references_are_rejected() {
             vec!["support.restitution", "finite"],
         ),
         (
-            "floor-exact.ron",
-            "(\n  plant: Exact,\n  support: Floor(friction: 0.8, restitution: 0.0),\n)",
-            vec!["floor-exact.ron:3:", "exact plant cannot model the floor"],
+            "floor-paper.ron",
+            "(\n  plant: Paper,\n  support: Floor(friction: 0.8, restitution: 0.0),\n)",
+            vec!["floor-paper.ron:3:", "paper plant cannot model the floor"],
         ),
         (
             "edge-pose.ron",

@@ -87,7 +87,8 @@ fn the_edge_balance_pose_lays_the_axis_flat_over_the_centre_of_mass() {
 }
 
 /// Falling off the edge from 2 deg under 3 V on wheel A, to 30 deg: the exact model on a hinge,
-/// the Rapier hinge and the Rapier floor against the pendulum.
+/// the Rapier hinge and the Rapier floor, and the exact plant on the floor, against the
+/// pendulum.
 #[test]
 fn the_pendulum_matches_the_hinged_exact_model_and_rapier_on_hinge_and_floor() {
     let model = Model::default();
@@ -147,6 +148,11 @@ fn the_pendulum_matches_the_hinged_exact_model_and_rapier_on_hinge_and_floor() {
     );
     assert!(h < 0.1, "rapier-rigid hinge {h} deg");
     assert!(f < 0.05, "rapier-rigid floor {f} deg");
+    // The exact plant's own contacts on the floor, to the floor's bound.
+    let exact_floor = plant_theta(&model, PlantKind::Exact, floor, 2.0, steps);
+    let f = worst(&reference, &exact_floor);
+    eprintln!("edge fall to 30 deg: exact floor {f:.2e} deg from the pendulum");
+    assert!(f < 0.05, "exact floor {f} deg");
 }
 
 #[test]
@@ -168,7 +174,7 @@ fn a_hinged_cube_falls_when_a_face_reaches_the_floor() {
 }
 
 /// Every feedback controller catches the cube 3 deg off its edge and holds it, on the floor
-/// (Rapier) and on a hinge (exact).
+/// (Rapier and exact) and on a hinge (exact).
 #[test]
 fn every_controller_holds_the_edge_on_the_floor_and_on_a_hinge() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/edge-balance.ron");
@@ -177,7 +183,12 @@ fn every_controller_holds_the_edge_on_the_floor_and_on_a_hinge() {
         "support: Floor(friction: 0.8, restitution: 0.0)",
         "support: Edge(A)",
     );
-    for (name, body) in [("floor", text.clone()), ("hinge", hinged)] {
+    let exact_floor = text.replace("plant: Rapier", "plant: Exact");
+    for (name, body) in [
+        ("floor", text.clone()),
+        ("hinge", hinged),
+        ("floor, exact", exact_floor),
+    ] {
         let scene = scene::parse(&body, name).unwrap();
         for kind in cubli::control::ControllerKind::FEEDBACK {
             let mut rig = rig::build(
@@ -254,7 +265,7 @@ fn the_nonlinear_law_balances_the_edge() {
     let path = format!("{}/scenes/edge-balance.ron", env!("CARGO_MANIFEST_DIR"));
     let scene = scene::load(std::path::Path::new(&path)).unwrap();
     let spec = scene.controller_spec(Some(cubli::control::ControllerKind::Nonlinear));
-    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid, PlantKind::Exact] {
         let request = RigRequest {
             plant: Some(plant),
             controller: Some(spec.clone()),

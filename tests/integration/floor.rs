@@ -4,8 +4,8 @@
 use cubli::experiment::rig::{self, RigRequest};
 use cubli::model::support::{self, Pose};
 use cubli::model::{CubeState, Floor, Model, Support, Wheel, frames};
+use cubli::plant::{self, Plant, PlantConfig};
 use cubli::plant::{Form, GyrostatPlant, PlantKind, RapierPlant};
-use cubli::plant::{Plant, PlantConfig};
 use cubli::scene;
 use cubli::sim::{self, Trajectory};
 use nalgebra::Vector3;
@@ -29,18 +29,21 @@ fn config(model: &Model, initial: CubeState, support: Support) -> PlantConfig {
 
 /// The ways the engine carries the cube on the floor: the multibody (which takes impacts
 /// wrongly, kept as the reference of that), the impulse-joint bodies (the rapier plant's floor
-/// form) and the one-body gyrostat (the rapier-rigid plant).
+/// form) and the one-body gyrostat (the rapier-rigid plant); and the exact plant's own
+/// contact solver (the exact plant on the floor).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum FloorForm {
     Multibody,
     ImpulseJoints,
     Gyrostat,
+    Contact,
 }
 
-const FLOOR_FORMS: [FloorForm; 3] = [
+const FLOOR_FORMS: [FloorForm; 4] = [
     FloorForm::Multibody,
     FloorForm::ImpulseJoints,
     FloorForm::Gyrostat,
+    FloorForm::Contact,
 ];
 
 fn floor_plant(form: FloorForm, config: &PlantConfig) -> Box<dyn Plant> {
@@ -50,6 +53,7 @@ fn floor_plant(form: FloorForm, config: &PlantConfig) -> Box<dyn Plant> {
             Box::new(RapierPlant::with_form(config, Form::ImpulseJoints).unwrap())
         }
         FloorForm::Gyrostat => Box::new(GyrostatPlant::new(config).unwrap()),
+        FloorForm::Contact => plant::build(PlantKind::Exact, config).unwrap(),
     }
 }
 
@@ -202,6 +206,25 @@ fn an_edge_impact_turns_the_cube_as_the_impulse_momentum_balance_says() {
             (rate - expected).abs() / expected,
             off_axis / expected,
         ));
+        if form == FloorForm::Contact {
+            // Gravity turns the cube on about the edge over the four steps from the state
+            // before the blow to the one read: the exact plant's contacts are held to the
+            // balance with that added.
+            let g = before.q.inverse_transform_vector(&model.gravity_world());
+            let torque = (model.params.m * (before.q * model.r_c.cross(&g))).dot(&e);
+            let with_gravity = expected + 4.0 * 1e-3 * torque / i_free;
+            let err = (rate - with_gravity).abs() / with_gravity;
+            eprintln!(
+                "{form:?}: with gravity's turn the balance is {with_gravity:.4} rad/s, \
+                 {:.2} % off",
+                100.0 * err
+            );
+            assert!(err < 0.005, "contact: {:.2} % off the balance", 100.0 * err);
+            assert!(
+                off_axis < 0.005 * expected,
+                "contact: off-axis {off_axis} rad/s"
+            );
+        }
     }
     // The multibody form misses the balance by a fifth and turns off the edge as much: the
     // reason the floor uses impulse joints. Should Rapier fix it, this fails and the choice
@@ -242,6 +265,8 @@ fn a_face_impact_stops_or_rebounds_without_turning() {
         (FloorForm::ImpulseJoints, 0.5),
         (FloorForm::Gyrostat, 0.0),
         (FloorForm::Gyrostat, 0.5),
+        (FloorForm::Contact, 0.0),
+        (FloorForm::Contact, 0.5),
     ] {
         let s0 = CubeState {
             q,
@@ -273,11 +298,17 @@ fn a_face_impact_stops_or_rebounds_without_turning() {
             // than it came.
             assert!(up > 0.25 * before.abs() && up < restitution * before.abs());
         } else {
-            // One body: 0.53 of the impact speed for 0.5, near what is asked.
+            // One body: 0.53 of the impact speed for 0.5 (the gyrostat), near what is asked;
+            // the exact plant's impulses return what is asked less gravity's three steps.
             let ratio = up / before.abs();
+            let within = if form == FloorForm::Contact {
+                0.03
+            } else {
+                0.1
+            };
             assert!(
-                (ratio - restitution).abs() < 0.1,
-                "returned {ratio} of the speed"
+                (ratio - restitution).abs() < within,
+                "{form:?}: returned {ratio} of the speed"
             );
         }
     }
@@ -294,7 +325,8 @@ fn paper_balance_on(support: &str) -> scene::Scene {
 }
 
 /// While the corner holds, balancing on the floor is balancing on a pivot: the corner stays
-/// put, the floor carries the pivot's reaction, and the attitudes agree (both Rapier plants).
+/// put, the floor carries the pivot's reaction, and the attitudes agree (both Rapier plants and
+/// the exact one).
 #[test]
 fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
     let run = |support: &str, plant: PlantKind| {
@@ -304,7 +336,7 @@ fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
         assert_eq!(out.ending, sim::Ending::Completed, "{support}");
         (scene, traj.records)
     };
-    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid, PlantKind::Exact] {
         let (scene, floor) = run("Floor(friction: 0.8, restitution: 0.0)", plant);
         let (_, pivot) = run("Pivot", plant);
         let model = &scene.truth();
@@ -344,7 +376,7 @@ fn balancing_on_the_floor_matches_the_pivot_while_the_corner_holds() {
 }
 
 /// The shipped passive fall on the floor ends at rest on a face or an edge, on both Rapier
-/// plants, the same way.
+/// plants and the exact one, the same way.
 #[test]
 fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
     let scene = scene::load(std::path::Path::new(concat!(
@@ -353,7 +385,7 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
     )))
     .unwrap();
     let mut ends = Vec::new();
-    for plant in [PlantKind::Rapier, PlantKind::RapierRigid] {
+    for plant in [PlantKind::Rapier, PlantKind::RapierRigid, PlantKind::Exact] {
         let mut traj = Trajectory::default();
         let out = crate::common::run_on(&scene, plant, &mut [&mut traj]);
         assert_eq!(out.ending, sim::Ending::Completed);
@@ -382,11 +414,10 @@ fn the_floor_fall_comes_to_rest_on_a_face_or_an_edge() {
         );
         ends.push((tilt, touching));
     }
-    assert_eq!(
-        ends[0].1, ends[1].1,
-        "the plants rest on different features"
-    );
-    assert!((ends[0].0 - ends[1].0).abs() < 0.05, "final tilts {ends:?}");
+    for end in &ends[1..] {
+        assert_eq!(ends[0].1, end.1, "the plants rest on different features");
+        assert!((ends[0].0 - end.0).abs() < 0.05, "final tilts {ends:?}");
+    }
 }
 
 /// A floor scene may ask to stop once the cube rests.
@@ -409,4 +440,59 @@ fn a_floor_run_can_stop_at_rest() {
     );
     assert!(t > 0.3 && t < 2.5, "rest at {t} s");
     assert!((out.final_state.t - t - support::REST_TIME).abs() < 2e-3);
+}
+
+/// The exact plant on the floor accounts for every joule: the kinetic and potential energy
+/// change by the work of the rotor torques (motors and brakes), of the external forces and of
+/// the floor's impulses, through a fall from the corner onto a face and through a brake that
+/// throws the cube from a face over its edge. What is left is the semi-implicit step's own
+/// error: under 1 % of the floor's work at dt = 1 ms, and halving with dt.
+#[test]
+fn the_exact_plant_on_the_floor_balances_energy_with_the_contacts_work() {
+    let model = Model::default();
+    let fall = CubeState {
+        q: frames::quat_from_angles(&Vector3::new(0.09, -0.09, 0.17)),
+        ..CubeState::upright()
+    };
+    let lying = CubeState {
+        q: Pose::Face(Wheel::B).attitude(&model),
+        wheel_speed: Vector3::new(130.0, 0.0, 0.0),
+        ..CubeState::upright()
+    };
+    for (name, s0, brake) in [("fall", fall, 0.0), ("brake", lying, 5.0)] {
+        let residuals = [1e-3, 5e-4].map(|dt| {
+            let c = PlantConfig {
+                dt,
+                ..config(&model, s0, floor(0.8, 0.0))
+            };
+            let mut p = plant::ContactPlant::new(&c).unwrap();
+            let e0 = s0.energy(&model);
+            let mut worst = 0.0f64;
+            for _ in 0..(1.5 / dt) as usize {
+                let mut input = plant::PlantInput::volts(&model, &Vector3::zeros());
+                input.brake = [brake, 0.0, 0.0];
+                p.step(&input);
+                let s = p.state();
+                let residual =
+                    s.energy(&model) - e0 - p.motor_work() - p.external_work() - p.contact_work();
+                worst = worst.max(residual.abs());
+            }
+            eprintln!(
+                "{name}, dt {dt}: max |E - E0 - W| {worst:.2e} J with the floor's work {:.4} J \
+                 and the rotors' {:.4} J; tilt at the end {:.2} deg",
+                p.contact_work(),
+                p.motor_work(),
+                frames::to_deg(p.state().tilt())
+            );
+            (worst, -p.contact_work())
+        });
+        let (worst, lost) = residuals[0];
+        assert!(lost > 0.3, "{name}: the floor took only {lost} J");
+        assert!(worst < 0.01 * lost, "{name}: {worst} J off the balance");
+        let order = residuals[0].0 / residuals[1].0;
+        assert!(
+            (1.8..2.2).contains(&order),
+            "{name}: the residual fell {order} times"
+        );
+    }
 }

@@ -77,35 +77,44 @@ fn the_shipped_jump_up_ends_balanced_on_the_corner() {
 /// The one-body gyrostat (rapier-rigid) runs the jump-up as the multibody plant does: every
 /// stage at the same millisecond, give or take one, the same ending; and both account for the
 /// brakes' work (the multibody's brake, a joint motor, read off the rotors' momentum), so that
-/// the energy balance is an integration check on both.
+/// the energy balance is an integration check on both. The exact plant on the floor, whose
+/// contacts are rigid where Rapier's are soft, rises onto the edge and the corner a few
+/// milliseconds later (2 and 5 ms when first measured; held to 6) and ends as they do.
 #[test]
-fn the_gyrostat_jumps_up_as_the_multibody_does() {
+fn the_gyrostat_and_the_exact_plant_jump_up_as_the_multibody_does() {
     let scene = shipped();
     let on = |plant| {
         let mut summary = Summary::default();
         crate::common::run_on(&scene, plant, &mut [&mut summary]);
         summary
     };
-    let (multibody, gyrostat) = (on(PlantKind::Rapier), on(PlantKind::RapierRigid));
-    assert_eq!(multibody.phases.len(), gyrostat.phases.len());
-    let mut worst = 0.0f64;
-    for (a, b) in multibody.phases.iter().zip(&gyrostat.phases) {
-        assert_eq!(a.1.name(), b.1.name());
-        worst = worst.max((a.0 - b.0).abs());
-    }
+    let multibody = on(PlantKind::Rapier);
     let tilt = |s: &Summary| frames::to_deg(s.last.unwrap().tilt());
-    eprintln!(
-        "jump-up, multibody against gyrostat: stages within {:.1} ms; final tilt {:.4} and \
-         {:.4} deg; max |E - E0 - W| {:.3e} and {:.3e} J",
-        worst * 1e3,
-        tilt(&multibody),
-        tilt(&gyrostat),
-        multibody.max_energy_residual,
-        gyrostat.max_energy_residual
-    );
-    assert!(worst <= 1.5e-3, "stages {worst} s apart");
-    assert!((tilt(&multibody) - tilt(&gyrostat)).abs() < 0.05);
-    assert!(gyrostat.max_energy_residual < 0.1, "energy off its balance");
+    for (plant, within) in [(PlantKind::RapierRigid, 1.5e-3), (PlantKind::Exact, 6e-3)] {
+        let other = on(plant);
+        assert_eq!(multibody.phases.len(), other.phases.len());
+        let mut worst = 0.0f64;
+        for (a, b) in multibody.phases.iter().zip(&other.phases) {
+            assert_eq!(a.1.name(), b.1.name());
+            worst = worst.max((a.0 - b.0).abs());
+        }
+        let name = plant.name();
+        eprintln!(
+            "jump-up, multibody against {name}: stages within {:.1} ms; final tilt {:.4} and \
+             {:.4} deg; max |E - E0 - W| {:.3e} and {:.3e} J",
+            worst * 1e3,
+            tilt(&multibody),
+            tilt(&other),
+            multibody.max_energy_residual,
+            other.max_energy_residual
+        );
+        assert!(worst <= within, "{name}: stages {worst} s apart");
+        assert!((tilt(&multibody) - tilt(&other)).abs() < 0.05, "{name}");
+        assert!(
+            other.max_energy_residual < 0.1,
+            "{name}: energy off its balance"
+        );
+    }
     assert!(
         multibody.max_energy_residual < 0.1,
         "the multibody's energy off its balance"

@@ -334,12 +334,12 @@ fn values_that_leave_the_finite_numbers_or_their_field_are_refused_up_front() {
             &needles,
         );
     }
-    // What a scene refuses is refused before any trial: the exact plant has no floor.
+    // What a scene refuses is refused before any trial: the paper plant has no floor.
     let floor = write_scene(
         &dir,
         "floor.ron",
         &format!(
-            "(\n  scene: \"{}/scenes/floor-fall.ron\",\n  controllers: [Lqr],\n  plant: Some(Exact),\n)",
+            "(\n  scene: \"{}/scenes/floor-fall.ron\",\n  controllers: [Lqr],\n  plant: Some(Paper),\n)",
             env!("CARGO_MANIFEST_DIR")
         ),
     );

@@ -256,26 +256,6 @@ impl GyrostatPlant {
             ..self.state
         }
     }
-
-    /// The rotor torques that hold the braked and seized rotors over the next step, each
-    /// braked one limited to its brake's torque (N m), given the motors' torques `motor`.
-    fn holding(&self, input: &PlantInput, motor: &Vector3<f64>) -> Vector3<f64> {
-        let seized = input.motors.seized;
-        let held: [bool; 3] = std::array::from_fn(|j| seized[j] || input.brake[j] > 0.0);
-        if !held.contains(&true) {
-            return Vector3::zeros();
-        }
-        let iw = self.model.params.iw;
-        // Cancel the motor's acceleration and the speed left, over the step.
-        let accel = motor / iw + self.state.wheel_speed / self.dt;
-        let mut torque = lock::torques(&self.body_inertia_inv, &self.model.a, iw, &held, &accel);
-        for j in 0..3 {
-            if !seized[j] && held[j] {
-                torque[j] = torque[j].clamp(-input.brake[j], input.brake[j]);
-            }
-        }
-        torque
-    }
 }
 
 impl Plant for GyrostatPlant {
@@ -299,7 +279,16 @@ impl Plant for GyrostatPlant {
         let before = self.state;
         let (a, iw) = (self.model.a, self.model.params.iw);
         let out = input.motors.drive(&input.volts, &before.wheel_speed);
-        let rotor = out.torque + self.holding(input, &out.torque);
+        let held = lock::holding(
+            &self.body_inertia_inv,
+            &a,
+            iw,
+            input,
+            &out.torque,
+            &before.wheel_speed,
+            self.dt,
+        );
+        let rotor = out.torque + held;
         let gravity = to_glam(&input.gravity);
         if self.world.gravity != gravity {
             self.world.gravity = gravity;

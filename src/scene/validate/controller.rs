@@ -204,8 +204,8 @@ pub(crate) fn validate_turn(spec: &SceneSpec) -> Result<(), Violation> {
             if !spec.support.is_floating() || !from {
                 return Err(violation(
                     field,
-                    "a fall starts on the floor (support: Floor(..), the rapier or rapier-rigid \
-                     plant) balancing on the corner, or for a face on one of that face's edges \
+                    "a fall starts on the floor (support: Floor(..)) \
+                     balancing on the corner, or for a face on one of that face's edges \
                      (initial.pose: Edge(A, ..) for Face(B) or Face(C))"
                         .into(),
                 ));
@@ -297,7 +297,7 @@ pub(crate) fn walk_start(
         if !spec.support.is_floating() || spec.actuator.brake.is_none() {
             return Some(violation(
                 field,
-                "a walk needs the floor (support: Floor(..), the rapier or rapier-rigid plant) \
+                "a walk needs the floor (support: Floor(..)) \
                  and wheel brakes (actuator.brake)"
                     .into(),
             ));

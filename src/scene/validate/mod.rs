@@ -174,14 +174,13 @@ pub(crate) fn validate_support(spec: &SceneSpec) -> Result<(), Violation> {
 /// Why `plant` cannot model `support`, if it cannot.
 pub fn unsupported(plant: PlantKind, support: &Support) -> Option<String> {
     let ok = match plant {
-        PlantKind::Rapier | PlantKind::RapierRigid => true,
-        PlantKind::Exact => !support.is_floating(),
+        PlantKind::Rapier | PlantKind::RapierRigid | PlantKind::Exact => true,
         PlantKind::Paper => *support == Support::Pivot,
     };
     (!ok).then(|| {
         format!(
-            "the {} plant cannot model the {} support (the exact plant models Pivot and Edge, \
-             the paper plant Pivot only; use the rapier or rapier-rigid plant)",
+            "the {} plant cannot model the {} support (the paper plant models Pivot only; use \
+             the exact, rapier or rapier-rigid plant)",
             plant.name(),
             support.name()
         )
