@@ -95,8 +95,8 @@ else
     echo "(CUBLI_FIRMWARE is not set: the board's figures are skipped)" >&2
 fi
 
-# Instructions per physics step of the Rapier plants on the floor (the cube resting on a face,
-# four contacts): callgrind's count over 1.2 s of floor-fall less 0.2 s, over the 1000 steps.
+# Instructions per physics step of the plants on the floor (the cube resting on a face, four
+# contacts): callgrind's count over 1.2 s of floor-fall less 0.2 s, over the 1000 steps.
 if command -v valgrind > /dev/null; then
     stamp "valgrind --tool=callgrind \$CUBLI run SCENE --duration 1.2 (less 0.2), floor-fall.ron"
     echo "| plant, substeps | instructions per physics step on the floor |"
@@ -115,6 +115,7 @@ if command -v valgrind > /dev/null; then
     }
     floor_cost Rapier 4 "rapier (impulse-joint bodies)"
     for n in 4 2 1; do floor_cost RapierRigid "$n" "rapier-rigid (one body)"; done
+    for n in 4 2 1; do floor_cost Exact "$n" "exact (its own contacts)"; done
 fi
 
 # The link's budget at 8N1 from the protocol's frame sizes (frame.rs, message/mod.rs).

@@ -11,8 +11,8 @@ from cubli.envs import CubliEnv, CubliVectorEnv
 
 IDS = ["cubli/Balance-v0", "cubli/EdgeBalance-v0", "cubli/JumpUp-v0", "cubli/Fall-v0", "cubli/Walk-v0"]
 
-#: Every (environment, plant) pair the plant can run: the exact and paper models have no floor,
-#: and the paper's only the corner.
+#: Every (environment, plant) pair the plant can run: the paper model has no floor
+#: and balances only the corner.
 PLANTED = [
     ("cubli/Balance-v0", "exact"),
     ("cubli/Balance-v0", "paper"),
@@ -21,6 +21,7 @@ PLANTED = [
     ("cubli/EdgeBalance-v0", "exact"),
     ("cubli/EdgeBalance-v0", "rapier"),
     ("cubli/EdgeBalance-v0", "rapier-rigid"),
+    ("cubli/JumpUp-v0", "exact"),
     ("cubli/JumpUp-v0", "rapier"),
     ("cubli/JumpUp-v0", "rapier-rigid"),
 ]
@@ -49,7 +50,7 @@ def test_a_plant_that_cannot_run_the_task_or_does_not_exist_is_refused():
     with pytest.raises(ValueError, match="expected one of rapier, rapier-rigid, exact, paper"):
         gym.make("cubli/Balance-v0", plant="mujoco")
     with pytest.raises(ValueError, match="floor"):
-        gym.make("cubli/JumpUp-v0", plant="exact")
+        gym.make("cubli/JumpUp-v0", plant="paper")
 
 
 def rollout(env, seed, steps, rng_seed=5):
@@ -603,3 +604,37 @@ def test_the_shaping_terms_pay_for_the_edge_and_the_corner():
         gym.make("cubli/JumpUp-v0", shaping={"edge": -1.0})
     with pytest.raises(ValueError, match="expected one of 'edge', 'corner'"):
         gym.make("cubli/JumpUp-v0", shaping={"face": 1.0})
+
+
+def test_the_contact_envs_are_the_same_on_one_thread_and_on_two():
+    """JumpUp-v0 on the exact plant's contacts, 64 cubes under random actions with resets: the
+    observations and rewards bit for bit the same stepped on one thread and on two (each run in
+    a process of its own: the thread pool is sized once a process)."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import hashlib, numpy as np, gymnasium as gym, cubli\n"
+        "env = gym.make_vec('cubli/JumpUp-v0', num_envs=64)\n"
+        "obs, _ = env.reset(seed=3)\n"
+        "rng = np.random.default_rng(0)\n"
+        "h = hashlib.sha256(obs.tobytes())\n"
+        "for _ in range(300):\n"
+        "    obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))\n"
+        "    h.update(obs.tobytes()); h.update(r.tobytes()); h.update(term.tobytes())\n"
+        "print(h.hexdigest())\n"
+    )
+    digests = []
+    for threads in ("1", "2"):
+        out = subprocess.run(
+            [sys.executable, "-c", script],
+            env={**os.environ, "RAYON_NUM_THREADS": threads},
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        digests.append(out.stdout.strip())
+    assert len(digests[0]) == len(hashlib.sha256().hexdigest())
+    assert digests[0] == digests[1]

@@ -54,7 +54,7 @@ use crate::model::support::Floor;
 use crate::model::{CubeState, Model, MotorOutput, Support};
 
 /// Largest number of Gauss-Seidel sweeps over the contacts in a step.
-pub const ITERATIONS: usize = 12;
+pub const ITERATIONS: usize = 8;
 /// A sweep that changes no vertex's velocity by more than this fraction of g h (gravity's
 /// over a sub-step h) ends the solve.
 pub const TOLERANCE: f64 = 1e-6;
@@ -285,9 +285,9 @@ impl ContactPlant {
 }
 
 /// The rows of the vertices of `body` that can reach the floor in a sub-step of `h` s, into
-/// `rows`, each warm-started with its vertex's last impulse (`impulses`); returns how many. `rot` is the
-/// attitude, `c`, `v`, `w` C's position, its velocity and the rates (W), `start` the velocity
-/// and the rates at the sub-step's start.
+/// `rows`, each warm-started with its vertex's last impulse (`impulses`); returns how many.
+/// `rot` is the attitude, `c`, `v`, `w` C's position, its velocity and the rates (W), `start`
+/// the velocity and the rates at the sub-step's start.
 #[allow(clippy::too_many_arguments)]
 fn gather(
     body: &Body,

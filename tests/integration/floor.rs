@@ -496,3 +496,55 @@ fn the_exact_plant_on_the_floor_balances_energy_with_the_contacts_work() {
         );
     }
 }
+
+/// The exact plant on the floor is a pure function of its inputs: the floor fall stepped here
+/// and on another thread ends in the same bits, and its step allocates nothing.
+#[test]
+fn the_exact_plant_on_the_floor_is_deterministic_and_allocates_nothing() {
+    let scene = scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/floor-fall.ron"
+    )))
+    .unwrap();
+    let run = || {
+        let mut traj = Trajectory::default();
+        crate::common::run_on(&scene, PlantKind::Exact, &mut [&mut traj]);
+        traj.records
+            .iter()
+            .map(|r| r.state.to_array())
+            .collect::<Vec<_>>()
+    };
+    let here = run();
+    let there = std::thread::scope(|s| s.spawn(run).join().unwrap());
+    assert!(here.len() > 1000);
+    assert!(here == there, "the runs differ");
+
+    let model = scene.truth().clone();
+    let c = config(&model, CubeState::upright(), floor(0.8, 0.0));
+    let start = CubeState {
+        q: frames::quat_from_angles(&Vector3::new(0.09, -0.09, 0.17)),
+        ..CubeState::upright()
+    };
+    let mut p = plant::ContactPlant::new(&PlantConfig {
+        initial: start,
+        ..c
+    })
+    .unwrap();
+    let input = plant::PlantInput::volts(&model, &Vector3::new(1.0, -1.0, 0.5));
+    p.step(&input);
+    let before = crate::alloc_count::allocations();
+    let mut touched = 0;
+    for _ in 0..1000 {
+        p.step(&input);
+        touched = touched.max(p.contacts().len());
+    }
+    assert_eq!(
+        crate::alloc_count::allocations() - before,
+        0,
+        "the step allocated"
+    );
+    assert!(
+        touched >= 2,
+        "the fall reached the floor ({touched} contacts)"
+    );
+}
