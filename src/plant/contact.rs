@@ -57,7 +57,7 @@ use crate::model::{CubeState, Model, MotorOutput, Support};
 pub const ITERATIONS: usize = 8;
 /// A sweep that changes no vertex's velocity by more than this fraction of g h (gravity's
 /// over a sub-step h) ends the solve.
-pub const TOLERANCE: f64 = 1e-6;
+pub const TOLERANCE: f64 = 1e-4;
 /// Fraction of a penetration pushed out per step (Baumgarte's beta).
 pub const BETA: f64 = 0.2;
 /// Penetration left alone, m.
