@@ -7,11 +7,12 @@ Every environment is a scene (a shipped default, or ``scene=`` of your own): pla
 sensors, drivers, disturbances and model mismatch all come from it, and one environment step
 is one control period of the scene (``dt * control_every``; 4 ms in the defaults, 2 ms in
 Walk-v0, whose baseline does not catch the rising cube on an edge through its 10 A driver at
-4 ms). The plant of the defaults: Balance-v0 and EdgeBalance-v0 the exact model (no floor: a
-vertex reaching the floor ends the episode), JumpUp-v0, Fall-v0 and Walk-v0 ``rapier-rigid`` (the cube one Rapier body with its
-wheels as rotors inside it, on the floor, with contact); ``plant=`` sets another
-(``"rapier"``, the multibody, is the reference for contact; ``"exact"`` and ``"paper"`` have
-no floor).
+4 ms). The plant of the defaults is the exact model: Balance-v0 and EdgeBalance-v0 on the
+pivot and the hinge (a vertex reaching the floor ends the episode), JumpUp-v0, Fall-v0 and
+Walk-v0 on the floor with its own contacts (the eight vertices against the plane, Coulomb
+friction, one sub-step a physics step); ``plant=`` sets another (``"rapier"``, the multibody,
+and ``"rapier-rigid"``, one Rapier body with the wheels as rotors inside it, are the
+references for contact; ``"paper"`` has no floor).
 
 Observation (float32, 9): what the robot's controller would have, each component divided by
 its scale (``scaled=True``, the default; ``scaled=False`` gives the unscaled form, in the units
@@ -433,9 +434,9 @@ class CubliEnv(gym.Env):
             is above 0) are refused.
         init_deg: the initial attitude's spread (default 5 deg for the corner, 3 deg for the
             edge, 0 for the jump-up).
-        plant: ``"rapier"`` (the multibody), ``"rapier-rigid"`` (one body with rotors inside,
-            the fast form for contact), ``"exact"`` or ``"paper"`` instead of the scene's own
-            (Balance and EdgeBalance: exact; JumpUp: rapier-rigid).
+        plant: ``"rapier"`` (the multibody), ``"rapier-rigid"`` (one Rapier body with rotors
+            inside), ``"exact"`` or ``"paper"`` instead of the scene's own (exact in every
+            default; on the floor with its own contacts).
         relative: give the observation less :attr:`equilibrium` (0 at the task's balance).
         scaled: divide each component by its scale (:attr:`observation_scale`); False gives
             the unscaled observation in rad, rad/s and m/s^2.

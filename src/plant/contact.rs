@@ -176,6 +176,29 @@ impl ContactPlant {
         self.contact_work
     }
 
+    /// C's velocity, the rates and the rotors' speeds right after `blow` strikes the cube at
+    /// attitude `rot` (each rotor's absolute spin kept); counts the blow's work.
+    fn struck(
+        &mut self,
+        blow: &Impulse,
+        rot: &Matrix3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let (model, s0) = (&self.model, &self.state);
+        let r_c = model.r_c;
+        let dw = self.body.m_inv * (blow.point - r_c).cross(&(rot.transpose() * blow.linear));
+        let omega = s0.omega + dw;
+        let speed = s0.wheel_speed - model.a.transpose() * dw;
+        let v = s0.velocity + rot * s0.omega.cross(&r_c) + blow.linear / self.body.m;
+        let after = CubeState {
+            omega,
+            wheel_speed: speed,
+            velocity: v - rot * omega.cross(&r_c),
+            ..*s0
+        };
+        self.external_work += after.energy(model) - s0.energy(model);
+        (v, omega, speed)
+    }
+
     /// One sub-step of `h` s, the impulse `blow` at its start; adds the floor's impulses on
     /// each vertex to `total`. Returns what the motors did at its start.
     fn substep(
@@ -185,29 +208,20 @@ impl ContactPlant {
         h: f64,
         total: &mut [Vector3<f64>; 8],
     ) -> MotorOutput {
-        let model = &self.model;
-        let (a, iw, m) = (model.a, model.params.iw, model.params.m);
-        let r_c = model.r_c;
         let s0 = self.state;
         let rot0 = *s0.q.to_rotation_matrix().matrix();
         // C's velocity and the rates, which an impulse at the start changes.
-        let mut v = s0.velocity + rot0 * s0.omega.cross(&r_c);
-        let mut omega = s0.omega;
-        let mut speed = s0.wheel_speed;
-        if let Some(blow) = blow {
-            let before = s0.energy(model);
-            let dw = self.body.m_inv * (blow.point - r_c).cross(&(rot0.transpose() * blow.linear));
-            v += blow.linear / m;
-            omega += dw;
-            speed -= a.transpose() * dw;
-            let after = CubeState {
-                omega,
-                wheel_speed: speed,
-                velocity: v - rot0 * omega.cross(&r_c),
-                ..s0
-            };
-            self.external_work += after.energy(model) - before;
-        }
+        let (v, omega, speed) = match blow {
+            Some(blow) => self.struck(blow, &rot0),
+            None => (
+                s0.velocity + rot0 * s0.omega.cross(&self.model.r_c),
+                s0.omega,
+                s0.wheel_speed,
+            ),
+        };
+        let model = &self.model;
+        let (a, iw, m) = (model.a, model.params.iw, model.params.m);
+        let r_c = model.r_c;
         let out = input.motors.drive(&input.volts, &speed);
         let held = lock::holding(&self.body.m_inv, &a, iw, input, &out.torque, &speed, h);
         let rotor = out.torque + held;
