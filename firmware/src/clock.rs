@@ -1,8 +1,8 @@
-//! The clock tree (RM0090 sections 6 and 3), by the peripheral access crate's registers: the core to 168 MHz through the PLL from the
-//! 16 MHz internal oscillator (HSI, on every board, whatever its crystal), or from the board's
-//! crystal (HSE) when the firmware is built with `CUBLI_HSE_HZ` (a whole number of MHz, 4 to
-//! 26; the HSI if the crystal does not start), the flash at five wait states with prefetch and
-//! both ART caches on, APB1 at 42 MHz and APB2 at 84 MHz.
+//! The clock tree (RM0090 sections 6 and 3), by the peripheral access crate's registers: the core
+//! to 168 MHz through the PLL from the 16 MHz internal oscillator (HSI, on every board, whatever
+//! its crystal), or from the board's crystal (HSE) when the firmware is built with `CUBLI_HSE_HZ`
+//! (a whole number of MHz, 4 to 26; the HSI if the crystal does not start), the flash at five wait
+//! states with prefetch and both ART caches on, APB1 at 42 MHz and APB2 at 84 MHz.
 //!
 //! Every wait on a ready flag is bounded: a chip (or an emulator, such as QEMU's
 //! netduinoplus2, which does not model the RCC) whose PLL does not lock keeps running from

@@ -1,9 +1,10 @@
-//! The cube's controller on an STM32F405 (Cortex-M4F): the control crate's estimator, laws
-//! and allocation in f32, behind the step protocol (crates/cubli-protocol/PROTOCOL.md) on
-//! USART1 at 115200 baud (`CUBLI_BAUD` at build time for another rate). The host sends the configuration, then one frame per physics step;
-//! each is answered at once. Each reply carries the core clock cycles of its computation, from
-//! the DWT's cycle counter where it counts (a board), else from SysTick at the core clock (QEMU,
-//! which models no DWT, where with `-icount` its ticks are instructions).
+//! The cube's controller on an STM32F405 (Cortex-M4F): the control crate's estimator, laws and
+//! allocation in f32, behind the step protocol (crates/cubli-protocol/PROTOCOL.md) on USART1 at
+//! 115200 baud (`CUBLI_BAUD` at build time for another rate). The host sends the configuration,
+//! then one frame per physics step; each is answered at once. Each reply carries the core clock
+//! cycles of its computation, from the DWT's cycle counter where it counts (a board), else from
+//! SysTick at the core clock (QEMU, which models no DWT, where with `-icount` its ticks are
+//! instructions).
 //!
 //! The chip's registers are the `stm32f4` peripheral access crate's (`stm32f405`), its
 //! interrupt vector too: USART1's receive interrupt is `#[interrupt] fn USART1` (`usart`).

@@ -1,12 +1,12 @@
-//! USART1 through the peripheral access crate (RM0090 section 30): 8 data bits, no parity,
-//! one stop bit. The receive interrupt only stores each byte in a buffer; the main loop sleeps
-//! (WFI) until the buffer holds as many bytes as it waits for (a frame's header, then the rest
-//! of the frame), which on an emulator also leaves its I/O thread free to deliver the next
-//! byte, and reads the frame where it lies. Bytes sent go into a ring that the interrupt
-//! empties, one byte each time the data register is free (TXE), so the main loop does not wait
-//! on the line. A USART that raises no transmit interrupt (QEMU's models only the receive one)
-//! is found at start and written by waiting on TXE instead. On the STM32F405 its pins are PA9 (TX) and
-//! PA10 (RX), alternate function 7.
+//! USART1 through the peripheral access crate (RM0090 section 30): 8 data bits, no parity, one stop
+//! bit. The receive interrupt only stores each byte in a buffer; the main loop sleeps (WFI) until
+//! the buffer holds as many bytes as it waits for (a frame's header, then the rest of the frame),
+//! which on an emulator also leaves its I/O thread free to deliver the next byte, and reads the
+//! frame where it lies. Bytes sent go into a ring that the interrupt empties, one byte each time
+//! the data register is free (TXE), so the main loop does not wait on the line. A USART that raises
+//! no transmit interrupt (QEMU's models only the receive one) is found at start and written by
+//! waiting on TXE instead. On the STM32F405 its pins are PA9 (TX) and PA10 (RX), alternate
+//! function 7.
 
 use core::cell::UnsafeCell;
 use core::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering, compiler_fence};

@@ -1,7 +1,7 @@
 //! The controller's side of the protocol: a configuration frame builds the control crate's
 //! estimator, law and allocation in f32; each step frame runs them and gives the reply. The
-//! firmware's main loop finds frames with [`crate::front`] and feeds them to [`Onboard::handle`]; the simulator
-//! runs the same code in-process to check its link without a board.
+//! firmware's main loop finds frames with [`crate::front`] and feeds them to [`Onboard::handle`];
+//! the simulator runs the same code in-process to check its link without a board.
 //!
 //! A step computes exactly what the simulator computes with `precision: F32`: the estimator
 //! on the fused reading, the attitude angles from the quaternion, the law, and the
