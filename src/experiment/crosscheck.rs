@@ -2,7 +2,8 @@
 //! sequence it received is replayed open loop into the one-body Rapier form (rapier-rigid), the
 //! exact and the paper plants from the same initial state (or, with [`Drive::ClosedLoop`], each
 //! plant runs the scene's controller).
-//! The exact model is the reference.
+//! The exact model is the reference; on the floor it is the exact plant's contact form
+//! (`plant::contact`), its rigid contacts against Rapier's soft ones.
 
 use std::fmt;
 use std::io::Write;
@@ -440,6 +441,14 @@ impl fmt::Display for Crosscheck {
                 "\nscale: E0 = {:.4} J (potential from the pivot), Lz0 = {:.4e} N m s",
                 first.state.energy(&self.model),
                 first.state.vertical_momentum(&self.model)
+            )?;
+        }
+        if self.rapier.records.iter().any(|r| r.contact_count > 0) {
+            writeln!(
+                f,
+                "\nOn the floor W leaves the contacts' work out: impacts and friction take energy \
+                 and turn Lz, so these are what the floor did (the exact plant's balance with its \
+                 floor's work is a test: docs/floor.md)."
             )?;
         }
         Ok(())
