@@ -129,12 +129,11 @@ impl Work {
         let floor = scene.spec.support.is_floating();
         let per_step =
             plant_step_seconds(plant, scene.spec.substeps, floor) + controller_step_seconds(spec);
-        let substeps = match plant {
-            PlantKind::Rapier | PlantKind::RapierRigid => {
-                format!(" x {} substeps", scene.spec.substeps)
-            }
-            PlantKind::Exact if floor => format!(" x {} substeps", scene.spec.substeps),
-            _ => String::new(),
+        let substepped = plant.is_rapier() || (floor && plant == PlantKind::Exact);
+        let substeps = if substepped {
+            format!(" x {} substeps", scene.spec.substeps)
+        } else {
+            String::new()
         };
         let runs_text = if runs == 1 {
             String::new()

@@ -49,7 +49,9 @@
 
 use nalgebra::{Matrix2, Matrix3, UnitQuaternion, Vector2, Vector3};
 
-use super::{BuildError, Contact, Impulse, Plant, PlantConfig, PlantInput, PlantKind, lock};
+use super::{
+    BuildError, Contact, Impulse, Plant, PlantConfig, PlantInput, PlantKind, Rotorless, lock,
+};
 use crate::model::support::Floor;
 use crate::model::{CubeState, Model, MotorOutput, Support};
 
@@ -137,15 +139,9 @@ impl ContactPlant {
         let model = config.model.clone();
         let p = &model.params;
         let r = model.r_c;
-        let j_c = model.j - p.m * (r.norm_squared() * Matrix3::identity() - r * r.transpose());
-        let body = j_c - p.iw * model.a * model.a.transpose();
-        let least = nalgebra::SymmetricEigen::new(body).eigenvalues.min();
-        let m_inv = body.try_inverse().filter(|_| least > 0.0).ok_or_else(|| {
-            BuildError::MassSplit(format!(
-                "the body's inertia about its centre of mass less the rotors' axial \
-                     inertia would not be positive (least principal value {least:.3e} kg m^2)"
-            ))
-        })?;
+        let rotorless = Rotorless::of(&model);
+        let m_inv = rotorless.inverse(&rotorless.about_com)?;
+        let j_c = rotorless.about_com + p.iw * model.a * model.a.transpose();
         let arms = model.vertices_body().map(|v| v - r);
         let reach = arms.iter().map(|d| d.norm()).fold(0.0, f64::max);
         Ok(Self {

@@ -20,7 +20,7 @@ pub use contact::ContactPlant;
 pub use paper::PaperPlant;
 pub use rapier::{Form, GyrostatPlant, RapierPlant};
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::model::motor::Motors;
@@ -204,6 +204,46 @@ pub struct PlantConfig {
     pub dt: f64,
     /// Substeps per step: Rapier's, and the exact plant's on the floor (ignored elsewhere).
     pub substeps: usize,
+}
+
+/// The cube body without the rotors' spin, as the one-body forms carry it: J - Iw A A^T about O
+/// and about the centre of mass (B, kg m^2; the rotors' mass and transverse inertia stay in it).
+pub(crate) struct Rotorless {
+    /// About O.
+    pub(crate) about_o: Matrix3<f64>,
+    /// About the centre of mass.
+    pub(crate) about_com: Matrix3<f64>,
+}
+
+impl Rotorless {
+    /// The rotorless body of `model`.
+    pub(crate) fn of(model: &Model) -> Self {
+        let p = &model.params;
+        let about_o = model.j - p.iw * model.a * model.a.transpose();
+        let r = model.r_c;
+        let shift = p.m * (r.norm_squared() * Matrix3::identity() - r * r.transpose());
+        Self {
+            about_com: about_o - shift,
+            about_o,
+        }
+    }
+
+    /// The inverse of `inertia` (one of the two), refused when the body about its centre of mass
+    /// is not positive definite (a rotor too large for its cube).
+    pub(crate) fn inverse(&self, inertia: &Matrix3<f64>) -> Result<Matrix3<f64>, BuildError> {
+        let least = nalgebra::SymmetricEigen::new(self.about_com)
+            .eigenvalues
+            .min();
+        inertia
+            .try_inverse()
+            .filter(|_| least > 0.0)
+            .ok_or_else(|| {
+                BuildError::MassSplit(format!(
+                    "the body's inertia about its centre of mass less the rotors' axial \
+                     inertia would not be positive (least principal value {least:.3e} kg m^2)"
+                ))
+            })
+    }
 }
 
 /// Builds the plant of the given kind, held at its initial attitude until `held_s` (s) when

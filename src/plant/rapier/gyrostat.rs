@@ -36,7 +36,9 @@ use super::external;
 use super::floor::{add_floor, read_contacts};
 use super::{attach_to_ground, root_displacement};
 use crate::model::{CubeState, Model, MotorOutput, Support};
-use crate::plant::{BuildError, Contact, Plant, PlantConfig, PlantInput, PlantKind, lock};
+use crate::plant::{
+    BuildError, Contact, Plant, PlantConfig, PlantInput, PlantKind, Rotorless, lock,
+};
 
 /// How the body hangs.
 enum Root {
@@ -78,24 +80,13 @@ impl GyrostatPlant {
     pub fn new(config: &PlantConfig) -> Result<Self, BuildError> {
         let model = config.model.clone();
         let p = &model.params;
-        let spin = p.iw * model.a * model.a.transpose();
-        let about_o = model.j - spin;
         let r = model.r_c;
-        let shift = p.m * (r.norm_squared() * Matrix3::identity() - r * r.transpose());
-        let about_com = about_o - shift;
+        let body = Rotorless::of(&model);
+        let about_com = body.about_com;
         let free = config.support.is_floating();
         let offset = if free { r } else { Vector3::zeros() };
-        let turn_about = if free { about_com } else { about_o };
-        let least = nalgebra::SymmetricEigen::new(about_com).eigenvalues.min();
-        let body_inertia_inv = turn_about
-            .try_inverse()
-            .filter(|_| least > 0.0)
-            .ok_or_else(|| {
-                BuildError::MassSplit(format!(
-                    "the body's inertia about its centre of mass less the rotors' axial \
-                     inertia would not be positive (least principal value {least:.3e} kg m^2)"
-                ))
-            })?;
+        let turn_about = if free { about_com } else { body.about_o };
+        let body_inertia_inv = body.inverse(&turn_about)?;
         let mass = BodyMass {
             mass: p.m,
             com: r - offset,
